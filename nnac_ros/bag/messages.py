@@ -1,0 +1,107 @@
+"""The message types the bag library knows natively, and their CDR encodings.
+
+Definitions are in the ``ros2msg`` schema encoding as rosbag2_storage_mcap writes
+them (root definition, then one ``====...`` + ``MSG: pkg/Type`` block per dependency;
+comments omitted). Type hashes are the RIHS01 hashes shipped by Jazzy in
+``share/<pkg>/msg/<Type>.json`` (identical to ``rosbags`` ``hash_rihs01``).
+"""
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+
+from .. import topics as _t
+
+FLOAT64 = _t.FLOAT64
+CLOCK = _t.CLOCK
+
+_SEP = "=" * 80
+
+#: ros2msg schema text per type.
+DEFINITIONS: dict[str, str] = {
+    FLOAT64: "float64 data\n",
+    CLOCK: ("builtin_interfaces/Time clock\n"
+            f"\n{_SEP}\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"),
+}
+
+#: RIHS01 type description hashes (rosbag2 metadata ``type_description_hash``).
+TYPE_HASHES: dict[str, str] = {
+    FLOAT64: "RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a",
+    CLOCK: "RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564",
+}
+
+#: CDR encapsulation header: representation identifier CDR_LE (0x0001), options 0.
+CDR_LE_HEADER = b"\x00\x01\x00\x00"
+CDR_FLOAT64_HEADER = CDR_LE_HEADER
+#: Serialized sizes: 4-byte header + float64; 4-byte header + int32 sec + uint32 nanosec.
+CDR_FLOAT64_SIZE = 12
+CDR_CLOCK_SIZE = 12
+
+_F64 = struct.Struct("<4sd")
+_CLOCK = struct.Struct("<4siI")
+_F64_DT = np.dtype([("hdr", "V4"), ("v", "<f8")])
+_CLOCK_DT = np.dtype([("hdr", "V4"), ("sec", "<i4"), ("nsec", "<u4")])
+
+
+def encode_float64(value: float) -> bytes:
+    """CDR (little endian) of ``std_msgs/msg/Float64(data=value)``: 12 bytes."""
+    return _F64.pack(CDR_LE_HEADER, value)
+
+
+def encode_clock(t_ns: int) -> bytes:
+    """CDR of ``rosgraph_msgs/msg/Clock`` for time ``t_ns`` nanoseconds: 12 bytes."""
+    sec, nsec = divmod(int(t_ns), 1_000_000_000)
+    return _CLOCK.pack(CDR_LE_HEADER, sec, nsec)
+
+
+def encode_float64_array(values: np.ndarray) -> np.ndarray:
+    """Vectorised :func:`encode_float64`: one ``V12`` element per value."""
+    out = np.empty(len(values), dtype=_F64_DT)
+    out["hdr"] = np.void(CDR_LE_HEADER)
+    out["v"] = values
+    return out.view("V12")
+
+
+def encode_clock_array(t_ns: np.ndarray) -> np.ndarray:
+    """Vectorised :func:`encode_clock`: one ``V12`` element per time."""
+    t = np.asarray(t_ns, dtype=np.int64)
+    out = np.empty(len(t), dtype=_CLOCK_DT)
+    out["hdr"] = np.void(CDR_LE_HEADER)
+    out["sec"], out["nsec"] = np.divmod(t, 1_000_000_000)
+    return out.view("V12")
+
+
+def decode_fixed(u8: np.ndarray, payload_offsets: np.ndarray, msgtype: str) -> np.ndarray:
+    """Decode 12-byte Float64 or Clock payloads starting at ``payload_offsets`` in ``u8``.
+
+    Returns float64 values (``data`` for Float64, seconds for Clock). Handles both
+    CDR_LE and CDR_BE encapsulation. The caller has checked every length is 12.
+
+    Raises
+    ------
+    ValueError
+        If an encapsulation header is not plain CDR (LE/BE), or a Clock nanosec >= 1e9.
+    """
+    rows = np.ascontiguousarray(u8[payload_offsets[:, None] + np.arange(12)])
+    big = rows[:, 1] == 0
+    if (rows[:, 0] != 0).any() or (rows[:, 1] > 1).any():
+        raise ValueError("payload is not plain CDR (encapsulation header not 00 00 / 00 01)")
+    body = rows[:, 4:]
+    if big.any():
+        body = body.copy()
+        body[big] = body[big].reshape(-1, *((8,) if msgtype == FLOAT64 else (2, 4)))[
+            ..., ::-1].reshape(-1, 8)
+    body = np.ascontiguousarray(body)
+    if msgtype == FLOAT64:
+        return body.view("<f8").reshape(-1)
+    sec = body[:, :4].copy().view("<i4").reshape(-1).astype(np.float64)
+    nsec = body[:, 4:].copy().view("<u4").reshape(-1)
+    if (nsec >= 1_000_000_000).any():
+        raise ValueError("Clock nanosec >= 1e9")
+    return sec + nsec * 1e-9
+
+
+def payload_size(msgtype: str) -> int | None:
+    """Fixed CDR size of a natively known type, else None."""
+    return {FLOAT64: CDR_FLOAT64_SIZE, CLOCK: CDR_CLOCK_SIZE}.get(msgtype)

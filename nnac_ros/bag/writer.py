@@ -1,0 +1,375 @@
+"""Write rosbag2 (ROS 2 Jazzy, storage ``mcap``) bags without ROS.
+
+A bag is a directory ``NAME/`` holding ``NAME_0.mcap`` and ``metadata.yaml``, the
+layout ``ros2 bag record -s mcap`` produces, so ``ros2 bag info/play`` and the
+``rosbags`` library read it.
+
+MCAP layout written: profile ``ros2``; one Schema per type (encoding ``ros2msg``), one
+Channel per topic (message encoding ``cdr``, metadata ``offered_qos_profiles`` = QoS
+YAML string and ``topic_type_hash`` = RIHS01 hash, as rosbag2_storage_mcap writes);
+zstd-compressed chunks with CRCs and per-chunk message indexes; a ``rosbag2``
+Metadata record with ``serialized_metadata``; DataEnd with the data-section CRC;
+summary (schemas, channels, statistics, chunk and metadata indexes, summary offsets)
+and footer with summary CRC.
+
+Chunk size: 256 KiB (uncompressed) by default. A chunk is written when full or on
+:meth:`BagWriter.flush`, so a SIGKILLed recorder loses at most the open chunk, i.e.
+at most ~6,100 Float64 messages (43-byte records) or whatever arrived since the last
+flush. zstd on 256 KiB of records already compresses close to its asymptotic ratio,
+and the per-chunk cost (index record, decompression call) stays negligible; larger
+chunks (rosbag2's mcap default is 768 KiB) would only enlarge the loss window.
+"""
+from __future__ import annotations
+
+import os
+import threading
+from collections.abc import Iterable, Mapping
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from . import messages as m
+from ._mcap import BagError, McapFileWriter
+from .metadata import (CLOCK_QOS, DEFAULT_QOS, build_metadata, dump_metadata, qos_list,
+                       qos_profile_yaml, write_metadata)
+from .messages import (CDR_FLOAT64_HEADER, encode_clock, encode_float64)  # noqa: F401 (API)
+
+__all__ = ["TopicInfo", "BagWriter", "qos_profile_yaml", "DEFAULT_QOS", "CLOCK_QOS",
+           "DEFAULT_CHUNK_SIZE", "CDR_FLOAT64_HEADER", "encode_float64", "encode_clock"]
+
+DEFAULT_CHUNK_SIZE = 256 * 1024
+
+
+def _library() -> str:
+    try:
+        mcap_v = version("mcap")
+    except PackageNotFoundError:  # pragma: no cover
+        mcap_v = "?"
+    return f"nnac_ros.bag (mcap-python {mcap_v} records)"
+
+
+class TopicInfo(NamedTuple):
+    """A topic to record.
+
+    Attributes
+    ----------
+    name : str
+        Topic name, e.g. ``/y``.
+    type : str
+        ROS type, e.g. ``std_msgs/msg/Float64``.
+    qos : str
+        ``offered_qos_profiles`` as a YAML string (see :func:`qos_profile_yaml`).
+    definition : str or None
+        ``ros2msg`` schema text; None for the natively known types.
+    type_hash : str or None
+        RIHS01 type hash; None for the known types (looked up) or unknown ('').
+    """
+
+    name: str
+    type: str
+    qos: str = DEFAULT_QOS
+    definition: str | None = None
+    type_hash: str | None = None
+
+    @classmethod
+    def float64(cls, name: str, qos: str = DEFAULT_QOS) -> "TopicInfo":
+        """A ``std_msgs/msg/Float64`` topic."""
+        return cls(name, m.FLOAT64, qos)
+
+    @classmethod
+    def clock(cls, name: str = "/clock", qos: str = CLOCK_QOS) -> "TopicInfo":
+        """The ``rosgraph_msgs/msg/Clock`` topic (best effort, keep_last 1)."""
+        return cls(name, m.CLOCK, qos)
+
+
+def _check_times(t: np.ndarray, what: str) -> np.ndarray:
+    t = np.asarray(t)
+    if t.ndim != 1 or not (np.issubdtype(t.dtype, np.integer)):
+        raise ValueError(f"{what} must be a 1-D integer array of nanoseconds")
+    t = t.astype(np.int64, copy=False)
+    if len(t) and t.min() < 0:
+        raise ValueError(f"{what} must be >= 0 ns")
+    return t
+
+
+class BagWriter:
+    """Write a rosbag2 MCAP bag directory.
+
+    Parameters
+    ----------
+    path_dir : str or Path
+        Bag directory to create. It may exist only if empty. Checked for writability
+        before anything is created.
+    topics : iterable of TopicInfo
+        Topics known at the start; more can be added with :meth:`add_topic`.
+    chunk_size : int
+        Uncompressed chunk size in bytes (default 256 KiB; see module doc).
+    compression : {'zstd', None}
+        Chunk compression.
+    custom_data : mapping of str to str, optional
+        Written to metadata.yaml ``custom_data``.
+
+    Raises
+    ------
+    BagError
+        If ``path_dir`` exists non-empty, is a file, or cannot be created/written.
+
+    Examples
+    --------
+    >>> with BagWriter(tmp / "run", [TopicInfo.float64("/y")]) as bag:  # doctest: +SKIP
+    ...     bag.write_float64("/y", 0.5, 1_000_000)
+    """
+
+    def __init__(self, path_dir: str | os.PathLike, topics: Iterable[TopicInfo] = (), *,
+                 chunk_size: int = DEFAULT_CHUNK_SIZE, compression: str | None = "zstd",
+                 custom_data: Mapping[str, str] | None = None) -> None:
+        self.path = Path(path_dir)
+        self._check_target(self.path)
+        if chunk_size < 1024:
+            raise ValueError(f"chunk_size must be >= 1024 bytes, not {chunk_size}")
+        if compression not in ("zstd", None, ""):
+            raise ValueError(f"compression must be 'zstd' or None, not {compression!r}")
+        self.custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
+        self.file_path = self.path / f"{self.path.name}_0.mcap"
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+            self._fh = open(self.file_path, "xb")
+        except OSError as exc:
+            raise BagError(f"{self.path}: cannot create bag: {exc.strerror or exc}") from None
+        self._lock = threading.Lock()
+        self._w = McapFileWriter(self._fh, profile="ros2", library=_library(),
+                                 chunk_size=chunk_size, compression=compression or "")
+        self._topics: dict[str, tuple[TopicInfo, int]] = {}
+        self._schemas: dict[str, int] = {}
+        self._closed = False
+        for t in topics:
+            self.add_topic(t)
+
+    @staticmethod
+    def _check_target(path: Path) -> None:
+        if path.exists():
+            if not path.is_dir():
+                raise BagError(f"{path}: exists and is not a directory")
+            if any(path.iterdir()):
+                raise BagError(f"{path}: bag directory exists and is not empty")
+            probe = path
+        else:
+            probe = path.parent
+            while not probe.exists():
+                probe = probe.parent
+            if not probe.is_dir():
+                raise BagError(f"{path}: {probe} is not a directory")
+        if not os.access(probe, os.W_OK | os.X_OK):
+            raise BagError(f"{path}: directory {probe} is not writable")
+
+    # ------------------------------------------------------------------ topics
+    def add_topic(self, info: TopicInfo) -> None:
+        """Register a topic (idempotent for an identical name and type).
+
+        Raises
+        ------
+        BagError
+            If the name is registered with another type, the type's definition is
+            unknown and not given, or the QoS string is not valid YAML.
+        """
+        with self._lock:
+            self._ensure_open()
+            old = self._topics.get(info.name)
+            if old is not None:
+                if old[0].type != info.type:
+                    raise BagError(f"{self.file_path}: topic {info.name} already registered "
+                                   f"as {old[0].type}, not {info.type}")
+                return
+            definition = info.definition if info.definition is not None \
+                else m.DEFINITIONS.get(info.type)
+            if definition is None:
+                raise BagError(f"{self.file_path}: no message definition known for type "
+                               f"{info.type} (topic {info.name}); pass TopicInfo(definition=...)")
+            try:
+                qos_list(info.qos)
+            except ValueError as exc:
+                raise BagError(f"{self.file_path}: topic {info.name}: {exc}") from None
+            type_hash = info.type_hash if info.type_hash is not None \
+                else m.TYPE_HASHES.get(info.type, "")
+            info = info._replace(definition=definition, type_hash=type_hash)
+            sid = self._schemas.get(info.type)
+            if sid is None:
+                sid = self._schemas[info.type] = self._w.add_schema(
+                    info.type, "ros2msg", definition.encode())
+            cid = self._w.add_channel(info.name, sid, "cdr", {
+                "offered_qos_profiles": info.qos, "topic_type_hash": type_hash})
+            self._topics[info.name] = (info, cid)
+
+    @property
+    def topics(self) -> list[TopicInfo]:
+        """Registered topics in registration order."""
+        return [t for t, _ in self._topics.values()]
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages written so far per topic."""
+        return {name: self._w.counts[cid] for name, (_, cid) in self._topics.items()}
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def _ensure_open(self) -> None:
+        if self._closed:
+            raise BagError(f"{self.file_path}: bag is closed")
+
+    def _channel(self, topic: str, msgtype: str | None = None) -> int:
+        try:
+            info, cid = self._topics[topic]
+        except KeyError:
+            raise BagError(f"{self.file_path}: topic {topic} is not registered "
+                           f"(call add_topic first)") from None
+        if msgtype is not None and info.type != msgtype:
+            raise BagError(f"{self.file_path}: topic {topic} has type {info.type}, not {msgtype}")
+        return cid
+
+    # ------------------------------------------------------------------ writing
+    def write(self, topic: str, cdr_bytes: bytes, log_time_ns: int,
+              publish_time_ns: int | None = None) -> None:
+        """Write one serialized (CDR) message.
+
+        Parameters
+        ----------
+        topic : str
+            A registered topic.
+        cdr_bytes : bytes
+            The CDR payload including its 4-byte encapsulation header.
+        log_time_ns : int
+            Receive/log time in ns (rosbag2 ``recv_timestamp``), >= 0.
+        publish_time_ns : int, optional
+            Publish time (rosbag2 ``send_timestamp``); defaults to ``log_time_ns``.
+        """
+        if log_time_ns < 0 or (publish_time_ns is not None and publish_time_ns < 0):
+            raise ValueError(f"message times must be >= 0 ns (topic {topic})")
+        with self._lock:
+            self._ensure_open()
+            cid = self._channel(topic)
+            self._w.add_message(cid, int(log_time_ns), int(
+                log_time_ns if publish_time_ns is None else publish_time_ns), bytes(cdr_bytes))
+
+    def write_float64(self, topic: str, value: float, log_time_ns: int) -> None:
+        """Write one ``std_msgs/msg/Float64`` message."""
+        if log_time_ns < 0:
+            raise ValueError(f"message times must be >= 0 ns (topic {topic})")
+        with self._lock:
+            self._ensure_open()
+            cid = self._channel(topic, m.FLOAT64)
+            t = int(log_time_ns)
+            self._w.add_message(cid, t, t, encode_float64(value))
+
+    def write_clock(self, t_ns: int, log_time_ns: int | None = None,
+                    topic: str = "/clock") -> None:
+        """Write one ``rosgraph_msgs/msg/Clock`` message with ``clock = t_ns``.
+
+        The topic is registered with :data:`CLOCK_QOS` on first use.
+        """
+        if t_ns < 0 or (log_time_ns is not None and log_time_ns < 0):
+            raise ValueError("clock and log times must be >= 0 ns")
+        if topic not in self._topics:
+            self.add_topic(TopicInfo.clock(topic))
+        with self._lock:
+            self._ensure_open()
+            cid = self._channel(topic, m.CLOCK)
+            t = int(t_ns if log_time_ns is None else log_time_ns)
+            self._w.add_message(cid, t, t, encode_clock(t_ns))
+
+    def write_float64_series(self, topic: str, t_ns: np.ndarray, values: np.ndarray) -> None:
+        """Write a whole Float64 time series (vectorised), log time = publish time = ``t_ns``."""
+        self.write_float64_table(t_ns, {topic: values})
+
+    def write_float64_table(self, t_ns: np.ndarray, columns: Mapping[str, np.ndarray], *,
+                            clock: bool = False, clock_topic: str = "/clock") -> None:
+        """Write several Float64 series sharing the time base ``t_ns`` (vectorised).
+
+        Messages are interleaved in time order (per time step: the Clock message if
+        ``clock``, then each column in the given order), as a live recording would be.
+
+        Parameters
+        ----------
+        t_ns : array of int
+            Log (= publish) times in ns, shape ``(n,)``.
+        columns : mapping of topic -> array of float, each shape ``(n,)``
+            Registered Float64 topics and their values.
+        clock : bool
+            Also write ``/clock`` with ``clock = t_ns`` at each step (registered on demand).
+        """
+        t = _check_times(t_ns, "t_ns")
+        n = len(t)
+        if clock and clock_topic not in self._topics:
+            self.add_topic(TopicInfo.clock(clock_topic))
+        with self._lock:
+            self._ensure_open()
+            cids, payloads = [], []
+            if clock:
+                cids.append(self._channel(clock_topic, m.CLOCK))
+                payloads.append(m.encode_clock_array(t))
+            for topic, vals in columns.items():
+                v = np.asarray(vals, dtype=np.float64)
+                if v.shape != (n,):
+                    raise ValueError(f"values of {topic} have shape {v.shape}, expected ({n},)")
+                cids.append(self._channel(topic, m.FLOAT64))
+                payloads.append(m.encode_float64_array(v))
+            k = len(cids)
+            if k == 0 or n == 0:
+                return
+            payload = np.stack(payloads, axis=1).reshape(-1)            # time-major
+            channel = np.tile(np.asarray(cids, dtype=np.uint16), n)
+            times = np.repeat(t, k)
+            self._w.add_fixed(channel, times, times, payload)
+
+    def flush(self, fsync: bool = False) -> None:
+        """Write the open chunk to disk (so a killed process loses nothing before it).
+
+        Parameters
+        ----------
+        fsync : bool
+            Also ``os.fsync`` the file (survives power loss, not just process death).
+        """
+        with self._lock:
+            if not self._closed:
+                self._w.flush(fsync)
+
+    # ------------------------------------------------------------------ closing
+    def metadata(self) -> dict:
+        """The metadata.yaml document describing what was written so far (closed chunks
+        and the open one)."""
+        w = self._w
+        start, end = w.time_range() or (0, 0)
+        return build_metadata(
+            file_name=self.file_path.name, start_ns=start, duration_ns=end - start,
+            custom_data=self.custom_data,
+            topics=[{"name": t.name, "type": t.type, "qos": t.qos, "type_hash": t.type_hash,
+                     "count": w.counts[cid]} for t, cid in self._topics.values()])
+
+    def close(self) -> None:
+        """Finish the MCAP file (summary, footer) and write metadata.yaml. Idempotent."""
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            try:
+                doc = self.metadata()
+                self._w.add_metadata("rosbag2", {"serialized_metadata": dump_metadata(
+                    doc["rosbag2_bagfile_information"])})
+                self._w.finish()
+            finally:
+                self._fh.close()
+            write_metadata(self.path, doc)
+
+    def __enter__(self) -> "BagWriter":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        state = "closed" if self._closed else "open"
+        return f"BagWriter({str(self.path)!r}, {len(self._topics)} topics, {state})"
+

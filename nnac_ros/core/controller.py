@@ -1,0 +1,382 @@
+"""The robust adaptive output-feedback controller of the paper, and its reduced modes.
+
+One sample of the controller at step k, given ``y_k`` and ``(yd_k, ..., yd_k^(r))``
+(all equation numbers are the paper's):
+
+1. ``e_k = yd_k - y_k``.
+2. ``uL_k = (N_L/D_L) e`` (13) and ``e~_k = G_ad e = (N_ad/D_ad) e`` (14): discrete
+   filters with direct feed-through (``y = C x + D e``), so both use ``e_k``.
+3. ``u_alpha_k = yd^(r)_k + uL_k - uR_(k-1)``.  ``u_alpha = yd^(r) + uL - uR`` (below
+   (26)) depends on ``uR_k``, which depends on ``zeta_k`` through ``g``: the algebraic
+   loop is broken with the robust term of the previous sample.
+4. ``zeta_k`` from the tapped delay lines of (26):
+   ``[1, y_k, ..., y_(k-n1+1), u_alpha_k, ..., u_alpha_(k-n1+r+1), u_ad_(k-1), ...,
+   u_ad_(k-n1+r+1)]``; for n1 = 4, r = 2 the 8-vector of Section 5.
+5. ``u_ad_k = w_k^T tanh(V_k^T zeta_k)`` (Lemma 1).
+6. ``g_k = (2 + ||V_k||_F + ||w_k||)(1 + ||zeta_k||) + |phi_k|`` (Lemma 3) and
+   ``uR_k = -g_k phi_k sgn(e~_k)`` (39), ``sgn`` replaced by the chosen smoothing
+   (56): ``sgn``, ``sat(e/eps)``, ``tanh(e/eps)`` or ``e/(|e| + delta)``.
+7. ``v_k = yd^(r)_k + uL_k + u_ad_k - uR_k`` (7) and, inverting ``b_hat = c u``,
+   ``u_k = v_k / c``; then clamped to ``[u_min, u_max]``.
+8. Adaptation (47) with the regressors filtered by ``T^-1(s)`` (44), integrated by
+   forward Euler over ``Td``:
+   ``w_(k+1) = w_k + Td gamma_w e~_k psi_f,k``,
+   ``V_(k+1) = V_k + Td gamma_V e~_k Psi_f,k``,
+   ``phi_(k+1) = phi_k + Td gamma_phi |e~_k| (T^-1 g)_k``.
+   ``psi_f,k = C_T X_k + D_T psi_k`` where ``X`` is the state of the discretised
+   ``T^-1`` bank acting elementwise on ``[psi, Psi, g]``.
+
+Modes: ``linear`` (``v = yd^(r) + uL``), ``adaptive`` (adds ``u_ad``, adapts
+``w, V``), ``robust`` (adds ``uR``, adapts ``phi`` too).
+
+Anti-windup: in a step where ``u`` was clamped, the adaptation of ``w``, ``V`` and
+``phi`` is skipped (conditional integration), so the weights do not learn to push
+against a limit the plant never sees.  Invalid input (non-finite or beyond
+``input_bound``) is not absorbed: the step holds the last valid output, and nothing
+(filters, delay lines, weights) advances.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import NamedTuple
+
+import numpy as np
+
+from .lti import DiscreteLTI, ScalarFilter
+from .nn import initial_weights, nn_input_size
+
+MODES = ("linear", "adaptive", "robust", "smc")
+ROBUST_FNS = ("sgn", "sat", "tanh", "frac")
+
+
+class ControlOutput(NamedTuple):
+    """Every signal of one controller step that the paper plots (Figs. 3-10)."""
+
+    u: float
+    u_l: float
+    u_ad: float
+    u_r: float
+    e: float
+    e_tilde: float
+    w_norm: float
+    v_norm: float
+    phi: float
+    saturated: bool = False
+    valid: bool = True
+
+
+DIAG_FIELDS = ("e", "u_l", "u_ad", "u_r", "e_tilde", "w_norm", "v_norm", "phi")
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """Design of the controller; defaults are the paper's Section 5 values."""
+
+    mode: str = "robust"
+    td: float = 0.002
+    c: float = 2.0
+    relative_degree: int = 2
+    nl_num: tuple = (18.0, 16.0, 12.0)
+    nl_den: tuple = (1.0, 7.0, 0.0)
+    nad_num: tuple = (50.0, 300.0, 300.0)
+    nad_den: tuple = (1.0, 30.0, 200.0)
+    t_num: tuple = (0.5, 1.0)
+    hidden: int = 20
+    n1: int = 4
+    gamma_w: float = 0.9
+    gamma_v: float = 0.9
+    gamma_phi: float = 0.1
+    robust_fn: str = "tanh"
+    epsilon: float = 0.9
+    delta: float = 0.5
+    weight_scale: float = 0.1
+    seed: int = 0
+    phi0: float = 0.0
+    smc_alpha: float = 1.0
+    smc_l: float = 40.0
+    u_min: float = -100.0
+    u_max: float = 100.0
+    input_bound: float = 1.0e6
+
+    def validate(self) -> None:
+        """Check every field against the controller node's parameter schema
+        (:mod:`nnac_ros.core.params`), and the cross-field conditions."""
+        from .params import validate_node_params
+        d = {f.name: getattr(self, f.name) for f in fields(self)}
+        validate_node_params("controller_node", d)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "ControllerParams":
+        names = {f.name for f in fields(cls)}
+        kw = {}
+        for k, v in d.items():
+            if k in names:
+                kw[k] = tuple(float(x) for x in v) if isinstance(v, (list, tuple)) else v
+        p = cls(**kw)
+        p.validate()
+        return p
+
+
+def _smooth_sign(fn: str, eps: float, delta: float):
+    """The choice of ``sgn`` in (39) and its smooth approximations (56) and Remark 2."""
+    if fn == "sgn":
+        return lambda e: (e > 0) - (e < 0)
+    if fn == "sat":
+        return lambda e: max(-1.0, min(1.0, e / eps))
+    if fn == "tanh":
+        return lambda e: math.tanh(e / eps)
+    return lambda e: e / (abs(e) + delta)
+
+
+class RobustAdaptiveController:
+    """Stateful runner of the control law above (modes linear, adaptive, robust).
+
+    ``step(y, ref)`` takes the output ``y_k`` and ``ref = (yd_k, ..., yd_k^(r))`` and
+    returns a :class:`ControlOutput`.
+    """
+
+    def __init__(self, params: ControllerParams):
+        params.validate()
+        if params.mode == "smc":
+            raise ValueError("controller: mode 'smc' is the Levant controller; use make_controller()")
+        p = self.p = params
+        self.r = p.relative_degree
+        self.lti_l = DiscreteLTI.from_tf(p.nl_num, p.nl_den, p.td, name="N_L/D_L (13)")
+        self.lti_ad = DiscreteLTI.from_tf(p.nad_num, p.nad_den, p.td, name="N_ad/D_ad (14)")
+        self.lti_tinv = DiscreteLTI.from_tf([1.0], p.t_num, p.td, name="T^-1(s) (44)")
+        self.n_in = nn_input_size(p.n1, self.r)
+        self._sgn = _smooth_sign(p.robust_fn, p.epsilon, p.delta)
+        self._adapt = p.mode in ("adaptive", "robust")
+        self._robust = p.mode == "robust"
+        self.reset()
+
+    def reset(self) -> None:
+        p = self.p
+        m, N = p.hidden, self.n_in
+        self.f_l = ScalarFilter(self.lti_l)
+        self.f_ad = ScalarFilter(self.lti_ad)
+        self.f_g = ScalarFilter(self.lti_tinv)            # T^-1 g of (45)-(47)
+        w0, V0 = initial_weights(N, m, p.weight_scale, p.seed)
+        # Theta = [w^T; V], shape (N+1, m); the regressors R = [psi^T; Psi] of (35) have
+        # the same shape.  With T^-1 of order 1 (T(s) = 0.5 s + 1 in Section 5) the
+        # filter state X and Theta evolve together as one linear map per step,
+        #   [Theta; X]_{k+1} = [[1, k_k], [0, a]] [Theta; X]_k + [0; R_k],
+        # k_k = Td gamma e~_k c_T b_T (47), so (44) and (47) cost one matrix product.
+        # Buffers S (scratch row for s, then Theta) are double-buffered.
+        self._S = [np.zeros((2, N + 2, m)), np.zeros((2, N + 2, m))]
+        self._S[0][0, 1] = w0
+        self._S[0][0, 2:] = V0
+        self._cur = 0
+        self._bind()
+        self.R = np.zeros((N + 1, m))
+        self._Q = np.zeros((2, m))
+        self._sig = np.zeros(m)
+        self._gam = None if p.gamma_w == p.gamma_v else np.vstack(
+            [np.full((1, m), p.gamma_w), np.full((N, m), p.gamma_v)])
+        self.phi = float(p.phi0)
+        self.zeta = [1.0] + [0.0] * (N - 1)
+        T = self.lti_tinv
+        self._fast_t = T.order == 1 and T.D == 0.0 and T.B[0] != 0.0 and self._gam is None
+        if self._fast_t:
+            # scaled state Xh = X / b_T: Xh_{k+1} = a Xh_k + R_k, (T^-1 R)_k = c_T b_T Xh_k
+            self._M = np.array([[1.0, 0.0], [0.0, float(T.A[0, 0])]])
+            self._kgain = p.td * p.gamma_w * float(T.C[0] * T.B[0])
+        else:
+            self.X = np.zeros((T.order, N + 1, m))
+        self.u_r_prev = 0.0
+        self.n_saturated = 0
+        self.n_invalid = 0
+        self.k = 0
+        n1, r = p.n1, self.r
+        self._n_ua = n1 - r
+        self._n_uad = n1 - r - 1
+        self.last = ControlOutput(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, self._wn(), self._vn(), self.phi)
+
+    @staticmethod
+    def _views(S):
+        return (S.reshape(2, -1),  # _Sflat
+                S[0, 0],           # _s: scratch row for s = V^T zeta
+                S[0, 1:],          # theta = [w^T; V]
+                S[0, 1:].reshape(-1),
+                S[0, 1],           # w
+                S[0, 2:],          # V
+                S[0, :2],          # _sw: rows [s; w], adjacent on purpose
+                S[1, 1:])          # X: T^-1 bank state (scaled), same shape as theta
+
+    def _bind(self) -> None:
+        """Point the named views at the current buffer of the double-buffered state."""
+        if not hasattr(self, "_viewsets") or self._viewsets[0][0].base is not self._S[0]:
+            self._viewsets = [self._views(S) for S in self._S]
+        (self._Sflat, self._s, self.theta, self._thflat, self.w, self.V, self._sw,
+         self.X) = self._viewsets[self._cur]
+
+    def _wn(self) -> float:
+        return math.sqrt(float(self.w @ self.w))
+
+    def _vn(self) -> float:
+        return math.sqrt(float(np.einsum("ij,ij->", self.V, self.V)))
+
+    def _inputs_valid(self, y, ref) -> bool:
+        b = self.p.input_bound
+        if not (math.isfinite(y) and abs(y) <= b) or len(ref) < self.r + 1:
+            return False
+        return all(math.isfinite(v) and abs(v) <= b for v in ref)
+
+    def _shift_in(self, y: float, u_alpha: float) -> list:
+        """Tapped delay lines (26): zeta = [1, y_k..y_(k-n1+1), u_alpha_k..., u_ad_(k-1)...]."""
+        z = self.zeta
+        n1, na = self.p.n1, self._n_ua
+        ys = [y] + z[1:n1]
+        uas = [u_alpha] + z[1 + n1:n1 + na]
+        self.zeta = z = [1.0] + ys + uas + z[1 + n1 + na:]
+        return z
+
+    def step(self, y: float, ref) -> ControlOutput:
+        """One sample of the control law (steps 1-8 of the module docstring)."""
+        if not self._inputs_valid(y, ref):
+            self.n_invalid += 1
+            return self.last._replace(valid=False)
+        p = self.p
+        yd_r = ref[self.r]
+        e = ref[0] - y
+        u_l = self.f_l.output(e)
+        e_t = self.f_ad.output(e)
+        u_ad = u_r = w_norm = v_norm = 0.0
+        if self._adapt:
+            zl = self._shift_in(y, yd_r + u_l - self.u_r_prev)   # u_alpha_k with uR_(k-1)
+            z = np.array(zl)
+            w = self.w
+            s = np.dot(z, self.V, out=self._s)
+            sigma = np.tanh(s, out=self._sig)
+            u_ad = float(w @ sigma)                              # Lemma 1
+            w2 = float(w @ w)
+            w_norm = math.sqrt(w2)
+            v_norm = math.sqrt(max(float(self._thflat @ self._thflat) - w2, 0.0))
+            g = (2.0 + v_norm + w_norm) * (1.0 + math.sqrt(sum([x * x for x in zl]))) + abs(self.phi)
+            if self._robust:
+                u_r = -g * self.phi * self._sgn(e_t)             # (39) with (56)
+        v = yd_r + u_l + u_ad - u_r                              # (7)
+        u = v / p.c                                              # b_hat(y, u) = c u inverted
+        sat = False
+        if not math.isfinite(u):  # never pass a non-finite value to the actuator
+            self.n_invalid += 1
+            u, sat = 0.0, True
+        elif u > p.u_max:
+            u, sat = p.u_max, True
+        elif u < p.u_min:
+            u, sat = p.u_min, True
+        if sat:
+            self.n_saturated += 1
+        if self._adapt:
+            self._adapt_step(z, s, sigma, g, e_t, sat)
+            if self._n_uad:
+                n = len(self.zeta)
+                self.zeta[n - self._n_uad:] = [u_ad] + self.zeta[n - self._n_uad:n - 1]
+        self.f_l.update(e)
+        self.f_ad.update(e)
+        self.u_r_prev = u_r
+        self.k += 1
+        out = ControlOutput(u, u_l, u_ad, u_r, e, e_t, w_norm, v_norm, self.phi, sat, True)
+        self.last = out
+        return out
+
+    def _adapt_step(self, z, s, sigma, g, e_t, frozen) -> None:
+        """Regressors (35) through the T^-1 bank (44) and the adaptation laws (47),
+        forward Euler over Td; ``frozen`` (saturated step) skips the weight update."""
+        R = self.R
+        Q = self._Q
+        dsig = 1.0 - sigma * sigma
+        np.multiply(self._sw, dsig, out=Q)                     # [s o sigma'; w o sigma']
+        np.subtract(sigma, Q[0], out=R[0])                     # psi = sigma - sigma' s
+        np.multiply.outer(z, Q[1], out=R[1:])                  # Psi = zeta (w o sigma')^T
+        p = self.p
+        g_f = self.f_g.output(g)
+        self.f_g.update(g)
+        if self._fast_t:
+            M = self._M
+            M[0, 1] = 0.0 if frozen else self._kgain * e_t
+            nxt = 1 - self._cur
+            np.dot(M, self._Sflat, out=self._S[nxt].reshape(2, -1))
+            self._cur = nxt
+            self._bind()
+            self.X += R
+        else:
+            T = self.lti_tinv
+            R_f = T.output(self.X, R)
+            if not frozen:
+                gam = p.gamma_w if self._gam is None else self._gam
+                self.theta += (p.td * e_t) * (gam * R_f)
+            self.X = T.update(self.X, R)
+        if self._robust and not frozen:
+            self.phi += p.td * p.gamma_phi * abs(e_t) * g_f
+
+
+class LevantController:
+    """Levant's output-feedback quasi-continuous 2-sliding-mode controller, the
+    paper's comparison (Section 5, Levant 2005), with the robust exact differentiator
+    (Levant 1998/2003) for ``s_dot``.
+
+    ``s = y - yd``;
+    differentiator ``z0' = -1.5 L^(1/2) |z0 - s|^(1/2) sign(z0 - s) + z1``,
+    ``z1' = -1.1 L sign(z0 - s)``, integrated by forward Euler over ``Td``; its
+    derivative estimate is ``s_dot = z0'`` (it uses ``s_k`` at once).
+    Control ``u = -alpha (s_dot + |s|^(1/2) sign s) / (|s_dot| + |s|^(1/2))``, defined
+    as 0 where ``s = s_dot = 0`` (the 0/0 point; the law is bounded by ``alpha``).
+    ``u`` goes to the plant directly (it is not divided by ``c``).  The diagnostics
+    that do not exist for this law (uL, u_ad, uR, e~, norms, phi) are reported as 0.
+    """
+
+    def __init__(self, params: ControllerParams):
+        params.validate()
+        if params.relative_degree != 2:
+            raise ValueError("controller: mode 'smc' (Levant's 2-sliding-mode law) needs relative_degree = 2, "
+                             f"got {params.relative_degree}")
+        self.p = params
+        self.reset()
+
+    def reset(self) -> None:
+        self.z0 = 0.0
+        self.z1 = 0.0
+        self.n_saturated = 0
+        self.n_invalid = 0
+        self.k = 0
+        self.last = ControlOutput(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+    _inputs_valid = RobustAdaptiveController._inputs_valid
+
+    @property
+    def r(self) -> int:
+        return self.p.relative_degree
+
+    def step(self, y: float, ref) -> ControlOutput:
+        if not self._inputs_valid(y, ref):
+            self.n_invalid += 1
+            return self.last._replace(valid=False)
+        p = self.p
+        s = y - ref[0]
+        d = self.z0 - s
+        sq_l = math.sqrt(p.smc_l)
+        sgn_d = (d > 0) - (d < 0)
+        s_dot = -1.5 * sq_l * math.sqrt(abs(d)) * sgn_d + self.z1
+        self.z0 += p.td * s_dot
+        self.z1 += p.td * (-1.1 * p.smc_l * sgn_d)
+        rs = math.sqrt(abs(s))
+        den = abs(s_dot) + rs
+        u = 0.0 if den == 0.0 else -p.smc_alpha * (s_dot + rs * ((s > 0) - (s < 0))) / den
+        sat = False
+        if u > p.u_max:
+            u, sat = p.u_max, True
+        elif u < p.u_min:
+            u, sat = p.u_min, True
+        self.n_saturated += sat
+        self.k += 1
+        out = ControlOutput(u, 0.0, 0.0, 0.0, -s, 0.0, 0.0, 0.0, 0.0, sat, True)
+        self.last = out
+        return out
+
+
+def make_controller(params: ControllerParams):
+    """The controller of ``params.mode``."""
+    params.validate()
+    return LevantController(params) if params.mode == "smc" else RobustAdaptiveController(params)

@@ -1,0 +1,113 @@
+"""Performance metrics, defined once and used by the simulator, the bag analysis,
+the reproduction and the Monte Carlo runs alike.
+
+With ``e = yd - y`` sampled at ``Td``:
+
+* ``iae = sum |e| Td``, ``ise = sum e^2 Td``, ``itae = sum t |e| Td``;
+* ``rms_e_last5`` and ``max_abs_e_last5``: over the last 5 s of the run (``t >= t_end - 5``);
+* ``overshoot_pct``: ``100 max(0, max(y) - yd_end) / |yd_end|`` (step-like references);
+* ``settling_time_2pct``: the first time after which ``|y - yd_end| <= 0.02 |yd_end|``
+  for the rest of the run (``None`` if never, or if ``yd_end`` is 0);
+* ``tv_u = sum |u_k - u_(k-1)|`` over the run and ``tv_u_after5`` over ``t >= 5 s``;
+* ``int_u2 = sum u^2 Td``, ``max_abs_u``;
+* final and maximal ``w_norm``, ``v_norm``, ``phi``;
+* ``diverged`` and ``diverged_at`` [s].
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+LAST_WINDOW_S = 5.0
+TV_AFTER_S = 5.0
+
+
+def _f(x) -> float | None:
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def compute_metrics(t, y, yd, u, td: float, *, w_norm=None, v_norm=None, phi=None,
+                    diverged_at: float | None = None, duration: float | None = None) -> dict:
+    """Metrics of one run; arrays are samples at ``t = k Td``.
+
+    ``duration`` is the planned run length: a run that diverged early is marked, and its
+    windowed metrics are over what exists.
+    """
+    t = np.asarray(t, float)
+    y = np.asarray(y, float)
+    yd = np.asarray(yd, float)
+    u = np.asarray(u, float)
+    n = t.size
+    out: dict = {"samples": int(n), "td": td,
+                 "duration": float(duration) if duration is not None else (float(t[-1] + td) if n else 0.0),
+                 "diverged": diverged_at is not None,
+                 "diverged_at": diverged_at}
+    if n == 0:
+        return out
+    e = yd - y
+    ae = np.abs(e)
+    out["iae"] = _f(ae.sum() * td)
+    out["ise"] = _f((e * e).sum() * td)
+    out["itae"] = _f((t * ae).sum() * td)
+    t_end = t[-1] + td
+    last = t >= t_end - LAST_WINDOW_S - 1e-9
+    out["rms_e_last5"] = _f(np.sqrt(np.mean(e[last] ** 2)))
+    out["max_abs_e_last5"] = _f(ae[last].max())
+    yd_end = yd[-1]
+    if abs(yd_end) > 1e-9:
+        out["overshoot_pct"] = _f(100.0 * max(0.0, (y.max() - yd_end) / abs(yd_end)))
+        outside = np.abs(y - yd_end) > 0.02 * abs(yd_end)
+        if not outside[-1]:
+            idx = np.flatnonzero(outside)
+            out["settling_time_2pct"] = _f(t[idx[-1] + 1]) if idx.size else _f(t[0])
+        else:
+            out["settling_time_2pct"] = None
+    else:
+        out["overshoot_pct"] = None
+        out["settling_time_2pct"] = None
+    du = np.abs(np.diff(u))
+    out["tv_u"] = _f(du.sum())
+    out["tv_u_after5"] = _f(du[t[1:] >= TV_AFTER_S - 1e-9].sum())
+    out["int_u2"] = _f((u * u).sum() * td)
+    out["max_abs_u"] = _f(np.abs(u).max())
+    for name, arr in (("w_norm", w_norm), ("v_norm", v_norm), ("phi", phi)):
+        if arr is not None and len(arr):
+            a = np.asarray(arr, float)
+            out[f"{name}_final"] = _f(a[-1])
+            out[f"{name}_max"] = _f(np.abs(a).max())
+    return out
+
+
+METRIC_LABELS = {
+    "iae": "IAE", "ise": "ISE", "itae": "ITAE", "rms_e_last5": "RMS(e) last 5 s",
+    "max_abs_e_last5": "max|e| last 5 s", "overshoot_pct": "overshoot [%]",
+    "settling_time_2pct": "2% settling [s]", "tv_u": "TV(u)", "tv_u_after5": "TV(u) t>5 s",
+    "int_u2": "int u^2", "max_abs_u": "max|u|", "w_norm_final": "||w|| final", "w_norm_max": "||w|| max",
+    "v_norm_final": "||V||F final", "v_norm_max": "||V||F max", "phi_final": "phi final", "phi_max": "phi max",
+    "diverged": "diverged", "diverged_at": "diverged at [s]",
+}
+
+
+def format_table(rows: dict[str, dict], keys=None) -> str:
+    """A plain-text table: one column per run (``rows`` maps run name -> metrics)."""
+    keys = keys or [k for k in METRIC_LABELS if any(k in m for m in rows.values())]
+    names = list(rows)
+    w0 = max(len(METRIC_LABELS.get(k, k)) for k in keys) + 2
+    cols = [max(12, len(n) + 2) for n in names]
+
+    def fmt(v):
+        if v is None:
+            return "-"
+        if isinstance(v, bool):
+            return "yes" if v else "no"
+        if isinstance(v, float):
+            return f"{v:.4g}"
+        return str(v)
+
+    lines = ["".ljust(w0) + "".join(n.rjust(c) for n, c in zip(names, cols))]
+    for k in keys:
+        lines.append(METRIC_LABELS.get(k, k).ljust(w0)
+                     + "".join(fmt(rows[n].get(k)).rjust(c) for n, c in zip(names, cols)))
+    return "\n".join(lines)

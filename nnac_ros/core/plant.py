@@ -1,0 +1,247 @@
+"""Plants: the non-affine system of Section 5, behind a small interface that lets
+another SISO plant of known relative degree be added without touching the controller.
+
+A plant is written as python-control writes a system, ``dynamics(x, u) -> dx/dt`` and
+``output(x) -> y``, plus what only a simulated plant knows: ``y_r(x, u)``, the r-th
+derivative of the output, which is ``b(x, u)`` of (3).  The true modelling error of
+(5) is then ``Delta = b_hat(y, u) - b(x, u) = c*u - y^(r)``.
+
+Integration: fixed-step classic RK4 over each sample ``Td`` with ``substeps`` equal
+sub-steps (default 4, i.e. 0.5 ms), the input held constant over the sample (ZOH).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable, ClassVar, Sequence
+
+
+class Plant:
+    """Interface of a SISO plant of known relative degree.
+
+    Subclasses set ``name``, ``n_states``, ``relative_degree`` and implement
+    :meth:`dynamics`, :meth:`output` and :meth:`y_r`.  States are tuples of floats.
+    """
+
+    name: ClassVar[str] = "plant"
+    n_states: int = 0
+    relative_degree: int = 0
+
+    def dynamics(self, x: Sequence[float], u: float) -> tuple:
+        raise NotImplementedError
+
+    def output(self, x: Sequence[float]) -> float:
+        raise NotImplementedError
+
+    def y_r(self, x: Sequence[float], u: float) -> float:
+        """``y^(r) = b(x, u)`` of (3)."""
+        raise NotImplementedError
+
+    def modelling_error(self, x, u: float, c: float) -> float:
+        """True modelling error (5) for the model ``b_hat = c*u``: ``c*u - b(x, u)``."""
+        return c * u - self.y_r(x, u)
+
+    def integrate(self, x: tuple, u: float, h: float, n: int) -> tuple:
+        """``n`` classic RK4 steps of size ``h`` with ``u`` held.  Plants may override
+        this with an unrolled version; the result must be the same RK4."""
+        f = self.dynamics
+        for _ in range(n):
+            x = rk4_step(f, x, u, h)
+        return x
+
+
+@dataclass(frozen=True)
+class PaperPlant(Plant):
+    """The non-affine plant of Section 5.
+
+    ``x1' = x2``,
+    ``x2' = k1 x2 + k2 x1^2 x2 + (k3 x1 x2 + k4 u)^3``,
+    with the unmodelled state (``unmodelled=True``)
+    ``x3' = k5 x1 - k6 x3`` and ``y = x1 + x3``; otherwise ``y = x1``.
+    The paper's coefficients are ``k = (1, 1, 2, 1, 1, 0.8)``.  (The extracted text
+    prints the square of ``2 x1 x2 + u`` in the reduced model, but Assumption 2
+    differentiates a cube: both variants use the cube, see the reading notes.)
+
+    With ``x3``: ``y'' = x2' + x3'' = b2(x, u) + k5 x2 - k6 (k5 x1 - k6 x3)``, still of
+    relative degree 2, so ``y_r`` includes those terms.
+    """
+
+    unmodelled: bool = False
+    k: tuple = (1.0, 1.0, 2.0, 1.0, 1.0, 0.8)
+    name: ClassVar[str] = "paper"
+    relative_degree: int = 2
+
+    def __post_init__(self):
+        if len(self.k) != 6:
+            raise ValueError(f"PaperPlant: k must have 6 coefficients, got {len(self.k)}")
+
+    @property
+    def n_states(self) -> int:  # type: ignore[override]
+        return 3 if self.unmodelled else 2
+
+    def _x2dot(self, x1, x2, u):
+        k1, k2, k3, k4 = self.k[:4]
+        w = k3 * x1 * x2 + k4 * u
+        return k1 * x2 + k2 * x1 * x1 * x2 + w * w * w
+
+    def dynamics(self, x, u):
+        x1, x2 = x[0], x[1]
+        x2d = self._x2dot(x1, x2, u)
+        if self.unmodelled:
+            return (x2, x2d, self.k[4] * x1 - self.k[5] * x[2])
+        return (x2, x2d)
+
+    def output(self, x):
+        return x[0] + x[2] if self.unmodelled else x[0]
+
+    def integrate(self, x, u, h, n):
+        """RK4 as :func:`rk4_step`, unrolled for this plant (about 4x faster)."""
+        k1c, k2c, k3c, k4c, k5c, k6c = self.k
+        x1, x2 = x[0], x[1]
+        x3 = x[2] if self.unmodelled else 0.0
+        hh, h6 = 0.5 * h, h / 6.0
+        ku = k4c * u
+
+        def f2(a, b):
+            w = k3c * a * b + ku
+            return k1c * b + k2c * a * a * b + w * w * w
+
+        for _ in range(n):
+            a1, b1 = x2, f2(x1, x2)
+            a2, b2 = x2 + hh * b1, f2(x1 + hh * a1, x2 + hh * b1)
+            a3, b3 = x2 + hh * b2, f2(x1 + hh * a2, x2 + hh * b2)
+            a4, b4 = x2 + h * b3, f2(x1 + h * a3, x2 + h * b3)
+            if self.unmodelled:
+                c1 = k5c * x1 - k6c * x3
+                c2 = k5c * (x1 + hh * a1) - k6c * (x3 + hh * c1)
+                c3 = k5c * (x1 + hh * a2) - k6c * (x3 + hh * c2)
+                c4 = k5c * (x1 + h * a3) - k6c * (x3 + h * c3)
+                x3 = x3 + h6 * (c1 + 2.0 * c2 + 2.0 * c3 + c4)
+            x1 = x1 + h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+            x2 = x2 + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+        return (x1, x2, x3) if self.unmodelled else (x1, x2)
+
+    def y_r(self, x, u):
+        x1, x2 = x[0], x[1]
+        b = self._x2dot(x1, x2, u)
+        if self.unmodelled:
+            k5, k6 = self.k[4], self.k[5]
+            b += k5 * x2 - k6 * (k5 * x1 - k6 * x[2])
+        return b
+
+
+@dataclass(frozen=True)
+class FirstOrderPlant(Plant):
+    """A non-affine plant of relative degree 1 (the second plant of the project):
+
+    ``x1' = -k1 x1 + k2 sin(x1) + k3 u + k4 u^3 + k5 x2``,
+    ``x2' = -k6 x2 + x1`` (stable internal dynamics), ``y = x1``.
+
+    ``dy/du = k3 + 3 k4 u^2 > 0``, so Assumption 2 holds; ``x2`` is a hidden state the
+    controller does not model.
+    """
+
+    k: tuple = (1.0, 0.5, 1.0, 0.5, 0.3, 2.0)
+    name: ClassVar[str] = "first_order"
+    relative_degree: int = 1
+    n_states: int = 2
+
+    def dynamics(self, x, u):
+        k1, k2, k3, k4, k5, k6 = self.k
+        x1, x2 = x
+        return (-k1 * x1 + k2 * math.sin(x1) + k3 * u + k4 * u * u * u + k5 * x2, -k6 * x2 + x1)
+
+    def output(self, x):
+        return x[0]
+
+    def y_r(self, x, u):
+        return self.dynamics(x, u)[0]
+
+
+PLANTS: dict[str, Callable[..., Plant]] = {
+    "paper": lambda k=None: PaperPlant(False, tuple(k) if k else PaperPlant.k),
+    "paper_unmodelled": lambda k=None: PaperPlant(True, tuple(k) if k else PaperPlant.k),
+    "first_order": lambda k=None: FirstOrderPlant(tuple(k) if k else FirstOrderPlant.k),
+}
+
+
+def make_plant(name: str, k=None) -> Plant:
+    """Build a plant by name (``paper``, ``paper_unmodelled``, ``first_order``);
+    ``k`` overrides its coefficients."""
+    try:
+        factory = PLANTS[name]
+    except KeyError:
+        raise ValueError(f"plant: unknown plant {name!r}; allowed: {', '.join(sorted(PLANTS))}") from None
+    return factory(k)
+
+
+def rk4_step(f, x: tuple, u: float, h: float) -> tuple:
+    """One classic Runge-Kutta 4 step of ``x' = f(x, u)`` with ``u`` held."""
+    k1 = f(x, u)
+    k2 = f(tuple(xi + 0.5 * h * ki for xi, ki in zip(x, k1)), u)
+    k3 = f(tuple(xi + 0.5 * h * ki for xi, ki in zip(x, k2)), u)
+    k4 = f(tuple(xi + h * ki for xi, ki in zip(x, k3)), u)
+    h6 = h / 6.0
+    return tuple(xi + h6 * (a + 2.0 * b + 2.0 * c + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4))
+
+
+@dataclass
+class PlantSim:
+    """Stateful sampled plant: holds ``x_k``, emits ``y_k``, integrates
+    ``x_{k+1} = RK4(x_k, u_k, Td)`` with ``substeps`` RK4 steps.
+
+    ``bound`` is the divergence guard: once any state is non-finite or
+    ``|x_i| > bound``, :attr:`diverged` is set and the plant refuses to step.
+    """
+
+    plant: Plant
+    td: float = 0.002
+    substeps: int = 4
+    bound: float = 1.0e3
+    x0: Sequence[float] | None = None
+    k: int = field(default=0, init=False)
+    x: tuple = field(default=(), init=False)
+
+    def __post_init__(self):
+        if not (self.td > 0 and math.isfinite(self.td)):
+            raise ValueError(f"plant: td must be > 0 s, got {self.td!r}")
+        if not (isinstance(self.substeps, int) and 1 <= self.substeps <= 1000):
+            raise ValueError(f"plant: substeps must be an integer in [1, 1000], got {self.substeps!r}")
+        if not self.bound > 0:
+            raise ValueError(f"plant: divergence bound must be > 0, got {self.bound!r}")
+        self.reset(self.x0)
+
+    def reset(self, x0=None) -> None:
+        n = self.plant.n_states
+        if x0 is None or len(x0) == 0:
+            x0 = (0.0,) * n
+        if len(x0) < n:
+            raise ValueError(f"plant: initial_state needs {n} values for plant {self.plant.name!r}, got {len(x0)}")
+        self.x = tuple(float(v) for v in x0[:n])
+        self.k = 0
+
+    @property
+    def t(self) -> float:
+        return self.k * self.td
+
+    @property
+    def diverged(self) -> bool:
+        return not all(math.isfinite(v) and abs(v) <= self.bound for v in self.x)
+
+    def output(self) -> float:
+        return self.plant.output(self.x)
+
+    def modelling_error(self, u: float, c: float) -> float:
+        return self.plant.modelling_error(self.x, u, c)
+
+    def step(self, u: float) -> None:
+        """Integrate over one sample with ``u`` held: ``x_{k+1} = RK4(x_k, u, Td)``."""
+        if not math.isfinite(u):
+            raise ValueError(f"plant: input u must be finite, got {u!r}")
+        x = self.x
+        try:
+            x = self.plant.integrate(x, u, self.td / self.substeps, self.substeps)
+        except (OverflowError, ValueError):  # e.g. sin(inf): the state left every bound
+            x = (math.nan,) * len(x)
+        self.x = x
+        self.k += 1

@@ -1,0 +1,126 @@
+"""Scenarios: ROS 2 parameter files (``node_name: {ros__parameters: {...}}``) that the
+nodes read with ``--params-file`` and the offline simulator reads here, so that the
+two can never disagree.  Parameters under ``/**`` apply to every node.
+"""
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import yaml
+
+from .params import NODE_SPECS, validate_node_params
+
+NODES = ("plant_node", "reference_node", "controller_node")
+WILDCARD = "/**"
+
+
+def scenario_dir() -> Path:
+    return Path(str(resources.files("nnac_ros") / "scenarios"))
+
+
+def list_scenarios() -> list[str]:
+    return sorted(p.stem for p in scenario_dir().glob("*.yaml"))
+
+
+def resolve_scenario(name_or_path: str) -> Path:
+    """A packaged scenario name (``robust``) or a path to a YAML file."""
+    p = Path(name_or_path)
+    if p.suffix in (".yaml", ".yml") and p.exists():
+        return p
+    cand = scenario_dir() / f"{name_or_path}.yaml"
+    if cand.exists():
+        return cand
+    raise ValueError(f"scenario {name_or_path!r}: no such file, nor a packaged scenario; "
+                     f"packaged: {', '.join(list_scenarios())}")
+
+
+@dataclass
+class Scenario:
+    """The merged, validated parameters of every node of one experiment."""
+
+    name: str
+    path: Path | None
+    raw: dict                      # the YAML document as read (after overrides)
+
+    @classmethod
+    def load(cls, name_or_path: str, overrides=()) -> "Scenario":
+        path = resolve_scenario(name_or_path)
+        with open(path) as f:
+            doc = yaml.safe_load(f) or {}
+        if not isinstance(doc, dict):
+            raise ValueError(f"scenario {path}: expected a mapping of node names")
+        sc = cls(path.stem, path, doc)
+        for ov in overrides:
+            sc.set(ov)
+        sc.params()  # validate now, with a clear message
+        return sc
+
+    def _section(self, node: str) -> dict:
+        sec = self.raw.get(node) or {}
+        if not isinstance(sec, dict) or ("ros__parameters" not in sec and sec):
+            raise ValueError(f"scenario {self.name}: section {node!r} needs a 'ros__parameters' mapping")
+        return dict(sec.get("ros__parameters") or {})
+
+    def node_params(self, node: str) -> dict:
+        """Validated parameters of ``node``: schema defaults, then ``/**``, then its own section."""
+        if node not in NODE_SPECS:
+            raise ValueError(f"unknown node {node!r}; nodes: {', '.join(NODES)}")
+        shared = {k: v for k, v in self._section(WILDCARD).items() if k in NODE_SPECS[node]}
+        return validate_node_params(node, {**shared, **self._section(node)})
+
+    def params(self) -> dict[str, dict]:
+        for key in self.raw:
+            if key != WILDCARD and key not in NODES and key != "recorder_node":
+                raise ValueError(f"scenario {self.name}: unknown section {key!r}; allowed: {WILDCARD}, "
+                                 f"{', '.join(NODES)}")
+        return {n: self.node_params(n) for n in NODES}
+
+    def set(self, assignment: str) -> None:
+        """Apply ``node.param=value`` (``value`` parsed as YAML); ``node`` may be
+        ``all`` or ``**`` for the shared section."""
+        if "=" not in assignment or "." not in assignment.split("=", 1)[0]:
+            raise ValueError(f"--set {assignment!r}: expected node.param=value, e.g. controller_node.gamma_w=0.5")
+        lhs, rhs = assignment.split("=", 1)
+        node, param = lhs.rsplit(".", 1)
+        node = WILDCARD if node in ("all", "**", WILDCARD) else node
+        if node != WILDCARD and node not in NODES:
+            raise ValueError(f"--set {assignment!r}: unknown node {node!r}; allowed: all, {', '.join(NODES)}")
+        known = set().union(*NODE_SPECS.values()) if node == WILDCARD else set(NODE_SPECS[node])
+        if param not in known:
+            raise ValueError(f"--set {assignment!r}: unknown parameter {param!r} for {node}")
+        value = yaml.safe_load(rhs)
+        self.raw = copy.deepcopy(self.raw)
+        self.raw.setdefault(node, {}).setdefault("ros__parameters", {})[param] = value
+
+    def to_yaml(self) -> str:
+        return yaml.safe_dump(self.raw, sort_keys=False)
+
+    def write(self, path: Path) -> Path:
+        """Write the (overridden) scenario as a parameters file for ``--params-file``.
+
+        Integers given where a node expects a double are written as floats, since ROS
+        parameter types are strict."""
+        doc = {}
+        for node, sec in self.raw.items():
+            vals = dict((sec or {}).get("ros__parameters") or {})
+            for k, v in vals.items():
+                spec = None
+                for n in (NODES if node == WILDCARD else (node,)):
+                    spec = NODE_SPECS.get(n, {}).get(k) or spec
+                if spec is not None:
+                    vals[k] = _ros_typed(spec.kind, v)
+            doc[node] = {"ros__parameters": vals}
+        path = Path(path)
+        path.write_text(yaml.safe_dump(doc, sort_keys=False))
+        return path
+
+
+def _ros_typed(kind: str, v):
+    if kind == "double" and isinstance(v, int) and not isinstance(v, bool):
+        return float(v)
+    if kind == "double_array" and isinstance(v, (list, tuple)):
+        return [float(x) for x in v]
+    return v

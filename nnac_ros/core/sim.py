@@ -1,0 +1,133 @@
+"""The offline simulator, with exactly the discrete-time semantics of the node network.
+
+At step ``k`` (``t_k = k Td``):
+
+1. the plant holds ``x_k`` and emits ``y_k = h(x_k)``;
+2. the reference emits ``r_k = (yd_k, ..., yd_k^(r))``;
+3. the controller computes ``u_k`` from ``y_k`` and ``r_k``;
+4. the plant reports ``Delta_k = c u_k - b(x_k, u_k)`` and integrates
+   ``x_(k+1) = RK4(x_k, u_k, Td)``.
+
+A run has ``K = round(duration / Td)`` steps (k = 0 .. K-1).  The divergence guard is
+checked on ``x_k`` before it is emitted: a run that diverges at step k records steps
+0 .. k-1 and reports ``diverged_at = t_k``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import topics as T
+from .controller import DIAG_FIELDS, ControllerParams, make_controller
+from .metrics import compute_metrics
+from .plant import PlantSim, make_plant
+from .reference import Reference, ReferenceParams
+from .scenario import Scenario
+
+
+def steps_for(duration: float, td: float) -> int:
+    return int(round(duration / td))
+
+
+def build_plant(p: dict) -> PlantSim:
+    """A :class:`PlantSim` from validated ``plant_node`` parameters."""
+    plant = make_plant(p["plant"], p["coefficients"] or None)
+    if plant.relative_degree != p["relative_degree"]:
+        raise ValueError(f"plant_node: plant {p['plant']!r} has relative degree {plant.relative_degree}, "
+                         f"but relative_degree = {p['relative_degree']}")
+    return PlantSim(plant, td=p["td"], substeps=p["substeps"], bound=p["divergence_bound"],
+                    x0=p["initial_state"])
+
+
+def build_reference(p: dict) -> Reference:
+    return Reference(ReferenceParams(
+        signal=p["signal"], amplitude=p["amplitude"], start_time=p["start_time"], frequency=p["frequency"],
+        offset=p["offset"], filter_num=tuple(p["filter_num"]), filter_den=tuple(p["filter_den"]),
+        relative_degree=p["relative_degree"], td=p["td"]))
+
+
+def build_controller(p: dict):
+    return make_controller(ControllerParams.from_dict(p))
+
+
+@dataclass
+class SimResult:
+    """Samples of one run, one array per signal, at ``t = k Td``."""
+
+    scenario: str
+    td: float
+    duration: float
+    r: int
+    n_states: int
+    t: np.ndarray
+    y: np.ndarray
+    ref: np.ndarray          # (K, r+1): yd, yd', ..., yd^(r)
+    u: np.ndarray
+    diag: dict               # name -> array, DIAG_FIELDS of the controller
+    x: np.ndarray            # (K, n) plant state x_k
+    delta: np.ndarray
+    diverged_at: float | None = None
+    n_saturated: int = 0
+    n_invalid: int = 0
+    metrics: dict = field(default_factory=dict)
+
+    @property
+    def steps(self) -> int:
+        return self.t.size
+
+    def series(self) -> dict[str, np.ndarray]:
+        """Values per topic, as the node network publishes them (for ``nnac sim --bag``)."""
+        s = {T.Y: self.y, T.U: self.u, T.PLANT_DELTA: self.delta}
+        for i, name in enumerate(T.reference_topics(self.r)):
+            s[name] = self.ref[:, i]
+        for i, name in enumerate(T.plant_state_topics(self.n_states)):
+            s[name] = self.x[:, i]
+        for name in DIAG_FIELDS:
+            s[T.CONTROLLER_DIAG_FMT.format(name)] = self.diag[name]
+        return s
+
+
+def simulate(scenario: Scenario, duration: float | None = None) -> SimResult:
+    """Run a scenario offline.  ``duration`` overrides the scenario's."""
+    params = scenario.params()
+    pp, rp, cp = params["plant_node"], params["reference_node"], params["controller_node"]
+    td = pp["td"]
+    for node, p in (("reference_node", rp), ("controller_node", cp)):
+        for k in ("td", "relative_degree", "c"):
+            if k in p and p[k] != pp[k]:
+                raise ValueError(f"scenario {scenario.name}: {node}.{k} = {p[k]} differs from plant_node.{k} = {pp[k]}")
+    duration = pp["duration"] if duration is None else float(duration)
+    if not (duration > 0 and math.isfinite(duration)):
+        raise ValueError(f"duration must be > 0 s for the offline simulator, got {duration}")
+    plant, ref, ctrl = build_plant(pp), build_reference(rp), build_controller(cp)
+    c = pp["c"]
+    r = pp["relative_degree"]
+    K = steps_for(duration, td)
+    n = plant.plant.n_states
+    rows = []                      # (y, u, delta, *ref, *x, *diag) per step: lists are cheaper than
+    append = rows.append           # per-element numpy writes in this loop
+    diverged_at = None
+    for k in range(K):
+        if plant.diverged:
+            diverged_at = k * td
+            break
+        y = plant.output()
+        rk = ref.output()
+        out = ctrl.step(y, rk)
+        u = out.u
+        append((y, u, plant.modelling_error(u, c)) + rk + plant.x + out[1:9])
+        plant.step(u)
+        ref.step()
+    a = np.array(rows, dtype=float).reshape(len(rows), 3 + (r + 1) + n + len(DIAG_FIELDS))
+    i_ref, i_x, i_d = 3, 3 + r + 1, 3 + r + 1 + n
+    res = SimResult(scenario.name, td, duration, r, n, np.arange(len(rows)) * td, a[:, 0].copy(),
+                    a[:, i_ref:i_x].copy(), a[:, 1].copy(),
+                    {name: a[:, i_d + i].copy() for i, name in enumerate(DIAG_FIELDS)}, a[:, i_x:i_d].copy(),
+                    a[:, 2].copy(), diverged_at, ctrl.n_saturated, ctrl.n_invalid)
+    res.metrics = compute_metrics(res.t, res.y, res.ref[:, 0], res.u, td,
+                                  w_norm=res.diag["w_norm"], v_norm=res.diag["v_norm"], phi=res.diag["phi"],
+                                  diverged_at=diverged_at, duration=duration)
+    res.metrics["n_saturated"] = ctrl.n_saturated
+    return res

@@ -1,0 +1,41 @@
+"""Topic names and message types of the nnac_ros network: the single source of truth.
+
+The offline simulator, the nodes, the recorder and the bag tools all take their
+topic names from here, so a bag written by ``nnac sim --bag`` and one recorded from
+the node network carry the same topics.
+"""
+from __future__ import annotations
+
+FLOAT64 = "std_msgs/msg/Float64"
+CLOCK = "rosgraph_msgs/msg/Clock"
+
+CLOCK_TOPIC = "/clock"
+
+# plant_node
+Y = "/y"                       # measured output y_k
+PLANT_DELTA = "/plant/delta"   # true modelling error Delta_k = c*u_k - b(x_k, u_k), eq. (5)
+PLANT_STATE_FMT = "/plant/x{}"  # /plant/x1, /plant/x2, ...
+
+# reference_node: yd and its derivatives, /yd, /yd_d1, ..., /yd_d{r}
+YD = "/yd"
+YD_DERIV_FMT = "/yd_d{}"
+
+# controller_node
+U = "/u"
+CONTROLLER_DIAG = (
+    "e", "u_l", "u_ad", "u_r", "e_tilde", "w_norm", "v_norm", "phi",
+)
+CONTROLLER_DIAG_FMT = "/controller/{}"
+
+
+def reference_topics(r: int) -> list[str]:
+    """The reference topics for relative degree ``r``: yd, yd', ..., yd^(r)."""
+    return [YD] + [YD_DERIV_FMT.format(i) for i in range(1, r + 1)]
+
+
+def plant_state_topics(n: int) -> list[str]:
+    return [PLANT_STATE_FMT.format(i) for i in range(1, n + 1)]
+
+
+def controller_diag_topics() -> list[str]:
+    return [CONTROLLER_DIAG_FMT.format(name) for name in CONTROLLER_DIAG]
