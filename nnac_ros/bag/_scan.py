@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import zstandard
 
-from ._mcap import (MAGIC, OP_CHANNEL, OP_CHUNK, OP_DATA_END, OP_FOOTER, OP_HEADER,
+from ._mcap import (MAGIC, MESSAGE_PREFIX, OP_CHANNEL, OP_CHUNK, OP_DATA_END, OP_FOOTER, OP_HEADER,
                     OP_MESSAGE, OP_SCHEMA, BagError, ChannelRec, MessageBlock, SchemaRec,
                     _Cursor, decompress, message_offsets, parse_channel, parse_chunk_head,
                     parse_schema, walk)
@@ -52,6 +52,8 @@ class Scan:
     stop_offset: int = 0
     stop_reason: str | None = None           # None: data section complete
     partial_chunk_messages: int | None = None
+    partial_chunk_exact: bool = False
+    chunks_only_messages: bool = True        # no Schema/Channel/... records inside chunks
 
     @property
     def whole(self) -> bool:
@@ -84,26 +86,38 @@ def read_bytes(path: Path) -> bytes:
         raise BagError(f"{path}: cannot read: {exc.strerror or exc}") from None
 
 
-def _partial_count(buf: bytes, rec: int, end: int) -> int | None:
-    """Complete Message records in the decompressible prefix of a truncated chunk."""
+def _partial_chunk(s: Scan, buf: bytes, rec: int, end: int) -> None:
+    """Count the messages of the truncated chunk at ``rec`` as well as possible.
+
+    Exact when every Message record seen so far has one size ``L`` and chunks hold only
+    Message records (as this library writes them): the chunk header's uncompressed
+    size divided by ``L``. Otherwise the whole Message records found in the part of the
+    chunk that still decompresses (a lower bound).
+    """
     try:
         c = _Cursor(buf, rec + 9, end)
-        c.take(28)
+        _, _, size, _ = struct.unpack("<QQQI", c.take(28))
+    except (ValueError, struct.error):
+        return
+    sizes = {int(x) for b in s.blocks for x in np.unique(b.length)}
+    if s.chunks_only_messages and len(sizes) == 1:
+        rec_size = sizes.pop() + MESSAGE_PREFIX
+        if size % rec_size == 0:
+            s.partial_chunk_messages, s.partial_chunk_exact = size // rec_size, True
+            return
+    try:
         compression = c.string()
         c.take(8)
         data = buf[c.pos:end]
-    except (ValueError, UnicodeDecodeError, struct.error):
-        return None
-    try:
         if compression == "zstd":
             raw = zstandard.ZstdDecompressor().decompressobj().decompress(data)
         elif compression == "":
             raw = data
         else:
-            return None
-    except zstandard.ZstdError:
-        return None
-    return sum(1 for op, _, _ in walk(raw, 0, len(raw)) if op == OP_MESSAGE)
+            return
+    except (ValueError, UnicodeDecodeError, struct.error, zstandard.ZstdError):
+        return
+    s.partial_chunk_messages = sum(1 for op, _, _ in walk(raw, 0, len(raw)) if op == OP_MESSAGE)
 
 
 def scan(path: Path, buf: bytes | None = None) -> Scan:
@@ -151,6 +165,7 @@ def scan(path: Path, buf: bytes | None = None) -> Scan:
                 if h.crc and zlib.crc32(raw) != h.crc:
                     raise ValueError("chunk CRC mismatch")
                 offs, other = message_offsets(raw, f"{where} chunk at {rec}")
+                s.chunks_only_messages &= not other
                 for iop, a, b in other:
                     if iop == OP_SCHEMA:
                         r = parse_schema(raw[a + 9:b])
@@ -191,5 +206,5 @@ def scan(path: Path, buf: bytes | None = None) -> Scan:
         s.stop_reason = (f"truncated at byte {len(buf)}: record 0x{op:02x} at byte {pos} "
                          f"declares {n} bytes, {len(buf) - pos - 9} present (no DataEnd)")
         if op == OP_CHUNK:
-            s.partial_chunk_messages = _partial_count(buf, pos, len(buf))
+            _partial_chunk(s, buf, pos, len(buf))
     return s

@@ -72,6 +72,24 @@ def encode_clock_array(t_ns: np.ndarray) -> np.ndarray:
     return out.view("V12")
 
 
+def _rows(u8: np.ndarray, payload_offsets: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(u8[payload_offsets[:, None] + np.arange(12)])
+
+
+def _valid_rows(rows: np.ndarray, msgtype: str) -> np.ndarray:
+    ok = (rows[:, 0] == 0) & (rows[:, 1] <= 1)       # CDR_BE (00 00) or CDR_LE (00 01)
+    if msgtype == CLOCK:
+        le = rows[:, 8:12].copy().view("<u4").reshape(-1)
+        be = rows[:, 8:12].copy().view(">u4").reshape(-1)
+        ok &= np.where(rows[:, 1] == 1, le, be) < 1_000_000_000
+    return ok
+
+
+def fixed_valid(u8: np.ndarray, payload_offsets: np.ndarray, msgtype: str) -> np.ndarray:
+    """Per message: is the 12-byte Float64 / Clock payload at each offset well formed?"""
+    return _valid_rows(_rows(u8, payload_offsets), msgtype)
+
+
 def decode_fixed(u8: np.ndarray, payload_offsets: np.ndarray, msgtype: str) -> np.ndarray:
     """Decode 12-byte Float64 or Clock payloads starting at ``payload_offsets`` in ``u8``.
 
@@ -83,22 +101,22 @@ def decode_fixed(u8: np.ndarray, payload_offsets: np.ndarray, msgtype: str) -> n
     ValueError
         If an encapsulation header is not plain CDR (LE/BE), or a Clock nanosec >= 1e9.
     """
-    rows = np.ascontiguousarray(u8[payload_offsets[:, None] + np.arange(12)])
+    rows = _rows(u8, payload_offsets)
+    if not _valid_rows(rows, msgtype).all():
+        raise ValueError("payload is not plain CDR (encapsulation header not 00 00 / 00 01)"
+                         + (" or Clock nanosec >= 1e9" if msgtype == CLOCK else ""))
     big = rows[:, 1] == 0
-    if (rows[:, 0] != 0).any() or (rows[:, 1] > 1).any():
-        raise ValueError("payload is not plain CDR (encapsulation header not 00 00 / 00 01)")
     body = rows[:, 4:]
     if big.any():
         body = body.copy()
-        body[big] = body[big].reshape(-1, *((8,) if msgtype == FLOAT64 else (2, 4)))[
-            ..., ::-1].reshape(-1, 8)
+        width = 8 if msgtype == FLOAT64 else 4
+        body[big] = body[big].reshape(len(np.flatnonzero(big)), -1, width)[..., ::-1] \
+            .reshape(-1, 8)
     body = np.ascontiguousarray(body)
     if msgtype == FLOAT64:
         return body.view("<f8").reshape(-1)
     sec = body[:, :4].copy().view("<i4").reshape(-1).astype(np.float64)
     nsec = body[:, 4:].copy().view("<u4").reshape(-1)
-    if (nsec >= 1_000_000_000).any():
-        raise ValueError("Clock nanosec >= 1e9")
     return sec + nsec * 1e-9
 
 

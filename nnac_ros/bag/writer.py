@@ -196,8 +196,10 @@ class BagWriter:
             info = info._replace(definition=definition, type_hash=type_hash)
             sid = self._schemas.get(info.type)
             if sid is None:
+                encoding = "ros2idl" if definition.startswith("=" * 80 + "\nIDL: ") \
+                    else "ros2msg"
                 sid = self._schemas[info.type] = self._w.add_schema(
-                    info.type, "ros2msg", definition.encode())
+                    info.type, encoding, definition.encode())
             cid = self._w.add_channel(info.name, sid, "cdr", {
                 "offered_qos_profiles": info.qos, "topic_type_hash": type_hash})
             self._topics[info.name] = (info, cid)

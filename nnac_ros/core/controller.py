@@ -286,6 +286,8 @@ class RobustAdaptiveController:
         forward Euler over Td; ``frozen`` (saturated step) skips the weight update."""
         R = self.R
         Q = self._Q
+        if s is not self._s:       # callers other than step() (tests) pass their own s
+            self._s[:] = s
         dsig = 1.0 - sigma * sigma
         np.multiply(self._sw, dsig, out=Q)                     # [s o sigma'; w o sigma']
         np.subtract(sigma, Q[0], out=R[0])                     # psi = sigma - sigma' s
@@ -320,7 +322,7 @@ class LevantController:
     ``s = y - yd``;
     differentiator ``z0' = -1.5 L^(1/2) |z0 - s|^(1/2) sign(z0 - s) + z1``,
     ``z1' = -1.1 L sign(z0 - s)``, integrated by forward Euler over ``Td``; its
-    derivative estimate is ``s_dot = z0'`` (it uses ``s_k`` at once).
+    derivative estimate is ``s_dot = z1`` (Levant 2003: z_i estimates s^(i); z0' chatters more).
     Control ``u = -alpha (s_dot + |s|^(1/2) sign s) / (|s_dot| + |s|^(1/2))``, defined
     as 0 where ``s = s_dot = 0`` (the 0/0 point; the law is bounded by ``alpha``).
     ``u`` goes to the plant directly (it is not divided by ``c``).  The diagnostics
@@ -358,8 +360,8 @@ class LevantController:
         d = self.z0 - s
         sq_l = math.sqrt(p.smc_l)
         sgn_d = (d > 0) - (d < 0)
-        s_dot = -1.5 * sq_l * math.sqrt(abs(d)) * sgn_d + self.z1
-        self.z0 += p.td * s_dot
+        s_dot = self.z1                   # z1 estimates s' (Levant 2003); z0' chatters more
+        self.z0 += p.td * (-1.5 * sq_l * math.sqrt(abs(d)) * sgn_d + self.z1)
         self.z1 += p.td * (-1.1 * p.smc_l * sgn_d)
         rs = math.sqrt(abs(s))
         den = abs(s_dot) + rs

@@ -1,0 +1,93 @@
+"""The ``nnac`` command line: one entry point, one subcommand per job.
+
+Subcommands import what they need lazily, so ``nnac sim`` never loads rclpy.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def _add_scenario_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenario", default="robust",
+                   help="packaged scenario name (see `nnac scenarios`) or path to a parameters YAML")
+    p.add_argument("--duration", type=float, default=None, help="run length [s] (default: the scenario's)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="NODE.PARAM=VALUE",
+                   help="override a parameter, e.g. controller_node.gamma_w=0.5 (repeatable; node 'all' "
+                        "for shared ones)")
+
+
+def cmd_scenarios(args) -> int:
+    from .core.scenario import list_scenarios, resolve_scenario
+    for name in list_scenarios():
+        first = resolve_scenario(name).read_text().splitlines()[0].lstrip("# ")
+        print(f"{name:22s} {first}")
+    return 0
+
+
+def cmd_sim(args) -> int:
+    from .core import Scenario, simulate
+    from .core.metrics import format_table
+    sc = Scenario.load(args.scenario, args.overrides)
+    res = simulate(sc, args.duration)
+    if args.bag:
+        from .bag.sim_bag import write_sim_bag
+        write_sim_bag(args.bag, res)
+    m = dict(res.metrics, scenario=sc.name, steps=res.steps)
+    if args.json:
+        print(json.dumps(m, indent=2))
+    else:
+        print(f"scenario {sc.name}: {res.steps} steps of {res.td * 1e3:g} ms"
+              + (f", DIVERGED at t = {res.diverged_at:.3f} s" if res.diverged_at is not None else ""))
+        print(format_table({sc.name: m}))
+        if args.bag:
+            print(f"bag written: {args.bag}")
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from .bench import run_bench
+    return run_bench(args)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="nnac", description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+
+    p = sub.add_parser("scenarios", help="list the packaged scenarios")
+    p.set_defaults(func=cmd_scenarios)
+
+    p = sub.add_parser("sim", help="run a scenario in the offline simulator and print its metrics")
+    _add_scenario_args(p)
+    p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    p.add_argument("--bag", default=None, metavar="DIR", help="also write the run as a rosbag2 MCAP bag")
+    p.set_defaults(func=cmd_sim)
+
+    p = sub.add_parser("bench", help="benchmarks that print figures")
+    p.add_argument("--steps", type=int, default=10000, help="controller steps to time")
+    p.add_argument("--quick", action="store_true", help="skip the ROS benchmarks")
+    p.set_defaults(func=cmd_bench)
+
+    for register in _EXTRA:
+        register(sub)
+    return ap
+
+
+_EXTRA: list = []   # further subcommands register here (launch, bag tools, ...)
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, FileNotFoundError, FileExistsError, PermissionError) as exc:
+        print(f"nnac {args.cmd}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

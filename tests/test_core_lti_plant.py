@@ -1,0 +1,148 @@
+"""LTI blocks against scipy, RK4 order, reference derivatives."""
+import math
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from nnac_ros.core.lti import DiscreteLTI, ScalarFilter
+from nnac_ros.core.plant import PaperPlant, PlantSim, Plant, rk4_step
+from nnac_ros.core.reference import Reference, ReferenceParams
+
+TD = 0.002
+PAPER_TFS = [
+    ([18.0, 16.0, 12.0], [1.0, 7.0, 0.0]),          # N_L/D_L, biproper, integrator
+    ([50.0, 300.0, 300.0], [1.0, 30.0, 200.0]),     # N_ad/D_ad, biproper
+    ([1.0], [0.5, 1.0]),                             # T^-1, strictly proper
+    ([2.0], [1.0, 1.6, 2.0]),                        # reference pre-filter
+]
+
+
+@pytest.mark.parametrize("num,den", PAPER_TFS)
+def test_discrete_lti_matches_scipy_dlsim(num, den):
+    rng = np.random.default_rng(1)
+    u = rng.standard_normal(500)
+    lti = DiscreteLTI.from_tf(num, den, TD)
+    sysd = signal.cont2discrete(signal.tf2ss(num, den), TD, method="zoh")
+    _, yref, _ = signal.dlsim(sysd[:4] + (TD,), u)
+    np.testing.assert_allclose(lti.simulate(u), yref[:, 0], rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("num,den", PAPER_TFS)
+def test_zoh_step_response_is_exact_at_samples(num, den):
+    """For a step input, ZOH is exact: samples equal the continuous response (lsim)."""
+    n = 1000
+    t = np.arange(n) * TD
+    _, ycont, _ = signal.lsim((num, den), np.ones(n), t)
+    lti = DiscreteLTI.from_tf(num, den, TD)
+    np.testing.assert_allclose(lti.simulate(np.ones(n)), ycont, rtol=1e-6, atol=1e-8)
+
+
+def test_filter_acts_elementwise_on_arrays():
+    lti = DiscreteLTI.from_tf([1.0], [0.5, 1.0], TD)
+    rng = np.random.default_rng(2)
+    u = rng.standard_normal((300, 8, 20))
+    out = lti.simulate(u)
+    for i, j in [(0, 0), (3, 7), (7, 19)]:
+        np.testing.assert_allclose(out[:, i, j], lti.simulate(u[:, i, j]), rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("num,den", PAPER_TFS + [([3.0, 1.0, 2.0, 5.0], [1.0, 4.0, 6.0, 4.0])])
+def test_scalar_filter_equals_discrete_lti(num, den):
+    lti = DiscreteLTI.from_tf(num, den, TD)
+    f = ScalarFilter(lti)
+    u = np.sin(np.arange(400) * 0.05)
+    ours = [f.step(float(v)) for v in u]
+    np.testing.assert_allclose(ours, lti.simulate(u), rtol=1e-12, atol=1e-13)
+
+
+def test_lti_rejects_improper_and_bad_input():
+    with pytest.raises(ValueError, match="improper"):
+        DiscreteLTI.from_tf([1.0, 0.0, 0.0], [1.0, 1.0], TD)
+    with pytest.raises(ValueError, match="td"):
+        DiscreteLTI.from_tf([1.0], [1.0, 1.0], 0.0)
+    with pytest.raises(ValueError, match="finite"):
+        DiscreteLTI.from_tf([math.nan], [1.0, 1.0], TD)
+
+
+@pytest.mark.parametrize("unmodelled", [False, True])
+def test_rk4_fourth_order_convergence(unmodelled):
+    """Halving the RK4 step divides the global error by about 16."""
+    plant = PaperPlant(unmodelled)
+    x0 = (0.2, -0.1, 0.05)[: plant.n_states]
+    u = lambda t: 0.8 * math.sin(3.0 * t)  # noqa: E731 (held per sample)
+
+    def run(substeps):
+        sim = PlantSim(plant, td=0.02, substeps=substeps, x0=x0)
+        for k in range(50):
+            sim.step(u(k * 0.02))
+        return np.array(sim.x)
+
+    ref = run(256)
+    errs = [np.abs(run(n) - ref).max() for n in (1, 2, 4)]
+    ratios = [errs[0] / errs[1], errs[1] / errs[2]]
+    assert all(12.0 < r < 20.0 for r in ratios), (errs, ratios)
+
+
+@pytest.mark.parametrize("unmodelled", [False, True])
+def test_unrolled_rk4_equals_generic(unmodelled):
+    p = PaperPlant(unmodelled)
+    x = (0.3, -0.2, 0.1)[: p.n_states]
+    assert p.integrate(x, 0.7, 5e-4, 4) == Plant.integrate(p, x, 0.7, 5e-4, 4)
+    assert rk4_step(p.dynamics, x, 0.7, 5e-4) == Plant.integrate(p, x, 0.7, 5e-4, 1)
+
+
+def test_modelling_error_is_c_u_minus_y_r():
+    p = PaperPlant(True)
+    x, u = (0.3, 0.4, -0.2), 0.5
+    # y'' for y = x1 + x3, by finite differences of y' = x2 + x3' along the flow
+    h = 1e-6
+    yd1 = lambda x: x[1] + (x[0] - 0.8 * x[2])  # noqa: E731
+    dx = p.dynamics(x, u)
+    x2 = tuple(a + h * b for a, b in zip(x, dx))
+    assert p.y_r(x, u) == pytest.approx((yd1(x2) - yd1(x)) / h, rel=1e-5)
+    assert p.modelling_error(x, u, 2.0) == pytest.approx(2.0 * u - p.y_r(x, u))
+
+
+def test_plant_divergence_guard():
+    sim = PlantSim(PaperPlant(False), bound=10.0, x0=(0.0, 0.0))
+    for _ in range(2000):
+        if sim.diverged:
+            break
+        sim.step(3.0)
+    assert sim.diverged
+    with pytest.raises(ValueError, match="finite"):
+        sim.step(math.nan)
+
+
+def test_reference_derivatives_exact_from_filter_state():
+    ref = Reference(ReferenceParams())
+    n = 8000
+    out = np.empty((n, 3))
+    for k in range(n):
+        out[k] = ref.output()
+        ref.step()
+    t = np.arange(n) * TD
+    _, y, _ = signal.lsim(([2.0], [1.0, 1.6, 2.0]), np.ones(n), t)
+    _, yd, _ = signal.lsim(([2.0, 0.0], [1.0, 1.6, 2.0]), np.ones(n), t)
+    np.testing.assert_allclose(out[:, 0], y, atol=1e-8)
+    np.testing.assert_allclose(out[1:, 1], yd[1:], atol=1e-8)
+    # yd'' = 2 r - 2 yd - 1.6 yd'
+    np.testing.assert_allclose(out[:, 2], 2.0 - 2.0 * out[:, 0] - 1.6 * out[:, 1], atol=1e-12)
+    assert out[-1, 0] == pytest.approx(1.0, abs=1e-3)
+
+
+@pytest.mark.parametrize("sig", ["sine", "square"])
+def test_reference_signals(sig):
+    ref = Reference(ReferenceParams(signal=sig, frequency=0.5, amplitude=2.0))
+    cmds = [ref.command(k * TD) for k in range(2000)]
+    assert max(cmds) == pytest.approx(2.0, abs=1e-3) and min(cmds) == pytest.approx(-2.0, abs=1e-3)
+
+
+def test_reference_rejects_bad_params():
+    with pytest.raises(ValueError, match="relative degree"):
+        Reference(ReferenceParams(relative_degree=3))
+    with pytest.raises(ValueError, match="signal"):
+        Reference(ReferenceParams(signal="ramp"))
+    with pytest.raises(ValueError, match="Hurwitz"):
+        Reference(ReferenceParams(filter_den=(1.0, -1.0, 2.0)))
