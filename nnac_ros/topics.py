@@ -39,3 +39,16 @@ def plant_state_topics(n: int) -> list[str]:
 
 def controller_diag_topics() -> list[str]:
     return [CONTROLLER_DIAG_FMT.format(name) for name in CONTROLLER_DIAG]
+
+# readiness handshake: each node publishes its name once its inputs are matched
+# (std_msgs/String, reliable, transient local); the plant waits for the names in its
+# `wait_for` parameter before the first step.
+READY = "/nnac/ready"
+STRING = "std_msgs/msg/String"
+
+# fault / liveness diagnostics (Float64 counters, published at 1 Hz and at the end)
+PLANT_STALE = "/plant/stale_steps"
+PLANT_PERIOD_P99 = "/plant/period_p99"
+PLANT_INVALID_U = "/plant/invalid_u"
+CONTROLLER_INVALID = "/controller/invalid_inputs"
+CONTROLLER_SATURATED = "/controller/saturated"

@@ -334,14 +334,19 @@ def test_verify_corrupt_chunk(tmp_path):
 # --------------------------------------------------------------------------- truncation
 
 
+@pytest.fixture(scope="module")
+def original_bag(tmp_path_factory):
+    """A simulator bag, what it holds, and its chunks per the mcap library."""
+    orig = tmp_path_factory.mktemp("orig") / "sim"
+    make_table_bag(orig, n=5_000, chunk_size=16 * 1024)
+    return orig, read_bag(orig), chunk_message_counts(mcap_file(orig))
+
+
 @pytest.mark.parametrize("where", [0.1, 0.5, 0.9, "before_footer", "in_summary",
                                    "after_chunk"])
-def test_truncate_verify_recover(tmp_path, where):
-    orig = tmp_path / "sim"
-    make_table_bag(orig, n=20_000, chunk_size=32 * 1024)
-    original = read_bag(orig)
+def test_truncate_verify_recover(tmp_path, original_bag, where):
+    orig, original, chunks = original_bag
     n_orig = {k: len(v.values) for k, v in original.items()}
-    chunks = chunk_message_counts(mcap_file(orig))
     size = mcap_file(orig).stat().st_size
     if where == "before_footer":
         cut = size - 8 - 29
@@ -360,8 +365,12 @@ def test_truncate_verify_recover(tmp_path, where):
     rep = verify_bag(bag)
     assert not rep.ok
     assert any("footer" in p or "truncated" in p for p in rep.problems), rep.problems
-    with pytest.raises(BagError):
-        read_bag(bag) if where not in ("before_footer", "in_summary") else _raise_if_not_ok(rep)
+    data_whole = where in ("before_footer", "in_summary")  # only the summary/footer is cut
+    if data_whole:  # read_bag needs only the data section
+        assert {k: len(v.values) for k, v in read_bag(bag).items()} == n_orig
+    else:
+        with pytest.raises(BagError, match="not whole"):
+            read_bag(bag)
 
     res = recover_bag(bag)
     assert res.out == tmp_path / "cut_recovered"
@@ -371,7 +380,7 @@ def test_truncate_verify_recover(tmp_path, where):
     for topic in n_orig:
         assert res.recovered[topic] + res.lost[topic] == n_orig[topic]
     assert res.lost_total == sum(n_orig.values()) - in_complete
-    assert res.stop_reasons if where != "in_summary" else not res.stop_reasons
+    assert bool(res.stop_reasons) != data_whole
     cut_chunk = [n for start, end, n in chunks if start + 9 + 28 <= cut < end]
     if cut_chunk:  # every record is 43 bytes, so the cut chunk's count is known exactly
         assert res.partial_chunk_messages == cut_chunk[0] and res.partial_chunk_exact
@@ -387,11 +396,6 @@ def test_truncate_verify_recover(tmp_path, where):
         np.testing.assert_array_equal(s.values, original[topic].values[:k])
         np.testing.assert_array_equal(s.log_time_ns, original[topic].log_time_ns[:k])
     assert meta(res.out)["custom_data"]["nnac.scenario"] == "test"
-
-
-def _raise_if_not_ok(rep):
-    if not rep.ok:
-        raise BagError("; ".join(rep.problems))
 
 
 def test_recover_without_metadata_and_file_path(tmp_path):
@@ -438,7 +442,7 @@ def test_recover_after_sigkill(tmp_path):
     assert res.lost_total == "unknown"
     got = read_bag(res.out)
     np.testing.assert_array_equal(got["/y"].values, np.arange(5000) * 0.5)
-    np.testing.assert_array_equal(got["/clock"].values, np.arange(5000) * 1e-6)
+    np.testing.assert_array_equal(got["/clock"].values, np.arange(5000) * 1000 / 1e9)
     assert verify_bag(res.out).ok
 
 
@@ -474,13 +478,27 @@ def test_writer_errors(tmp_path):
         w.write_float64("/a", 1.0, 0)
     rep = verify_bag(tmp_path / "empty")  # the String message is checked with mcap_ros2
     assert rep.ok, rep.problems
-    assert read_bag(tmp_path / "empty") == {"/a": read_bag(tmp_path / "empty")["/a"]}
+    assert list(read_bag(tmp_path / "empty")) == ["/a"]  # the String topic is skipped
+    assert len(read_bag(tmp_path / "empty")["/a"].values) == 0
     with pytest.raises(BagError, match="decodes only"):
         read_bag(tmp_path / "empty", topics=["/s"])
     with pytest.raises(BagError, match="not in bag"):
         read_bag(tmp_path / "empty", topics=["/nope"])
     with pytest.raises(BagError, match="no such bag"):
         read_bag(tmp_path / "missing")
+
+
+def test_writer_checks_writability_first(tmp_path, monkeypatch):
+    monkeypatch.setattr(os, "access", lambda *a, **k: False)
+    with pytest.raises(BagError, match=f"{tmp_path} is not writable"):
+        BagWriter(tmp_path / "new" / "bag")
+    assert not (tmp_path / "new").exists()  # nothing was created
+
+
+def test_writer_cleans_up_on_bad_topic(tmp_path):
+    with pytest.raises(BagError, match="no message definition"):
+        BagWriter(tmp_path / "bag", [TopicInfo("/s", "std_msgs/msg/String")])
+    assert not (tmp_path / "bag").exists()
 
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root ignores directory permissions")

@@ -52,6 +52,19 @@ OP_METADATA_INDEX = 0x0D
 OP_SUMMARY_OFFSET = 0x0E
 OP_DATA_END = 0x0F
 
+OP_NAMES = {OP_HEADER: "Header", OP_FOOTER: "Footer", OP_SCHEMA: "Schema",
+            OP_CHANNEL: "Channel", OP_MESSAGE: "Message", OP_CHUNK: "Chunk",
+            OP_MESSAGE_INDEX: "MessageIndex", OP_CHUNK_INDEX: "ChunkIndex", 0x09: "Attachment",
+            0x0A: "AttachmentIndex", OP_STATISTICS: "Statistics", OP_METADATA: "Metadata",
+            OP_METADATA_INDEX: "MetadataIndex", OP_SUMMARY_OFFSET: "SummaryOffset",
+            OP_DATA_END: "DataEnd"}
+
+
+def op_name(op: int) -> str:
+    """``'Chunk (0x06)'`` style name of an MCAP opcode."""
+    return f"{OP_NAMES.get(op, 'unknown record')} (0x{op:02x})"
+
+
 #: Bytes of a Message record before its payload: opcode, length, channel, sequence,
 #: log time, publish time.
 MESSAGE_PREFIX = 1 + 8 + 2 + 4 + 8 + 8
@@ -274,7 +287,8 @@ class MessageBlock:
             return cls(buf, e, e.astype(np.uint16), e, e, e)
         rec_len = gather(u8, offs + 1, 8, "<i8")
         step = int(rec_len[0]) + 9
-        if (rec_len == rec_len[0]).all() and (len(offs) == 1 or (np.diff(offs) == step).all()):
+        if step >= MESSAGE_PREFIX and (rec_len == rec_len[0]).all() and (
+                len(offs) == 1 or (np.diff(offs) == step).all()):
             # one contiguous run of equal records: read the fields through a structured view
             view = np.frombuffer(buf, dtype=message_dtype(step - MESSAGE_PREFIX),
                                  count=len(offs), offset=int(offs[0]))
@@ -356,7 +370,7 @@ def read_summary(buf: memoryview | bytes, where: str) -> Summary | None:
                 t0, t1, off, length = c.u64(), c.u64(), c.u64(), c.u64()
                 s.chunk_indexes.append((off, length, t0, t1))
         except (ValueError, struct.error) as exc:
-            raise BagError(f"{where}: bad record 0x{op:02x} in summary at offset {rec}: {exc}")
+            raise BagError(f"{where}: bad {op_name(op)} record in summary at byte {rec}: {exc}")
     if pos != end:
         raise BagError(f"{where}: summary section is not a whole number of records")
     return s
@@ -385,8 +399,9 @@ class McapFileWriter:
     """Streaming MCAP writer: zstd chunks with CRCs, message indexes, full summary.
 
     Schema and Channel records go to the data section outside chunks as soon as they
-    are added, so every complete chunk that follows can be decoded on its own; they
-    are repeated in the summary. ``flush`` closes the open chunk.
+    are added (and are flushed to the OS), so every complete chunk that follows can be
+    decoded on its own; they are repeated in the summary. ``flush`` closes the open
+    chunk.
     """
 
     def __init__(self, fh: IO[bytes], *, profile: str, library: str, chunk_size: int,
@@ -438,6 +453,7 @@ class McapFileWriter:
         self.counts[c.id] = 0
         self._seq[c.id] = 0
         self._emit(_build(c))
+        self._fh.flush()  # a topic is on disk once added, even if killed before a chunk
         return c.id
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:

@@ -17,7 +17,7 @@ import numpy as np
 import zstandard
 
 from ._mcap import (MAGIC, MESSAGE_PREFIX, OP_CHANNEL, OP_CHUNK, OP_DATA_END, OP_FOOTER, OP_HEADER,
-                    OP_MESSAGE, OP_SCHEMA, BagError, ChannelRec, MessageBlock, SchemaRec,
+                    OP_MESSAGE, OP_SCHEMA, BagError, op_name, ChannelRec, MessageBlock, SchemaRec,
                     _Cursor, decompress, message_offsets, parse_channel, parse_chunk_head,
                     parse_schema, walk)
 
@@ -192,7 +192,7 @@ def scan(path: Path, buf: bytes | None = None) -> Scan:
                 zstandard.ZstdError) as exc:
             flush_loose()
             s.stop_offset = rec
-            s.stop_reason = f"bad record (opcode 0x{op:02x}) at byte {rec}: {exc}"
+            s.stop_reason = f"bad {op_name(op)} record at byte {rec}: {exc}"
             return s
     flush_loose()
     s.stop_offset = pos
@@ -203,7 +203,7 @@ def scan(path: Path, buf: bytes | None = None) -> Scan:
                         f"{len(buf) - pos} bytes into a record header)"
     else:
         op, n = _BQ.unpack_from(buf, pos)
-        s.stop_reason = (f"truncated at byte {len(buf)}: record 0x{op:02x} at byte {pos} "
+        s.stop_reason = (f"truncated at byte {len(buf)}: {op_name(op)} record at byte {pos} "
                          f"declares {n} bytes, {len(buf) - pos - 9} present (no DataEnd)")
         if op == OP_CHUNK:
             _partial_chunk(s, buf, pos, len(buf))

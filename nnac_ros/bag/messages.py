@@ -117,7 +117,7 @@ def decode_fixed(u8: np.ndarray, payload_offsets: np.ndarray, msgtype: str) -> n
         return body.view("<f8").reshape(-1)
     sec = body[:, :4].copy().view("<i4").reshape(-1).astype(np.float64)
     nsec = body[:, 4:].copy().view("<u4").reshape(-1)
-    return sec + nsec * 1e-9
+    return sec + nsec / 1e9
 
 
 def payload_size(msgtype: str) -> int | None:

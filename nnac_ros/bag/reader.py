@@ -134,7 +134,7 @@ def _decode_generic(schema_name: str, schema_text: bytes, payloads: list[bytes],
     for i, p in enumerate(payloads):
         msg = dec(p)
         out[i] = msg.data if msgtype == m.FLOAT64 else \
-            msg.clock.sec + msg.clock.nanosec * 1e-9
+            msg.clock.sec + msg.clock.nanosec / 1e9
     return out
 
 

@@ -19,7 +19,7 @@ import yaml
 from . import messages as m
 from ._mcap import FOOTER_SIZE, MESSAGE_PREFIX, BagError, read_footer, read_summary
 from ._scan import Scan, read_bytes, scan
-from .metadata import DEFAULT_QOS, METADATA_FILE, load_metadata, metadata_topic_counts
+from .metadata import DEFAULT_QOS, METADATA_FILE, metadata_topic_counts
 from .reader import resolve_bag
 from .writer import BagWriter, TopicInfo
 
@@ -298,7 +298,7 @@ def _compare_metadata(info: dict, meta_path: Path, files: list[Path], scans: dic
             if fmt != "cdr":
                 out.append(f"{mp}: topic {topic} serialization_format is {fmt!r}, not 'cdr'")
             if n != counts[topic]:
-                out.append(f"{mp}: metadata.yaml says {topic} has {n} messages, "
+                out.append(f"{mp}: says {topic} has {n} messages, "
                            f"the file has {counts[topic]}")
         total = sum(counts.values())
         if int(get(info, "message_count")) != total:
@@ -479,13 +479,8 @@ def recover_bag(path: str | os.PathLike, out: str | os.PathLike | None = None
             topic_of = {cid: s.channels[cid].topic for cid in s.channels
                         if s.channels[cid].topic in topics}
             for b in s.blocks:
-                for i, (cid, lt, pt) in enumerate(zip(b.channel.tolist(), b.log_time.tolist(),
-                                                      b.publish_time.tolist())):
-                    topic = topic_of.get(cid)
-                    if topic is None:
-                        continue
-                    w.write(topic, b.payload(i), lt, pt)
-                    recovered[topic] += 1
+                for topic, n in w._write_block(b, topic_of).items():
+                    recovered[topic] += n
     expected = metadata_topic_counts(info) if info is not None else None
     lost = None
     lost_total: int | Literal["unknown"] = "unknown"

@@ -31,7 +31,7 @@ from typing import NamedTuple
 import numpy as np
 
 from . import messages as m
-from ._mcap import BagError, McapFileWriter
+from ._mcap import MESSAGE_PREFIX, BagError, McapFileWriter, gather
 from .metadata import (CLOCK_QOS, DEFAULT_QOS, build_metadata, dump_metadata, qos_list,
                        qos_profile_yaml, write_metadata)
 from .messages import (CDR_FLOAT64_HEADER, encode_clock, encode_float64)  # noqa: F401 (API)
@@ -133,19 +133,27 @@ class BagWriter:
             raise ValueError(f"compression must be 'zstd' or None, not {compression!r}")
         self.custom_data = {str(k): str(v) for k, v in (custom_data or {}).items()}
         self.file_path = self.path / f"{self.path.name}_0.mcap"
+        created = not self.path.exists()
         try:
             self.path.mkdir(parents=True, exist_ok=True)
             self._fh = open(self.file_path, "xb")
         except OSError as exc:
             raise BagError(f"{self.path}: cannot create bag: {exc.strerror or exc}") from None
         self._lock = threading.Lock()
-        self._w = McapFileWriter(self._fh, profile="ros2", library=_library(),
-                                 chunk_size=chunk_size, compression=compression or "")
         self._topics: dict[str, tuple[TopicInfo, int]] = {}
         self._schemas: dict[str, int] = {}
         self._closed = False
-        for t in topics:
-            self.add_topic(t)
+        try:
+            self._w = McapFileWriter(self._fh, profile="ros2", library=_library(),
+                                     chunk_size=chunk_size, compression=compression or "")
+            for t in topics:
+                self.add_topic(t)
+        except BaseException:  # leave nothing half-made behind
+            self._fh.close()
+            self.file_path.unlink(missing_ok=True)
+            if created:
+                self.path.rmdir()
+            raise
 
     @staticmethod
     def _check_target(path: Path) -> None:
@@ -325,6 +333,36 @@ class BagWriter:
             channel = np.tile(np.asarray(cids, dtype=np.uint16), n)
             times = np.repeat(t, k)
             self._w.add_fixed(channel, times, times, payload)
+
+    def _write_block(self, block, topic_of: Mapping[int, str]) -> dict[str, int]:
+        """Copy the messages of a scanned ``MessageBlock`` (recovery); returns counts.
+
+        ``topic_of`` maps the block's channel ids to registered topics; messages of
+        other channels are skipped. Equal-sized payloads are copied vectorised.
+        """
+        with self._lock:
+            self._ensure_open()
+            lut = np.zeros(max([0, *topic_of]) + 1, dtype=np.int64)
+            for old, topic in topic_of.items():
+                lut[old] = self._channel(topic)
+            ch = block.channel.astype(np.int64)
+            new = np.where(ch < len(lut), lut[np.minimum(ch, len(lut) - 1)], 0)
+            keep = np.flatnonzero(new)
+            lens = block.length[keep]
+            if len(keep) and (lens == lens[0]).all():
+                width = int(lens[0])
+                payload = gather(np.frombuffer(block.buf, np.uint8),
+                                 block.offsets[keep] + MESSAGE_PREFIX, width, f"V{width}") \
+                    if width else np.zeros(len(keep), "V0")
+                self._w.add_fixed(new[keep].astype(np.uint16), block.log_time[keep],
+                                  block.publish_time[keep], payload)
+            else:
+                for i in keep.tolist():
+                    self._w.add_message(int(new[i]), int(block.log_time[i]),
+                                        int(block.publish_time[i]), block.payload(i))
+            names = {cid: t for t, (_, cid) in self._topics.items()}
+            ids, n = np.unique(new[keep], return_counts=True)
+            return {names[int(c)]: int(k) for c, k in zip(ids, n)}
 
     def flush(self, fsync: bool = False) -> None:
         """Write the open chunk to disk (so a killed process loses nothing before it).

@@ -38,7 +38,7 @@ against a limit the plant never sees.  Invalid input (non-finite or beyond
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from typing import NamedTuple
 
 import numpy as np
@@ -146,7 +146,6 @@ class RobustAdaptiveController:
         self.lti_ad = DiscreteLTI.from_tf(p.nad_num, p.nad_den, p.td, name="N_ad/D_ad (14)")
         self.lti_tinv = DiscreteLTI.from_tf([1.0], p.t_num, p.td, name="T^-1(s) (44)")
         self.n_in = nn_input_size(p.n1, self.r)
-        self._sgn = _smooth_sign(p.robust_fn, p.epsilon, p.delta)
         self._adapt = p.mode in ("adaptive", "robust")
         self._robust = p.mode == "robust"
         self.reset()
@@ -172,18 +171,16 @@ class RobustAdaptiveController:
         self.R = np.zeros((N + 1, m))
         self._Q = np.zeros((2, m))
         self._sig = np.zeros(m)
-        self._gam = None if p.gamma_w == p.gamma_v else np.vstack(
-            [np.full((1, m), p.gamma_w), np.full((N, m), p.gamma_v)])
         self.phi = float(p.phi0)
         self.zeta = [1.0] + [0.0] * (N - 1)
         T = self.lti_tinv
-        self._fast_t = T.order == 1 and T.D == 0.0 and T.B[0] != 0.0 and self._gam is None
+        self._fast_t = T.order == 1 and T.D == 0.0 and T.B[0] != 0.0
         if self._fast_t:
             # scaled state Xh = X / b_T: Xh_{k+1} = a Xh_k + R_k, (T^-1 R)_k = c_T b_T Xh_k
             self._M = np.array([[1.0, 0.0], [0.0, float(T.A[0, 0])]])
-            self._kgain = p.td * p.gamma_w * float(T.C[0] * T.B[0])
         else:
             self.X = np.zeros((T.order, N + 1, m))
+        self._derive()
         self.u_r_prev = 0.0
         self.n_saturated = 0
         self.n_invalid = 0
@@ -192,6 +189,27 @@ class RobustAdaptiveController:
         self._n_ua = n1 - r
         self._n_uad = n1 - r - 1
         self.last = ControlOutput(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, self._wn(), self._vn(), self.phi)
+
+    def _derive(self) -> None:
+        """Constants derived from the parameters (again after :meth:`retune`)."""
+        p = self.p
+        self._sgn = _smooth_sign(p.robust_fn, p.epsilon, p.delta)
+        if self._fast_t:
+            cb = float(self.lti_tinv.C[0] * self.lti_tinv.B[0])
+            self._kw = p.td * p.gamma_w * cb
+            self._kv = p.td * p.gamma_v * cb
+
+    def retune(self, **changes) -> None:
+        """Change tunable parameters at run time (learning rates, robust term, limits);
+        structural ones (filters, network size, mode) need a new controller."""
+        structural = {"mode", "td", "c", "relative_degree", "nl_num", "nl_den", "nad_num", "nad_den", "t_num",
+                      "hidden", "n1", "weight_scale", "seed", "phi0"} & set(changes)
+        if structural:
+            raise ValueError(f"controller: {', '.join(sorted(structural))} cannot change at run time")
+        newp = replace(self.p, **changes)
+        newp.validate()
+        self.p = newp
+        self._derive()
 
     @staticmethod
     def _views(S):
@@ -297,18 +315,22 @@ class RobustAdaptiveController:
         self.f_g.update(g)
         if self._fast_t:
             M = self._M
-            M[0, 1] = 0.0 if frozen else self._kgain * e_t
+            k = 0.0 if frozen else e_t
+            M[0, 1] = self._kw * k
+            old_X_V = self.X[1:]
             nxt = 1 - self._cur
             np.dot(M, self._Sflat, out=self._S[nxt].reshape(2, -1))
             self._cur = nxt
             self._bind()
+            if self._kv != self._kw and k:       # gamma_V != gamma_w: correct the V rows
+                self.V += ((self._kv - self._kw) * k) * old_X_V
             self.X += R
         else:
             T = self.lti_tinv
             R_f = T.output(self.X, R)
             if not frozen:
-                gam = p.gamma_w if self._gam is None else self._gam
-                self.theta += (p.td * e_t) * (gam * R_f)
+                self.w += (p.td * e_t * p.gamma_w) * R_f[0]
+                self.V += (p.td * e_t * p.gamma_v) * R_f[1:]
             self.X = T.update(self.X, R)
         if self._robust and not frozen:
             self.phi += p.td * p.gamma_phi * abs(e_t) * g_f
@@ -346,6 +368,12 @@ class LevantController:
         self.last = ControlOutput(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
     _inputs_valid = RobustAdaptiveController._inputs_valid
+
+    def retune(self, **changes) -> None:
+        """Change smc_alpha, smc_l, limits at run time."""
+        newp = replace(self.p, **changes)
+        newp.validate()
+        self.p = newp
 
     @property
     def r(self) -> int:

@@ -35,6 +35,8 @@ class ParamSpec:
             return "double"
         if isinstance(d, str):
             return "string"
+        if isinstance(d, (list, tuple)) and d and all(isinstance(v, str) for v in d):
+            return "string_array"
         if isinstance(d, (list, tuple)):
             return "double_array"
         raise TypeError(self.name)
@@ -64,6 +66,10 @@ class ParamSpec:
             if not isinstance(value, str) or (self.choices and value not in self.choices):
                 raise bad()
             return value
+        if k == "string_array":
+            if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
+                raise bad()
+            return tuple(value)
         if k == "integer":
             if isinstance(value, bool) or not isinstance(value, int):
                 if isinstance(value, float) and value.is_integer():
@@ -113,6 +119,8 @@ PLANT = _specs(
     ParamSpec("initial_state", [0.0, 0.0, 0.0], "Initial state x(0)", -1e6, 1e6, read_only=True),
     ParamSpec("divergence_bound", 1000.0, "Divergence guard: the run stops when |x_i| exceeds this", 1e-6, 1e300),
     ParamSpec("u_bound", 1.0e6, "Inputs u with |u| above this are rejected like non-finite ones", 0.0, 1e300),
+    ParamSpec("wait_for", ["controller_node", "reference_node"], "Nodes whose readiness (on /nnac/ready) the "
+              "plant waits for before its first step", read_only=True),
     ParamSpec("u_timeout_periods", 25, "realtime: after this many periods without a fresh u, apply u = 0", 1,
               1000000),
 )

@@ -1,0 +1,1 @@
+"""controller_node: the NN robust adaptive controller (and linear, adaptive-only, Levant SMC)."""

@@ -1,0 +1,149 @@
+"""controller_node: subscribes to /y and the reference, publishes /u and diagnostics.
+
+lockstep: one u_k per y_k, computed from the k-th message of /y and the k-th message of
+every reference topic (FIFOs per topic: messages of one reliable topic arrive in order,
+across topics they need not), so the network reproduces the offline simulator exactly.
+realtime: each y is answered at once with the latest reference (zero-order hold).
+Without y for ``y_timeout`` seconds it publishes nothing and reports it.
+"""
+from __future__ import annotations
+
+import collections
+import time
+
+from std_msgs.msg import Float64
+
+from nnac_ros import topics as T
+from nnac_ros.core.controller import DIAG_FIELDS
+from nnac_ros.core.sim import build_controller
+from nnac_ros.ros.base import NnacNode
+from nnac_ros.ros.qos import DATA_QOS
+from nnac_ros.ros.runner import EXIT_PARAMS, StopNode, run_node
+
+
+class ControllerNode(NnacNode):
+    node_name = "controller_node"
+
+    def __init__(self):
+        super().__init__()
+        p = self.params
+        self.ctrl = build_controller(p)
+        self._design_check()
+        self.r = p["relative_degree"]
+        self.lockstep = p["timing"] == "lockstep"
+        self.ref_topics = T.reference_topics(self.r)
+        self.yq = collections.deque()
+        self.refq = [collections.deque() for _ in self.ref_topics]
+        self.ref_latest = [None] * len(self.ref_topics)
+        self.sub_y = self.create_subscription(Float64, T.Y, self._on_y, DATA_QOS)
+        self.sub_ref = [self.create_subscription(Float64, t, self._make_ref_cb(i), DATA_QOS)
+                        for i, t in enumerate(self.ref_topics)]
+        self.pub_u = None
+        self.pub_diag = None
+        self.steps = 0
+        self.last_y_wall = None
+        self.timed_out = False
+        self._ready_timer = self.wall_timer(0.02, self._check_ready)
+        self.wall_timer(0.1, self._watchdog)
+        self._warn_t = 0.0
+
+    def _design_check(self):
+        try:
+            from nnac_ros.core.design import check_design
+        except ImportError:      # design checks land with the reproduction issue
+            return
+        report = check_design(self.params)
+        for line in report.lines():
+            self.get_logger().info(line)
+        if self.params["strict_design"] and not report.ok:
+            raise StopNode(EXIT_PARAMS, "controller_node: strict_design: the design fails "
+                           + "; ".join(report.failed()))
+
+    def _apply_params(self, changes):
+        super()._apply_params(changes)
+        self.ctrl.retune(**{k: v for k, v in changes.items() if k not in ("y_timeout", "strict_design")})
+
+    def _check_ready(self):
+        # create /u only once every input has a publisher: the plant waits for this node's
+        # readiness before its first step
+        if self.sub_y.get_publisher_count() >= 1 and all(s.get_publisher_count() >= 1 for s in self.sub_ref):
+            self._ready_timer.cancel()
+            self.pub_u = self.float_publisher(T.U)
+            self.pub_diag = [self.float_publisher(T.CONTROLLER_DIAG_FMT.format(n)) for n in DIAG_FIELDS]
+            self.pub_invalid = self.float_publisher(T.CONTROLLER_INVALID)
+            self.pub_sat = self.float_publisher(T.CONTROLLER_SATURATED)
+            self.wall_timer(1.0, self._publish_counters)
+            self.announce_ready()
+
+    def _make_ref_cb(self, i):
+        q = self.refq[i]
+
+        def cb(msg):
+            if self.lockstep:
+                q.append(msg.data)
+                self._drain()
+            else:
+                self.ref_latest[i] = msg.data
+        return cb
+
+    def _on_y(self, msg):
+        self.last_y_wall = time.monotonic()
+        if self.lockstep:
+            self.yq.append(msg.data)
+            self._drain()
+        elif all(v is not None for v in self.ref_latest):
+            self._step(msg.data, tuple(self.ref_latest))
+
+    def _drain(self):
+        yq, refq = self.yq, self.refq
+        while yq and all(refq):
+            self._step(yq.popleft(), tuple(q.popleft() for q in refq))
+
+    def _step(self, y, ref):
+        if self.pub_u is None:
+            return
+        out = self.ctrl.step(y, ref)
+        m = Float64()
+        m.data = out.u
+        self.pub_u.publish(m)           # u first: it is on the loop's critical path
+        for pub, v in zip(self.pub_diag, out[1:9]):
+            m = Float64()
+            m.data = v
+            pub.publish(m)
+        self.steps += 1
+        if not out.valid:
+            self._warn_invalid()
+
+    def _warn_invalid(self):
+        now = time.monotonic()
+        if now - self._warn_t > 1.0:        # throttled
+            self._warn_t = now
+            self.get_logger().warning(
+                f"invalid input (non-finite or |value| > input_bound = {self.params['input_bound']}): holding "
+                f"u = {self.ctrl.last.u:.6g}, adaptation frozen; {self.ctrl.n_invalid} invalid steps so far")
+
+    def _publish_counters(self):
+        self.publish_float(self.pub_invalid, self.ctrl.n_invalid)
+        self.publish_float(self.pub_sat, self.ctrl.n_saturated)
+
+    def _watchdog(self):
+        if self.lockstep or self.last_y_wall is None:
+            return
+        silent = time.monotonic() - self.last_y_wall
+        if silent > self.params["y_timeout"] and not self.timed_out:
+            self.timed_out = True
+            self.get_logger().warning(f"no y for {silent:.3f} s (> y_timeout = {self.params['y_timeout']} s): "
+                                      "not publishing u until y returns")
+        elif silent <= self.params["y_timeout"] and self.timed_out:
+            self.timed_out = False
+            self.get_logger().info("y is back")
+
+    def on_exit(self, context_ok):
+        if self.pub_u is not None and context_ok:
+            self._publish_counters()
+        self.get_logger().info(f"{self.steps} steps, {self.ctrl.n_invalid} invalid inputs, "
+                               f"{self.ctrl.n_saturated} saturated")
+
+
+def main(args=None) -> int:
+    return run_node(ControllerNode, args)

@@ -1,0 +1,64 @@
+"""What the three nodes share: parameter declaration from the schema, the readiness
+handshake on ``/nnac/ready``, Float64 publishing helpers."""
+from __future__ import annotations
+
+import math
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64, String
+
+from .. import topics as T
+from .paramdecl import declare_all, install_runtime_validation
+from .qos import DATA_QOS
+
+READY_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                       history=HistoryPolicy.KEEP_LAST, depth=10)
+
+
+class NnacNode(Node):
+    """A node whose parameters come from :mod:`nnac_ros.core.params`."""
+
+    node_name = ""
+
+    def __init__(self):
+        super().__init__(self.node_name)
+        self.params = declare_all(self, self.node_name)
+        install_runtime_validation(self, self.node_name, self._apply_params)
+        self._ready_pub = None
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+
+    def _apply_params(self, changes: dict) -> None:
+        """Apply run-time parameter changes (already range-checked); raise
+        ValueError to reject."""
+        self.params.update(changes)
+
+    def wall_timer(self, period: float, callback):
+        """A timer on the steady clock: it fires also under ``use_sim_time`` before any
+        /clock arrives (start-up handshakes, watchdogs, realtime stepping)."""
+        return self.create_timer(period, callback, clock=self._steady)
+
+    def float_publisher(self, topic: str):
+        return self.create_publisher(Float64, topic, DATA_QOS)
+
+    def publish_float(self, pub, value: float) -> None:
+        m = Float64()
+        m.data = float(value)
+        pub.publish(m)
+
+    def announce_ready(self) -> None:
+        """Tell the plant that this node's inputs are matched (``/nnac/ready``)."""
+        if self._ready_pub is None:
+            self._ready_pub = self.create_publisher(String, T.READY, READY_QOS)
+        self._ready_pub.publish(String(data=self.get_name()))
+        self.get_logger().info("ready")
+
+    def on_exit(self, context_ok: bool) -> None:
+        """Called once by the runner before the node is destroyed; ``context_ok`` is
+        False after a signal already shut the context down (publishing is then
+        impossible, printing still works)."""
+
+
+def finite(v: float, bound: float) -> bool:
+    return math.isfinite(v) and abs(v) <= bound

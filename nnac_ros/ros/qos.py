@@ -1,0 +1,17 @@
+"""QoS profiles of the network (documented in the README).
+
+Every data topic is reliable, volatile, keep-last with a depth that covers the
+reference's lead and bursts: in lockstep mode a lost or overwritten sample would break
+determinism, and in realtime mode the depth only bounds memory.  ``/clock`` uses the
+same reliable profile (a lockstep run must never skip a step)."""
+from __future__ import annotations
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+DATA_DEPTH = 100
+RECORDER_DEPTH = 10000
+
+DATA_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
+                      history=HistoryPolicy.KEEP_LAST, depth=DATA_DEPTH)
+RECORDER_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
+                          history=HistoryPolicy.KEEP_LAST, depth=RECORDER_DEPTH)

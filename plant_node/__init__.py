@@ -1,0 +1,1 @@
+"""plant_node: the simulated plant at Td = 2 ms, lockstep or realtime."""

@@ -1,0 +1,1 @@
+"""reference_node: publishes yd and its derivatives up to the relative degree."""
