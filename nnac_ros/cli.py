@@ -74,7 +74,12 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
-_EXTRA: list = []   # further subcommands register here (launch, bag tools, ...)
+def _register_launch(sub):
+    from .launch import register
+    register(sub)
+
+
+_EXTRA: list = [_register_launch]   # further subcommands register here (bag tools, ...)
 
 
 def main(argv=None) -> int:

@@ -550,6 +550,25 @@ def _timed(fn, *args) -> float:
     return time.perf_counter() - t0
 
 
+def test_write_sim_bag(tmp_path):
+    from types import SimpleNamespace
+
+    from nnac_ros.bag.sim_bag import write_sim_bag
+
+    t = np.arange(500) * 0.002
+    series = {T.Y: np.sin(t), T.U: np.cos(t), **{x: t * i for i, x in enumerate(DIAG)}}
+    res = SimpleNamespace(t=t, series=lambda: series, scenario="adaptive", td=0.002,
+                          duration=1.0, diverged_at=None)
+    bag = write_sim_bag(tmp_path / "run", res)
+    assert verify_bag(bag).ok
+    got = read_bag(bag)
+    assert set(got) == set(series) | {"/clock"}
+    np.testing.assert_array_equal(got[T.Y].values, series[T.Y])
+    np.testing.assert_array_equal(got[T.Y].log_time_ns, np.arange(500) * 2_000_000)
+    np.testing.assert_allclose(got["/clock"].values, t, rtol=0, atol=1e-12)
+    assert meta(bag)["custom_data"]["nnac.scenario"] == "adaptive"
+
+
 def test_bench_decode():
     res = bench_decode(n=20_000, topics=4, repeats=1)
     assert res["messages"] == 20_000 and res["read_msgs_per_s"] > 0 and res["bag_bytes"] > 0

@@ -11,6 +11,7 @@ from .messages import (CDR_FLOAT64_HEADER, CDR_LE_HEADER, CLOCK, DEFINITIONS, FL
                        TYPE_HASHES, encode_clock, encode_float64)
 from .metadata import CLOCK_QOS, DEFAULT_QOS, qos_profile_yaml
 from .reader import BagInfo, Series, TopicStat, bag_info, read_bag, resolve_bag
+from .sim_bag import write_sim_bag
 from .verify import RecoverReport, VerifyReport, recover_bag, verify_bag
 from .writer import DEFAULT_CHUNK_SIZE, BagWriter, TopicInfo
 
@@ -19,5 +20,5 @@ __all__ = [
     "DEFAULT_QOS", "CLOCK_QOS", "CDR_FLOAT64_HEADER", "CDR_LE_HEADER", "encode_float64",
     "encode_clock", "FLOAT64", "CLOCK", "DEFINITIONS", "TYPE_HASHES",
     "Series", "TopicStat", "BagInfo", "read_bag", "bag_info", "resolve_bag",
-    "VerifyReport", "RecoverReport", "verify_bag", "recover_bag",
+    "VerifyReport", "RecoverReport", "verify_bag", "recover_bag", "write_sim_bag",
 ]

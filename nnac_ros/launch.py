@@ -1,0 +1,281 @@
+"""``nnac launch``: the Python launcher of the node network (ros2 launch is not on PyPI).
+
+It writes the scenario (with ``--set`` overrides, the timing mode and the duration) as
+one parameters file, starts every node as its own process with ``--params-file``,
+shows the plant's progress in simulated time, and stops everything at the end:
+SIGINT, then SIGTERM after a grace period, then SIGKILL.  Children run in their own
+process groups and die with the launcher (``PR_SET_PDEATHSIG``); Ctrl-C and SIGTERM to
+the launcher stop them the same way.  Exit status: 0 success, 3 the plant diverged,
+2 bad arguments or a node refused its parameters, 1 any other failure; the last line
+names the node.
+"""
+from __future__ import annotations
+
+import ctypes
+import dataclasses
+import os
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+from .core.scenario import Scenario
+from .ros.env import DISCOVERY_RANGE_VAR, DOMAIN_ID_VAR, pick_domain_id, ros_env
+
+NODES = ("reference_node", "controller_node", "plant_node")
+GRACE_S = 5.0
+START_TIMEOUT_S = 60.0
+EXIT_DIVERGED = 3
+
+
+def _pdeathsig():
+    """Child pre-exec: own process group, and SIGKILL when the launcher dies."""
+    os.setpgrp()
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+
+
+@dataclasses.dataclass
+class Child:
+    name: str
+    proc: subprocess.Popen
+    lines: list
+    summary: dict = dataclasses.field(default_factory=dict)
+
+
+@dataclasses.dataclass
+class LaunchResult:
+    code: int
+    reason: str
+    summary: dict           # the plant's SUMMARY line, parsed
+    bag: str | None
+    domain_id: int | None
+    wall_s: float
+
+
+def _parse_kv(line: str) -> dict:
+    out = {}
+    for k, v in re.findall(r"(\w+)=(\S+)", line):
+        try:
+            out[k] = float(v)
+        except ValueError:
+            out[k] = v
+    return out
+
+
+class Launcher:
+    def __init__(self, scenario: Scenario, mode: str = "lockstep", duration: float | None = None,
+                 only=None, bag: str | None = None, record: bool = True, domain_id: int | None = None,
+                 progress=None, extra_args: dict | None = None, workdir: str | None = None):
+        self.only = list(only or NODES) + (["recorder_node"] if record and not only else [])
+        for n in self.only:
+            if n not in NODES + ("recorder_node",):
+                raise ValueError(f"--only: unknown node {n!r}; allowed: {', '.join(NODES)}, recorder_node")
+        sc = scenario
+        sc.set(f"all.timing={mode}")
+        if duration is not None:
+            sc.set(f"all.duration={float(duration)}")
+        self.record = record and "recorder_node" in self.only
+        if self.record:
+            sc.set("plant_node.wait_for=[controller_node, reference_node, recorder_node]")
+        sc.params()  # validate before anything starts
+        self.scenario = sc
+        self.mode = mode
+        self.bag = bag
+        self.env = ros_env()
+        self.domain_id = domain_id
+        if domain_id is None and not os.environ.get(DOMAIN_ID_VAR):
+            self.domain_id = pick_domain_id()
+        if self.domain_id is not None:
+            self.env[DOMAIN_ID_VAR] = str(self.domain_id)
+        self.progress = progress
+        self.extra_args = extra_args or {}
+        self.workdir = Path(workdir or tempfile.mkdtemp(prefix="nnac_launch_"))
+        self.children: list[Child] = []
+        self._stop_requested = None
+
+    # -- processes ---------------------------------------------------------------
+    def _cmd(self, name: str, params_file: Path) -> list:
+        cmd = [sys.executable, "-m", name if name != "recorder_node" else "nnac_ros.recorder",
+               "--ros-args", "--params-file", str(params_file)]
+        if self.mode == "lockstep" and name != "plant_node":
+            cmd += ["-p", "use_sim_time:=true"]
+        if name == "recorder_node":
+            cmd += ["-p", f"output:={self.bag}"]
+        for k, v in self.extra_args.get(name, {}).items():
+            cmd += ["-p", f"{k}:={v}"]
+        return cmd
+
+    def _spawn(self, name: str, params_file: Path) -> Child:
+        proc = subprocess.Popen(self._cmd(name, params_file), env=self.env, stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True, bufsize=1,
+                                preexec_fn=_pdeathsig)
+        child = Child(name, proc, [])
+        threading.Thread(target=self._reader, args=(child,), daemon=True).start()
+        self.children.append(child)
+        return child
+
+    def _reader(self, child: Child) -> None:
+        for line in child.proc.stdout:
+            line = line.rstrip("\n")
+            if line.startswith("PROGRESS"):
+                kv = _parse_kv(line)
+                if self.progress:
+                    self.progress(kv.get("t", 0.0), kv.get("of", 0.0))
+                continue
+            if line.startswith("SUMMARY"):
+                child.summary = _parse_kv(line)
+            child.lines.append(line)
+            if os.environ.get("NNAC_LAUNCH_VERBOSE") or "error" in line.lower() or "warn" in line.lower():
+                print(f"[{child.name}] {line}", file=sys.stderr, flush=True)
+
+    def _signal_all(self, sig, names=None) -> None:
+        for c in self.children:
+            if c.proc.poll() is None and (names is None or c.name in names):
+                try:
+                    os.killpg(c.proc.pid, sig)
+                except ProcessLookupError:
+                    pass
+
+    def stop_all(self, first=("reference_node", "controller_node", "plant_node")) -> None:
+        """SIGINT, wait, SIGTERM, wait, SIGKILL: nodes first, the recorder last, so that
+        it records every message the others sent."""
+        for group in (list(first), ["recorder_node"]):
+            self._signal_all(signal.SIGINT, group)
+            for sig, wait in ((signal.SIGTERM, GRACE_S), (signal.SIGKILL, 2.0)):
+                deadline = time.monotonic() + wait
+                while time.monotonic() < deadline and any(
+                        c.proc.poll() is None for c in self.children if c.name in group):
+                    time.sleep(0.02)
+                self._signal_all(sig, group)
+        for c in self.children:
+            try:
+                c.proc.wait(timeout=2.0)
+            except subprocess.TimeoutExpired:
+                pass
+
+    def _last_words(self, child: Child) -> str:
+        for line in reversed(child.lines):
+            if line.strip() and not line.startswith("SUMMARY"):
+                return re.sub(r"^\[\w+\] \[[\d.]+\] \[\w+\]: ", "", line.strip())
+        return ""
+
+    # -- run -------------------------------------------------------------------------
+    def run(self) -> LaunchResult:
+        t0 = time.monotonic()
+        params_file = self.scenario.write(self.workdir / "params.yaml")
+        old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+
+        def on_signal(signum, frame):
+            self._stop_requested = signum
+
+        for s in old:
+            signal.signal(s, on_signal)
+        try:
+            return self._run(params_file, t0)
+        finally:
+            self.stop_all()
+            for s, h in old.items():
+                signal.signal(s, h)
+
+    def _run(self, params_file, t0) -> LaunchResult:
+        order = [n for n in ("recorder_node", "reference_node", "controller_node", "plant_node") if n in self.only]
+        for name in order:
+            self._spawn(name, params_file)
+        plant = next((c for c in self.children if c.name == "plant_node"), None)
+        started = time.monotonic()
+
+        def result(code, reason):
+            return LaunchResult(code, reason, plant.summary if plant else {}, self.bag, self.domain_id,
+                                time.monotonic() - t0)
+
+        while True:
+            if self._stop_requested is not None:
+                return result(130 if self._stop_requested == signal.SIGINT else 143,
+                              f"interrupted by {signal.Signals(self._stop_requested).name}")
+            for c in self.children:
+                rc = c.proc.poll()
+                if rc is None:
+                    continue
+                if c is plant:
+                    if rc == 0:
+                        return self._finish(result)
+                    if rc == EXIT_DIVERGED:
+                        return result(EXIT_DIVERGED, self._last_words(c).replace("plant_node: ", "plant_node "))
+                    return result(2 if rc == 2 else 1, f"plant_node exited with status {rc}: {self._last_words(c)}")
+                return result(2 if rc == 2 else 1, f"{c.name} exited with status {rc}: {self._last_words(c)}")
+            if plant is None and all(c.proc.poll() is None for c in self.children) and not self.children:
+                return result(0, "nothing to run")
+            if plant is not None and not plant.lines and time.monotonic() - started > START_TIMEOUT_S:
+                return result(1, f"plant_node did not start within {START_TIMEOUT_S:.0f} s")
+            time.sleep(0.02)
+
+    def _finish(self, result) -> LaunchResult:
+        """The plant ended the run: let the recorder drain, then stop everything."""
+        self.stop_all()
+        rec = next((c for c in self.children if c.name == "recorder_node"), None)
+        if rec is not None and rec.proc.returncode not in (0, None):
+            return result(1, f"recorder_node exited with status {rec.proc.returncode}: {self._last_words(rec)}")
+        return result(0, "ok")
+
+
+def launch_main(args) -> int:
+    """The ``nnac launch`` subcommand."""
+    sc = Scenario.load(args.scenario, args.overrides)
+    bag = args.bag
+    record = not args.no_bag
+    if record and bag is None:
+        bag = str(Path("bags") / f"{sc.name}-{args.mode}-{time.strftime('%Y%m%d-%H%M%S')}")
+    tty = sys.stderr.isatty()
+    last = [0.0]
+
+    def progress(t, of):
+        if tty:
+            print(f"\r t = {t:7.3f} / {of:.3f} s (simulated)", end="", file=sys.stderr, flush=True)
+        elif t - last[0] >= 5.0 - 1e-9:
+            last[0] = t
+            print(f"t = {t:.3f} / {of:.3f} s", file=sys.stderr, flush=True)
+
+    if record:
+        from .recorder import check_output_dir
+        check_output_dir(bag)        # an unwritable output fails before any node starts
+    la = Launcher(sc, args.mode, args.duration, only=args.only, bag=bag, record=record,
+                  domain_id=args.domain_id, progress=progress)
+    print(f"nnac launch: {sc.name}, {args.mode}, ROS_DOMAIN_ID={la.env.get(DOMAIN_ID_VAR, '0')}, "
+          f"{DISCOVERY_RANGE_VAR}={la.env[DISCOVERY_RANGE_VAR]}" + (f", bag {bag}" if record else ""),
+          file=sys.stderr, flush=True)
+    res = la.run()
+    if tty:
+        print(file=sys.stderr)
+    s = res.summary
+    if s:
+        print(f"plant: {int(s.get('steps', 0))} steps, t = {s.get('t', 0):.3f} s simulated in {s.get('wall', 0):.2f} s"
+              f" wall ({s.get('steps_per_s', 0):,.0f} steps/s)"
+              + (f"; fresh u {s['fresh_pct']:.2f} %, period median {s['period_median_ms']:.3f} ms, "
+                 f"p99 {s['period_p99_ms']:.3f} ms, max {s['period_max_ms']:.3f} ms" if "fresh_pct" in s else ""))
+    if res.code == 0:
+        print(f"nnac launch: ok" + (f"; bag {bag}" if record else ""))
+    else:
+        print(f"nnac launch: {res.reason}", file=sys.stderr)
+    return res.code
+
+
+def register(sub) -> None:
+    p = sub.add_parser("launch", help="run the node network (reference, controller, plant, recorder)")
+    p.add_argument("--scenario", default="robust")
+    p.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    p.add_argument("--duration", type=float, default=None)
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="NODE.PARAM=VALUE")
+    p.add_argument("--only", nargs="+", default=None, metavar="NODE",
+                   help="start only these nodes (the others run elsewhere on the same ROS graph)")
+    p.add_argument("--bag", default=None, metavar="DIR", help="bag directory (default: bags/<scenario>-<mode>-<time>)")
+    p.add_argument("--no-bag", action="store_true", help="do not record")
+    p.add_argument("--domain-id", type=int, default=None,
+                   help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a free one is picked)")
+    p.set_defaults(func=launch_main)
