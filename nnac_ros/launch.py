@@ -107,7 +107,7 @@ class Launcher:
         if self.mode == "lockstep" and name != "plant_node":
             cmd += ["-p", "use_sim_time:=true"]
         if name == "recorder_node":
-            cmd += ["-p", f"output:={self.bag}"]
+            cmd += ["-p", f"output:={self.bag}", "-p", f"plant:={self.scenario.params()['plant_node']['plant']}"]
         for k, v in self.extra_args.get(name, {}).items():
             cmd += ["-p", f"{k}:={v}"]
         return cmd

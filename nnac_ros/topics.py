@@ -52,3 +52,4 @@ PLANT_PERIOD_P99 = "/plant/period_p99"
 PLANT_INVALID_U = "/plant/invalid_u"
 CONTROLLER_INVALID = "/controller/invalid_inputs"
 CONTROLLER_SATURATED = "/controller/saturated"
+PLANT_DIVERGED = "/plant/diverged_at"   # published once, with t [s], when the divergence guard trips

@@ -49,6 +49,7 @@ class PlantNode(NnacNode):
         self.pub_stale = self.float_publisher(T.PLANT_STALE)
         self.pub_invalid = self.float_publisher(T.PLANT_INVALID_U)
         self.pub_p99 = self.float_publisher(T.PLANT_PERIOD_P99)
+        self.pub_diverged = self.float_publisher(T.PLANT_DIVERGED)
         self.sub_u = self.create_subscription(Float64, T.U, self._on_u, DATA_QOS)
         self.ready = set()
         self.create_subscription(String, T.READY, self._on_ready, READY_QOS)
@@ -135,6 +136,7 @@ class PlantNode(NnacNode):
         self.pub_delta.publish(m)
         self.sim.step(u)
         if self.sim.diverged:
+            self.publish_float(self.pub_diverged, self.sim.t)
             raise StopNode(EXIT_DIVERGED, f"plant_node: diverged at t = {self.sim.t:.3f} s "
                            f"(state {tuple(round(v, 4) for v in self.sim.x)} non-finite or beyond "
                            f"divergence_bound = {self.params['divergence_bound']})")

@@ -166,10 +166,18 @@ CONTROLLER = _specs(
     ParamSpec("strict_design", False, "Refuse to start when the design check fails"),
 )
 
+RECORDER = _specs(
+    ParamSpec("output", "", "Bag directory to create (must not exist, or be empty)", read_only=True),
+    ParamSpec("plant", "paper", "Plant model (sets the state topics to expect)",
+              choices=("paper", "paper_unmodelled", "first_order"), read_only=True),
+    ParamSpec("flush_period", 1.0, "Flush the bag file this often [s] (bounds the loss on SIGKILL)", 0.01, 3600.0),
+)
+
 NODE_SPECS = {
     "plant_node": {**SHARED, **PLANT},
     "reference_node": {**SHARED, **REFERENCE},
     "controller_node": {**SHARED, **CONTROLLER},
+    "recorder_node": {**SHARED, **RECORDER},
 }
 
 

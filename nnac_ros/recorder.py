@@ -1,0 +1,113 @@
+"""recorder_node: records every topic of the network to a rosbag2 bag (MCAP storage).
+
+It subscribes (raw, no deserialisation) to the topics the scenario implies -- /clock,
+the reference, y, the plant state, Delta, u, the controller diagnostics and the fault
+counters -- plus any further Float64 or Clock topic that appears on the graph, and
+writes the serialized messages as they arrive.  Log time = the node's clock at receipt
+(simulated time under ``use_sim_time`` in lockstep, system time in realtime).  It
+announces readiness on ``/nnac/ready`` once every expected topic is matched, so the
+plant starts only when nothing can be missed.  SIGINT/SIGTERM finalise the bag
+(summary, statistics, metadata.yaml); the file is flushed every ``flush_period`` so a
+SIGKILL loses at most the open chunk (``nnac bag recover`` restores the rest).
+
+``ros2 run nnac_ros recorder_node --ros-args -p output:=bags/run1`` or ``nnac record``.
+"""
+from __future__ import annotations
+
+import sys
+
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64
+
+from . import topics as T
+from .bag import BagWriter, TopicInfo
+from .bag.metadata import qos_profile_yaml
+from .core.plant import make_plant
+from .ros.base import NnacNode
+from .ros.qos import DATA_DEPTH, RECORDER_QOS
+from .ros.runner import EXIT_PARAMS, StopNode, run_node
+
+OFFERED_QOS = qos_profile_yaml("reliable", "volatile", "keep_last", DATA_DEPTH)
+TYPES = {T.FLOAT64: Float64, T.CLOCK: Clock}
+
+
+def expected_topics(plant: str, r: int) -> list[tuple[str, str]]:
+    """Every topic the network publishes for this plant and relative degree."""
+    n = make_plant(plant).n_states
+    names = ([T.Y, T.U, T.PLANT_DELTA] + T.reference_topics(r) + T.plant_state_topics(n)
+             + T.controller_diag_topics()
+             + [T.PLANT_STALE, T.PLANT_INVALID_U, T.PLANT_PERIOD_P99, T.PLANT_DIVERGED, T.CONTROLLER_INVALID,
+                T.CONTROLLER_SATURATED])
+    return [(T.CLOCK_TOPIC, T.CLOCK)] + [(t, T.FLOAT64) for t in names]
+
+
+def check_output_dir(path) -> None:
+    """Fail early, with a clear message, when a bag cannot be created at ``path``."""
+    from pathlib import Path
+
+    from .bag import BagError
+    try:
+        BagWriter._check_target(Path(path))
+    except BagError as exc:
+        raise ValueError(f"recorder: cannot record to {path}: {exc}") from None
+
+
+class RecorderNode(NnacNode):
+    node_name = "recorder_node"
+
+    def __init__(self):
+        super().__init__()
+        p = self.params
+        if not p["output"]:
+            raise StopNode(EXIT_PARAMS, "recorder_node: parameter 'output' (bag directory) is required")
+        try:
+            check_output_dir(p["output"])
+        except ValueError as exc:
+            raise StopNode(EXIT_PARAMS, str(exc)) from None
+        self.expected = expected_topics(p["plant"], p["relative_degree"])
+        # the counters topics are published at 1 Hz from start-up; they do not gate readiness
+        self.gating = {t for t, _ in self.expected} - {T.PLANT_STALE, T.PLANT_INVALID_U, T.PLANT_PERIOD_P99, T.PLANT_DIVERGED,
+                                                       T.CONTROLLER_INVALID, T.CONTROLLER_SATURATED}
+        self.bag = BagWriter(p["output"], custom_data={"timing": p["timing"], "td": repr(p["td"]),
+                                                       "relative_degree": str(p["relative_degree"]),
+                                                       "plant": p["plant"], "recorded_by": "nnac_ros recorder_node"})
+        self.subs = {}
+        for name, typ in self.expected:
+            self._subscribe(name, typ)
+        self._ready = False
+        self._ready_timer = self.wall_timer(0.02, self._check_ready)
+        self.wall_timer(0.5, self._discover)
+        self.wall_timer(p["flush_period"], self.bag.flush)
+
+    def _subscribe(self, name: str, typ: str) -> None:
+        self.bag.add_topic(TopicInfo(name, typ, OFFERED_QOS))
+        write = self.bag.write
+        clock = self.get_clock()
+
+        def cb(data, name=name):
+            write(name, data, clock.now().nanoseconds)
+
+        self.subs[name] = self.create_subscription(TYPES[typ], name, cb, RECORDER_QOS, raw=True)
+
+    def _discover(self):
+        for name, types in self.get_topic_names_and_types():
+            if name not in self.subs and len(types) == 1 and types[0] in TYPES:
+                self._subscribe(name, types[0])
+
+    def _check_ready(self):
+        if all(self.subs[t].get_publisher_count() >= 1 for t in self.gating):
+            self._ready_timer.cancel()
+            self.announce_ready()
+
+    def on_exit(self, context_ok):
+        self.bag.close()
+        total = sum(self.bag.counts.values())
+        print(f"SUMMARY recorded={total} bag={self.bag.path}", flush=True)
+
+
+def main(args=None) -> int:
+    return run_node(RecorderNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
