@@ -22,6 +22,19 @@ class StopNode(Exception):
         self.reason = reason
 
 
+def make_executor():
+    """The executor of every node: ``NNAC_EXECUTOR=events`` (rclpy's C++ EventsExecutor)
+    or ``single`` (SingleThreadedExecutor, the default)."""
+    import os
+
+    from rclpy.executors import SingleThreadedExecutor
+    kind = os.environ.get("NNAC_EXECUTOR", "single")
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    return SingleThreadedExecutor()
+
+
 def run_node(factory, args=None) -> int:
     """Create the node with ``factory()`` inside an initialised rclpy and spin it."""
     ensure_local_discovery()
@@ -35,7 +48,7 @@ def run_node(factory, args=None) -> int:
     code = EXIT_OK
     try:
         node = factory()
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(node)
         try:
             executor.spin()

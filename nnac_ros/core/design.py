@@ -1,0 +1,134 @@
+"""Design checks against the paper's conditions, before anything runs (``nnac design``).
+
+For a design (N_L/D_L, N_ad/D_ad, T, relative degree r):
+
+1. the compensator closes a Hurwitz loop: ``s^r D_L + N_L`` (denominator of (16));
+2. the degree conditions (17) ``k = deg D_L >= deg N_L >= r - 1``, (18)
+   ``deg D_ad = deg D_L``, (19) ``rho = k + r - deg N_ad`` (reported), (20)
+   ``deg N_ad + deg T = k + r - 1``;
+3. ``G_ad = N_ad/D_ad`` stable, minimum phase and ``G_ad(0) != 0`` (14);
+4. ``Gbar = G T = D_L N_ad T / (D_ad (s^r D_L + N_L))`` of (16), (22) strictly positive
+   real: Hurwitz, ``Re Gbar(jw) > 0`` for every w (minimum and where it occurs are
+   reported), and, for relative degree 1, ``lim w^2 Re Gbar(jw) > 0``;
+5. the step response of ``T^-1(s)`` has no overshoot (used in the proof of Lemma 3).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import optimize, signal
+
+
+@dataclass
+class Condition:
+    name: str
+    ok: bool
+    value: str
+
+    def line(self) -> str:
+        return f"[{'PASS' if self.ok else 'FAIL'}] {self.name}: {self.value}"
+
+
+@dataclass
+class DesignReport:
+    conditions: list = field(default_factory=list)
+    min_re_gbar: float = math.nan
+    w_min_re_gbar: float = math.nan
+
+    @property
+    def ok(self) -> bool:
+        return all(c.ok for c in self.conditions)
+
+    def failed(self) -> list[str]:
+        return [c.name for c in self.conditions if not c.ok]
+
+    def lines(self) -> list[str]:
+        return [c.line() for c in self.conditions] + [f"design {'PASSES' if self.ok else 'FAILS'} the paper's conditions"]
+
+    def to_dict(self) -> dict:
+        return {"ok": self.ok, "min_re_gbar": self.min_re_gbar, "w_min_re_gbar": self.w_min_re_gbar,
+                "conditions": [{"name": c.name, "ok": c.ok, "value": c.value} for c in self.conditions]}
+
+
+def _trim(p) -> np.ndarray:
+    p = np.atleast_1d(np.asarray(p, float))
+    nz = np.flatnonzero(p)
+    return p[nz[0]:] if nz.size else np.zeros(1)
+
+
+def _deg(p) -> int:
+    return _trim(p).size - 1
+
+
+def _hurwitz(p) -> tuple[bool, float]:
+    r = np.roots(_trim(p))
+    m = float(np.max(r.real)) if r.size else -math.inf
+    return m < 0, m
+
+
+def check_design(params: dict) -> DesignReport:
+    """Check the controller design in validated ``controller_node`` parameters."""
+    r = int(params["relative_degree"])
+    nl, dl = _trim(params["nl_num"]), _trim(params["nl_den"])
+    nad, dad = _trim(params["nad_num"]), _trim(params["nad_den"])
+    tp = _trim(params["t_num"])
+    rep = DesignReport()
+    add = rep.conditions.append
+    if params.get("mode") == "smc":
+        add(Condition("Levant controller (no linear design to check)", True, "smc mode"))
+        return rep
+    sr = np.zeros(r + 1)
+    sr[0] = 1.0
+    cl = np.polyadd(np.polymul(sr, dl), nl)                          # s^r D_L + N_L
+    ok, m = _hurwitz(cl)
+    add(Condition("closed loop s^r D_L + N_L Hurwitz", ok, f"max Re(root) = {m:.4g}, poly {np.round(cl, 6).tolist()}"))
+    k = _deg(dl)
+    add(Condition("(17) deg D_L >= deg N_L >= r - 1", k >= _deg(nl) >= r - 1,
+                  f"k = deg D_L = {k}, deg N_L = {_deg(nl)}, r - 1 = {r - 1}"))
+    add(Condition("(18) deg D_ad = deg D_L", _deg(dad) == k, f"deg D_ad = {_deg(dad)}, deg D_L = {k}"))
+    rho = k + r - _deg(nad)
+    add(Condition("(19) relative degree of G: rho = k + r - deg N_ad >= r", rho >= r and _deg(nad) <= k,
+                  f"rho = {rho}"))
+    add(Condition("(20) deg N_ad + deg T = k + r - 1", _deg(nad) + _deg(tp) == k + r - 1,
+                  f"{_deg(nad)} + {_deg(tp)} vs {k + r - 1}"))
+    ok_d, md = _hurwitz(dad)
+    ok_n, mn = _hurwitz(nad)
+    gad0 = float(np.polyval(nad, 0.0) / np.polyval(dad, 0.0)) if np.polyval(dad, 0.0) != 0 else math.inf
+    add(Condition("G_ad stable, minimum phase, G_ad(0) != 0 (14)", ok_d and ok_n and gad0 != 0 and math.isfinite(gad0),
+                  f"max Re(pole) = {md:.4g}, max Re(zero) = {mn:.4g}, G_ad(0) = {gad0:.4g}"))
+    num = np.polymul(np.polymul(dl, nad), tp)
+    den = np.polymul(dad, cl)
+    ok_h, mh = _hurwitz(den)
+    rel = _deg(den) - _deg(num)
+    w = np.logspace(-4, 5, 4000)
+    re = np.real(np.polyval(num, 1j * w) / np.polyval(den, 1j * w))
+    i = int(np.argmin(re))
+    lo, hi = w[max(i - 1, 0)], w[min(i + 1, w.size - 1)]
+    f = lambda lw: float(np.real(np.polyval(num, 1j * 10 ** lw) / np.polyval(den, 1j * 10 ** lw)))  # noqa: E731
+    res = optimize.minimize_scalar(f, bounds=(math.log10(lo), math.log10(hi)), method="bounded")
+    wmin, remin = (10 ** res.x, res.fun) if res.fun < re[i] else (w[i], re[i])
+    rep.min_re_gbar, rep.w_min_re_gbar = float(remin), float(wmin)
+    re0 = float(np.real(np.polyval(num, 0) / np.polyval(den, 0))) if np.polyval(den, 0) != 0 else math.inf
+    spr = ok_h and remin > 0 and re0 > 0 and rel >= 0
+    detail = (f"Hurwitz: {ok_h}; relative degree {rel}; min Re Gbar(jw) = {remin:.4g} at w = {wmin:.4g} rad/s; "
+              f"Gbar(0) = {re0:.4g}")
+    if rel == 1:
+        # lim_{w -> inf} w^2 Re Gbar(jw), evaluated far above every pole and zero
+        lim = float(np.real((1j * 1e6) ** 2 * np.polyval(num, 1j * 1e6) / np.polyval(den, 1j * 1e6)) * -1)
+        spr = spr and lim > 0
+        detail += f"; lim w^2 Re Gbar = {lim:.4g}"
+    elif rel != 0:
+        spr = False
+        detail += " (an SPR function has relative degree 0 or 1)"
+    add(Condition("Gbar = G T strictly positive real (16), (22)", spr, detail))
+    tinv = signal.lti([1.0], tp)
+    if _hurwitz(tp)[0]:
+        t, y = signal.step(tinv, N=4000)
+        final = 1.0 / float(np.polyval(tp, 0.0))
+        over = max(0.0, (float(np.max(y)) - final) / abs(final)) * 100.0
+        add(Condition("T^-1(s) step response without overshoot", over <= 1e-6, f"overshoot {over:.3g} %"))
+    else:
+        add(Condition("T^-1(s) step response without overshoot", False, "T(s) is not Hurwitz"))
+    return rep
