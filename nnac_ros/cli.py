@@ -80,6 +80,7 @@ def _register_launch(sub):
 
 
 _EXTRA: list = [_register_launch]   # further subcommands register here (bag tools, ...)
+_EXTRA.append(lambda sub: __import__("nnac_ros.bag.cli", fromlist=["register"]).register(sub))  # analyze, compare, bag, play
 
 
 def main(argv=None) -> int:

@@ -108,8 +108,12 @@ class Launcher:
             cmd += ["-p", "use_sim_time:=true"]
         if name == "recorder_node":
             cmd += ["-p", f"output:={self.bag}", "-p", f"plant:={self.scenario.params()['plant_node']['plant']}"]
-        for k, v in self.extra_args.get(name, {}).items():
-            cmd += ["-p", f"{k}:={v}"]
+        extra = self.extra_args.get(name)
+        if extra:   # a node-specific file, after the scenario's: it wins over it (a plain -p would not)
+            import yaml
+            f = self.workdir / f"{name}.extra.yaml"
+            f.write_text(yaml.safe_dump({name: {"ros__parameters": {k: yaml.safe_load(str(v)) for k, v in extra.items()}}}))
+            cmd += ["--params-file", str(f)]
         return cmd
 
     def _spawn(self, name: str, params_file: Path) -> Child:

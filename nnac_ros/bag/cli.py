@@ -1,0 +1,173 @@
+"""``nnac analyze``, ``nnac compare``, ``nnac bag verify|recover|info`` and ``nnac play``.
+
+Registered into the ``nnac`` CLI by :func:`register`.  Everything is imported lazily:
+only ``nnac play`` loads rclpy.  Exit status 2 for a bag that cannot be read.
+"""
+from __future__ import annotations
+
+import json
+import sys
+
+from ._mcap import BagError
+
+
+def _err(cmd: str, exc: Exception) -> int:
+    print(f"nnac {cmd}: error: {exc}", file=sys.stderr)
+    return 2
+
+
+def _table_keys(rows: dict) -> list[str]:
+    from ..analysis import COUNTERS
+    from ..core.metrics import METRIC_LABELS
+    keys = [k for k in METRIC_LABELS if any(k in m for m in rows.values())]
+    return keys + [k for k in COUNTERS if k not in keys and any(k in m for m in rows.values())]
+
+
+def _report(run, m: dict) -> dict:
+    return dict(m, name=run.name, bag=str(run.path), timing=run.timing, steps=run.steps,
+                warnings=list(run.warnings), missing_topics=list(run.missing))
+
+
+def cmd_analyze(args) -> int:
+    from ..analysis import load_run, run_metrics
+    from ..core.metrics import format_table
+    try:
+        run = load_run(args.bag)
+    except BagError as exc:
+        return _err("analyze", exc)
+    m = run_metrics(run)
+    files = []
+    if args.plots:
+        from ..plots import plot_run
+        files = plot_run(run, args.plots)
+    if args.json:
+        print(json.dumps(dict(_report(run, m), plots=[str(f) for f in files]), indent=2))
+        return 0
+    print(f"{run.path}: {run.name}, {run.timing}, {run.steps} steps of {run.td * 1e3:g} ms"
+          + (f", DIVERGED at t = {run.diverged_at:.3f} s" if run.diverged_at is not None else ""))
+    print(format_table({run.name: m}, _table_keys({run.name: m})))
+    for w in run.warnings:
+        print(f"warning: {w}")
+    if run.missing:
+        print(f"note: topics not in the bag: {', '.join(run.missing)}")
+    for f in files:
+        print(f"plot written: {f}")
+    return 0
+
+
+def cmd_compare(args) -> int:
+    from ..analysis import load_run, run_metrics
+    from ..core.metrics import format_table
+    runs = []
+    for b in args.bags:
+        try:
+            runs.append(load_run(b))
+        except BagError as exc:
+            return _err("compare", exc)
+    labels, seen = [], {}
+    for r in runs:                       # unique column names: name, name#2, ...
+        seen[r.name] = seen.get(r.name, 0) + 1
+        labels.append(r.name if seen[r.name] == 1 else f"{r.name}#{seen[r.name]}")
+    if len(set(labels)) != len(labels):
+        labels = [f"{i + 1}:{lab}" for i, lab in enumerate(labels)]
+    rows = {lab: run_metrics(r) for lab, r in zip(labels, runs)}
+    files = []
+    if args.plots:
+        from ..plots import plot_compare
+        files = plot_compare(runs, args.plots, labels)
+    if args.json:
+        print(json.dumps({"runs": [_report(r, rows[lab]) | {"label": lab} for lab, r in zip(labels, runs)],
+                          "plots": [str(f) for f in files]}, indent=2))
+        return 0
+    for lab, r in zip(labels, runs):
+        print(f"{lab}: {r.path} ({r.timing}, {r.steps} steps)")
+        for w in r.warnings:
+            print(f"  warning: {w}")
+    print(format_table(rows, _table_keys(rows)))
+    for f in files:
+        print(f"plot written: {f}")
+    return 0
+
+
+def cmd_verify(args) -> int:
+    from .verify import verify_bag
+    try:
+        rep = verify_bag(args.bag)
+    except (BagError, OSError) as exc:
+        return _err("bag verify", exc)
+    print(rep)
+    return 0 if rep.ok else 1
+
+
+def cmd_recover(args) -> int:
+    from .verify import recover_bag
+    try:
+        rep = recover_bag(args.bag, args.out)
+    except (BagError, OSError) as exc:
+        return _err("bag recover", exc)
+    print(rep)
+    if rep.lost:
+        for topic, n in rep.lost.items():
+            print(f"  {topic}: recovered {rep.recovered.get(topic, 0)}, lost {n}")
+    return 0
+
+
+def cmd_info(args) -> int:
+    from .reader import bag_info, resolve_bag
+    try:
+        info = bag_info(args.bag)
+        _, _, meta = resolve_bag(args.bag)
+    except (BagError, OSError) as exc:
+        return _err("bag info", exc)
+    dur = info.duration_ns * 1e-9
+    print(f"bag:       {info.path}")
+    print(f"files:     {', '.join(str(f) for f in info.files)}")
+    print(f"messages:  {info.message_count}" + ("" if info.from_summary else " (scanned: no summary)"))
+    print(f"start:     {info.start_ns * 1e-9:.9f} s")
+    print(f"duration:  {dur:.6f} s")
+    custom = (meta or {}).get("custom_data") or {}
+    if custom:
+        print("custom:    " + ", ".join(f"{k}={v}" for k, v in custom.items()))
+    w = max([len(t) for t in info.topics] + [5])
+    print("topics:")
+    for topic, st in sorted(info.topics.items()):
+        print(f"  {topic.ljust(w)}  {st.count:8d}  {st.type}")
+    return 0
+
+
+def cmd_play(args) -> int:
+    from ..play import play_main
+    return play_main(args)
+
+
+def register(sub) -> None:
+    """Add the analysis, bag and play subcommands to the ``nnac`` subparsers ``sub``."""
+    p = sub.add_parser("analyze", help="metrics (and the paper's figures) of one recorded or simulated run")
+    p.add_argument("bag", help="bag directory or .mcap file")
+    p.add_argument("--plots", default=None, metavar="DIR", help="write the figure set as PNGs into DIR")
+    p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    p.set_defaults(func=cmd_analyze)
+
+    p = sub.add_parser("compare", help="metrics of several runs side by side, overlay figures")
+    p.add_argument("bags", nargs="+", metavar="BAG")
+    p.add_argument("--plots", default=None, metavar="DIR", help="write the overlay figures as PNGs into DIR")
+    p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("bag", help="bag tools: verify, recover, info")
+    bsub = p.add_subparsers(dest="bag_cmd", required=True)
+    q = bsub.add_parser("verify", help="check that a bag is whole (exit 0 whole, 1 not whole, 2 unreadable)")
+    q.add_argument("bag")
+    q.set_defaults(func=cmd_verify)
+    q = bsub.add_parser("recover", help="rebuild a whole bag from a damaged one")
+    q.add_argument("bag")
+    q.add_argument("out", nargs="?", default=None, help="new bag directory (default: BAG_recovered)")
+    q.set_defaults(func=cmd_recover)
+    q = bsub.add_parser("info", help="topics, types, counts and duration of a bag")
+    q.add_argument("bag")
+    q.set_defaults(func=cmd_info)
+
+    p = sub.add_parser("play", help="republish a bag into the ROS graph with its timing (and /clock)")
+    from ..play import add_arguments
+    add_arguments(p)
+    p.set_defaults(func=cmd_play)

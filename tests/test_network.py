@@ -1,0 +1,124 @@
+"""The whole node network through the launcher: lockstep equals the offline simulator,
+realtime runs, failures are reported, Ctrl-C / SIGTERM leave no process behind."""
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from nnac_ros import topics as T
+from nnac_ros.bag import read_bag, verify_bag
+from nnac_ros.core import Scenario, simulate
+from nnac_ros.launch import Launcher
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _launch(scenario, tmp_path, mode="lockstep", duration=None, overrides=(), record=True, **kw):
+    sc = Scenario.load(scenario, list(overrides))
+    bag = str(tmp_path / f"{scenario}-{mode}") if record else None
+    la = Launcher(sc, mode, duration, bag=bag, record=record,
+                  domain_id=int(os.environ["ROS_DOMAIN_ID"]), **kw)
+    return la.run(), bag
+
+
+def _assert_bag_equals_sim(bag, res):
+    data = read_bag(bag)
+    n = res.steps
+    pairs = {T.Y: res.y, T.U: res.u, T.PLANT_DELTA: res.delta}
+    for i, name in enumerate(T.reference_topics(res.r)):
+        pairs[name] = res.ref[:, i]
+    for i, name in enumerate(T.plant_state_topics(res.n_states)):
+        pairs[name] = res.x[:, i]
+    for name in ("e", "u_l", "u_ad", "u_r", "e_tilde", "w_norm", "v_norm", "phi"):
+        pairs[T.CONTROLLER_DIAG_FMT.format(name)] = res.diag[name]
+    for topic, ref in pairs.items():
+        got = data[topic].values[:n]
+        assert got.size == n, f"{topic}: {got.size} samples in the bag, {n} in the simulator"
+        bad = np.flatnonzero(np.abs(got - ref) > 1e-12)
+        assert bad.size == 0, f"{topic} differs first at step {bad[0]}: {got[bad[0]]!r} vs {ref[bad[0]]!r}"
+    t = data[T.CLOCK_TOPIC].values
+    np.testing.assert_allclose(t[:n], np.arange(n) * res.td, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("scenario", ["robust", "smc"])
+def test_lockstep_network_equals_offline_simulator(scenario, tmp_path):
+    res = simulate(Scenario.load(scenario))
+    out, bag = _launch(scenario, tmp_path)
+    if res.diverged_at is None:
+        assert out.code == 0, out.reason
+        assert out.summary["steps"] == res.steps == 10000
+    else:   # the Levant controller with alpha = 1 lets this plant escape: same step, same message
+        assert out.code == 3, out.reason
+        assert f"diverged at t = {res.diverged_at:.3f}" in out.reason
+    assert verify_bag(bag).ok
+    _assert_bag_equals_sim(bag, res)
+
+
+def test_lockstep_bag_counts_match_the_plant(tmp_path):
+    out, bag = _launch("robust-unmodelled", tmp_path, duration=2.0)
+    assert out.code == 0, out.reason
+    data = read_bag(bag)
+    k = int(out.summary["steps"])
+    assert k == 1000
+    for topic in [T.Y, T.U, T.PLANT_DELTA, T.CLOCK_TOPIC] + T.plant_state_topics(3) + T.controller_diag_topics():
+        assert data[topic].values.size == k, topic
+    for topic in T.reference_topics(2):     # the reference runs two samples ahead
+        assert data[topic].values.size == k + 2, topic
+
+
+def test_realtime_network_runs_with_fresh_inputs(tmp_path):
+    out, bag = _launch("robust", tmp_path, mode="realtime", duration=4.0)
+    assert out.code == 0, out.reason
+    s = out.summary
+    assert s["steps"] == 2000
+    assert s["fresh_pct"] >= 95.0, s
+    assert 1.9 <= s["period_median_ms"] <= 2.1, s
+    data = read_bag(bag)
+    assert data[T.Y].values.size == 2000 and verify_bag(bag).ok
+    assert np.all(np.isfinite(data[T.U].values))
+
+
+def test_node_failing_to_start_is_named(tmp_path):
+    out, _ = _launch("robust", tmp_path, duration=1.0, record=False,
+                     extra_args={"controller_node": {"gamma_w": "-5.0"}})
+    assert out.code == 2
+    assert "controller_node" in out.reason and "gamma_w" in out.reason
+
+
+def _descendants(pid):
+    out = subprocess.run(["ps", "-e", "-o", "pid=,ppid=,pgid=,args="], capture_output=True, text=True).stdout
+    return [line for line in out.splitlines() if "nnac_test_marker" in line]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_interrupting_the_launcher_leaves_no_process(sig, tmp_path):
+    marker = f"nnac_test_marker_{sig}"
+    bag = tmp_path / "bag"
+    env = dict(os.environ)
+    p = subprocess.Popen([sys.executable, "-m", "nnac_ros.cli", "launch", "--scenario", "robust", "--mode", "realtime",
+                          "--duration", "60", "--bag", str(bag), "--set", f"plant_node.u_timeout_periods=25"],
+                         cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    deadline = time.monotonic() + 40
+    children = []
+    while time.monotonic() < deadline:
+        ps = subprocess.run(["pgrep", "-P", str(p.pid)], capture_output=True, text=True).stdout.split()
+        if len(ps) >= 4:
+            children = ps
+            break
+        time.sleep(0.2)
+    assert len(children) >= 4, "the launcher did not start its four nodes"
+    time.sleep(3.0)
+    p.send_signal(sig)
+    out, _ = p.communicate(timeout=30)
+    assert p.returncode != 0
+    for pid in children:
+        assert not Path(f"/proc/{pid}").exists() or "zombie" in Path(f"/proc/{pid}/status").read_text().lower(), \
+            f"child {pid} outlived the launcher"
+    # the recorder finalised the bag on its SIGINT
+    assert verify_bag(bag).ok, out
+    del marker
