@@ -8,15 +8,17 @@ Alignment (:func:`load_run`):
   every per-step topic is step k.  The reference runs up to 2 steps ahead, so every
   per-step topic is truncated to the number of ``/y`` messages (and to the ``/u`` /
   ``/yd`` count should the recording have stopped between a y and its u).
-* **realtime** bags: each topic is zero-order held onto the ``/y`` log times
-  ``t_k``, sampled where in the period it is produced, so that receipt-order jitter of
-  a few microseconds between topics published together cannot shift a sample by one
-  step: the reference at ``t_k`` (latest at or before, what the controller saw with
-  ``y_k``); ``/plant/x*`` (published right after ``y_k``) at the middle of period k;
-  ``u`` and the controller diagnostics (the reply to ``y_k``) at the latest before
-  ``t_(k+1)``, i.e. what the plant held over period k; ``Delta_k`` (published just
-  before ``y_(k+1)``) at the middle of period k+1.  Leading steps with no ``u`` yet get
-  the plant's initial hold ``u = 0``.
+* **realtime** bags: step k is the period from the k-th ``/y`` log time ``t_k`` to
+  ``t_(k+1)``.  Signals of another node are zero-order held onto it: the reference at
+  ``t_k`` (latest at or before), ``u`` at the latest *before* ``t_(k+1)``, i.e. the
+  input the plant held over period k (the controller's reply to ``y_k`` when it came
+  within the period, an older one when it was late; ``u = 0``, the plant's initial
+  hold, before the first).  Signals published together with one of these are aligned
+  by message index, not time, since their log times trail by up to milliseconds: the
+  plant's ``/plant/x*`` and ``/plant/delta`` (one per y) by step, the controller
+  diagnostics (one set per u) with the u message chosen for the step.  Should a
+  topic's count disagree (a lost message) it falls back to its log times, with a
+  warning.
 
 The time base is the plant's ``t_k = k Td`` in both cases (the realtime plant integrates
 exactly ``Td`` per tick); the log times are kept in :attr:`Run.log_time_ns`.
@@ -191,41 +193,58 @@ def load_run(bag: str | os.PathLike) -> Run:
         if n < len(ty):
             warnings.append(f"{len(ty) - n} trailing /y messages without /yd or /u dropped")
 
-        def get(topic, kind=None):
+        def by_index(topic):
             v = data[topic].values[:n]
             if len(v) < n:
                 warnings.append(f"{topic} has {len(v)} messages for {n} steps; padded with NaN")
                 v = np.concatenate([v, np.full(n - len(v), np.nan)])
             return v.astype(float, copy=True)
+        ref = ctrl = state = after = by_index
+        u = by_index(T.U)
     else:
         n = len(ty)
         nxt = np.append(ty[1:], ty[-1] + td_ns)               # t_(k+1)
-        mid = (ty + nxt) // 2                                  # middle of period k
-        mid_next = np.append(mid[1:], nxt[-1] + td_ns // 2)    # middle of period k+1
-        at = {"ref": (ty, False), "x": (mid, False), "ctrl": (nxt, True), "delta": (mid_next, False)}
+        nxt2 = np.append(nxt[1:], nxt[-1] + td_ns)            # t_(k+2)
+        su = data[T.U]
+        j = np.searchsorted(su.log_time_ns, nxt, side="left") - 1   # the u held over period k
+        u = np.where(j >= 0, su.values[np.maximum(j, 0)], 0.0)     # before any u: the plant's 0
 
-        def get(topic, kind):
-            when, strict = at[kind]
-            return _zoh(data[topic], when, strict)
+        def plant(topic, fallback):
+            """Published by the plant with y_k: k-th message; by time if counts disagree."""
+            s = data[topic]
+            if len(s.values) == n:
+                return s.values.astype(float, copy=True)
+            warnings.append(f"{topic} has {len(s.values)} messages for {n} /y; aligned by log time")
+            return _zoh(s, fallback, strict=True)
 
-    y = get(T.Y, "ref") if timing == "lockstep" else data[T.Y].values.astype(float, copy=True)
-    yd = get(T.YD, "ref")
-    derivs = [get(T.YD_DERIV_FMT.format(i), "ref") for i in range(1, r + 1)]
-    u = get(T.U, "ctrl")
-    if timing == "realtime":
-        lead = np.isnan(u) & (np.cumsum(~np.isnan(u)) == 0)
-        u[lead] = 0.0
+        def ctrl(topic):
+            """Published with each u: the message of the u held over period k."""
+            s = data[topic]
+            if len(s.values) == len(su.values):
+                return np.where(j >= 0, s.values[np.maximum(j, 0)], np.nan)
+            warnings.append(f"{topic} has {len(s.values)} messages for {len(su.values)} /u; "
+                            f"aligned by log time")
+            return _zoh(s, nxt, strict=True)
+
+        def ref(topic):
+            return _zoh(data[topic], ty)
+        by_index = state = lambda topic: plant(topic, nxt)   # noqa: E731
+        after = lambda topic: plant(topic, nxt2)              # noqa: E731  (Delta_k precedes y_(k+1))
+
+    y = by_index(T.Y)
+    yd = ref(T.YD)
+    derivs = [ref(T.YD_DERIV_FMT.format(i)) for i in range(1, r + 1)]
     diag, missing = {}, []
     for name, topic in _DIAG.items():
         if topic in data and len(data[topic].values):
-            diag[name] = get(topic, "ctrl")
+            diag[name] = ctrl(topic)
         else:
             diag[name] = None
             missing.append(topic)
-    delta = get(T.PLANT_DELTA, "delta") if T.PLANT_DELTA in data else None
+    delta = after(T.PLANT_DELTA) if T.PLANT_DELTA in data and len(data[T.PLANT_DELTA].values) else None
     if delta is None:
         missing.append(T.PLANT_DELTA)
-    x = np.column_stack([get(tp, "x") for tp in x_topics]) if x_topics else np.zeros((n, 0))
+    x = np.column_stack([state(tp) for tp in x_topics]) if x_topics else np.zeros((n, 0))
     e = yd - y
     if diag["e"] is not None and timing == "lockstep" and n:
         dev = float(np.nanmax(np.abs(diag["e"] - e))) if np.isfinite(diag["e"]).any() else 0.0

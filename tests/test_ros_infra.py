@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import time
+from pathlib import Path
 
 import pytest
 
@@ -177,3 +178,46 @@ def test_pingpong_measures_and_reaps_child():
     assert 0 < r["median_us"] <= r["p99_us"] <= r["max_us"]
     assert r["domain_id"] != 0
     assert _children_running("nnac_ros.ros.pingpong") == []
+
+
+def test_ament_layout_install_and_wrapper(tmp_path, monkeypatch):
+    """The ros2-run layout: marker + executable wrappers under a prefix, found by
+    ament_index_python, each wrapper running <prefix>/bin/python -m <module> (also when
+    invoked through a symlink), with a sourced system ROS kept out."""
+    import subprocess
+
+    from nnac_ros.ros import ament
+
+    prefix = tmp_path / "venv"
+    written = ament.install_ament_layout(prefix)
+    assert len(written) == 1 + len(ament.EXECUTABLES)
+    for name in ament.EXECUTABLES:
+        assert os.access(prefix / "lib" / "nnac_ros" / name, os.X_OK)
+    # a stand-in interpreter that reports how it was called
+    (prefix / "bin").mkdir()
+    fake_py = prefix / "bin" / "python"
+    fake_py.write_text('#!/bin/sh\necho "$0|$*|${PYTHONPATH-unset}|$AMENT_PREFIX_PATH"\n')
+    fake_py.chmod(0o755)
+    link = tmp_path / "elsewhere" / "plant"
+    link.parent.mkdir()
+    link.symlink_to(prefix / "lib" / "nnac_ros" / "plant_node")
+    env = dict(os.environ, PYTHONPATH="/opt/ros/jazzy/lib/python3.12/site-packages",
+               AMENT_PREFIX_PATH=f"/opt/ros/jazzy:{prefix}")
+    for exe, module in ((prefix / "lib" / "nnac_ros" / "plant_node", "plant_node"),
+                        (link, "plant_node"),
+                        (prefix / "lib" / "nnac_ros" / "recorder_node", "nnac_ros.recorder")):
+        out = subprocess.run([str(exe), "--ros-args", "-p", "a:=1"], env=env,
+                             capture_output=True, text=True, timeout=10)
+        assert out.returncode == 0, out.stderr
+        py, args, pythonpath, ament_path = out.stdout.strip().split("|")
+        assert Path(py).resolve() == fake_py.resolve()
+        assert args == f"-m {module} --ros-args -p a:=1"
+        assert pythonpath == "unset"
+        assert Path(ament_path).resolve() == prefix.resolve()
+    # ament_index_python finds the package in that prefix
+    pytest.importorskip("ament_index_python")
+    from ament_index_python.packages import get_package_prefix
+
+    monkeypatch.setenv("AMENT_PREFIX_PATH", f"/nonexistent:{prefix}")
+    assert Path(get_package_prefix("nnac_ros")).resolve() == prefix.resolve()
+    assert ament.check_ament_layout(prefix) == []
