@@ -79,7 +79,33 @@ def _register_launch(sub):
     register(sub)
 
 
-_EXTRA: list = [_register_launch]   # further subcommands register here (bag tools, ...)
+def _register_montecarlo(sub):
+    from .montecarlo import register
+    register(sub)
+
+
+def _register_design(sub):
+    p = sub.add_parser("design", help="check a controller design against the paper's conditions")
+    p.add_argument("--scenario", default="robust", help="scenario name or parameters YAML (--params is the same)")
+    p.add_argument("--params", dest="scenario")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="NODE.PARAM=VALUE")
+    p.add_argument("--strict", action="store_true", help="exit 1 when any condition fails")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_design)
+
+
+def cmd_design(args) -> int:
+    from .core import Scenario
+    from .core.design import check_design
+    rep = check_design(Scenario.load(args.scenario, args.overrides).params()["controller_node"])
+    if args.json:
+        print(json.dumps(rep.to_dict(), indent=2))
+    else:
+        print("\n".join(rep.lines()))
+    return 1 if (args.strict and not rep.ok) else 0
+
+
+_EXTRA: list = [_register_launch, _register_montecarlo, _register_design]   # further subcommands register here (bag tools, ...)
 _EXTRA.append(lambda sub: __import__("nnac_ros.bag.cli", fromlist=["register"]).register(sub))  # analyze, compare, bag, play
 
 
