@@ -1,0 +1,129 @@
+"""Each node alone, against a test publisher and subscriber in a private rclpy context."""
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from builtin_interfaces.msg import Time
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64, String
+
+from nnac_ros import topics as T
+from nnac_ros.core import Scenario, simulate
+from nnac_ros.ros.base import READY_QOS
+from nnac_ros.ros.env import ros_env
+from nnac_ros.ros.qos import DATA_QOS
+
+ROOT = Path(__file__).resolve().parents[1]
+N = 300
+
+
+@pytest.fixture(scope="module")
+def run():
+    return simulate(Scenario.load("robust"), duration=N * 0.002)
+
+
+@pytest.fixture
+def ros(tmp_path):
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("nnac_test_peer", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    procs = []
+
+    def start(module, *extra):
+        f = Scenario.load("robust").write(tmp_path / "p.yaml")
+        cmd = [sys.executable, "-m", module, "--ros-args", "--params-file", str(f), *extra]
+        p = subprocess.Popen(cmd, cwd=ROOT, env=ros_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        procs.append(p)
+        return p
+
+    def spin_until(cond, timeout=20.0):
+        deadline = time.monotonic() + timeout
+        while not cond():
+            assert time.monotonic() < deadline, "timed out"
+            ex.spin_once(timeout_sec=0.01)
+
+    yield node, start, spin_until
+    for p in procs:
+        p.terminate()
+        try:
+            p.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            p.kill()
+    node.destroy_node()
+    ex.shutdown()
+    ctx.try_shutdown()
+
+
+def _f(v):
+    m = Float64()
+    m.data = float(v)
+    return m
+
+
+def test_controller_node_alone(ros, run):
+    node, start, spin_until = ros
+    got = []
+    node.create_subscription(Float64, T.U, lambda m: got.append(m.data), DATA_QOS)
+    pub_y = node.create_publisher(Float64, T.Y, DATA_QOS)
+    pub_r = [node.create_publisher(Float64, t, DATA_QOS) for t in T.reference_topics(2)]
+    start("controller_node", "-p", "use_sim_time:=true")
+    spin_until(lambda: node.count_publishers(T.U) >= 1)
+    time.sleep(0.3)
+    for k in range(N):
+        for i, p in enumerate(pub_r):      # reference first, as it runs ahead in the network
+            p.publish(_f(run.ref[k, i]))
+        pub_y.publish(_f(run.y[k]))
+        spin_until(lambda: len(got) > k)
+    np.testing.assert_array_equal(np.array(got), run.u)
+
+
+def test_plant_node_alone(ros, run):
+    node, start, spin_until = ros
+    ys = []
+    node.create_subscription(Float64, T.Y, lambda m: ys.append(m.data), DATA_QOS)
+    ready = node.create_publisher(String, T.READY, READY_QOS)
+    pub_u = node.create_publisher(Float64, T.U, DATA_QOS)
+    ready.publish(String(data="controller_node"))
+    ready.publish(String(data="reference_node"))
+    start("plant_node", "-p", f"duration:={N * 0.002}")
+    for k in range(N):
+        spin_until(lambda: len(ys) > k)
+        pub_u.publish(_f(run.u[k]))
+    np.testing.assert_array_equal(np.array(ys), run.y)
+
+
+def test_reference_node_alone(ros, run):
+    node, start, spin_until = ros
+    got = {t: [] for t in T.reference_topics(2)}
+    for t in got:
+        node.create_subscription(Float64, t, lambda m, t=t: got[t].append(m.data), DATA_QOS)
+    pub_c = node.create_publisher(Clock, T.CLOCK_TOPIC, DATA_QOS)
+    start("reference_node", "-p", "use_sim_time:=true")
+    spin_until(lambda: node.count_publishers(T.YD) >= 1 and node.count_subscribers(T.CLOCK_TOPIC) >= 1)
+    time.sleep(0.3)
+    for k in range(N):
+        ns = k * 2_000_000
+        pub_c.publish(Clock(clock=Time(sec=ns // 10**9, nanosec=ns % 10**9)))
+        spin_until(lambda: all(len(v) >= min(N, k + 3) for v in got.values()))
+    for i, t in enumerate(T.reference_topics(2)):
+        np.testing.assert_array_equal(np.array(got[t][:N]), run.ref[:, i])
+
+
+def test_node_refuses_invalid_parameter_at_start(tmp_path):
+    f = Scenario.load("robust").write(tmp_path / "p.yaml")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("controller_node:\n  ros__parameters:\n    gamma_phi: -0.5\n")
+    p = subprocess.run([sys.executable, "-m", "controller_node", "--ros-args", "--params-file", str(f),
+                        "--params-file", str(bad)], cwd=ROOT, env=ros_env(), capture_output=True, text=True,
+                       timeout=60)
+    assert p.returncode == 2
+    assert "gamma_phi" in p.stderr and "-0.5" in p.stderr and "0.0" in p.stderr
