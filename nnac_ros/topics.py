@@ -22,8 +22,8 @@ YD_DERIV_FMT = "/yd_d{}"
 
 # controller_node
 U = "/u"
-CONTROLLER_DIAG = (
-    "e", "u_l", "u_ad", "u_r", "e_tilde", "w_norm", "v_norm", "phi",
+CONTROLLER_DIAG = (   # the order of nnac_ros.core.controller.DIAG_FIELDS (a test checks it)
+    "u_l", "u_ad", "u_r", "e", "e_tilde", "w_norm", "v_norm", "phi",
 )
 CONTROLLER_DIAG_FMT = "/controller/{}"
 

@@ -214,3 +214,11 @@ def test_core_imports_no_rclpy():
             "from nnac_ros.core import Scenario, simulate; simulate(Scenario.load('robust'), 0.1);"
             "bad = [m for m in sys.modules if m.startswith('rclpy')]; assert not bad, bad")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_diagnostic_names_follow_the_output_record():
+    from nnac_ros import topics
+    from nnac_ros.core.controller import DIAG_FIELDS, ControlOutput
+    out = ControlOutput(*range(9))
+    assert tuple(topics.CONTROLLER_DIAG) == tuple(DIAG_FIELDS)
+    assert [getattr(out, n) for n in DIAG_FIELDS] == list(out[1:9])

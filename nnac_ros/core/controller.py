@@ -66,7 +66,8 @@ class ControlOutput(NamedTuple):
     valid: bool = True
 
 
-DIAG_FIELDS = ("e", "u_l", "u_ad", "u_r", "e_tilde", "w_norm", "v_norm", "phi")
+#: the diagnostics published next to u, in the order of ControlOutput (out[1:9])
+DIAG_FIELDS = ControlOutput._fields[1:9]
 
 
 @dataclass(frozen=True)
