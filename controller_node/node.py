@@ -35,8 +35,8 @@ class ControllerNode(NnacNode):
         self.yq = collections.deque()
         self.refq = [collections.deque() for _ in self.ref_topics]
         self.ref_latest = [None] * len(self.ref_topics)
-        self.sub_y = self.create_subscription(Float64, T.Y, self._on_y, DATA_QOS)
-        self.sub_ref = [self.create_subscription(Float64, t, self._make_ref_cb(i), DATA_QOS)
+        self.sub_y = self.fast_subscription(Float64, T.Y, self._on_y, DATA_QOS)
+        self.sub_ref = [self.fast_subscription(Float64, t, self._make_ref_cb(i), DATA_QOS)
                         for i, t in enumerate(self.ref_topics)]
         self.pub_u = None
         self.pub_diag = None

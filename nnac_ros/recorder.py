@@ -3,18 +3,22 @@
 It subscribes (raw, no deserialisation) to the topics the scenario implies -- /clock,
 the reference, y, the plant state, Delta, u, the controller diagnostics and the fault
 counters -- plus any further Float64 or Clock topic that appears on the graph, and
-writes the serialized messages as they arrive.  Log time = the node's clock at receipt
-(simulated time under ``use_sim_time`` in lockstep, system time in realtime).  It
+writes the serialized messages as they arrive.  It
 announces readiness on ``/nnac/ready`` once every expected topic is matched, so the
 plant starts only when nothing can be missed.  SIGINT/SIGTERM finalise the bag
 (summary, statistics, metadata.yaml); the file is flushed every ``flush_period`` so a
 SIGKILL loses at most the open chunk (``nnac bag recover`` restores the rest).
+Log times: in lockstep, the simulated time of the latest ``/clock`` message received (the
+k-th message of a topic belongs to step k; analysis aligns lockstep bags by index); in
+realtime, the system time at receipt.
 
 ``ros2 run nnac_ros recorder_node --ros-args -p output:=bags/run1`` or ``nnac record``.
 """
 from __future__ import annotations
 
+import struct
 import sys
+import time
 
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
@@ -27,6 +31,7 @@ from .ros.base import NnacNode
 from .ros.qos import DATA_DEPTH, RECORDER_QOS
 from .ros.runner import EXIT_PARAMS, StopNode, run_node
 
+_CLOCK = struct.Struct("<iI")   # builtin_interfaces/Time after the 4-byte CDR header
 OFFERED_QOS = qos_profile_yaml("reliable", "volatile", "keep_last", DATA_DEPTH)
 TYPES = {T.FLOAT64: Float64, T.CLOCK: Clock}
 
@@ -72,6 +77,8 @@ class RecorderNode(NnacNode):
                                                        "relative_degree": str(p["relative_degree"]),
                                                        "plant": p["plant"], "recorded_by": "nnac_ros recorder_node"})
         self.subs = {}
+        self.lockstep = p["timing"] == "lockstep"
+        self._now_ns = 0
         for name, typ in self.expected:
             self._subscribe(name, typ)
         self._ready = False
@@ -82,12 +89,19 @@ class RecorderNode(NnacNode):
     def _subscribe(self, name: str, typ: str) -> None:
         self.bag.add_topic(TopicInfo(name, typ, OFFERED_QOS))
         write = self.bag.write
-        clock = self.get_clock()
-
-        def cb(data, name=name):
-            write(name, data, clock.now().nanoseconds)
-
-        self.subs[name] = self.create_subscription(TYPES[typ], name, cb, RECORDER_QOS, raw=True)
+        if name == T.CLOCK_TOPIC:
+            def cb(data):
+                # log time in lockstep = the simulated time carried by /clock itself
+                sec, nsec = _CLOCK.unpack_from(data, 4)
+                self._now_ns = sec * 1_000_000_000 + nsec
+                write(T.CLOCK_TOPIC, data, self._now_ns)
+        elif self.lockstep:
+            def cb(data, name=name):
+                write(name, data, self._now_ns)
+        else:
+            def cb(data, name=name, now=time.time_ns):
+                write(name, data, now())
+        self.subs[name] = self.fast_subscription(TYPES[typ], name, cb, RECORDER_QOS, raw=True)
 
     def _discover(self):
         for name, types in self.get_topic_names_and_types():

@@ -50,7 +50,7 @@ class PlantNode(NnacNode):
         self.pub_invalid = self.float_publisher(T.PLANT_INVALID_U)
         self.pub_p99 = self.float_publisher(T.PLANT_PERIOD_P99)
         self.pub_diverged = self.float_publisher(T.PLANT_DIVERGED)
-        self.sub_u = self.create_subscription(Float64, T.U, self._on_u, DATA_QOS)
+        self.sub_u = self.fast_subscription(Float64, T.U, self._on_u, DATA_QOS)
         self.ready = set()
         self.create_subscription(String, T.READY, self._on_ready, READY_QOS)
         self.started = False
@@ -97,7 +97,7 @@ class PlantNode(NnacNode):
             self._emit()
         else:
             self._emit()
-            self.wall_timer(self.td, self._on_tick)
+            self.fast_timer(self.td, self._on_tick)
         self.wall_timer(1.0, self._publish_counters)
 
     # -- one step ----------------------------------------------------------------

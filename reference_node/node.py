@@ -30,7 +30,7 @@ class ReferenceNode(NnacNode):
         self.pubs = [self.float_publisher(t) for t in T.reference_topics(p["relative_degree"])]
         self.published = 0        # samples published so far (= index of the next one)
         if p["timing"] == "lockstep":
-            self.create_subscription(Clock, T.CLOCK_TOPIC, self._on_clock, DATA_QOS)
+            self.fast_subscription(Clock, T.CLOCK_TOPIC, self._on_clock, DATA_QOS)
         self._ready_timer = self.wall_timer(0.02, self._check_ready)
         self._rt_timer = None
         self._t0 = None
@@ -51,7 +51,7 @@ class ReferenceNode(NnacNode):
             self.announce_ready()
             if self.params["timing"] == "realtime":
                 self._t0 = self._steady.now()
-                self._rt_timer = self.wall_timer(self.td, self._on_rt_timer)
+                self._rt_timer = self.fast_timer(self.td, self._on_rt_timer)
 
     def _publish_next(self):
         for pub, v in zip(self.pubs, self.ref.output()):

@@ -27,6 +27,8 @@ class NnacNode(Node):
         self.params = declare_all(self, self.node_name)
         install_runtime_validation(self, self.node_name, self._apply_params)
         self._ready_pub = None
+        self.fast_subscriptions = []   # data subscriptions, served by FastLoop's lean wait set
+        self.fast_timers = []          # hot periodic callbacks (the realtime step)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
 
     def _apply_params(self, changes: dict) -> None:
@@ -38,6 +40,18 @@ class NnacNode(Node):
         """A timer on the steady clock: it fires also under ``use_sim_time`` before any
         /clock arrives (start-up handshakes, watchdogs, realtime stepping)."""
         return self.create_timer(period, callback, clock=self._steady)
+
+    def fast_subscription(self, msg_type, topic: str, callback, qos, raw: bool = False):
+        """A data subscription on the hot path (see :mod:`nnac_ros.ros.fastloop`)."""
+        sub = self.create_subscription(msg_type, topic, callback, qos, raw=raw)
+        self.fast_subscriptions.append(sub)
+        return sub
+
+    def fast_timer(self, period: float, callback):
+        from .fastloop import FastTimer
+        t = FastTimer(period, callback)
+        self.fast_timers.append(t)
+        return t
 
     def float_publisher(self, topic: str):
         return self.create_publisher(Float64, topic, DATA_QOS)

@@ -3,6 +3,7 @@
 shutdown handled, and exit statuses a launcher can act on."""
 from __future__ import annotations
 
+import os
 import sys
 
 from .env import ensure_local_discovery
@@ -23,15 +24,11 @@ class StopNode(Exception):
 
 
 def make_executor():
-    """The executor of every node: ``NNAC_EXECUTOR=events`` (rclpy's C++ EventsExecutor)
-    or ``single`` (SingleThreadedExecutor, the default)."""
-    import os
-
+    """The node's ordinary executor.  By default its data subscriptions and hot timers
+    run in :class:`~nnac_ros.ros.fastloop.FastLoop`, which gives this executor a
+    non-blocking turn every 20 ms; ``NNAC_EXECUTOR=single`` spins only this executor
+    (rclpy's plain SingleThreadedExecutor path, slower)."""
     from rclpy.executors import SingleThreadedExecutor
-    kind = os.environ.get("NNAC_EXECUTOR", "single")
-    if kind == "events":
-        from rclpy.experimental import EventsExecutor
-        return EventsExecutor()
     return SingleThreadedExecutor()
 
 
@@ -51,7 +48,11 @@ def run_node(factory, args=None) -> int:
         executor = make_executor()
         executor.add_node(node)
         try:
-            executor.spin()
+            if getattr(node, "fast_subscriptions", None) is not None and os.environ.get("NNAC_EXECUTOR") != "single":
+                from .fastloop import FastLoop
+                FastLoop(node, executor).spin()
+            else:
+                executor.spin()
         finally:
             executor.shutdown(timeout_sec=0.5)
     except StopNode as stop:

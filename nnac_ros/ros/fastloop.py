@@ -1,0 +1,92 @@
+"""A lean executor for the hot path of the nodes.
+
+rclpy's ``SingleThreadedExecutor`` rebuilds its wait set from every entity of the node
+(subscriptions, timers, the six parameter services, guard conditions) and dispatches
+through tasks on each wake-up: measured here that caps a two-process Float64 ping-pong
+at about 2,100 round trips/s, against about 4,200/s for a loop on one ``WaitSet`` that
+holds only the data subscriptions (``nnac_ros.ros.pingpong``, executor ``waitset``).
+
+:class:`FastLoop` runs that lean loop for the node's data subscriptions and its
+periodic hot callbacks (the realtime plant's 2 ms step, on steady-clock deadlines that
+do not drift), and gives the node's ordinary executor a non-blocking turn every
+``slow_period`` seconds for everything else: start-up timers, parameter services,
+the ``use_sim_time`` clock.  Callbacks are the node's own; exceptions raised in them
+(``StopNode``) end :meth:`spin` as with rclpy's executors.
+"""
+from __future__ import annotations
+
+import time
+
+SLOW_PERIOD_S = 0.02
+
+
+class FastLoop:
+    def __init__(self, node, executor, slow_period: float = SLOW_PERIOD_S):
+        self.node = node
+        self.ex = executor
+        self.slow_period = slow_period
+        self._ws = None
+        self._n = -1
+
+    def _rebuild(self, subs):
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+        self._ws = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, self.node.context.handle)
+        self._by_ptr = {s.handle.pointer: s for s in subs}
+        self._n = len(subs)
+
+    def spin(self) -> None:
+        node, ex = self.node, self.ex
+        ctx = node.context
+        next_slow = 0.0
+        mono = time.monotonic
+        while ctx.ok():
+            subs = node.fast_subscriptions
+            if len(subs) != self._n:
+                self._rebuild(subs)
+            now = mono()
+            deadline = next_slow
+            for t in node.fast_timers:
+                if t.next_at < deadline:
+                    deadline = t.next_at
+            if subs:
+                ws = self._ws
+                ws.clear_entities()
+                for s in subs:
+                    ws.add_subscription(s.handle)
+                timeout = max(0.0, deadline - now)
+                ws.wait(int(timeout * 1e9))
+                by_ptr = self._by_ptr
+                for p in ws.get_ready_entities("subscription"):
+                    s = by_ptr[p]
+                    h, mt, raw, cb = s.handle, s.msg_type, s.raw, s.callback
+                    while True:
+                        taken = h.take_message(mt, raw)
+                        if taken is None:
+                            break
+                        cb(taken[0])
+            else:
+                time.sleep(max(0.0, min(deadline - now, self.slow_period)))
+            now = mono()
+            for t in node.fast_timers:
+                if now >= t.next_at:
+                    t.fire(now)
+            if now >= next_slow:
+                ex.spin_once(timeout_sec=0.0)
+                next_slow = mono() + self.slow_period
+
+
+class FastTimer:
+    """A periodic callback run by :class:`FastLoop` on steady-clock deadlines
+    ``t0 + k * period`` (a late tick does not shift the later ones)."""
+
+    def __init__(self, period: float, callback):
+        self.period = period
+        self.callback = callback
+        self.next_at = time.monotonic() + period
+        self.cancelled = False
+
+    def fire(self, now: float) -> None:
+        self.next_at += self.period
+        if self.next_at < now - 10 * self.period:      # hopelessly late (suspended): resynchronise
+            self.next_at = now + self.period
+        self.callback()
