@@ -4,11 +4,13 @@ lockstep: driven by ``/clock``; on the clock of step k it publishes the referenc
 every step up to k + LEAD (LEAD = 2), so that r_k is waiting at the controller when
 y_k arrives and the reference is off the critical path of the loop.  The k-th message
 on each topic is the sample of step k.
-realtime: a 2 ms wall-clock timer publishes the sample of the current time.
+realtime: a 2 ms wall-clock timer publishes the sample of the current time, time 0
+being the plant's first y (before it, sample 0 is repeated).
 """
 from __future__ import annotations
 
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64
 
 from nnac_ros import topics as T
 from nnac_ros.core.sim import build_reference
@@ -50,7 +52,9 @@ class ReferenceNode(NnacNode):
             self._ready_timer.cancel()
             self.announce_ready()
             if self.params["timing"] == "realtime":
-                self._t0 = self._steady.now()
+                # the reference's time starts with the plant's: at its first y.  Until then
+                # sample 0 is published on every tick, so the controller has a reference.
+                self.create_subscription(Float64, T.Y, self._on_first_y, DATA_QOS)
                 self._rt_timer = self.fast_timer(self.td, self._on_rt_timer)
 
     def _publish_next(self):
@@ -64,7 +68,15 @@ class ReferenceNode(NnacNode):
         while self.published <= k + LEAD:
             self._publish_next()
 
+    def _on_first_y(self, msg):
+        if self._t0 is None:
+            self._t0 = self._steady.now()
+
     def _on_rt_timer(self):
+        if self._t0 is None:
+            for pub, v in zip(self.pubs, self.ref.output()):
+                self.publish_float(pub, v)
+            return
         elapsed = (self._steady.now() - self._t0).nanoseconds * 1e-9
         # catch up to the wall clock (a late timer must not slow the reference's time)
         while self.published * self.td < elapsed - self.td:
