@@ -2,6 +2,7 @@
 realtime runs, failures are reported, Ctrl-C / SIGTERM leave no process behind."""
 import os
 import signal
+import threading
 import subprocess
 import sys
 import time
@@ -90,35 +91,29 @@ def test_node_failing_to_start_is_named(tmp_path):
     assert "controller_node" in out.reason and "gamma_w" in out.reason
 
 
-def _descendants(pid):
-    out = subprocess.run(["ps", "-e", "-o", "pid=,ppid=,pgid=,args="], capture_output=True, text=True).stdout
-    return [line for line in out.splitlines() if "nnac_test_marker" in line]
-
-
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_interrupting_the_launcher_leaves_no_process(sig, tmp_path):
-    marker = f"nnac_test_marker_{sig}"
     bag = tmp_path / "bag"
     env = dict(os.environ)
     p = subprocess.Popen([sys.executable, "-m", "nnac_ros.cli", "launch", "--scenario", "robust", "--mode", "realtime",
                           "--duration", "60", "--bag", str(bag), "--set", f"plant_node.u_timeout_periods=25"],
                          cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    deadline = time.monotonic() + 40
-    children = []
-    while time.monotonic() < deadline:
-        ps = subprocess.run(["pgrep", "-P", str(p.pid)], capture_output=True, text=True).stdout.split()
-        if len(ps) >= 4:
-            children = ps
-            break
-        time.sleep(0.2)
-    assert len(children) >= 4, "the launcher did not start its four nodes"
-    time.sleep(3.0)
+    lines = []
+    threading.Thread(target=lambda: lines.extend(iter(p.stdout.readline, "")), daemon=True).start()
+    deadline = time.monotonic() + 60
+    while not any(line.startswith("t = ") for line in lines):   # the plant is stepping
+        assert time.monotonic() < deadline and p.poll() is None, "".join(lines)
+        time.sleep(0.1)
+    children = subprocess.run(["pgrep", "-P", str(p.pid)], capture_output=True, text=True).stdout.split()
+    assert len(children) == 4, f"the launcher runs {len(children)} nodes, expected 4"
     p.send_signal(sig)
-    out, _ = p.communicate(timeout=30)
+    p.wait(timeout=30)
+    time.sleep(0.2)
+    out = "".join(lines)
     assert p.returncode != 0
     for pid in children:
         assert not Path(f"/proc/{pid}").exists() or "zombie" in Path(f"/proc/{pid}/status").read_text().lower(), \
             f"child {pid} outlived the launcher"
     # the recorder finalised the bag on its SIGINT
+    assert bag.exists(), out
     assert verify_bag(bag).ok, out
-    del marker
