@@ -99,7 +99,12 @@ def test_interrupting_the_launcher_leaves_no_process(sig, tmp_path):
                           "--duration", "60", "--bag", str(bag), "--set", f"plant_node.u_timeout_periods=25"],
                          cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     lines = []
-    threading.Thread(target=lambda: lines.extend(iter(p.stdout.readline, "")), daemon=True).start()
+
+    def read():
+        for line in p.stdout:
+            lines.append(line)
+
+    threading.Thread(target=read, daemon=True).start()
     deadline = time.monotonic() + 60
     while not any(line.startswith("t = ") for line in lines):   # the plant is stepping
         assert time.monotonic() < deadline and p.poll() is None, "".join(lines)
