@@ -31,6 +31,7 @@ class ControllerNode(NnacNode):
         self._design_check()
         self.r = p["relative_degree"]
         self.lockstep = p["timing"] == "lockstep"
+        self.K = round(p["duration"] / p["td"]) if self.lockstep and p["duration"] > 0 else None
         self.ref_topics = T.reference_topics(self.r)
         self.yq = collections.deque()
         self.refq = [collections.deque() for _ in self.ref_topics]
@@ -111,6 +112,8 @@ class ControllerNode(NnacNode):
             m.data = v
             pub.publish(m)
         self.steps += 1
+        if self.steps == self.K:        # lockstep: the last step, publish the final counters
+            self._publish_counters()
         if not out.valid:
             self._warn_invalid()
 

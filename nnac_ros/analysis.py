@@ -228,8 +228,13 @@ def load_run(bag: str | os.PathLike) -> Run:
 
         def ref(topic):
             return _zoh(data[topic], ty)
-        by_index = state = lambda topic: plant(topic, nxt)   # noqa: E731
-        after = lambda topic: plant(topic, nxt2)              # noqa: E731  (Delta_k precedes y_(k+1))
+
+        def state(topic):
+            return plant(topic, nxt)
+
+        def after(topic):                                     # Delta_k precedes y_(k+1)
+            return plant(topic, nxt2)
+        by_index = state
 
     y = by_index(T.Y)
     yd = ref(T.YD)
@@ -246,9 +251,13 @@ def load_run(bag: str | os.PathLike) -> Run:
         missing.append(T.PLANT_DELTA)
     x = np.column_stack([state(tp) for tp in x_topics]) if x_topics else np.zeros((n, 0))
     e = yd - y
-    if diag["e"] is not None and timing == "lockstep" and n:
-        dev = float(np.nanmax(np.abs(diag["e"] - e))) if np.isfinite(diag["e"]).any() else 0.0
-        if dev > 1e-9 * max(1.0, float(np.nanmax(np.abs(e)))):
+    for label, arr in (("/y", y), ("/yd", yd), ("/u", u)):
+        if np.isnan(arr).any():
+            warnings.append(f"{label} is undefined (NaN) at {int(np.isnan(arr).sum())} of {n} steps")
+    ok = np.isfinite(e) & np.isfinite(diag["e"]) if diag["e"] is not None else np.zeros(0, bool)
+    if timing == "lockstep" and ok.any():
+        dev = float(np.abs(diag["e"][ok] - e[ok]).max())
+        if dev > 1e-9 * max(1.0, float(np.abs(e[ok]).max())):
             warnings.append(f"{_DIAG['e']} differs from yd - y by up to {dev:.3g}: the controller "
                             f"diagnostics in this bag may be mislabelled")
 

@@ -57,6 +57,7 @@ class LaunchResult:
     bag: str | None
     domain_id: int | None
     wall_s: float
+    logs: dict = dataclasses.field(default_factory=dict)   # node -> its output lines
 
 
 def _parse_kv(line: str) -> dict:
@@ -139,6 +140,14 @@ class Launcher:
             if os.environ.get("NNAC_LAUNCH_VERBOSE") or "error" in line.lower() or "warn" in line.lower():
                 print(f"[{child.name}] {line}", file=sys.stderr, flush=True)
 
+    def request_stop(self) -> None:
+        """Stop the run as SIGINT would (for callers running :meth:`run` in a thread)."""
+        self._stop_requested = signal.SIGINT
+
+    def pid(self, name: str) -> int | None:
+        """The process id of a running node (for fault-injection tests)."""
+        return next((c.proc.pid for c in self.children if c.name == name and c.proc.poll() is None), None)
+
     def _signal_all(self, sig, names=None) -> None:
         for c in self.children:
             if c.proc.poll() is None and (names is None or c.name in names):
@@ -174,12 +183,13 @@ class Launcher:
     def run(self) -> LaunchResult:
         t0 = time.monotonic()
         params_file = self.scenario.write(self.workdir / "params.yaml")
-        old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+        main = threading.current_thread() is threading.main_thread()
+        old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)} if main else {}
 
         def on_signal(signum, frame):
             self._stop_requested = signum
 
-        for s in old:
+        for s in old:       # (signals reach only the main thread; run() elsewhere is for tests)
             signal.signal(s, on_signal)
         try:
             return self._run(params_file, t0)
@@ -197,7 +207,7 @@ class Launcher:
 
         def result(code, reason):
             return LaunchResult(code, reason, plant.summary if plant else {}, self.bag, self.domain_id,
-                                time.monotonic() - t0)
+                                time.monotonic() - t0, {c.name: c.lines for c in self.children})
 
         while True:
             if self._stop_requested is not None:

@@ -137,10 +137,12 @@ class PlantNode(NnacNode):
         self.sim.step(u)
         if self.sim.diverged:
             self.publish_float(self.pub_diverged, self.sim.t)
+            self._publish_counters()
             raise StopNode(EXIT_DIVERGED, f"plant_node: diverged at t = {self.sim.t:.3f} s "
                            f"(state {tuple(round(v, 4) for v in self.sim.x)} non-finite or beyond "
                            f"divergence_bound = {self.params['divergence_bound']})")
         if self.K is not None and self.sim.k >= self.K:
+            self._publish_counters()
             raise StopNode(EXIT_OK, "")
 
     def _on_u(self, msg):

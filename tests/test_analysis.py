@@ -115,10 +115,6 @@ def test_analyze_sim_bag_equals_simulate(robust, robust_bag):
     assert run.diverged_at is None and run.duration == 6.0 and run.missing == []
 
 
-@pytest.mark.xfail(reason="core: DIAG_FIELDS order ('e', 'u_l', ...) differs from ControlOutput's "
-                          "(u_l, u_ad, u_r, e, ...), so sim.py and controller_node publish u_l on "
-                          "/controller/e, u_ad on /controller/u_l, u_r on /controller/u_ad, e on "
-                          "/controller/u_r; remove this mark once DIAG_FIELDS is fixed", strict=False)
 def test_controller_e_topic_is_tracking_error(robust_bag):
     run = load_run(robust_bag)
     e_topic = read_bag(robust_bag, [T.CONTROLLER_DIAG_FMT.format("e")])

@@ -1,0 +1,235 @@
+"""Faults injected into real network runs: bad input, saturation, parameters, liveness,
+divergence, recorder faults.  The table in the closing note of the fault issue lists
+what each test observes."""
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from rcl_interfaces.msg import Parameter as ParamMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from std_msgs.msg import Float64, String
+
+from nnac_ros import topics as T
+from nnac_ros.bag import read_bag, recover_bag, verify_bag
+from nnac_ros.core import Scenario
+from nnac_ros.launch import Launcher
+from nnac_ros.ros.base import READY_QOS
+from nnac_ros.ros.qos import DATA_QOS
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def peer():
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("nnac_fault_injector", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+
+    def spin_for(seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.01)
+
+    yield node, spin_for, ex
+    node.destroy_node()
+    ex.shutdown()
+    ctx.try_shutdown()
+
+
+class Background:
+    """A launcher run in a thread; ``started`` is set once the plant steps.
+
+    Realtime fault tests use the relative-degree-1 plant in adaptive mode: they test the
+    nodes' fault handling, and keep out of it the robust term's own instability under
+    large transients (its loop uR -> zeta -> g -> uR has gain phi (2 + ||V|| + ||w||),
+    which exceeds 1 once phi has grown; see the reproduction report)."""
+
+    def __init__(self, scenario, tmp_path, mode="realtime", duration=6.0, overrides=(), **kw):
+        self.started = threading.Event()
+        self.la = Launcher(Scenario.load(scenario, list(overrides)), mode, duration, bag=str(tmp_path / "bag"),
+                           domain_id=int(os.environ["ROS_DOMAIN_ID"]), progress=lambda t, of: self.started.set(),
+                           **kw)
+        self.result = None
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+        assert self.started.wait(60), "the plant did not start"
+
+    def _run(self):
+        self.result = self.la.run()
+
+    def join(self, timeout=120):
+        self.thread.join(timeout)
+        assert self.result is not None, "the launcher did not finish"
+        return self.result
+
+
+def _f(v):
+    m = Float64()
+    m.data = float(v)
+    return m
+
+
+BAD = [math.nan, math.inf, -math.inf, 1e12]
+
+
+@pytest.mark.parametrize("topic,counter", [(T.Y, T.CONTROLLER_INVALID), (T.YD, T.CONTROLLER_INVALID)])
+def test_bad_input_to_controller_is_held_and_reported(peer, tmp_path, topic, counter):
+    node, spin_for, _ = peer
+    pub = node.create_publisher(Float64, topic, DATA_QOS)
+    run = Background("first-order-adaptive", tmp_path, duration=6.0)
+    spin_for(0.5)
+    for v in BAD * 3:
+        pub.publish(_f(v))
+        spin_for(0.05)
+    res = run.join()
+    assert res.code == 0, res.reason
+    data = read_bag(res.bag)
+    assert np.all(np.isfinite(data[T.U].values))
+    assert data[counter].values[-1] >= 1
+    logs = "\n".join(res.logs["controller_node"])
+    assert "invalid input" in logs and "adaptation frozen" in logs
+
+
+def test_bad_u_is_replaced_by_the_safe_input_and_second_publisher_reported(peer, tmp_path):
+    node, spin_for, _ = peer
+    pub = node.create_publisher(Float64, T.U, DATA_QOS)
+    run = Background("first-order-adaptive", tmp_path, duration=6.0)
+    spin_for(0.5)
+    for v in BAD * 3:
+        pub.publish(_f(v))
+        spin_for(0.05)
+    res = run.join()
+    assert res.code == 0, res.reason
+    assert res.summary["invalid_u"] >= 8
+    logs = "\n".join(res.logs["plant_node"])
+    assert "publishers on /u" in logs and "safe input u = 0" in logs
+    assert np.all(np.isfinite(read_bag(res.bag)[T.PLANT_DELTA].values))
+
+
+def test_saturation_clamps_and_counts(tmp_path):
+    lim = 0.6       # the run needs up to 0.74 (nnac sim): the limit binds during the step
+    res = Launcher(Scenario.load("first-order-adaptive", [f"controller_node.u_max={lim}",
+                                                          f"controller_node.u_min={-lim}"]),
+                   "lockstep", 3.0, bag=str(tmp_path / "bag"), domain_id=int(os.environ["ROS_DOMAIN_ID"])).run()
+    assert res.code == 0, res.reason
+    data = read_bag(res.bag)
+    u = data[T.U].values
+    assert np.all(np.abs(u) <= lim) and np.sum(np.abs(u) == lim) > 0
+    assert data[T.CONTROLLER_SATURATED].values[-1] == np.sum(np.abs(u) == lim)
+
+
+def _set(node, ex, name, value, ptype=ParameterType.PARAMETER_DOUBLE):
+    cli = node.create_client(SetParameters, "/controller_node/set_parameters")
+    assert cli.wait_for_service(timeout_sec=20)
+    v = ParameterValue(type=ptype)
+    if ptype == ParameterType.PARAMETER_DOUBLE:
+        v.double_value = value
+    else:
+        v.integer_value = value
+    fut = cli.call_async(SetParameters.Request(parameters=[ParamMsg(name=name, value=v)]))
+    ex.spin_until_future_complete(fut, timeout_sec=20)
+    return fut.result().results[0]
+
+
+def test_runtime_parameters_validated(peer, tmp_path):
+    node, spin_for, ex = peer
+    run = Background("first-order-adaptive", tmp_path, duration=8.0)
+    bad = _set(node, ex, "gamma_w", -1.0)
+    assert not bad.successful and "gamma_w" in bad.reason
+    ro = _set(node, ex, "hidden", 5, ParameterType.PARAMETER_INTEGER)
+    assert not ro.successful
+    ok = _set(node, ex, "gamma_w", 0.5)
+    assert ok.successful, ok.reason
+    assert run.join().code == 0
+
+
+def test_strict_design_refuses_the_papers_design(tmp_path):
+    f = Scenario.load("robust").write(tmp_path / "p.yaml")
+    extra = tmp_path / "strict.yaml"
+    extra.write_text("controller_node:\n  ros__parameters:\n    strict_design: true\n")
+    p = subprocess.run([sys.executable, "-m", "controller_node", "--ros-args", "--params-file", str(f),
+                        "--params-file", str(extra)], cwd=ROOT, capture_output=True, text=True, timeout=60,
+                       env=dict(os.environ))
+    assert p.returncode == 2
+    assert "strict_design" in p.stderr and "strictly positive real" in p.stderr
+
+
+def test_plant_applies_safe_input_when_u_stops(peer, tmp_path):
+    node, spin_for, _ = peer
+    ready = node.create_publisher(String, T.READY, READY_QOS)
+    pub_u = node.create_publisher(Float64, T.U, DATA_QOS)
+    ys = []
+    node.create_subscription(Float64, T.Y, lambda m: ys.append(m.data), DATA_QOS)
+    ready.publish(String(data="controller_node"))
+    ready.publish(String(data="reference_node"))
+    la = Launcher(Scenario.load("first-order-adaptive"), "realtime", 2.0, only=["plant_node"], record=False,
+                  domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    t = threading.Thread(target=lambda: setattr(la, "res", la.run()), daemon=True)
+    t.start()
+    end = time.monotonic() + 60
+    while len(ys) < 50:             # answer the first 50 steps, then fall silent
+        assert time.monotonic() < end
+        spin_for(0.001)
+        if ys:
+            pub_u.publish(_f(0.1))
+    t.join(120)
+    res = la.res
+    assert res.code == 0, res.reason
+    assert res.summary["safe"] > 800 and res.summary["stale"] > 900
+    assert "applying the safe input u = 0" in "\n".join(res.logs["plant_node"])
+
+
+def test_dead_node_stops_the_run_and_the_bag_is_finalised(tmp_path):
+    run = Background("first-order-adaptive", tmp_path, duration=30.0)
+    time.sleep(1.0)
+    os.kill(run.la.pid("controller_node"), signal.SIGKILL)
+    res = run.join()
+    assert res.code == 1
+    assert "controller_node exited with status -9" in res.reason
+    assert verify_bag(res.bag).ok
+
+
+def test_divergence_is_reported_and_the_bag_is_whole(tmp_path):
+    res = Launcher(Scenario.load("linear"), "lockstep", None, bag=str(tmp_path / "bag"),
+                   domain_id=int(os.environ["ROS_DOMAIN_ID"])).run()
+    assert res.code == 3
+    assert "diverged at t = 1.340 s" in res.reason
+    assert verify_bag(res.bag).ok
+    data = read_bag(res.bag)
+    assert data[T.PLANT_DIVERGED].values.tolist() == [pytest.approx(1.34)]
+    assert data[T.Y].values.size == 670
+
+
+def test_recorder_sigkill_leaves_a_recoverable_bag(tmp_path):
+    run = Background("first-order-adaptive", tmp_path, mode="realtime", duration=30.0)
+    time.sleep(3.0)
+    os.kill(run.la.pid("recorder_node"), signal.SIGKILL)
+    res = run.join()
+    assert res.code == 1 and "recorder_node exited with status -9" in res.reason
+    assert not verify_bag(res.bag).ok
+    rep = recover_bag(res.bag)
+    assert rep.recovered_total > 1000 and rep.complete_chunks >= 1
+    assert verify_bag(rep.out).ok
+
+
+def test_unwritable_bag_path_fails_before_any_node_starts(tmp_path):
+    t0 = time.monotonic()
+    p = subprocess.run([sys.executable, "-m", "nnac_ros.cli", "launch", "--bag", "/proc/nnac/bag"], cwd=ROOT,
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2
+    assert "cannot record to /proc/nnac/bag" in p.stderr
+    assert "ROS_DOMAIN_ID" not in p.stderr      # it stopped before launching anything
+    assert time.monotonic() - t0 < 30
