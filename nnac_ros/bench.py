@@ -39,7 +39,54 @@ def run_bench(args) -> int:
     best = min(times)
     print(f"offline simulator, robust 20 s ({res.steps} steps, plant included): best of 3 {best:.3f} s "
           f"= {res.steps / best:,.0f} steps/s")
-    extra = getattr(run_bench, "extra", [])
-    for fn in extra:
-        fn(args)
+    print("== bags ==")
+    from .bag.bench import bench_decode
+    d = bench_decode()
+    print(f"Float64 decoding (read_bag): {d['read_msgs_per_s']:,.0f} messages/s "
+          f"({d['messages']:,} messages)")
+    try:
+        from .analysis import bench_analyze
+        a = bench_analyze()
+        print(f"analysis of a 20 s bag of all topics, no plots: {a['analyze_s']:.3f} s ({a['messages']:,} messages)")
+    except ImportError:
+        pass
+    if args.quick:
+        return 0
+    print("== ROS 2 network ==")
+    _bench_network()
     return 0
+
+
+def _bench_network() -> None:
+    """Lockstep steps/s with and without the recorder, the ping-pong floor measured in
+    the same run, and the realtime figures of 20 s."""
+    import tempfile
+
+    from .core import Scenario
+    from .launch import Launcher
+    from .ros.pingpong import measure_pingpong
+    pp = measure_pingpong(5000, "single")
+    print(f"plain rclpy Float64 ping-pong (SingleThreadedExecutor, 2 processes): {pp['rate_hz']:,.0f} round trips/s")
+    with tempfile.TemporaryDirectory() as tmp:
+        for record in (False, True):
+            res = Launcher(Scenario.load("robust"), "lockstep", 20.0, bag=f"{tmp}/lock{record}",
+                           record=record).run()
+            s = res.summary
+            rate = s.get("steps_per_s", 0.0)
+            print(f"lockstep network, robust 20 s, {'with' if record else 'without'} recorder: "
+                  f"{rate:,.0f} steps/s ({s.get('wall', 0):.2f} s wall) = {rate / pp['rate_hz']:.2f} of ping-pong"
+                  + ("" if res.code == 0 else f"  [{res.reason}]"))
+            if record and res.code == 0:
+                from .bag import bag_info
+                info = bag_info(res.bag)
+                lost = [t for t in ("/y", "/u", "/plant/delta") if info.topics[t].count != s.get("steps")]
+                print(f"  recorder: {info.message_count:,} messages, per-step topics equal the plant's "
+                      f"{int(s.get('steps', 0))} steps: {'yes' if not lost else 'NO: ' + ', '.join(lost)}")
+        res = Launcher(Scenario.load("robust"), "realtime", 20.0, bag=f"{tmp}/rt", record=True).run()
+        s = res.summary
+        if "fresh_pct" in s:
+            print(f"realtime network, robust 20 s: fresh u {s['fresh_pct']:.2f} % of steps, period median "
+                  f"{s['period_median_ms']:.3f} ms, p99 {s['period_p99_ms']:.3f} ms, max {s['period_max_ms']:.3f} ms, "
+                  f"p99 |period - 2 ms| {s['period_p99_error_ms']:.3f} ms" + ("" if res.code == 0 else f"  [{res.reason}]"))
+        else:
+            print(f"realtime network: {res.reason}")

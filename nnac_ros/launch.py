@@ -32,9 +32,14 @@ START_TIMEOUT_S = 60.0
 EXIT_DIVERGED = 3
 
 
-def _pdeathsig():
-    """Child pre-exec: own process group, and SIGKILL when the launcher dies."""
+RECORDER_NICE = 10   # the recorder has deep queues; the control loop must not wait for it
+
+
+def _pdeathsig(nice: int = 0):
+    """Child pre-exec: own process group, SIGKILL when the launcher dies, niceness."""
     os.setpgrp()
+    if nice:
+        os.nice(nice)
     try:
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
     except OSError:
@@ -120,7 +125,7 @@ class Launcher:
     def _spawn(self, name: str, params_file: Path) -> Child:
         proc = subprocess.Popen(self._cmd(name, params_file), env=self.env, stdout=subprocess.PIPE,
                                 stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True, bufsize=1,
-                                preexec_fn=_pdeathsig)
+                                preexec_fn=lambda: _pdeathsig(RECORDER_NICE if name == "recorder_node" else 0))
         child = Child(name, proc, [])
         threading.Thread(target=self._reader, args=(child,), daemon=True).start()
         self.children.append(child)
