@@ -6,8 +6,10 @@ Alignment (:func:`load_run`):
 * **lockstep** bags (``custom_data`` ``timing=lockstep``, or written by the simulator,
   ``nnac.scenario`` set, or ``/y`` logged at exactly ``t0 + k Td``): the k-th message of
   every per-step topic is step k.  The reference runs up to 2 steps ahead, so every
-  per-step topic is truncated to the number of ``/y`` messages (and to the ``/u`` /
-  ``/yd`` count should the recording have stopped between a y and its u).
+  per-step topic is truncated to the number of ``/y`` messages; a recording cut inside
+  its last step (SIGKILL, recovered bag) loses that step whole, so every array has
+  the same length without padding (a topic much shorter than the rest is padded with
+  NaN instead, with a warning).
 * **realtime** bags: step k is the period from the k-th ``/y`` log time ``t_k`` to
   ``t_(k+1)``.  Signals of another node are zero-order held onto it: the reference at
   ``t_k`` (latest at or before), ``u`` at the latest *before* ``t_(k+1)``, i.e. the
@@ -190,8 +192,14 @@ def load_run(bag: str | os.PathLike) -> Run:
 
     if timing == "lockstep":
         n = min(len(data[tp].values) for tp in (T.Y, T.YD, T.U))
+        step_topics = [tp for tp in [T.PLANT_DELTA, *T.reference_topics(r)[1:], *x_topics,
+                                     *_DIAG.values()] if tp in data and len(data[tp].values)]
+        n_all = min([n] + [len(data[tp].values) for tp in step_topics])
+        if n - n_all <= 2:          # a recording cut inside its last step(s): drop them whole
+            n = n_all
         if n < len(ty):
-            warnings.append(f"{len(ty) - n} trailing /y messages without /yd or /u dropped")
+            warnings.append(f"the last {len(ty) - n} of {len(ty)} steps are incomplete (some topics "
+                            f"end earlier) and were dropped")
 
         def by_index(topic):
             v = data[topic].values[:n]
@@ -266,6 +274,10 @@ def load_run(bag: str | os.PathLike) -> Run:
         diverged_at = _float_or_none(data[T.PLANT_DIVERGED].values[0])
     elif sim:
         diverged_at = _float_or_none(custom.get("nnac.diverged_at"))
+    duration = _float_or_none(custom.get("nnac.duration"))
+    if duration is not None and diverged_at is None and n < int(round(duration / td)):
+        warnings.append(f"the run ends after {n} of {int(round(duration / td))} planned steps "
+                        f"without diverging: the recording is incomplete")
     counters = {key: float(data[tp].values[-1]) for key, tp in COUNTERS.items()
                 if tp in data and len(data[tp].values)}
     name = custom.get("nnac.scenario") or (path.name if path.is_dir() else path.stem)
@@ -273,7 +285,7 @@ def load_run(bag: str | os.PathLike) -> Run:
                log_time_ns=ty[:n].copy(), y=y, yd=yd, yd_derivs=derivs, u=u, e=e,
                u_l=diag["u_l"], u_ad=diag["u_ad"], u_r=diag["u_r"], e_tilde=diag["e_tilde"],
                w_norm=diag["w_norm"], v_norm=diag["v_norm"], phi=diag["phi"], delta=delta, x=x,
-               diverged_at=diverged_at, duration=_float_or_none(custom.get("nnac.duration")),
+               diverged_at=diverged_at, duration=duration,
                counters=counters, custom_data=custom, missing=missing, warnings=warnings)
 
 

@@ -105,8 +105,18 @@ def cmd_design(args) -> int:
     return 1 if (args.strict and not rep.ok) else 0
 
 
-_EXTRA: list = [_register_launch, _register_montecarlo, _register_design]   # further subcommands register here (bag tools, ...)
+def _register_reproduce(sub):
+    from .reproduce import register
+    register(sub)
+
+
+_EXTRA: list = [_register_launch, _register_montecarlo, _register_design, _register_reproduce]   # further subcommands register here (bag tools, ...)
 _EXTRA.append(lambda sub: __import__("nnac_ros.bag.cli", fromlist=["register"]).register(sub))  # analyze, compare, bag, play
+
+
+def _bag_error():
+    from .bag import BagError
+    return BagError
 
 
 def main(argv=None) -> int:
@@ -114,7 +124,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError, FileExistsError, PermissionError) as exc:
+    except (ValueError, FileNotFoundError, FileExistsError, PermissionError, _bag_error()) as exc:
         print(f"nnac {args.cmd}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -92,7 +92,7 @@ def plot_summary(summaries: list[dict], path) -> None:
     for ax, key, title in ((axes[0], "rms_e_last5", "RMS(e) over the last 5 s"), (axes[1], "tv_u", "TV(u)")):
         data = [[r[key] for r in s["runs"] if not r["diverged"] and r[key] is not None] or [np.nan]
                 for s in summaries]
-        ax.boxplot(data, labels=labels)
+        ax.boxplot(data, tick_labels=labels)
         ax.set_yscale("log")
         ax.set_title(title + " (non-diverged runs)")
         ax.tick_params(axis="x", labelsize=7)

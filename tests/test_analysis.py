@@ -275,6 +275,10 @@ def test_cli_bag_verify_recover_info(tmp_path, robust_bag, capsys):
     assert "recovered" in out and "lost" in out
     assert main(["bag", "verify", str(tmp_path / "rec")]) == 0
     capsys.readouterr()
+    run = load_run(tmp_path / "rec")                    # analysable, cut at a whole step
+    assert 0 < run.steps < 3000 and run.diverged_at is None
+    assert all(np.isfinite(a).all() for a in (run.yd_derivs[-1], run.phi, run.x, run.delta))
+    assert any("incomplete" in w for w in run.warnings)
     assert main(["bag", "verify", str(tmp_path / "nothing")]) == 2
     assert "nnac bag verify: error" in capsys.readouterr().err
     assert main(["analyze", str(broken)]) == 2

@@ -221,3 +221,92 @@ def test_ament_layout_install_and_wrapper(tmp_path, monkeypatch):
     monkeypatch.setenv("AMENT_PREFIX_PATH", f"/nonexistent:{prefix}")
     assert Path(get_package_prefix("nnac_ros")).resolve() == prefix.resolve()
     assert ament.check_ament_layout(prefix) == []
+
+
+@pytest.mark.parametrize("kind", ["single", "events"])
+def test_spin_helper_runs_callbacks(kind):
+    """nnac_ros.ros.spin.spin() delivers callbacks with both executors (the EventsExecutor
+    delivers none when spun without a timeout on these wheels) and stops on its condition."""
+    rclpy = pytest.importorskip("rclpy")
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import Float64
+
+    from nnac_ros.ros.spin import spin
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=TEST_DOMAIN)
+    node = executor = None
+    try:
+        node = rclpy.create_node(f"nnac_test_spin_{kind}", context=ctx,
+                                 start_parameter_services=False, enable_rosout=False)
+        got: list[float] = []
+        pub = node.create_publisher(Float64, "/nnac_test/spin", 10)
+        node.create_subscription(Float64, "/nnac_test/spin", lambda m: got.append(m.data), 10)
+        node.create_timer(0.01, lambda: pub.publish(Float64(data=1.0)))
+        if kind == "events":
+            from rclpy.experimental import EventsExecutor
+            executor = EventsExecutor(context=ctx)
+        else:
+            executor = SingleThreadedExecutor(context=ctx)
+        executor.add_node(node)
+        t0 = time.monotonic()
+        assert spin(executor, until=lambda: len(got) >= 5, timeout_sec=10.0)
+        assert time.monotonic() - t0 < 10.0
+        assert spin(executor, until=lambda: False, timeout_sec=0.2) is False
+    finally:
+        if executor is not None:
+            executor.shutdown(timeout_sec=1.0)
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
+def test_subscription_drainer_takes_raw_messages_in_order():
+    rclpy = pytest.importorskip("rclpy")
+    from rclpy.context import Context
+    from rclpy.qos import QoSProfile
+    from rclpy.serialization import deserialize_message
+    from std_msgs.msg import Float64
+
+    from nnac_ros.ros.spin import SubscriptionDrainer
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=TEST_DOMAIN)
+    node = drainer = None
+    try:
+        node = rclpy.create_node("nnac_test_drain", context=ctx,
+                                 start_parameter_services=False, enable_rosout=False)
+        qos = QoSProfile(depth=100)
+        pubs = [node.create_publisher(Float64, f"/nnac_test/d{i}", qos) for i in range(3)]
+        subs = [node.create_subscription(Float64, f"/nnac_test/d{i}", lambda m: None, qos,
+                                         raw=True) for i in range(3)]
+        drainer = SubscriptionDrainer(node, subs)
+        seen: dict[str, list[float]] = {s.topic_name: [] for s in subs}
+
+        def handler(sub, raw):
+            assert isinstance(raw, bytes)
+            seen[sub.topic_name].append(deserialize_message(raw, Float64).data)
+
+        deadline = time.monotonic() + 10.0
+        while any(not v for v in seen.values()) and time.monotonic() < deadline:
+            for p in pubs:  # until matched: discovery within one process is asynchronous
+                p.publish(Float64(data=-1.0))
+            drainer.drain(handler, timeout_sec=0.05)
+        assert all(seen.values())
+        for v in seen.values():
+            v.clear()
+        for k in range(20):
+            for p in pubs:
+                p.publish(Float64(data=float(k)))
+        deadline = time.monotonic() + 5.0
+        while any(len(v) < 20 for v in seen.values()) and time.monotonic() < deadline:
+            drainer.drain(handler, timeout_sec=0.05)
+        for v in seen.values():
+            assert [x for x in v if x >= 0] == [float(k) for k in range(20)]
+    finally:
+        if drainer is not None:
+            drainer.destroy()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown(context=ctx)

@@ -45,6 +45,7 @@ PING_TOPIC = "/nnac_pingpong/ping"
 PONG_TOPIC = "/nnac_pingpong/pong"
 EXECUTORS = ("single", "spin_once", "events", "waitset")
 STOP = -1.0  # ping payload that tells the echo child to exit
+_ROS_ARGS = ["--ros-args", "--disable-external-lib-logs"]  # no ~/.ros/log file per run
 
 _PROJECT_ROOT = str(Path(__file__).resolve().parents[2])  # the dir that holds nnac_ros/
 
@@ -176,7 +177,7 @@ def run_echo(executor: str = "single", raw: bool = False, parent_pid: int = 0) -
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    rclpy.init()  # default context: installs rclpy's SIGINT/SIGTERM handlers
+    rclpy.init(args=_ROS_ARGS)  # default context: installs rclpy's SIGINT/SIGTERM handlers
     ctx = rclpy.get_default_context()
     ep = _Endpoint(ctx, f"nnac_pingpong_echo_{os.getpid()}", PONG_TOPIC, PING_TOPIC, executor,
                    raw=raw)
@@ -224,11 +225,13 @@ def _percentile(sorted_vals: list[float], q: float) -> float:
 
 
 def _stop_child(proc: subprocess.Popen, grace: float = 2.0) -> None:
+    """Reap ``proc``: wait ``grace`` s (it was told to stop), then SIGTERM, then SIGKILL."""
     if proc.poll() is not None:
         return
-    with contextlib.suppress(subprocess.TimeoutExpired):
-        proc.wait(timeout=grace)
-        return
+    if grace > 0:
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            proc.wait(timeout=grace)
+            return
     proc.terminate()
     with contextlib.suppress(subprocess.TimeoutExpired):
         proc.wait(timeout=grace)
@@ -285,11 +288,12 @@ def measure_pingpong(
     ctx = Context()
     ep = None
     proc = None
+    stop_sent = False
     errlog = tempfile.TemporaryFile()
     try:
         proc = subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL,
                                 stdout=subprocess.DEVNULL, stderr=errlog)
-        rclpy.init(context=ctx, domain_id=domain)
+        rclpy.init(args=_ROS_ARGS, context=ctx, domain_id=domain)
         ep = _Endpoint(ctx, f"nnac_pingpong_{os.getpid()}", PING_TOPIC, PONG_TOPIC, executor)
         ping = Float64()
         last = [None]
@@ -393,10 +397,11 @@ def measure_pingpong(
         ping.data = STOP
         for _ in range(3):
             publish(ping)
+        stop_sent = True
         return result
     finally:
         if proc is not None:
-            _stop_child(proc)
+            _stop_child(proc, grace=2.0 if stop_sent else 0.0)
         if ep is not None:
             ep.close()
         with contextlib.suppress(Exception):
