@@ -101,7 +101,7 @@ class ControllerNode(NnacNode):
             self._step(yq.popleft(), tuple(q.popleft() for q in refq))
 
     def _step(self, y, ref):
-        if self.pub_u is None:
+        if self.pub_u is None:      # not ready: inputs before the handshake are not this run's
             return
         out = self.ctrl.step(y, ref)
         m = Float64()

@@ -90,6 +90,7 @@ class Launcher:
         self.record = record and "recorder_node" in self.only
         if self.record:
             sc.set("plant_node.wait_for=[controller_node, reference_node, recorder_node]")
+            sc.set("all.recording=true")
         sc.params()  # validate before anything starts
         self.scenario = sc
         self.mode = mode
@@ -139,6 +140,10 @@ class Launcher:
                 if self.progress:
                     self.progress(kv.get("t", 0.0), kv.get("of", 0.0))
                 continue
+            if line.startswith("RECORDED"):
+                child.summary = _parse_kv(line)
+                child.summary["at"] = time.monotonic()
+                continue
             if line.startswith("SUMMARY"):
                 child.summary = _parse_kv(line)
             child.lines.append(line)
@@ -161,10 +166,10 @@ class Launcher:
                 except ProcessLookupError:
                     pass
 
-    def stop_all(self, first=("reference_node", "controller_node", "plant_node")) -> None:
+    def stop_all(self, first=("reference_node", "controller_node", "plant_node"), include_recorder=True) -> None:
         """SIGINT, wait, SIGTERM, wait, SIGKILL: nodes first, the recorder last, so that
         it records every message the others sent."""
-        for group in (list(first), ["recorder_node"]):
+        for group in (list(first), ["recorder_node"]) if include_recorder else (list(first),):
             self._signal_all(signal.SIGINT, group)
             for sig, wait in ((signal.SIGTERM, GRACE_S), (signal.SIGKILL, 2.0)):
                 deadline = time.monotonic() + wait
@@ -226,6 +231,8 @@ class Launcher:
                     if rc == 0:
                         return self._finish(result)
                     if rc == EXIT_DIVERGED:
+                        self.stop_all(first=("reference_node", "controller_node"), include_recorder=False)
+                        self._wait_recorder(int(c.summary.get("steps", 0)))
                         return result(EXIT_DIVERGED, self._last_words(c).replace("plant_node: ", "plant_node "))
                     return result(2 if rc == 2 else 1, f"plant_node exited with status {rc}: {self._last_words(c)}")
                 return result(2 if rc == 2 else 1, f"{c.name} exited with status {rc}: {self._last_words(c)}")
@@ -235,8 +242,28 @@ class Launcher:
                 return result(1, f"plant_node did not start within {START_TIMEOUT_S:.0f} s")
             time.sleep(0.02)
 
+    def _wait_recorder(self, steps: int, timeout: float = 60.0) -> None:
+        """Let the recorder catch up: until it has every y of the run and its total has
+        stopped growing (it may be behind: it runs at a lower priority)."""
+        rec = next((c for c in self.children if c.name == "recorder_node"), None)
+        if rec is None:
+            return
+        end = time.monotonic() + timeout
+        last_total, since = -1, time.monotonic()
+        while time.monotonic() < end and rec.proc.poll() is None:
+            s = rec.summary
+            total = s.get("total", -1)
+            if total != last_total:
+                last_total, since = total, time.monotonic()
+            if s.get("y", -1) >= steps and time.monotonic() - since > 0.6:
+                return
+            time.sleep(0.05)
+
     def _finish(self, result) -> LaunchResult:
-        """The plant ended the run: let the recorder drain, then stop everything."""
+        """The plant ended the run: stop the nodes, let the recorder drain, stop it."""
+        plant = next(c for c in self.children if c.name == "plant_node")
+        self.stop_all(first=("reference_node", "controller_node"), include_recorder=False)
+        self._wait_recorder(int(plant.summary.get("steps", 0)))
         self.stop_all()
         rec = next((c for c in self.children if c.name == "recorder_node"), None)
         if rec is not None and rec.proc.returncode not in (0, None):

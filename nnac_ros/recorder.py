@@ -107,6 +107,12 @@ class RecorderNode(NnacNode):
         self._ready_timer = self.wall_timer(0.02, self._check_ready)
         self.wall_timer(0.5, self._discover)
         self.wall_timer(p["flush_period"], self.bag.flush)
+        self.wall_timer(0.25, self._report)
+
+    def _report(self):
+        """Progress for the launcher, which stops the recorder only once it has caught up."""
+        c = self.bag.counts
+        print(f"RECORDED y={c.get(T.Y, 0)} total={sum(c.values())}", flush=True)
 
     def _subscribe(self, name: str, typ: str) -> None:
         self.bag.add_topic(TopicInfo(name, typ, OFFERED_QOS))
@@ -142,7 +148,7 @@ class RecorderNode(NnacNode):
 
 
 def main(args=None) -> int:
-    return run_node(RecorderNode, args)
+    return run_node(RecorderNode, args, drain_on_signal=True)
 
 
 if __name__ == "__main__":

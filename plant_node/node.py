@@ -82,6 +82,14 @@ class PlantNode(NnacNode):
         waiting = [n for n in self.params["wait_for"] if n not in self.ready]
         if waiting or (self.params["wait_for"] and self.sub_u.get_publisher_count() < 1):
             return
+        # every output must be matched by the recorder (when recording) before step 0
+        outs = [(self.pub_y, 1 if "controller_node" in self.params["wait_for"] else 0)] + [
+            (p, 0) for p in self.pub_x + [self.pub_delta, self.pub_stale, self.pub_invalid, self.pub_p99,
+                                         self.pub_diverged]]
+        if self.lockstep:
+            outs.append((self.pub_clock, 1 if "reference_node" in self.params["wait_for"] else 0))
+        if not self.outputs_matched(outs):
+            return
         now = time.monotonic()
         if self._start_at is None:
             self._start_at = now + SETTLE_S

@@ -48,7 +48,7 @@ class ReferenceNode(NnacNode):
 
     def _check_ready(self):
         # inputs: none but /clock in lockstep; wait until the controller listens
-        if all(pub.get_subscription_count() >= 1 for pub in self.pubs):
+        if self.outputs_matched([(pub, 1) for pub in self.pubs]):
             self._ready_timer.cancel()
             self.announce_ready()
             if self.params["timing"] == "realtime":

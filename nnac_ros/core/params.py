@@ -107,6 +107,8 @@ SHARED = _specs(
     ParamSpec("c", 2.0, "Gain of the model b_hat(y, u) = c*u (Section 5: c = 2)", -1e6, 1e6, read_only=True),
     ParamSpec("relative_degree", 2, "Relative degree r of the plant", 1, 5, read_only=True),
     ParamSpec("duration", 20.0, "Length of the run [s]; 0 = run until stopped", 0.0, 1e7),
+    ParamSpec("recording", False, "A recorder is part of the network: every publisher waits until it is "
+              "matched by the recorder before the run starts, so that no message is missed", read_only=True),
     ParamSpec("timing", "lockstep", "lockstep: simulated time, the plant waits for each u; "
               "realtime: 2 ms wall-clock timer, zero-order hold", choices=("lockstep", "realtime"), read_only=True),
 )

@@ -61,6 +61,12 @@ class NnacNode(Node):
         m.data = float(value)
         pub.publish(m)
 
+    def outputs_matched(self, pubs_and_min) -> bool:
+        """True when every publisher has at least its minimum number of matched
+        subscriptions, plus one for the recorder when the network records."""
+        rec = 1 if self.params.get("recording") else 0
+        return all(pub.get_subscription_count() >= n + rec for pub, n in pubs_and_min)
+
     def announce_ready(self) -> None:
         """Tell the plant that this node's inputs are matched (``/nnac/ready``)."""
         if self._ready_pub is None:

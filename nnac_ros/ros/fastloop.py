@@ -21,8 +21,10 @@ SLOW_PERIOD_S = 0.02
 
 
 class FastLoop:
-    def __init__(self, node, executor, slow_period: float = SLOW_PERIOD_S):
+    def __init__(self, node, executor, slow_period: float = SLOW_PERIOD_S, stop=None, drain: bool = False):
         self.node = node
+        self.stop = stop or (lambda: False)
+        self.drain_on_stop = drain
         self.ex = executor
         self.slow_period = slow_period
         self._ws = None
@@ -40,6 +42,10 @@ class FastLoop:
         next_slow = 0.0
         mono = time.monotonic
         while ctx.ok():
+            if self.stop():
+                if self.drain_on_stop:
+                    self.drain()
+                return
             subs = node.fast_subscriptions
             if len(subs) != self._n:
                 self._rebuild(subs)
@@ -73,6 +79,31 @@ class FastLoop:
             if now >= next_slow:
                 ex.spin_once(timeout_sec=0.0)
                 next_slow = mono() + self.slow_period
+
+
+    def drain(self, quiet_s: float = 0.3, limit_s: float = 30.0) -> int:
+        """Take every message already delivered to the data subscriptions, until none has
+        come for ``quiet_s`` (or ``limit_s`` passed); returns how many."""
+        n = 0
+        end = time.monotonic() + limit_s
+        last = time.monotonic()
+        subs = self.node.fast_subscriptions
+        while time.monotonic() < end and time.monotonic() - last < quiet_s:
+            got = 0
+            for s in subs:
+                h, mt, raw, cb = s.handle, s.msg_type, s.raw, s.callback
+                while True:
+                    taken = h.take_message(mt, raw)
+                    if taken is None:
+                        break
+                    cb(taken[0])
+                    got += 1
+            if got:
+                n += got
+                last = time.monotonic()
+            else:
+                time.sleep(0.005)
+        return n
 
 
 class FastTimer:

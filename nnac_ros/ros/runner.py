@@ -23,6 +23,17 @@ class StopNode(Exception):
         self.reason = reason
 
 
+def _flush_publishers(node, timeout_s: float = 1.0) -> None:
+    """Wait (bounded) until every reliable sample this node sent is acknowledged, so a
+    node that ends the run (the plant) does not take its last messages with it."""
+    from rclpy.duration import Duration
+    for pub in list(node.publishers):
+        try:
+            pub.wait_for_all_acked(Duration(seconds=timeout_s))
+        except Exception:  # noqa: BLE001  (best effort at shutdown)
+            pass
+
+
 def make_executor():
     """The node's ordinary executor.  By default its data subscriptions and hot timers
     run in :class:`~nnac_ros.ros.fastloop.FastLoop`, which gives this executor a
@@ -32,15 +43,33 @@ def make_executor():
     return SingleThreadedExecutor()
 
 
-def run_node(factory, args=None) -> int:
-    """Create the node with ``factory()`` inside an initialised rclpy and spin it."""
+def run_node(factory, args=None, *, drain_on_signal: bool = False) -> int:
+    """Create the node with ``factory()`` inside an initialised rclpy and spin it.
+
+    ``drain_on_signal`` (the recorder): SIGINT/SIGTERM do not shut the context down at
+    once; the loop first takes every message already delivered to the node, then returns,
+    so that the node can finish (close its bag) with nothing lost."""
     ensure_local_discovery()
+    import signal
+
     import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
 
     from .paramdecl import ParameterError
     args = sys.argv if args is None else args
-    rclpy.init(args=args)
+    # Own SIGINT/SIGTERM handling: the loop ends cleanly with the context still up, so
+    # the node's last samples are acknowledged (and the recorder drains) before exit.
+    stop = {"signal": None}
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+
+    def on_signal(signum, frame):
+        if stop["signal"] is not None:      # a second signal: give up waiting
+            raise KeyboardInterrupt
+        stop["signal"] = signum
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, on_signal)
     node = None
     code = EXIT_OK
     try:
@@ -50,9 +79,11 @@ def run_node(factory, args=None) -> int:
         try:
             if getattr(node, "fast_subscriptions", None) is not None and os.environ.get("NNAC_EXECUTOR") != "single":
                 from .fastloop import FastLoop
-                FastLoop(node, executor).spin()
+                FastLoop(node, executor, stop=lambda: stop["signal"] is not None,
+                         drain=drain_on_signal).spin()
             else:
-                executor.spin()
+                while stop["signal"] is None and rclpy.ok(context=node.context):
+                    executor.spin_once(timeout_sec=0.05)
         finally:
             executor.shutdown(timeout_sec=0.5)
     except StopNode as stop:
@@ -66,8 +97,11 @@ def run_node(factory, args=None) -> int:
         code = EXIT_OK
     finally:
         if node is not None:
+            ok = rclpy.ok(context=node.context)
+            if ok:
+                _flush_publishers(node)
             try:
-                node.on_exit(rclpy.ok(context=node.context))
+                node.on_exit(ok)
             except Exception as exc:  # noqa: BLE001  (report, still shut down)
                 print(f"error while finishing: {exc}", file=sys.stderr, flush=True)
             node.destroy_node()
