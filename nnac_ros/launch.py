@@ -32,7 +32,7 @@ START_TIMEOUT_S = 60.0
 EXIT_DIVERGED = 3
 
 
-RECORDER_NICE = 10   # the recorder has deep queues; the control loop must not wait for it
+RECORDER_NICE = 10   # realtime: the recorder has deep queues, the control loop must not wait for it
 
 
 def _pdeathsig(nice: int = 0):
@@ -126,7 +126,8 @@ class Launcher:
     def _spawn(self, name: str, params_file: Path) -> Child:
         proc = subprocess.Popen(self._cmd(name, params_file), env=self.env, stdout=subprocess.PIPE,
                                 stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True, bufsize=1,
-                                preexec_fn=lambda: _pdeathsig(RECORDER_NICE if name == "recorder_node" else 0))
+                                preexec_fn=lambda: _pdeathsig(
+                                    RECORDER_NICE if name == "recorder_node" and self.mode == "realtime" else 0))
         child = Child(name, proc, [])
         threading.Thread(target=self._reader, args=(child,), daemon=True).start()
         self.children.append(child)

@@ -9,7 +9,7 @@ from __future__ import annotations
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 DATA_DEPTH = 100
-RECORDER_DEPTH = 10000
+RECORDER_DEPTH = 100000     # a whole 20 s lockstep run per topic: a recorder behind loses nothing
 
 DATA_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
                       history=HistoryPolicy.KEEP_LAST, depth=DATA_DEPTH)
