@@ -1,0 +1,16 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>nnac_ros</name>
+  <version>0.1.0</version>
+  <description>Neural-network robust adaptive output-feedback control (Mohammad-Hoseini, Farrokhi, Koshkouei) as a ROS 2 node network: reference_node, plant_node, controller_node, recorder_node.</description>
+  <maintainer email="nnac-ros@example.invalid">nnac_ros developers</maintainer>
+  <license>Apache-2.0</license>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
