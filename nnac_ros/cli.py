@@ -110,7 +110,12 @@ def _register_reproduce(sub):
     register(sub)
 
 
-_EXTRA: list = [_register_launch, _register_montecarlo, _register_design, _register_reproduce]   # further subcommands register here (bag tools, ...)
+def _register_soak(sub):
+    from .soak import register
+    register(sub)
+
+
+_EXTRA: list = [_register_launch, _register_montecarlo, _register_design, _register_reproduce, _register_soak]   # further subcommands register here (bag tools, ...)
 _EXTRA.append(lambda sub: __import__("nnac_ros.bag.cli", fromlist=["register"]).register(sub))  # analyze, compare, bag, play
 
 

@@ -31,6 +31,42 @@ from nnac_ros.ros.runner import EXIT_DIVERGED, EXIT_OK, StopNode, run_node
 SETTLE_S = 0.3     # after every awaited node is ready, let the remaining matches settle
 
 
+class PeriodStats:
+    """Achieved step periods in a fixed-size histogram (1 us bins up to 100 ms, then an
+    overflow bin): exact to 1 us, and constant memory however long the run (soak)."""
+
+    BIN_US = 1.0
+    N_BINS = 100_000
+
+    def __init__(self):
+        self.hist = np.zeros(self.N_BINS + 1, dtype=np.int64)
+        self.max_ms = 0.0
+        self.last = None
+
+    def tick(self, now: float) -> None:
+        if self.last is not None:
+            d_us = (now - self.last) * 1e6
+            self.hist[min(int(d_us / self.BIN_US), self.N_BINS)] += 1
+            self.max_ms = max(self.max_ms, d_us * 1e-3)
+        self.last = now
+
+    @property
+    def count(self) -> int:
+        return int(self.hist.sum())
+
+    def percentile_ms(self, q: float) -> float:
+        c = np.cumsum(self.hist)
+        i = int(np.searchsorted(c, q / 100.0 * c[-1]))
+        return (i + 0.5) * self.BIN_US * 1e-3
+
+    def error_percentile_ms(self, q: float, target_ms: float) -> float:
+        centers = (np.arange(self.hist.size) + 0.5) * self.BIN_US * 1e-3
+        err = np.abs(centers - target_ms)
+        order = np.argsort(err)
+        c = np.cumsum(self.hist[order])
+        return float(err[order][int(np.searchsorted(c, q / 100.0 * c[-1]))])
+
+
 class PlantNode(NnacNode):
     node_name = "plant_node"
 
@@ -62,7 +98,7 @@ class PlantNode(NnacNode):
         self.n_invalid_u = 0
         self.n_safe = 0
         self.n_extra_u = 0
-        self.tick_times = []
+        self.periods = PeriodStats()
         self._warn_t = 0.0
         self._multi_pub_warned = False
         self._start_at = None
@@ -171,7 +207,7 @@ class PlantNode(NnacNode):
             self.fresh_u = True
 
     def _on_tick(self):
-        self.tick_times.append(time.perf_counter())
+        self.periods.tick(time.perf_counter())
         if self.fresh_u:
             self.no_u_periods = 0
         else:
@@ -188,11 +224,11 @@ class PlantNode(NnacNode):
 
     # -- reporting -----------------------------------------------------------------
     def period_stats(self) -> dict:
-        if len(self.tick_times) < 3:
+        ps = self.periods
+        if ps.count < 2:
             return {}
-        d = np.diff(self.tick_times) * 1e3
-        return {"median_ms": float(np.median(d)), "p99_ms": float(np.percentile(d, 99)), "max_ms": float(d.max()),
-                "p99_error_ms": float(np.percentile(np.abs(d - self.td * 1e3), 99))}
+        return {"median_ms": ps.percentile_ms(50), "p99_ms": ps.percentile_ms(99), "max_ms": ps.max_ms,
+                "p99_error_ms": ps.error_percentile_ms(99, self.td * 1e3)}
 
     def _publish_counters(self):
         self.publish_float(self.pub_stale, self.n_stale)
