@@ -85,8 +85,8 @@ def _f(v):
 BAD = [math.nan, math.inf, -math.inf, 1e12]
 
 
-@pytest.mark.parametrize("topic,counter", [(T.Y, T.CONTROLLER_INVALID), (T.YD, T.CONTROLLER_INVALID)])
-def test_bad_input_to_controller_is_held_and_reported(peer, tmp_path, topic, counter):
+def _inject(peer, tmp_path, topic):
+    """A 6 s realtime run with NaN, +-inf and 1e12 published three times each on ``topic``."""
     node, spin_for, _ = peer
     pub = node.create_publisher(Float64, topic, DATA_QOS)
     run = Background("first-order-adaptive", tmp_path, duration=6.0)
@@ -94,7 +94,12 @@ def test_bad_input_to_controller_is_held_and_reported(peer, tmp_path, topic, cou
     for v in BAD * 3:
         pub.publish(_f(v))
         spin_for(0.05)
-    res = run.join()
+    return run.join()
+
+
+@pytest.mark.parametrize("topic,counter", [(T.Y, T.CONTROLLER_INVALID), (T.YD, T.CONTROLLER_INVALID)])
+def test_bad_input_to_controller_is_held_and_reported(peer, tmp_path, topic, counter):
+    res = _inject(peer, tmp_path, topic)
     assert res.code == 0, res.reason
     data = read_bag(res.bag)
     assert np.all(np.isfinite(data[T.U].values))
@@ -104,14 +109,7 @@ def test_bad_input_to_controller_is_held_and_reported(peer, tmp_path, topic, cou
 
 
 def test_bad_u_is_replaced_by_the_safe_input_and_second_publisher_reported(peer, tmp_path):
-    node, spin_for, _ = peer
-    pub = node.create_publisher(Float64, T.U, DATA_QOS)
-    run = Background("first-order-adaptive", tmp_path, duration=6.0)
-    spin_for(0.5)
-    for v in BAD * 3:
-        pub.publish(_f(v))
-        spin_for(0.05)
-    res = run.join()
+    res = _inject(peer, tmp_path, T.U)
     assert res.code == 0, res.reason
     assert res.summary["invalid_u"] >= 8
     logs = "\n".join(res.logs["plant_node"])

@@ -20,6 +20,18 @@ import time
 SLOW_PERIOD_S = 0.02
 
 
+def _take_all(sub) -> int:
+    """Take and dispatch every message waiting on ``sub``; returns how many."""
+    h, mt, raw, cb = sub.handle, sub.msg_type, sub.raw, sub.callback
+    n = 0
+    while True:
+        taken = h.take_message(mt, raw)
+        if taken is None:
+            return n
+        cb(taken[0])
+        n += 1
+
+
 class FastLoop:
     def __init__(self, node, executor, slow_period: float = SLOW_PERIOD_S, stop=None, drain: bool = False):
         self.node = node
@@ -63,13 +75,7 @@ class FastLoop:
                 ws.wait(int(timeout * 1e9))
                 by_ptr = self._by_ptr
                 for p in ws.get_ready_entities("subscription"):
-                    s = by_ptr[p]
-                    h, mt, raw, cb = s.handle, s.msg_type, s.raw, s.callback
-                    while True:
-                        taken = h.take_message(mt, raw)
-                        if taken is None:
-                            break
-                        cb(taken[0])
+                    _take_all(by_ptr[p])
             else:
                 time.sleep(max(0.0, min(deadline - now, self.slow_period)))
             now = mono()
@@ -89,15 +95,7 @@ class FastLoop:
         last = time.monotonic()
         subs = self.node.fast_subscriptions
         while time.monotonic() < end and time.monotonic() - last < quiet_s:
-            got = 0
-            for s in subs:
-                h, mt, raw, cb = s.handle, s.msg_type, s.raw, s.callback
-                while True:
-                    taken = h.take_message(mt, raw)
-                    if taken is None:
-                        break
-                    cb(taken[0])
-                    got += 1
+            got = sum(_take_all(s) for s in subs)
             if got:
                 n += got
                 last = time.monotonic()
