@@ -115,7 +115,28 @@ def _register_soak(sub):
     register(sub)
 
 
-_EXTRA: list = [_register_launch, _register_montecarlo, _register_design, _register_reproduce, _register_soak]   # further subcommands register here (bag tools, ...)
+def _register_record(sub):
+    p = sub.add_parser("record", help="run the recorder alone (the nodes run elsewhere on the graph)")
+    p.add_argument("output", help="bag directory to create")
+    p.add_argument("--scenario", default="robust", help="scenario whose topics to expect (plant, relative degree)")
+    p.add_argument("--timing", choices=("lockstep", "realtime"), default="realtime")
+    p.set_defaults(func=cmd_record)
+
+
+def cmd_record(args) -> int:
+    from .core import Scenario
+    from .recorder import check_output_dir, main as recorder_main
+    check_output_dir(args.output)
+    p = Scenario.load(args.scenario).params()["plant_node"]
+    ros_args = ["nnac-record", "--ros-args", "-p", f"output:={args.output}", "-p", f"plant:={p['plant']}",
+                "-p", f"relative_degree:={p['relative_degree']}", "-p", f"timing:={args.timing}",
+                "-p", f"td:={p['td']}"]
+    if args.timing == "lockstep":
+        ros_args += ["-p", "use_sim_time:=true"]
+    return recorder_main(ros_args)
+
+
+_EXTRA: list = [_register_record, _register_launch, _register_montecarlo, _register_design, _register_reproduce, _register_soak]   # further subcommands register here (bag tools, ...)
 _EXTRA.append(lambda sub: __import__("nnac_ros.bag.cli", fromlist=["register"]).register(sub))  # analyze, compare, bag, play
 
 
