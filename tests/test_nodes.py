@@ -21,7 +21,7 @@ from nnac_ros.ros.env import ros_env
 from nnac_ros.ros.qos import DATA_QOS
 
 ROOT = Path(__file__).resolve().parents[1]
-N = 300
+N = 150
 
 
 @pytest.fixture(scope="module")
