@@ -60,6 +60,19 @@ def _window_rms(run, t0, t1):
     return float(np.sqrt(np.mean(run.e[m] ** 2))) if m.any() else None
 
 
+def _period(run, window: float) -> float | None:
+    """Mean period of e over the last ``window`` seconds, from its mean crossings."""
+    m = run.t >= run.t[-1] - window
+    x = run.e[m] - run.e[m].mean()
+    n = int(np.sum(np.signbit(x[1:]) != np.signbit(x[:-1])))
+    return 2.0 * window / n if n else None
+
+
+def _amplitude(run, window: float) -> float:
+    m = run.t >= run.t[-1] - window
+    return float((run.e[m].max() - run.e[m].min()) / 2.0)
+
+
 def run_all(out: Path, seeds: int = 100, jobs: int | None = None) -> dict:
     from .analysis import analyze, load_run
     from .launch import Launcher
@@ -176,7 +189,10 @@ def write_report(data: dict) -> Path:
               f"max|e| = {_fmt(ro['max_abs_e_last5'])}; RMS(e) over 10-15 s = {_fmt(r['rms_10_15'])}, over 15-20 s "
               f"= {_fmt(r['rms_15_20'])}.  The error is small and bounded but does not visibly go to zero within "
               "the paper's 20 s, so 'asymptotic' is not demonstrated; the tests assert RMS(e) <= 0.02 for 10 weight "
-              "seeds, nominal and unmodelled.") + "\n")
+              f"seeds, nominal and unmodelled.  After the transient the loop settles into a slow limit cycle: e "
+              f"oscillates with period about {_fmt(_period(r['run'], 10.0), 3)} s and amplitude "
+              f"{_fmt(_amplitude(r['run'], 5.0), 3)}, carried by uR (Fig. 6: uR swings by about +-0.7 while u_ad "
+              "stays near its mean).") + "\n")
     w(figs("4") + "\n")
     run = r["run"]
     last = run.t >= run.t[-1] - 5
