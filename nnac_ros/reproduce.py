@@ -33,9 +33,12 @@ RUNS = [  # name, scenario, overrides
     ("first-order-adaptive", "first-order-adaptive", []),
     ("first-order-robust", "first-order-robust", []),
 ]
-MC = [("linear", 0.0), ("adaptive", 0.0), ("robust", 0.0), ("smc", 0.0),
-      ("linear", 0.2), ("adaptive", 0.2), ("robust", 0.2), ("smc", 0.2),
-      ("robust-unmodelled", 0.0), ("robust-unmodelled", 0.2)]
+MC = [  # scenario, perturbation, overrides, label
+    ("linear", 0.0, [], "linear"), ("adaptive", 0.0, [], "adaptive"), ("robust", 0.0, [], "robust"),
+    ("smc", 0.0, [], "smc alpha = 1"), ("smc", 0.0, ["controller_node.smc_alpha=3.0"], "smc alpha = 3"),
+    ("linear", 0.2, [], "linear"), ("adaptive", 0.2, [], "adaptive"), ("robust", 0.2, [], "robust"),
+    ("smc", 0.2, [], "smc alpha = 1"), ("smc", 0.2, ["controller_node.smc_alpha=3.0"], "smc alpha = 3"),
+    ("robust-unmodelled", 0.0, [], "robust-unmodelled"), ("robust-unmodelled", 0.2, [], "robust-unmodelled")]
 SAMPLE_S = 4.0
 
 
@@ -117,9 +120,12 @@ def run_all(out: Path, seeds: int = 100, jobs: int | None = None) -> dict:
                              figs / "first_order", ["linear", "adaptive", "robust"])
     _say(f"Monte Carlo, {seeds} seeds per study ...")
     mc = []
-    for scen, pert in MC:
-        _say(f"    {scen}, perturbation ±{100 * pert:.0f} %")
-        mc.append(montecarlo(scen, seeds, pert, jobs))
+    for scen, pert, ov, label in MC:
+        _say(f"    {label}, perturbation ±{100 * pert:.0f} %")
+        s = montecarlo(scen, seeds, pert, jobs, ov)
+        s["scenario"] = label
+        s["diverged_runs"] = [r["run"] for r in s["runs"] if r["diverged"]]
+        mc.append(s)
     plot_summary(mc, figs / "montecarlo.png")
     designs = {s: check_design(Scenario.load(s).params()["controller_node"]) for s in ("robust", "first-order-robust")}
     return {"results": results, "figures": fig, "montecarlo": mc, "designs": designs, "out": out}
@@ -245,13 +251,16 @@ def write_report(data: dict) -> Path:
     w("## Robustness beyond one run (`nnac montecarlo`)\n")
     w("Each study: initial-weight seeds 0..N-1; with perturbation P every plant coefficient is scaled by U[1-P, 1+P] "
       "(seeded).\n")
-    w("| scenario | perturbation | runs | success (no divergence) | RMS(e) last 5 s median [p5, p95] | TV(u) median |")
-    w("|---|---|---|---|---|---|")
+    w("| controller | perturbation | runs | success (no divergence) | RMS(e) last 5 s median [p5, p95] | TV(u) median "
+      "| diverged runs (seed) |")
+    w("|---|---|---|---|---|---|---|")
     for s in data["montecarlo"]:
         rm, tv = s["rms_e_last5"], s["tv_u"]
         w(f"| {s['scenario']} | ±{100 * s['perturb']:.0f} % | {s['seeds']} | {100 * s['success_rate']:.0f} % | "
           + (f"{_fmt(rm['median'])} [{_fmt(rm['p5'])}, {_fmt(rm['p95'])}]" if rm.get("n") else "-")
-          + f" | {_fmt(tv['median']) if tv.get('n') else '-'} |")
+          + f" | {_fmt(tv['median']) if tv.get('n') else '-'} | "
+          + (", ".join(map(str, s["diverged_runs"][:12])) + (" ..." if len(s["diverged_runs"]) > 12 else "")
+             if 0 < len(s["diverged_runs"]) < s["seeds"] else ("all" if s["diverged_runs"] else "none")) + " |")
     w("\n![montecarlo](figures/montecarlo.png)\n")
     w("## A second plant, of relative degree 1\n")
     fo = {k: M[k] for k in ("first-order-linear", "first-order-adaptive", "first-order-robust")}
