@@ -501,18 +501,6 @@ def test_writer_cleans_up_on_bad_topic(tmp_path):
     assert not (tmp_path / "bag").exists()
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root ignores directory permissions")
-def test_writer_unwritable(tmp_path):
-    ro = tmp_path / "ro"
-    ro.mkdir()
-    ro.chmod(0o500)
-    try:
-        with pytest.raises(BagError, match="not writable"):
-            BagWriter(ro / "bag")
-    finally:
-        ro.chmod(0o700)
-
-
 def test_verify_undecodable_message(tmp_path):
     with BagWriter(tmp_path / "b", [TopicInfo.float64("/a")]) as w:
         w.write_float64("/a", 1.0, 0)

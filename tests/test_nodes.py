@@ -90,6 +90,7 @@ def test_plant_node_alone(ros, run):
     node, start, spin_until = ros
     ys = []
     node.create_subscription(Float64, T.Y, lambda m: ys.append(m.data), DATA_QOS)
+    node.create_subscription(Clock, T.CLOCK_TOPIC, lambda m: None, DATA_QOS)   # as the reference would
     ready = node.create_publisher(String, T.READY, READY_QOS)
     pub_u = node.create_publisher(Float64, T.U, DATA_QOS)
     ready.publish(String(data="controller_node"))
