@@ -103,6 +103,7 @@ class PlantNode(NnacNode):
         self._multi_pub_warned = False
         self._start_at = None
         self._t_wall0 = None
+        self._t_end = None
         self._progress_every = max(1, int(round(1.0 / self.td)))
         self._start_timer = self.wall_timer(0.02, self._check_start)
 
@@ -180,12 +181,14 @@ class PlantNode(NnacNode):
         self.pub_delta.publish(m)
         self.sim.step(u)
         if self.sim.diverged:
+            self._t_end = time.perf_counter()
             self.publish_float(self.pub_diverged, self.sim.t)
             self._publish_counters()
             raise StopNode(EXIT_DIVERGED, f"plant_node: diverged at t = {self.sim.t:.3f} s "
                            f"(state {tuple(round(v, 4) for v in self.sim.x)} non-finite or beyond "
                            f"divergence_bound = {self.params['divergence_bound']})")
         if self.K is not None and self.sim.k >= self.K:
+            self._t_end = time.perf_counter()
             self._publish_counters()
             raise StopNode(EXIT_OK, "")
 
@@ -242,7 +245,7 @@ class PlantNode(NnacNode):
             return
         if context_ok:
             self._publish_counters()
-        wall = time.perf_counter() - self._t_wall0
+        wall = (self._t_end or time.perf_counter()) - self._t_wall0
         k = self.sim.k
         line = (f"SUMMARY steps={k} t={k * self.td:.3f} wall={wall:.3f} steps_per_s={k / wall if wall else 0:.1f} "
                 f"invalid_u={self.n_invalid_u} extra_u={self.n_extra_u}")

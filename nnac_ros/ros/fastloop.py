@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import time
 
-SLOW_PERIOD_S = 0.02
+SLOW_PERIOD_S = 0.1
 
 
 def _take_all(sub) -> int:

@@ -24,12 +24,19 @@ class StopNode(Exception):
 
 
 def _flush_publishers(node, timeout_s: float = 1.0) -> None:
-    """Wait (bounded) until every reliable sample this node sent is acknowledged, so a
-    node that ends the run (the plant) does not take its last messages with it."""
+    """Wait (at most ``timeout_s`` in all) until every reliable sample this node sent is
+    acknowledged, so a node that ends the run (the plant) does not take its last
+    messages with it."""
+    import time
+
     from rclpy.duration import Duration
+    end = time.monotonic() + timeout_s
     for pub in list(node.publishers):
+        left = end - time.monotonic()
+        if left <= 0:
+            return
         try:
-            pub.wait_for_all_acked(Duration(seconds=timeout_s))
+            pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
         except Exception:  # noqa: BLE001  (best effort at shutdown)
             pass
 
@@ -37,7 +44,7 @@ def _flush_publishers(node, timeout_s: float = 1.0) -> None:
 def make_executor():
     """The node's ordinary executor.  By default its data subscriptions and hot timers
     run in :class:`~nnac_ros.ros.fastloop.FastLoop`, which gives this executor a
-    non-blocking turn every 20 ms; ``NNAC_EXECUTOR=single`` spins only this executor
+    non-blocking turn every 100 ms; ``NNAC_EXECUTOR=single`` spins only this executor
     (rclpy's plain SingleThreadedExecutor path, slower)."""
     from rclpy.executors import SingleThreadedExecutor
     return SingleThreadedExecutor()
