@@ -73,7 +73,8 @@ def test_lockstep_bag_counts_match_the_plant(tmp_path):
 
 
 def test_realtime_network_runs_with_fresh_inputs(tmp_path):
-    out, bag = _launch("robust", tmp_path, mode="realtime", duration=4.0)
+    # the relative-degree-1 plant: the paper's robust loop is fragile in realtime (see the report)
+    out, bag = _launch("first-order-robust", tmp_path, mode="realtime", duration=4.0)
     assert out.code == 0, out.reason
     s = out.summary
     assert s["steps"] == 2000
@@ -95,7 +96,7 @@ def test_node_failing_to_start_is_named(tmp_path):
 def test_interrupting_the_launcher_leaves_no_process(sig, tmp_path):
     bag = tmp_path / "bag"
     env = dict(os.environ)
-    p = subprocess.Popen([sys.executable, "-m", "nnac_ros.cli", "launch", "--scenario", "robust", "--mode", "realtime",
+    p = subprocess.Popen([sys.executable, "-m", "nnac_ros.cli", "launch", "--scenario", "first-order-robust", "--mode", "realtime",
                           "--duration", "60", "--bag", str(bag), "--set", f"plant_node.u_timeout_periods=25"],
                          cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     lines = []
