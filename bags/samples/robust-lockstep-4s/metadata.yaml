@@ -5,7 +5,7 @@ rosbag2_bagfile_information:
     nanoseconds: 3998000000
   starting_time:
     nanoseconds_since_epoch: 0
-  message_count: 34026
+  message_count: 34028
   topics_with_message_count:
   - topic_metadata:
       name: /clock
@@ -490,7 +490,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-    message_count: 6
+    message_count: 7
   - topic_metadata:
       name: /controller/saturated
       type: std_msgs/msg/Float64
@@ -512,7 +512,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-    message_count: 6
+    message_count: 7
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -523,7 +523,7 @@ rosbag2_bagfile_information:
       nanoseconds_since_epoch: 0
     duration:
       nanoseconds: 3998000000
-    message_count: 34026
+    message_count: 34028
   custom_data:
     timing: lockstep
     td: '0.002'
