@@ -1,6 +1,7 @@
 """The common ``main()`` of every node program (ros2/examples style on Jazzy):
-``rclpy.init(); spin; destroy_node(); rclpy.try_shutdown()``, Ctrl-C and external
-shutdown handled, and exit statuses a launcher can act on."""
+``rclpy.init(); spin; destroy_node(); rclpy.try_shutdown()``, with the node's own
+SIGINT/SIGTERM handling (the loop ends with the context up, the last samples are
+acknowledged, then the node finishes) and exit statuses a launcher can act on."""
 from __future__ import annotations
 
 import os
@@ -42,10 +43,10 @@ def _flush_publishers(node, timeout_s: float = 1.0) -> None:
 
 
 def make_executor():
-    """The node's ordinary executor.  By default its data subscriptions and hot timers
-    run in :class:`~nnac_ros.ros.fastloop.FastLoop`, which gives this executor a
-    non-blocking turn every 100 ms; ``NNAC_EXECUTOR=single`` spins only this executor
-    (rclpy's plain SingleThreadedExecutor path, slower)."""
+    """The node's ordinary executor.  The data subscriptions and hot timers run in
+    :class:`~nnac_ros.ros.fastloop.FastLoop`, which gives this executor a non-blocking
+    turn every 100 ms; with ``NNAC_EXECUTOR=single`` only this executor spins (rclpy's
+    plain path, for comparison: slower)."""
     from rclpy.executors import SingleThreadedExecutor
     return SingleThreadedExecutor()
 
@@ -93,10 +94,10 @@ def run_node(factory, args=None, *, drain_on_signal: bool = False) -> int:
                     executor.spin_once(timeout_sec=0.05)
         finally:
             executor.shutdown(timeout_sec=0.5)
-    except StopNode as stop:
-        code = stop.code
-        if stop.reason:
-            print(stop.reason, file=sys.stderr if code else sys.stdout, flush=True)
+    except StopNode as end:
+        code = end.code
+        if end.reason:
+            print(end.reason, file=sys.stderr if code else sys.stdout, flush=True)
     except ParameterError as exc:
         print(f"error: {exc}", file=sys.stderr, flush=True)
         code = EXIT_PARAMS
