@@ -49,10 +49,8 @@ class ControllerNode(NnacNode):
         self._warn_t = 0.0
 
     def _design_check(self):
-        try:
-            from nnac_ros.core.design import check_design
-        except ImportError:      # design checks land with the reproduction issue
-            return
+        """The checks of ``nnac design``, logged at start-up; fatal with strict_design."""
+        from nnac_ros.core.design import check_design
         report = check_design(self.params)
         for line in report.lines():
             self.get_logger().info(line)

@@ -222,3 +222,16 @@ def test_diagnostic_names_follow_the_output_record():
     out = ControlOutput(*range(9))
     assert tuple(topics.CONTROLLER_DIAG) == tuple(DIAG_FIELDS)
     assert [getattr(out, n) for n in DIAG_FIELDS] == list(out[1:9])
+
+
+def test_controller_regressors_are_those_of_lemma2():
+    """The fused regressor code of the controller computes (35) as nnac_ros.core.nn does."""
+    c = _ctrl()
+    rng = np.random.default_rng(9)
+    z = np.concatenate([[1.0], rng.uniform(-1, 1, c.n_in - 1)])
+    w0, V0 = c.w.copy(), c.V.copy()
+    s, sigma, _ = mlp_forward(w0, V0, z)
+    c._adapt_step(z, s, sigma, 1.0, 0.0, True)
+    psi, Psi = regressors(w0, z, s, sigma)
+    np.testing.assert_allclose(c.R[0], psi, rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(c.R[1:], Psi, rtol=1e-14, atol=1e-15)

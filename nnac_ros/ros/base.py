@@ -2,8 +2,6 @@
 handshake on ``/nnac/ready``, Float64 publishing helpers."""
 from __future__ import annotations
 
-import math
-
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -78,7 +76,3 @@ class NnacNode(Node):
         """Called once by the runner before the node is destroyed; ``context_ok`` is
         False after a signal already shut the context down (publishing is then
         impossible, printing still works)."""
-
-
-def finite(v: float, bound: float) -> bool:
-    return math.isfinite(v) and abs(v) <= bound
