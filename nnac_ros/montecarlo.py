@@ -84,18 +84,21 @@ def format_summary(s: dict) -> str:
 
 
 def plot_summary(summaries: list[dict], path) -> None:
+    """Horizontal box plots of RMS(e) and TV(u) over the non-diverged runs of each study."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    labels = [f"{s['scenario']}\n±{100 * s['perturb']:.0f}% ({100 * s['success_rate']:.0f}% ok)" for s in summaries]
+    fig, axes = plt.subplots(1, 2, figsize=(12, 0.45 * len(summaries) + 1.6), sharey=True)
+    labels = [f"{s['scenario']}, ±{100 * s['perturb']:.0f} % ({100 * s['success_rate']:.0f} % ok)" for s in summaries]
     for ax, key, title in ((axes[0], "rms_e_last5", "RMS(e) over the last 5 s"), (axes[1], "tv_u", "TV(u)")):
         data = [[r[key] for r in s["runs"] if not r["diverged"] and r[key] is not None] or [np.nan]
                 for s in summaries]
-        ax.boxplot(data, tick_labels=labels)
-        ax.set_yscale("log")
-        ax.set_title(title + " (non-diverged runs)")
-        ax.tick_params(axis="x", labelsize=7)
+        ax.boxplot(data, tick_labels=labels, vert=False)
+        ax.set_xscale("log")
+        ax.set_title(title + " (runs that did not diverge)")
+        ax.invert_yaxis()
+        ax.grid(True, axis="x", alpha=0.3)
+    axes[0].tick_params(axis="y", labelsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
