@@ -96,8 +96,8 @@ def plot_summary(summaries: list[dict], path) -> None:
         ax.boxplot(data, tick_labels=labels, vert=False)
         ax.set_xscale("log")
         ax.set_title(title + " (runs that did not diverge)")
-        ax.invert_yaxis()
         ax.grid(True, axis="x", alpha=0.3)
+    axes[0].invert_yaxis()          # shared y: once, first study on top
     axes[0].tick_params(axis="y", labelsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
