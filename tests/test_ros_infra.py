@@ -213,7 +213,7 @@ def test_ament_layout_install_and_wrapper(tmp_path, monkeypatch):
         assert Path(py).resolve() == fake_py.resolve()
         assert args == f"-m {module} --ros-args -p a:=1"
         assert pythonpath == "unset"
-        assert Path(ament_path).resolve() == prefix.resolve()
+        assert ament_path == env["AMENT_PREFIX_PATH"]     # left as the user set it
     # ament_index_python finds the package in that prefix
     pytest.importorskip("ament_index_python")
     from ament_index_python.packages import get_package_prefix

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-DATA_DEPTH = 100
+DATA_DEPTH = 1000       # publisher history bounds how far a (recording) reader may lag
 RECORDER_DEPTH = 100000     # a whole 20 s lockstep run per topic: a recorder behind loses nothing
 
 DATA_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
