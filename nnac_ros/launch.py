@@ -32,14 +32,11 @@ START_TIMEOUT_S = 60.0
 EXIT_DIVERGED = 3
 
 
-RECORDER_NICE = 10   # realtime: the recorder has deep queues, the control loop must not wait for it
-
-
-def _pdeathsig(nice: int = 0):
-    """Child pre-exec: own process group, SIGKILL when the launcher dies, niceness."""
+def _pdeathsig():
+    """Child pre-exec: own process group, and SIGKILL when the launcher dies.  (The
+    recorder keeps the normal priority: niced, its DDS receive threads starve and the
+    publishers' histories overflow before it takes their samples; measured.)"""
     os.setpgrp()
-    if nice:
-        os.nice(nice)
     try:
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
     except OSError:
@@ -126,8 +123,7 @@ class Launcher:
     def _spawn(self, name: str, params_file: Path) -> Child:
         proc = subprocess.Popen(self._cmd(name, params_file), env=self.env, stdout=subprocess.PIPE,
                                 stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True, bufsize=1,
-                                preexec_fn=lambda: _pdeathsig(
-                                    RECORDER_NICE if name == "recorder_node" and self.mode == "realtime" else 0))
+                                preexec_fn=_pdeathsig)
         child = Child(name, proc, [])
         threading.Thread(target=self._reader, args=(child,), daemon=True).start()
         self.children.append(child)
