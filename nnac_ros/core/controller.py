@@ -16,6 +16,8 @@ One sample of the controller at step k, given ``y_k`` and ``(yd_k, ..., yd_k^(r)
 6. ``g_k = (2 + ||V_k||_F + ||w_k||)(1 + ||zeta_k||) + |phi_k|`` (Lemma 3) and
    ``uR_k = -g_k phi_k sgn(e~_k)`` (39), ``sgn`` replaced by the chosen smoothing
    (56): ``sgn``, ``sat(e/eps)``, ``tanh(e/eps)`` or ``e/(|e| + delta)``.
+   ``robust_form = bounded`` uses ``min(||zeta_k||, zeta_max)`` in place of
+   ``||zeta_k||`` (see :func:`robust_gain`); ``paper`` is the law as printed.
 7. ``v_k = yd^(r)_k + uL_k + u_ad_k - uR_k`` (7) and, inverting ``b_hat = c u``,
    ``u_k = v_k / c``; then clamped to ``[u_min, u_max]``.
 8. Adaptation (47) with the regressors filtered by ``T^-1(s)`` (44), integrated by
@@ -89,6 +91,8 @@ class ControllerParams:
     gamma_v: float = 0.9
     gamma_phi: float = 0.1
     robust_fn: str = "tanh"
+    robust_form: str = "bounded"
+    zeta_max: float = 5.0
     epsilon: float = 0.9
     delta: float = 0.5
     weight_scale: float = 0.1
@@ -117,6 +121,27 @@ class ControllerParams:
         p = cls(**kw)
         p.validate()
         return p
+
+
+def robust_gain(w_norm: float, v_norm: float, zeta_norm: float, phi: float, zeta_max: float) -> float:
+    """The gain ``g`` of the robust term uR = -g phi sgn(e~) (39).
+
+    As printed (Lemma 3): ``g = (2 + ||V||_F + ||w||)(1 + ||zeta||) + |phi|``.  With
+    ``zeta_max < inf`` (``robust_form = bounded``) ``||zeta||`` is replaced by
+    ``min(||zeta||, zeta_max)``.
+
+    Why: zeta holds u_alpha = yd^(r) + uL - uR of the current and past samples (26), so
+    uR feeds back into its own gain.  Linearised, uR_k ~ k5 uR_(k-1) + k6 uR_(k-2) with
+    k_i = phi (2 + ||V||_F + ||w||) sgn'(e~) zeta_i / ||zeta||: positive feedback that
+    runs away once that loop gain passes 1, which a large transient (an outage, a
+    second reference step, a perturbed plant) reaches.  The bound caps the loop gain.
+    It stays within the paper's analysis: the bounds (33)-(34) on the approximation
+    error, and with them Lemma 3, are stated on a compact set of zeta, and the bound
+    only fixes that set explicitly; in steady state ||zeta|| is about 2.3 on the
+    Section 5 example, so zeta_max = 5 is inactive there and acts in the transient.
+    """
+    zn = zeta_norm if zeta_norm < zeta_max else zeta_max
+    return (2.0 + v_norm + w_norm) * (1.0 + zn) + abs(phi)
 
 
 def _smooth_sign(fn: str, eps: float, delta: float):
@@ -195,6 +220,7 @@ class RobustAdaptiveController:
         """Constants derived from the parameters (again after :meth:`retune`)."""
         p = self.p
         self._sgn = _smooth_sign(p.robust_fn, p.epsilon, p.delta)
+        self._zeta_max = p.zeta_max if p.robust_form == "bounded" else math.inf
         if self._fast_t:
             cb = float(self.lti_tinv.C[0] * self.lti_tinv.B[0])
             self._kw = p.td * p.gamma_w * cb
@@ -272,7 +298,7 @@ class RobustAdaptiveController:
             w2 = float(w @ w)
             w_norm = math.sqrt(w2)
             v_norm = math.sqrt(max(float(self._thflat @ self._thflat) - w2, 0.0))
-            g = (2.0 + v_norm + w_norm) * (1.0 + math.sqrt(sum([x * x for x in zl]))) + abs(self.phi)
+            g = robust_gain(w_norm, v_norm, math.sqrt(sum([x * x for x in zl])), self.phi, self._zeta_max)
             if self._robust:
                 u_r = -g * self.phi * self._sgn(e_t)             # (39) with (56)
         v = yd_r + u_l + u_ad - u_r                              # (7)

@@ -153,6 +153,11 @@ CONTROLLER = _specs(
     ParamSpec("gamma_v", 0.9, "Learning rate of V (47)", 0.0, 1e6),
     ParamSpec("gamma_phi", 0.1, "Learning rate of phi (47)", 0.0, 1e6),
     ParamSpec("robust_fn", "tanh", "Approximation of sgn in uR (39), (56)", choices=("sgn", "sat", "tanh", "frac")),
+    ParamSpec("robust_form", "bounded", "Gain g of uR (39): 'paper' = (2 + ||V||_F + ||w||)(1 + ||zeta||) + |phi| "
+              "as printed (Lemma 3); 'bounded' = the same with min(||zeta||, zeta_max), which caps the "
+              "uR -> zeta -> g -> uR loop (see nnac_ros.core.controller.robust_gain)",
+              choices=("paper", "bounded")),
+    ParamSpec("zeta_max", 5.0, "Bound on ||zeta|| inside g for robust_form = bounded", 1e-6, 1e6),
     ParamSpec("epsilon", 0.9, "Width eps of sat(e/eps) and tanh(e/eps) (56)", 1e-9, 1e6),
     ParamSpec("delta", 0.5, "delta of e/(|e| + delta), Remark 2", 1e-9, 0.999999),
     ParamSpec("weight_scale", 0.1, "Std. dev. of the initial random weights (paper: 'small')", 0.0, 1e3,

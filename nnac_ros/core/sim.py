@@ -8,7 +8,12 @@ At step ``k`` (``t_k = k Td``):
 4. the plant reports ``Delta_k = c u_k - b(x_k, u_k)`` and integrates
    ``x_(k+1) = RK4(x_k, u_k, Td)``.
 
-A run has ``K = round(duration / Td)`` steps (k = 0 .. K-1).  The divergence guard is
+A run has ``K = round(duration / Td)`` steps (k = 0 .. K-1).
+
+With a :class:`~nnac_ros.core.timing.TimingModel` (realtime timing, replayed or
+synthetic) step 4 integrates with ``u_applied_k = u_(k - a_k)`` (0 before the first u,
+and where the model applies the safe input), and ``Delta_k`` is that of ``u_applied_k``:
+the controller still answers every ``y_k``, as the realtime nodes do.  The divergence guard is
 checked on ``x_k`` before it is emitted: a run that diverges at step k records steps
 0 .. k-1 and reports ``diverged_at = t_k``.
 """
@@ -72,6 +77,7 @@ class SimResult:
     n_saturated: int = 0
     n_invalid: int = 0
     metrics: dict = field(default_factory=dict)
+    u_applied: np.ndarray | None = None     # with a timing model: the u the plant integrated
 
     @property
     def steps(self) -> int:
@@ -89,8 +95,11 @@ class SimResult:
         return s
 
 
-def simulate(scenario: Scenario, duration: float | None = None) -> SimResult:
-    """Run a scenario offline.  ``duration`` overrides the scenario's."""
+def simulate(scenario: Scenario, duration: float | None = None, timing=None) -> SimResult:
+    """Run a scenario offline.  ``duration`` overrides the scenario's; ``timing`` (a
+    :class:`~nnac_ros.core.timing.TimingModel`) gives the u the plant applies per step
+    (default: every u on time, as in lockstep).  ``SimResult.u`` is the controller's
+    u; with a timing model ``SimResult.u_applied`` is what the plant integrated."""
     params = scenario.params()
     pp, rp, cp = params["plant_node"], params["reference_node"], params["controller_node"]
     td = pp["td"]
@@ -109,6 +118,7 @@ def simulate(scenario: Scenario, duration: float | None = None) -> SimResult:
     rows = []                      # (y, u, delta, *ref, *x, *diag) per step: lists are cheaper than
     append = rows.append           # per-element numpy writes in this loop
     diverged_at = None
+    us, applied = [], []
     for k in range(K):
         if plant.diverged:
             diverged_at = k * td
@@ -117,7 +127,12 @@ def simulate(scenario: Scenario, duration: float | None = None) -> SimResult:
         rk = ref.output()
         out = ctrl.step(y, rk)
         u = out.u
-        append((y, u, plant.modelling_error(u, c)) + rk + plant.x + out[1:9])
+        if timing is not None:
+            us.append(u)
+            a, zero = timing.at(k)
+            u = 0.0 if zero or k - a < 0 else us[k - a]
+            applied.append(u)
+        append((y, out.u, plant.modelling_error(u, c)) + rk + plant.x + out[1:9])
         plant.step(u)
         ref.step()
     a = np.array(rows, dtype=float).reshape(len(rows), 3 + (r + 1) + n + len(DIAG_FIELDS))
@@ -130,4 +145,6 @@ def simulate(scenario: Scenario, duration: float | None = None) -> SimResult:
                                   w_norm=res.diag["w_norm"], v_norm=res.diag["v_norm"], phi=res.diag["phi"],
                                   diverged_at=diverged_at, duration=duration)
     res.metrics["n_saturated"] = ctrl.n_saturated
+    if timing is not None:
+        res.u_applied = np.array(applied, dtype=float)
     return res

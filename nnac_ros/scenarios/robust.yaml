@@ -1,4 +1,4 @@
-# Section 5 of the paper: robust adaptive uL + u_ad + uR (Figs. 4-7), no unmodelled dynamics
+# Section 5 of the paper: robust adaptive uL + u_ad + uR (Figs. 4-7), no unmodelled dynamics; g with ||zeta|| bounded (robust_form: bounded)
 # Values the paper leaves open are stated here: initial weights ~ N(0, weight_scale^2)
 # drawn with numpy default_rng(seed); phi(0) = phi0; plant initial state x(0) = 0;
 # a unit step at t = 0 through 2/(s^2 + 1.6 s + 2).
@@ -35,6 +35,8 @@ controller_node:
     gamma_v: 0.9
     gamma_phi: 0.1
     robust_fn: tanh
+    robust_form: bounded     # g with min(||zeta||, zeta_max): see controller.robust_gain; 'paper' = as printed
+    zeta_max: 5.0
     epsilon: 0.9
     weight_scale: 0.1
     seed: 0

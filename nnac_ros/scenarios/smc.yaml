@@ -35,6 +35,8 @@ controller_node:
     gamma_v: 0.9
     gamma_phi: 0.1
     robust_fn: tanh
+    robust_form: bounded     # g with min(||zeta||, zeta_max): see controller.robust_gain; 'paper' = as printed
+    zeta_max: 5.0
     epsilon: 0.9
     weight_scale: 0.1
     seed: 0

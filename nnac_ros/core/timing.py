@@ -1,0 +1,167 @@
+"""Network timing as data: which u the plant applies at each step, and statistics of it.
+
+In a realtime run the controller answers every ``y_j`` with ``u_j`` (in order), and at
+the end of step k the plant integrates ``x_(k+1) = RK4(x_k, u_applied_k, Td)`` with
+the latest u it has received: ``u_applied_k = u_(k - a_k)``, the **age** ``a_k >= 0``
+counted in periods (0 = the answer to this step's y arrived in time, as in lockstep).
+Before any u has arrived (``k - a_k < 0``) the plant holds 0; after
+``u_timeout_periods`` periods without a fresh u it applies the safe input 0.
+
+A :class:`TimingModel` holds ``a_k`` and the steps where 0 was applied instead, so the
+offline simulator (:func:`nnac_ros.core.sim.simulate`) reproduces a realtime run given
+its timing, and Monte Carlo studies can inject synthetic timing faults:
+
+* ``stale`` P: each step, with probability P, the fresh u is missed (the previous u is
+  held one period longer);
+* outages ``T:N:hold`` / ``T:N:zero``: from t = T, N consecutive steps with no fresh
+  u, holding the last u or applying 0;
+* a recorded pattern (``nnac montecarlo --timing-from BAG``).
+
+Also: fixed-size histograms for per-step wall-clock figures (period, sampling error,
+latency) with O(1) cost per sample, for the realtime plant node.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+OUTAGE_MODES = ("hold", "zero")
+
+
+@dataclass(frozen=True)
+class Outage:
+    """N consecutive steps from t = ``start`` [s] without a fresh u."""
+
+    start: float
+    steps: int
+    mode: str = "hold"
+
+    @classmethod
+    def parse(cls, text: str) -> "Outage":
+        """``T:N:hold`` or ``T:N:zero`` (T seconds >= 0, N steps >= 1)."""
+        parts = text.split(":")
+        if len(parts) != 3:
+            raise ValueError(f"--outage {text!r}: expected T:N:hold or T:N:zero (start [s], steps, mode)")
+        try:
+            start, steps = float(parts[0]), int(parts[1])
+        except ValueError:
+            raise ValueError(f"--outage {text!r}: T must be a number of seconds and N a whole number of "
+                             "steps") from None
+        if not (math.isfinite(start) and start >= 0):
+            raise ValueError(f"--outage {text!r}: start T must be >= 0 s")
+        if steps < 1:
+            raise ValueError(f"--outage {text!r}: N must be >= 1 step")
+        if parts[2] not in OUTAGE_MODES:
+            raise ValueError(f"--outage {text!r}: mode must be one of {', '.join(OUTAGE_MODES)}")
+        return cls(start, steps, parts[2])
+
+
+@dataclass(frozen=True)
+class TimingModel:
+    """Per step k: the age ``ages[k]`` of the u the plant applies, and ``zero[k]``
+    where it applies 0 instead.  Steps beyond the arrays are on time (age 0)."""
+
+    ages: np.ndarray
+    zero: np.ndarray
+
+    def __post_init__(self):
+        a = np.asarray(self.ages, dtype=np.int64)
+        z = np.asarray(self.zero, dtype=bool)
+        if a.ndim != 1 or z.shape != a.shape:
+            raise ValueError("timing model: ages and zero must be 1-D arrays of the same length")
+        if a.size and a.min() < 0:
+            raise ValueError("timing model: ages must be >= 0")
+        object.__setattr__(self, "ages", a)
+        object.__setattr__(self, "zero", z)
+
+    @classmethod
+    def synthetic(cls, steps: int, td: float, stale: float = 0.0, outages=(), seed: int = 0) -> "TimingModel":
+        """Random isolated misses with probability ``stale`` (``default_rng(seed)``),
+        then the ``outages`` on top."""
+        if not 0.0 <= stale < 1.0:
+            raise ValueError(f"--stale must be in [0, 1), got {stale}")
+        miss = np.random.default_rng(seed).random(steps) < stale if stale > 0 else np.zeros(steps, bool)
+        zero = np.zeros(steps, bool)
+        for o in outages:
+            k0 = int(round(o.start / td))
+            miss[k0:k0 + o.steps] = True
+            if o.mode == "zero":
+                zero[k0:k0 + o.steps] = True
+        return cls(ages_from_misses(miss), zero)
+
+    @classmethod
+    def recorded(cls, ages, timeout_periods: int) -> "TimingModel":
+        """A realtime bag's age pattern; 0 was applied where the age reached the
+        plant's ``u_timeout_periods``."""
+        a = np.asarray(ages, dtype=np.int64)
+        return cls(a, a >= timeout_periods)
+
+    def at(self, k: int) -> tuple[int, bool]:
+        if k < self.ages.size:
+            return int(self.ages[k]), bool(self.zero[k])
+        return 0, False
+
+
+def ages_from_misses(miss) -> np.ndarray:
+    """Age per step when the steps flagged in ``miss`` get no fresh u: 0 on a fresh
+    step, one more than the step before on a missed one."""
+    miss = np.asarray(miss, bool)
+    idx = np.arange(miss.size)
+    last_fresh = np.maximum.accumulate(np.where(miss, -1, idx)) if miss.size else idx
+    return idx - last_fresh       # before any fresh step: k + 1 (no u yet, the plant holds 0)
+
+
+def age_summary(ages) -> dict:
+    """Fresh-u share, longest run of stale steps and the histogram of ages."""
+    a = np.asarray(ages, dtype=np.int64)
+    if a.size == 0:
+        return {"steps": 0, "fresh_pct": float("nan"), "longest_stale_run": 0, "age_histogram": {}}
+    stale = a > 0
+    longest = 0
+    if stale.any():
+        # run lengths of consecutive stale steps
+        edges = np.diff(np.concatenate(([0], stale.astype(np.int8), [0])))
+        longest = int((np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)).max())
+    vals, counts = np.unique(a, return_counts=True)
+    return {"steps": int(a.size), "fresh_pct": 100.0 * float((~stale).mean()), "longest_stale_run": longest,
+            "age_histogram": {int(v): int(c) for v, c in zip(vals, counts)}}
+
+
+class Histogram:
+    """Non-negative durations in fixed bins (``bin_us`` wide up to ``max_ms``, then one
+    overflow bin): O(1) per sample, constant memory for any run length, percentiles
+    exact to one bin."""
+
+    def __init__(self, bin_us: float = 5.0, max_ms: float = 200.0):
+        self.bin_s = bin_us * 1e-6
+        self.n_bins = int(round(max_ms * 1e3 / bin_us))
+        self.hist = np.zeros(self.n_bins + 1, dtype=np.int64)
+        self.count = 0
+        self.max_s = 0.0
+
+    def add(self, seconds: float) -> None:
+        if seconds < 0:
+            seconds = -seconds
+        i = int(seconds / self.bin_s)
+        self.hist[i if i < self.n_bins else self.n_bins] += 1
+        self.count += 1
+        if seconds > self.max_s:
+            self.max_s = seconds
+
+    def percentile_ms(self, q: float) -> float:
+        """The q-th percentile [ms], as the centre of its bin (the max if it overflows)."""
+        if not self.count:
+            return float("nan")
+        c = np.cumsum(self.hist)
+        i = int(np.searchsorted(c, q / 100.0 * self.count))
+        if i >= self.n_bins:
+            return self.max_s * 1e3
+        return min((i + 0.5) * self.bin_s, self.max_s) * 1e3
+
+    def summary(self) -> dict:
+        """median, p99 and max [ms]."""
+        if not self.count:
+            return {}
+        return {"median_ms": self.percentile_ms(50), "p99_ms": self.percentile_ms(99), "max_ms": self.max_s * 1e3}
