@@ -100,6 +100,7 @@ class ControllerParams:
     phi0: float = 0.0
     smc_alpha: float = 1.0
     smc_l: float = 40.0
+    smc_derivative: str = "z1"
     u_min: float = -100.0
     u_max: float = 100.0
     input_bound: float = 1.0e6
@@ -370,8 +371,23 @@ class LevantController:
 
     ``s = y - yd``;
     differentiator ``z0' = -1.5 L^(1/2) |z0 - s|^(1/2) sign(z0 - s) + z1``,
-    ``z1' = -1.1 L sign(z0 - s)``, integrated by forward Euler over ``Td``; its
-    derivative estimate is ``s_dot = z1`` (Levant 2003: z_i estimates s^(i); z0' chatters more).
+    ``z1' = -1.1 L sign(z0 - s)``, integrated by forward Euler over ``Td``.  The
+    derivative estimate ``s_dot`` is a choice the paper leaves open
+    (``smc_derivative``):
+
+    * ``z1`` (default): the differentiator's second state.  Levant, "Higher-order
+      sliding modes, differentiation and output-feedback control", Int. J. Control 76
+      (2003): in the recursive form each ``z_i`` estimates ``s^(i)``, so ``z1 ~ s'``.
+    * ``z0_dot``: the right-hand side of the first equation,
+      ``z0' = -1.5 L^(1/2) |z0 - s|^(1/2) sign(z0 - s) + z1``.  Levant, "Robust exact
+      differentiation via sliding mode technique", Automatica 34 (1998): there the
+      differentiator is ``x' = u``, ``u = u1 - lambda |x - f|^(1/2) sign(x - f)``,
+      ``u1' = -alpha sign(x - f)``, and its output, the estimate of ``f'``, is ``u``
+      (``= z0'``).  In exact (continuous) sliding both coincide; sampled, ``z0'``
+      carries the discontinuous correction term and chatters more, ``z1`` lags by
+      one integration.
+
+    Both are computed from the state of step k before it is advanced.
     Control ``u = -alpha (s_dot + |s|^(1/2) sign s) / (|s_dot| + |s|^(1/2))``, defined
     as 0 where ``s = s_dot = 0`` (the 0/0 point; the law is bounded by ``alpha``).
     ``u`` goes to the plant directly (it is not divided by ``c``).  The diagnostics
@@ -397,7 +413,7 @@ class LevantController:
     _inputs_valid = RobustAdaptiveController._inputs_valid
 
     def retune(self, **changes) -> None:
-        """Change smc_alpha, smc_l, limits at run time."""
+        """Change smc_alpha, smc_l, smc_derivative, limits at run time."""
         newp = replace(self.p, **changes)
         newp.validate()
         self.p = newp
@@ -415,8 +431,10 @@ class LevantController:
         d = self.z0 - s
         sq_l = math.sqrt(p.smc_l)
         sgn_d = (d > 0) - (d < 0)
-        s_dot = self.z1                   # z1 estimates s' (Levant 2003); z0' chatters more
-        self.z0 += p.td * (-1.5 * sq_l * math.sqrt(abs(d)) * sgn_d + self.z1)
+        z0_dot = -1.5 * sq_l * math.sqrt(abs(d)) * sgn_d + self.z1
+        # z1 estimates s' (Levant 2003); z0' is the 1998 form's output (smc_derivative)
+        s_dot = self.z1 if p.smc_derivative == "z1" else z0_dot
+        self.z0 += p.td * z0_dot
         self.z1 += p.td * (-1.1 * p.smc_l * sgn_d)
         rs = math.sqrt(abs(s))
         den = abs(s_dot) + rs

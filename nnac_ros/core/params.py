@@ -166,6 +166,9 @@ CONTROLLER = _specs(
     ParamSpec("phi0", 0.0, "Initial robust gain phi(0)", 0.0, 1e6, read_only=True),
     ParamSpec("smc_alpha", 1.0, "Levant controller gain alpha (Section 5: 1)", 1e-9, 1e6),
     ParamSpec("smc_l", 40.0, "Levant differentiator parameter L (Section 5: 40)", 1e-9, 1e9),
+    ParamSpec("smc_derivative", "z1", "Levant: estimate of s' fed to the control law: z1 (Levant 2003, the "
+              "differentiator's second state) or z0_dot (Levant 1998, the right-hand side z0' of the first equation)",
+              choices=("z1", "z0_dot")),
     ParamSpec("u_min", -100.0, "Lower actuator limit", -1e9, 1e9),
     ParamSpec("u_max", 100.0, "Upper actuator limit", -1e9, 1e9),
     ParamSpec("input_bound", 1.0e6, "Inputs (y, reference) beyond this magnitude are rejected", 0.0, 1e300),
