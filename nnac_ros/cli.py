@@ -84,6 +84,11 @@ def _register_montecarlo(sub):
     register(sub)
 
 
+def _register_sweep(sub):
+    from .sweep import register
+    register(sub)
+
+
 def _register_design(sub):
     p = sub.add_parser("design", help="check a controller design against the paper's conditions")
     p.add_argument("--scenario", default="robust", help="scenario name or parameters YAML (--params is the same)")
@@ -136,7 +141,7 @@ def cmd_record(args) -> int:
     return recorder_main(ros_args)
 
 
-_EXTRA: list = [_register_record, _register_launch, _register_montecarlo, _register_design, _register_reproduce, _register_soak]   # further subcommands register here (bag tools, ...)
+_EXTRA: list = [_register_record, _register_launch, _register_montecarlo, _register_sweep, _register_design, _register_reproduce, _register_soak]   # further subcommands register here (bag tools, ...)
 _EXTRA.append(lambda sub: __import__("nnac_ros.bag.cli", fromlist=["register"]).register(sub))  # analyze, compare, bag, play
 
 

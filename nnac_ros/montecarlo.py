@@ -2,79 +2,47 @@
 
 N closed loops offline: run i uses initial-weight seed i and, with ``--perturb P``,
 every plant coefficient scaled by an independent factor drawn uniformly from
-``[1 - P, 1 + P]`` (``numpy.random.default_rng(10_000 + i)``).  Runs go to a process
-pool on all cores.  Reported: the success rate (no divergence), and the distributions
-of RMS(e) over the last 5 s and of TV(u).
+``[1 - P, 1 + P]`` (``numpy.random.default_rng(10_000 + i)``).  With a timing model the
+plant applies u as a realtime network would: ``--stale P`` (each step's fresh u missed
+with probability P, ``default_rng(20_000 + i)``), ``--outage T:N:hold|zero``
+(repeatable) or ``--timing-from BAG`` (the age pattern ``/plant/u_age`` of a realtime
+bag, the same for every run).  Runs go to a process pool (:mod:`nnac_ros.studies`),
+seeded per run, so results do not depend on ``--jobs``.  Reported: the success rate
+(no divergence), and the distributions of RMS(e) over the last 5 s and of TV(u).
 """
 from __future__ import annotations
 
 import json
-import math
-import os
-import sys
-from concurrent.futures import ProcessPoolExecutor, as_completed
 
 import numpy as np
 
-from .core import Scenario, simulate
-from .core.plant import make_plant
+from .core import Scenario
+from .studies import (Run, TimingSpec, check_perturb, check_seeds, perturbation_overrides, progress_printer,
+                      run_many, run_one, summarize, synthetic_timing, timing_from_bag)
 
-
-def _overrides(scenario: Scenario, i: int, perturb: float) -> list[str]:
-    ov = [f"controller_node.seed={i}"]
-    if perturb > 0:
-        pp = scenario.params()["plant_node"]
-        k0 = np.asarray(pp["coefficients"] or make_plant(pp["plant"]).k, float)
-        f = np.random.default_rng(10_000 + i).uniform(1.0 - perturb, 1.0 + perturb, k0.size)
-        ov.append("plant_node.coefficients=[" + ", ".join(repr(float(v)) for v in k0 * f) + "]")
-    return ov
-
-
-def run_one(args) -> dict:
-    path, base_overrides, i, perturb, duration = args
-    base = Scenario.load(path, base_overrides)
-    sc = Scenario.load(path, list(base_overrides) + _overrides(base, i, perturb))
-    m = simulate(sc, duration).metrics
-    return {"run": i, "diverged": m["diverged"], "diverged_at": m["diverged_at"],
-            "rms_e_last5": m.get("rms_e_last5"), "tv_u": m.get("tv_u"), "max_abs_u": m.get("max_abs_u")}
-
-
-def _dist(values) -> dict:
-    v = np.asarray([x for x in values if x is not None and math.isfinite(x)], float)
-    if v.size == 0:
-        return {"n": 0}
-    return {"n": int(v.size), "median": float(np.median(v)), "p5": float(np.percentile(v, 5)),
-            "p95": float(np.percentile(v, 95)), "max": float(v.max()), "mean": float(v.mean())}
+__all__ = ["montecarlo", "format_summary", "plot_summary", "run_one", "perturbation_overrides"]
 
 
 def montecarlo(scenario: str, seeds: int, perturb: float = 0.0, jobs: int | None = None,
-               overrides=(), duration: float | None = None, progress=None) -> dict:
+               overrides=(), duration: float | None = None, progress=None,
+               timing: TimingSpec | None = None) -> dict:
     """Run the Monte Carlo study; returns the summary and the per-run rows."""
-    if seeds < 1:
-        raise ValueError(f"--seeds must be >= 1, got {seeds}")
-    if not 0.0 <= perturb < 1.0:
-        raise ValueError(f"--perturb must be in [0, 1), got {perturb}")
+    check_seeds(seeds)
+    check_perturb(perturb)
+    timing = timing or TimingSpec()
     sc = Scenario.load(scenario, list(overrides))
-    path = str(sc.path)
-    jobs = jobs or os.cpu_count() or 1
-    work = [(path, list(overrides), i, perturb, duration) for i in range(seeds)]
-    rows = []
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        futs = [pool.submit(run_one, w) for w in work]
-        for n, f in enumerate(as_completed(futs), 1):
-            rows.append(f.result())
-            if progress:
-                progress(n, seeds)
-    rows.sort(key=lambda r: r["run"])
-    ok = [r for r in rows if not r["diverged"]]
-    return {"scenario": sc.name, "seeds": seeds, "perturb": perturb, "success_rate": len(ok) / seeds,
-            "rms_e_last5": _dist(r["rms_e_last5"] for r in ok), "tv_u": _dist(r["tv_u"] for r in ok),
-            "diverged_at": _dist(r["diverged_at"] for r in rows if r["diverged"]), "runs": rows}
+    runs = [Run(str(sc.path), tuple(overrides), i, perturb, duration, timing) for i in range(seeds)]
+    rows = run_many(runs, jobs, progress)
+    s = summarize(rows)
+    return {"scenario": sc.name, "seeds": seeds, "perturb": perturb, "duration": duration,
+            "timing": timing.label(), "timing_model": timing.to_dict(), "success_rate": s["success_rate"],
+            "rms_e_last5": s["rms_e_last5"], "tv_u": s["tv_u"], "diverged_at": s["diverged_at"],
+            "diverged_runs": s["diverged_runs"], "runs": rows}
 
 
 def format_summary(s: dict) -> str:
     lines = [f"{s['scenario']}: {s['seeds']} runs, perturbation +-{100 * s['perturb']:.0f} %, "
-             f"success (no divergence) {100 * s['success_rate']:.1f} %"]
+             f"timing {s.get('timing', 'none')}, success (no divergence) {100 * s['success_rate']:.1f} %"]
     for key, label in (("rms_e_last5", "RMS(e) last 5 s"), ("tv_u", "TV(u)"), ("diverged_at", "diverged at [s]")):
         d = s[key]
         if d.get("n"):
@@ -104,12 +72,23 @@ def plot_summary(summaries: list[dict], path) -> None:
     plt.close(fig)
 
 
-def cmd_montecarlo(args) -> int:
-    def progress(n, total):
-        if n == total or n % max(1, total // 20) == 0:
-            print(f"  {n}/{total} runs", file=sys.stderr, flush=True)
+def timing_from_args(args) -> TimingSpec:
+    """The timing model of ``--stale`` / ``--outage`` / ``--timing-from``."""
+    stale, outages, bag = getattr(args, "stale", 0.0), getattr(args, "outages", []), getattr(args, "timing_from", None)
+    if bag is not None:
+        if stale or outages:
+            raise ValueError("--timing-from cannot be combined with --stale or --outage (a recorded pattern "
+                             "or a synthetic one)")
+        return timing_from_bag(bag)
+    return synthetic_timing(stale, outages)
 
-    s = montecarlo(args.scenario, args.seeds, args.perturb, args.jobs, args.overrides, args.duration, progress)
+
+def cmd_montecarlo(args) -> int:
+    check_seeds(args.seeds)
+    check_perturb(args.perturb)
+    timing = timing_from_args(args)
+    s = montecarlo(args.scenario, args.seeds, args.perturb, args.jobs, args.overrides, args.duration,
+                   progress_printer(), timing)
     if args.plot:
         plot_summary([s], args.plot)
     if args.json:
@@ -119,11 +98,23 @@ def cmd_montecarlo(args) -> int:
     return 0
 
 
+def add_timing_args(p) -> None:
+    p.add_argument("--stale", type=float, default=0.0, metavar="P",
+                   help="timing: miss each step's fresh u with probability P in [0, 1) (seeded per run)")
+    p.add_argument("--outage", dest="outages", action="append", default=[], metavar="T:N:hold|zero",
+                   help="timing: from t = T [s], N steps without a fresh u, holding the last u or applying 0 "
+                        "(repeatable)")
+    p.add_argument("--timing-from", dest="timing_from", default=None, metavar="BAG",
+                   help="timing: the age pattern (/plant/u_age) of a realtime bag, with its u_timeout_periods")
+
+
 def register(sub) -> None:
-    p = sub.add_parser("montecarlo", help="many offline closed loops over seeds and plant perturbations")
+    p = sub.add_parser("montecarlo", help="many offline closed loops over seeds, plant perturbations and "
+                                          "network timing")
     p.add_argument("--scenario", default="robust")
     p.add_argument("--seeds", type=int, default=100)
     p.add_argument("--perturb", type=float, default=0.0, help="scale each plant coefficient by U[1-P, 1+P]")
+    add_timing_args(p)
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
     p.add_argument("--duration", type=float, default=None)
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="NODE.PARAM=VALUE")

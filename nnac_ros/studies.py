@@ -1,0 +1,294 @@
+"""Offline studies over many closed loops: the one runner behind ``nnac montecarlo``
+and ``nnac sweep``.
+
+A study is a list of :class:`Run` s, each one offline closed loop
+(:func:`nnac_ros.core.sim.simulate`) described by plain data: scenario file,
+overrides, run index ``i``, plant perturbation and timing model.  Everything random is
+seeded by the run index, never by the worker, so a study gives bit-identical rows
+whatever the number of worker processes:
+
+* initial weights: ``controller_node.seed = i``;
+* plant perturbation P: every plant coefficient scaled by an independent factor drawn
+  from U[1 - P, 1 + P] with ``numpy.random.default_rng(10_000 + i)``;
+* synthetic timing (``stale`` P): ``numpy.random.default_rng(20_000 + i)``
+  (see :meth:`nnac_ros.core.timing.TimingModel.synthetic`).
+
+:func:`run_many` runs the list in a process pool (in-process for ``jobs = 1``) and
+returns one row per run, in the order of the list.
+"""
+from __future__ import annotations
+
+import math
+import os
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .core import Scenario, simulate
+from .core.plant import make_plant
+from .core.sim import steps_for
+from .core.timing import Outage, TimingModel, age_summary
+
+PERTURB_SEED_BASE = 10_000
+STALE_SEED_BASE = 20_000
+U_AGE_TOPIC = "/plant/u_age"        # nnac_ros.topics.PLANT_U_AGE
+
+
+# ---------------------------------------------------------------------------------------
+# input checks: ValueError naming the option and the allowed range (the CLI exits 2)
+
+def check_seeds(seeds) -> int:
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
+        raise ValueError(f"--seeds must be a whole number >= 1, got {seeds}")
+    return seeds
+
+
+def check_perturb(perturb) -> float:
+    if not (isinstance(perturb, (int, float)) and math.isfinite(perturb) and 0.0 <= perturb < 1.0):
+        raise ValueError(f"--perturb must be in [0, 1), got {perturb}")
+    return float(perturb)
+
+
+def check_stale(stale) -> float:
+    if not (isinstance(stale, (int, float)) and math.isfinite(stale) and 0.0 <= stale < 1.0):
+        raise ValueError(f"--stale must be in [0, 1), got {stale}")
+    return float(stale)
+
+
+AMPLITUDE_RANGE = (-1e6, 1e6)        # reference_node.amplitude
+
+
+def parse_amplitudes(text: str) -> list[float]:
+    """``"0.5,1,1.2"`` -> ``[0.5, 1.0, 1.2]``."""
+    lo, hi = AMPLITUDE_RANGE
+    msg = (f"--amplitudes {text!r}: expected a comma-separated list of finite numbers in [{lo:g}, {hi:g}], "
+           "e.g. 0.5,1,1.2")
+    parts = [p.strip() for p in str(text).split(",")]
+    try:
+        vals = [float(p) for p in parts]
+    except ValueError:
+        raise ValueError(msg) from None
+    if not vals or not all(math.isfinite(v) and lo <= v <= hi for v in vals):
+        raise ValueError(msg)
+    return vals
+
+
+# ---------------------------------------------------------------------------------------
+# timing models as data
+
+@dataclass(frozen=True)
+class TimingSpec:
+    """How each run's :class:`TimingModel` is made.
+
+    Synthetic: ``stale`` (probability of a missed fresh u per step, drawn per run with
+    ``default_rng(20_000 + i)``) and ``outages``.  Recorded: ``ages`` (one realtime
+    run's age pattern, the same for every run) with ``timeout_periods``.
+    """
+
+    stale: float = 0.0
+    outages: tuple = ()
+    ages: tuple | None = None
+    timeout_periods: int = 25
+    source: str | None = None
+
+    def __post_init__(self):
+        check_stale(self.stale)
+        if self.ages is not None and (self.stale or self.outages):
+            raise ValueError("--timing-from cannot be combined with --stale or --outage")
+
+    @property
+    def active(self) -> bool:
+        return bool(self.stale or self.outages or self.ages is not None)
+
+    def model(self, i: int, steps: int, td: float) -> TimingModel | None:
+        if self.ages is not None:
+            return TimingModel.recorded(np.asarray(self.ages, np.int64), self.timeout_periods)
+        if not (self.stale or self.outages):
+            return None
+        return TimingModel.synthetic(steps, td, self.stale, self.outages, seed=STALE_SEED_BASE + i)
+
+    def label(self) -> str:
+        if self.ages is not None:
+            s = age_summary(self.ages)
+            return (f"recorded ({self.source or 'bag'}: {s['steps']} steps, {s['fresh_pct']:.2f} % fresh, "
+                    f"timeout {self.timeout_periods})")
+        parts = []
+        if self.stale:
+            parts.append(f"stale {100 * self.stale:g} %")
+        parts += [f"outage {o.start:g}:{o.steps}:{o.mode}" for o in self.outages]
+        return ", ".join(parts) or "none"
+
+    def to_dict(self) -> dict:
+        if self.ages is not None:
+            return {"kind": "recorded", "source": self.source, "timeout_periods": self.timeout_periods,
+                    **{k: v for k, v in age_summary(self.ages).items() if k != "age_histogram"}}
+        return {"kind": "synthetic" if self.active else "none", "stale": self.stale,
+                "outages": [f"{o.start:g}:{o.steps}:{o.mode}" for o in self.outages]}
+
+
+def synthetic_timing(stale: float = 0.0, outages=()) -> TimingSpec:
+    """From CLI values: ``stale`` in [0, 1), outages as ``T:N:hold|zero`` strings."""
+    parsed = []
+    for o in outages:
+        if isinstance(o, Outage):
+            parsed.append(o)
+            continue
+        try:
+            parsed.append(Outage.parse(o))
+        except ValueError as exc:
+            raise ValueError(f"{exc}; allowed: T:N:hold or T:N:zero with start T >= 0 [s], N >= 1 [steps]") from None
+    return TimingSpec(check_stale(stale), tuple(parsed))
+
+
+def _timeout_from_metadata(custom: dict) -> int | None:
+    """``u_timeout_periods`` from the ``nnac.params`` custom_data entry (a YAML text
+    of the scenario's parameters, either ``plant_node: {ros__parameters: ...}`` or
+    ``plant_node: {...}``)."""
+    import yaml
+    from .core.params import NODE_SPECS
+    text = (custom or {}).get("nnac.params")
+    if not text:
+        return None
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ValueError(f"--timing-from: custom_data nnac.params is not YAML ({exc})".replace("\n", " ")) from None
+    if not isinstance(doc, dict):
+        return None
+    for sec in (doc.get("plant_node"), doc.get("/**"), doc):
+        if isinstance(sec, dict) and isinstance(sec.get("ros__parameters"), dict):
+            sec = sec["ros__parameters"]
+        if isinstance(sec, dict) and "u_timeout_periods" in sec:
+            spec = NODE_SPECS["plant_node"]["u_timeout_periods"]
+            try:
+                return spec.check(sec["u_timeout_periods"], "plant_node")
+            except ValueError as exc:
+                raise ValueError(f"--timing-from: nnac.params: {exc}") from None
+    return None
+
+
+def timing_from_bag(path) -> TimingSpec:
+    """The age pattern of a realtime bag: ``/plant/u_age`` (std_msgs/Float64, one per
+    step, in log-time order) and the plant's ``u_timeout_periods`` from the metadata's
+    ``nnac.params`` (else the schema default)."""
+    from .bag import BagError, read_bag, resolve_bag
+    from .core.params import NODE_SPECS
+    want = f"a rosbag2 bag (directory or .mcap) with a {U_AGE_TOPIC} topic (std_msgs/Float64, one per step)"
+    try:
+        _, _, info = resolve_bag(path)
+        data = read_bag(path, [U_AGE_TOPIC])
+    except (BagError, OSError, ValueError) as exc:
+        why = " ".join(str(exc).split())
+        raise ValueError(f"--timing-from {path}: expected {want}: {why}") from None
+    a = data[U_AGE_TOPIC].values
+    if a.size == 0:
+        raise ValueError(f"--timing-from {path}: expected {want}: {U_AGE_TOPIC} has no messages")
+    if not (np.isfinite(a).all() and (a >= 0).all()):
+        raise ValueError(f"--timing-from {path}: {U_AGE_TOPIC} must hold finite ages >= 0 (periods)")
+    custom = (info or {}).get("custom_data") or {}
+    timeout = _timeout_from_metadata(custom)
+    if timeout is None:
+        timeout = NODE_SPECS["plant_node"]["u_timeout_periods"].default
+    return TimingSpec(ages=tuple(int(v) for v in np.rint(a)), timeout_periods=int(timeout), source=str(path))
+
+
+# ---------------------------------------------------------------------------------------
+# the runner
+
+@dataclass(frozen=True)
+class Run:
+    """One offline closed loop of a study."""
+
+    scenario: str                 # path of the scenario file
+    overrides: tuple = ()         # applied first (the study's --set, an amplitude, ...)
+    index: int = 0                # run index i: weight seed and the seeds of everything random
+    perturb: float = 0.0
+    duration: float | None = None
+    timing: TimingSpec = field(default_factory=TimingSpec)
+    tag: object = None            # carried into the row (e.g. the amplitude of a sweep)
+
+
+def perturbation_overrides(scenario: Scenario, i: int, perturb: float) -> list[str]:
+    """Weight seed i and, with ``perturb`` > 0, the perturbed plant coefficients of run i."""
+    ov = [f"controller_node.seed={i}"]
+    if perturb > 0:
+        pp = scenario.params()["plant_node"]
+        k0 = np.asarray(pp["coefficients"] or make_plant(pp["plant"]).k, float)
+        f = np.random.default_rng(PERTURB_SEED_BASE + i).uniform(1.0 - perturb, 1.0 + perturb, k0.size)
+        ov.append("plant_node.coefficients=[" + ", ".join(repr(float(v)) for v in k0 * f) + "]")
+    return ov
+
+
+def run_scenario(run: Run) -> Scenario:
+    """The scenario of ``run``, every override applied."""
+    base = Scenario.load(run.scenario, list(run.overrides))
+    return Scenario.load(run.scenario, list(run.overrides) + perturbation_overrides(base, run.index, run.perturb))
+
+
+def simulate_run(run: Run):
+    """The :class:`~nnac_ros.core.sim.SimResult` of one run."""
+    sc = run_scenario(run)
+    pp = sc.params()["plant_node"]
+    duration = pp["duration"] if run.duration is None else run.duration
+    timing = run.timing.model(run.index, steps_for(duration, pp["td"]), pp["td"])
+    return simulate(sc, run.duration, timing=timing)
+
+
+def run_one(run: Run) -> dict:
+    res = simulate_run(run)
+    m = res.metrics
+    row = {"run": run.index, "diverged": m["diverged"], "diverged_at": m["diverged_at"],
+           "rms_e_last5": m.get("rms_e_last5"), "tv_u": m.get("tv_u"), "max_abs_u": m.get("max_abs_u")}
+    if run.tag is not None:
+        row["tag"] = run.tag
+    return row
+
+
+def run_many(runs: list[Run], jobs: int | None = None, progress=None) -> list[dict]:
+    """Every run, in a pool of ``jobs`` processes (default: all cores; 1 = in this
+    process); rows in the order of ``runs``."""
+    jobs = jobs or os.cpu_count() or 1
+    if jobs < 1:
+        raise ValueError(f"--jobs must be >= 1, got {jobs}")
+    n = len(runs)
+    rows: list = [None] * n
+    if jobs == 1 or n <= 1:
+        for k, r in enumerate(runs):
+            rows[k] = run_one(r)
+            if progress:
+                progress(k + 1, n)
+        return rows
+    with ProcessPoolExecutor(max_workers=min(jobs, n)) as pool:
+        futs = {pool.submit(run_one, r): k for k, r in enumerate(runs)}
+        for done, f in enumerate(as_completed(futs), 1):
+            rows[futs[f]] = f.result()
+            if progress:
+                progress(done, n)
+    return rows
+
+
+def dist(values) -> dict:
+    v = np.asarray([x for x in values if x is not None and math.isfinite(x)], float)
+    if v.size == 0:
+        return {"n": 0}
+    return {"n": int(v.size), "median": float(np.median(v)), "p5": float(np.percentile(v, 5)),
+            "p95": float(np.percentile(v, 95)), "max": float(v.max()), "mean": float(v.mean())}
+
+
+def summarize(rows: list[dict]) -> dict:
+    """Success rate (no divergence) and the distributions over the runs that did not diverge."""
+    ok = [r for r in rows if not r["diverged"]]
+    return {"runs": len(rows), "success_rate": len(ok) / len(rows) if rows else float("nan"),
+            "rms_e_last5": dist(r["rms_e_last5"] for r in ok), "tv_u": dist(r["tv_u"] for r in ok),
+            "diverged_at": dist(r["diverged_at"] for r in rows if r["diverged"]),
+            "diverged_runs": [r["run"] for r in rows if r["diverged"]]}
+
+
+def progress_printer(label: str = "runs"):
+    import sys
+
+    def progress(n, total):
+        if n == total or n % max(1, total // 20) == 0:
+            print(f"  {n}/{total} {label}", file=sys.stderr, flush=True)
+    return progress
