@@ -126,7 +126,10 @@ def scan(path: Path, buf: bytes | None = None) -> Scan:
     s = Scan(Path(path), len(buf))
     where = str(path)
     if len(buf) < 8 or buf[:8] != MAGIC:
-        s.stop_reason = "file does not start with the MCAP magic"
+        if not MAGIC.startswith(bytes(buf[:8])):   # not a (truncated) MCAP file at all: unreadable
+            raise BagError(f"{path}: not an MCAP file (no MCAP magic at its start); "
+                           f"expected a rosbag2 bag directory or a .mcap file")
+        s.stop_reason = f"truncated inside the MCAP magic (file is {len(buf)} bytes)"
         return s
     loose: list[int] = []
 

@@ -116,7 +116,7 @@ def _scan_whole(path: Path) -> Scan:
     s = scan(path)
     if not s.whole:
         raise BagError(f"{path}: {s.stop_reason}; the bag is not whole "
-                       f"(use nnac_ros.bag.recover_bag)")
+                       f"(run `nnac bag recover {path}` first)")
     if s.profile != "ros2":
         raise BagError(f"{path}: MCAP profile is {s.profile!r}, expected 'ros2'")
     return s

@@ -27,6 +27,9 @@ class Condition:
     ok: bool
     value: str
 
+    def __post_init__(self):
+        self.ok = bool(self.ok)          # numpy comparisons give numpy.bool_, which json rejects
+
     def line(self) -> str:
         return f"[{'PASS' if self.ok else 'FAIL'}] {self.name}: {self.value}"
 
@@ -48,8 +51,13 @@ class DesignReport:
         return [c.line() for c in self.conditions] + [f"design {'PASSES' if self.ok else 'FAILS'} the paper's conditions"]
 
     def to_dict(self) -> dict:
-        return {"ok": self.ok, "min_re_gbar": self.min_re_gbar, "w_min_re_gbar": self.w_min_re_gbar,
-                "conditions": [{"name": c.name, "ok": c.ok, "value": c.value} for c in self.conditions]}
+        """Plain JSON types only: ``bool``/``float``/``str``, and None where a number is
+        undefined (NaN, e.g. the SPR minimum in smc mode), so that strict parsers accept it."""
+        def num(x):
+            x = float(x)
+            return x if math.isfinite(x) else None
+        return {"ok": bool(self.ok), "min_re_gbar": num(self.min_re_gbar), "w_min_re_gbar": num(self.w_min_re_gbar),
+                "conditions": [{"name": c.name, "ok": bool(c.ok), "value": str(c.value)} for c in self.conditions]}
 
 
 def _trim(p) -> np.ndarray:
