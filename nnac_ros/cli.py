@@ -8,11 +8,13 @@ import argparse
 import json
 import sys
 
+from . import cliargs
+
 
 def _add_scenario_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", default="robust",
                    help="packaged scenario name (see `nnac scenarios`) or path to a parameters YAML")
-    p.add_argument("--duration", type=float, default=None, help="run length [s] (default: the scenario's)")
+    p.add_argument("--duration", type=cliargs.positive, default=None, help="run length [s] (default: the scenario's)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="NODE.PARAM=VALUE",
                    help="override a parameter, e.g. controller_node.gamma_w=0.5 (repeatable; node 'all' "
                         "for shared ones)")
@@ -52,7 +54,7 @@ def cmd_bench(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="nnac", description=__doc__.splitlines()[0])
+    ap = cliargs.Parser(prog="nnac", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
 
     p = sub.add_parser("scenarios", help="list the packaged scenarios")
@@ -61,7 +63,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("sim", help="run a scenario in the offline simulator and print its metrics")
     _add_scenario_args(p)
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
-    p.add_argument("--bag", default=None, metavar="DIR", help="also write the run as a rosbag2 MCAP bag")
+    p.add_argument("--bag", type=cliargs.new_bag_dir, default=None, metavar="DIR",
+                   help="also write the run as a rosbag2 MCAP bag")
     p.set_defaults(func=cmd_sim)
 
     p = sub.add_parser("bench", help="benchmarks that print figures")
@@ -71,6 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     for register in _EXTRA:
         register(sub)
+    cliargs.constrain(ap)
     return ap
 
 
@@ -91,8 +95,9 @@ def _register_sweep(sub):
 
 def _register_design(sub):
     p = sub.add_parser("design", help="check a controller design against the paper's conditions")
-    p.add_argument("--scenario", default="robust", help="scenario name or parameters YAML (--params is the same)")
-    p.add_argument("--params", dest="scenario")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--scenario", default="robust", help="scenario name or parameters YAML (--params is the same)")
+    g.add_argument("--params", dest="scenario")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="NODE.PARAM=VALUE")
     p.add_argument("--strict", action="store_true", help="exit 1 when any condition fails")
     p.add_argument("--json", action="store_true")
@@ -122,7 +127,7 @@ def _register_soak(sub):
 
 def _register_record(sub):
     p = sub.add_parser("record", help="run the recorder alone (the nodes run elsewhere on the graph)")
-    p.add_argument("output", help="bag directory to create")
+    p.add_argument("output", type=cliargs.new_bag_dir, help="bag directory to create")
     p.add_argument("--scenario", default="robust", help="scenario whose topics to expect (plant, relative degree)")
     p.add_argument("--timing", choices=("lockstep", "realtime"), default="realtime")
     p.set_defaults(func=cmd_record)
@@ -145,21 +150,26 @@ _EXTRA: list = [_register_record, _register_launch, _register_montecarlo, _regis
 _EXTRA.append(lambda sub: __import__("nnac_ros.bag.cli", fromlist=["register"]).register(sub))  # analyze, compare, bag, play
 
 
-def _bag_error():
+def _input_errors() -> tuple:
+    """Exceptions that mean bad input (a wrong file, value or path): exit 2, one line."""
+    import yaml
+
     from .bag import BagError
-    return BagError
+    return ValueError, OSError, BagError, yaml.YAMLError
 
 
 def main(argv=None) -> int:
     ap = build_parser()
-    args = ap.parse_args(argv)
+    args, extra = ap.parse_known_args(argv)
+    if extra:                        # name the subcommand, as every other usage error does
+        cliargs.subparsers(ap).get(cliargs.command_name(args), ap).error(
+            f"unrecognized arguments: {' '.join(extra)}")
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError, FileExistsError, PermissionError, _bag_error()) as exc:
-        print(f"nnac {args.cmd}: error: {exc}", file=sys.stderr)
-        return 2
     except KeyboardInterrupt:
         return 130
+    except _input_errors() as exc:
+        return cliargs.report(args, exc)
 
 
 if __name__ == "__main__":

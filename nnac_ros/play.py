@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import cliargs
 from . import topics as T
 
 QOS_DEPTH = 1000
@@ -124,15 +125,15 @@ def message_class(type_name: str):
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("bag", help="bag directory or .mcap file")
-    p.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
+    p.add_argument("--rate", type=cliargs.positive, default=1.0, help="playback speed factor > 0 (default 1)")
     p.add_argument("--topics", nargs="+", default=None, metavar="T", help="play only these topics (and /clock)")
     p.add_argument("--loop", action="store_true", help="play again from the start until interrupted")
     p.add_argument("--no-clock", action="store_true", help="do not publish /clock")
-    p.add_argument("--wait-subscribers", type=int, default=0, metavar="N",
+    p.add_argument("--wait-subscribers", type=cliargs.non_negative_int, default=0, metavar="N",
                    help="start once the publishers have N matched subscriptions in total (default 0: at once)")
-    p.add_argument("--wait-timeout", type=float, default=60.0, metavar="S",
+    p.add_argument("--wait-timeout", type=cliargs.positive, default=60.0, metavar="S",
                    help="give up (exit 1) if the subscribers are not there after S seconds (default 60)")
-    p.add_argument("--domain-id", type=int, default=None,
+    p.add_argument("--domain-id", type=cliargs.domain_id, default=None,
                    help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a free one is picked)")
 
 
@@ -233,8 +234,8 @@ def play_main(args) -> int:
     try:
         pl = load_playlist(args.bag, args.topics, clock=not args.no_clock)
         domain = _setup_env(args.domain_id)
-    except (BagError, ValueError) as exc:
-        print(f"nnac play: error: {exc}", file=sys.stderr)
+    except (BagError, ValueError, OSError) as exc:
+        print(f"nnac play: error: {cliargs.error_line(exc)}", file=sys.stderr)
         return 2
     span = (pl.log_time_ns[-1] - pl.log_time_ns[0]) * 1e-9 if len(pl) else 0.0
     print(f"playing {len(pl)} messages on {len(pl.names)} topics, {span:.3f} s of log time at rate "
@@ -256,7 +257,7 @@ def play_main(args) -> int:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m nnac_ros.play", description=__doc__.splitlines()[0])
+    ap = cliargs.Parser(prog="python -m nnac_ros.play", description=__doc__.splitlines()[0])
     add_arguments(ap)
     return play_main(ap.parse_args(argv))
 

@@ -14,6 +14,8 @@ import threading
 import time
 from pathlib import Path
 
+from . import cliargs
+
 
 def rss_kib(pid: int) -> int | None:
     try:
@@ -76,6 +78,11 @@ def soak(duration: float = 600.0, baseline: float = 60.0, scenario: str = "robus
 
 
 def cmd_soak(args) -> int:
+    if args.baseline >= args.duration:
+        raise ValueError(f"--baseline {args.baseline:g} must be < --duration {args.duration:g} "
+                         f"(the memory growth is measured after the baseline)")
+    from .core import Scenario
+    Scenario.load(args.scenario)            # a bad scenario fails here, before any node starts
     out = soak(args.duration, args.baseline, args.scenario, args.bag,
                progress=lambda t: print(f"  t = {t:.0f} s", file=sys.stderr, flush=True))
     print(json.dumps(out, indent=2))
@@ -84,8 +91,9 @@ def cmd_soak(args) -> int:
 
 def register(sub) -> None:
     p = sub.add_parser("soak", help="long realtime run with recording: memory and message-loss check")
-    p.add_argument("--duration", type=float, default=600.0)
-    p.add_argument("--baseline", type=float, default=60.0, help="RSS reference time [s] (default: after 1 min)")
+    p.add_argument("--duration", type=cliargs.positive, default=600.0, help="run length [s] (default 600)")
+    p.add_argument("--baseline", type=cliargs.non_negative, default=60.0,
+                   help="RSS reference time [s], < --duration (default: after 1 min)")
     p.add_argument("--scenario", default="robust")
-    p.add_argument("--bag", default=None)
+    p.add_argument("--bag", type=cliargs.new_bag_dir, default=None)
     p.set_defaults(func=cmd_soak)

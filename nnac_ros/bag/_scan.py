@@ -126,8 +126,8 @@ def scan(path: Path, buf: bytes | None = None) -> Scan:
     s = Scan(Path(path), len(buf))
     where = str(path)
     if len(buf) < 8 or buf[:8] != MAGIC:
-        if not MAGIC.startswith(bytes(buf[:8])):   # not a (truncated) MCAP file at all: unreadable
-            raise BagError(f"{path}: not an MCAP file (no MCAP magic at its start); "
+        if not buf or not MAGIC.startswith(bytes(buf[:8])):   # empty, or not MCAP at all: unreadable
+            raise BagError(f"{path}: " + ("empty file" if not buf else "not an MCAP file (no MCAP magic at its start)") + "; "
                            f"expected a rosbag2 bag directory or a .mcap file")
         s.stop_reason = f"truncated inside the MCAP magic (file is {len(buf)} bytes)"
         return s

@@ -8,11 +8,12 @@ from __future__ import annotations
 import json
 import sys
 
+from .. import cliargs
 from ._mcap import BagError
 
 
 def _err(cmd: str, exc: Exception) -> int:
-    print(f"nnac {cmd}: error: {exc}", file=sys.stderr)
+    print(f"nnac {cmd}: error: {cliargs.error_line(exc)}", file=sys.stderr)
     return 2
 
 
@@ -144,13 +145,15 @@ def register(sub) -> None:
     """Add the analysis, bag and play subcommands to the ``nnac`` subparsers ``sub``."""
     p = sub.add_parser("analyze", help="metrics (and the paper's figures) of one recorded or simulated run")
     p.add_argument("bag", help="bag directory or .mcap file")
-    p.add_argument("--plots", default=None, metavar="DIR", help="write the figure set as PNGs into DIR")
+    p.add_argument("--plots", type=cliargs.output_dir, default=None, metavar="DIR",
+                   help="write the figure set as PNGs into DIR")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
     p.set_defaults(func=cmd_analyze)
 
     p = sub.add_parser("compare", help="metrics of several runs side by side, overlay figures")
     p.add_argument("bags", nargs="+", metavar="BAG")
-    p.add_argument("--plots", default=None, metavar="DIR", help="write the overlay figures as PNGs into DIR")
+    p.add_argument("--plots", type=cliargs.output_dir, default=None, metavar="DIR",
+                   help="write the overlay figures as PNGs into DIR")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
     p.set_defaults(func=cmd_compare)
 
@@ -161,7 +164,8 @@ def register(sub) -> None:
     q.set_defaults(func=cmd_verify)
     q = bsub.add_parser("recover", help="rebuild a whole bag from a damaged one")
     q.add_argument("bag")
-    q.add_argument("out", nargs="?", default=None, help="new bag directory (default: BAG_recovered)")
+    q.add_argument("out", nargs="?", type=cliargs.new_bag_dir, default=None,
+                   help="new bag directory (default: BAG_recovered)")
     q.set_defaults(func=cmd_recover)
     q = bsub.add_parser("info", help="topics, types, counts and duration of a bag")
     q.add_argument("bag")

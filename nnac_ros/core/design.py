@@ -78,6 +78,11 @@ def _hurwitz(p) -> tuple[bool, float]:
 
 def check_design(params: dict) -> DesignReport:
     """Check the controller design in validated ``controller_node`` parameters."""
+    with np.errstate(all="ignore"):        # a pole on the axis shows in the report, not as warnings
+        return _check_design(params)
+
+
+def _check_design(params: dict) -> DesignReport:
     r = int(params["relative_degree"])
     nl, dl = _trim(params["nl_num"]), _trim(params["nl_den"])
     nad, dad = _trim(params["nad_num"]), _trim(params["nad_den"])

@@ -172,6 +172,11 @@ def make_plant(name: str, k=None) -> Plant:
         factory = PLANTS[name]
     except KeyError:
         raise ValueError(f"plant: unknown plant {name!r}; allowed: {', '.join(sorted(PLANTS))}") from None
+    if k:
+        n = len(factory().k)
+        if len(k) != n:
+            raise ValueError(f"plant_node: parameter 'coefficients' has {len(k)} values; allowed: [] (the nominal "
+                             f"ones) or {n} values for plant {name!r}")
     return factory(k)
 
 

@@ -47,8 +47,8 @@ class ReferenceParams:
                              f"got {list(self.filter_num)}")
         n = len(self.filter_den) - 1
         if n < self.relative_degree:
-            raise ValueError(f"reference: the pre-filter order ({n}) must be >= the relative degree "
-                             f"({self.relative_degree}) to give yd^(r) from its state")
+            raise ValueError(f"reference: filter_den {list(self.filter_den)} has order {n}; allowed: order >= the "
+                             f"relative degree ({self.relative_degree}), to give yd^(r) from its state")
         if self.filter_den[0] == 0:
             raise ValueError("reference: filter_den must have a nonzero leading coefficient")
         if not np.all(np.real(np.roots(self.filter_den)) < 0):

@@ -28,11 +28,17 @@ def list_scenarios() -> list[str]:
 def resolve_scenario(name_or_path: str) -> Path:
     """A packaged scenario name (``robust``) or a path to a YAML file."""
     p = Path(name_or_path)
-    if p.suffix in (".yaml", ".yml") and p.exists():
+    if p.suffix in (".yaml", ".yml") and p.is_file():
         return p
     cand = scenario_dir() / f"{name_or_path}.yaml"
-    if cand.exists():
+    if "/" not in str(name_or_path) and cand.exists():
         return cand
+    if p.is_dir():
+        raise ValueError(f"scenario {name_or_path!r}: is a directory; expected a parameters file (.yaml, .yml) "
+                         f"or a packaged scenario: {', '.join(list_scenarios())}")
+    if p.exists():
+        raise ValueError(f"scenario {name_or_path!r}: expected a parameters file ending in .yaml or .yml, "
+                         f"or a packaged scenario: {', '.join(list_scenarios())}")
     raise ValueError(f"scenario {name_or_path!r}: no such file, nor a packaged scenario; "
                      f"packaged: {', '.join(list_scenarios())}")
 
@@ -48,8 +54,15 @@ class Scenario:
     @classmethod
     def load(cls, name_or_path: str, overrides=()) -> "Scenario":
         path = resolve_scenario(name_or_path)
-        with open(path) as f:
-            doc = yaml.safe_load(f) or {}
+        try:
+            with open(path) as f:
+                doc = yaml.safe_load(f) or {}
+        except UnicodeDecodeError:
+            raise ValueError(f"scenario {path}: not a text file; expected a ROS 2 parameters YAML") from None
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, "problem_mark", None)
+            at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+            raise ValueError(f"scenario {path}: invalid YAML{at}: {getattr(exc, 'problem', None) or exc}") from None
         if not isinstance(doc, dict):
             raise ValueError(f"scenario {path}: expected a mapping of node names")
         sc = cls(path.stem, path, doc)
@@ -68,8 +81,13 @@ class Scenario:
         """Validated parameters of ``node``: schema defaults, then ``/**``, then its own section."""
         if node not in NODE_SPECS:
             raise ValueError(f"unknown node {node!r}; nodes: {', '.join(NODES)}")
-        shared = {k: v for k, v in self._section(WILDCARD).items() if k in NODE_SPECS[node]}
-        return validate_node_params(node, {**shared, **self._section(node)})
+        wild = self._section(WILDCARD)
+        unknown = sorted(set(wild) - set().union(*NODE_SPECS.values()))
+        if unknown:
+            raise ValueError(f"scenario {self.name}: unknown parameter(s) {', '.join(unknown)} under {WILDCARD} "
+                             f"(a parameter of no node); known: {', '.join(sorted(set().union(*NODE_SPECS.values())))}")
+        shared = {k: v for k, v in wild.items() if k in NODE_SPECS[node]}
+        return _check_polynomials(node, validate_node_params(node, {**shared, **self._section(node)}))
 
     def params(self) -> dict[str, dict]:
         for key in self.raw:
@@ -91,7 +109,11 @@ class Scenario:
         known = set().union(*NODE_SPECS.values()) if node == WILDCARD else set(NODE_SPECS[node])
         if param not in known:
             raise ValueError(f"--set {assignment!r}: unknown parameter {param!r} for {node}")
-        value = yaml.safe_load(rhs)
+        try:
+            value = yaml.safe_load(rhs)
+        except yaml.YAMLError as exc:
+            raise ValueError(f"--set {assignment!r}: the value is not valid YAML "
+                             f"({getattr(exc, 'problem', None) or 'parse error'})") from None
         self.raw = copy.deepcopy(self.raw)
         self.raw.setdefault(node, {}).setdefault("ros__parameters", {})[param] = value
 
@@ -116,6 +138,22 @@ class Scenario:
         path = Path(path)
         path.write_text(yaml.safe_dump(doc, sort_keys=False))
         return path
+
+
+#: Transfer-function parameters: coefficient lists, highest power first, not all zero.
+POLYNOMIALS = {"controller_node": ("nl_num", "nl_den", "nad_num", "nad_den", "t_num"),
+               "reference_node": ("filter_num", "filter_den")}
+
+
+def _check_polynomials(node: str, values: dict) -> dict:
+    """A polynomial parameter that is empty or all zeros names itself here, instead of
+    failing later inside the filter it would define."""
+    for name in POLYNOMIALS.get(node, ()):
+        v = values.get(name)
+        if v is not None and not any(float(c) != 0.0 for c in v):
+            raise ValueError(f"{node}: parameter '{name}' = {list(v)!r} is invalid (no nonzero coefficient); "
+                             f"allowed: polynomial coefficients, highest power first, not all zero")
+    return values
 
 
 def _ros_typed(kind: str, v):

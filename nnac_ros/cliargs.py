@@ -1,0 +1,172 @@
+"""Argument checking for the ``nnac`` CLI: one line on stderr and exit status 2 for any
+bad input, never a traceback.
+
+* :class:`Parser` -- an ``ArgumentParser`` whose usage errors are one line
+  (``nnac <cmd>: error: <what>``) instead of the usage block plus the message.
+* Validators for ``type=`` (ranges, output paths): they raise
+  ``argparse.ArgumentTypeError``, so argparse names the option.
+* :func:`constrain` attaches validators, by subcommand and destination, to options
+  registered in modules that declare them with a plain ``type=int`` / ``type=float``.
+* :func:`error_line` turns an exception caused by bad input (``ValueError``,
+  ``OSError``, ``BagError``, YAML errors) into that one line.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+#: Image formats matplotlib's Agg backend writes (``--plot FILE``).
+IMAGE_SUFFIXES = (".png", ".pdf", ".svg", ".svgz", ".eps", ".ps", ".jpg", ".jpeg", ".tif", ".tiff", ".webp")
+
+
+class Parser(argparse.ArgumentParser):
+    """Usage errors in one line on stderr, exit status 2 (argparse's status)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see {self.prog} --help)\n")
+
+
+def _bad(value, allowed: str):
+    return argparse.ArgumentTypeError(f"{value!r} is invalid; allowed: {allowed}")
+
+
+def number(kind=float, lo=None, hi=None, *, lo_open=False, hi_open=False):
+    """A ``type=`` callable: ``kind`` (int or float), finite, within [lo, hi] (open ends
+    with ``lo_open`` / ``hi_open``)."""
+    name = "integer" if kind is int else "number"
+    lb = "" if lo is None else f"{'>' if lo_open else '>='} {lo:g}"
+    ub = "" if hi is None else f"{'<' if hi_open else '<='} {hi:g}"
+    allowed = f"{name} " + (" and ".join(b for b in (lb, ub) if b) or "(finite)")
+
+    def conv(s):
+        try:
+            v = kind(s)
+        except (TypeError, ValueError):
+            raise _bad(s, allowed) from None
+        if kind is float and not math.isfinite(v):
+            raise _bad(s, allowed)
+        if lo is not None and (v < lo or (lo_open and v == lo)):
+            raise _bad(s, allowed)
+        if hi is not None and (v > hi or (hi_open and v == hi)):
+            raise _bad(s, allowed)
+        return v
+    conv.__name__ = name          # argparse's "invalid <name> value" fallback
+    return conv
+
+
+positive = number(float, 0.0, lo_open=True)
+non_negative = number(float, 0.0)
+fraction = number(float, 0.0, 1.0, hi_open=True)
+count = number(int, 1)
+non_negative_int = number(int, 0)
+
+
+def domain_id(s):
+    from .ros.env import MAX_DOMAIN_ID
+    return number(int, 0, MAX_DOMAIN_ID)(s)
+
+
+def _existing_parent(p: Path) -> Path:
+    q = p.parent if str(p.parent) else Path(".")
+    while not q.exists():
+        q = q.parent
+    return q
+
+
+def output_dir(s):
+    """A directory to write into: existing, or creatable (no file in the way)."""
+    p = Path(s)
+    if p.exists() and not p.is_dir():
+        raise _bad(s, "a directory (this is an existing file)")
+    if not p.exists() and not _existing_parent(p).is_dir():
+        raise _bad(s, f"a directory ({_existing_parent(p)} is a file)")
+    return s
+
+
+def new_bag_dir(s):
+    """A bag directory to create: must not exist, or be an empty directory."""
+    from .bag import BagError
+    from .bag.writer import BagWriter
+    try:
+        BagWriter._check_target(Path(s))
+    except BagError as exc:
+        raise argparse.ArgumentTypeError(f"{exc}; allowed: a new or empty directory") from None
+    return s
+
+
+def image_file(s):
+    """A figure file to write: its directory exists, a matplotlib image suffix."""
+    p = Path(s)
+    allowed = f"a file ending in {', '.join(IMAGE_SUFFIXES)} in an existing directory"
+    if p.is_dir() or p.suffix.lower() not in IMAGE_SUFFIXES:
+        raise _bad(s, allowed)
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise _bad(s, allowed + f" ({parent} is not a directory)")
+    return s
+
+
+#: Validators for options declared elsewhere with a plain type: (subcommand, dest) -> type.
+CHECKS = {
+    ("montecarlo", "seeds"): count,
+    ("montecarlo", "perturb"): fraction,
+    ("montecarlo", "jobs"): count,
+    ("montecarlo", "duration"): positive,
+    ("montecarlo", "plot"): image_file,
+    ("reproduce", "seeds"): count,
+    ("reproduce", "jobs"): count,
+    ("reproduce", "out"): output_dir,
+}
+
+
+def subparsers(ap: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    """Every subcommand parser of ``ap`` by its command name (``bag verify`` nested)."""
+    out = {}
+    for a in ap._actions:
+        if isinstance(a, argparse._SubParsersAction):
+            for name, sp in a.choices.items():
+                out[name] = sp
+                out.update({f"{name} {k}": v for k, v in subparsers(sp).items()})
+    return out
+
+
+def constrain(ap: argparse.ArgumentParser, checks: dict = CHECKS) -> None:
+    """Replace the ``type`` of the options named in ``checks``."""
+    subs = subparsers(ap)
+    for (cmd, dest), check in checks.items():
+        sp = subs.get(cmd)
+        if sp is None:
+            continue
+        for a in sp._actions:
+            if a.dest == dest and a.option_strings:
+                a.type = check
+
+
+def error_line(exc: BaseException) -> str:
+    """One line saying what was wrong with the input (for ``nnac <cmd>: error: ...``)."""
+    import yaml
+    if isinstance(exc, yaml.YAMLError):
+        mark = getattr(exc, "problem_mark", None)
+        where = f"{mark.name}: line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
+        msg = f"{where}invalid YAML: {getattr(exc, 'problem', None) or exc}"
+    elif isinstance(exc, OSError) and exc.filename is not None:
+        msg = f"{exc.filename}: {exc.strerror or exc}"
+    elif isinstance(exc, UnicodeDecodeError):
+        msg = f"not a text file ({exc.reason} at byte {exc.start})"
+    else:
+        msg = str(exc) or type(exc).__name__
+    return " ".join(msg.split())
+
+
+def command_name(args) -> str:
+    """``sim``, ``bag verify``, ... from parsed arguments."""
+    name = getattr(args, "cmd", None) or "nnac"
+    sub = getattr(args, "bag_cmd", None) if name == "bag" else None
+    return f"{name} {sub}" if sub else name
+
+
+def report(args, exc: BaseException) -> int:
+    print(f"nnac {command_name(args)}: error: {error_line(exc)}", file=sys.stderr, flush=True)
+    return 2
