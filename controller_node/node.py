@@ -3,8 +3,11 @@
 lockstep: one u_k per y_k, computed from the k-th message of /y and the k-th message of
 every reference topic (FIFOs per topic: messages of one reliable topic arrive in order,
 across topics they need not), so the network reproduces the offline simulator exactly.
-realtime: each y is answered at once with the latest reference (zero-order hold).
-Without y for ``y_timeout`` seconds it publishes nothing and reports it.
+realtime: the same pairing: the reference runs LEAD samples ahead of the plant (see
+reference_node), so ``r_k`` is waiting when ``y_k`` arrives and each y is answered at
+once, in order; ``/controller/y_step`` records which y each u answers.  A realtime run
+is therefore the offline simulator with the plant's recorded u ages
+(``nnac analyze --replay``).  When no y came for ``y_timeout`` seconds it says so.
 """
 from __future__ import annotations
 
@@ -14,11 +17,16 @@ import time
 from std_msgs.msg import Float64
 
 from nnac_ros import topics as T
-from nnac_ros.core.controller import DIAG_FIELDS
+from dataclasses import fields
+
+from nnac_ros.core.controller import DIAG_FIELDS, ControllerParams
 from nnac_ros.core.sim import build_controller
 from nnac_ros.ros.base import NnacNode
 from nnac_ros.ros.qos import DATA_QOS
 from nnac_ros.ros.runner import EXIT_PARAMS, StopNode, run_node
+
+
+CONTROLLER_FIELDS = {f.name for f in fields(ControllerParams)}
 
 
 class ControllerNode(NnacNode):
@@ -31,11 +39,10 @@ class ControllerNode(NnacNode):
         self._design_check()
         self.r = p["relative_degree"]
         self.lockstep = p["timing"] == "lockstep"
-        self.K = round(p["duration"] / p["td"]) if self.lockstep and p["duration"] > 0 else None
+        self.K = round(p["duration"] / p["td"]) if p["duration"] > 0 else None
         self.ref_topics = T.reference_topics(self.r)
         self.yq = collections.deque()
         self.refq = [collections.deque() for _ in self.ref_topics]
-        self.ref_latest = [None] * len(self.ref_topics)
         self.sub_y = self.fast_subscription(Float64, T.Y, self._on_y, DATA_QOS)
         self.sub_ref = [self.fast_subscription(Float64, t, self._make_ref_cb(i), DATA_QOS)
                         for i, t in enumerate(self.ref_topics)]
@@ -59,8 +66,10 @@ class ControllerNode(NnacNode):
                            + "; ".join(report.failed()))
 
     def _apply_params(self, changes):
+        law = {k: v for k, v in changes.items() if k in CONTROLLER_FIELDS}
+        if law:
+            self.ctrl.retune(**law)     # raises ValueError (rejected) before anything changes
         super()._apply_params(changes)
-        self.ctrl.retune(**{k: v for k, v in changes.items() if k not in ("y_timeout", "strict_design")})
 
     def _check_ready(self):
         # create /u only once every input has a publisher: the plant waits for this node's
@@ -71,6 +80,7 @@ class ControllerNode(NnacNode):
             self.pub_diag = [self.float_publisher(T.CONTROLLER_DIAG_FMT.format(n)) for n in DIAG_FIELDS]
             self.pub_invalid = self.float_publisher(T.CONTROLLER_INVALID)
             self.pub_sat = self.float_publisher(T.CONTROLLER_SATURATED)
+            self.pub_y_step = None if self.lockstep else self.float_publisher(T.CONTROLLER_Y_STEP)
             self.wall_timer(1.0, self._publish_counters)
             self.announce_ready()
 
@@ -78,20 +88,14 @@ class ControllerNode(NnacNode):
         q = self.refq[i]
 
         def cb(msg):
-            if self.lockstep:
-                q.append(msg.data)
-                self._drain()
-            else:
-                self.ref_latest[i] = msg.data
+            q.append(msg.data)
+            self._drain()
         return cb
 
     def _on_y(self, msg):
         self.last_y_wall = time.monotonic()
-        if self.lockstep:
-            self.yq.append(msg.data)
-            self._drain()
-        elif all(v is not None for v in self.ref_latest):
-            self._step(msg.data, tuple(self.ref_latest))
+        self.yq.append(msg.data)
+        self._drain()
 
     def _drain(self):
         yq, refq = self.yq, self.refq
@@ -105,6 +109,10 @@ class ControllerNode(NnacNode):
         m = Float64()
         m.data = out.u
         self.pub_u.publish(m)           # u first: it is on the loop's critical path
+        if self.pub_y_step is not None:
+            m = Float64()
+            m.data = float(self.steps)
+            self.pub_y_step.publish(m)
         for pub, v in zip(self.pub_diag, out[1:9]):
             m = Float64()
             m.data = v
@@ -128,8 +136,8 @@ class ControllerNode(NnacNode):
         self.publish_float(self.pub_sat, self.ctrl.n_saturated)
 
     def _watchdog(self):
-        if self.lockstep or self.last_y_wall is None:
-            return
+        if self.lockstep or self.last_y_wall is None or (self.K is not None and self.steps >= self.K):
+            return      # (a run that has had all its steps is over, not silent)
         silent = time.monotonic() - self.last_y_wall
         if silent > self.params["y_timeout"] and not self.timed_out:
             self.timed_out = True

@@ -8,6 +8,19 @@ process groups and die with the launcher (``PR_SET_PDEATHSIG``); Ctrl-C and SIGT
 the launcher stop them the same way.  Exit status: 0 success, 3 the plant diverged,
 2 bad arguments or a node refused its parameters, 1 any other failure; the last line
 names the node.
+
+Priorities (realtime, ``--priority``): the loop's nodes (plant, controller, reference)
+run at niceness ``LOOP_NICE`` (``nice``, the default) and the recorder at the normal
+priority, so that on a busy machine the scheduler serves the 2 ms loop first and the
+recorder (whose queues hold a whole run) catches up in between: recording stays
+invisible to the loop.  The niceness is set before exec, so every thread of the node
+(DDS's included) has it.  It needs root or CAP_SYS_NICE; where it is refused the nodes
+run at normal priority and the launcher says what they got.  Lockstep runs keep every
+node at normal priority: there the recorder must keep up with a loop that runs as fast
+as it can.  ``SCHED_FIFO`` for the loop's processes was tried and is not offered: the
+FIFO processes livelocked at 95 % CPU during start-up (Fast DDS's shared-memory
+transport apparently waits on peers that the FIFO processes starve), so a real-time policy
+needs a DDS set-up of its own (no SHM transport), which this package does not make.
 """
 from __future__ import annotations
 
@@ -28,19 +41,40 @@ from .ros.env import DISCOVERY_RANGE_VAR, DOMAIN_ID_VAR, pick_domain_id, ros_env
 
 NODES = ("reference_node", "controller_node", "plant_node")
 GRACE_S = 5.0
+LOOP_NICE = -10
+PRIORITIES = ("nice", "normal")
+LOOP_NODES = ("reference_node", "controller_node", "plant_node")
 START_TIMEOUT_S = 60.0
 EXIT_DIVERGED = 3
 
 
-def _pdeathsig():
-    """Child pre-exec: own process group, and SIGKILL when the launcher dies.  (The
-    recorder keeps the normal priority: niced, its DDS receive threads starve and the
-    publishers' histories overflow before it takes their samples; measured.)"""
-    os.setpgrp()
+def _pre_exec(priority: str = "normal"):
+    """Child pre-exec: own process group, SIGKILL when the launcher dies, and the
+    scheduling priority (set before exec, so every thread the node creates, DDS's
+    included, inherits it; refused silently: the launcher reports what the node got).
+    The recorder is never niced above 0: niced +10 in a loaded soak its DDS receive
+    threads starved and the publishers' histories overflowed (measured)."""
+    def pre():
+        os.setpgrp()
+        try:
+            ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+        except OSError:
+            pass
+        if priority == "nice":
+            try:
+                os.setpriority(os.PRIO_PROCESS, 0, LOOP_NICE)
+            except OSError:
+                pass
+    return pre
+
+
+def priority_of(pid: int) -> str:
+    """'nice -10' or 'normal' for a running process."""
     try:
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+        n = os.getpriority(os.PRIO_PROCESS, pid)
     except OSError:
-        pass
+        return "unknown"
+    return "normal" if n == 0 else f"nice {n}"
 
 
 @dataclasses.dataclass
@@ -60,6 +94,7 @@ class LaunchResult:
     domain_id: int | None
     wall_s: float
     logs: dict = dataclasses.field(default_factory=dict)   # node -> its output lines
+    priorities: dict = dataclasses.field(default_factory=dict)   # node -> the scheduling it ran with
 
 
 def _parse_kv(line: str) -> dict:
@@ -75,7 +110,8 @@ def _parse_kv(line: str) -> dict:
 class Launcher:
     def __init__(self, scenario: Scenario, mode: str = "lockstep", duration: float | None = None,
                  only=None, bag: str | None = None, record: bool = True, domain_id: int | None = None,
-                 progress=None, extra_args: dict | None = None, workdir: str | None = None):
+                 progress=None, extra_args: dict | None = None, workdir: str | None = None,
+                 priority: str | None = None):
         self.only = list(only or NODES) + (["recorder_node"] if record and not only else [])
         for n in self.only:
             if n not in NODES + ("recorder_node",):
@@ -103,6 +139,10 @@ class Launcher:
         self.workdir = Path(workdir or tempfile.mkdtemp(prefix="nnac_launch_"))
         self.children: list[Child] = []
         self._stop_requested = None
+        if priority is not None and priority not in PRIORITIES:
+            raise ValueError(f"--priority {priority!r}: allowed: {', '.join(PRIORITIES)}")
+        self.priority = priority or ("nice" if mode == "realtime" else "normal")
+        self.priorities: dict[str, str] = {}
 
     # -- processes ---------------------------------------------------------------
     def _cmd(self, name: str, params_file: Path) -> list:
@@ -111,7 +151,8 @@ class Launcher:
         if self.mode == "lockstep" and name != "plant_node":
             cmd += ["-p", "use_sim_time:=true"]
         if name == "recorder_node":
-            cmd += ["-p", f"output:={self.bag}", "-p", f"plant:={self.scenario.params()['plant_node']['plant']}"]
+            cmd += ["-p", f"output:={self.bag}", "-p", f"plant:={self.scenario.params()['plant_node']['plant']}",
+                    "-p", f"params_file:={params_file}"]
         extra = self.extra_args.get(name)
         if extra:   # a node-specific file, after the scenario's: it wins over it (a plain -p would not)
             import yaml
@@ -123,7 +164,8 @@ class Launcher:
     def _spawn(self, name: str, params_file: Path) -> Child:
         proc = subprocess.Popen(self._cmd(name, params_file), env=self.env, stdout=subprocess.PIPE,
                                 stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True, bufsize=1,
-                                preexec_fn=_pdeathsig)
+                                preexec_fn=_pre_exec(self.priority if name in LOOP_NODES else "normal"))
+        self.priorities[name] = priority_of(proc.pid)
         child = Child(name, proc, [])
         threading.Thread(target=self._reader, args=(child,), daemon=True).start()
         self.children.append(child)
@@ -141,10 +183,12 @@ class Launcher:
                 child.summary = _parse_kv(line)
                 child.summary["at"] = time.monotonic()
                 continue
-            if line.startswith("SUMMARY"):
+            summary = line.startswith("SUMMARY")
+            if summary:
                 child.summary = _parse_kv(line)
             child.lines.append(line)
-            if os.environ.get("NNAC_LAUNCH_VERBOSE") or "error" in line.lower() or "warn" in line.lower():
+            if os.environ.get("NNAC_LAUNCH_VERBOSE") or (not summary and (
+                    "error" in line.lower() or "warn" in line.lower())):
                 print(f"[{child.name}] {line}", file=sys.stderr, flush=True)
 
     def request_stop(self) -> None:
@@ -214,7 +258,8 @@ class Launcher:
 
         def result(code, reason):
             return LaunchResult(code, reason, plant.summary if plant else {}, self.bag, self.domain_id,
-                                time.monotonic() - t0, {c.name: c.lines for c in self.children})
+                                time.monotonic() - t0, {c.name: c.lines for c in self.children},
+                                dict(self.priorities))
 
         while True:
             if self._stop_requested is not None:
@@ -268,8 +313,46 @@ class Launcher:
         return result(0, "ok")
 
 
+def headline(res: LaunchResult, record: bool) -> list[str]:
+    """What a finished run shows: the plant's figures, the realtime timing, the run's
+    metrics from its bag, and how to look further."""
+    s = res.summary
+    out = []
+    if s:
+        out.append(f"plant: {int(s.get('steps', 0))} steps, t = {s.get('t', 0):.3f} s simulated in "
+                   f"{s.get('wall', 0):.2f} s wall ({s.get('steps_per_s', 0):,.0f} steps/s)")
+    if "fresh_pct" in s:
+        out.append(f"timing: fresh u {s['fresh_pct']:.2f} % of steps, longest stale run "
+                   f"{int(s.get('longest_stale_run', 0))}, safe input {int(s.get('safe', 0))} steps; sampling error "
+                   f"p99 {s.get('sampling_error_p99_ms', float('nan')):.3f} ms (max "
+                   f"{s.get('sampling_error_max_ms', float('nan')):.3f}); y->u latency median "
+                   f"{s.get('latency_median_ms', float('nan')):.3f} ms, p99 {s.get('latency_p99_ms', float('nan')):.3f} ms")
+        loop = sorted({p for n, p in res.priorities.items() if n in LOOP_NODES})
+        if loop:
+            out[-1] += f"; loop nodes: {', '.join(loop)}"
+    if record and res.bag and res.code in (0, EXIT_DIVERGED):
+        try:
+            from .analysis import analyze
+            m = analyze(res.bag)
+        except Exception as exc:  # noqa: BLE001  (the headline must not hide the run's own result)
+            out.append(f"metrics: bag not analysable ({exc})")
+        else:
+            if m.get("diverged"):
+                out.append(f"result: diverged at t = {m['diverged_at']:.3f} s")
+            else:
+                out.append(f"result: tracked; RMS(e) last 5 s {m.get('rms_e_last5', float('nan')):.4g}, "
+                           f"max |e| last 5 s {m.get('max_abs_e_last5', float('nan')):.4g}, "
+                           f"TV(u) {m.get('tv_u', float('nan')):.4g}, max |u| {m.get('max_abs_u', float('nan')):.4g}")
+            out.append(f"analyse: nnac analyze {res.bag} --plots {res.bag}/plots"
+                       + (f"   (exact offline replay: nnac analyze {res.bag} --replay)" if s else ""))
+    return out
+
+
 def launch_main(args) -> int:
     """The ``nnac launch`` subcommand."""
+    if args.duration is not None and not (args.duration > 0 and args.duration < 1e7):
+        raise ValueError(f"--duration = {args.duration:g} s is invalid; allowed: 0 < duration < 1e7 s "
+                         "(nodes started by hand take duration:=0.0 to run until stopped)")
     sc = Scenario.load(args.scenario, args.overrides)
     bag = args.bag
     record = not args.no_bag
@@ -289,21 +372,17 @@ def launch_main(args) -> int:
         from .recorder import check_output_dir
         check_output_dir(bag)        # an unwritable output fails before any node starts
     la = Launcher(sc, args.mode, args.duration, only=args.only, bag=bag, record=record,
-                  domain_id=args.domain_id, progress=progress)
+                  domain_id=args.domain_id, progress=progress, priority=args.priority)
     print(f"nnac launch: {sc.name}, {args.mode}, ROS_DOMAIN_ID={la.env.get(DOMAIN_ID_VAR, '0')}, "
           f"{DISCOVERY_RANGE_VAR}={la.env[DISCOVERY_RANGE_VAR]}" + (f", bag {bag}" if record else ""),
           file=sys.stderr, flush=True)
     res = la.run()
     if tty:
         print(file=sys.stderr)
-    s = res.summary
-    if s:
-        print(f"plant: {int(s.get('steps', 0))} steps, t = {s.get('t', 0):.3f} s simulated in {s.get('wall', 0):.2f} s"
-              f" wall ({s.get('steps_per_s', 0):,.0f} steps/s)"
-              + (f"; fresh u {s['fresh_pct']:.2f} %, period median {s['period_median_ms']:.3f} ms, "
-                 f"p99 {s['period_p99_ms']:.3f} ms, max {s['period_max_ms']:.3f} ms" if "fresh_pct" in s else ""))
+    for line in headline(res, record):
+        print(line)
     if res.code == 0:
-        print(f"nnac launch: ok" + (f"; bag {bag}" if record else ""))
+        print("nnac launch: ok" + (f"; bag {bag}" if record else ""))
     else:
         print(f"nnac launch: {res.reason}", file=sys.stderr)
     return res.code
@@ -311,14 +390,22 @@ def launch_main(args) -> int:
 
 def register(sub) -> None:
     p = sub.add_parser("launch", help="run the node network (reference, controller, plant, recorder)")
-    p.add_argument("--scenario", default="robust")
-    p.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
-    p.add_argument("--duration", type=float, default=None)
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="NODE.PARAM=VALUE")
+    p.add_argument("--scenario", default="robust",
+                   help="packaged scenario name (see `nnac scenarios`) or path to a parameters YAML (default robust)")
+    p.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep",
+                   help="lockstep: simulated time, the plant waits for each u (reproduces `nnac sim` exactly); "
+                        "realtime: 2 ms wall-clock steps, zero-order hold (default lockstep)")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="run length in seconds, > 0 (default: the scenario's)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="NODE.PARAM=VALUE",
+                   help="override a parameter, e.g. controller_node.gamma_w=0.5 (repeatable; node 'all' for shared)")
     p.add_argument("--only", nargs="+", default=None, metavar="NODE",
                    help="start only these nodes (the others run elsewhere on the same ROS graph)")
     p.add_argument("--bag", default=None, metavar="DIR", help="bag directory (default: bags/<scenario>-<mode>-<time>)")
     p.add_argument("--no-bag", action="store_true", help="do not record")
+    p.add_argument("--priority", choices=PRIORITIES, default=None,
+                   help="scheduling of the loop's nodes: nice = niceness -10 (needs root or CAP_SYS_NICE, else "
+                        "normal), normal (default: nice in realtime, normal in lockstep)")
     p.add_argument("--domain-id", type=int, default=None,
                    help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a free one is picked)")
     p.set_defaults(func=launch_main)

@@ -21,7 +21,7 @@ import sys
 import time
 
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, String
 
 from . import topics as T
 from .bag import BagWriter, TopicInfo
@@ -33,17 +33,23 @@ from .ros.runner import EXIT_PARAMS, StopNode, run_node
 
 _CLOCK = struct.Struct("<iI")   # builtin_interfaces/Time after the 4-byte CDR header
 OFFERED_QOS = qos_profile_yaml("reliable", "volatile", "keep_last", DATA_DEPTH)
-TYPES = {T.FLOAT64: Float64, T.CLOCK: Clock}
+TYPES = {T.FLOAT64: Float64, T.CLOCK: Clock, T.STRING: String}
+#: published at 1 Hz from start-up: they do not gate readiness
+COUNTER_TOPICS = (T.PLANT_STALE, T.PLANT_INVALID_U, T.PLANT_PERIOD_P99, T.PLANT_DIVERGED, T.CONTROLLER_INVALID,
+                  T.CONTROLLER_SATURATED)
 
 
-def expected_topics(plant: str, r: int) -> list[tuple[str, str]]:
-    """Every topic the network publishes for this plant and relative degree."""
+def expected_topics(plant: str, r: int, timing: str = "lockstep") -> list[tuple[str, str]]:
+    """Every topic the network publishes for this plant, relative degree and timing."""
     n = make_plant(plant).n_states
     names = ([T.Y, T.U, T.PLANT_DELTA] + T.reference_topics(r) + T.plant_state_topics(n)
-             + T.controller_diag_topics()
-             + [T.PLANT_STALE, T.PLANT_INVALID_U, T.PLANT_PERIOD_P99, T.PLANT_DIVERGED, T.CONTROLLER_INVALID,
-                T.CONTROLLER_SATURATED])
-    return [(T.CLOCK_TOPIC, T.CLOCK)] + [(t, T.FLOAT64) for t in names]
+             + T.controller_diag_topics() + list(COUNTER_TOPICS))
+    if timing == "realtime":
+        names += [T.PLANT_U_APPLIED, T.PLANT_U_AGE, T.CONTROLLER_Y_STEP]
+    out = [(T.CLOCK_TOPIC, T.CLOCK)] + [(t, T.FLOAT64) for t in names]
+    if timing == "realtime":
+        out.append((T.PLANT_TIMING, T.STRING))
+    return out
 
 
 def check_output_dir(path) -> None:
@@ -91,14 +97,20 @@ class RecorderNode(NnacNode):
             check_output_dir(p["output"])
         except ValueError as exc:
             raise StopNode(EXIT_PARAMS, str(exc)) from None
-        self.expected = expected_topics(p["plant"], p["relative_degree"])
-        # the counters topics are published at 1 Hz from start-up; they do not gate readiness
-        self.gating = {t for t, _ in self.expected} - {T.PLANT_STALE, T.PLANT_INVALID_U, T.PLANT_PERIOD_P99, T.PLANT_DIVERGED,
-                                                       T.CONTROLLER_INVALID, T.CONTROLLER_SATURATED}
-        self.bag = BagWriter(p["output"], custom_data={"timing": p["timing"], "td": repr(p["td"]),
-                                                       "relative_degree": str(p["relative_degree"]),
-                                                       "plant": p["plant"], "recorded_by": "nnac_ros recorder_node"})
+        self.expected = expected_topics(p["plant"], p["relative_degree"], p["timing"])
+        self.gating = {t for t, _ in self.expected} - set(COUNTER_TOPICS) - {T.PLANT_TIMING}
+        custom = {"timing": p["timing"], "td": repr(p["td"]), "relative_degree": str(p["relative_degree"]),
+                  "plant": p["plant"], "recorded_by": "nnac_ros recorder_node"}
+        if p["params_file"]:
+            try:
+                with open(p["params_file"]) as f:
+                    custom["nnac.params"] = f.read()
+            except OSError as exc:
+                raise StopNode(EXIT_PARAMS, f"recorder_node: parameter 'params_file' = {p['params_file']!r}: "
+                               f"{exc.strerror or exc}") from None
+        self.bag = BagWriter(p["output"], custom_data=custom)
         self.subs = {}
+        self._timing = None
         self.lockstep = p["timing"] == "lockstep"
         self._now_ns = 0
         for name, typ in self.expected:
@@ -123,6 +135,10 @@ class RecorderNode(NnacNode):
                 sec, nsec = _CLOCK.unpack_from(data, 4)
                 self._now_ns = sec * 1_000_000_000 + nsec
                 write(T.CLOCK_TOPIC, data, self._now_ns)
+        elif name == T.PLANT_TIMING:
+            def cb(data, now=time.time_ns):
+                write(T.PLANT_TIMING, data, now())
+                self._timing = data        # the last summary goes into custom_data (nnac.timing)
         elif self.lockstep:
             def cb(data, name=name):
                 write(name, data, self._now_ns)
@@ -133,7 +149,7 @@ class RecorderNode(NnacNode):
 
     def _discover(self):
         for name, types in self.get_topic_names_and_types():
-            if name not in self.subs and len(types) == 1 and types[0] in TYPES:
+            if name not in self.subs and len(types) == 1 and types[0] in (T.FLOAT64, T.CLOCK):
                 self._subscribe(name, types[0])
 
     def _check_ready(self):
@@ -142,6 +158,9 @@ class RecorderNode(NnacNode):
             self.announce_ready()
 
     def on_exit(self, context_ok):
+        if self._timing is not None:
+            from .bag.messages import decode_string
+            self.bag.custom_data["nnac.timing"] = decode_string(self._timing)
         self.bag.close()
         total = sum(self.bag.counts.values())
         print(f"SUMMARY recorded={total} bag={self.bag.path}", flush=True)

@@ -53,3 +53,9 @@ PLANT_INVALID_U = "/plant/invalid_u"
 CONTROLLER_INVALID = "/controller/invalid_inputs"
 CONTROLLER_SATURATED = "/controller/saturated"
 PLANT_DIVERGED = "/plant/diverged_at"   # published once, with t [s], when the divergence guard trips
+
+# realtime: every step on record (per step, from the plant and the controller)
+PLANT_U_APPLIED = "/plant/u_applied"   # the u the plant integrated over step k (realtime)
+PLANT_U_AGE = "/plant/u_age"           # its age in periods: k - j for u_j; 0 = fresh (realtime)
+CONTROLLER_Y_STEP = "/controller/y_step"   # j: the y step that each u answers
+PLANT_TIMING = "/plant/timing"         # std_msgs/String, JSON: the realtime timing summary (1 Hz, final)

@@ -4,9 +4,15 @@ lockstep (simulated time): the plant is the clock.  Step k: publish ``/clock`` =
 ``/y`` = y_k and the state; wait for u_k on ``/u``; publish Delta_k; integrate
 x_(k+1) = RK4(x_k, u_k, Td); go to step k+1.  It runs as fast as the loop allows and
 reproduces the offline simulator sample for sample.
-realtime: a Td wall-clock timer; each tick integrates with the latest u (zero-order
-hold), counts a stale step when no fresh u came since the last y, applies the safe
-input u = 0 after ``u_timeout_periods`` periods without u, and publishes y.
+realtime: a Td wall-clock timer on a fixed grid t_0 + k Td; at the end of step k it
+integrates with the latest u (zero-order hold, :class:`~nnac_ros.core.timing.HoldPolicy`):
+``u_j`` answers ``y_j`` (the controller answers every y in order), so the u applied
+has an age of ``k - j`` periods, 0 = fresh.  Once the age reaches
+``u_timeout_periods`` the safe input u = 0 is applied.  Every step is on record:
+``/plant/u_applied`` and ``/plant/u_age``, so ``nnac analyze --replay`` re-runs the
+plant offline on exactly what it integrated; the timing (fresh share, stale runs, ages,
+sampling error, period, y -> u latency: :class:`~nnac_ros.core.timing.TimingStats`) is
+published as JSON on ``/plant/timing`` at 1 Hz and at the end, and printed in SUMMARY.
 
 Invalid u (non-finite, or |u| > u_bound) is never integrated: the safe input 0 is
 applied instead, counted and reported.  The divergence guard ends the run with exit
@@ -14,16 +20,17 @@ status 3 and the message "diverged at t = ...".
 """
 from __future__ import annotations
 
+import json
 import math
 import time
 
-import numpy as np
 from builtin_interfaces.msg import Time
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, String
 
 from nnac_ros import topics as T
 from nnac_ros.core.sim import build_plant, steps_for
+from nnac_ros.core.timing import HoldPolicy, TimingStats
 from nnac_ros.ros.base import READY_QOS, NnacNode
 from nnac_ros.ros.qos import DATA_QOS
 from nnac_ros.ros.runner import EXIT_DIVERGED, EXIT_OK, StopNode, run_node
@@ -31,44 +38,9 @@ from nnac_ros.ros.runner import EXIT_DIVERGED, EXIT_OK, StopNode, run_node
 SETTLE_S = 0.3     # after every awaited node is ready, let the remaining matches settle
 
 
-class PeriodStats:
-    """Achieved step periods in a fixed-size histogram (1 us bins up to 100 ms, then an
-    overflow bin): exact to 1 us, and constant memory however long the run (soak)."""
-
-    BIN_US = 1.0
-    N_BINS = 100_000
-
-    def __init__(self):
-        self.hist = np.zeros(self.N_BINS + 1, dtype=np.int64)
-        self.max_ms = 0.0
-        self.last = None
-
-    def tick(self, now: float) -> None:
-        if self.last is not None:
-            d_us = (now - self.last) * 1e6
-            self.hist[min(int(d_us / self.BIN_US), self.N_BINS)] += 1
-            self.max_ms = max(self.max_ms, d_us * 1e-3)
-        self.last = now
-
-    @property
-    def count(self) -> int:
-        return int(self.hist.sum())
-
-    def percentile_ms(self, q: float) -> float:
-        c = np.cumsum(self.hist)
-        i = int(np.searchsorted(c, q / 100.0 * c[-1]))
-        return (i + 0.5) * self.BIN_US * 1e-3
-
-    def error_percentile_ms(self, q: float, target_ms: float) -> float:
-        centers = (np.arange(self.hist.size) + 0.5) * self.BIN_US * 1e-3
-        err = np.abs(centers - target_ms)
-        order = np.argsort(err)
-        c = np.cumsum(self.hist[order])
-        return float(err[order][int(np.searchsorted(c, q / 100.0 * c[-1]))])
-
-
 class PlantNode(NnacNode):
     node_name = "plant_node"
+    RING = 4096     # y publish times kept for the latency of late answers (8 s at 2 ms)
 
     def __init__(self):
         super().__init__()
@@ -86,19 +58,21 @@ class PlantNode(NnacNode):
         self.pub_invalid = self.float_publisher(T.PLANT_INVALID_U)
         self.pub_p99 = self.float_publisher(T.PLANT_PERIOD_P99)
         self.pub_diverged = self.float_publisher(T.PLANT_DIVERGED)
+        if not self.lockstep:
+            self.pub_u_applied = self.float_publisher(T.PLANT_U_APPLIED)
+            self.pub_u_age = self.float_publisher(T.PLANT_U_AGE)
+            self.pub_timing = self.create_publisher(String, T.PLANT_TIMING, DATA_QOS)
         self.sub_u = self.fast_subscription(Float64, T.U, self._on_u, DATA_QOS)
         self.ready = set()
         self.create_subscription(String, T.READY, self._on_ready, READY_QOS)
         self.started = False
         self.awaiting_u = False
-        self.u_held = 0.0
-        self.fresh_u = False
-        self.no_u_periods = 0
-        self.n_stale = 0
+        self.hold = HoldPolicy(p["u_timeout_periods"])
+        self.timing = TimingStats(self.td)
+        self._t_pub = [0.0] * self.RING        # publish time of y_k, at k % RING (latency)
+        self._in_timeout = False
         self.n_invalid_u = 0
-        self.n_safe = 0
         self.n_extra_u = 0
-        self.periods = PeriodStats()
         self._warn_t = 0.0
         self._multi_pub_warned = False
         self._start_at = None
@@ -123,6 +97,8 @@ class PlantNode(NnacNode):
         outs = [(self.pub_y, 1 if "controller_node" in self.params["wait_for"] else 0)] + [
             (p, 0) for p in self.pub_x + [self.pub_delta, self.pub_stale, self.pub_invalid, self.pub_p99,
                                          self.pub_diverged]]
+        if not self.lockstep:
+            outs += [(self.pub_u_applied, 0), (self.pub_u_age, 0), (self.pub_timing, 0)]
         if self.lockstep:
             outs.append((self.pub_clock, 1 if "reference_node" in self.params["wait_for"] else 0))
         if not self.outputs_matched(outs):
@@ -135,14 +111,12 @@ class PlantNode(NnacNode):
             return
         self._start_timer.cancel()
         self.started = True
-        self._t_wall0 = time.perf_counter()
         self.get_logger().info(f"starting: {self.params['timing']}, "
                                f"{self.K if self.K is not None else 'unbounded'} steps of {self.td * 1e3:g} ms")
-        if self.lockstep:
-            self._emit()
-        else:
-            self._emit()
-            self.fast_timer(self.td, self._on_tick)
+        self._t_wall0 = time.perf_counter()
+        self._emit()
+        if not self.lockstep:
+            self._tick_timer = self.fast_timer(self.td, self._on_tick)
         self.wall_timer(1.0, self._publish_counters)
 
     # -- one step ----------------------------------------------------------------
@@ -155,6 +129,7 @@ class PlantNode(NnacNode):
         m = Float64()
         m.data = self.sim.output()
         self.pub_y.publish(m)
+        self._t_pub[k % self.RING] = time.monotonic()
         for pub, v in zip(self.pub_x, self.sim.x):
             m = Float64()
             m.data = v
@@ -206,39 +181,44 @@ class PlantNode(NnacNode):
             self._advance(u)
             self._emit()
         else:
-            self.u_held = u
-            self.fresh_u = True
+            j = self.hold.receive(u)
+            if j > self.sim.k:
+                self.n_extra_u += 1      # more u than y: not (only) this loop's controller
+            elif self.sim.k - j < self.RING:
+                self.timing.latency.add(time.monotonic() - self._t_pub[j % self.RING])
 
     def _on_tick(self):
-        self.periods.tick(time.perf_counter())
-        if self.fresh_u:
-            self.no_u_periods = 0
-        else:
-            self.n_stale += 1
-            self.no_u_periods += 1
-            if self.no_u_periods == self.params["u_timeout_periods"]:
-                self.get_logger().warning(f"no u for {self.no_u_periods} periods: applying the safe input u = 0")
-        u = self.u_held if self.no_u_periods < self.params["u_timeout_periods"] else 0.0
-        if u == 0.0 and self.no_u_periods >= self.params["u_timeout_periods"]:
-            self.n_safe += 1
-        self.fresh_u = False
+        """End of step k: apply the latest u (its age, the timeout), integrate, emit y_(k+1)."""
+        k = self.sim.k
+        now = time.monotonic()
+        u, age, safe = self.hold.apply(k)
+        # sampling instant of y_(k+1): its error from the grid instant it was due at
+        self.timing.step(now - self._tick_timer.scheduled, now, age, safe)
+        if safe != self._in_timeout:
+            self._in_timeout = safe
+            if safe:
+                self.get_logger().warning(f"no fresh u for {age} periods (u_timeout_periods = "
+                                          f"{self.hold.timeout}): applying the safe input u = 0")
+            else:
+                self.get_logger().info("u is back")
+        self.publish_float(self.pub_u_applied, u)
+        self.publish_float(self.pub_u_age, age)
         self._advance(u)
         self._emit()
 
-    # -- reporting -----------------------------------------------------------------
-    def period_stats(self) -> dict:
-        ps = self.periods
-        if ps.count < 2:
-            return {}
-        return {"median_ms": ps.percentile_ms(50), "p99_ms": ps.percentile_ms(99), "max_ms": ps.max_ms,
-                "p99_error_ms": ps.error_percentile_ms(99, self.td * 1e3)}
+    def timing_step(self, k: int, now: float) -> None:
+        """The sampling instant of y_(k+1), on the grid t_0 + (k+1) Td."""
+        self.timing.sample(now - self._t_grid0, k + 1)
 
+    # -- reporting -----------------------------------------------------------------
     def _publish_counters(self):
-        self.publish_float(self.pub_stale, self.n_stale)
         self.publish_float(self.pub_invalid, self.n_invalid_u)
-        st = self.period_stats()
-        if st:
-            self.publish_float(self.pub_p99, st["p99_ms"])
+        if not self.lockstep:
+            st = self.timing.summary()
+            self.publish_float(self.pub_stale, st["stale"])
+            if "period_p99_ms" in st:
+                self.publish_float(self.pub_p99, st["period_p99_ms"])
+            self.pub_timing.publish(String(data=json.dumps(st)))
 
     def on_exit(self, context_ok):
         if not self.started:
@@ -250,9 +230,10 @@ class PlantNode(NnacNode):
         line = (f"SUMMARY steps={k} t={k * self.td:.3f} wall={wall:.3f} steps_per_s={k / wall if wall else 0:.1f} "
                 f"invalid_u={self.n_invalid_u} extra_u={self.n_extra_u}")
         if not self.lockstep:
-            st = self.period_stats()
-            line += (f" stale={self.n_stale} fresh_pct={100.0 * (1 - self.n_stale / max(k, 1)):.3f} safe={self.n_safe}"
-                     + "".join(f" period_{a}={b:.4f}" for a, b in st.items()))
+            st = self.timing.summary()
+            line += "".join(f" {a}={b:.4f}" if isinstance(b, float) else f" {a}={b}"
+                            for a, b in st.items() if a not in ("steps", "age_histogram"))
+            line += " ages=" + ",".join(f"{a}:{n}" for a, n in st["age_histogram"].items())
         print(line, flush=True)
 
 

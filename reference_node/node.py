@@ -4,8 +4,13 @@ lockstep: driven by ``/clock``; on the clock of step k it publishes the referenc
 every step up to k + LEAD (LEAD = 2), so that r_k is waiting at the controller when
 y_k arrives and the reference is off the critical path of the loop.  The k-th message
 on each topic is the sample of step k.
-realtime: a 2 ms wall-clock timer publishes the sample of the current time, time 0
-being the plant's first y (before it, sample 0 is repeated).
+realtime: the same samples, driven by the plant's ``/y``: samples 0 .. RT_LEAD are
+published once the controller listens, and on ``y_k`` every sample up to k + RT_LEAD
+(a run-time change of the reference parameters takes effect RT_LEAD samples later).  The
+k-th message is again the sample of step k (t_k = t_0 + k Td on the plant's wall-clock
+grid), so the controller pairs ``y_k`` with ``r_k`` as in lockstep, and a realtime run
+can be replayed offline exactly.  The reference is off the loop's critical path: its
+samples wait at the controller before the y they belong to arrives.
 """
 from __future__ import annotations
 
@@ -18,7 +23,8 @@ from nnac_ros.ros.base import NnacNode
 from nnac_ros.ros.qos import DATA_QOS
 from nnac_ros.ros.runner import run_node
 
-LEAD = 2
+LEAD = 2            # lockstep: samples ahead of /clock
+RT_LEAD = 100       # realtime: samples ahead of /y (0.2 s): a late reference never holds up the loop
 
 
 class ReferenceNode(NnacNode):
@@ -31,11 +37,12 @@ class ReferenceNode(NnacNode):
         self.td = p["td"]
         self.pubs = [self.float_publisher(t) for t in T.reference_topics(p["relative_degree"])]
         self.published = 0        # samples published so far (= index of the next one)
+        self.n_y = 0
         if p["timing"] == "lockstep":
             self.fast_subscription(Clock, T.CLOCK_TOPIC, self._on_clock, DATA_QOS)
+        else:
+            self.fast_subscription(Float64, T.Y, self._on_y, DATA_QOS)
         self._ready_timer = self.wall_timer(0.02, self._check_ready)
-        self._rt_timer = None
-        self._t0 = None
 
     def _apply_params(self, changes):
         super()._apply_params(changes)
@@ -50,12 +57,9 @@ class ReferenceNode(NnacNode):
         # inputs: none but /clock in lockstep; wait until the controller listens
         if self.outputs_matched([(pub, 1) for pub in self.pubs]):
             self._ready_timer.cancel()
-            self.announce_ready()
             if self.params["timing"] == "realtime":
-                # the reference's time starts with the plant's: at its first y.  Until then
-                # sample 0 is published on every tick, so the controller has a reference.
-                self.create_subscription(Float64, T.Y, self._on_first_y, DATA_QOS)
-                self._rt_timer = self.fast_timer(self.td, self._on_rt_timer)
+                self._publish_up_to(RT_LEAD)   # r_0 .. r_RT_LEAD wait at the controller for y_0
+            self.announce_ready()
 
     def _publish_next(self):
         for pub, v in zip(self.pubs, self.ref.output()):
@@ -63,26 +67,18 @@ class ReferenceNode(NnacNode):
         self.ref.step()
         self.published += 1
 
-    def _on_clock(self, msg: Clock):
-        k = round((msg.clock.sec * 1_000_000_000 + msg.clock.nanosec) / (self.td * 1e9))
-        while self.published <= k + LEAD:
+    def _publish_up_to(self, k: int) -> None:
+        while self.published <= k:
             self._publish_next()
 
-    def _on_first_y(self, msg):
-        if self._t0 is None:
-            self._t0 = self._steady.now()
+    def _on_clock(self, msg: Clock):
+        k = round((msg.clock.sec * 1_000_000_000 + msg.clock.nanosec) / (self.td * 1e9))
+        self._publish_up_to(k + LEAD)
 
-    def _on_rt_timer(self):
-        if self._t0 is None:
-            for pub, v in zip(self.pubs, self.ref.output()):
-                self.publish_float(pub, v)
-            return
-        elapsed = (self._steady.now() - self._t0).nanoseconds * 1e-9
-        # catch up to the wall clock (a late timer must not slow the reference's time)
-        while self.published * self.td < elapsed - self.td:
-            self.ref.step()
-            self.published += 1
-        self._publish_next()
+    def _on_y(self, msg):
+        """realtime: y_k arrived (the k-th y), keep the reference LEAD samples ahead."""
+        self._publish_up_to(self.n_y + RT_LEAD)
+        self.n_y += 1
 
 
 def main(args=None) -> int:

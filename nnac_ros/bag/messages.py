@@ -15,6 +15,7 @@ from .. import topics as _t
 
 FLOAT64 = _t.FLOAT64
 CLOCK = _t.CLOCK
+STRING = _t.STRING
 
 _SEP = "=" * 80
 
@@ -23,13 +24,21 @@ DEFINITIONS: dict[str, str] = {
     FLOAT64: "float64 data\n",
     CLOCK: ("builtin_interfaces/Time clock\n"
             f"\n{_SEP}\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"),
+    STRING: "string data\n",
 }
 
 #: RIHS01 type description hashes (rosbag2 metadata ``type_description_hash``).
 TYPE_HASHES: dict[str, str] = {
     FLOAT64: "RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a",
     CLOCK: "RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564",
+    STRING: "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18",
 }
+
+
+def decode_string(cdr: bytes) -> str:
+    """``std_msgs/msg/String`` from CDR: header, uint32 length (with the NUL), bytes."""
+    (n,) = struct.unpack_from("<I", cdr, 4)
+    return bytes(cdr[8:8 + n]).rstrip(b"\0").decode("utf-8")
 
 #: CDR encapsulation header: representation identifier CDR_LE (0x0001), options 0.
 CDR_LE_HEADER = b"\x00\x01\x00\x00"

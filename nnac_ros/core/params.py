@@ -106,7 +106,8 @@ SHARED = _specs(
     ParamSpec("td", 0.002, "Sample time Td of the loop [s] (Section 5: 2 ms)", 1e-5, 1.0, read_only=True),
     ParamSpec("c", 2.0, "Gain of the model b_hat(y, u) = c*u (Section 5: c = 2)", -1e6, 1e6, read_only=True),
     ParamSpec("relative_degree", 2, "Relative degree r of the plant", 1, 5, read_only=True),
-    ParamSpec("duration", 20.0, "Length of the run [s]; 0 = run until stopped", 0.0, 1e7),
+    ParamSpec("duration", 20.0, "Length of the run [s]; 0 = run until stopped (nodes started by hand)", 0.0, 1e7,
+              read_only=True),
     ParamSpec("recording", False, "A recorder is part of the network: every publisher waits until it is "
               "matched by the recorder before the run starts, so that no message is missed", read_only=True),
     ParamSpec("timing", "lockstep", "lockstep: simulated time, the plant waits for each u; "
@@ -117,14 +118,15 @@ PLANT = _specs(
     ParamSpec("plant", "paper", "Plant model", choices=("paper", "paper_unmodelled", "first_order"), read_only=True),
     ParamSpec("coefficients", [], "Plant coefficients k (empty = the model's nominal values)", -1e6, 1e6,
               read_only=True),
-    ParamSpec("substeps", 4, "RK4 sub-steps per sample", 1, 1000),
+    ParamSpec("substeps", 4, "RK4 sub-steps per sample", 1, 1000, read_only=True),
     ParamSpec("initial_state", [0.0, 0.0, 0.0], "Initial state x(0)", -1e6, 1e6, read_only=True),
-    ParamSpec("divergence_bound", 1000.0, "Divergence guard: the run stops when |x_i| exceeds this", 1e-6, 1e300),
+    ParamSpec("divergence_bound", 1000.0, "Divergence guard: the run stops when |x_i| exceeds this", 1e-6, 1e300,
+              read_only=True),
     ParamSpec("u_bound", 1.0e6, "Inputs u with |u| above this are rejected like non-finite ones", 0.0, 1e300),
     ParamSpec("wait_for", ["controller_node", "reference_node"], "Nodes whose readiness (on /nnac/ready) the "
               "plant waits for before its first step", read_only=True),
-    ParamSpec("u_timeout_periods", 25, "realtime: after this many periods without a fresh u, apply u = 0", 1,
-              1000000),
+    ParamSpec("u_timeout_periods", 25, "realtime: once the u the plant holds is this many periods old (no "
+              "fresh u), apply the safe input u = 0", 1, 1000000, read_only=True),
 )
 
 REFERENCE = _specs(
@@ -181,6 +183,8 @@ RECORDER = _specs(
     ParamSpec("plant", "paper", "Plant model (sets the state topics to expect)",
               choices=("paper", "paper_unmodelled", "first_order"), read_only=True),
     ParamSpec("flush_period", 1.0, "Flush the bag file this often [s] (bounds the loss on SIGKILL)", 0.01, 3600.0),
+    ParamSpec("params_file", "", "Parameters file of the run, stored in the bag (custom_data nnac.params) so that "
+              "`nnac analyze --replay` can re-run it offline", read_only=True),
 )
 
 NODE_SPECS = {

@@ -165,3 +165,84 @@ class Histogram:
         if not self.count:
             return {}
         return {"median_ms": self.percentile_ms(50), "p99_ms": self.percentile_ms(99), "max_ms": self.max_s * 1e3}
+
+
+class HoldPolicy:
+    """The realtime plant's input policy (zero-order hold with a timeout).
+
+    The controller answers every y in order, so the n-th u received answers ``y_n``.
+    At the end of step k the plant applies the latest u, of age ``k - j`` periods
+    (``j`` its index; ``k + 1`` before any u arrived, when the plant holds 0), and the
+    safe input 0 once the age reaches ``timeout_periods``.
+    """
+
+    def __init__(self, timeout_periods: int):
+        self.timeout = int(timeout_periods)
+        self.n = 0            # u received so far; the latest is u_(n-1)
+        self.u = 0.0
+
+    def receive(self, u: float) -> int:
+        """A u arrived; returns the index j of the y it answers."""
+        self.u = u
+        self.n += 1
+        return self.n - 1
+
+    def apply(self, k: int) -> tuple[float, int, bool]:
+        """(u to integrate over step k, its age, safe input applied)."""
+        age = max(k - (self.n - 1), 0)       # (more u than y: a foreign publisher on /u)
+        if age >= self.timeout:
+            return 0.0, age, True
+        return (self.u if self.n else 0.0), age, False
+
+
+class TimingStats:
+    """What a realtime run's timing was, accumulated per step at O(1) cost.
+
+    * ages of the applied u: fresh share, histogram, longest run of stale steps;
+    * sampling error ``|t_k - t_0 - k Td|`` of each step's sampling instant;
+    * achieved period between consecutive steps;
+    * y -> u latency: from publishing ``y_j`` to receiving the ``u_j`` that answers it.
+    """
+
+    MAX_AGE = 1000
+
+    def __init__(self, td: float):
+        self.td = td
+        self.ages = np.zeros(self.MAX_AGE + 2, dtype=np.int64)   # last bin: older
+        self.steps = 0
+        self.stale_run = 0
+        self.longest_stale_run = 0
+        self.n_safe = 0
+        self.sampling = Histogram()
+        self.period = Histogram()
+        self.latency = Histogram()
+        self._last_t = None
+
+    def step(self, late: float, now: float, age: int, safe: bool) -> None:
+        """One step: sampled ``late`` seconds after its grid instant ``t_0 + k Td``, at
+        ``now`` (any monotonic clock, for the period), with a u of ``age`` periods."""
+        self.sampling.add(late)
+        if self._last_t is not None:
+            self.period.add(now - self._last_t)
+        self._last_t = now
+        self.ages[age if age <= self.MAX_AGE else self.MAX_AGE + 1] += 1
+        self.steps += 1
+        self.n_safe += safe
+        if age > 0:
+            self.stale_run += 1
+            if self.stale_run > self.longest_stale_run:
+                self.longest_stale_run = self.stale_run
+        else:
+            self.stale_run = 0
+
+    def summary(self) -> dict:
+        n = self.steps
+        nz = np.flatnonzero(self.ages)
+        out = {"steps": n, "fresh_pct": 100.0 * self.ages[0] / n if n else float("nan"),
+               "stale": int(n - self.ages[0]), "longest_stale_run": self.longest_stale_run, "safe": self.n_safe,
+               "age_histogram": {(str(int(i)) if i <= self.MAX_AGE else f">{self.MAX_AGE}"): int(self.ages[i])
+                                 for i in nz}}
+        for name, h in (("sampling_error", self.sampling), ("period", self.period), ("latency", self.latency)):
+            for key, v in h.summary().items():
+                out[f"{name}_{key}"] = v
+        return out

@@ -108,14 +108,20 @@ class FastTimer:
     """A periodic callback run by :class:`FastLoop` on steady-clock deadlines
     ``t0 + k * period`` (a late tick does not shift the later ones)."""
 
+    RESYNC_PERIODS = 50
+
     def __init__(self, period: float, callback):
         self.period = period
         self.callback = callback
         self.next_at = time.monotonic() + period
-        self.cancelled = False
+        self.scheduled = self.next_at - period    # the deadline of the tick being run
+        self.resyncs = 0
 
     def fire(self, now: float) -> None:
+        """Run the tick due at ``next_at`` (late ticks run back to back, catching up)."""
+        self.scheduled = self.next_at
         self.next_at += self.period
-        if self.next_at < now - 10 * self.period:      # hopelessly late (suspended): resynchronise
+        if self.next_at < now - self.RESYNC_PERIODS * self.period:   # hopelessly late (suspended)
             self.next_at = now + self.period
+            self.resyncs += 1
         self.callback()
