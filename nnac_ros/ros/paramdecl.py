@@ -42,10 +42,95 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     return d
 
 
+#: Parameters rclpy itself declares on every node; ``qos_overrides.*`` are rclpy's QoS overrides.
+ROS_BUILTIN = ("use_sim_time", "start_type_description_service")
+ROS_BUILTIN_PREFIXES = ("qos_overrides.",)
+
+
+def _flatten(d: dict, prefix: str = "") -> list[str]:
+    out = []
+    for k, v in d.items():
+        out += _flatten(v, f"{prefix}{k}.") if isinstance(v, dict) else [f"{prefix}{k}"]
+    return out
+
+
+def ros_arg_sources(argv, node_name: str, fqn: str) -> tuple[set, set]:
+    """Where the parameter overrides of the node came from, from the command line
+    ``argv`` (rclpy merges every source into one dict, ``Node._parameter_overrides``):
+    ``(own, shared)`` -- names set for this node (its section of a ``--params-file``,
+    ``-p name:=value``, ``-p node:name:=value``) and names set in wildcard sections
+    (``/**``, ``/*``) of a ``--params-file``.  Unreadable files count as nothing: rcl
+    has already rejected them before the node exists."""
+    import yaml
+    own, shared = set(), set()
+    files, params = [], []
+    ros, it = False, iter(argv or ())
+    for a in it:
+        if a == "--ros-args":
+            ros = True
+        elif a == "--":
+            ros = False
+        elif ros and a == "--params-file":
+            files.append(next(it, None))
+        elif ros and a in ("-p", "--param"):
+            params.append(next(it, None) or "")
+    for p in params:
+        lhs = p.split(":=", 1)[0]
+        target, _, name = lhs.rpartition(":")
+        if not target or target.lstrip("/") == node_name or target == fqn:
+            own.add(name)
+    for f in files:
+        try:
+            with open(f) as fh:
+                doc = yaml.safe_load(fh) or {}
+        except (OSError, TypeError, yaml.YAMLError, UnicodeDecodeError):
+            continue
+        for key, sec in (doc.items() if isinstance(doc, dict) else ()):
+            if not isinstance(sec, dict) or not isinstance(sec.get("ros__parameters"), dict):
+                continue
+            key = str(key)
+            last = key.rstrip("/").rsplit("/", 1)[-1]
+            names = _flatten(sec["ros__parameters"])
+            if last in ("*", "**"):
+                shared.update(names)
+            elif key in (node_name, fqn) or ("*" in key and last == node_name):
+                own.update(names)
+    return own, shared
+
+
+def check_unknown_overrides(node, node_name: str, argv=None) -> None:
+    """Refuse parameter overrides the node's schema does not know (a typo must not pass
+    silently, as in ``nnac sim``).  Under ``/**`` a name of another node's schema is
+    fine (a shared file serves every node); a name of no schema is an error anywhere.
+    Raises :class:`ParameterError` naming the parameter(s) and the known ones."""
+    import sys
+    specs = NODE_SPECS[node_name]
+    every = set().union(*NODE_SPECS.values())
+    names = [n for n in node._parameter_overrides
+             if n not in specs and n not in ROS_BUILTIN and not n.startswith(ROS_BUILTIN_PREFIXES)]
+    if not names:
+        return
+    argv = sys.argv if argv is None else argv
+    own, shared = ros_arg_sources(argv, node_name, node.get_fully_qualified_name())
+    sources_known = "--ros-args" in (argv or ())     # else (args not from sys.argv) only names of no schema
+    bad = []
+    for n in sorted(names):
+        if n not in every:
+            bad.append(n)
+        elif sources_known and (n in own or n not in shared):
+            owners = [k for k, v in NODE_SPECS.items() if n in v]
+            bad.append(f"{n} (a parameter of {', '.join(owners)})")
+    if bad:
+        raise ParameterError(f"{node_name}: unknown parameter(s) {', '.join(bad)}; known: "
+                             f"{', '.join(sorted(set(specs) | set(ROS_BUILTIN)))}")
+
+
 def declare_all(node, node_name: str) -> dict:
     """Declare every parameter of ``node_name`` on ``node`` and return the validated
-    values.  Raises :class:`ParameterError` naming the parameter, value and range."""
+    values.  Raises :class:`ParameterError` naming the parameter, value and range, or an
+    unknown parameter given to the node (:func:`check_unknown_overrides`)."""
     specs = NODE_SPECS[node_name]
+    check_unknown_overrides(node, node_name)
     values = {}
     for name, spec in specs.items():
         _, ptype = _TYPES[spec.kind]
