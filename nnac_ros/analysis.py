@@ -289,6 +289,30 @@ def load_run(bag: str | os.PathLike) -> Run:
                counters=counters, custom_data=custom, missing=missing, warnings=warnings)
 
 
+def run_timing(run: Run) -> dict:
+    """A realtime run's timing: the plant's own summary (custom_data ``nnac.timing``:
+    fresh share, stale runs, sampling error, period, y -> u latency) and, recomputed
+    from ``/plant/u_age``, the fresh share, longest stale run and age histogram."""
+    import json
+
+    from .core.timing import age_summary
+    out = {}
+    text = run.custom_data.get("nnac.timing")
+    if text:
+        try:
+            out.update(json.loads(text))
+        except ValueError:
+            pass
+    try:
+        ages = read_bag(run.path, [T.PLANT_U_AGE])[T.PLANT_U_AGE].values
+    except BagError:
+        return out
+    a = age_summary(ages.astype(np.int64))
+    out.update({"fresh_pct": a["fresh_pct"], "longest_stale_run": a["longest_stale_run"],
+                "age_histogram": {str(k): v for k, v in a["age_histogram"].items()}, "steps": a["steps"]})
+    return out
+
+
 def run_metrics(run: Run) -> dict:
     """:func:`~nnac_ros.core.metrics.compute_metrics` of a :class:`Run`, plus its counters."""
     m = compute_metrics(run.t, run.y, run.yd, run.u, run.td, w_norm=run.w_norm,

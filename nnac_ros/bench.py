@@ -24,8 +24,82 @@ def _controller_cost(mode: str, steps: int) -> tuple[float, float]:
     return float(np.median(ts) * 1e6), float(np.percentile(ts, 99) * 1e6)
 
 
+def _busy_loops(k: int) -> list:
+    """K processes that keep a core busy (normal priority), killed by the caller and
+    with the parent (PR_SET_PDEATHSIG)."""
+    import subprocess
+    import sys
+
+    from .launch import _pre_exec
+    return [subprocess.Popen([sys.executable, "-c", "while True: pass"], stdin=subprocess.DEVNULL,
+                             preexec_fn=_pre_exec("normal")) for _ in range(k)]
+
+
+def bench_realtime(runs: int, load: int = 0, scenario: str = "robust", duration: float = 20.0,
+                   record: bool = True, priority: str | None = None, out=print) -> dict:
+    """N realtime runs of ``scenario`` (recorded unless ``record`` is False), with ``load``
+    busy-loop processes competing for the cores; per run and in total: survived,
+    fresh u, longest stale run, sampling error p99, y -> u latency p99."""
+    import tempfile
+
+    from .core import Scenario
+    from .launch import EXIT_DIVERGED, Launcher
+    rows = []
+    hogs = _busy_loops(load)
+    try:
+        with tempfile.TemporaryDirectory(prefix="nnac_bench_rt_") as tmp:
+            for i in range(runs):
+                res = Launcher(Scenario.load(scenario), "realtime", duration, bag=f"{tmp}/run{i}", record=record,
+                               priority=priority).run()
+                s = res.summary
+                row = {"run": i, "code": res.code, "survived": res.code == 0,
+                       "diverged": res.code == EXIT_DIVERGED, "reason": res.reason,
+                       **{k: s.get(k) for k in ("steps", "fresh_pct", "longest_stale_run", "safe",
+                                                "sampling_error_p99_ms", "sampling_error_max_ms",
+                                                "latency_median_ms", "latency_p99_ms", "period_max_ms")}}
+                rows.append(row)
+                out(f"run {i + 1}/{runs}: {'survived' if row['survived'] else ('DIVERGED' if row['diverged'] else 'FAILED')}"
+                    f", fresh u {_f(row['fresh_pct'], 2)} %, longest stale run {row['longest_stale_run']}, "
+                    f"sampling error p99 {_f(row['sampling_error_p99_ms'], 3)} ms (max {_f(row['sampling_error_max_ms'], 2)}),"
+                    f" latency p99 {_f(row['latency_p99_ms'], 3)} ms"
+                    + ("" if row["survived"] else f"  [{res.reason}]"))
+                import shutil
+                shutil.rmtree(f"{tmp}/run{i}", ignore_errors=True)
+    finally:
+        for h in hogs:
+            h.kill()
+            h.wait()
+
+    def med(key):
+        v = [r[key] for r in rows if r.get(key) is not None]
+        return float(np.median(v)) if v else float("nan")
+
+    total = {"scenario": scenario, "runs": runs, "load": load, "recording": record, "duration": duration,
+             "survived": sum(r["survived"] for r in rows), "fresh_pct_median": med("fresh_pct"),
+             "fresh_pct_min": min((r["fresh_pct"] for r in rows if r.get("fresh_pct") is not None), default=None),
+             "longest_stale_run_max": max((r["longest_stale_run"] or 0 for r in rows), default=0),
+             "sampling_error_p99_ms_median": med("sampling_error_p99_ms"),
+             "latency_p99_ms_median": med("latency_p99_ms"), "rows": rows}
+    out(f"realtime {scenario} {duration:g} s, {'with' if record else 'without'} recording, load {load}: "
+        f"survived {total['survived']}/{runs}; fresh u median {_f(total['fresh_pct_median'], 2)} % "
+        f"(min {_f(total['fresh_pct_min'], 2)}); longest stale run {total['longest_stale_run_max']}; "
+        f"sampling error p99 median {_f(total['sampling_error_p99_ms_median'], 3)} ms; latency p99 median "
+        f"{_f(total['latency_p99_ms_median'], 3)} ms")
+    return total
+
+
+def _f(v, nd: int) -> str:
+    return "n/a" if v is None or v != v else f"{v:.{nd}f}"
+
+
 def run_bench(args) -> int:
     from .core import Scenario, simulate
+    if getattr(args, "what", "all") == "realtime":
+        import json
+        t = bench_realtime(args.runs, args.load, args.scenario, args.duration, not args.no_bag)
+        if args.json:
+            print(json.dumps(t, indent=2))
+        return 0
     print("== core ==")
     for mode in ("linear", "adaptive", "robust", "smc"):
         med, p99 = _controller_cost(mode, args.steps)
@@ -82,11 +156,4 @@ def _bench_network() -> None:
                 lost = [t for t in ("/y", "/u", "/plant/delta") if info.topics[t].count != s.get("steps")]
                 print(f"  recorder: {info.message_count:,} messages, per-step topics equal the plant's "
                       f"{int(s.get('steps', 0))} steps: {'yes' if not lost else 'NO: ' + ', '.join(lost)}")
-        res = Launcher(Scenario.load("robust"), "realtime", 20.0, bag=f"{tmp}/rt", record=True).run()
-        s = res.summary
-        if "fresh_pct" in s:
-            print(f"realtime network, robust 20 s: fresh u {s['fresh_pct']:.2f} % of steps, period median "
-                  f"{s['period_median_ms']:.3f} ms, p99 {s['period_p99_ms']:.3f} ms, max {s['period_max_ms']:.3f} ms, "
-                  f"p99 |period - 2 ms| {s['period_p99_error_ms']:.3f} ms" + ("" if res.code == 0 else f"  [{res.reason}]"))
-        else:
-            print(f"realtime network: {res.reason}")
+    bench_realtime(1)

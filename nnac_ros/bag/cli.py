@@ -30,13 +30,25 @@ def _report(run, m: dict) -> dict:
 
 
 def cmd_analyze(args) -> int:
-    from ..analysis import load_run, run_metrics
+    from ..analysis import load_run, run_metrics, run_timing
     from ..core.metrics import format_table
+    if args.replay:
+        from ..replay import replay
+        try:
+            res = replay(args.bag, args.params)
+        except BagError as exc:
+            return _err("analyze", exc)
+        print(json.dumps({"identical": res.identical, "compared": res.compared,
+                          "first_difference": res.first_difference}) if args.json else res.message())
+        return 0 if res.identical else 1
     try:
         run = load_run(args.bag)
     except BagError as exc:
         return _err("analyze", exc)
     m = run_metrics(run)
+    timing = run_timing(run)
+    if timing:
+        m["timing"] = timing
     files = []
     if args.plots:
         from ..plots import plot_run
@@ -47,6 +59,9 @@ def cmd_analyze(args) -> int:
     print(f"{run.path}: {run.name}, {run.timing}, {run.steps} steps of {run.td * 1e3:g} ms"
           + (f", DIVERGED at t = {run.diverged_at:.3f} s" if run.diverged_at is not None else ""))
     print(format_table({run.name: m}, _table_keys({run.name: m})))
+    if timing:
+        print("timing: " + ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
+                                     for k, v in timing.items() if k != "age_histogram"))
     for w in run.warnings:
         print(f"warning: {w}")
     if run.missing:
@@ -148,6 +163,11 @@ def register(sub) -> None:
     p.add_argument("--plots", type=cliargs.output_dir, default=None, metavar="DIR",
                    help="write the figure set as PNGs into DIR")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    p.add_argument("--replay", action="store_true",
+                   help="re-run plant, controller and reference offline on what the nodes received and compare "
+                        "bit for bit (exit 0 identical, 1 differs: the first differing topic and step)")
+    p.add_argument("--params", default=None, metavar="FILE",
+                   help="with --replay: the run's parameters file (default: the one stored in the bag)")
     p.set_defaults(func=cmd_analyze)
 
     p = sub.add_parser("compare", help="metrics of several runs side by side, overlay figures")

@@ -1,0 +1,143 @@
+"""``nnac analyze BAG --replay``: re-run the core offline on what the nodes received,
+and compare with the bag sample for sample, bit for bit.
+
+What each node received is in the bag:
+
+* the plant integrated ``/plant/u_applied`` (realtime; in lockstep it is ``/u``): from
+  ``x(0)`` the replayed plant must emit the recorded ``/y`` and ``/plant/x*`` and report
+  the recorded ``/plant/delta``;
+* the controller answered ``y_j`` with the reference sample ``r_j`` (it pairs the j-th
+  message of each topic, in both timings; ``/controller/y_step`` records j): the
+  replayed controller, fed the recorded ``/y`` and reference, must publish the recorded
+  ``/u`` and diagnostics;
+* the reference publishes its samples in order: the replayed one must give the
+  recorded ``/yd, /yd_d1, ...``.
+
+The parameters come from the bag (``custom_data`` ``nnac.params``, written by the
+recorder from the launcher's parameters file, and by ``nnac sim --bag``) or from
+``--params FILE``.  Parameters changed at run time (``ros2 param set``) are not in the
+bag: a run retuned live does not replay, and the first differing step says where.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+import yaml
+
+from . import topics as T
+from .core.controller import DIAG_FIELDS
+from .core.scenario import Scenario
+from .core.sim import build_controller, build_plant, build_reference
+
+
+@dataclass
+class ReplayResult:
+    identical: bool
+    compared: dict            # topic -> samples compared
+    first_difference: tuple | None = None    # (topic, step, recorded, replayed)
+
+    def message(self) -> str:
+        if self.identical:
+            n = sum(self.compared.values())
+            return (f"replay identical: {len(self.compared)} topics, {n:,} samples bit for bit "
+                    f"(plant {self.compared.get(T.Y, 0):,} steps, controller {self.compared.get(T.U, 0):,} steps)")
+        topic, k, rec, rep = self.first_difference
+        return f"replay differs: {topic} at step {k}: recorded {rec!r}, replayed {rep!r}"
+
+
+def bag_scenario(bag, params_file: str | os.PathLike | None = None) -> Scenario:
+    """The scenario a bag was recorded with (``custom_data`` ``nnac.params``), or the
+    parameters file given instead."""
+    from .bag.reader import resolve_bag
+    if params_file is not None:
+        return Scenario.load(str(params_file))
+    _, _, info = resolve_bag(bag)
+    custom = (info or {}).get("custom_data") or {}
+    text = custom.get("nnac.params")
+    if not text:
+        raise ValueError(f"{bag}: the bag holds no parameters (custom_data nnac.params); pass --params FILE, "
+                         "the parameters file of the run")
+    doc = yaml.safe_load(text)
+    return Scenario(custom.get("nnac.scenario", "bag"), None, doc)
+
+
+def _bits(a) -> np.ndarray:
+    return np.ascontiguousarray(np.asarray(a, dtype=np.float64)).view(np.int64)
+
+
+def _compare(out: dict, topic: str, recorded, replayed) -> tuple | None:
+    n = min(len(recorded), len(replayed))
+    a, b = _bits(recorded[:n]), _bits(replayed[:n])
+    out[topic] = n
+    bad = np.flatnonzero(a != b)
+    if bad.size:
+        k = int(bad[0])
+        return topic, k, float(recorded[k]), float(replayed[k])
+    return None
+
+
+def replay(bag, params_file=None) -> ReplayResult:
+    """Replay the plant, the controller and the reference of ``bag`` offline."""
+    from .bag import read_bag
+    sc = bag_scenario(bag, params_file)
+    p = sc.params()
+    pp, rp, cp = p["plant_node"], p["reference_node"], p["controller_node"]
+    data = read_bag(bag)
+
+    def vals(topic):
+        s = data.get(topic)
+        return s.values if s is not None else np.zeros(0)
+
+    compared: dict[str, int] = {}
+    diffs = []
+    # -- plant: x(0), then the u it integrated
+    plant = build_plant(pp)
+    u_applied = vals(T.PLANT_U_APPLIED) if T.PLANT_U_APPLIED in data else vals(T.U)
+    n_x = plant.plant.n_states
+    ys, xs, deltas = [], [], []
+    for u in u_applied.tolist():
+        ys.append(plant.output())
+        xs.append(plant.x)
+        deltas.append(plant.modelling_error(u, pp["c"]))
+        plant.step(u)
+        if plant.diverged:
+            break
+    if not plant.diverged:
+        ys.append(plant.output())        # the last y (realtime emits y_(k+1) after each step)
+        xs.append(plant.x)
+    xs = np.array(xs, dtype=float).reshape(len(xs), n_x)
+    diffs.append(_compare(compared, T.Y, vals(T.Y), ys))
+    for i, topic in enumerate(T.plant_state_topics(n_x)):
+        diffs.append(_compare(compared, topic, vals(topic), xs[:, i]))
+    diffs.append(_compare(compared, T.PLANT_DELTA, vals(T.PLANT_DELTA), deltas))
+    # -- reference
+    ref = build_reference(rp)
+    ref_topics = T.reference_topics(rp["relative_degree"])
+    n_ref = min(len(vals(t)) for t in ref_topics)
+    rs = []
+    for _ in range(n_ref):
+        rs.append(ref.output())
+        ref.step()
+    rs = np.array(rs, dtype=float).reshape(n_ref, len(ref_topics))
+    for i, topic in enumerate(ref_topics):
+        diffs.append(_compare(compared, topic, vals(topic), rs[:, i]))
+    # -- controller: the j-th y with the j-th reference sample
+    ctrl = build_controller(cp)
+    y_rec = vals(T.Y)
+    refs_rec = [vals(t) for t in ref_topics]
+    n_u = min(len(vals(T.U)), len(y_rec), n_ref)
+    outs = [ctrl.step(float(y_rec[j]), tuple(float(r[j]) for r in refs_rec)) for j in range(n_u)]
+    diffs.append(_compare(compared, T.U, vals(T.U), [o.u for o in outs]))
+    for i, name in enumerate(DIAG_FIELDS):
+        topic = T.CONTROLLER_DIAG_FMT.format(name)
+        if topic in data:
+            diffs.append(_compare(compared, topic, vals(topic), [o[1 + i] for o in outs]))
+    if T.CONTROLLER_Y_STEP in data:
+        diffs.append(_compare(compared, T.CONTROLLER_Y_STEP, vals(T.CONTROLLER_Y_STEP),
+                              np.arange(len(vals(T.CONTROLLER_Y_STEP)), dtype=float)))
+    first = next((d for d in diffs if d is not None), None)
+    if first is None and len(u_applied) and compared.get(T.Y, 0) < len(vals(T.Y)):
+        first = (T.Y, compared[T.Y], float(vals(T.Y)[compared[T.Y]]), None)     # recorded beyond the replay
+    return ReplayResult(first is None, compared, first)
