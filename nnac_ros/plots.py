@@ -51,6 +51,34 @@ def _subtitle(run) -> str:
     return f"{run.name} ({run.timing}, Td = {run.td * 1e3:g} ms)"
 
 
+def _title(heading: str, run) -> str:
+    """The figure's subject on the first line, the run on the second (wrapped): a long
+    bag name never runs off the figure's edge."""
+    import textwrap
+    return heading + "\n" + "\n".join(textwrap.wrap(_subtitle(run), 80, break_on_hyphens=False))
+
+
+def _used(a) -> bool:
+    """A diagnostic the controller drives: present and not zero throughout (the linear
+    and Levant modes publish 0 for the terms they do not have)."""
+    return a is not None and bool(np.any(np.nan_to_num(np.asarray(a, float)) != 0.0))
+
+
+def _mode(run) -> str | None:
+    """The controller mode, when the bag records its parameters (simulator bags)."""
+    import yaml
+    try:
+        doc = yaml.safe_load((run.custom_data or {}).get("nnac.params") or "") or {}
+        return str(doc["controller_node"]["ros__parameters"]["mode"])
+    except (yaml.YAMLError, KeyError, TypeError, AttributeError):
+        return None
+
+
+def _not_used(run) -> str:
+    m = _mode(run)
+    return "not used in this mode" + (f" ({m})" if m else "")
+
+
 def plot_run(run, out_dir: str | os.PathLike, prefix: str = "") -> list[Path]:
     """Write the single-run figure set of ``run`` into ``out_dir``.
 
@@ -71,50 +99,68 @@ def plot_run(run, out_dir: str | os.PathLike, prefix: str = "") -> list[Path]:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t, files = run.t, []
-    sub = _subtitle(run)
 
     fig, ax = plt.subplots(figsize=(8, 4))
     ax.plot(t, run.yd, "k--", lw=1.2, label="reference $y_d$")
     ax.plot(t, run.y, "C0", lw=1.2, label="output $y$")
     _mark_divergence(ax, run)
-    ax.set(title=f"Output tracking: {sub}", ylabel="$y$, $y_d$ [-]")
+    ax.set(title=_title("Output tracking", run), ylabel="$y$, $y_d$ [-]")
     files.append(_finish(fig, [ax], out / f"{prefix}tracking.png"))
 
     fig, ax = plt.subplots(figsize=(8, 3.5))
     ax.plot(t, run.e, "C3", lw=1, label="$e = y_d - y$")
     _mark_divergence(ax, run)
-    ax.set(title=f"Tracking error: {sub}", ylabel="$e$ [-]")
+    ax.set(title=_title("Tracking error", run), ylabel="$e$ [-]")
     files.append(_finish(fig, [ax], out / f"{prefix}error.png"))
 
     fig, ax = plt.subplots(figsize=(8, 4))
     ax.plot(t, run.u, "k", lw=1.2, label="$u$ (plant input)")
+    unused = []
     for arr, lab, c in ((run.u_l, "$u_L$ (linear)", "C0"), (run.u_ad, "$u_{ad}$ (neural)", "C1"),
                         (run.u_r, "$u_R$ (robust)", "C2")):
-        if arr is not None:
+        if _used(arr):
             ax.plot(t, arr, c, lw=0.9, label=lab)
+        elif arr is not None:
+            unused.append(lab.split(" ")[0])
+    if unused:
+        ax.plot([], [], " ", label=f"{', '.join(unused)}: {_not_used(run)}")
     _mark_divergence(ax, run)
-    ax.set(title=f"Control signal and its components: {sub}", ylabel="control [-]")
+    ax.set(title=_title("Control signal and its components", run), ylabel="control [-]")
     files.append(_finish(fig, [ax], out / f"{prefix}control.png"))
 
     if run.u_ad is not None and run.delta is not None:
         fig, ax = plt.subplots(figsize=(8, 4))
         ax.plot(t, run.delta, "k--", lw=1.2, label=r"true modelling error $\Delta$")
-        ax.plot(t, run.u_ad, "C1", lw=1, label="NN output $u_{ad}$")
+        if _used(run.u_ad):
+            ax.plot(t, run.u_ad, "C1", lw=1, label="NN output $u_{ad}$")
+        else:
+            ax.plot([], [], " ", label=f"NN output $u_{{ad}}$: {_not_used(run)}")
         _mark_divergence(ax, run)
-        ax.set(title=f"Adaptive term against the modelling error: {sub}",
+        ax.set(title=_title("Adaptive term against the modelling error", run),
                ylabel=r"$u_{ad}$, $\Delta$ [-]")
         files.append(_finish(fig, [ax], out / f"{prefix}adaptive_vs_delta.png"))
 
     rows = [(a, lab) for a, lab in ((run.w_norm, r"$\|w\|$"), (run.v_norm, r"$\|V\|_F$"),
                                     (run.phi, r"$\phi$")) if a is not None]
-    if rows:
-        fig, axs = plt.subplots(len(rows), 1, figsize=(8, 2.2 * len(rows) + 0.6), sharex=True,
+    if rows and not any(_used(a) for a, _ in rows):      # linear, smc: nothing adapts
+        fig, ax = plt.subplots(figsize=(8, 2.4))
+        ax.text(0.5, 0.5, f"{', '.join(lab for _, lab in rows)}: {_not_used(run)}", transform=ax.transAxes,
+                ha="center", va="center", fontsize="large", color="0.35")
+        ax.set(yticks=[], xlim=(float(t[0]), float(t[-1])) if len(t) > 1 else None,
+               title=_title("Adaptive parameters", run))
+        files.append(_finish(fig, [ax], out / f"{prefix}weights.png"))
+    elif rows:
+        fig, axs = plt.subplots(len(rows), 1, figsize=(8, 2.2 * len(rows) + 0.8), sharex=True,
                                 squeeze=False)
         axs = list(axs[:, 0])
         for ax, (a, lab), c in zip(axs, rows, ("C0", "C1", "C2")):
-            ax.plot(t, a, c, lw=1.2, label=lab)
+            if _used(a):
+                ax.plot(t, a, c, lw=1.2, label=lab)
+            else:
+                ax.text(0.5, 0.5, f"{lab}: {_not_used(run)}", transform=ax.transAxes, ha="center",
+                        va="center", color="0.35")
             ax.set_ylabel(f"{lab} [-]")
-        axs[0].set_title(f"Adaptive parameters: {sub}")
+        axs[0].set_title(_title("Adaptive parameters", run))
         files.append(_finish(fig, axs, out / f"{prefix}weights.png"))
     return files
 
