@@ -9,8 +9,8 @@ the launcher stop them the same way.  Exit status: 0 success, 3 the plant diverg
 2 bad arguments or a node refused its parameters, 1 any other failure; the last line
 names the node.
 
-Priorities (realtime, ``--priority``): the loop's nodes (plant, controller, reference)
-run at niceness ``LOOP_NICE`` (``nice``, the default) and the recorder at the normal
+Priorities (realtime, ``--priority``): the loop's nodes (plant and controller; the
+reference runs ahead of the loop) run at niceness ``LOOP_NICE`` (``nice``, the default) and the recorder at the normal
 priority, so that on a busy machine the scheduler serves the 2 ms loop first and the
 recorder (whose queues hold a whole run) catches up in between: recording stays
 invisible to the loop.  The niceness is set before exec, so every thread of the node
@@ -43,7 +43,7 @@ NODES = ("reference_node", "controller_node", "plant_node")
 GRACE_S = 5.0
 LOOP_NICE = -10
 PRIORITIES = ("nice", "normal")
-LOOP_NODES = ("reference_node", "controller_node", "plant_node")
+LOOP_NODES = ("controller_node", "plant_node")     # the reference runs 100 samples ahead: off the critical path
 START_TIMEOUT_S = 60.0
 EXIT_DIVERGED = 3
 

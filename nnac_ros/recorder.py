@@ -28,6 +28,7 @@ from .bag import BagWriter, TopicInfo
 from .bag.metadata import qos_profile_yaml
 from .core.plant import make_plant
 from .ros.base import NnacNode
+from .ros.fastloop import POLL_PERIOD_S
 from .ros.qos import DATA_DEPTH, RECORDER_QOS
 from .ros.runner import EXIT_PARAMS, StopNode, run_node
 
@@ -87,6 +88,7 @@ def check_output_dir(path) -> None:
 
 class RecorderNode(NnacNode):
     node_name = "recorder_node"
+    poll_period = POLL_PERIOD_S     # batch takes: the recorder does not wake for each message
 
     def __init__(self):
         super().__init__()

@@ -150,11 +150,14 @@ class PlantNode(NnacNode):
         return 0.0
 
     def _advance(self, u: float):
-        """Publish Delta_k, integrate to k+1, check the guard and the end."""
+        """lockstep: publish Delta_k, integrate to k+1, check the guard and the end."""
         m = Float64()
         m.data = self.sim.modelling_error(u, self.c)
         self.pub_delta.publish(m)
         self.sim.step(u)
+        self._check_end()
+
+    def _check_end(self):
         if self.sim.diverged:
             self._t_end = time.perf_counter()
             self.publish_float(self.pub_diverged, self.sim.t)
@@ -201,14 +204,23 @@ class PlantNode(NnacNode):
                                           f"{self.hold.timeout}): applying the safe input u = 0")
             else:
                 self.get_logger().info("u is back")
+        delta = self.sim.modelling_error(u, self.c)
+        self.sim.step(u)
+        going = not self.sim.diverged and (self.K is None or self.sim.k < self.K)
+        if going:                       # y_(k+1) first: it is on the loop's critical path
+            m = Float64()
+            m.data = self.sim.output()
+            self.pub_y.publish(m)
+            self._t_pub[(k + 1) % self.RING] = time.monotonic()
+        self.publish_float(self.pub_delta, delta)
         self.publish_float(self.pub_u_applied, u)
         self.publish_float(self.pub_u_age, age)
-        self._advance(u)
-        self._emit()
-
-    def timing_step(self, k: int, now: float) -> None:
-        """The sampling instant of y_(k+1), on the grid t_0 + (k+1) Td."""
-        self.timing.sample(now - self._t_grid0, k + 1)
+        if not going:
+            self._check_end()
+        for pub, v in zip(self.pub_x, self.sim.x):
+            self.publish_float(pub, v)
+        if (k + 1) % self._progress_every == 0:
+            print(f"PROGRESS t={(k + 1) * self.td:.3f} of={self.K * self.td if self.K else 0:.3f}", flush=True)
 
     # -- reporting -----------------------------------------------------------------
     def _publish_counters(self):

@@ -12,12 +12,18 @@ do not drift), and gives the node's ordinary executor a non-blocking turn every
 ``slow_period`` seconds for everything else: start-up timers, parameter services,
 the ``use_sim_time`` clock.  Callbacks are the node's own; exceptions raised in them
 (``StopNode``) end :meth:`spin` as with rclpy's executors.
+
+With ``poll_period`` (the recorder: ``POLL_PERIOD_S``) the loop does not wake on each
+message: it takes every waiting message in a batch every ``poll_period``.  The DDS
+layer queues in between (the recorder's histories hold a whole run), and a recorder
+that wakes ~100 times a second instead of ~10,000 leaves the cores to the loop.
 """
 from __future__ import annotations
 
 import time
 
 SLOW_PERIOD_S = 0.1
+POLL_PERIOD_S = 0.01
 
 
 def _take_all(sub) -> int:
@@ -33,7 +39,9 @@ def _take_all(sub) -> int:
 
 
 class FastLoop:
-    def __init__(self, node, executor, slow_period: float = SLOW_PERIOD_S, stop=None, drain: bool = False):
+    def __init__(self, node, executor, slow_period: float = SLOW_PERIOD_S, stop=None, drain: bool = False,
+                 poll_period: float = 0.0):
+        self.poll_period = poll_period     # > 0: take in batches every poll_period instead of on each message
         self.node = node
         self.stop = stop or (lambda: False)
         self.drain_on_stop = drain
@@ -66,7 +74,11 @@ class FastLoop:
             for t in node.fast_timers:
                 if t.next_at < deadline:
                     deadline = t.next_at
-            if subs:
+            if subs and self.poll_period:
+                time.sleep(max(0.0, min(deadline - now, self.poll_period)))
+                for s in subs:
+                    _take_all(s)
+            elif subs:
                 ws = self._ws
                 ws.clear_entities()
                 for s in subs:

@@ -4,6 +4,7 @@ SIGINT/SIGTERM handling (the loop ends with the context up, the last samples are
 acknowledged, then the node finishes) and exit statuses a launcher can act on."""
 from __future__ import annotations
 
+import gc
 import os
 import sys
 
@@ -82,13 +83,19 @@ def run_node(factory, args=None, *, drain_on_signal: bool = False) -> int:
     code = EXIT_OK
     try:
         node = factory()
+        # Everything allocated so far (modules, the node) is long-lived: move it out of the
+        # collector's reach, so a full collection during the run does not walk it and
+        # stall the loop (measured: one full collection over the ~10^5 objects of numpy, scipy
+        # and rclpy takes ~30 ms on these machines, 15 periods of the loop).
+        gc.collect()
+        gc.freeze()
         executor = make_executor()
         executor.add_node(node)
         try:
             if getattr(node, "fast_subscriptions", None) is not None and os.environ.get("NNAC_EXECUTOR") != "single":
                 from .fastloop import FastLoop
                 FastLoop(node, executor, stop=lambda: stop["signal"] is not None,
-                         drain=drain_on_signal).spin()
+                         drain=drain_on_signal, poll_period=getattr(node, "poll_period", 0.0)).spin()
             else:
                 while stop["signal"] is None and rclpy.ok(context=node.context):
                     executor.spin_once(timeout_sec=0.05)
