@@ -108,7 +108,8 @@ def _register_sweep(sub):
 def _register_design(sub):
     p = sub.add_parser("design", help="check a controller design against the paper's conditions")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--scenario", default="robust", help="scenario name or parameters YAML (--params is the same)")
+    g.add_argument("--scenario", default=None,     # None: argparse tells "--scenario robust" from the default
+                   help="scenario name or parameters YAML (--params is the same; default: robust)")
     g.add_argument("--params", dest="scenario")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="NODE.PARAM=VALUE")
     p.add_argument("--strict", action="store_true", help="exit 1 when any condition fails")
@@ -119,7 +120,7 @@ def _register_design(sub):
 def cmd_design(args) -> int:
     from .core import Scenario
     from .core.design import check_design
-    rep = check_design(Scenario.load(args.scenario, args.overrides).params()["controller_node"])
+    rep = check_design(Scenario.load(args.scenario or "robust", args.overrides).params()["controller_node"])
     if args.json:
         print(json.dumps(rep.to_dict(), indent=2))
     else:

@@ -342,6 +342,8 @@ def _open(path: Path) -> tuple[Path | None, list[Path], dict | None, list[str]]:
     except BagError as exc:
         if p.is_dir() and (p / METADATA_FILE).exists():
             files = sorted(p.glob("*.mcap"))
+            if not files:                  # nothing but a broken metadata.yaml: unreadable
+                raise BagError(f"{exc}; and no .mcap file in {p}") from None
             return p, files, None, [str(exc)]
         raise
     problems = []
