@@ -184,8 +184,9 @@ class PlantNode(NnacNode):
             self._advance(u)
             self._emit()
         else:
-            j = self.hold.receive(u)
-            if j > self.sim.k:
+            j_before = self.hold.j
+            j = self.hold.receive(u, self.sim.k)
+            if j == j_before:
                 self.n_extra_u += 1      # more u than y: not (only) this loop's controller
             elif self.sim.k - j < self.RING:
                 self.timing.latency.add(time.monotonic() - self._t_pub[j % self.RING])

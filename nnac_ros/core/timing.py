@@ -170,29 +170,32 @@ class Histogram:
 class HoldPolicy:
     """The realtime plant's input policy (zero-order hold with a timeout).
 
-    The controller answers every y in order, so the n-th u received answers ``y_n``.
-    At the end of step k the plant applies the latest u, of age ``k - j`` periods
-    (``j`` its index; ``k + 1`` before any u arrived, when the plant holds 0), and the
-    safe input 0 once the age reaches ``timeout_periods``.
+    The controller answers every y in order, so the n-th u received answers ``y_n``
+    (a u cannot answer a y not yet published: extra u, from a second publisher, are
+    taken as answers to the newest y).  At the end of step k the plant applies the
+    latest u, of age ``k - j`` periods (``j`` its index; ``k + 1`` before any u arrived,
+    when the plant holds 0), and the safe input 0 once the age reaches
+    ``timeout_periods``.
     """
 
     def __init__(self, timeout_periods: int):
         self.timeout = int(timeout_periods)
-        self.n = 0            # u received so far; the latest is u_(n-1)
+        self.j = -1           # index of the y that the latest u answers
         self.u = 0.0
 
-    def receive(self, u: float) -> int:
-        """A u arrived; returns the index j of the y it answers."""
+    def receive(self, u: float, newest_y: int) -> int:
+        """A u arrived while ``y_newest_y`` is the newest y published; returns the
+        index j of the y it answers."""
         self.u = u
-        self.n += 1
-        return self.n - 1
+        self.j = min(self.j + 1, newest_y)
+        return self.j
 
     def apply(self, k: int) -> tuple[float, int, bool]:
         """(u to integrate over step k, its age, safe input applied)."""
-        age = max(k - (self.n - 1), 0)       # (more u than y: a foreign publisher on /u)
+        age = k - self.j
         if age >= self.timeout:
             return 0.0, age, True
-        return (self.u if self.n else 0.0), age, False
+        return (self.u if self.j >= 0 else 0.0), age, False
 
 
 class TimingStats:

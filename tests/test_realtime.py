@@ -1,0 +1,75 @@
+"""Realtime runs of the paper's plant with the packaged robust controller, recorded:
+every step on record, and the bag replays offline bit for bit, also with stalls
+injected into the controller."""
+import json
+import os
+import signal
+import time
+
+import numpy as np
+from std_msgs.msg import Float64
+
+from nnac_ros import topics as T
+from nnac_ros.bag import read_bag, verify_bag
+from nnac_ros.bag.reader import resolve_bag
+from nnac_ros.core.timing import age_summary
+from nnac_ros.replay import replay
+from nnac_ros.ros.qos import DATA_QOS
+from test_faults import Background, peer  # noqa: F401  (the shared ROS peer fixture)
+
+
+def _custom(bag) -> dict:
+    _, _, info = resolve_bag(bag)
+    return info["custom_data"]
+
+
+def test_realtime_robust_on_the_paper_plant_is_on_record_and_replays(tmp_path):
+    run = Background("robust", tmp_path, duration=4.0)
+    res = run.join()
+    assert res.code == 0, res.reason
+    s = res.summary
+    assert s["steps"] == 2000
+    assert s["fresh_pct"] >= 90.0, s
+    data = read_bag(res.bag)
+    assert verify_bag(res.bag).ok
+    for topic in (T.Y, T.U, T.PLANT_U_APPLIED, T.PLANT_U_AGE, T.CONTROLLER_Y_STEP, T.PLANT_DELTA):
+        assert data[topic].values.size == 2000, topic
+    assert np.array_equal(data[T.CONTROLLER_Y_STEP].values, np.arange(2000.0))    # u_j answers y_j
+    ages = data[T.PLANT_U_AGE].values
+    assert ages.min() >= 0 and abs(age_summary(ages.astype(int))["fresh_pct"] - s["fresh_pct"]) < 1e-6
+    fresh = ages == 0                       # a fresh step applies the u that answers this step's y
+    assert np.array_equal(data[T.PLANT_U_APPLIED].values[fresh], data[T.U].values[fresh])
+    timing = json.loads(_custom(res.bag)["nnac.timing"])
+    assert timing["steps"] == 2000 and timing["stale"] == int((ages > 0).sum())
+    assert 0 < timing["latency_median_ms"] < 2.0 and timing["sampling_error_median_ms"] < 1.0
+    r = replay(res.bag)
+    assert r.identical, r.message()
+    assert r.compared[T.U] == 2000 and r.compared[T.Y] == 2000
+
+
+def test_realtime_run_with_injected_stalls_replays_identically(tmp_path, peer):  # noqa: F811
+    node, spin_for, ex = peer
+    ys = []
+    node.create_subscription(Float64, T.Y, lambda m: ys.append(m.data), DATA_QOS)
+    run = Background("robust", tmp_path, duration=5.0)
+    ctrl = run.la.pid("controller_node")
+    for _ in range(2):                      # two stalls of the controller, 15 plant steps each
+        n0 = len(ys)
+        end = time.monotonic() + 20
+        while len(ys) < n0 + 100:           # first 100 steps with the controller running
+            assert time.monotonic() < end, "the plant is not stepping"
+            spin_for(0.005)
+        os.kill(ctrl, signal.SIGSTOP)
+        try:
+            n1 = len(ys)
+            while len(ys) < n1 + 15:
+                assert time.monotonic() < end, "the plant stopped stepping"
+                spin_for(0.001)
+        finally:
+            os.kill(ctrl, signal.SIGCONT)
+    res = run.join()
+    assert res.code in (0, 3), res.reason       # diverged or not, the bag must replay
+    ages = read_bag(res.bag)[T.PLANT_U_AGE].values
+    assert age_summary(ages.astype(int))["longest_stale_run"] >= 10
+    r = replay(res.bag)
+    assert r.identical, r.message()
