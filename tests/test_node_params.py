@@ -76,3 +76,13 @@ def test_node_exits_2_naming_the_unknown_key(tmp_path, section, key):
     assert p.returncode == 2, p.stderr
     lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and key in lines[0] and "known:" in lines[0] and "substeps" in lines[0], p.stderr
+
+
+def test_node_exits_2_naming_an_all_zero_polynomial(tmp_path):
+    scen = Scenario.load("robust").write(tmp_path / "p.yaml")
+    extra = tmp_path / "extra.yaml"
+    extra.write_text("controller_node:\n  ros__parameters:\n    nl_den: [0.0]\n")
+    p = subprocess.run([sys.executable, "-m", "controller_node", "--ros-args", "--params-file", str(scen),
+                        "--params-file", str(extra)], cwd=ROOT, env=ros_env(), capture_output=True, text=True,
+                       timeout=60)
+    assert p.returncode == 2 and "nl_den" in p.stderr and "Traceback" not in p.stderr, p.stderr

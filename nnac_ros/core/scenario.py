@@ -87,7 +87,7 @@ class Scenario:
             raise ValueError(f"scenario {self.name}: unknown parameter(s) {', '.join(unknown)} under {WILDCARD} "
                              f"(a parameter of no node); known: {', '.join(sorted(set().union(*NODE_SPECS.values())))}")
         shared = {k: v for k, v in wild.items() if k in NODE_SPECS[node]}
-        return _check_polynomials(node, validate_node_params(node, {**shared, **self._section(node)}))
+        return check_polynomials(node, validate_node_params(node, {**shared, **self._section(node)}))
 
     def params(self) -> dict[str, dict]:
         for key in self.raw:
@@ -145,7 +145,7 @@ POLYNOMIALS = {"controller_node": ("nl_num", "nl_den", "nad_num", "nad_den", "t_
                "reference_node": ("filter_num", "filter_den")}
 
 
-def _check_polynomials(node: str, values: dict) -> dict:
+def check_polynomials(node: str, values: dict) -> dict:
     """A polynomial parameter that is empty or all zeros names itself here, instead of
     failing later inside the filter it would define."""
     for name in POLYNOMIALS.get(node, ()):

@@ -146,8 +146,9 @@ def declare_all(node, node_name: str) -> dict:
         v = p.value
         values[name] = list(v) if spec.kind.endswith("_array") else v
     from ..core.params import validate_node_params
+    from ..core.scenario import check_polynomials
     try:
-        return validate_node_params(node_name, values)
+        return check_polynomials(node_name, validate_node_params(node_name, values))
     except ValueError as exc:
         raise ParameterError(str(exc)) from None
 
