@@ -466,7 +466,7 @@ def test_writer_errors(tmp_path):
     with pytest.raises(BagError, match="already registered as"):
         w.add_topic(TopicInfo.clock("/a"))
     with pytest.raises(BagError, match="no message definition"):
-        w.add_topic(TopicInfo("/s", "std_msgs/msg/String"))
+        w.add_topic(TopicInfo("/s", "std_msgs/msg/Int32"))     # a type with no built-in definition
     with pytest.raises(ValueError, match=">= 0"):
         w.write_float64("/a", 1.0, -1)
     w.add_topic(TopicInfo.float64("/a"))  # idempotent
@@ -497,7 +497,7 @@ def test_writer_checks_writability_first(tmp_path, monkeypatch):
 
 def test_writer_cleans_up_on_bad_topic(tmp_path):
     with pytest.raises(BagError, match="no message definition"):
-        BagWriter(tmp_path / "bag", [TopicInfo("/s", "std_msgs/msg/String")])
+        BagWriter(tmp_path / "bag", [TopicInfo("/s", "std_msgs/msg/Int32")])
     assert not (tmp_path / "bag").exists()
 
 

@@ -129,8 +129,8 @@ def test_saturation_clamps_and_counts(tmp_path):
     assert data[T.CONTROLLER_SATURATED].values[-1] == np.sum(np.abs(u) == lim)
 
 
-def _set(node, ex, name, value, ptype=ParameterType.PARAMETER_DOUBLE):
-    cli = node.create_client(SetParameters, "/controller_node/set_parameters")
+def _set(node, ex, name, value, ptype=ParameterType.PARAMETER_DOUBLE, target="controller_node"):
+    cli = node.create_client(SetParameters, f"/{target}/set_parameters")
     assert cli.wait_for_service(timeout_sec=20)
     v = ParameterValue(type=ptype)
     if ptype == ParameterType.PARAMETER_DOUBLE:
@@ -149,6 +149,14 @@ def test_runtime_parameters_validated(peer, tmp_path):
     assert not bad.successful and "gamma_w" in bad.reason
     ro = _set(node, ex, "hidden", 5, ParameterType.PARAMETER_INTEGER)
     assert not ro.successful
+    # the run's length and the plant's integration are fixed at start: refused with a reason
+    # (they used to raise inside the callback, or be accepted with no effect)
+    dur = _set(node, ex, "duration", 100.0)
+    assert not dur.successful and "read-only" in dur.reason and "duration" in dur.reason
+    for name, value, ptype in (("substeps", 8, ParameterType.PARAMETER_INTEGER),
+                               ("divergence_bound", 5.0, ParameterType.PARAMETER_DOUBLE)):
+        r = _set(node, ex, name, value, ptype, target="plant_node")
+        assert not r.successful and name in r.reason, (name, r.reason)
     ok = _set(node, ex, "gamma_w", 0.5)
     assert ok.successful, ok.reason
     assert run.join().code == 0

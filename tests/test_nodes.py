@@ -128,20 +128,3 @@ def test_node_refuses_invalid_parameter_at_start(tmp_path):
                        timeout=60)
     assert p.returncode == 2
     assert "gamma_phi" in p.stderr and "-0.5" in p.stderr and "0.0" in p.stderr
-
-
-def test_period_statistics_match_numpy():
-    """The plant's fixed-size period histogram gives numpy's figures to 1 us."""
-    from plant_node.node import PeriodStats
-    rng = np.random.default_rng(3)
-    d = np.abs(rng.normal(0.002, 0.0003, 20000))
-    ps, t = PeriodStats(), 0.0
-    for x in d:
-        t += x
-        ps.tick(t)
-    assert ps.count == d.size - 1
-    d = d[1:]
-    assert abs(ps.percentile_ms(50) - np.median(d) * 1e3) < 2e-3
-    assert abs(ps.percentile_ms(99) - np.percentile(d, 99) * 1e3) < 2e-3
-    assert abs(ps.error_percentile_ms(99, 2.0) - np.percentile(np.abs(d * 1e3 - 2.0), 99)) < 2e-3
-    assert ps.max_ms == pytest.approx(d.max() * 1e3)

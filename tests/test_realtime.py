@@ -73,3 +73,20 @@ def test_realtime_run_with_injected_stalls_replays_identically(tmp_path, peer): 
     assert age_summary(ages.astype(int))["longest_stale_run"] >= 10
     r = replay(res.bag)
     assert r.identical, r.message()
+
+
+def test_launch_prints_the_runs_headline_once(tmp_path):
+    import subprocess
+    import sys
+    bag = tmp_path / "bag"
+    p = subprocess.run([sys.executable, "-m", "nnac_ros.cli", "launch", "--scenario", "robust", "--mode", "realtime",
+                        "--duration", "2", "--bag", str(bag)], capture_output=True, text=True, timeout=120,
+                       env=dict(os.environ))
+    assert p.returncode == 0, p.stderr
+    out = p.stdout.splitlines()
+    assert sum(line.startswith("plant: 1000 steps") for line in out) == 1
+    assert "SUMMARY" not in p.stdout + p.stderr              # the plant's summary is shown once, as 'plant:'
+    assert any(line.startswith("timing: fresh u") and "latency" in line for line in out)
+    assert any(line.startswith("result: tracked; RMS(e) last 5 s") for line in out)
+    assert f"nnac analyze {bag}" in p.stdout
+    assert "no y for" not in p.stderr                         # the end of a run is not a timeout
