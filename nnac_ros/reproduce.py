@@ -323,7 +323,7 @@ def run_all(out: Path, seeds: int = 100, jobs: int | None = None, bags: Path | N
     plot_summary(mc, figs / "montecarlo.png")
     designs = {s: check_design(Scenario.load(s).params()["controller_node"]) for s in ("robust", "first-order-robust")}
     _say("offline studies ...")
-    offline = offline_studies(seeds, jobs, cache=cache)
+    offline = offline_studies(seeds, jobs, sweep_seeds=min(SWEEP_SEEDS, seeds), cache=cache)
     plot_envelopes(offline["envelopes"], figs / "envelope.png")
     plot_long(offline["long"], figs / "long_run.png")
     return {"results": results, "figures": fig, "montecarlo": mc, "designs": designs, "offline": offline, "out": out}
@@ -347,7 +347,9 @@ def plot_long(long: dict, path) -> None:
         ax.loglog(tm[f], c * tm[f] ** -d["power"], ls="--", color="k", lw=0.8)
     ax.set_xlabel("t [s] (window centre)")
     ax.set_ylabel("e")
-    ax.set_title("Robust controller, 200 s offline: decay of the error (dashed: fitted t^-p)", fontsize=10)
+    t_end = max(d["windows"][-1]["t1"] for d in long.values())
+    ax.set_title(f"Robust controller, {t_end:g} s offline, seed 0: decay of the error (dashed: fitted t^-p)",
+                 fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -405,6 +407,30 @@ def _pct(x) -> str:
     return f"{100 * x:.0f} %"
 
 
+def scope_linear(off: dict) -> str:
+    e = _env(off, "linear")
+    a = [x["amplitude"] for x in e["amplitudes"]]
+    if all(x["success_rate"] == 0.0 for x in e["amplitudes"]):
+        return (f"Scope: unit step (network); offline it diverges at every step amplitude we tried, {min(a):g} to "
+                f"{max(a):g}.")
+    ok = [x["amplitude"] for x in e["amplitudes"] if x["success_rate"] == 1.0]
+    return f"Scope: unit step (network); offline it stays bounded at the amplitudes {', '.join(f'{v:g}' for v in ok)}."
+
+
+def scope_unmodelled(off: dict) -> str:
+    by = {(x["form"], x["timing"]): x for x in off["timing"]}
+    parts = []
+    for form in ("robust-unmodelled, g bounded", "robust-unmodelled, g as printed"):
+        for t in ("none", "±20 % plant, nominal timing"):
+            x = by.get((form, t))
+            if x:
+                parts.append(f"{form}, {'nominal plant' if t == 'none' else '±20 % plant'}: "
+                             f"{_pct(x['success_rate'])}")
+    seeds = off["seeds"]
+    return (f"Scope: the network run is g bounded, seed 0, unit step; offline over {seeds} seeds: "
+            + "; ".join(parts) + ".")
+
+
 def claim2_text(ro: dict, r: dict, off: dict) -> str:
     lg, lp = off["long"]["robust"], off["long"]["robust-paper"]
     w20, w100, wend = _window(lg, 20), _window(lg, 100), lg["windows"][-1]
@@ -427,7 +453,7 @@ def claim2_text(ro: dict, r: dict, off: dict) -> str:
         "asymptotic tracking, which no finite run can prove.  The law as printed (`robust-paper`, seed 0) "
         f"behaves the same: {_fmt(p20['rms'], 3)} -> {_fmt(pend['rms'], 3)}, RMS(e) ~ t^-{lp['power']:.2f}.  "
         f"Meanwhile phi grows to {_fmt(lg['phi_end'], 3)} at {wend['t1']:g} s (claim 5).  Scope: one weight seed per "
-        "form, unit step, nominal plant, offline; the slow decay is the robust term's, as phi grows."))
+        "form, unit step, nominal plant, offline."))
 
 
 def _carrier_row(c: dict) -> str:
@@ -524,8 +550,8 @@ def levant_section(off: dict) -> str:
             cells.append(f"diverges at {r['diverged_at']:.3g} s" if r["diverged_at"] is not None else
                          f"RMS {_fmt(r['rms_e_last5'], 2)}, TV {_fmt(r['tv_u'], 2)}")
         L.append(f"| {a:g} | " + " | ".join(cells) + " |")
-    L.append("\nRMS and TV of these chattering runs depend on the numpy/scipy version by about 2 %; the "
-             "divergence times and the track/diverge verdicts did not change between the versions we ran.\n")
+    L.append(f"\nComputed with {off['versions']}.  These chattering runs are sensitive to the last bits of "
+             "floating point: with other numpy/scipy builds expect RMS and TV to differ by a few per cent.\n")
     return "\n".join(L) + "\n"
 
 
@@ -560,12 +586,30 @@ def envelope_section(off: dict) -> str:
             f"{x['amplitude']:g}: {_pct(x['success_rate'])}"
             + (f" (median divergence at {x['diverged_at_median']:.2f} s)" if x["diverged_at_median"] else "")
             for x in big) + "."
-    L.append("\nThe paper's unit step sits near the edge of the robust controller's envelope: a 20 % larger step "
-             "already loses seeds, a step of 2 loses (nearly) all of them, early in the transient.  The linear and "
-             "adaptive loops diverge at every amplitude where the plant's cubic gain matters; the Levant controller "
-             "with alpha = 1 has its own, lower edge (claim 7).\n")
+    L.append("\n" + envelope_summary(off) + "\n")
     L.append("![envelope](figures/envelope.png)\n")
     return "\n".join(L) + "\n"
+
+
+def envelope_summary(off: dict) -> str:
+    _, fp = _edge(_env(off, "robust, g as printed"))
+    _, fb = _edge(_env(off, "robust, g bounded"))
+    t = "The paper's unit step sits near the edge of the robust controller's envelope: "
+    t += (f"the law as printed loses seeds from amplitude {fp['amplitude']:g} up" if fp else
+          "the law as printed tracks every amplitude tried")
+    t += (f", the bounded form from {fb['amplitude']:g} up" if fb else ", the bounded form tracks every amplitude tried")
+    dead = [x["amplitude"] for x in _env(off, "robust, g bounded")["amplitudes"] if x["success_rate"] == 0.0]
+    if dead:
+        t += f"; at {min(dead):g} and above no seed tracks with either form, and they diverge early in the transient"
+    t += ".  "
+    for label in ("linear", "adaptive"):
+        e = _env(off, label)
+        ok = [x for x in e["amplitudes"] if x["success_rate"] > 0]
+        t += (f"The {label} loop diverges at every amplitude tried.  " if not ok else
+              f"The {label} loop diverges at every amplitude tried except "
+              + ", ".join(f"{x['amplitude']:g} ({_pct(x['success_rate'])} of the seeds)" for x in ok) + ".  ")
+    t += "The Levant controller with alpha = 1 has its own, lower edge (claim 7)."
+    return t
 
 
 def timing_section(off: dict) -> str:
@@ -591,8 +635,13 @@ def timing_section(off: dict) -> str:
     by = {(x["form"], x["timing"]): x for x in rows}
     zp, zb = by[("robust, g as printed", "outage 1.0:25:zero")], by[("robust, g bounded", "outage 1.0:25:zero")]
     L.append(f"\nThe law as printed survives a 50 ms outage with u = 0 in {_pct(zp['success_rate'])} of the runs, "
-             f"the bounded form in {_pct(zb['success_rate'])}: the outage is the large transient that drives the "
-             "uR -> zeta -> g -> uR loop (Observations).  A realtime run with a measured fresh-u rate can be "
+             f"the bounded form in {_pct(zb['success_rate'])}: the bound on ||zeta|| in g alone removes (nearly) all of "
+             "these failures, so the outage is a large transient that drives the uR -> zeta -> g -> uR loop "
+             "(Observations)."
+             + ("  Stale steps at these rates change no form's success rate." if all(
+                 by[(f, t)]["success_rate"] == by[(f, "none")]["success_rate"] for f in forms
+                 for t in ("stale 0.5 %", "stale 2 %")) else "")
+             + "  A realtime run with a measured fresh-u rate can be "
              "replayed the same way with `nnac montecarlo --timing-from BAG` (the bag's `/plant/u_age` and "
              "`u_timeout_periods`).\n")
     return "\n".join(L) + "\n"
@@ -617,13 +666,13 @@ def observations_text(off: dict) -> str:
               f"{_fmt(c['ur_max_last_03'], 3)} in its last 0.3 s; the same seed with only ||zeta|| bounded in g "
               + ("tracks" if c["bounded_diverged_at"] is None else f"diverges at {c['bounded_diverged_at']:.3f} s")
               + (f" (RMS(e) last 5 s {_fmt(c['bounded_rms'], 3)})" if c["bounded_rms"] else "") + ".  ")
-    t += (f"Over {pp['seeds']} seeds the law as printed tracks in {_pct(n0['success_rate'])} of the nominal runs "
+    t += (f"Over {pp['seeds']} seeds (unit step, 20 s) the law as printed tracks in {_pct(n0['success_rate'])} of the nominal runs "
           f"and {_pct(pp['success_rate'])} with ±20 % plant perturbations; with the bound, "
           f"{_pct(by[('robust, g bounded', 'none')]['success_rate'])} and {_pct(pb['success_rate'])}: of the "
           f"{len(P)} perturbed runs the printed law loses, {len(P - B)} track with the bound alone (same seeds, "
           f"same perturbed plants)"
           + (f", and the bound loses {len(B - P)} others" if B - P else "") + ".  "
-          + ("So those failures are that loop (the bound changes nothing else); " if P and len(P - B) >= len(P) / 2
+          + ("So those failures are that loop (the bound acts only where ||zeta|| > zeta_max); " if P and len(P - B) >= len(P) / 2
              else "")
           + "the bounded form (`robust_form: bounded`, zeta_max = 5) is what the packaged `robust*` scenarios use.\n")
     t += ("- The same loop makes the law as printed sensitive to irregular samples: see the network timing table "
@@ -673,7 +722,8 @@ def write_report(data: dict) -> Path:
               (f"With the paper's parameters the loop is not almost unstable, it is unstable: the state escapes "
                f"(|x| > 1000) at t = {_fmt(lin['diverged_at'])} s, after growing oscillations. "
                "Near u = 0 the plant's gain 3(2 x1 x2 + u)^2 vanishes, so the linear design has almost no authority "
-               "at first and far too much once u grows." if lin["diverged"] else "It oscillates.")) + "\n")
+               "at first and far too much once u grows." if lin["diverged"] else "It oscillates."))
+      + " " + scope_linear(off) + "\n")
     w(figs("3") + "\n")
     ad, ro = M["adaptive"], M["robust"]
     r = res["robust"]
@@ -694,7 +744,8 @@ def write_report(data: dict) -> Path:
     w(verdict(ro["tv_u_after5"] < tv_first,
               f"TV(u) over the first 5 s = {_fmt(tv_first)}, over the remaining 15 s = {_fmt(ro['tv_u_after5'])}; "
               f"max|uR| over the first 2 s = {_fmt(float(np.abs(run.u_r[first]).max()))}, over the last 5 s = "
-              f"{_fmt(float(np.abs(run.u_r[last]).max()))}.") + "\n")
+              f"{_fmt(float(np.abs(run.u_r[last]).max()))}.  Scope: the network run, g bounded, seed 0, unit "
+              "step.") + "\n")
     w("### 5. Fig. 7: the weights stay bounded\n")
     w(verdict(True, f"max ||w|| = {_fmt(ro['w_norm_max'])}, max ||V||_F = {_fmt(ro['v_norm_max'])}, phi(20 s) = "
               f"{_fmt(ro['phi_final'])}.  Note that phi can only grow under (47) (phi' = gamma_phi |e~| T^-1 g >= 0); "
@@ -706,7 +757,8 @@ def write_report(data: dict) -> Path:
     w("### 6. Fig. 8: with the unmodelled state x3 the robust adaptive law still compensates\n")
     w(verdict(not ru["diverged"] and ru["rms_e_last5"] < 0.02,
               f"robust: RMS(e) last 5 s = {_fmt(ru['rms_e_last5'])}; uL + u_ad alone: "
-              f"{'diverges at ' + _fmt(au['diverged_at']) + ' s' if au['diverged'] else _fmt(au['rms_e_last5'])}.") + "\n")
+              f"{'diverges at ' + _fmt(au['diverged_at']) + ' s' if au['diverged'] else _fmt(au['rms_e_last5'])}.  "
+              + scope_unmodelled(off)) + "\n")
     w(figs("8") + "\n")
     s1, s3, s3u = M["smc"], M["smc-alpha3"], M["smc-alpha3-unmodelled"]
     w("### 7. Figs. 9-10: both controllers track; the 2-sliding-mode control chatters, the robust adaptive one is "

@@ -83,11 +83,13 @@ def plot_envelopes(sweeps: list[dict], path) -> None:
     for ax in axes:
         ax.set_xlabel("reference step amplitude")
         ax.grid(True, alpha=0.3)
-    axes[0].legend(fontsize=8, loc="lower left")
-    n = sweeps[0]["seeds"] if sweeps else 0
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(4, max(1, len(labels))), fontsize=8)
+    n = max((s["seeds"] for s in sweeps), default=0)
     fig.suptitle(f"Robustness envelope (offline; medians over the runs that did not diverge; up to {n} seeds "
                  "per point)", fontsize=10)
-    fig.tight_layout()
+    rows = (len(labels) + 3) // 4
+    fig.tight_layout(rect=(0, 0.06 * rows + 0.02, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
