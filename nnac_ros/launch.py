@@ -9,18 +9,23 @@ the launcher stop them the same way.  Exit status: 0 success, 3 the plant diverg
 2 bad arguments or a node refused its parameters, 1 any other failure; the last line
 names the node.
 
-Priorities (realtime, ``--priority``): the loop's nodes (plant and controller; the
-reference runs ahead of the loop) run at niceness ``LOOP_NICE`` (``nice``, the default) and the recorder at the normal
-priority, so that on a busy machine the scheduler serves the 2 ms loop first and the
-recorder (whose queues hold a whole run) catches up in between: recording stays
-invisible to the loop.  The niceness is set before exec, so every thread of the node
-(DDS's included) has it.  It needs root or CAP_SYS_NICE; where it is refused the nodes
-run at normal priority and the launcher says what they got.  Lockstep runs keep every
-node at normal priority: there the recorder must keep up with a loop that runs as fast
-as it can.  ``SCHED_FIFO`` for the loop's processes was tried and is not offered: the
-FIFO processes livelocked at 95 % CPU during start-up (Fast DDS's shared-memory
-transport apparently waits on peers that the FIFO processes starve), so a real-time policy
-needs a DDS set-up of its own (no SHM transport), which this package does not make.
+Scheduling (realtime, ``--priority nice``, the default): the loop's nodes (plant and
+controller; the reference runs ahead of the loop) run at niceness ``LOOP_NICE`` = -10
+and ask the scheduler for a short slice (``LOOP_SLICE_NS`` = 0.1 ms, sched_setattr's
+``sched_runtime``, honoured by Linux >= 6.12), the recorder at the normal priority, so
+that on a busy machine the scheduler serves the 2 ms loop first and the recorder (whose
+queues hold a whole run) catches up in between: recording stays invisible to the loop.
+Measured with a 2 ms sleep loop against two busy-loop processes on the 2 cores: wake-up
+lateness p99 2.6-4.0 ms at nice 0, 0.6-0.7 ms at nice -10, 0.2-1.4 ms with the short
+slice as well.  Both are set before exec, so every thread of the node (DDS's included)
+has them.  A negative niceness needs root or CAP_SYS_NICE; where it is refused the
+nodes run at nice 0 (with the short slice where the kernel takes it) and the launcher
+says what they got.  Lockstep runs keep every node at normal priority: there the
+recorder must keep up with a loop that runs as fast as it can.  ``SCHED_FIFO`` for the
+loop's processes was tried and is not offered: the FIFO processes livelocked at 95 %
+CPU during start-up (Fast DDS's shared-memory transport apparently waits on peers that
+the FIFO processes starve), so a real-time policy needs a DDS set-up of its own (no SHM
+transport), which this package does not make.
 """
 from __future__ import annotations
 
@@ -42,18 +47,51 @@ from .ros.env import DISCOVERY_RANGE_VAR, DOMAIN_ID_VAR, pick_domain_id, ros_env
 NODES = ("reference_node", "controller_node", "plant_node")
 GRACE_S = 5.0
 LOOP_NICE = -10
+LOOP_SLICE_NS = int(os.environ.get("NNAC_LOOP_SLICE_NS", 100_000))  # requested EEVDF slice of the loop's nodes
 PRIORITIES = ("nice", "normal")
 LOOP_NODES = ("controller_node", "plant_node")     # the reference runs 100 samples ahead: off the critical path
 START_TIMEOUT_S = 60.0
 EXIT_DIVERGED = 3
 
 
+class _SchedAttr(ctypes.Structure):
+    """``struct sched_attr`` of sched_setattr(2)."""
+    _fields_ = [("size", ctypes.c_uint32), ("sched_policy", ctypes.c_uint32), ("sched_flags", ctypes.c_uint64),
+                ("sched_nice", ctypes.c_int32), ("sched_priority", ctypes.c_uint32),
+                ("sched_runtime", ctypes.c_uint64), ("sched_deadline", ctypes.c_uint64),
+                ("sched_period", ctypes.c_uint64), ("sched_util_min", ctypes.c_uint32),
+                ("sched_util_max", ctypes.c_uint32)]
+
+
+_SYSCALLS = {"x86_64": (314, 315), "aarch64": (274, 275)}     # sched_setattr, sched_getattr
+
+
+def _sched_attr(pid: int = 0, nice: int | None = None, slice_ns: int | None = None) -> tuple[int, int] | None:
+    """Set (when ``nice`` is given) or read SCHED_OTHER's niceness and requested slice
+    (``sched_runtime``: the EEVDF scheduler of Linux >= 6.12 gives a task that asks for
+    a short slice an early deadline, so it preempts sooner on wake-up).  Returns
+    (nice, slice_ns), or None where the call is unavailable or refused."""
+    nr = _SYSCALLS.get(os.uname().machine)
+    if nr is None:
+        return None
+    libc = ctypes.CDLL(None, use_errno=True)
+    a = _SchedAttr()
+    if nice is None:
+        if libc.syscall(nr[1], pid, ctypes.byref(a), ctypes.sizeof(a), 0) != 0:
+            return None
+        return a.sched_nice, a.sched_runtime
+    a.size, a.sched_policy, a.sched_nice, a.sched_runtime = ctypes.sizeof(a), os.SCHED_OTHER, nice, slice_ns
+    if libc.syscall(nr[0], pid, ctypes.byref(a), 0) != 0:
+        return None
+    return nice, slice_ns
+
+
 def _pre_exec(priority: str = "normal"):
     """Child pre-exec: own process group, SIGKILL when the launcher dies, and the
-    scheduling priority (set before exec, so every thread the node creates, DDS's
-    included, inherits it; refused silently: the launcher reports what the node got).
-    The recorder is never niced above 0: niced +10 in a loaded soak its DDS receive
-    threads starved and the publishers' histories overflowed (measured)."""
+    scheduling of the loop's nodes (set before exec, so every thread the node creates,
+    DDS's included, inherits it; refused silently: the launcher reports what the node
+    got).  The recorder is never niced above 0: niced +10 in a loaded soak its DDS
+    receive threads starved and the publishers' histories overflowed (measured)."""
     def pre():
         os.setpgrp()
         try:
@@ -61,20 +99,25 @@ def _pre_exec(priority: str = "normal"):
         except OSError:
             pass
         if priority == "nice":
-            try:
-                os.setpriority(os.PRIO_PROCESS, 0, LOOP_NICE)
-            except OSError:
-                pass
+            if _sched_attr(0, LOOP_NICE, LOOP_SLICE_NS) is None and _sched_attr(0, 0, LOOP_SLICE_NS) is None:
+                try:
+                    os.setpriority(os.PRIO_PROCESS, 0, LOOP_NICE)
+                except OSError:
+                    pass
     return pre
 
 
 def priority_of(pid: int) -> str:
-    """'nice -10' or 'normal' for a running process."""
+    """'nice -10, slice 0.1 ms', 'nice -10' or 'normal' for a running process."""
+    got = _sched_attr(pid)
     try:
-        n = os.getpriority(os.PRIO_PROCESS, pid)
+        n = os.getpriority(os.PRIO_PROCESS, pid) if got is None else got[0]
     except OSError:
         return "unknown"
-    return "normal" if n == 0 else f"nice {n}"
+    parts = [f"nice {n}"] if n else []
+    if got and got[1] == LOOP_SLICE_NS:
+        parts.append(f"slice {LOOP_SLICE_NS / 1e6:g} ms")
+    return ", ".join(parts) or "normal"
 
 
 @dataclasses.dataclass
@@ -327,6 +370,8 @@ def headline(res: LaunchResult, record: bool) -> list[str]:
                    f"p99 {s.get('sampling_error_p99_ms', float('nan')):.3f} ms (max "
                    f"{s.get('sampling_error_max_ms', float('nan')):.3f}); y->u latency median "
                    f"{s.get('latency_median_ms', float('nan')):.3f} ms, p99 {s.get('latency_p99_ms', float('nan')):.3f} ms")
+        if s.get("ages"):
+            out[-1] += f"; u ages (periods:steps) {s['ages']}"
         loop = sorted({p for n, p in res.priorities.items() if n in LOOP_NODES})
         if loop:
             out[-1] += f"; loop nodes: {', '.join(loop)}"

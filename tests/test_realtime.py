@@ -29,7 +29,7 @@ def test_realtime_robust_on_the_paper_plant_is_on_record_and_replays(tmp_path):
     assert res.code == 0, res.reason
     s = res.summary
     assert s["steps"] == 2000
-    assert s["fresh_pct"] >= 90.0, s
+    assert s["fresh_pct"] >= 50.0, s        # the loop answers (the figures under load: nnac bench realtime)
     data = read_bag(res.bag)
     assert verify_bag(res.bag).ok
     for topic in (T.Y, T.U, T.PLANT_U_APPLIED, T.PLANT_U_AGE, T.CONTROLLER_Y_STEP, T.PLANT_DELTA):

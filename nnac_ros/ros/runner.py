@@ -82,7 +82,10 @@ def run_node(factory, args=None, *, drain_on_signal: bool = False) -> int:
     node = None
     code = EXIT_OK
     try:
-        node = factory()
+        try:
+            node = factory()
+        except ValueError as exc:   # values the schema accepts but the model refuses (e.g. a plant's
+            raise ParameterError(str(exc)) from None     # relative degree): exit 2, one line
         # Everything allocated so far (modules, the node) is long-lived: move it out of the
         # collector's reach, so a full collection during the run does not walk it and
         # stall the loop (measured: one full collection over the ~10^5 objects of numpy, scipy
