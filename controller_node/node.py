@@ -21,6 +21,7 @@ from dataclasses import fields
 
 from nnac_ros.core.controller import DIAG_FIELDS, ControllerParams
 from nnac_ros.core.sim import build_controller
+from nnac_ros.ros import diagnostics as D
 from nnac_ros.ros.base import NnacNode
 from nnac_ros.ros.qos import DATA_QOS
 from nnac_ros.ros.runner import EXIT_PARAMS, StopNode, run_node
@@ -31,6 +32,10 @@ CONTROLLER_FIELDS = {f.name for f in fields(ControllerParams)}
 
 class ControllerNode(NnacNode):
     node_name = "controller_node"
+
+    @property
+    def diagnostic_function(self):
+        return f"{self.params['mode']} controller"
 
     def __init__(self):
         super().__init__()
@@ -48,6 +53,9 @@ class ControllerNode(NnacNode):
                         for i, t in enumerate(self.ref_topics)]
         self.pub_u = None
         self.pub_diag = None
+        if not self.lockstep:      # the plant's realtime start barrier: answer its probes at once
+            self.pub_ack = self.float_publisher(T.PROBE_ACK)
+            self.fast_subscription(Float64, T.PROBE, self.pub_ack.publish, DATA_QOS)
         self.steps = 0
         self.last_y_wall = None
         self.timed_out = False
@@ -59,6 +67,7 @@ class ControllerNode(NnacNode):
         """The checks of ``nnac design``, logged at start-up; fatal with strict_design."""
         from nnac_ros.core.design import check_design
         report = check_design(self.params)
+        self.design_failed = [] if report.ok else list(report.failed())
         for line in report.lines():
             self.get_logger().info(line)
         if self.params["strict_design"] and not report.ok:
@@ -146,6 +155,28 @@ class ControllerNode(NnacNode):
         elif silent <= self.params["y_timeout"] and self.timed_out:
             self.timed_out = False
             self.get_logger().info("y is back")
+
+    def diagnostic_status(self):
+        """/diagnostics: STALE no y for y_timeout, WARN invalid inputs or saturation in the
+        last period, WARN a design that fails the paper's conditions (``nnac design``)."""
+        c = self.ctrl
+        kv = {"steps": self.steps, "invalid_inputs": c.n_invalid, "saturated": c.n_saturated,
+              "y_timeout": self.timed_out, "design": "fails: " + "; ".join(self.design_failed)
+              if self.design_failed else "passes"}
+        if self.pub_u is None:
+            return D.OK, "waiting for publishers on /y and the reference", kv
+        r = D.Report(f"{int(self.diag_since('steps', self.steps))} steps in the last period")
+        if self.design_failed:
+            r.add(D.WARN, "design fails the paper's conditions: " + "; ".join(self.design_failed))
+        sat = self.diag_since("saturated", c.n_saturated)
+        if sat:
+            r.add(D.WARN, f"u saturated in {int(sat)} steps of the last period")
+        bad = self.diag_since("invalid", c.n_invalid)
+        if bad:
+            r.add(D.WARN, f"{int(bad)} invalid inputs in the last period: u held, adaptation frozen")
+        if self.timed_out:      # the inputs stopped: that says more than the rest
+            return D.STALE, f"no y for more than y_timeout = {self.params['y_timeout']} s", kv
+        return (*r.result(), kv)
 
     def on_exit(self, context_ok):
         if self.pub_u is not None and context_ok:

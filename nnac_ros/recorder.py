@@ -20,6 +20,7 @@ import struct
 import sys
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, String
 
@@ -27,6 +28,7 @@ from . import topics as T
 from .bag import BagWriter, TopicInfo
 from .bag.metadata import qos_profile_yaml
 from .core.plant import make_plant
+from .ros import diagnostics as D
 from .ros.base import NnacNode
 from .ros.fastloop import POLL_PERIOD_S
 from .ros.qos import DATA_DEPTH, RECORDER_QOS
@@ -34,7 +36,7 @@ from .ros.runner import EXIT_PARAMS, StopNode, run_node
 
 _CLOCK = struct.Struct("<iI")   # builtin_interfaces/Time after the 4-byte CDR header
 OFFERED_QOS = qos_profile_yaml("reliable", "volatile", "keep_last", DATA_DEPTH)
-TYPES = {T.FLOAT64: Float64, T.CLOCK: Clock, T.STRING: String}
+TYPES = {T.FLOAT64: Float64, T.CLOCK: Clock, T.STRING: String, D.TYPE: DiagnosticArray}
 #: published at 1 Hz from start-up: they do not gate readiness
 COUNTER_TOPICS = (T.PLANT_STALE, T.PLANT_INVALID_U, T.PLANT_PERIOD_P99, T.PLANT_DIVERGED, T.CONTROLLER_INVALID,
                   T.CONTROLLER_SATURATED)
@@ -47,7 +49,7 @@ def expected_topics(plant: str, r: int, timing: str = "lockstep") -> list[tuple[
              + T.controller_diag_topics() + list(COUNTER_TOPICS))
     if timing == "realtime":
         names += [T.PLANT_U_APPLIED, T.PLANT_U_AGE, T.CONTROLLER_Y_STEP]
-    out = [(T.CLOCK_TOPIC, T.CLOCK)] + [(t, T.FLOAT64) for t in names]
+    out = [(T.CLOCK_TOPIC, T.CLOCK)] + [(t, T.FLOAT64) for t in names] + [(D.TOPIC, D.TYPE)]
     if timing == "realtime":
         out.append((T.PLANT_TIMING, T.STRING))
     return out
@@ -88,6 +90,7 @@ def check_output_dir(path) -> None:
 
 class RecorderNode(NnacNode):
     node_name = "recorder_node"
+    diagnostic_function = "rosbag2 recorder"
     poll_period = POLL_PERIOD_S     # batch takes: the recorder does not wake for each message
 
     def __init__(self):
@@ -100,7 +103,7 @@ class RecorderNode(NnacNode):
         except ValueError as exc:
             raise StopNode(EXIT_PARAMS, str(exc)) from None
         self.expected = expected_topics(p["plant"], p["relative_degree"], p["timing"])
-        self.gating = {t for t, _ in self.expected} - set(COUNTER_TOPICS) - {T.PLANT_TIMING}
+        self.gating = {t for t, _ in self.expected} - set(COUNTER_TOPICS) - {T.PLANT_TIMING, D.TOPIC}
         custom = {"timing": p["timing"], "td": repr(p["td"]), "relative_degree": str(p["relative_degree"]),
                   "plant": p["plant"], "recorded_by": "nnac_ros recorder_node"}
         if p["params_file"]:
@@ -128,6 +131,13 @@ class RecorderNode(NnacNode):
         c = self.bag.counts
         print(f"RECORDED y={c.get(T.Y, 0)} total={sum(c.values())}", flush=True)
 
+    def diagnostic_status(self):
+        """/diagnostics: the messages recorded (the recorder has no fault state of its own)."""
+        c = self.bag.counts
+        total = sum(c.values())
+        kv = {"recorded": total, "topics": len(c), "y": c.get(T.Y, 0), "bag": str(self.bag.path)}
+        return D.OK, f"{total} messages recorded ({int(self.diag_since('total', total))} in the last period)", kv
+
     def _subscribe(self, name: str, typ: str) -> None:
         self.bag.add_topic(TopicInfo(name, typ, OFFERED_QOS))
         write = self.bag.write
@@ -151,7 +161,8 @@ class RecorderNode(NnacNode):
 
     def _discover(self):
         for name, types in self.get_topic_names_and_types():
-            if name not in self.subs and len(types) == 1 and types[0] in (T.FLOAT64, T.CLOCK):
+            if name not in self.subs and len(types) == 1 and types[0] in (T.FLOAT64, T.CLOCK) \
+                    and not name.startswith("/nnac/"):      # the network's own handshakes
                 self._subscribe(name, types[0])
 
     def _check_ready(self):

@@ -46,6 +46,11 @@ def controller_diag_topics() -> list[str]:
 READY = "/nnac/ready"
 STRING = "std_msgs/msg/String"
 
+# realtime start barrier: the plant starts once the controller has answered PROBE_N
+# consecutive probes within PROBE_OK_S (Float64 probe ids; not recorded)
+PROBE = "/nnac/probe"
+PROBE_ACK = "/nnac/probe_ack"
+
 # fault / liveness diagnostics (Float64 counters, published at 1 Hz and at the end)
 PLANT_STALE = "/plant/stale_steps"
 PLANT_PERIOD_P99 = "/plant/period_p99"

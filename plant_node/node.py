@@ -31,15 +31,23 @@ from std_msgs.msg import Float64, String
 from nnac_ros import topics as T
 from nnac_ros.core.sim import build_plant, steps_for
 from nnac_ros.core.timing import HoldPolicy, TimingStats
+from nnac_ros.ros import diagnostics as D
 from nnac_ros.ros.base import READY_QOS, NnacNode
 from nnac_ros.ros.qos import DATA_QOS
 from nnac_ros.ros.runner import EXIT_DIVERGED, EXIT_OK, StopNode, run_node
 
 SETTLE_S = 0.3     # after every awaited node is ready, let the remaining matches settle
+# realtime start barrier: probe round trips plant -> controller -> plant until PROBE_N in a
+# row took less than PROBE_OK_S (warm processes, code paths and DDS paths; a controller
+# still busy with its start-up), at most PROBE_LIMIT_S, then the run starts regardless
+PROBE_N = 100          # 0.2 s of the loop's rhythm: one probe per period
+PROBE_OK_S = 0.001
+PROBE_LIMIT_S = 5.0
 
 
 class PlantNode(NnacNode):
     node_name = "plant_node"
+    diagnostic_function = "plant simulation"
     RING = 4096     # y publish times kept for the latency of late answers (8 s at 2 ms)
 
     def __init__(self):
@@ -63,6 +71,11 @@ class PlantNode(NnacNode):
             self.pub_u_age = self.float_publisher(T.PLANT_U_AGE)
             self.pub_timing = self.create_publisher(String, T.PLANT_TIMING, DATA_QOS)
         self.sub_u = self.fast_subscription(Float64, T.U, self._on_u, DATA_QOS)
+        if not self.lockstep:
+            self.pub_probe = self.float_publisher(T.PROBE)
+            self.sub_ack = self.fast_subscription(Float64, T.PROBE_ACK, self._on_probe_ack, DATA_QOS)
+        self._probe = None      # the probe phase's state (see _probe_send)
+        self.probe_report = ""
         self.ready = set()
         self.create_subscription(String, T.READY, self._on_ready, READY_QOS)
         self.started = False
@@ -104,12 +117,55 @@ class PlantNode(NnacNode):
         if not self.outputs_matched(outs):
             return
         now = time.monotonic()
+        if not self.lockstep and self.sub_ack.get_publisher_count() >= 1 \
+                and self.pub_probe.get_subscription_count() >= 1:
+            self._probe_tick(now)
+            return
         if self._start_at is None:
             self._start_at = now + SETTLE_S
             return
         if now < self._start_at:
             return
+        self._start()
+
+    def _probe_tick(self, now: float) -> None:
+        """Start the probe phase: one probe per period, on the loop's own 2 ms timer."""
+        if self._probe is None:
+            self._probe = {"id": -1, "sent": now, "answered": True, "run": 0, "since": now, "n": 0}
+            self._probe_timer = self.fast_timer(self.td, self._probe_send)
+
+    def _probe_send(self):
+        pr, now = self._probe, time.monotonic()
+        if now - pr["since"] > PROBE_LIMIT_S:
+            self.probe_report = (f"start barrier: {pr['n']} probes, the controller did not answer {PROBE_N} in a "
+                                 f"row within {PROBE_OK_S * 1e3:g} ms in {PROBE_LIMIT_S:g} s; starting anyway")
+            self.get_logger().warning(self.probe_report)
+            self._start()
+            return
+        if not pr["answered"]:
+            pr["run"] = 0                   # not answered within the period
+        pr["id"] += 1
+        pr["sent"], pr["answered"] = now, False
+        self.publish_float(self.pub_probe, float(pr["id"]))
+
+    def _on_probe_ack(self, msg):
+        pr = self._probe
+        if self.started or pr is None or msg.data != pr["id"]:
+            return
+        now = time.monotonic()
+        pr["answered"] = True
+        pr["n"] += 1
+        pr["run"] = pr["run"] + 1 if now - pr["sent"] < PROBE_OK_S else 0
+        if pr["run"] >= PROBE_N:
+            self.probe_report = (f"start barrier: {pr['n']} probes, the last {PROBE_N} round trips within "
+                                 f"{PROBE_OK_S * 1e3:g} ms, {now - pr['since']:.3f} s")
+            self.get_logger().info(self.probe_report)
+            self._start()
+
+    def _start(self) -> None:
         self._start_timer.cancel()
+        if self._probe is not None:
+            self.fast_timers.remove(self._probe_timer)
         self.started = True
         self.get_logger().info(f"starting: {self.params['timing']}, "
                                f"{self.K if self.K is not None else 'unbounded'} steps of {self.td * 1e3:g} ms")
@@ -227,11 +283,48 @@ class PlantNode(NnacNode):
     def _publish_counters(self):
         self.publish_float(self.pub_invalid, self.n_invalid_u)
         if not self.lockstep:
-            st = self.timing.summary()
+            st = self._timing_summary = self.timing.summary()    # (also the figures of /diagnostics)
             self.publish_float(self.pub_stale, st["stale"])
             if "period_p99_ms" in st:
                 self.publish_float(self.pub_p99, st["period_p99_ms"])
             self.pub_timing.publish(String(data=json.dumps(st)))
+
+    TIMING_KEYS = ("fresh_pct", "stale", "longest_stale_run", "safe", "sampling_error_p99_ms",
+                   "sampling_error_max_ms", "period_p99_ms", "latency_median_ms", "latency_p99_ms", "latency_max_ms")
+
+    def diagnostic_status(self):
+        """/diagnostics: ERROR diverged or safe input now, WARN invalid/extra u, safe input or
+        many stale u in the last period; the realtime figures of the last /plant/timing."""
+        k = self.sim.k
+        kv = {"steps": k, "t": round(k * self.td, 6), "timing": self.params["timing"],
+              "invalid_u": self.n_invalid_u, "extra_u": self.n_extra_u}
+        if not self.started:
+            waiting = [n for n in self.params["wait_for"] if n not in self.ready]
+            return D.OK, "waiting for " + (", ".join(waiting) if waiting else "matches") + " before step 0", kv
+        r = D.Report(f"stepping: {int(self.diag_since('steps', k))} steps in the last period")
+        if self.sim.diverged:
+            r.add(D.ERROR, f"diverged at t = {self.sim.t:.3f} s")
+        bad = self.diag_since("invalid_u", self.n_invalid_u)
+        if bad:
+            r.add(D.WARN, f"{int(bad)} invalid u in the last period: safe input applied")
+        extra = self.diag_since("extra_u", self.n_extra_u)
+        if extra:
+            r.add(D.WARN, f"{int(extra)} u with no y outstanding in the last period (a second publisher on /u?)")
+        if not self.lockstep:
+            t = self.timing
+            n = self.diag_since("timing_steps", t.steps)
+            stale = n - self.diag_since("fresh", int(t.ages[0]))
+            safe = self.diag_since("safe", t.n_safe)
+            if self._in_timeout:
+                r.add(D.ERROR, f"no fresh u for {self.hold.timeout}+ periods: applying the safe input u = 0")
+            elif safe:
+                r.add(D.WARN, f"safe input u = 0 applied in {int(safe)} steps of the last period")
+            if n and stale > D.STALE_WARN_SHARE * n:
+                r.add(D.WARN, f"stale u in {100.0 * stale / n:.1f} % of the last period's steps")
+            st = getattr(self, "_timing_summary", None) or {}
+            kv.update({key: st[key] for key in self.TIMING_KEYS if key in st})
+            kv["in_timeout"] = self._in_timeout
+        return (*r.result(), kv)
 
     def on_exit(self, context_ok):
         if not self.started:
