@@ -313,6 +313,13 @@ def run_timing(run: Run) -> dict:
     return out
 
 
+def run_diagnostics(run: Run) -> dict:
+    """The worst ``/diagnostics`` level seen per node (``{}`` for a bag without it, e.g. a
+    simulator bag): see :func:`nnac_ros.ros.diagnostics.worst_levels`."""
+    from .ros.diagnostics import worst_levels
+    return worst_levels(run.path)
+
+
 def run_metrics(run: Run) -> dict:
     """:func:`~nnac_ros.core.metrics.compute_metrics` of a :class:`Run`, plus its counters."""
     m = compute_metrics(run.t, run.y, run.yd, run.u, run.td, w_norm=run.w_norm,

@@ -19,6 +19,7 @@ from std_msgs.msg import Float64
 
 from nnac_ros import topics as T
 from nnac_ros.core.sim import build_reference
+from nnac_ros.ros import diagnostics as D
 from nnac_ros.ros.base import NnacNode
 from nnac_ros.ros.qos import DATA_QOS
 from nnac_ros.ros.runner import run_node
@@ -29,6 +30,7 @@ RT_LEAD = 100       # realtime: samples ahead of /y (0.2 s): a late reference ne
 
 class ReferenceNode(NnacNode):
     node_name = "reference_node"
+    diagnostic_function = "reference generator"
 
     def __init__(self):
         super().__init__()
@@ -60,6 +62,11 @@ class ReferenceNode(NnacNode):
             if self.params["timing"] == "realtime":
                 self._publish_up_to(RT_LEAD)   # r_0 .. r_RT_LEAD wait at the controller for y_0
             self.announce_ready()
+
+    def diagnostic_status(self):
+        """/diagnostics: the samples published (the reference has no fault state)."""
+        kv = {"samples": self.published, "signal": self.ref.p.signal, "topics": len(self.pubs)}
+        return D.OK, f"{self.published} samples published", kv
 
     def _publish_next(self):
         for pub, v in zip(self.pubs, self.ref.output()):

@@ -30,7 +30,7 @@ def _report(run, m: dict) -> dict:
 
 
 def cmd_analyze(args) -> int:
-    from ..analysis import load_run, run_metrics, run_timing
+    from ..analysis import load_run, run_diagnostics, run_metrics, run_timing
     from ..core.metrics import format_table
     if args.replay:
         from ..replay import replay
@@ -49,6 +49,12 @@ def cmd_analyze(args) -> int:
     timing = run_timing(run)
     if timing:
         m["timing"] = timing
+    try:
+        diags = run_diagnostics(run)
+    except Exception as exc:  # noqa: BLE001  (mcap / mcap_ros2 raise assorted errors)
+        return _err("analyze", BagError(f"{args.bag}: /diagnostics cannot be decoded: {exc}"))
+    if diags:
+        m["diagnostics"] = diags
     files = []
     if args.plots:
         from ..plots import plot_run
@@ -62,6 +68,9 @@ def cmd_analyze(args) -> int:
     if timing:
         print("timing: " + ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
                                      for k, v in timing.items() if k != "age_histogram"))
+    if diags:
+        from ..ros.diagnostics import format_worst
+        print("diagnostics (worst level per node): " + format_worst(diags))
     for w in run.warnings:
         print(f"warning: {w}")
     if run.missing:

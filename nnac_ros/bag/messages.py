@@ -16,6 +16,7 @@ from .. import topics as _t
 FLOAT64 = _t.FLOAT64
 CLOCK = _t.CLOCK
 STRING = _t.STRING
+DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"   # /diagnostics (nnac_ros.ros.diagnostics)
 
 _SEP = "=" * 80
 
@@ -25,6 +26,14 @@ DEFINITIONS: dict[str, str] = {
     CLOCK: ("builtin_interfaces/Time clock\n"
             f"\n{_SEP}\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"),
     STRING: "string data\n",
+    # dependencies depth first, each level in sorted order (rosbag2's MessageDefinitionCache)
+    DIAGNOSTIC_ARRAY: ("std_msgs/Header header\nDiagnosticStatus[] status\n"
+                       f"\n{_SEP}\nMSG: diagnostic_msgs/DiagnosticStatus\n"
+                       "byte OK=0\nbyte WARN=1\nbyte ERROR=2\nbyte STALE=3\n"
+                       "byte level\nstring name\nstring message\nstring hardware_id\nKeyValue[] values\n"
+                       f"\n{_SEP}\nMSG: diagnostic_msgs/KeyValue\nstring key\nstring value\n"
+                       f"\n{_SEP}\nMSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n"
+                       f"\n{_SEP}\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"),
 }
 
 #: RIHS01 type description hashes (rosbag2 metadata ``type_description_hash``).
@@ -32,6 +41,7 @@ TYPE_HASHES: dict[str, str] = {
     FLOAT64: "RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a",
     CLOCK: "RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564",
     STRING: "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18",
+    DIAGNOSTIC_ARRAY: "RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e",
 }
 
 

@@ -1,13 +1,17 @@
-"""What the three nodes share: parameter declaration from the schema, the readiness
-handshake on ``/nnac/ready``, Float64 publishing helpers."""
+"""What the nodes share: parameter declaration from the schema, the readiness
+handshake on ``/nnac/ready``, Float64 publishing helpers, ``/diagnostics``."""
 from __future__ import annotations
 
+import socket
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64, String
 
 from .. import topics as T
+from . import diagnostics as D
 from .paramdecl import declare_all, install_runtime_validation
 from .qos import DATA_QOS
 
@@ -19,6 +23,8 @@ class NnacNode(Node):
     """A node whose parameters come from :mod:`nnac_ros.core.params`."""
 
     node_name = ""
+    #: what the node does, in its /diagnostics status name ``<node>: <function>``
+    diagnostic_function = "node"
 
     def __init__(self):
         super().__init__(self.node_name)
@@ -28,6 +34,10 @@ class NnacNode(Node):
         self.fast_subscriptions = []   # data subscriptions, served by FastLoop's lean wait set
         self.fast_timers = []          # hot periodic callbacks (the realtime step)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._diag_deltas = D.Deltas()
+        self._diag_hw = socket.gethostname()
+        self._diag_pub = self.create_publisher(DiagnosticArray, D.TOPIC, DATA_QOS)
+        self._diag_timer = self.wall_timer(D.PERIOD_S, self.publish_diagnostics)
 
     def _apply_params(self, changes: dict) -> None:
         """Apply run-time parameter changes (already range-checked); raise
@@ -63,6 +73,7 @@ class NnacNode(Node):
         """True when every publisher has at least its minimum number of matched
         subscriptions, plus one for the recorder when the network records."""
         rec = 1 if self.params.get("recording") else 0
+        pubs_and_min = list(pubs_and_min) + [(self._diag_pub, 0)]   # the recorder records /diagnostics too
         return all(pub.get_subscription_count() >= n + rec for pub, n in pubs_and_min)
 
     def announce_ready(self) -> None:
@@ -76,3 +87,42 @@ class NnacNode(Node):
         """Called once by the runner before the node is destroyed; ``context_ok`` is
         False after a signal already shut the context down (publishing is then
         impossible, printing still works)."""
+
+    # -- /diagnostics ----------------------------------------------------------------
+    def diagnostic_status(self) -> tuple[int, str, dict]:
+        """(level, message, key/values) of this node now; nodes override it.  It runs
+        once per second in the node's thread, between steps of the loop: use the counters
+        the node keeps, and :meth:`diag_since` for "in the last period" (no large numpy work)."""
+        return D.OK, "running", {}
+
+    def diag_since(self, name: str, value) -> float:
+        """How much counter ``name`` grew since the previous /diagnostics publication."""
+        return self._diag_deltas.since(name, value)
+
+    def publish_diagnostics(self) -> None:
+        """Publish this node's ``DiagnosticStatus`` on ``/diagnostics`` (the 1 Hz timer,
+        and once more when the node ends)."""
+        try:
+            level, message, values = self.diagnostic_status()
+        except Exception as exc:  # noqa: BLE001  (a report must not end the node)
+            level, message, values = D.ERROR, f"diagnostics failed: {exc!r}", {}
+        self._diag_deltas.commit()
+        st = DiagnosticStatus(level=bytes([int(level)]), name=f"{self.get_name()}: {self.diagnostic_function}",
+                              message=message, hardware_id=self._diag_hw,
+                              values=[KeyValue(key=str(k), value=D.fmt(v)) for k, v in values.items()])
+        arr = DiagnosticArray(status=[st])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        self._diag_pub.publish(arr)
+
+    def destroy_node(self):
+        """A last /diagnostics status (the run's final state) before the node goes."""
+        import rclpy
+        from rclpy.duration import Duration
+        if rclpy.ok(context=self.context) and self._diag_pub is not None:
+            try:
+                self.publish_diagnostics()
+                self._diag_pub.wait_for_all_acked(Duration(seconds=0.5))
+            except Exception:  # noqa: BLE001  (best effort at shutdown)
+                pass
+            self._diag_pub = None
+        return super().destroy_node()
