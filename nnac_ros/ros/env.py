@@ -29,6 +29,17 @@ therefore "in use" when its ``7410+250*D`` port is bound: that is what
 :func:`domain_in_use` tests, together with an advisory lock file that
 :func:`pick_domain_id` holds for the life of the process that picked the id.
 
+ROS's own coordination (``domain_coordinator``, package ``ros-jazzy-domain-coordinator``, which
+launch_testing and ament's isolated test runner use) reserves a domain id ``D`` by holding a
+TCP socket bound on port ``32768 + D`` (``domain_coordinator.impl.PORT_BASE``).  The picker
+here speaks the same protocol: an id whose coordinator port is held counts as in use, and
+:func:`pick_domain_id` holds that port for the id it picks, so ROS test tools and nnac's
+launches and tests never share a domain.  It does not use ``domain_coordinator.domain_id()``
+itself: that sees only other coordinator users (not a domain that DDS participants
+actually use, e.g. nodes started by hand), its reservation lasts a ``with`` block (ours the
+life of the process), and an ``OSError`` raised inside that block is swallowed by its retry
+loop and comes out as ``RuntimeError: generator didn't stop after throw()``.
+
 Note: on Linux the ephemeral port range is 32768-60999, i.e. domains 102..214.  A domain
 in that range works, but an unrelated ephemeral socket may occupy one of its ports; Fast
 DDS then silently moves the participant to another port, which peers that probe only the
@@ -65,7 +76,13 @@ OFFSET_D1 = 10
 OFFSET_D2 = 1
 OFFSET_D3 = 11
 
+try:
+    from domain_coordinator.impl import PORT_BASE as COORDINATOR_PORT_BASE
+except ImportError:     # (not installed: the same constant)
+    COORDINATOR_PORT_BASE = 32768
+
 _held_locks: dict[int, int] = {}  # domain id -> fd of its lock file, held by this process
+_held_ports: dict[int, socket.socket] = {}  # domain id -> its domain_coordinator socket
 
 
 def fastdds_ports(domain_id: int, participant: int = 0) -> dict[str, int]:
@@ -119,11 +136,27 @@ def _port_free(port: int) -> bool:
     return True
 
 
+def _coordinator_socket(domain_id: int) -> socket.socket | None:
+    """domain_coordinator's reservation of ``domain_id``: a TCP socket bound on
+    ``('', 32768 + D)`` (never listening: it sends and accepts nothing), or None when
+    another process holds it."""
+    s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)     # (not inheritable: PEP 446)
+    try:
+        s.bind(("", COORDINATOR_PORT_BASE + domain_id))
+    except OSError as exc:
+        s.close()
+        if exc.errno in (errno.EADDRINUSE, errno.EACCES):
+            return None
+        raise
+    return s
+
+
 def domain_in_use(domain_id: int) -> bool:
     """Cheap check whether some process on this host uses ``domain_id``.
 
-    True when another process holds our lock file for it, or when the discovery ports of
-    participant 0 (unicast 7410+250*D, or multicast 7400+250*D) are bound.
+    True when another process holds our lock file for it or domain_coordinator's
+    reservation (TCP port 32768+D), or when the discovery ports of participant 0 (unicast
+    7410+250*D, or multicast 7400+250*D) are bound.
     """
     d = _validate_domain_id(domain_id)
     if d in _held_locks:
@@ -131,6 +164,10 @@ def domain_in_use(domain_id: int) -> bool:
     ports = fastdds_ports(d, 0)
     if not (_port_free(ports["discovery_unicast"]) and _port_free(ports["discovery_multicast"])):
         return True
+    probe = _coordinator_socket(d)
+    if probe is None:
+        return True
+    probe.close()
     path = os.path.join(LOCK_DIR, f"{d}.lock")
     if not os.path.exists(path):
         return False
@@ -156,9 +193,15 @@ def _try_lock(domain_id: int) -> bool:
     except OSError:
         os.close(fd)
         return False
+    port = _coordinator_socket(domain_id)       # ROS tools that use domain_coordinator see it taken
+    if port is None:
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        os.close(fd)
+        return False
     os.ftruncate(fd, 0)
     os.write(fd, f"{os.getpid()}\n".encode())
     _held_locks[domain_id] = fd
+    _held_ports[domain_id] = port
     return True
 
 
@@ -172,9 +215,10 @@ def pick_domain_id(
     """Pick a random ROS domain id in ``[low, high)`` that looks free on this host.
 
     An id is skipped when :func:`domain_in_use` says so.  With ``lock`` (default) the id's
-    lock file ``/tmp/nnac_ros_domains/<id>.lock`` is held (``flock``) until
-    :func:`release_domain_id` or the end of this process, so concurrent callers (pytest
-    workers, parallel benchmarks) never pick the same id.  Children inherit nothing: the
+    lock file ``/tmp/nnac_ros_domains/<id>.lock`` is held (``flock``), and so is
+    domain_coordinator's reservation (TCP port 32768+id), until :func:`release_domain_id`
+    or the end of this process, so concurrent callers (pytest workers, parallel
+    benchmarks, ROS test tools) never pick the same id.  Children inherit nothing: the
     lock fd is close-on-exec, the parent holds it for them.
     """
     low = max(1, int(low))
@@ -193,6 +237,9 @@ def pick_domain_id(
 
 def release_domain_id(domain_id: int) -> None:
     """Release the lock that :func:`pick_domain_id` took on ``domain_id`` (no-op if none)."""
+    port = _held_ports.pop(int(domain_id), None)
+    if port is not None:
+        port.close()
     fd = _held_locks.pop(int(domain_id), None)
     if fd is not None:
         try:
