@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import topics as T
 from .core import Scenario, simulate
 from .core.plant import make_plant
 from .core.sim import steps_for
@@ -32,7 +33,7 @@ from .core.timing import Outage, TimingModel, age_summary
 
 PERTURB_SEED_BASE = 10_000
 STALE_SEED_BASE = 20_000
-U_AGE_TOPIC = "/plant/u_age"        # nnac_ros.topics.PLANT_U_AGE
+U_AGE_TOPIC = T.PLANT_U_AGE
 
 
 # ---------------------------------------------------------------------------------------
@@ -106,7 +107,8 @@ class TimingSpec:
             return TimingModel.recorded(np.asarray(self.ages, np.int64), self.timeout_periods)
         if not (self.stale or self.outages):
             return None
-        return TimingModel.synthetic(steps, td, self.stale, self.outages, seed=STALE_SEED_BASE + i)
+        return TimingModel.synthetic(steps, td, self.stale, self.outages, seed=STALE_SEED_BASE + i,
+                                     timeout_periods=self.timeout_periods)
 
     def label(self) -> str:
         if self.ages is not None:

@@ -77,9 +77,12 @@ class TimingModel:
         object.__setattr__(self, "zero", z)
 
     @classmethod
-    def synthetic(cls, steps: int, td: float, stale: float = 0.0, outages=(), seed: int = 0) -> "TimingModel":
+    def synthetic(cls, steps: int, td: float, stale: float = 0.0, outages=(), seed: int = 0,
+                  timeout_periods: int | None = None) -> "TimingModel":
         """Random isolated misses with probability ``stale`` (``default_rng(seed)``),
-        then the ``outages`` on top."""
+        then the ``outages`` on top; with ``timeout_periods`` (the plant's
+        ``u_timeout_periods``) the safe input 0 is applied once a held u is that old,
+        as the realtime plant does."""
         if not 0.0 <= stale < 1.0:
             raise ValueError(f"--stale must be in [0, 1), got {stale}")
         miss = np.random.default_rng(seed).random(steps) < stale if stale > 0 else np.zeros(steps, bool)
@@ -89,7 +92,10 @@ class TimingModel:
             miss[k0:k0 + o.steps] = True
             if o.mode == "zero":
                 zero[k0:k0 + o.steps] = True
-        return cls(ages_from_misses(miss), zero)
+        ages = ages_from_misses(miss)
+        if timeout_periods is not None:
+            zero |= ages >= timeout_periods
+        return cls(ages, zero)
 
     @classmethod
     def recorded(cls, ages, timeout_periods: int) -> "TimingModel":
