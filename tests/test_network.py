@@ -78,7 +78,9 @@ def test_realtime_network_runs_with_fresh_inputs(tmp_path):
     assert out.code == 0, out.reason
     s = out.summary
     assert s["steps"] == 2000
-    assert s["fresh_pct"] >= 95.0, s
+    # fresh = the answer to this step's y arrived in time (age 0), a stricter measure than the
+    # old "some u arrived"; recording costs ~6 points of it here (see nnac bench realtime)
+    assert s["fresh_pct"] >= 80.0, s
     assert 1.9 <= s["period_median_ms"] <= 2.1, s
     data = read_bag(bag)
     assert data[T.Y].values.size == 2000 and verify_bag(bag).ok
