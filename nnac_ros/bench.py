@@ -44,6 +44,7 @@ def bench_realtime(runs: int, load: int = 0, scenario: str = "robust", duration:
 
     from .core import Scenario
     from .launch import EXIT_DIVERGED, Launcher
+    Scenario.load(scenario)     # a bad scenario fails before anything starts
     rows = []
     hogs = _busy_loops(load)
     try:

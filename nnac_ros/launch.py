@@ -451,6 +451,7 @@ def register(sub) -> None:
     p.add_argument("--priority", choices=PRIORITIES, default=None,
                    help="scheduling of the loop's nodes: nice = niceness -10 (needs root or CAP_SYS_NICE, else "
                         "normal), normal (default: nice in realtime, normal in lockstep)")
-    p.add_argument("--domain-id", type=int, default=None,
+    from .cliargs import domain_id
+    p.add_argument("--domain-id", type=domain_id, default=None,
                    help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a free one is picked)")
     p.set_defaults(func=launch_main)

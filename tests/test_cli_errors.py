@@ -145,6 +145,22 @@ CASES = [
     (["record", "{d}/newbag", "--scenario", "nope"], "nope"),
     (["record", "{d}/newbag", "--timing", "fast"], "--timing"),
     (["record"], "output"),
+    # nnac launch and nnac bench realtime: refused before any node (or busy loop) starts
+    (["launch", "--duration", "0"], "--duration"),
+    (["launch", "--duration", "nan"], "--duration"),
+    (["launch", "--scenario", "nope"], "nope"),
+    (["launch", "--set", "controller_node.gamma_w=-1"], "gamma_w"),
+    (["launch", "--priority", "rt"], "--priority"),
+    (["launch", "--only", "nosuch"], "nosuch"),
+    (["launch", "--bag", "{d}/full"], "full"),
+    (["launch", "--domain-id", "500"], "--domain-id"),
+    (["launch", "--mode", "fast"], "--mode"),
+    (["bench", "realtime", "--runs", "0"], "--runs"),
+    (["bench", "realtime", "--load", "-1"], "--load"),
+    (["bench", "realtime", "--duration", "0"], "--duration"),
+    (["bench", "realtime", "--scenario", "nope"], "nope"),
+    (["bench", "nosuch"], "nosuch"),
+    (["analyze", "{s}", "--replay", "--params", "{d}/bad.yaml"], "bad.yaml"),
 ]
 
 
