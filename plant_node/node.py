@@ -70,10 +70,9 @@ class PlantNode(NnacNode):
             self.pub_u_applied = self.float_publisher(T.PLANT_U_APPLIED)
             self.pub_u_age = self.float_publisher(T.PLANT_U_AGE)
             self.pub_timing = self.create_publisher(String, T.PLANT_TIMING, DATA_QOS)
-        self.sub_u = self.fast_subscription(Float64, T.U, self._on_u, DATA_QOS)
-        if not self.lockstep:
             self.pub_probe = self.float_publisher(T.PROBE)
             self.sub_ack = self.fast_subscription(Float64, T.PROBE_ACK, self._on_probe_ack, DATA_QOS)
+        self.sub_u = self.fast_subscription(Float64, T.U, self._on_u, DATA_QOS)
         self._probe = None      # the probe phase's state (see _probe_send)
         self.probe_report = ""
         self.ready = set()
