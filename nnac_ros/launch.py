@@ -64,6 +64,9 @@ class _SchedAttr(ctypes.Structure):
 
 
 _SYSCALLS = {"x86_64": (314, 315), "aarch64": (274, 275)}     # sched_setattr, sched_getattr
+# loaded once in the launcher: the children's pre-exec code (after fork, before exec, in a
+# process with threads) only calls into it and never runs the dynamic loader
+_LIBC = ctypes.CDLL(None, use_errno=True)
 
 
 def _sched_attr(pid: int = 0, nice: int | None = None, slice_ns: int | None = None) -> tuple[int, int] | None:
@@ -74,7 +77,7 @@ def _sched_attr(pid: int = 0, nice: int | None = None, slice_ns: int | None = No
     nr = _SYSCALLS.get(os.uname().machine)
     if nr is None:
         return None
-    libc = ctypes.CDLL(None, use_errno=True)
+    libc = _LIBC
     a = _SchedAttr()
     if nice is None:
         if libc.syscall(nr[1], pid, ctypes.byref(a), ctypes.sizeof(a), 0) != 0:
@@ -95,7 +98,7 @@ def _pre_exec(priority: str = "normal"):
     def pre():
         os.setpgrp()
         try:
-            ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+            _LIBC.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
         except OSError:
             pass
         if priority == "nice":
