@@ -3,7 +3,8 @@ and compare with the bag sample for sample, bit for bit.
 
 What each node received is in the bag:
 
-* the plant integrated ``/plant/u_applied`` (realtime; in lockstep it is ``/u``): from
+* the plant integrated ``/plant/u_applied`` (realtime; in lockstep it is ``/u``, so a
+  lockstep run whose plant replaced an invalid u by the safe 0 does not replay): from
   ``x(0)`` the replayed plant must emit the recorded ``/y`` and ``/plant/x*`` and report
   the recorded ``/plant/delta``;
 * the controller answered ``y_j`` with the reference sample ``r_j`` (it pairs the j-th
