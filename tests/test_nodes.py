@@ -113,8 +113,19 @@ def test_reference_node_alone(ros, run):
     time.sleep(0.3)
     for k in range(N):
         ns = k * 2_000_000
-        pub_c.publish(Clock(clock=Time(sec=ns // 10**9, nanosec=ns % 10**9)))
-        spin_until(lambda: all(len(v) >= min(N, k + 3) for v in got.values()))
+        clock = Clock(clock=Time(sec=ns // 10**9, nanosec=ns % 10**9))
+        pub_c.publish(clock)
+        sent = [time.monotonic()]
+
+        def answered(k=k, clock=clock, sent=sent):
+            # /clock has two readers in the node (rclpy's time source and the reference's own);
+            # a sample sent before the second one matched is lost: send it again (the
+            # reference publishes up to k + 2 on the clock of k, so a repeat is harmless)
+            if time.monotonic() - sent[0] > 0.2:
+                pub_c.publish(clock)
+                sent[0] = time.monotonic()
+            return all(len(v) >= min(N, k + 3) for v in got.values())
+        spin_until(answered)
     for i, t in enumerate(T.reference_topics(2)):
         np.testing.assert_array_equal(np.array(got[t][:N]), run.ref[:, i])
 
