@@ -105,12 +105,17 @@ def test_plant_node_alone(ros, run):
 def test_reference_node_alone(ros, run):
     node, start, spin_until = ros
     got = {t: [] for t in T.reference_topics(2)}
-    for t in got:
-        node.create_subscription(Float64, t, lambda m, t=t: got[t].append(m.data), DATA_QOS)
+    subs = [node.create_subscription(Float64, t, lambda m, t=t: got[t].append(m.data), DATA_QOS) for t in got]
     pub_c = node.create_publisher(Clock, T.CLOCK_TOPIC, DATA_QOS)
     start("reference_node", "-p", "use_sim_time:=true")
-    spin_until(lambda: node.count_publishers(T.YD) >= 1 and node.count_subscribers(T.CLOCK_TOPIC) >= 1)
-    time.sleep(0.3)
+    # matched, not merely discovered: every reference topic reaches this peer (a sample sent
+    # before its reader matched would be lost for good), and both /clock readers of the node
+    # (rclpy's time source and the reference's own) are matched to this publisher
+    # and the node itself says its outputs are matched (/nnac/ready, writer side)
+    ready = []
+    node.create_subscription(String, T.READY, lambda m: ready.append(m.data), READY_QOS)
+    spin_until(lambda: all(sub.get_publisher_count() >= 1 for sub in subs) and pub_c.get_subscription_count() >= 2
+               and "reference_node" in ready)
     for k in range(N):
         ns = k * 2_000_000
         clock = Clock(clock=Time(sec=ns // 10**9, nanosec=ns % 10**9))
