@@ -51,10 +51,10 @@ def test_taylor_split_of_lemma2():
     assert rem[0] / rem[1] > 3.5   # second order: halving eps divides by ~4
 
 
-def _ctrl(**kw):
+def _ctrl(fused=True, **kw):
     base = dict(Scenario.load("robust").params()["controller_node"])
     base.update(kw)
-    return RobustAdaptiveController(ControllerParams.from_dict(base))
+    return RobustAdaptiveController(ControllerParams.from_dict(base), fused=fused)
 
 
 def _learn(gamma_w, gamma_v, n=4000, seed=5):
@@ -74,8 +74,7 @@ def _learn(gamma_w, gamma_v, n=4000, seed=5):
 
     before = errs()
     for z in Z:
-        s, sigma, u_ad = mlp_forward(c.w, c.V, z)
-        c._adapt_step(z, s, sigma, 1.0, mlp_forward(w_star, V_star, z)[2] - u_ad, False)
+        c.adapt(z, mlp_forward(w_star, V_star, z)[2] - mlp_forward(c.w, c.V, z)[2])
     return before, errs()
 
 
@@ -114,10 +113,8 @@ def test_fast_path_equals_generic_path():
     """The fused order-1 T^-1 path is the same arithmetic as the general filter bank."""
     res = simulate(Scenario.load("robust"), duration=3.0)
     a = _ctrl()
-    b = _ctrl()
-    b._fast_t = False
-    b.X = np.zeros((1,) + b.theta.shape)
-    assert a._fast_t
+    b = _ctrl(fused=False)
+    assert a.fused and not b.fused
     for k in range(res.steps):
         ra = a.step(float(res.y[k]), tuple(map(float, res.ref[k])))
         rb = b.step(float(res.y[k]), tuple(map(float, res.ref[k])))
@@ -231,7 +228,7 @@ def test_controller_regressors_are_those_of_lemma2():
     z = np.concatenate([[1.0], rng.uniform(-1, 1, c.n_in - 1)])
     w0, V0 = c.w.copy(), c.V.copy()
     s, sigma, _ = mlp_forward(w0, V0, z)
-    c._adapt_step(z, s, sigma, 1.0, 0.0, True)
+    c.adapt(z, 0.0, frozen=True)
     psi, Psi = regressors(w0, z, s, sigma)
     np.testing.assert_allclose(c.R[0], psi, rtol=1e-14, atol=1e-15)
     np.testing.assert_allclose(c.R[1:], Psi, rtol=1e-14, atol=1e-15)

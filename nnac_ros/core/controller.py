@@ -163,11 +163,14 @@ class RobustAdaptiveController:
     returns a :class:`ControlOutput`.
     """
 
-    def __init__(self, params: ControllerParams):
+    def __init__(self, params: ControllerParams, fused: bool = True):
+        """``fused=False`` runs the general T^-1 filter bank even where the fused order-1
+        path applies (the same arithmetic: for checking one against the other)."""
         params.validate()
         if params.mode == "smc":
             raise ValueError("controller: mode 'smc' is the Levant controller; use make_controller()")
         p = self.p = params
+        self._allow_fused = bool(fused)
         self.r = p.relative_degree
         self.lti_l = DiscreteLTI.from_tf(p.nl_num, p.nl_den, p.td, name="N_L/D_L (13)")
         self.lti_ad = DiscreteLTI.from_tf(p.nad_num, p.nad_den, p.td, name="N_ad/D_ad (14)")
@@ -201,7 +204,7 @@ class RobustAdaptiveController:
         self.phi = float(p.phi0)
         self.zeta = [1.0] + [0.0] * (N - 1)
         T = self.lti_tinv
-        self._fast_t = T.order == 1 and T.D == 0.0 and T.B[0] != 0.0
+        self._fast_t = self._allow_fused and T.order == 1 and T.D == 0.0 and T.B[0] != 0.0
         if self._fast_t:
             # scaled state Xh = X / b_T: Xh_{k+1} = a Xh_k + R_k, (T^-1 R)_k = c_T b_T Xh_k
             self._M = np.array([[1.0, 0.0], [0.0, float(T.A[0, 0])]])
@@ -216,6 +219,20 @@ class RobustAdaptiveController:
         self._n_ua = n1 - r
         self._n_uad = n1 - r - 1
         self.last = ControlOutput(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, self._wn(), self._vn(), self.phi)
+
+    @property
+    def fused(self) -> bool:
+        """True when (44) and (47) run as the fused order-1 update (see :meth:`reset`)."""
+        return self._fast_t
+
+    def adapt(self, z, e_tilde: float, g: float = 1.0, frozen: bool = False) -> None:
+        """One adaptation step alone, at the network input ``z`` (zeta) with the error
+        ``e_tilde`` and robust gain ``g``: the regressors (35) of the current weights
+        (left in ``R``), the T^-1 bank (44) and the laws (47); ``frozen`` skips the weight
+        update as a saturated step does.  :meth:`step` runs the same update on its own zeta."""
+        z = np.asarray(z, dtype=float)
+        s = np.dot(z, self.V, out=self._s)
+        self._adapt_step(z, s, np.tanh(s, out=self._sig), g, e_tilde, frozen)
 
     def _derive(self) -> None:
         """Constants derived from the parameters (again after :meth:`retune`)."""
