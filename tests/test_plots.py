@@ -1,5 +1,7 @@
 """The single-run figures: every title fits in its figure with a default (long) bag name,
 and the terms a mode does not have are said to be unused instead of drawn as zeros."""
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -22,18 +24,22 @@ def run(request, tmp_path_factory):
 
 
 def _figures(monkeypatch):
+    """Every figure as it is saved (matplotlib's public Figure.savefig, spied on): its
+    texts beyond the figure's edge, its lines and its words."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
     seen = {}
-    finish = plots._finish
+    savefig = Figure.savefig
 
-    def spy(fig, axs, path):
-        out = finish(fig, axs, path)          # legends are made there; the figure is closed
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
+    def spy(fig, path, *args, **kwargs):
+        out = savefig(fig, path, *args, **kwargs)      # laid out, legends made: as in the file
         canvas = FigureCanvasAgg(fig)
         canvas.draw()
         r = canvas.get_renderer()
         fb = fig.bbox
+        axs = fig.axes
         texts = [ax.title for ax in axs] + [t for ax in axs for t in ax.texts]
-        seen[path.name] = {
+        seen[Path(path).name] = {
             "outside": [t.get_text() for t in texts if t.get_text() and not (
                 t.get_window_extent(r).x0 >= fb.x0 - 1 and t.get_window_extent(r).x1 <= fb.x1 + 1)],
             "lines": {ln.get_label(): np.asarray(ln.get_ydata(), float) for ax in axs for ln in ax.get_lines()},
@@ -41,7 +47,7 @@ def _figures(monkeypatch):
                                                                for t in ax.get_legend().get_texts()]),
         }
         return out
-    monkeypatch.setattr(plots, "_finish", spy)
+    monkeypatch.setattr(Figure, "savefig", spy)
     return seen
 
 
