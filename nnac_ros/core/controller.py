@@ -40,16 +40,15 @@ against a limit the plant never sees.  Invalid input (non-finite or beyond
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 from typing import NamedTuple
 
 import numpy as np
 
 from .lti import DiscreteLTI, ScalarFilter
 from .nn import initial_weights, nn_input_size
-
-MODES = ("linear", "adaptive", "robust", "smc")
-ROBUST_FNS = ("sgn", "sat", "tanh", "frac")
+from .params import CONTROLLER_LAW
+from .paramspec import SchemaFields
 
 
 class ControlOutput(NamedTuple):
@@ -72,56 +71,69 @@ class ControlOutput(NamedTuple):
 DIAG_FIELDS = ControlOutput._fields[1:9]
 
 
+_d = CONTROLLER_LAW.default
+
+
 @dataclass(frozen=True)
-class ControllerParams:
-    """Design of the controller; defaults are the paper's Section 5 values."""
+class ControllerParams(SchemaFields):
+    """Design of the controller: the fields of :data:`~nnac_ros.core.params.CONTROLLER_LAW`,
+    whose defaults (the paper's Section 5 values), types, ranges and read-only flags are
+    stated there once.  Where they enter the law (module docstring):
 
-    mode: str = "robust"
-    td: float = 0.002
-    c: float = 2.0
-    relative_degree: int = 2
-    nl_num: tuple = (18.0, 16.0, 12.0)
-    nl_den: tuple = (1.0, 7.0, 0.0)
-    nad_num: tuple = (50.0, 300.0, 300.0)
-    nad_den: tuple = (1.0, 30.0, 200.0)
-    t_num: tuple = (0.5, 1.0)
-    hidden: int = 20
-    n1: int = 4
-    gamma_w: float = 0.9
-    gamma_v: float = 0.9
-    gamma_phi: float = 0.1
-    robust_fn: str = "tanh"
-    robust_form: str = "bounded"
-    zeta_max: float = 5.0
-    epsilon: float = 0.9
-    delta: float = 0.5
-    weight_scale: float = 0.1
-    seed: int = 0
-    phi0: float = 0.0
-    smc_alpha: float = 1.0
-    smc_l: float = 40.0
-    smc_derivative: str = "z1"
-    u_min: float = -100.0
-    u_max: float = 100.0
-    input_bound: float = 1.0e6
+    * ``td`` the sample time Td of the Euler steps of (47); ``c`` the model
+      ``b_hat(y, u) = c u`` inverted in (7); ``relative_degree`` r.
+    * ``nl_num``, ``nl_den``: N_L/D_L of (13); ``nad_num``, ``nad_den``: N_ad/D_ad of (14);
+      ``t_num``: T(s) of (20)-(22), whose inverse filters the regressors (44).
+    * ``hidden``: the m tanh neurons of Lemma 1; ``n1``: the delay lines of (26).
+    * ``gamma_w``, ``gamma_v``, ``gamma_phi``: the learning rates of (47);
+      ``weight_scale``, ``seed``, ``phi0``: their initial values (the paper leaves them open).
+    * ``robust_fn``, ``epsilon``, ``delta``: sgn of (39) or its approximations (56),
+      Remark 2; ``robust_form``, ``zeta_max``: the gain g of Lemma 3 (:func:`robust_gain`).
+    * ``smc_alpha``, ``smc_l``, ``smc_derivative``: Levant's controller (Section 5).
+    * ``u_min``, ``u_max``, ``input_bound``: actuator limits and the input guard.
 
-    def validate(self) -> None:
-        """Check every field against the controller node's parameter schema
-        (:mod:`nnac_ros.core.params`), and the cross-field conditions."""
-        from .params import validate_node_params
-        d = {f.name: getattr(self, f.name) for f in fields(self)}
-        validate_node_params("controller_node", d)
+    An instance is valid by construction (checked once, when it is made; values coerced
+    to the schema's types), and frozen: :meth:`retuned` gives a changed copy.
+    """
 
-    @classmethod
-    def from_dict(cls, d: dict) -> "ControllerParams":
-        names = {f.name for f in fields(cls)}
-        kw = {}
-        for k, v in d.items():
-            if k in names:
-                kw[k] = tuple(float(x) for x in v) if isinstance(v, (list, tuple)) else v
-        p = cls(**kw)
-        p.validate()
-        return p
+    SCHEMA = CONTROLLER_LAW
+
+    mode: str = _d("mode")
+    td: float = _d("td")
+    c: float = _d("c")
+    relative_degree: int = _d("relative_degree")
+    nl_num: tuple = _d("nl_num")
+    nl_den: tuple = _d("nl_den")
+    nad_num: tuple = _d("nad_num")
+    nad_den: tuple = _d("nad_den")
+    t_num: tuple = _d("t_num")
+    hidden: int = _d("hidden")
+    n1: int = _d("n1")
+    gamma_w: float = _d("gamma_w")
+    gamma_v: float = _d("gamma_v")
+    gamma_phi: float = _d("gamma_phi")
+    robust_fn: str = _d("robust_fn")
+    robust_form: str = _d("robust_form")
+    zeta_max: float = _d("zeta_max")
+    epsilon: float = _d("epsilon")
+    delta: float = _d("delta")
+    weight_scale: float = _d("weight_scale")
+    seed: int = _d("seed")
+    phi0: float = _d("phi0")
+    smc_alpha: float = _d("smc_alpha")
+    smc_l: float = _d("smc_l")
+    smc_derivative: str = _d("smc_derivative")
+    u_min: float = _d("u_min")
+    u_max: float = _d("u_max")
+    input_bound: float = _d("input_bound")
+
+    def retuned(self, **changes) -> "ControllerParams":
+        """A copy with ``changes``; the structural (read-only) parameters of the schema
+        are refused: they need a new controller."""
+        fixed = sorted(CONTROLLER_LAW.read_only & set(changes))
+        if fixed:
+            raise ValueError(f"controller: {', '.join(fixed)} cannot change at run time")
+        return replace(self, **changes)
 
 
 def robust_gain(w_norm: float, v_norm: float, zeta_norm: float, phi: float, zeta_max: float) -> float:
@@ -166,7 +178,6 @@ class RobustAdaptiveController:
     def __init__(self, params: ControllerParams, fused: bool = True):
         """``fused=False`` runs the general T^-1 filter bank even where the fused order-1
         path applies (the same arithmetic: for checking one against the other)."""
-        params.validate()
         if params.mode == "smc":
             raise ValueError("controller: mode 'smc' is the Levant controller; use make_controller()")
         p = self.p = params
@@ -246,14 +257,9 @@ class RobustAdaptiveController:
 
     def retune(self, **changes) -> None:
         """Change tunable parameters at run time (learning rates, robust term, limits);
-        structural ones (filters, network size, mode) need a new controller."""
-        structural = {"mode", "td", "c", "relative_degree", "nl_num", "nl_den", "nad_num", "nad_den", "t_num",
-                      "hidden", "n1", "weight_scale", "seed", "phi0"} & set(changes)
-        if structural:
-            raise ValueError(f"controller: {', '.join(sorted(structural))} cannot change at run time")
-        newp = replace(self.p, **changes)
-        newp.validate()
-        self.p = newp
+        the structural ones (read-only in the schema: filters, network size, mode) need
+        a new controller (:meth:`ControllerParams.retuned`)."""
+        self.p = self.p.retuned(**changes)
         self._derive()
 
     @staticmethod
@@ -412,7 +418,6 @@ class LevantController:
     """
 
     def __init__(self, params: ControllerParams):
-        params.validate()
         if params.relative_degree != 2:
             raise ValueError("controller: mode 'smc' (Levant's 2-sliding-mode law) needs relative_degree = 2, "
                              f"got {params.relative_degree}")
@@ -430,10 +435,9 @@ class LevantController:
     _inputs_valid = RobustAdaptiveController._inputs_valid
 
     def retune(self, **changes) -> None:
-        """Change smc_alpha, smc_l, smc_derivative, limits at run time."""
-        newp = replace(self.p, **changes)
-        newp.validate()
-        self.p = newp
+        """Change smc_alpha, smc_l, smc_derivative, limits at run time (the structural
+        parameters are refused as in :meth:`ControllerParams.retuned`)."""
+        self.p = self.p.retuned(**changes)
 
     @property
     def r(self) -> int:
@@ -470,5 +474,4 @@ class LevantController:
 
 def make_controller(params: ControllerParams):
     """The controller of ``params.mode``."""
-    params.validate()
     return LevantController(params) if params.mode == "smc" else RobustAdaptiveController(params)

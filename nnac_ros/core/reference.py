@@ -16,43 +16,31 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal as sps
 
-SIGNALS = ("step", "sine", "square")
+from .params import REFERENCE_SIGNAL
+from .paramspec import SchemaFields
+
+
+_d = REFERENCE_SIGNAL.default
 
 
 @dataclass(frozen=True)
-class ReferenceParams:
-    signal: str = "step"
-    amplitude: float = 1.0
-    start_time: float = 0.0
-    frequency: float = 0.1          # sine / square [Hz]
-    offset: float = 0.0
-    filter_num: tuple = (2.0,)
-    filter_den: tuple = (1.0, 1.6, 2.0)
-    relative_degree: int = 2
-    td: float = 0.002
+class ReferenceParams(SchemaFields):
+    """The reference generator: the fields of :data:`~nnac_ros.core.params.REFERENCE_SIGNAL`,
+    whose defaults (Section 5: a unit step at t = 0 through ``2/(s^2 + 1.6 s + 2)``),
+    types, ranges and conditions (an all-pole, Hurwitz pre-filter of order >= r) are
+    stated there once.  Valid by construction, frozen."""
 
-    def validate(self) -> None:
-        if self.signal not in SIGNALS:
-            raise ValueError(f"reference: signal must be one of {SIGNALS}, got {self.signal!r}")
-        for name in ("amplitude", "start_time", "frequency", "offset", "td"):
-            v = getattr(self, name)
-            if not math.isfinite(v):
-                raise ValueError(f"reference: {name} must be finite, got {v!r}")
-        if self.td <= 0:
-            raise ValueError(f"reference: td must be > 0, got {self.td}")
-        if self.signal != "step" and self.frequency <= 0:
-            raise ValueError(f"reference: frequency must be > 0 Hz for {self.signal}, got {self.frequency}")
-        if len(self.filter_num) != 1:
-            raise ValueError("reference: filter_num must be a constant gain [b0] (an all-pole pre-filter), "
-                             f"got {list(self.filter_num)}")
-        n = len(self.filter_den) - 1
-        if n < self.relative_degree:
-            raise ValueError(f"reference: filter_den {list(self.filter_den)} has order {n}; allowed: order >= the "
-                             f"relative degree ({self.relative_degree}), to give yd^(r) from its state")
-        if self.filter_den[0] == 0:
-            raise ValueError("reference: filter_den must have a nonzero leading coefficient")
-        if not np.all(np.real(np.roots(self.filter_den)) < 0):
-            raise ValueError(f"reference: pre-filter denominator {list(self.filter_den)} is not Hurwitz")
+    SCHEMA = REFERENCE_SIGNAL
+
+    signal: str = _d("signal")
+    amplitude: float = _d("amplitude")
+    start_time: float = _d("start_time")
+    frequency: float = _d("frequency")          # sine / square [Hz]
+    offset: float = _d("offset")
+    filter_num: tuple = _d("filter_num")
+    filter_den: tuple = _d("filter_den")
+    relative_degree: int = _d("relative_degree")
+    td: float = _d("td")
 
 
 class Reference:
@@ -60,7 +48,6 @@ class Reference:
     :meth:`step` advances to k+1."""
 
     def __init__(self, params: ReferenceParams):
-        params.validate()
         self.p = params
         den = np.asarray(params.filter_den, float)
         b0 = params.filter_num[0] / den[0]

@@ -5,13 +5,13 @@ two can never disagree.  Parameters under ``/**`` apply to every node.
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
 import yaml
 
-from .params import NODE_SPECS, validate_node_params
+from .params import NODE_SCHEMAS, NODE_SPECS, validate_node_params
 
 NODES = ("plant_node", "reference_node", "controller_node")
 WILDCARD = "/**"
@@ -49,7 +49,8 @@ class Scenario:
 
     name: str
     path: Path | None
-    raw: dict                      # the YAML document as read (after overrides)
+    raw: dict                      # the YAML document as read (after overrides); change it with set()
+    _checked: tuple | None = field(default=None, init=False, repr=False, compare=False)   # (raw, params())
 
     @classmethod
     def load(cls, name_or_path: str, overrides=()) -> "Scenario":
@@ -87,14 +88,18 @@ class Scenario:
             raise ValueError(f"scenario {self.name}: unknown parameter(s) {', '.join(unknown)} under {WILDCARD} "
                              f"(a parameter of no node); known: {', '.join(sorted(set().union(*NODE_SPECS.values())))}")
         shared = {k: v for k, v in wild.items() if k in NODE_SPECS[node]}
-        return check_polynomials(node, validate_node_params(node, {**shared, **self._section(node)}))
+        return validate_node_params(node, {**shared, **self._section(node)})
 
     def params(self) -> dict[str, dict]:
-        for key in self.raw:
-            if key != WILDCARD and key not in NODES and key != "recorder_node":
-                raise ValueError(f"scenario {self.name}: unknown section {key!r}; allowed: {WILDCARD}, "
-                                 f"{', '.join(NODES)}")
-        return {n: self.node_params(n) for n in NODES}
+        """The validated parameters of every node (checked once per content of ``raw``:
+        :meth:`load` checks them, later calls reuse that)."""
+        if self._checked is None or self._checked[0] is not self.raw:
+            for key in self.raw:
+                if key != WILDCARD and key not in NODES and key != "recorder_node":
+                    raise ValueError(f"scenario {self.name}: unknown section {key!r}; allowed: {WILDCARD}, "
+                                     f"{', '.join(NODES)}")
+            self._checked = (self.raw, {n: self.node_params(n) for n in NODES})
+        return {n: dict(p) for n, p in self._checked[1].items()}
 
     def set(self, assignment: str) -> None:
         """Apply ``node.param=value`` (``value`` parsed as YAML); ``node`` may be
@@ -140,19 +145,18 @@ class Scenario:
         return path
 
 
-#: Transfer-function parameters: coefficient lists, highest power first, not all zero.
-POLYNOMIALS = {"controller_node": ("nl_num", "nl_den", "nad_num", "nad_den", "t_num"),
-               "reference_node": ("filter_num", "filter_den")}
+#: Transfer-function parameters (``polynomial`` in the schema): coefficient lists, highest
+#: power first, not all zero.
+POLYNOMIALS = {node: tuple(n for n, spec in sch.specs.items() if spec.polynomial)
+               for node, sch in NODE_SCHEMAS.items() if any(spec.polynomial for spec in sch.specs.values())}
 
 
 def check_polynomials(node: str, values: dict) -> dict:
-    """A polynomial parameter that is empty or all zeros names itself here, instead of
-    failing later inside the filter it would define."""
+    """A polynomial parameter that is empty or all zeros names itself (the schema checks
+    it with the rest: :func:`~nnac_ros.core.params.validate_node_params`)."""
     for name in POLYNOMIALS.get(node, ()):
-        v = values.get(name)
-        if v is not None and not any(float(c) != 0.0 for c in v):
-            raise ValueError(f"{node}: parameter '{name}' = {list(v)!r} is invalid (no nonzero coefficient); "
-                             f"allowed: polynomial coefficients, highest power first, not all zero")
+        if values.get(name) is not None:
+            NODE_SPECS[node][name].check(values[name], node)
     return values
 
 

@@ -1,6 +1,7 @@
-"""Declare a node's parameters from the core's schema (:mod:`nnac_ros.core.params`),
-each with a descriptor (type, range, description, read-only), validate the values the
-node starts with, and reject invalid values set at run time with a reason."""
+"""Declare a node's parameters from the schema (:mod:`nnac_ros.core.params`), each with
+a descriptor (type, range, description, read-only), validate the values the node starts
+with, and reject invalid values set at run time with a reason: the same checks as the
+offline simulator's, by the same code (:meth:`~nnac_ros.core.paramspec.Schema.validate`)."""
 from __future__ import annotations
 
 import math
@@ -9,7 +10,8 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
     SetParametersResult
 from rclpy.parameter import Parameter
 
-from ..core.params import NODE_SPECS, ParamSpec
+from ..core.params import NODE_SCHEMAS, NODE_SPECS
+from ..core.paramspec import ParamSpec
 
 _TYPES = {
     "bool": (ParameterType.PARAMETER_BOOL, Parameter.Type.BOOL),
@@ -145,35 +147,29 @@ def declare_all(node, node_name: str) -> dict:
                                  f"{spec.kind} {spec.allowed()} ({type(exc).__name__}: {exc})") from None
         v = p.value
         values[name] = list(v) if spec.kind.endswith("_array") else v
-    from ..core.params import validate_node_params
-    from ..core.scenario import check_polynomials
     try:
-        return check_polynomials(node_name, validate_node_params(node_name, values))
+        return NODE_SCHEMAS[node_name].validate(values)
     except ValueError as exc:
         raise ParameterError(str(exc)) from None
 
 
 def install_runtime_validation(node, node_name: str, apply) -> None:
-    """Reject invalid run-time ``set_parameters`` with a reason; on success call
-    ``apply(changes: dict)`` (which may itself raise ValueError to reject)."""
-    specs = NODE_SPECS[node_name]
+    """Reject invalid run-time ``set_parameters`` with a reason: the node's values with
+    the changes must pass the schema (ranges and the conditions between parameters, as
+    at start-up); on success call ``apply(changes: dict)`` (which may itself raise
+    ValueError to reject).  Read-only parameters are refused by rclpy (descriptor)."""
+    schema = NODE_SCHEMAS[node_name]
 
     def on_set(params):
-        changes = {}
-        for p in params:
-            spec = specs.get(p.name)
-            if spec is None:
-                continue
-            try:
-                v = p.value
-                changes[p.name] = spec.check(list(v) if spec.kind.endswith("_array") else v, node_name)
-            except ValueError as exc:
-                return SetParametersResult(successful=False, reason=str(exc))
-        if changes:
-            try:
-                apply(changes)
-            except ValueError as exc:
-                return SetParametersResult(successful=False, reason=str(exc))
+        given = {p.name: (list(p.value) if schema[p.name].kind.endswith("_array") else p.value)
+                 for p in params if p.name in schema}
+        if not given:
+            return SetParametersResult(successful=True)
+        try:
+            checked = schema.validate({**getattr(node, "params", {}), **given}, partial=True)
+            apply({k: checked[k] for k in given})
+        except ValueError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
 
     node.add_on_set_parameters_callback(on_set)
