@@ -29,8 +29,6 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -40,7 +38,7 @@ from . import topics as T
 from .bag import BagError, read_bag, resolve_bag
 from .core.metrics import compute_metrics
 
-__all__ = ["Run", "load_run", "analyze", "run_metrics", "bench_analyze", "COUNTERS"]
+__all__ = ["Run", "load_run", "analyze", "run_metrics", "COUNTERS"]
 
 #: Counter topics (not per step): metric key -> topic; the last value is reported.
 COUNTERS = {"n_saturated": T.CONTROLLER_SATURATED, "invalid_inputs": T.CONTROLLER_INVALID,
@@ -336,43 +334,3 @@ def analyze(bag: str | os.PathLike) -> dict:
     key (``n_saturated`` comes from the ``/controller/saturated`` counter when present).
     """
     return run_metrics(load_run(bag))
-
-
-def bench_analyze(duration: float = 20.0, repeats: int = 3) -> dict:
-    """Time :func:`analyze` (no plots) on a robust simulator bag with every topic.
-
-    Parameters
-    ----------
-    duration : float
-        Simulated run length [s] (default 20 s: 10 000 steps, 17 topics).
-    repeats : int
-        Timed analyses; the best is reported.
-
-    Returns
-    -------
-    dict
-        ``steps``, ``messages``, ``bag_bytes``, ``analyze_s`` (best), ``load_run_s``
-        (best alignment alone), ``metrics_s`` (``analyze_s - load_run_s``),
-        ``msgs_per_s``, ``target_s`` (1.0) and ``ok`` (``analyze_s <= target_s``).
-    """
-    from .bag import bag_info, write_sim_bag
-    from .core import Scenario, simulate
-
-    res = simulate(Scenario.load("robust"), duration=duration)
-    with tempfile.TemporaryDirectory(prefix="nnac_bench_analyze_") as tmp:
-        path = write_sim_bag(Path(tmp) / "robust", res)
-        info = bag_info(path)
-        size = sum(f.stat().st_size for f in path.iterdir())
-        best_a = best_l = float("inf")
-        for _ in range(max(1, repeats)):
-            t0 = time.perf_counter()
-            m = analyze(path)
-            best_a = min(best_a, time.perf_counter() - t0)
-            t0 = time.perf_counter()
-            load_run(path)
-            best_l = min(best_l, time.perf_counter() - t0)
-    if m["iae"] != res.metrics["iae"]:
-        raise RuntimeError("bench_analyze: analyze disagrees with the simulator")
-    return {"steps": res.steps, "messages": info.message_count, "bag_bytes": size,
-            "analyze_s": best_a, "load_run_s": best_l, "metrics_s": max(0.0, best_a - best_l),
-            "msgs_per_s": info.message_count / best_a, "target_s": 1.0, "ok": best_a <= 1.0}

@@ -5,9 +5,10 @@ every plant coefficient scaled by an independent factor drawn uniformly from
 ``[1 - P, 1 + P]`` (``numpy.random.default_rng(10_000 + i)``).  With a timing model the
 plant applies u as a realtime network would: ``--stale P`` (each step's fresh u missed
 with probability P, ``default_rng(20_000 + i)``), ``--outage T:N:hold|zero``
-(repeatable) or ``--timing-from BAG`` (the age pattern ``/plant/u_age`` of a realtime
-bag, the same for every run).  Runs go to a process pool (:mod:`nnac_ros.studies`),
-seeded per run, so results do not depend on ``--jobs``.  Reported: the success rate
+(repeatable) or ``--timing-from BAG`` (the age pattern, ``u_age`` of ``/plant/record``, of a realtime
+bag, the same for every run).  Runs go to a local process pool, or with
+``--scheduler tcp://HOST:PORT`` to an existing Dask cluster (:mod:`nnac_ros.studies`),
+seeded per run, so results do not depend on the engine or on ``--jobs``.  Reported: the success rate
 (no divergence), and the distributions of RMS(e) over the last 5 s and of TV(u).
 """
 from __future__ import annotations
@@ -17,22 +18,25 @@ import json
 import numpy as np
 
 from .core import Scenario
-from .studies import (Run, TimingSpec, check_perturb, check_seeds, perturbation_overrides, progress_printer,
-                      run_many, run_one, summarize, synthetic_timing, timing_from_bag)
+from .studies import (Run, TimingSpec, check_perturb, check_scheduler, check_seeds, perturbation_overrides,
+                      progress_printer, run_many, run_one, scenario_ref, summarize, synthetic_timing, timing_from_bag)
 
 __all__ = ["montecarlo", "format_summary", "plot_summary", "run_one", "perturbation_overrides"]
 
 
 def montecarlo(scenario: str, seeds: int, perturb: float = 0.0, jobs: int | None = None,
                overrides=(), duration: float | None = None, progress=None,
-               timing: TimingSpec | None = None) -> dict:
-    """Run the Monte Carlo study; returns the summary and the per-run rows."""
+               timing: TimingSpec | None = None, scheduler: str | None = None) -> dict:
+    """Run the Monte Carlo study; returns the summary and the per-run rows.
+
+    ``scheduler`` (``tcp://HOST:PORT``): run on that Dask cluster instead of a local pool
+    of ``jobs`` processes; the rows are the same either way."""
     check_seeds(seeds)
     check_perturb(perturb)
     timing = timing or TimingSpec()
     sc = Scenario.load(scenario, list(overrides))
-    runs = [Run(str(sc.path), tuple(overrides), i, perturb, duration, timing) for i in range(seeds)]
-    rows = run_many(runs, jobs, progress)
+    runs = [Run(scenario_ref(sc), tuple(overrides), i, perturb, duration, timing) for i in range(seeds)]
+    rows = run_many(runs, jobs, progress, scheduler)
     s = summarize(rows)
     return {"scenario": sc.name, "seeds": seeds, "perturb": perturb, "duration": duration,
             "timing": timing.label(), "timing_model": timing.to_dict(), "success_rate": s["success_rate"],
@@ -87,8 +91,9 @@ def cmd_montecarlo(args) -> int:
     check_seeds(args.seeds)
     check_perturb(args.perturb)
     timing = timing_from_args(args)
-    s = montecarlo(args.scenario, args.seeds, args.perturb, args.jobs, args.overrides, args.duration,
-                   progress_printer(), timing)
+    with progress_printer(f"montecarlo {args.scenario}") as bar:
+        s = montecarlo(args.scenario, args.seeds, args.perturb, args.jobs, args.overrides, args.duration,
+                       bar, timing, args.scheduler)
     if args.plot:
         plot_summary([s], args.plot)
     if args.json:
@@ -105,7 +110,21 @@ def add_timing_args(p) -> None:
                    help="timing: from t = T [s], N steps without a fresh u, holding the last u or applying 0 "
                         "(repeatable)")
     p.add_argument("--timing-from", dest="timing_from", default=None, metavar="BAG",
-                   help="timing: the age pattern (/plant/u_age) of a realtime bag, with its u_timeout_periods")
+                   help="timing: the age pattern (u_age of /plant/record) of a realtime bag, with its u_timeout_periods")
+
+
+def _scheduler_type(s):
+    import argparse
+    try:
+        return check_scheduler(s)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc).replace("--scheduler ", "", 1)) from None
+
+
+def add_scheduler_arg(p) -> None:
+    p.add_argument("--scheduler", type=_scheduler_type, default=None, metavar="tcp://HOST:PORT",
+                   help="run on this existing Dask cluster instead of local processes (needs the [cluster] "
+                        "extra; results are the same)")
 
 
 def register(sub) -> None:
@@ -116,6 +135,7 @@ def register(sub) -> None:
     p.add_argument("--perturb", type=float, default=0.0, help="scale each plant coefficient by U[1-P, 1+P]")
     add_timing_args(p)
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
+    add_scheduler_arg(p)
     p.add_argument("--duration", type=float, default=None)
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="NODE.PARAM=VALUE")
     p.add_argument("--plot", default=None, metavar="PNG")

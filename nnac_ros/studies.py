@@ -13,15 +13,19 @@ whatever the number of worker processes:
 * synthetic timing (``stale`` P): ``numpy.random.default_rng(20_000 + i)``
   (see :meth:`nnac_ros.core.timing.TimingModel.synthetic`).
 
-:func:`run_many` runs the list in a process pool (in-process for ``jobs = 1``) and
-returns one row per run, in the order of the list.
+:func:`run_many` runs the list in a local process pool (in-process for ``jobs = 1``)
+or, with ``scheduler="tcp://HOST:PORT"``, as tasks of an existing Dask cluster (the
+``[cluster]`` extra), and returns one row per run, in the order of the list: the same
+rows, bit for bit, whatever the engine and the number of workers.
 """
 from __future__ import annotations
 
 import math
 import os
+import re
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -55,6 +59,22 @@ def check_stale(stale) -> float:
     if not (isinstance(stale, (int, float)) and math.isfinite(stale) and 0.0 <= stale < 1.0):
         raise ValueError(f"--stale must be in [0, 1), got {stale}")
     return float(stale)
+
+
+_SCHEDULER_RE = re.compile(r"^tcp://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9]([A-Za-z0-9.-]*[A-Za-z0-9])?):([0-9]{1,5})$")
+#: How long a study waits for the Dask scheduler to answer [s].
+CONNECT_TIMEOUT_S = 10.0
+CLUSTER_HINT = "pip install 'nnac-ros[cluster]'"
+
+
+def check_scheduler(address) -> str:
+    """``tcp://HOST:PORT`` (HOST a name, an IPv4 address or ``[IPv6]``, PORT 1-65535):
+    the address of a Dask scheduler."""
+    m = _SCHEDULER_RE.match(str(address)) if isinstance(address, str) else None
+    if m is None or not 1 <= int(m.group(3)) <= 65535:
+        raise ValueError(f"--scheduler {address!r}: expected the address of a Dask scheduler as tcp://HOST:PORT, "
+                         "e.g. tcp://127.0.0.1:8786")
+    return address
 
 
 AMPLITUDE_RANGE = (-1e6, 1e6)        # reference_node.amplitude
@@ -222,6 +242,17 @@ def perturbation_overrides(scenario: Scenario, i: int, perturb: float) -> list[s
     return ov
 
 
+def scenario_ref(sc: Scenario) -> str:
+    """How a run names its scenario: a packaged one by name (each worker of a cluster
+    resolves it in its own install), any other by its absolute path (which the workers
+    must be able to read)."""
+    from .core.scenario import scenario_dir
+    path = Path(sc.path).resolve()
+    if path.parent == Path(scenario_dir()).resolve() and path.suffix == ".yaml":
+        return path.stem
+    return str(path)
+
+
 def run_scenario(run: Run) -> Scenario:
     """The scenario of ``run``, every override applied."""
     base = Scenario.load(run.scenario, list(run.overrides))
@@ -247,9 +278,15 @@ def run_one(run: Run) -> dict:
     return row
 
 
-def run_many(runs: list[Run], jobs: int | None = None, progress=None) -> list[dict]:
-    """Every run, in a pool of ``jobs`` processes (default: all cores; 1 = in this
-    process); rows in the order of ``runs``."""
+def run_many(runs: list[Run], jobs: int | None = None, progress=None, scheduler: str | None = None) -> list[dict]:
+    """Every run; rows in the order of ``runs``.
+
+    Without ``scheduler``: a local pool of ``jobs`` processes (default: all cores;
+    1 = in this process).  With ``scheduler`` (``tcp://HOST:PORT``): one task per run on
+    that Dask cluster (``jobs`` is then ignored: the cluster's workers decide).
+    ``progress(done, total)`` is called as runs finish."""
+    if scheduler is not None:
+        return _run_on_cluster(runs, check_scheduler(scheduler), progress)
     jobs = jobs or os.cpu_count() or 1
     if jobs < 1:
         raise ValueError(f"--jobs must be >= 1, got {jobs}")
@@ -270,6 +307,49 @@ def run_many(runs: list[Run], jobs: int | None = None, progress=None) -> list[di
     return rows
 
 
+def connect(scheduler: str, timeout: float | None = None):
+    """A ``distributed.Client`` of the scheduler at ``scheduler``; ``ValueError`` (one
+    line: the CLI exits 2) when ``distributed`` is missing or nothing answers."""
+    check_scheduler(scheduler)
+    try:
+        from distributed import Client
+    except ImportError:
+        raise ValueError(f"--scheduler needs Dask's distributed package: {CLUSTER_HINT}") from None
+    timeout = CONNECT_TIMEOUT_S if timeout is None else timeout
+    try:
+        return Client(scheduler, timeout=timeout, set_as_default=False)
+    except (OSError, TimeoutError) as exc:
+        why = " ".join(str(exc).split()) or type(exc).__name__
+        raise ValueError(f"--scheduler {scheduler}: no Dask scheduler answered within {timeout:g} s ({why})") from None
+
+
+def _run_on_cluster(runs: list[Run], scheduler: str, progress=None) -> list[dict]:
+    """One Dask task per run (``pure=False``: every run is computed, none deduplicated).
+    Each run carries its own seeds (its index), so where it runs does not matter."""
+    from distributed import as_completed as dask_completed
+    n = len(runs)
+    rows: list = [None] * n
+    client = connect(scheduler)
+    try:
+        futs = client.map(run_one, runs, pure=False)
+        index = {f.key: k for k, f in enumerate(futs)}
+        for done, f in enumerate(dask_completed(futs, loop=client.loop), 1):
+            rows[index[f.key]] = f.result()
+            if progress:
+                progress(done, n)
+            f.release()
+    finally:
+        client.close()
+    return rows
+
+
+def same_rows(a: list[dict], b: list[dict]) -> bool:
+    """True when two studies' rows are equal bit for bit (every float by its exact
+    ``repr``, NaN equal to NaN)."""
+    import json
+    return json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
+
+
 def dist(values) -> dict:
     v = np.asarray([x for x in values if x is not None and math.isfinite(x)], float)
     if v.size == 0:
@@ -288,9 +368,7 @@ def summarize(rows: list[dict]) -> dict:
 
 
 def progress_printer(label: str = "runs"):
-    import sys
-
-    def progress(n, total):
-        if n == total or n % max(1, total // 20) == 0:
-            print(f"  {n}/{total} {label}", file=sys.stderr, flush=True)
-    return progress
+    """A :class:`nnac_ros.progress.Progress` for a study (a bar on a terminal, a few
+    lines otherwise)."""
+    from .progress import Progress
+    return Progress(label, unit="run")

@@ -6,7 +6,8 @@ command step before the pre-filter) and each run i = 0 .. N-1 (weight seed i, pl
 perturbation and timing seeded by i as in ``nnac montecarlo``), one offline closed
 loop; reported per amplitude: the success rate (no divergence), the median RMS(e)
 over the last 5 s and the median TV(u) over the runs that did not diverge.  Runs go
-through the same runner as the Monte Carlo study (:mod:`nnac_ros.studies`).
+through the same runner as the Monte Carlo study (:mod:`nnac_ros.studies`): local
+processes, or an existing Dask cluster with ``--scheduler tcp://HOST:PORT``.
 """
 from __future__ import annotations
 
@@ -15,14 +16,14 @@ import sys
 
 from .core import Scenario
 from .studies import (Run, TimingSpec, check_perturb, check_seeds, parse_amplitudes, progress_printer, run_many,
-                      summarize)
+                      scenario_ref, summarize)
 
 
 def sweep(scenario: str, amplitudes, seeds: int = 10, perturb: float = 0.0, jobs: int | None = None,
           overrides=(), duration: float | None = None, progress=None, timing: TimingSpec | None = None,
-          label: str | None = None) -> dict:
+          label: str | None = None, scheduler: str | None = None) -> dict:
     """Success rate and medians per amplitude; ``amplitudes`` a list of numbers or a
-    comma-separated string."""
+    comma-separated string; ``scheduler`` (``tcp://HOST:PORT``): on that Dask cluster."""
     amps = parse_amplitudes(amplitudes) if isinstance(amplitudes, str) else [float(a) for a in amplitudes]
     if not amps:
         raise ValueError("--amplitudes: expected at least one amplitude")
@@ -30,10 +31,10 @@ def sweep(scenario: str, amplitudes, seeds: int = 10, perturb: float = 0.0, jobs
     check_perturb(perturb)
     timing = timing or TimingSpec()
     sc = Scenario.load(scenario, list(overrides))
-    runs = [Run(str(sc.path), tuple(overrides) + (f"reference_node.amplitude={a!r}",), i, perturb, duration,
+    runs = [Run(scenario_ref(sc), tuple(overrides) + (f"reference_node.amplitude={a!r}",), i, perturb, duration,
                 timing, tag=k)
             for k, a in enumerate(amps) for i in range(seeds)]
-    rows = run_many(runs, jobs, progress)
+    rows = run_many(runs, jobs, progress, scheduler)
     out = []
     for k, a in enumerate(amps):
         rs = [r for r in rows if r["tag"] == k]
@@ -100,8 +101,9 @@ def cmd_sweep(args) -> int:
     check_seeds(args.seeds)
     check_perturb(args.perturb)
     timing = timing_from_args(args)
-    s = sweep(args.scenario, amps, args.seeds, args.perturb, args.jobs, args.overrides, args.duration,
-              progress_printer() if not args.json else None, timing)
+    with progress_printer(f"sweep {args.scenario}") as bar:
+        s = sweep(args.scenario, amps, args.seeds, args.perturb, args.jobs, args.overrides, args.duration,
+                  bar, timing, scheduler=args.scheduler)
     if args.plot:
         plot_envelopes([s], args.plot)
     if args.json:
@@ -114,7 +116,7 @@ def cmd_sweep(args) -> int:
 
 
 def register(sub) -> None:
-    from .montecarlo import add_timing_args
+    from .montecarlo import add_scheduler_arg, add_timing_args
     p = sub.add_parser("sweep", help="robustness envelope: success rate and medians over reference step "
                                      "amplitudes x seeds (offline)")
     p.add_argument("--scenario", default="robust")
@@ -124,6 +126,7 @@ def register(sub) -> None:
     p.add_argument("--perturb", type=float, default=0.0, help="scale each plant coefficient by U[1-P, 1+P]")
     add_timing_args(p)
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
+    add_scheduler_arg(p)
     p.add_argument("--duration", type=float, default=None)
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="NODE.PARAM=VALUE")
     p.add_argument("--plot", default=None, metavar="PNG", help="draw the envelope")

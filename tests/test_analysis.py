@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from nnac_ros import topics as T
-from nnac_ros.analysis import analyze, bench_analyze, load_run, run_metrics
+from nnac_ros.analysis import analyze, load_run, run_metrics
 from nnac_ros.bag import BagError, BagWriter, TopicInfo, read_bag, write_sim_bag
 from nnac_ros.cli import main
 from nnac_ros.core import Scenario, simulate
@@ -207,12 +207,6 @@ def test_unanalysable_bag(tmp_path):
     with pytest.raises(BagError, match=r"noy.*/y"):
         load_run(bag)
     assert main(["analyze", str(bag)]) == 2
-
-
-def test_bench_analyze():
-    r = bench_analyze(duration=2.0, repeats=1)
-    assert r["steps"] == 1000 and r["messages"] == 17 * 1000 and r["analyze_s"] > 0
-    assert set(r) >= {"analyze_s", "load_run_s", "msgs_per_s", "ok"}
 
 
 # --------------------------------------------------------------------------- plots and CLI

@@ -151,35 +151,6 @@ def test_in_process_pubsub_smoke():
     assert not ctx.ok()
 
 
-def _children_running(module: str) -> list[int]:
-    me = os.getpid()
-    pids = []
-    for d in os.listdir("/proc"):
-        if not d.isdigit():
-            continue
-        try:
-            with open(f"/proc/{d}/stat") as f:
-                ppid = int(f.read().rsplit(")", 1)[1].split()[1])
-            with open(f"/proc/{d}/cmdline", "rb") as f:
-                cmd = f.read().decode(errors="replace")
-        except OSError:
-            continue
-        if ppid == me and module in cmd:
-            pids.append(int(d))
-    return pids
-
-
-def test_pingpong_measures_and_reaps_child():
-    pytest.importorskip("rclpy")
-    from nnac_ros.ros.pingpong import measure_pingpong
-
-    r = measure_pingpong(300, "single", warmup=20, timeout=60.0)
-    assert r["rate_hz"] > 50
-    assert 0 < r["median_us"] <= r["p99_us"] <= r["max_us"]
-    assert r["domain_id"] != 0
-    assert _children_running("nnac_ros.ros.pingpong") == []
-
-
 def test_ament_layout_install_and_wrapper(tmp_path, monkeypatch):
     """The ros2-run layout: marker + executable wrappers under a prefix, found by
     ament_index_python, each wrapper running <prefix>/bin/python -m <module> (also when

@@ -4,7 +4,8 @@ rclpy's ``SingleThreadedExecutor`` rebuilds its wait set from every entity of th
 (subscriptions, timers, the six parameter services, guard conditions) and dispatches
 through tasks on each wake-up: measured here that caps a two-process Float64 ping-pong
 at about 2,100 round trips/s, against about 4,200/s for a loop on one ``WaitSet`` that
-holds only the data subscriptions (``nnac_ros.ros.pingpong``, executor ``waitset``).
+holds only the data subscriptions (``nnac bench`` measures rclpy's executor against
+this loop: ``benchmarks/pingpong.py`` of the source checkout).
 
 :class:`FastLoop` runs that lean loop for the node's data subscriptions and its
 periodic hot callbacks (the realtime plant's 2 ms step, on steady-clock deadlines that

@@ -1,0 +1,49 @@
+"""Child processes of the benchmarks: they die with their parent and are always reaped."""
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import os
+import signal
+import subprocess
+import sys
+
+PR_SET_PDEATHSIG = 1
+# loaded once here: the pre-exec hook below only calls into it (no dynamic loading
+# between fork and exec in a threaded process)
+_LIBC = ctypes.CDLL(None, use_errno=True)
+
+
+def die_with_parent(parent_pid: int = 0) -> None:
+    """SIGTERM this process when its parent dies (Linux ``prctl(PR_SET_PDEATHSIG)``)."""
+    with contextlib.suppress(Exception):
+        _LIBC.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    if parent_pid and os.getppid() != parent_pid:   # the parent was already gone
+        os._exit(0)
+
+
+def _pdeathsig_kill() -> None:
+    _LIBC.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+
+
+def reap(proc: subprocess.Popen, grace: float = 2.0) -> None:
+    """Wait ``grace`` s for ``proc`` (it was told to stop), then SIGTERM, then SIGKILL."""
+    if proc.poll() is not None:
+        return
+    if grace > 0:
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            proc.wait(timeout=grace)
+            return
+    proc.terminate()
+    with contextlib.suppress(subprocess.TimeoutExpired):
+        proc.wait(timeout=max(grace, 1.0))
+        return
+    proc.kill()
+    proc.wait()
+
+
+def busy_loops(k: int) -> list:
+    """``k`` processes that keep a core busy at normal priority; the caller kills them,
+    and they die with it (PR_SET_PDEATHSIG)."""
+    return [subprocess.Popen([sys.executable, "-c", "while True: pass"], stdin=subprocess.DEVNULL,
+                             preexec_fn=_pdeathsig_kill) for _ in range(k)]
