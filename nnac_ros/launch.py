@@ -417,7 +417,7 @@ def launch_main(args) -> int:
             print(f"t = {t:.3f} / {of:.3f} s", file=sys.stderr, flush=True)
 
     if record:
-        from .recorder import check_output_dir
+        from .bag import check_output_dir
         check_output_dir(bag)        # an unwritable output fails before any node starts
     la = Launcher(sc, args.mode, args.duration, only=args.only, bag=bag, record=record,
                   domain_id=args.domain_id, progress=progress, priority=args.priority)

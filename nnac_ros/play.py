@@ -21,7 +21,6 @@ import os
 import sys
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -64,22 +63,9 @@ def load_playlist(bag: str | os.PathLike, topics=None, clock: bool = True) -> Pl
     BagError
         If the bag is unreadable or not whole, or a requested topic is not in it.
     """
-    from .bag import BagError, encode_clock, resolve_bag
-    from .bag._scan import scan
+    from .bag import BagError, bag_info, encode_clock, read_serialized
 
-    _, files, _ = resolve_bag(bag)
-    types: dict[str, str] = {}
-    times, idx, payloads = [], [], []
-    names: list[str] = []
-    scans = []
-    for f in files:
-        s = scan(Path(f))
-        if not s.whole:
-            raise BagError(f"{f}: {s.stop_reason}; the bag is not whole (run `nnac bag recover` first)")
-        scans.append(s)
-        for cid in s.channels:
-            topic, typ = s.topic_type(cid)
-            types.setdefault(topic, typ)
+    types = {topic: st.type for topic, st in bag_info(bag).topics.items()}
     if topics:
         unknown = sorted(set(topics) - set(types))
         if unknown:
@@ -89,19 +75,8 @@ def load_playlist(bag: str | os.PathLike, topics=None, clock: bool = True) -> Pl
         wanted.add(T.CLOCK_TOPIC)
     if not clock:
         wanted.discard(T.CLOCK_TOPIC)
-    names = sorted(wanted)
-    pos = {n: i for i, n in enumerate(names)}
-    for s in scans:
-        lut = {cid: pos[s.channels[cid].topic] for cid in s.channels if s.channels[cid].topic in pos}
-        for b in s.blocks:
-            for i, cid in enumerate(b.channel.tolist()):
-                j = lut.get(cid)
-                if j is not None:
-                    times.append(int(b.log_time[i]))
-                    idx.append(j)
-                    payloads.append(b.payload(i))
-    t = np.asarray(times, dtype=np.int64)
-    ix = np.asarray(idx, dtype=np.int64)
+    msgs = read_serialized(bag, wanted)
+    names, t, ix, payloads = list(msgs.names), msgs.log_time_ns, msgs.topic_index, msgs.payloads
     if clock and T.CLOCK_TOPIC not in types and len(t):
         names.append(T.CLOCK_TOPIC)
         uniq = np.unique(t)

@@ -25,7 +25,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, String
 
 from . import topics as T
-from .bag import BagWriter, TopicInfo
+from .bag import BagWriter, TopicInfo, check_output_dir
 from .bag.metadata import qos_profile_yaml
 from .core.plant import make_plant
 from .ros import diagnostics as D
@@ -53,39 +53,6 @@ def expected_topics(plant: str, r: int, timing: str = "lockstep") -> list[tuple[
     if timing == "realtime":
         out.append((T.PLANT_TIMING, T.STRING))
     return out
-
-
-def check_output_dir(path) -> None:
-    """Fail early, with a clear message, when a bag cannot be created at ``path``: the
-    directory (and its parents) are really created and a probe file written, then
-    everything this check created is removed again."""
-    import os
-    from pathlib import Path
-
-    from .bag import BagError
-    p = Path(path)
-    try:
-        BagWriter._check_target(p)
-    except BagError as exc:
-        raise ValueError(f"recorder: cannot record to {path}: {exc}") from None
-    created = []
-    probe = p / ".nnac_write_probe"
-    try:
-        q = p
-        while not q.exists():
-            created.append(q)
-            q = q.parent
-        p.mkdir(parents=True, exist_ok=True)
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as exc:
-        raise ValueError(f"recorder: cannot record to {path}: {exc.strerror or exc}") from None
-    finally:
-        for d in created:               # deepest first
-            try:
-                os.rmdir(d)
-            except OSError:
-                pass
 
 
 class RecorderNode(NnacNode):

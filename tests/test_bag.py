@@ -1,4 +1,6 @@
-"""Tests of nnac_ros.bag: writing, reading, independent readers, verify and recover."""
+"""Tests of nnac_ros.bag: writing, reading, independent readers, verify and recover.
+
+Every bag is written by the test itself; speed is measured by the benchmarks, not here."""
 from __future__ import annotations
 
 import io
@@ -7,7 +9,6 @@ import shutil
 import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import numpy as np
@@ -17,14 +18,15 @@ from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap_ros2.decoder import DecoderFactory
 
-from nnac_ros import topics as T
 from nnac_ros.bag import (CLOCK, CLOCK_QOS, DEFAULT_QOS, FLOAT64, BagError, BagWriter,
-                          TopicInfo, bag_info, encode_clock, encode_float64,
-                          qos_profile_yaml, read_bag, recover_bag, verify_bag)
-from nnac_ros.bag.bench import bench_decode
+                          TopicInfo, bag_info, check_bag_dir, check_output_dir, encode_clock,
+                          encode_float64, qos_profile_yaml, read_bag, read_serialized,
+                          recover_bag, verify_bag)
 
 REPO = Path(__file__).resolve().parents[1]
-DIAG = T.controller_diag_topics()
+Y, U, YD, DELTA = "/y", "/u", "/yd", "/plant/delta"
+DIAG = [f"/controller/{x}" for x in ("u_l", "u_ad", "u_r", "e", "e_tilde", "w_norm", "v_norm",
+                                     "phi")]
 
 
 # --------------------------------------------------------------------------- fixtures
@@ -39,7 +41,7 @@ def sim_columns(n: int, names: list[str]) -> tuple[np.ndarray, dict[str, np.ndar
 def make_table_bag(path: Path, n: int = 20_000, chunk_size: int = 64 * 1024,
                    names: list[str] | None = None) -> tuple[np.ndarray, dict]:
     """A simulator-style bag: many Float64 topics plus /clock on one time base."""
-    names = names or [T.Y, T.U, T.YD] + DIAG
+    names = names or [Y, U, YD] + DIAG
     t, cols = sim_columns(n, names)
     with BagWriter(path, [TopicInfo.float64(x) for x in names], chunk_size=chunk_size,
                    custom_data={"nnac.scenario": "test"}) as w:
@@ -49,24 +51,24 @@ def make_table_bag(path: Path, n: int = 20_000, chunk_size: int = 64 * 1024,
 
 def make_message_bag(path: Path, n: int = 3_000, **kw) -> dict[str, tuple[list, list]]:
     """A recorder-style bag written message by message, with a topic added mid-run."""
-    want: dict[str, tuple[list, list]] = {T.Y: ([], []), T.U: ([], []), "/clock": ([], []),
-                                          T.PLANT_DELTA: ([], [])}
-    with BagWriter(path, [TopicInfo.float64(T.Y), TopicInfo.float64(T.U)], **kw) as w:
+    want: dict[str, tuple[list, list]] = {Y: ([], []), U: ([], []), "/clock": ([], []),
+                                          DELTA: ([], [])}
+    with BagWriter(path, [TopicInfo.float64(Y), TopicInfo.float64(U)], **kw) as w:
         for k in range(n):
             t = 1_700_000_000_000_000_000 + k * 10_000_000 + (k % 7)
             w.write_clock(t)
             want["/clock"][0].append(t)
             want["/clock"][1].append(t // 10**9 + (t % 10**9) * 1e-9)
-            for topic, v in ((T.Y, np.sin(k * 0.01)), (T.U, -k * 0.5)):
+            for topic, v in ((Y, np.sin(k * 0.01)), (U, -k * 0.5)):
                 w.write_float64(topic, v, t + 1)
                 want[topic][0].append(t + 1)
                 want[topic][1].append(v)
             if k == n // 2:
-                w.add_topic(TopicInfo.float64(T.PLANT_DELTA))
+                w.add_topic(TopicInfo.float64(DELTA))
             if k > n // 2:
-                w.write(T.PLANT_DELTA, encode_float64(k * 1e-3), t + 2, t)
-                want[T.PLANT_DELTA][0].append(t + 2)
-                want[T.PLANT_DELTA][1].append(k * 1e-3)
+                w.write(DELTA, encode_float64(k * 1e-3), t + 2, t)
+                want[DELTA][0].append(t + 2)
+                want[DELTA][1].append(k * 1e-3)
     return want
 
 
@@ -107,9 +109,9 @@ def test_round_trip_table(tmp_path):
     np.testing.assert_array_equal(got["/clock"].log_time_ns, t)
     np.testing.assert_allclose(got["/clock"].values, t * 1e-9, rtol=0, atol=1e-9)
     # reading the .mcap file directly and a topic subset
-    sub = read_bag(mcap_file(tmp_path / "sim"), topics=[T.Y])
-    assert list(sub) == [T.Y]
-    np.testing.assert_array_equal(sub[T.Y].values, cols[T.Y])
+    sub = read_bag(mcap_file(tmp_path / "sim"), topics=[Y])
+    assert list(sub) == [Y]
+    np.testing.assert_array_equal(sub[Y].values, cols[Y])
 
 
 def test_round_trip_messages(tmp_path):
@@ -154,7 +156,7 @@ def test_metadata_yaml(tmp_path):
                               "message_count": 1000 * n_topics}]
     by_name = {x["topic_metadata"]["name"]: x for x in info["topics_with_message_count"]}
     assert set(by_name) == set(cols) | {"/clock"}
-    y = by_name[T.Y]
+    y = by_name[Y]
     assert y["message_count"] == 1000
     tm = y["topic_metadata"]
     assert tm["type"] == FLOAT64 and tm["serialization_format"] == "cdr"
@@ -225,7 +227,7 @@ def _bag_kinds(tmp_path: Path) -> dict[str, tuple[Path, dict]]:
     kinds["messages"] = tmp_path / "messages"
     make_message_bag(tmp_path / "uncompressed", n=200, compression=None)
     kinds["uncompressed"] = tmp_path / "uncompressed"
-    with BagWriter(tmp_path / "empty", [TopicInfo.float64(T.Y)]):
+    with BagWriter(tmp_path / "empty", [TopicInfo.float64(Y)]):
         pass
     kinds["empty"] = tmp_path / "empty"
     shutil.copytree(kinds["table"], tmp_path / "cut")
@@ -292,25 +294,25 @@ def _set_count(bag: Path, topic: str, value: int) -> None:
 def test_verify_tampered_metadata(tmp_path):
     make_table_bag(tmp_path / "sim", n=1000)
     bag = tmp_path / "sim"
-    _set_count(bag, T.U, 999)
+    _set_count(bag, U, 999)
     rep = verify_bag(bag)
     assert not rep.ok
-    assert rep.metadata_counts[T.U] == 999 and rep.file_counts[T.U] == 1000
-    assert any(f"says {T.U} has 999 messages, the file has 1000" in p for p in rep.problems), \
+    assert rep.metadata_counts[U] == 999 and rep.file_counts[U] == 1000
+    assert any(f"says {U} has 999 messages, the file has 1000" in p for p in rep.problems), \
         rep.problems
     assert "NOT WHOLE" in str(rep)
 
-    _set_count(bag, T.U, 1000)
+    _set_count(bag, U, 1000)
     assert verify_bag(bag).ok
     doc = yaml.safe_load((bag / "metadata.yaml").read_text())
     info = doc["rosbag2_bagfile_information"]
     info["starting_time"]["nanoseconds_since_epoch"] += 1
     info["topics_with_message_count"] = [
-        x for x in info["topics_with_message_count"] if x["topic_metadata"]["name"] != T.Y]
+        x for x in info["topics_with_message_count"] if x["topic_metadata"]["name"] != Y]
     (bag / "metadata.yaml").write_text(yaml.safe_dump(doc))
     problems = verify_bag(bag).problems
     assert any("starting_time is" in p for p in problems), problems
-    assert any(f"topic {T.Y} (1000 messages in the file) is missing" in p for p in problems)
+    assert any(f"topic {Y} (1000 messages in the file) is missing" in p for p in problems)
 
     (bag / "metadata.yaml").unlink()
     rep = verify_bag(bag)
@@ -495,6 +497,58 @@ def test_writer_checks_writability_first(tmp_path, monkeypatch):
     assert not (tmp_path / "new").exists()  # nothing was created
 
 
+def test_check_bag_dir_and_output_dir(tmp_path):
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "x").write_text("x")
+    (tmp_path / "file").write_text("x")
+    for bad, why in ((tmp_path / "full", "not empty"), (tmp_path / "file", "not a directory"),
+                     (tmp_path / "file" / "bag", "not a directory")):
+        with pytest.raises(BagError, match=why):
+            check_bag_dir(bad)
+        with pytest.raises(ValueError, match=f"recorder: cannot record to {bad}: .*{why}"):
+            check_output_dir(bad)
+    new = tmp_path / "a" / "b" / "bag"
+    check_bag_dir(new)
+    check_output_dir(new)
+    assert not (tmp_path / "a").exists()      # the probe removes what it created
+    (tmp_path / "empty").mkdir()
+    check_output_dir(tmp_path / "empty")
+    assert list((tmp_path / "empty").iterdir()) == []
+
+
+def test_write_many_and_read_serialized(tmp_path):
+    """Equal-sized payloads written in one call; every topic read back as CDR bytes."""
+    t = np.array([30, 10, 20, 10], np.int64)
+    pay = [encode_float64(v) for v in (3.0, 1.0, 2.0, -1.0)]
+    with BagWriter(tmp_path / "b", [TopicInfo.float64("/a"), TopicInfo.float64("/b"),
+                                    TopicInfo("/s", "std_msgs/msg/String",
+                                              definition="string data\n")]) as w:
+        w.write_many(["/a", "/b"], np.array([0, 0, 0, 1]), t, t + 1,
+                     np.frombuffer(b"".join(pay), "V12"))
+        w.write("/s", b"\x00\x01\x00\x00\x03\x00\x00\x00hi\x00", 15)
+        with pytest.raises(BagError, match="not registered"):
+            w.write_many(["/nope"], np.array([0]), t[:1], t[:1], np.frombuffer(pay[0], "V12"))
+        with pytest.raises(ValueError, match="one length"):
+            w.write_many(["/a"], np.array([0]), t, t, np.frombuffer(pay[0], "V12"))
+    assert verify_bag(tmp_path / "b").ok
+    got = read_bag(tmp_path / "b")
+    assert got["/a"].values.tolist() == [1.0, 2.0, 3.0] and got["/a"].log_time_ns.tolist() == [10, 20, 30]
+    assert got["/b"].values.tolist() == [-1.0]
+    msgs = read_serialized(tmp_path / "b")
+    assert msgs.types == {"/a": FLOAT64, "/b": FLOAT64, "/s": "std_msgs/msg/String"}
+    assert msgs.names == ["/a", "/b", "/s"]
+    assert msgs.log_time_ns.tolist() == [10, 10, 15, 20, 30]       # stable among equal times
+    assert [msgs.names[i] for i in msgs.topic_index] == ["/a", "/b", "/s", "/a", "/a"]
+    assert msgs.payloads[0] == pay[1] and msgs.payloads[1] == pay[3]
+    assert msgs.payloads[2].endswith(b"hi\x00")
+    only = read_serialized(tmp_path / "b", ["/s", "/nope"])
+    assert only.names == ["/s"] and len(only.payloads) == 1
+    f = mcap_file(tmp_path / "b")
+    f.write_bytes(f.read_bytes()[:f.stat().st_size // 3])   # inside the data section
+    with pytest.raises(BagError, match="not whole"):
+        read_serialized(tmp_path / "b")
+
+
 def test_writer_cleans_up_on_bad_topic(tmp_path):
     with pytest.raises(BagError, match="no message definition"):
         BagWriter(tmp_path / "bag", [TopicInfo("/s", "std_msgs/msg/Int32")])
@@ -515,27 +569,9 @@ def test_bag_info(tmp_path):
     t, cols = make_table_bag(tmp_path / "sim", n=1000)
     info = bag_info(tmp_path / "sim")
     assert info.from_summary
-    assert info.topics[T.Y] == (FLOAT64, 1000) and info.topics["/clock"] == (CLOCK, 1000)
+    assert info.topics[Y] == (FLOAT64, 1000) and info.topics["/clock"] == (CLOCK, 1000)
     assert info.message_count == 1000 * (len(cols) + 1)
     assert (info.start_ns, info.duration_ns) == (int(t[0]), int(t[-1] - t[0]))
-
-
-def test_write_and_read_speed(tmp_path):
-    """Simulator load: 25 topics x 10,000 samples written well under 1 s, read >= 1M msg/s."""
-    names = [f"/t{i}" for i in range(24)]
-    t, cols = sim_columns(10_000, names)
-    t0 = time.perf_counter()
-    with BagWriter(tmp_path / "speed", [TopicInfo.float64(x) for x in names]) as w:
-        w.write_float64_table(t, cols, clock=True)
-    assert time.perf_counter() - t0 < 1.0
-    best = min(_timed(read_bag, tmp_path / "speed") for _ in range(3))
-    assert 250_000 / best >= 1_000_000
-
-
-def _timed(fn, *args) -> float:
-    t0 = time.perf_counter()
-    fn(*args)
-    return time.perf_counter() - t0
 
 
 def test_write_sim_bag(tmp_path):
@@ -544,24 +580,29 @@ def test_write_sim_bag(tmp_path):
     from nnac_ros.bag.sim_bag import write_sim_bag
 
     t = np.arange(500) * 0.002
-    series = {T.Y: np.sin(t), T.U: np.cos(t), **{x: t * i for i, x in enumerate(DIAG)}}
+    series = {Y: np.sin(t), U: np.cos(t), **{x: t * i for i, x in enumerate(DIAG)}}
     res = SimpleNamespace(t=t, series=lambda: series, scenario="adaptive", td=0.002,
                           duration=1.0, diverged_at=None)
     bag = write_sim_bag(tmp_path / "run", res)
     assert verify_bag(bag).ok
     got = read_bag(bag)
     assert set(got) == set(series) | {"/clock"}
-    np.testing.assert_array_equal(got[T.Y].values, series[T.Y])
-    np.testing.assert_array_equal(got[T.Y].log_time_ns, np.arange(500) * 2_000_000)
+    np.testing.assert_array_equal(got[Y].values, series[Y])
+    np.testing.assert_array_equal(got[Y].log_time_ns, np.arange(500) * 2_000_000)
     np.testing.assert_allclose(got["/clock"].values, t, rtol=0, atol=1e-12)
     assert meta(bag)["custom_data"]["nnac.scenario"] == "adaptive"
 
 
-def test_bench_decode():
-    res = bench_decode(n=20_000, topics=4, repeats=1)
-    assert res["messages"] == 20_000 and res["read_msgs_per_s"] > 0 and res["bag_bytes"] > 0
-
-
-def test_no_rclpy_import():
-    code = "import sys, nnac_ros.bag, nnac_ros.bag.bench; assert 'rclpy' not in sys.modules"
+def test_no_rclpy_and_no_upward_import():
+    """Every module of the bag library imports neither rclpy nor the application above it."""
+    code = textwrap.dedent("""
+        import importlib, pkgutil, sys
+        import nnac_ros.bag as bag
+        for m in pkgutil.iter_modules(bag.__path__):
+            importlib.import_module(f"nnac_ros.bag.{m.name}")
+        assert "rclpy" not in sys.modules
+        above = sorted(n for n in sys.modules if n.startswith("nnac_ros.")
+                       and not n.startswith("nnac_ros.bag") and n != "nnac_ros.topics")
+        assert not above, above
+    """)
     subprocess.run([sys.executable, "-c", code], check=True, cwd=REPO)

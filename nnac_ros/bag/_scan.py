@@ -4,22 +4,26 @@
 keeps everything it could parse before the first bad byte. It never raises for a
 damaged file; instead :attr:`Scan.stop_reason` says why and where it stopped. The
 reader refuses such a file, the verifier reports it, and the recoverer uses exactly
-what was kept.
+what was kept. Records are parsed by mcap (:mod:`nnac_ros.bag._mcap`), Message records
+gathered columnwise (:mod:`nnac_ros.bag._fast`).
 """
 from __future__ import annotations
 
+import io
 import struct
 import zlib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import zstandard
+from mcap.data_stream import ReadDataStream
+from mcap.records import Channel, Chunk, DataEnd, Footer, Header, Schema
 
-from ._mcap import (MAGIC, MESSAGE_PREFIX, OP_CHANNEL, OP_CHUNK, OP_DATA_END, OP_FOOTER, OP_HEADER,
-                    OP_MESSAGE, OP_SCHEMA, BagError, op_name, ChannelRec, MessageBlock, SchemaRec,
-                    _Cursor, decompress, message_offsets, parse_channel, parse_chunk_head,
-                    parse_schema, walk)
+from ._fast import MESSAGE_PREFIX, MessageBlock, message_offsets
+from ._mcap import MAGIC, PARSE_ERRORS, Opcode, chunk_data, op_name, read_record, walk
+from .errors import BagError
 
 _BQ = struct.Struct("<BQ")
 
@@ -42,8 +46,8 @@ class Scan:
     size: int
     profile: str | None = None
     library: str | None = None
-    schemas: dict[int, SchemaRec] = field(default_factory=dict)
-    channels: dict[int, ChannelRec] = field(default_factory=dict)
+    schemas: dict[int, Schema] = field(default_factory=dict)
+    channels: dict[int, Channel] = field(default_factory=dict)
     blocks: list[MessageBlock] = field(default_factory=list)
     chunks: list[ChunkInfo] = field(default_factory=list)
     loose_messages: int = 0
@@ -76,6 +80,28 @@ class Scan:
         sch = self.schemas.get(ch.schema_id)
         return ch.topic, (sch.name if sch else "")
 
+    def time_range(self) -> tuple[int, int] | None:
+        """(min, max) log time of the messages kept, or None without messages."""
+        times = [b.log_time for b in self.blocks if len(b.log_time)]
+        if not times:
+            return None
+        return int(min(t.min() for t in times)), int(max(t.max() for t in times))
+
+    def topic_positions(self, pos: Mapping[str, int]) -> list[np.ndarray]:
+        """Per block, per message: ``pos[topic]`` of its topic, -1 for topics not in ``pos``."""
+        hi = max([0, *self.channels, *(int(b.channel.max()) for b in self.blocks if len(b.channel))])
+        lut = np.full(hi + 1, -1, dtype=np.int64)
+        for cid, ch in self.channels.items():
+            lut[cid] = pos.get(ch.topic, -1)
+        return [lut[b.channel] for b in self.blocks]
+
+    def define(self, rec) -> None:
+        """Keep a Schema or Channel record (the one place both are dispatched)."""
+        if isinstance(rec, Schema):
+            self.schemas[rec.id] = rec
+        elif isinstance(rec, Channel):
+            self.channels[rec.id] = rec
+
 
 def read_bytes(path: Path) -> bytes:
     try:
@@ -92,12 +118,15 @@ def _partial_chunk(s: Scan, buf: bytes, rec: int, end: int) -> None:
     Exact when every Message record seen so far has one size ``L`` and chunks hold only
     Message records (as this library writes them): the chunk header's uncompressed
     size divided by ``L``. Otherwise the whole Message records found in the part of the
-    chunk that still decompresses (a lower bound).
+    chunk that still decompresses (a lower bound). The header is read field by field
+    as :meth:`mcap.records.Chunk.read` does, since mcap cannot parse a cut record.
     """
+    head = ReadDataStream(io.BytesIO(buf[rec + 9:end]))
     try:
-        c = _Cursor(buf, rec + 9, end)
-        _, _, size, _ = struct.unpack("<QQQI", c.take(28))
-    except (ValueError, struct.error):
+        head.read8(), head.read8()              # message start, end time
+        size = head.read8()
+        head.read4()                            # crc
+    except PARSE_ERRORS:
         return
     sizes = {int(x) for b in s.blocks for x in np.unique(b.length)}
     if s.chunks_only_messages and len(sizes) == 1:
@@ -106,25 +135,39 @@ def _partial_chunk(s: Scan, buf: bytes, rec: int, end: int) -> None:
             s.partial_chunk_messages, s.partial_chunk_exact = size // rec_size, True
             return
     try:
-        compression = c.string()
-        c.take(8)
-        data = buf[c.pos:end]
+        compression = head.read_prefixed_string()
+        head.read8()                            # data length (cut)
+        data = buf[rec + 9 + head.count:end]
         if compression == "zstd":
             raw = zstandard.ZstdDecompressor().decompressobj().decompress(data)
         elif compression == "":
             raw = data
         else:
             return
-    except (ValueError, UnicodeDecodeError, struct.error, zstandard.ZstdError):
+    except PARSE_ERRORS:
         return
-    s.partial_chunk_messages = sum(1 for op, _, _ in walk(raw, 0, len(raw)) if op == OP_MESSAGE)
+    s.partial_chunk_messages = sum(1 for op, _, _ in walk(raw, 0, len(raw))
+                                   if op == Opcode.MESSAGE)
+
+
+def _add_chunk(s: Scan, buf: bytes, chunk: Chunk, rec: int, stop: int) -> None:
+    raw = chunk_data(chunk)
+    offs, other = message_offsets(raw, f"{s.path} chunk at {rec}")
+    s.chunks_only_messages &= not other
+    for op, a, b in other:
+        s.define(read_record(op, raw[a + 9:b]))
+    block = MessageBlock.from_offsets(raw, offs)
+    if (block.length < 0).any():
+        raise ValueError("Message record shorter than its fixed fields")
+    s.blocks.append(block)
+    s.chunks.append(ChunkInfo(rec, stop - rec, len(offs), chunk.message_start_time,
+                              chunk.message_end_time, chunk.uncompressed_crc))
 
 
 def scan(path: Path, buf: bytes | None = None) -> Scan:
     """Scan the data section of the MCAP file at ``path`` (bytes ``buf`` if given)."""
     buf = read_bytes(path) if buf is None else buf
     s = Scan(Path(path), len(buf))
-    where = str(path)
     if len(buf) < 8 or buf[:8] != MAGIC:
         if not buf or not MAGIC.startswith(bytes(buf[:8])):   # empty, or not MCAP at all: unreadable
             raise BagError(f"{path}: " + ("empty file" if not buf else "not an MCAP file (no MCAP magic at its start)") + "; "
@@ -141,58 +184,36 @@ def scan(path: Path, buf: bytes | None = None) -> Scan:
     pos = 8
     first = True
     for op, rec, stop in walk(buf, 8, len(buf)):
-        body = memoryview(buf)[rec + 9:stop]
         pos = stop
         try:
             if first:
-                if op != OP_HEADER:
+                r = read_record(op, memoryview(buf)[rec + 9:stop])
+                if not isinstance(r, Header):
                     raise ValueError("first record is not a Header")
-                c = _Cursor(body)
-                s.profile, s.library = c.string(), c.string()
+                s.profile, s.library = r.profile, r.library
                 first = False
-            elif op == OP_SCHEMA:
-                r = parse_schema(body)
-                s.schemas[r.id] = r
-            elif op == OP_CHANNEL:
-                ch = parse_channel(body)
-                s.channels[ch.id] = ch
-            elif op == OP_MESSAGE:
-                if stop - rec < 31:
+                continue
+            if op == Opcode.MESSAGE:
+                if stop - rec < MESSAGE_PREFIX:
                     raise ValueError("Message record shorter than its fixed fields")
                 loose.append(rec)
                 s.loose_messages += 1
-            elif op == OP_CHUNK:
-                h = parse_chunk_head(buf, rec + 9, stop)
-                raw = decompress(memoryview(buf)[h.data_start:h.data_start + h.data_len],
-                                 h.compression, h.uncompressed_size)
-                if h.crc and zlib.crc32(raw) != h.crc:
-                    raise ValueError("chunk CRC mismatch")
-                offs, other = message_offsets(raw, f"{where} chunk at {rec}")
-                s.chunks_only_messages &= not other
-                for iop, a, b in other:
-                    if iop == OP_SCHEMA:
-                        r = parse_schema(raw[a + 9:b])
-                        s.schemas[r.id] = r
-                    elif iop == OP_CHANNEL:
-                        ch = parse_channel(raw[a + 9:b])
-                        s.channels[ch.id] = ch
-                block = MessageBlock.from_offsets(raw, offs)
-                if (block.length < 0).any():
-                    raise ValueError("Message record shorter than its fixed fields")
+                continue
+            r = read_record(op, memoryview(buf)[rec + 9:stop])
+            if isinstance(r, Chunk):
                 flush_loose()
-                s.blocks.append(block)
-                s.chunks.append(ChunkInfo(rec, stop - rec, len(offs), h.start_time,
-                                          h.end_time, h.crc))
-            elif op == OP_DATA_END:
+                _add_chunk(s, buf, r, rec, stop)
+            elif isinstance(r, DataEnd):
                 flush_loose()
-                s.data_end = (rec, struct.unpack_from("<I", buf, rec + 9)[0])
+                s.data_end = (rec, r.data_section_crc)
                 s.data_crc = zlib.crc32(memoryview(buf)[:rec])
                 s.stop_offset = stop
                 return s
-            elif op == OP_FOOTER:
+            elif isinstance(r, Footer):
                 raise ValueError("Footer before DataEnd")
-        except (ValueError, BagError, UnicodeDecodeError, struct.error,
-                zstandard.ZstdError) as exc:
+            else:
+                s.define(r)
+        except PARSE_ERRORS as exc:
             flush_loose()
             s.stop_offset = rec
             s.stop_reason = f"bad {op_name(op)} record at byte {rec}: {exc}"
@@ -208,6 +229,7 @@ def scan(path: Path, buf: bytes | None = None) -> Scan:
         op, n = _BQ.unpack_from(buf, pos)
         s.stop_reason = (f"truncated at byte {len(buf)}: {op_name(op)} record at byte {pos} "
                          f"declares {n} bytes, {len(buf) - pos - 9} present (no DataEnd)")
-        if op == OP_CHUNK:
+        if op == Opcode.CHUNK:
             _partial_chunk(s, buf, pos, len(buf))
     return s
+

@@ -24,7 +24,7 @@ from typing import Any
 
 import yaml
 
-from ._mcap import BagError
+from .errors import BagError
 
 METADATA_FILE = "metadata.yaml"
 METADATA_VERSION = 9
@@ -69,7 +69,8 @@ def qos_profile_yaml(reliability: str = "reliable", durability: str = "volatile"
             f"  avoid_ros_namespace_conventions: false")
 
 
-#: Default QoS of the nnac topics: reliable, volatile, keep_last(10).
+#: QoS of a topic registered without one: reliable, volatile, keep_last(10), rclpy's default
+#: profile (the recorder declares the QoS its subscriptions offered).
 DEFAULT_QOS = qos_profile_yaml()
 #: QoS of /clock as rclcpp::ClockQoS / rosbag2 play offer it: best effort, keep_last(1).
 CLOCK_QOS = qos_profile_yaml("best_effort", "volatile", "keep_last", 1)

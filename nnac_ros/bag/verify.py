@@ -1,9 +1,9 @@
-"""Check that a bag is whole, and rebuild a whole bag from a damaged one.
+"""Check that a bag is whole and self-consistent (:func:`verify_bag`).
 
-:func:`verify_bag` checks the MCAP structure (magic, header, every record, chunk CRCs,
-data-section CRC, summary, summary CRC, footer), that every message decodes as its
-schema, and that metadata.yaml agrees with the file. :func:`recover_bag` rewrites
-everything readable before the first bad byte (e.g. after SIGKILL) into a new bag.
+The MCAP structure (magic, header, every record, chunk CRCs, data-section CRC,
+summary, summary CRC, footer), that every message decodes as its schema, and that
+metadata.yaml agrees with the file. Rebuilding a damaged bag is
+:mod:`nnac_ros.bag.recover`'s.
 """
 from __future__ import annotations
 
@@ -11,19 +11,21 @@ import os
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
-import yaml
+from mcap.summary import Summary
+from mcap_ros2.decoder import DecoderFactory
 
 from . import messages as m
-from ._mcap import FOOTER_SIZE, MESSAGE_PREFIX, BagError, read_footer, read_summary
+from ._fast import MESSAGE_PREFIX
+from ._mcap import FOOTER_SIZE, read_footer, summary
 from ._scan import Scan, read_bytes, scan
-from .metadata import DEFAULT_QOS, METADATA_FILE, metadata_topic_counts
+from .errors import BagError
+from .metadata import METADATA_FILE, metadata_topic_counts
 from .reader import resolve_bag
-from .writer import BagWriter, TopicInfo
 
-__all__ = ["VerifyReport", "RecoverReport", "verify_bag", "recover_bag"]
+__all__ = ["VerifyReport", "verify_bag", "open_bag"]
 
 
 @dataclass
@@ -59,68 +61,6 @@ class VerifyReport:
                          + [f"  note: {n}" for n in self.notes])
 
 
-@dataclass
-class RecoverReport:
-    """Result of :func:`recover_bag`.
-
-    Attributes
-    ----------
-    out : Path
-        The new, whole bag directory.
-    recovered : dict of topic -> int
-    recovered_total : int
-    expected : dict of topic -> int, or None
-        Counts from the damaged bag's metadata.yaml, if it had one.
-    lost : dict of topic -> int, or None
-        ``expected - recovered`` per topic (None without metadata).
-    lost_total : int or 'unknown'
-    complete_chunks : int
-        Chunks that were whole and passed their CRC (all their messages are kept).
-    partial_chunk_messages : int or None
-        Messages in the truncated (partial) chunk, which are not recovered since the
-        chunk cannot be checked: exact if ``partial_chunk_exact`` (all records of the
-        file have one size, so the chunk header's uncompressed size tells), else the
-        whole Message records found in its still-decompressible prefix (a lower
-        bound). None when no chunk was cut or its header is cut too.
-    partial_chunk_exact : bool
-    stop_reasons : list of str
-        Where and why reading stopped in each damaged file (empty if all whole).
-    """
-
-    out: Path
-    recovered: dict[str, int]
-    recovered_total: int
-    expected: dict[str, int] | None
-    lost: dict[str, int] | None
-    lost_total: int | Literal["unknown"]
-    complete_chunks: int
-    partial_chunk_messages: int | None
-    partial_chunk_exact: bool
-    stop_reasons: list[str]
-
-    def __str__(self) -> str:
-        lines = [f"recovered {self.recovered_total} messages into {self.out} "
-                 f"({self.complete_chunks} complete chunks); lost: {self.lost_total}"]
-        if self.partial_chunk_messages is not None:
-            how = "" if self.partial_chunk_exact else "at least "
-            lines.append(f"  truncated chunk held {how}{self.partial_chunk_messages} "
-                         f"messages (not recovered)")
-        lines += [f"  stopped: {r}" for r in self.stop_reasons]
-        return "\n".join(lines)
-
-
-# --------------------------------------------------------------------------- helpers
-
-
-def _decoder(schema) -> Any:
-    from mcap.records import Schema
-    from mcap_ros2.decoder import DecoderFactory
-
-    return DecoderFactory().decoder_for("cdr", Schema(id=schema.id, name=schema.name,
-                                                      encoding=schema.encoding,
-                                                      data=schema.data))
-
-
 def _check_decodable(s: Scan, name: str) -> list[str]:
     """One problem line per channel with undecodable messages."""
     problems = []
@@ -151,7 +91,7 @@ def _check_decodable(s: Scan, name: str) -> list[str]:
                 offs, lens = offs[~fixed], lens[~fixed]
             if len(offs) and dec is None:
                 try:
-                    dec = _decoder(sch)
+                    dec = DecoderFactory().decoder_for("cdr", sch)
                 except Exception as exc:  # mcap_ros2 raises assorted errors
                     problems.append(f"{name}: schema {sch.name} ({sch.encoding}) of "
                                     f"{ch.topic} cannot be parsed: {exc}")
@@ -165,6 +105,31 @@ def _check_decodable(s: Scan, name: str) -> list[str]:
             problems.append(f"{name}: {bad} messages on {ch.topic} cannot be decoded as "
                             f"{sch.name} (first: {first})")
     return problems
+
+
+def _check_summary(buf: bytes, s: Scan, name: str) -> list[str]:
+    """The footer and summary of a file whose data section is whole, against the scan."""
+    footer = read_footer(buf)
+    if footer is None:
+        return [f"{name}: no footer / closing magic (file not finished)"]
+    problems = []
+    start, crc = footer.summary_start, footer.summary_crc
+    foot = len(buf) - 8 - FOOTER_SIZE
+    if start and start != s.stop_offset:
+        problems.append(f"{name}: summary starts at byte {start}, data section "
+                        f"ends at {s.stop_offset}")
+    if crc:
+        got = zlib.crc32(memoryview(buf)[start or foot:foot + FOOTER_SIZE - 4])
+        if got != crc:
+            problems.append(f"{name}: summary CRC mismatch (stored {crc:#010x}, "
+                            f"computed {got:#010x})")
+    try:
+        summ = summary(buf, name)
+    except BagError as exc:
+        return problems + [str(exc)]
+    if summ is None or summ.statistics is None:
+        return problems + [f"{name}: no summary statistics"]
+    return problems + _compare_summary(s, summ, name)
 
 
 def _check_file(f: Path) -> tuple[Scan | None, list[str], list[str]]:
@@ -188,54 +153,35 @@ def _check_file(f: Path) -> tuple[Scan | None, list[str], list[str]]:
     unchecked = sum(1 for c in s.chunks if c.crc == 0)
     if unchecked:
         notes.append(f"{name}: {unchecked} chunks carry no CRC (not checked)")
-    footer = read_footer(buf)
-    if footer is None:
+    if s.whole:
+        problems += _check_summary(buf, s, name)
+    elif read_footer(buf) is None:
         problems.append(f"{name}: no footer / closing magic (file not finished)")
-    elif s.whole:
-        summary_start, _, crc = footer
-        foot = len(buf) - 8 - FOOTER_SIZE
-        if summary_start and summary_start != s.stop_offset:
-            problems.append(f"{name}: summary starts at byte {summary_start}, data section "
-                            f"ends at {s.stop_offset}")
-        if crc:
-            got = zlib.crc32(memoryview(buf)[summary_start or foot:foot + FOOTER_SIZE - 4])
-            if got != crc:
-                problems.append(f"{name}: summary CRC mismatch (stored {crc:#010x}, "
-                                f"computed {got:#010x})")
-        try:
-            summ = read_summary(buf, name)
-        except BagError as exc:
-            problems.append(str(exc))
-            summ = None
-        if summ is None or summ.statistics is None:
-            problems.append(f"{name}: no summary statistics")
-        else:
-            problems += _compare_summary(s, summ, name)
     problems += _check_decodable(s, name)
     return s, problems, notes
 
 
-def _compare_summary(s: Scan, summ, name: str) -> list[str]:
+def _compare_summary(s: Scan, summ: Summary, name: str) -> list[str]:
     out = []
-    count, t0, t1, per, nchunks = summ.statistics
-    if count != s.message_count:
-        out.append(f"{name}: summary statistics say {count} messages, data section has "
-                   f"{s.message_count}")
-    counts = s.channel_counts()
-    for cid, n in counts.items():
+    st = summ.statistics
+    if st.message_count != s.message_count:
+        out.append(f"{name}: summary statistics say {st.message_count} messages, data section "
+                   f"has {s.message_count}")
+    per = st.channel_message_counts
+    for cid, n in s.channel_counts().items():
         if per.get(cid, 0) != n:
             out.append(f"{name}: summary says channel {cid} ({s.channels[cid].topic}) has "
                        f"{per.get(cid, 0)} messages, data section has {n}")
-    if nchunks != len(s.chunks):
-        out.append(f"{name}: summary says {nchunks} chunks, data section has {len(s.chunks)}")
-    index = sorted((o, n) for o, n, _, _ in summ.chunk_indexes)
+    if st.chunk_count != len(s.chunks):
+        out.append(f"{name}: summary says {st.chunk_count} chunks, data section has "
+                   f"{len(s.chunks)}")
+    index = sorted((c.chunk_start_offset, c.chunk_length) for c in summ.chunk_indexes)
     if index != [(c.offset, c.length) for c in s.chunks]:
         out.append(f"{name}: chunk indexes do not match the chunks in the data section")
-    if s.message_count:
-        lo = min(int(b.log_time.min()) for b in s.blocks if len(b.log_time))
-        hi = max(int(b.log_time.max()) for b in s.blocks if len(b.log_time))
-        if (t0, t1) != (lo, hi):
-            out.append(f"{name}: summary time range [{t0}, {t1}] != messages' [{lo}, {hi}]")
+    span = s.time_range()
+    if span is not None and (st.message_start_time, st.message_end_time) != span:
+        out.append(f"{name}: summary time range [{st.message_start_time}, "
+                   f"{st.message_end_time}] != messages' [{span[0]}, {span[1]}]")
     for cid, ch in s.channels.items():
         if cid not in summ.channels or summ.channels[cid].topic != ch.topic:
             out.append(f"{name}: channel {cid} ({ch.topic}) missing from the summary")
@@ -249,9 +195,7 @@ def _file_stats(s: Scan) -> tuple[dict[str, int], dict[str, str], int | None, in
         topic, typ = s.topic_type(cid)
         counts[topic] = counts.get(topic, 0) + n
         types[topic] = typ
-    times = [b.log_time for b in s.blocks if len(b.log_time)]
-    lo = int(min(t.min() for t in times)) if times else None
-    hi = int(max(t.max() for t in times)) if times else None
+    lo, hi = s.time_range() or (None, None)
     return counts, types, lo, hi
 
 
@@ -334,7 +278,7 @@ def _compare_metadata(info: dict, meta_path: Path, files: list[Path], scans: dic
     return out
 
 
-def _open(path: Path) -> tuple[Path | None, list[Path], dict | None, list[str]]:
+def open_bag(path: Path) -> tuple[Path | None, list[Path], dict | None, list[str]]:
     """Like resolve_bag, but an unreadable metadata.yaml becomes a problem line."""
     p = Path(path)
     try:
@@ -377,7 +321,7 @@ def verify_bag(path: str | os.PathLike) -> VerifyReport:
         If ``path`` does not exist.
     """
     p = Path(path)
-    bag_dir, files, info, problems = _open(p)
+    bag_dir, files, info, problems = open_bag(p)
     notes: list[str] = []
     scans: dict[Path, Scan] = {}
     counts: dict[str, int] = {}
@@ -406,97 +350,3 @@ def verify_bag(path: str | os.PathLike) -> VerifyReport:
         except (KeyError, TypeError, ValueError):
             meta_counts = None
     return VerifyReport(p, not problems, problems, counts, meta_counts, notes)
-
-
-def _qos_string(qos: Any) -> str:
-    """metadata.yaml v9 QoS sequence (or v8 string) back to the MCAP YAML string."""
-    if isinstance(qos, str):
-        return qos
-    if not qos:
-        return ""
-    return yaml.safe_dump(qos, sort_keys=False, default_flow_style=False).strip()
-
-
-def recover_bag(path: str | os.PathLike, out: str | os.PathLike | None = None
-                ) -> RecoverReport:
-    """Rebuild a whole bag from a damaged (e.g. SIGKILLed, truncated) one.
-
-    Every record is read in order up to the first bad byte; all messages of every
-    complete chunk whose CRC matches, and every complete un-chunked Message record,
-    are written, in file order, to a new bag with fresh metadata.
-
-    Parameters
-    ----------
-    path : str or Path
-        Damaged bag directory or ``.mcap`` file.
-    out : str or Path, optional
-        New bag directory; default ``<path>_recovered`` (for a file: the path without
-        ``.mcap`` plus ``_recovered``). Must not exist or be empty.
-
-    Returns
-    -------
-    RecoverReport
-        ``lost_total`` is metadata count minus recovered when the damaged bag had a
-        metadata.yaml, else ``'unknown'``.
-
-    Raises
-    ------
-    BagError
-        If ``path`` is missing, no file starts with an MCAP header, or ``out`` exists.
-    """
-    p = Path(path)
-    bag_dir, files, info, _ = _open(p)
-    if out is None:
-        base = bag_dir if bag_dir is not None and p.is_dir() else p.with_suffix("")
-        out = Path(f"{base}_recovered")
-    scans = [scan(f) for f in files if f.exists()]
-    if not any(s.profile is not None for s in scans):
-        raise BagError(f"{p}: no readable MCAP header in {[str(f) for f in files]}; "
-                       f"nothing to recover")
-    meta_topics: dict[str, dict] = {}
-    if info is not None:
-        for t in info.get("topics_with_message_count") or []:
-            tm = t.get("topic_metadata") or {}
-            if "name" in tm:
-                meta_topics[tm["name"]] = tm
-    topics: dict[str, TopicInfo] = {}
-    for s in scans:
-        for cid in s.channels:
-            ch = s.channels[cid]
-            sch = s.schemas.get(ch.schema_id)
-            if sch is None or ch.topic in topics:
-                continue
-            topics[ch.topic] = TopicInfo(
-                ch.topic, sch.name, ch.metadata.get("offered_qos_profiles", DEFAULT_QOS),
-                sch.data.decode("utf-8", "replace"), ch.metadata.get("topic_type_hash", ""))
-    for name, tm in meta_topics.items():   # topics whose channel record was lost
-        if name not in topics and tm.get("type") in m.DEFINITIONS:
-            topics[name] = TopicInfo(name, tm["type"], _qos_string(tm.get(
-                "offered_qos_profiles")) or DEFAULT_QOS, None, tm.get("type_description_hash"))
-    custom = dict((info or {}).get("custom_data") or {})
-    custom["nnac.recovered_from"] = str(p)
-    recovered = {name: 0 for name in topics}
-    with BagWriter(out, topics.values(), custom_data=custom) as w:
-        for s in scans:
-            topic_of = {cid: s.channels[cid].topic for cid in s.channels
-                        if s.channels[cid].topic in topics}
-            for b in s.blocks:
-                for topic, n in w._write_block(b, topic_of).items():
-                    recovered[topic] += n
-    expected = metadata_topic_counts(info) if info is not None else None
-    lost = None
-    lost_total: int | Literal["unknown"] = "unknown"
-    if expected is not None:
-        lost = {t: expected.get(t, 0) - recovered.get(t, 0)
-                for t in sorted(set(expected) | set(recovered))}
-        lost_total = sum(lost.values())
-    partial = [s.partial_chunk_messages for s in scans if s.partial_chunk_messages is not None]
-    return RecoverReport(
-        out=Path(out), recovered=recovered, recovered_total=sum(recovered.values()),
-        expected=expected, lost=lost, lost_total=lost_total,
-        complete_chunks=sum(len(s.chunks) for s in scans),
-        partial_chunk_messages=sum(partial) if partial else None,
-        partial_chunk_exact=bool(partial) and all(
-            s.partial_chunk_exact for s in scans if s.partial_chunk_messages is not None),
-        stop_reasons=[f"{s.path}: {s.stop_reason}" for s in scans if not s.whole])
-

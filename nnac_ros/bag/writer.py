@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import os
 import threading
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import NamedTuple
@@ -31,10 +31,12 @@ from typing import NamedTuple
 import numpy as np
 
 from . import messages as m
-from ._mcap import MESSAGE_PREFIX, BagError, McapFileWriter, gather
+from ._mcap_writer import McapFileWriter
+from .errors import BagError
 from .metadata import (CLOCK_QOS, DEFAULT_QOS, build_metadata, dump_metadata, qos_list,
                        qos_profile_yaml, write_metadata)
 from .messages import (CDR_FLOAT64_HEADER, encode_clock, encode_float64)  # noqa: F401 (API)
+from .outdir import check_bag_dir
 
 __all__ = ["TopicInfo", "BagWriter", "qos_profile_yaml", "DEFAULT_QOS", "CLOCK_QOS",
            "DEFAULT_CHUNK_SIZE", "CDR_FLOAT64_HEADER", "encode_float64", "encode_clock"]
@@ -126,7 +128,7 @@ class BagWriter:
                  chunk_size: int = DEFAULT_CHUNK_SIZE, compression: str | None = "zstd",
                  custom_data: Mapping[str, str] | None = None) -> None:
         self.path = Path(path_dir)
-        self._check_target(self.path)
+        check_bag_dir(self.path)
         if chunk_size < 1024:
             raise ValueError(f"chunk_size must be >= 1024 bytes, not {chunk_size}")
         if compression not in ("zstd", None, ""):
@@ -155,22 +157,7 @@ class BagWriter:
                 self.path.rmdir()
             raise
 
-    @staticmethod
-    def _check_target(path: Path) -> None:
-        if path.exists():
-            if not path.is_dir():
-                raise BagError(f"{path}: exists and is not a directory")
-            if any(path.iterdir()):
-                raise BagError(f"{path}: bag directory exists and is not empty")
-            probe = path
-        else:
-            probe = path.parent
-            while not probe.exists():
-                probe = probe.parent
-            if not probe.is_dir():
-                raise BagError(f"{path}: {probe} is not a directory")
-        if not os.access(probe, os.W_OK | os.X_OK):
-            raise BagError(f"{path}: directory {probe} is not writable")
+    _check_target = staticmethod(check_bag_dir)   # deprecated: use nnac_ros.bag.check_bag_dir
 
     # ------------------------------------------------------------------ topics
     def add_topic(self, info: TopicInfo) -> None:
@@ -334,35 +321,34 @@ class BagWriter:
             times = np.repeat(t, k)
             self._w.add_fixed(channel, times, times, payload)
 
-    def _write_block(self, block, topic_of: Mapping[int, str]) -> dict[str, int]:
-        """Copy the messages of a scanned ``MessageBlock`` (recovery); returns counts.
+    def write_many(self, topics: Sequence[str], index: np.ndarray, log_time_ns: np.ndarray,
+                   publish_time_ns: np.ndarray, payloads: np.ndarray) -> None:
+        """Write many serialized messages whose payloads all have one size (vectorised).
 
-        ``topic_of`` maps the block's channel ids to registered topics; messages of
-        other channels are skipped. Equal-sized payloads are copied vectorised.
+        Parameters
+        ----------
+        topics : sequence of str
+            Registered topics.
+        index : array of int, shape ``(n,)``
+            Message ``i`` goes to ``topics[index[i]]``; messages are written in this order.
+        log_time_ns, publish_time_ns : array of int, shape ``(n,)``
+            Times in ns, >= 0.
+        payloads : array of a void dtype ``V<size>``, shape ``(n,)``
+            The CDR payloads, one element each (e.g. from ``np.frombuffer(b, f"V{size}")``).
         """
+        log_t = _check_times(log_time_ns, "log_time_ns")
+        pub_t = _check_times(publish_time_ns, "publish_time_ns")
+        index = np.asarray(index)
+        p = np.asarray(payloads)
+        if not (len(index) == len(log_t) == len(pub_t) == len(p)) or p.ndim != 1 \
+                or p.dtype.kind != "V":
+            raise ValueError("write_many: index, times and payloads must be 1-D of one length, "
+                             "payloads of a void dtype V<size>")
         with self._lock:
             self._ensure_open()
-            lut = np.zeros(max([0, *topic_of]) + 1, dtype=np.int64)
-            for old, topic in topic_of.items():
-                lut[old] = self._channel(topic)
-            ch = block.channel.astype(np.int64)
-            new = np.where(ch < len(lut), lut[np.minimum(ch, len(lut) - 1)], 0)
-            keep = np.flatnonzero(new)
-            lens = block.length[keep]
-            if len(keep) and (lens == lens[0]).all():
-                width = int(lens[0])
-                payload = gather(np.frombuffer(block.buf, np.uint8),
-                                 block.offsets[keep] + MESSAGE_PREFIX, width, f"V{width}") \
-                    if width else np.zeros(len(keep), "V0")
-                self._w.add_fixed(new[keep].astype(np.uint16), block.log_time[keep],
-                                  block.publish_time[keep], payload)
-            else:
-                for i in keep.tolist():
-                    self._w.add_message(int(new[i]), int(block.log_time[i]),
-                                        int(block.publish_time[i]), block.payload(i))
-            names = {cid: t for t, (_, cid) in self._topics.items()}
-            ids, n = np.unique(new[keep], return_counts=True)
-            return {names[int(c)]: int(k) for c, k in zip(ids, n)}
+            cids = np.asarray([self._channel(t) for t in topics], dtype=np.uint16)
+            if len(index):
+                self._w.add_fixed(cids[index], log_t, pub_t, p)
 
     def flush(self, fsync: bool = False) -> None:
         """Write the open chunk to disk (so a killed process loses nothing before it).

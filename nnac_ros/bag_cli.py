@@ -1,15 +1,17 @@
 """``nnac analyze``, ``nnac compare``, ``nnac bag verify|recover|info`` and ``nnac play``.
 
-Registered into the ``nnac`` CLI by :func:`register`.  Everything is imported lazily:
-only ``nnac play`` loads rclpy.  Exit status 2 for a bag that cannot be read.
+The command line of the bag library and of the analysis that reads bags; it lives at the
+application floor so that :mod:`nnac_ros.bag` imports nothing above it.  Registered
+into the ``nnac`` CLI by :func:`register`.  Everything is imported lazily: only
+``nnac play`` loads rclpy.  Exit status 2 for a bag that cannot be read.
 """
 from __future__ import annotations
 
 import json
 import sys
 
-from .. import cliargs
-from ._mcap import BagError
+from . import cliargs
+from .bag import BagError
 
 
 def _err(cmd: str, exc: Exception) -> int:
@@ -18,8 +20,8 @@ def _err(cmd: str, exc: Exception) -> int:
 
 
 def _table_keys(rows: dict) -> list[str]:
-    from ..analysis import COUNTERS
-    from ..core.metrics import METRIC_LABELS
+    from .analysis import COUNTERS
+    from .core.metrics import METRIC_LABELS
     keys = [k for k in METRIC_LABELS if any(k in m for m in rows.values())]
     return keys + [k for k in COUNTERS if k not in keys and any(k in m for m in rows.values())]
 
@@ -30,10 +32,10 @@ def _report(run, m: dict) -> dict:
 
 
 def cmd_analyze(args) -> int:
-    from ..analysis import load_run, run_diagnostics, run_metrics, run_timing
-    from ..core.metrics import format_table
+    from .analysis import load_run, run_diagnostics, run_metrics, run_timing
+    from .core.metrics import format_table
     if args.replay:
-        from ..replay import replay
+        from .replay import replay
         try:
             res = replay(args.bag, args.params)
         except BagError as exc:
@@ -57,7 +59,7 @@ def cmd_analyze(args) -> int:
         m["diagnostics"] = diags
     files = []
     if args.plots:
-        from ..plots import plot_run
+        from .plots import plot_run
         files = plot_run(run, args.plots)
     if args.json:
         print(json.dumps(dict(_report(run, m), plots=[str(f) for f in files]), indent=2))
@@ -69,7 +71,7 @@ def cmd_analyze(args) -> int:
         print("timing: " + ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
                                      for k, v in timing.items() if k != "age_histogram"))
     if diags:
-        from ..ros.diagnostics import format_worst
+        from .ros.diagnostics import format_worst
         print("diagnostics (worst level per node): " + format_worst(diags))
     for w in run.warnings:
         print(f"warning: {w}")
@@ -81,8 +83,8 @@ def cmd_analyze(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from ..analysis import load_run, run_metrics
-    from ..core.metrics import format_table
+    from .analysis import load_run, run_metrics
+    from .core.metrics import format_table
     runs = []
     for b in args.bags:
         try:
@@ -98,7 +100,7 @@ def cmd_compare(args) -> int:
     rows = {lab: run_metrics(r) for lab, r in zip(labels, runs)}
     files = []
     if args.plots:
-        from ..plots import plot_compare
+        from .plots import plot_compare
         files = plot_compare(runs, args.plots, labels)
     if args.json:
         print(json.dumps({"runs": [_report(r, rows[lab]) | {"label": lab} for lab, r in zip(labels, runs)],
@@ -115,7 +117,7 @@ def cmd_compare(args) -> int:
 
 
 def cmd_verify(args) -> int:
-    from .verify import verify_bag
+    from .bag import verify_bag
     try:
         rep = verify_bag(args.bag)
     except (BagError, OSError) as exc:
@@ -125,7 +127,7 @@ def cmd_verify(args) -> int:
 
 
 def cmd_recover(args) -> int:
-    from .verify import recover_bag
+    from .bag import recover_bag
     try:
         rep = recover_bag(args.bag, args.out)
     except (BagError, OSError) as exc:
@@ -138,7 +140,7 @@ def cmd_recover(args) -> int:
 
 
 def cmd_info(args) -> int:
-    from .reader import bag_info, resolve_bag
+    from .bag import bag_info, resolve_bag
     try:
         info = bag_info(args.bag)
         _, _, meta = resolve_bag(args.bag)
@@ -161,7 +163,7 @@ def cmd_info(args) -> int:
 
 
 def cmd_play(args) -> int:
-    from ..play import play_main
+    from .play import play_main
     return play_main(args)
 
 
@@ -201,6 +203,6 @@ def register(sub) -> None:
     q.set_defaults(func=cmd_info)
 
     p = sub.add_parser("play", help="republish a bag into the ROS graph with its timing (and /clock)")
-    from ..play import add_arguments
+    from .play import add_arguments
     add_arguments(p)
     p.set_defaults(func=cmd_play)
