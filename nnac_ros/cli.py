@@ -49,11 +49,6 @@ def cmd_sim(args) -> int:
     return 0
 
 
-def cmd_bench(args) -> int:
-    from .bench import run_bench
-    return run_bench(args)
-
-
 def build_parser() -> argparse.ArgumentParser:
     ap = cliargs.Parser(prog="nnac", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -68,21 +63,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also write the run as a rosbag2 MCAP bag")
     p.set_defaults(func=cmd_sim)
 
-    p = sub.add_parser("bench", help="benchmarks that print figures (`nnac bench realtime` for realtime runs)")
-    p.add_argument("what", nargs="?", choices=("all", "realtime"), default="all",
-                   help="all (default): core, bags, network; realtime: N realtime runs with recording")
-    p.add_argument("--steps", type=int, default=10000, help="controller steps to time")
-    p.add_argument("--quick", action="store_true", help="skip the ROS benchmarks")
-    p.add_argument("--runs", type=cliargs.number(int, 1, 1000), default=10,
-                   help="realtime: number of runs (1-1000, default 10)")
-    p.add_argument("--load", type=cliargs.number(int, 0, 64), default=0,
-                   help="realtime: busy-loop processes competing for the cores (0-64, default 0)")
-    p.add_argument("--scenario", default="robust", help="realtime: scenario (default robust)")
-    p.add_argument("--duration", type=cliargs.number(float, 0.1, 3600.0), default=20.0,
-                   help="realtime: seconds per run (0.1-3600, default 20)")
-    p.add_argument("--no-bag", action="store_true", help="realtime: do not record (for comparison)")
-    p.add_argument("--json", action="store_true", help="realtime: also print the figures as one JSON object")
-    p.set_defaults(func=cmd_bench)
+    from .bench import register as register_bench    # the benchmarks live in the checkout's benchmarks/
+    register_bench(sub)
 
     for register in _EXTRA:
         register(sub)
