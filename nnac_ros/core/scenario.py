@@ -11,7 +11,7 @@ from pathlib import Path
 
 import yaml
 
-from .params import NODE_SCHEMAS, NODE_SPECS, validate_node_params
+from .params import NODE_SPECS, validate_node_params
 
 NODES = ("plant_node", "reference_node", "controller_node")
 WILDCARD = "/**"
@@ -143,21 +143,6 @@ class Scenario:
         path = Path(path)
         path.write_text(yaml.safe_dump(doc, sort_keys=False))
         return path
-
-
-#: Transfer-function parameters (``polynomial`` in the schema): coefficient lists, highest
-#: power first, not all zero.
-POLYNOMIALS = {node: tuple(n for n, spec in sch.specs.items() if spec.polynomial)
-               for node, sch in NODE_SCHEMAS.items() if any(spec.polynomial for spec in sch.specs.values())}
-
-
-def check_polynomials(node: str, values: dict) -> dict:
-    """A polynomial parameter that is empty or all zeros names itself (the schema checks
-    it with the rest: :func:`~nnac_ros.core.params.validate_node_params`)."""
-    for name in POLYNOMIALS.get(node, ()):
-        if values.get(name) is not None:
-            NODE_SPECS[node][name].check(values[name], node)
-    return values
 
 
 def _ros_typed(kind: str, v):
