@@ -3,20 +3,20 @@
 Everything else (opcodes, every other record, chunk decompression and CRC checks, the
 summary) comes from the ``mcap`` package (:mod:`nnac_ros.bag._mcap`). Message and
 MessageIndex records are packed and found here, with numpy, because the library's
-per-message objects cost too much (mcap 1.6, 250,000 Float64 messages on 25 topics,
-best of 3 on this project's 2-core machine):
+per-message objects cost too much. Measured with mcap 1.6 on 250,000 Float64 messages
+of 25 topics, best of 3, on this project's 2-core machine with nothing else running:
 
-==================================  ====================  ===================
-path                                mcap                  here
-==================================  ====================  ===================
-write one message at a time         3.6 us/msg            1.0 us/msg
-  (``Writer.add_message``)
-write a simulator table (bulk)      3.6 us/msg            0.35 us/msg
-read every Float64 message          2.8 s                 0.10 s (read_bag)
-  (``iter_messages``)
-walk the records of every chunk     0.94 s                0.045 s (scan)
+======================================  ==============  ======================
+path                                    mcap            here
+======================================  ==============  ======================
+write one message at a time             3.2 us/msg      1.0 us/msg
+  (``Writer.add_message``; a bare
+  ``records.Message.write``: 1.5)
+write a simulator table (bulk)          3.2 us/msg      0.22 us/msg
+read every message (``iter_messages``)  1.84 s          0.075 s (``read_bag``)
+walk every record                       0.78 s          0.033 s (``_scan.scan``)
   (``StreamReader(validate_crcs)``)
-==================================  ====================  ===================
+======================================  ==============  ======================
 
 Record layout (https://mcap.dev/spec): opcode u8, length u64, channel u16, sequence u32,
 log time u64, publish time u64, payload.
