@@ -9,7 +9,6 @@ import os
 import re
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -21,7 +20,7 @@ from nnac_ros.bag import DEFINITIONS, TYPE_HASHES
 from nnac_ros.ros import diagnostics as D
 from nnac_ros.ros.qos import DATA_QOS
 
-from test_faults import Background, peer  # noqa: F401  (the fixture and the launcher helper)
+from helpers import Background
 
 ROOT = Path(__file__).resolve().parents[1]
 NODES = ("plant_node", "controller_node", "reference_node", "recorder_node")
@@ -48,13 +47,6 @@ class Statuses:
 
     def levels(self, node):
         return [s[0] for s in self.by_node.get(node, [])]
-
-
-def _spin_until(ex, cond, timeout, seen=None):
-    end = time.monotonic() + timeout
-    while not cond():
-        assert time.monotonic() < end, "timed out" + (f"; statuses seen: {seen.summary()}" if seen else "")
-        ex.spin_once(timeout_sec=0.01)
 
 
 def _share(pkg_type: str) -> Path:
@@ -146,18 +138,19 @@ def _decode_bag(bag):
     return a, b
 
 
-def test_launch_publishes_a_status_per_node_and_records_it(peer, tmp_path):  # noqa: F811
-    node, _, ex = peer
-    seen = Statuses(node)
+@pytest.mark.slow
+def test_launch_publishes_a_status_per_node_and_records_it(peer, tmp_path):
+    seen = Statuses(peer.node)
     run = Background("first-order-adaptive", tmp_path, mode="lockstep", duration=4.0)
     # `ros2 topic echo /diagnostics --once` during the launch: a status from every node
-    _spin_until(ex, lambda: all(seen.by_node.get(n) for n in NODES), 30)
+    peer.spin_until(lambda: all(seen.by_node.get(n) for n in NODES), 30,
+                    lambda: f"a status from every node; seen: {seen.summary()}")
     res = run.join()
     assert res.code == 0, res.reason
     # the last status is the run's final state: every step counted (taken now: the
     # subscriber's queue held it while the test waited for the launcher)
-    _spin_until(ex, lambda: all(seen.by_node[n][-1][3]["steps"] == "2000" for n in ("plant_node", "controller_node")),
-                10)
+    peer.spin_until(lambda: all(seen.by_node[n][-1][3]["steps"] == "2000" for n in ("plant_node", "controller_node")),
+                    10, lambda: f"the final statuses (steps = 2000); seen: {seen.summary()}")
     names = {n: seen.by_node[n][-1][1] for n in NODES}
     assert names == {"plant_node": "plant_node: plant simulation",
                      "controller_node": "controller_node: adaptive controller",
@@ -182,12 +175,13 @@ def test_launch_publishes_a_status_per_node_and_records_it(peer, tmp_path):  # n
     assert worst["plant_node"]["statuses"] >= 2
 
 
-def test_injected_faults_turn_the_level_warn_and_back(peer, tmp_path):  # noqa: F811
+@pytest.mark.slow
+def test_injected_faults_turn_the_level_warn_and_back(peer, tmp_path):
     """Bad values on /u (plant) and /yd (controller) during a run: the plant's and the
     controller's status go WARN in the period that saw them, and OK again after.  Lockstep,
     so that no level depends on the machine's load (a realtime plant on a busy machine
     warns about stale u, rightly); the run is stopped once both have been seen."""
-    node, _, ex = peer
+    node = peer.node
     seen = Statuses(node)
     pub_u = node.create_publisher(Float64, T.U, DATA_QOS)
     pub_yd = node.create_publisher(Float64, T.YD, DATA_QOS)
@@ -196,18 +190,20 @@ def test_injected_faults_turn_the_level_warn_and_back(peer, tmp_path):  # noqa: 
     def stepping_ok(n):
         return any(lev == D.OK and int(kv.get("steps", "0")) > 0 for lev, _, _, kv in seen.by_node.get(n, []))
 
-    _spin_until(ex, lambda: stepping_ok("plant_node") and stepping_ok("controller_node"), 30, seen)
+    peer.spin_until(lambda: stepping_ok("plant_node") and stepping_ok("controller_node"), 30,
+                    lambda: f"plant and controller stepping, level OK; seen: {seen.summary()}")
     before = {n: len(seen.by_node[n]) for n in ("plant_node", "controller_node")}
     for v in (math.nan, math.inf, 1e12) * 2:
         pub_u.publish(Float64(data=v))
         pub_yd.publish(Float64(data=v))
-        ex.spin_once(timeout_sec=0.02)
+        peer.spin_once(0.02)
 
     def warned_then_ok(n):
         lv = seen.levels(n)[before[n]:]
         return D.WARN in lv and D.OK in lv[lv.index(D.WARN):]
 
-    _spin_until(ex, lambda: warned_then_ok("plant_node") and warned_then_ok("controller_node"), 30, seen)
+    peer.spin_until(lambda: warned_then_ok("plant_node") and warned_then_ok("controller_node"), 30,
+                    lambda: f"WARN then OK from plant and controller; seen: {seen.summary()}")
     run.la.request_stop()
     res = run.join()
     assert res.code == 130, res.reason          # (stopped as by Ctrl-C)
@@ -227,16 +223,16 @@ def test_injected_faults_turn_the_level_warn_and_back(peer, tmp_path):  # noqa: 
     assert worst["reference_node"]["level"] == "OK" and worst["recorder_node"]["level"] == "OK"
 
 
-def test_realtime_plant_reports_its_timing(peer, tmp_path):  # noqa: F811
+@pytest.mark.slow
+def test_realtime_plant_reports_its_timing(peer, tmp_path):
     """In realtime the plant's status carries the timing figures of /plant/timing (the
     level depends on the machine's load here: not asserted)."""
-    node, _, ex = peer
-    seen = Statuses(node)
+    seen = Statuses(peer.node)
     run = Background("first-order-adaptive", tmp_path, mode="realtime", duration=3.0)
     res = run.join()
     assert res.code == 0, res.reason
-    _spin_until(ex, lambda: seen.by_node.get("plant_node") and seen.by_node["plant_node"][-1][3]["steps"] == "1500",
-                10, seen)
+    peer.spin_until(lambda: seen.by_node.get("plant_node") and seen.by_node["plant_node"][-1][3]["steps"] == "1500",
+                    10, lambda: f"the plant's final status (steps = 1500); seen: {seen.summary()}")
     kv = seen.by_node["plant_node"][-1][3]
     for key in ("fresh_pct", "stale", "longest_stale_run", "safe", "sampling_error_p99_ms", "latency_median_ms",
                 "latency_p99_ms", "period_p99_ms", "in_timeout"):
@@ -245,6 +241,7 @@ def test_realtime_plant_reports_its_timing(peer, tmp_path):  # noqa: F811
     assert int(kv["stale"]) == round(1500 * (1 - float(kv["fresh_pct"]) / 100))
 
 
+@pytest.mark.slow
 def test_divergence_and_a_failed_design_in_the_worst_levels(tmp_path):
     """The linear scenario diverges at t = 1.34 s (lockstep, well within the first second
     of wall time): the plant's final status is ERROR; its design fails the paper's

@@ -7,73 +7,25 @@ import signal
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-import rclpy
 from rcl_interfaces.msg import Parameter as ParamMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 from std_msgs.msg import Float64, String
 
 from nnac_ros import topics as T
-from nnac_ros.bag import read_bag, recover_bag, verify_bag
+from nnac_ros.bag import BagError, read_bag, recover_bag, verify_bag
 from nnac_ros.core import Scenario
 from nnac_ros.launch import Launcher
 from nnac_ros.ros.base import READY_QOS
 from nnac_ros.ros.qos import DATA_QOS
 
+from helpers import Background, wait_until
+
 ROOT = Path(__file__).resolve().parents[1]
-
-
-@pytest.fixture
-def peer():
-    ctx = Context()
-    rclpy.init(context=ctx)
-    node = rclpy.create_node("nnac_fault_injector", context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
-
-    def spin_for(seconds):
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            ex.spin_once(timeout_sec=0.01)
-
-    yield node, spin_for, ex
-    node.destroy_node()
-    ex.shutdown()
-    ctx.try_shutdown()
-
-
-class Background:
-    """A launcher run in a thread; ``started`` is set once the plant steps.
-
-    Realtime fault tests use the relative-degree-1 plant in adaptive mode: they test the
-    nodes' fault handling, and keep out of it the robust term's own instability under
-    large transients (its loop uR -> zeta -> g -> uR has gain phi (2 + ||V|| + ||w||),
-    which exceeds 1 once phi has grown; see the reproduction report)."""
-
-    def __init__(self, scenario, tmp_path, mode="realtime", duration=6.0, overrides=(), **kw):
-        self.started = threading.Event()
-        self.la = Launcher(Scenario.load(scenario, list(overrides)), mode, duration, bag=str(tmp_path / "bag"),
-                           domain_id=int(os.environ["ROS_DOMAIN_ID"]), progress=lambda t, of: self.started.set(),
-                           **kw)
-        self.result = None
-        self.thread = threading.Thread(target=self._run, daemon=True)
-        self.thread.start()
-        assert self.started.wait(60), "the plant did not start"
-
-    def _run(self):
-        self.result = self.la.run()
-
-    def join(self, timeout=120):
-        self.thread.join(timeout)
-        assert self.result is not None, "the launcher did not finish"
-        return self.result
 
 
 def _f(v):
@@ -87,16 +39,18 @@ BAD = [math.nan, math.inf, -math.inf, 1e12]
 
 def _inject(peer, tmp_path, topic):
     """A 6 s realtime run with NaN, +-inf and 1e12 published three times each on ``topic``."""
-    node, spin_for, _ = peer
-    pub = node.create_publisher(Float64, topic, DATA_QOS)
+    pub = peer.node.create_publisher(Float64, topic, DATA_QOS)
     run = Background("first-order-adaptive", tmp_path, duration=6.0)
-    spin_for(0.5)
+    # matched to both readers of the topic, the node under test's and the recorder's:
+    # a sample published before that would be lost for one of them
+    peer.spin_until(lambda: pub.get_subscription_count() >= 2, 20, f"{topic} matched to its node and the recorder")
     for v in BAD * 3:
         pub.publish(_f(v))
-        spin_for(0.05)
+        peer.spin_for(0.05)         # spread over the run's steps
     return run.join()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("topic,counter", [(T.Y, T.CONTROLLER_INVALID), (T.YD, T.CONTROLLER_INVALID)])
 def test_bad_input_to_controller_is_held_and_reported(peer, tmp_path, topic, counter):
     res = _inject(peer, tmp_path, topic)
@@ -108,6 +62,7 @@ def test_bad_input_to_controller_is_held_and_reported(peer, tmp_path, topic, cou
     assert "invalid input" in logs and "adaptation frozen" in logs
 
 
+@pytest.mark.slow
 def test_bad_u_is_replaced_by_the_safe_input_and_second_publisher_reported(peer, tmp_path):
     res = _inject(peer, tmp_path, T.U)
     assert res.code == 0, res.reason
@@ -117,6 +72,7 @@ def test_bad_u_is_replaced_by_the_safe_input_and_second_publisher_reported(peer,
     assert np.all(np.isfinite(read_bag(res.bag)[T.PLANT_DELTA].values))
 
 
+@pytest.mark.slow
 def test_saturation_clamps_and_counts(tmp_path):
     lim = 0.6       # the run needs up to 0.74 (nnac sim): the limit binds during the step
     res = Launcher(Scenario.load("first-order-adaptive", [f"controller_node.u_max={lim}",
@@ -129,39 +85,41 @@ def test_saturation_clamps_and_counts(tmp_path):
     assert data[T.CONTROLLER_SATURATED].values[-1] == np.sum(np.abs(u) == lim)
 
 
-def _set(node, ex, name, value, ptype=ParameterType.PARAMETER_DOUBLE, target="controller_node"):
-    cli = node.create_client(SetParameters, f"/{target}/set_parameters")
-    assert cli.wait_for_service(timeout_sec=20)
+def _set(peer, name, value, ptype=ParameterType.PARAMETER_DOUBLE, target="controller_node"):
+    cli = peer.node.create_client(SetParameters, f"/{target}/set_parameters")
+    assert cli.wait_for_service(timeout_sec=20), f"no /{target}/set_parameters service in 20 s"
     v = ParameterValue(type=ptype)
     if ptype == ParameterType.PARAMETER_DOUBLE:
         v.double_value = value
     else:
         v.integer_value = value
     fut = cli.call_async(SetParameters.Request(parameters=[ParamMsg(name=name, value=v)]))
-    ex.spin_until_future_complete(fut, timeout_sec=20)
+    peer.executor.spin_until_future_complete(fut, timeout_sec=20)
+    assert fut.done(), f"/{target}/set_parameters did not answer in 20 s"
     return fut.result().results[0]
 
 
+@pytest.mark.slow
 def test_runtime_parameters_validated(peer, tmp_path):
-    node, spin_for, ex = peer
     run = Background("first-order-adaptive", tmp_path, duration=8.0)
-    bad = _set(node, ex, "gamma_w", -1.0)
+    bad = _set(peer, "gamma_w", -1.0)
     assert not bad.successful and "gamma_w" in bad.reason
-    ro = _set(node, ex, "hidden", 5, ParameterType.PARAMETER_INTEGER)
+    ro = _set(peer, "hidden", 5, ParameterType.PARAMETER_INTEGER)
     assert not ro.successful
     # the run's length and the plant's integration are fixed at start: refused with a reason
     # (they used to raise inside the callback, or be accepted with no effect)
-    dur = _set(node, ex, "duration", 100.0)
+    dur = _set(peer, "duration", 100.0)
     assert not dur.successful and "read-only" in dur.reason and "duration" in dur.reason
     for name, value, ptype in (("substeps", 8, ParameterType.PARAMETER_INTEGER),
                                ("divergence_bound", 5.0, ParameterType.PARAMETER_DOUBLE)):
-        r = _set(node, ex, name, value, ptype, target="plant_node")
+        r = _set(peer, name, value, ptype, target="plant_node")
         assert not r.successful and name in r.reason, (name, r.reason)
-    ok = _set(node, ex, "gamma_w", 0.5)
+    ok = _set(peer, "gamma_w", 0.5)
     assert ok.successful, ok.reason
     assert run.join().code == 0
 
 
+@pytest.mark.slow
 def test_strict_design_refuses_the_papers_design(tmp_path):
     f = Scenario.load("robust").write(tmp_path / "p.yaml")
     extra = tmp_path / "strict.yaml"
@@ -173,8 +131,9 @@ def test_strict_design_refuses_the_papers_design(tmp_path):
     assert "strict_design" in p.stderr and "strictly positive real" in p.stderr
 
 
+@pytest.mark.slow
 def test_plant_applies_safe_input_when_u_stops(peer, tmp_path):
-    node, spin_for, _ = peer
+    node = peer.node
     ready = node.create_publisher(String, T.READY, READY_QOS)
     pub_u = node.create_publisher(Float64, T.U, DATA_QOS)
     ys = []
@@ -185,22 +144,27 @@ def test_plant_applies_safe_input_when_u_stops(peer, tmp_path):
                   domain_id=int(os.environ["ROS_DOMAIN_ID"]))
     t = threading.Thread(target=lambda: setattr(la, "res", la.run()), daemon=True)
     t.start()
-    end = time.monotonic() + 60
-    while len(ys) < 50:             # answer the first 50 steps, then fall silent
-        assert time.monotonic() < end
-        spin_for(0.001)
+
+    def answered_50():              # answer the first 50 steps, then fall silent
         if ys:
             pub_u.publish(_f(0.1))
+        return len(ys) >= 50
+    peer.spin_until(answered_50, 60, lambda: f"50 steps of the plant ({len(ys)} seen)")
     t.join(120)
+    assert not t.is_alive(), "the launcher did not finish"
     res = la.res
     assert res.code == 0, res.reason
     assert res.summary["safe"] > 800 and res.summary["stale"] > 900
     assert "applying the safe input u = 0" in "\n".join(res.logs["plant_node"])
 
 
-def test_dead_node_stops_the_run_and_the_bag_is_finalised(tmp_path):
+@pytest.mark.slow
+def test_dead_node_stops_the_run_and_the_bag_is_finalised(peer, tmp_path):
+    us = []
+    peer.node.create_subscription(Float64, T.U, lambda m: us.append(m.data), DATA_QOS)
     run = Background("first-order-adaptive", tmp_path, duration=30.0)
-    time.sleep(1.0)
+    # killed mid-run: once the controller is in the loop (its answers reach this peer)
+    peer.spin_until(lambda: len(us) >= 100, 30, lambda: f"100 u from the controller ({len(us)} seen)")
     os.kill(run.la.pid("controller_node"), signal.SIGKILL)
     res = run.join()
     assert res.code == 1
@@ -208,6 +172,7 @@ def test_dead_node_stops_the_run_and_the_bag_is_finalised(tmp_path):
     assert verify_bag(res.bag).ok
 
 
+@pytest.mark.slow
 def test_divergence_is_reported_and_the_bag_is_whole(tmp_path):
     res = Launcher(Scenario.load("linear"), "lockstep", None, bag=str(tmp_path / "bag"),
                    domain_id=int(os.environ["ROS_DOMAIN_ID"])).run()
@@ -219,9 +184,24 @@ def test_divergence_is_reported_and_the_bag_is_whole(tmp_path):
     assert data[T.Y].values.size == 670
 
 
+def _recoverable_now(bag, probes: Path):
+    """What ``nnac bag recover`` would restore from the bag being written, now (None
+    before its file has a header); each probe writes its own copy under ``probes``."""
+    probes.mkdir(exist_ok=True)
+    try:
+        return recover_bag(bag, probes / str(len(list(probes.iterdir()))))
+    except BagError:
+        return None
+
+
+@pytest.mark.slow
 def test_recorder_sigkill_leaves_a_recoverable_bag(tmp_path):
     run = Background("first-order-adaptive", tmp_path, mode="realtime", duration=30.0)
-    time.sleep(3.0)
+
+    def enough_on_disk():           # the recorder has flushed a chunk or more: > 1000 messages
+        rep = _recoverable_now(run.la.bag, tmp_path / "probes")
+        return rep is not None and rep.recovered_total > 1000 and rep.complete_chunks >= 1
+    wait_until(enough_on_disk, 30, "a flushed chunk of > 1000 messages in the recorder's bag", poll=0.2)
     os.kill(run.la.pid("recorder_node"), signal.SIGKILL)
     res = run.join()
     assert res.code == 1 and "recorder_node exited with status -9" in res.reason
@@ -232,10 +212,8 @@ def test_recorder_sigkill_leaves_a_recoverable_bag(tmp_path):
 
 
 def test_unwritable_bag_path_fails_before_any_node_starts(tmp_path):
-    t0 = time.monotonic()
     p = subprocess.run([sys.executable, "-m", "nnac_ros.cli", "launch", "--bag", "/proc/nnac/bag"], cwd=ROOT,
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 2
     assert "cannot record to /proc/nnac/bag" in p.stderr
     assert "ROS_DOMAIN_ID" not in p.stderr      # it stopped before launching anything
-    assert time.monotonic() - t0 < 30

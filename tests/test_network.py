@@ -5,7 +5,6 @@ import signal
 import threading
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +15,11 @@ from nnac_ros.bag import read_bag, verify_bag
 from nnac_ros.core import Scenario, simulate
 from nnac_ros.launch import Launcher
 
+from helpers import wait_until
+
 ROOT = Path(__file__).resolve().parents[1]
+
+pytestmark = pytest.mark.slow      # every test here runs the node network
 
 
 def _launch(scenario, tmp_path, mode="lockstep", duration=None, overrides=(), record=True, **kw):
@@ -108,20 +111,23 @@ def test_interrupting_the_launcher_leaves_no_process(sig, tmp_path):
             lines.append(line)
 
     threading.Thread(target=read, daemon=True).start()
-    deadline = time.monotonic() + 60
-    while not any(line.startswith("t = ") for line in lines):   # the plant is stepping
-        assert time.monotonic() < deadline and p.poll() is None, "".join(lines)
-        time.sleep(0.1)
+    wait_until(lambda: any(line.startswith("t = ") for line in lines) or p.poll() is not None, 60,
+               lambda: "the plant to step; the launcher said:\n" + "".join(lines))   # the plant is stepping
+    assert p.poll() is None, "".join(lines)
     children = subprocess.run(["pgrep", "-P", str(p.pid)], capture_output=True, text=True).stdout.split()
     assert len(children) == 4, f"the launcher runs {len(children)} nodes, expected 4"
     p.send_signal(sig)
     p.wait(timeout=30)
-    time.sleep(0.2)
     out = "".join(lines)
     assert p.returncode != 0
-    for pid in children:
-        assert not Path(f"/proc/{pid}").exists() or "zombie" in Path(f"/proc/{pid}/status").read_text().lower(), \
-            f"child {pid} outlived the launcher"
+
+    def gone(pid):          # exited (a zombie not yet reaped by init counts as exited)
+        try:
+            return "zombie" in Path(f"/proc/{pid}/status").read_text().lower()
+        except FileNotFoundError:
+            return True
+    wait_until(lambda: all(gone(pid) for pid in children), 5,
+               lambda: f"the launcher's children to exit; still running: {[c for c in children if not gone(c)]}")
     # the recorder finalised the bag on its SIGINT
     assert bag.exists(), out
     assert verify_bag(bag).ok, out

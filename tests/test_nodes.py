@@ -1,5 +1,5 @@
-"""Each node alone, against a test publisher and subscriber in a private rclpy context."""
-import os
+"""Each node alone, against a test publisher and subscriber in a private rclpy context
+(the ``peer`` fixture)."""
 import subprocess
 import sys
 import time
@@ -7,10 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import rclpy
 from builtin_interfaces.msg import Time
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, String
 
@@ -23,6 +20,8 @@ from nnac_ros.ros.qos import DATA_QOS
 ROOT = Path(__file__).resolve().parents[1]
 N = 150
 
+pytestmark = pytest.mark.slow       # every test here starts a node process
+
 
 @pytest.fixture(scope="module")
 def run():
@@ -30,12 +29,9 @@ def run():
 
 
 @pytest.fixture
-def ros(tmp_path):
-    ctx = Context()
-    rclpy.init(context=ctx)
-    node = rclpy.create_node("nnac_test_peer", context=ctx)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
+def start(tmp_path):
+    """``start(module, *ros_args)``: a node process on the robust scenario's parameters,
+    stopped after the test."""
     procs = []
 
     def start(module, *extra):
@@ -45,22 +41,13 @@ def ros(tmp_path):
         procs.append(p)
         return p
 
-    def spin_until(cond, timeout=20.0):
-        deadline = time.monotonic() + timeout
-        while not cond():
-            assert time.monotonic() < deadline, "timed out"
-            ex.spin_once(timeout_sec=0.01)
-
-    yield node, start, spin_until
+    yield start
     for p in procs:
         p.terminate()
         try:
             p.wait(timeout=10)
         except subprocess.TimeoutExpired:
             p.kill()
-    node.destroy_node()
-    ex.shutdown()
-    ctx.try_shutdown()
 
 
 def _f(v):
@@ -69,25 +56,30 @@ def _f(v):
     return m
 
 
-def test_controller_node_alone(ros, run):
-    node, start, spin_until = ros
+def test_controller_node_alone(peer, start, run):
+    node = peer.node
     got = []
-    node.create_subscription(Float64, T.U, lambda m: got.append(m.data), DATA_QOS)
+    sub_u = node.create_subscription(Float64, T.U, lambda m: got.append(m.data), DATA_QOS)
     pub_y = node.create_publisher(Float64, T.Y, DATA_QOS)
     pub_r = [node.create_publisher(Float64, t, DATA_QOS) for t in T.reference_topics(2)]
+    ready = []
+    node.create_subscription(String, T.READY, lambda m: ready.append(m.data), READY_QOS)
     start("controller_node", "-p", "use_sim_time:=true")
-    spin_until(lambda: node.count_publishers(T.U) >= 1)
-    time.sleep(0.3)
+    # the node takes inputs from its handshake on (/nnac/ready) and every topic is matched
+    # both ways (a sample sent before its reader matched would be lost for good)
+    peer.spin_until(lambda: "controller_node" in ready and sub_u.get_publisher_count() >= 1
+                    and all(p.get_subscription_count() >= 1 for p in [pub_y, *pub_r]), 20,
+                    "the controller's handshake and its topics matched")
     for k in range(N):
         for i, p in enumerate(pub_r):      # reference first, as it runs ahead in the network
             p.publish(_f(run.ref[k, i]))
         pub_y.publish(_f(run.y[k]))
-        spin_until(lambda: len(got) > k)
+        peer.spin_until(lambda: len(got) > k, 20, f"u of step {k}")
     np.testing.assert_array_equal(np.array(got), run.u)
 
 
-def test_plant_node_alone(ros, run):
-    node, start, spin_until = ros
+def test_plant_node_alone(peer, start, run):
+    node = peer.node
     ys = []
     node.create_subscription(Float64, T.Y, lambda m: ys.append(m.data), DATA_QOS)
     node.create_subscription(Clock, T.CLOCK_TOPIC, lambda m: None, DATA_QOS)   # as the reference would
@@ -97,13 +89,13 @@ def test_plant_node_alone(ros, run):
     ready.publish(String(data="reference_node"))
     start("plant_node", "-p", f"duration:={N * 0.002}")
     for k in range(N):
-        spin_until(lambda: len(ys) > k)
+        peer.spin_until(lambda: len(ys) > k, 20, f"y of step {k}")
         pub_u.publish(_f(run.u[k]))
     np.testing.assert_array_equal(np.array(ys), run.y)
 
 
-def test_reference_node_alone(ros, run):
-    node, start, spin_until = ros
+def test_reference_node_alone(peer, start, run):
+    node = peer.node
     got = {t: [] for t in T.reference_topics(2)}
     subs = [node.create_subscription(Float64, t, lambda m, t=t: got[t].append(m.data), DATA_QOS) for t in got]
     pub_c = node.create_publisher(Clock, T.CLOCK_TOPIC, DATA_QOS)
@@ -114,8 +106,8 @@ def test_reference_node_alone(ros, run):
     # and the node itself says its outputs are matched (/nnac/ready, writer side)
     ready = []
     node.create_subscription(String, T.READY, lambda m: ready.append(m.data), READY_QOS)
-    spin_until(lambda: all(sub.get_publisher_count() >= 1 for sub in subs) and pub_c.get_subscription_count() >= 2
-               and "reference_node" in ready)
+    peer.spin_until(lambda: all(sub.get_publisher_count() >= 1 for sub in subs) and pub_c.get_subscription_count() >= 2
+                    and "reference_node" in ready, 20, "the reference's handshake and its topics matched")
     for k in range(N):
         ns = k * 2_000_000
         clock = Clock(clock=Time(sec=ns // 10**9, nanosec=ns % 10**9))
@@ -130,7 +122,7 @@ def test_reference_node_alone(ros, run):
                 pub_c.publish(clock)
                 sent[0] = time.monotonic()
             return all(len(v) >= min(N, k + 3) for v in got.values())
-        spin_until(answered)
+        peer.spin_until(answered, 20, f"the reference's samples up to step {k + 2}")
     for i, t in enumerate(T.reference_topics(2)):
         np.testing.assert_array_equal(np.array(got[t][:N]), run.ref[:, i])
 

@@ -7,6 +7,7 @@ import signal
 import time
 
 import numpy as np
+import pytest
 from std_msgs.msg import Float64
 
 from nnac_ros import topics as T
@@ -15,7 +16,9 @@ from nnac_ros.bag.reader import resolve_bag
 from nnac_ros.core.timing import age_summary
 from nnac_ros.replay import replay
 from nnac_ros.ros.qos import DATA_QOS
-from test_faults import Background, peer  # noqa: F401  (the shared ROS peer fixture)
+from helpers import Background
+
+pytestmark = pytest.mark.slow      # every test here runs the node network
 
 
 def _custom(bag) -> dict:
@@ -47,8 +50,8 @@ def test_realtime_robust_on_the_paper_plant_is_on_record_and_replays(tmp_path):
     assert r.compared[T.U] == 2000 and r.compared[T.Y] == 2000
 
 
-def test_realtime_run_with_injected_stalls_replays_identically(tmp_path, peer):  # noqa: F811
-    node, spin_for, ex = peer
+def test_realtime_run_with_injected_stalls_replays_identically(tmp_path, peer):
+    node, spin_for = peer.node, peer.spin_for
     ys = []
     node.create_subscription(Float64, T.Y, lambda m: ys.append(m.data), DATA_QOS)
     run = Background("robust", tmp_path, duration=5.0)
