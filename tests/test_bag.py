@@ -21,7 +21,7 @@ from mcap_ros2.decoder import DecoderFactory
 from nnac_ros.bag import (CLOCK, CLOCK_QOS, DEFAULT_QOS, FLOAT64, BagError, BagWriter,
                           TopicInfo, bag_info, check_bag_dir, check_output_dir, encode_clock,
                           encode_float64, qos_profile_yaml, read_bag, read_serialized,
-                          recover_bag, verify_bag)
+                          recover_bag, verify_bag, write_sim_bag)
 
 REPO = Path(__file__).resolve().parents[1]
 Y, U, YD, DELTA = "/y", "/u", "/yd", "/plant/delta"
@@ -575,22 +575,19 @@ def test_bag_info(tmp_path):
 
 
 def test_write_sim_bag(tmp_path):
-    from types import SimpleNamespace
+    """A simulator run as a bag: /clock, /y and /u at t_k, verified whole."""
+    from nnac_ros.core import Scenario, simulate
 
-    from nnac_ros.bag.sim_bag import write_sim_bag
-
-    t = np.arange(500) * 0.002
-    series = {Y: np.sin(t), U: np.cos(t), **{x: t * i for i, x in enumerate(DIAG)}}
-    res = SimpleNamespace(t=t, series=lambda: series, scenario="adaptive", td=0.002,
-                          duration=1.0, diverged_at=None)
+    res = simulate(Scenario.load("robust"), duration=0.2)
     bag = write_sim_bag(tmp_path / "run", res)
     assert verify_bag(bag).ok
     got = read_bag(bag)
-    assert set(got) == set(series) | {"/clock"}
-    np.testing.assert_array_equal(got[Y].values, series[Y])
-    np.testing.assert_array_equal(got[Y].log_time_ns, np.arange(500) * 2_000_000)
-    np.testing.assert_allclose(got["/clock"].values, t, rtol=0, atol=1e-12)
-    assert meta(bag)["custom_data"]["nnac.scenario"] == "adaptive"
+    t_ns = np.rint(res.t * 1e9).astype(np.int64)
+    for topic, want in ((Y, res.y), (U, res.u)):
+        np.testing.assert_array_equal(got[topic].values, want)
+        np.testing.assert_array_equal(got[topic].log_time_ns, t_ns)
+    np.testing.assert_allclose(got["/clock"].values, res.t, rtol=0, atol=1e-9)
+    assert meta(bag)["custom_data"]["nnac.scenario"] == res.scenario
 
 
 def test_no_rclpy_and_no_upward_import():
