@@ -1,31 +1,57 @@
 """Tests of the ROS 2 infrastructure in nnac_ros.ros: child environments, domain ids, pub/sub.
 
-This module makes the whole test process localhost-only with a private ROS domain at import
-time, before anything calls ``rclpy.init`` (rcl reads both variables when a context is
-created).
+The test process itself is localhost-only with a private ROS domain from conftest.py on.
 """
 from __future__ import annotations
 
 import os
-import time
+import threading
 from pathlib import Path
 
 import pytest
 
 from nnac_ros.ros import env as rosenv
 
-# --- network safety: set before any ROS context exists in this process -------------------
-if not os.environ.get(rosenv.DISCOVERY_RANGE_VAR, "").strip():
-    os.environ[rosenv.DISCOVERY_RANGE_VAR] = rosenv.LOCALHOST
-if os.environ.get(rosenv.DOMAIN_ID_VAR, "").strip() in ("", "0"):
-    os.environ[rosenv.DOMAIN_ID_VAR] = str(rosenv.pick_domain_id())
+from helpers import wait_until
+
 TEST_DOMAIN = int(os.environ[rosenv.DOMAIN_ID_VAR])
 
 
-def test_process_runs_localhost_only():
-    assert os.environ[rosenv.DISCOVERY_RANGE_VAR] == "LOCALHOST" or os.environ.get(
-        "NNAC_ALLOW_NON_LOCAL_ROS") == "1"
-    assert TEST_DOMAIN != 0
+def _environ(pid: int) -> dict[str, str]:
+    """The environment a process was started with (/proc/<pid>/environ)."""
+    raw = Path(f"/proc/{pid}/environ").read_bytes()
+    return dict(kv.split("=", 1) for kv in raw.decode(errors="replace").split("\0") if "=" in kv)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("user_range", [None, "", "OFF"])
+def test_launched_nodes_run_localhost_only_unless_the_user_chose(monkeypatch, tmp_path, user_range):
+    """What a node started by the launcher really runs with: discovery LOCALHOST when the
+    user set nothing (or an empty value), the user's own choice otherwise (OFF: no
+    discovery at all, still nothing off this machine), and the user's ROS_DOMAIN_ID kept
+    when the launcher is given none."""
+    from nnac_ros.core import Scenario
+    from nnac_ros.launch import Launcher
+    if user_range is None:
+        monkeypatch.delenv(rosenv.DISCOVERY_RANGE_VAR)
+    else:
+        monkeypatch.setenv(rosenv.DISCOVERY_RANGE_VAR, user_range)
+    la = Launcher(Scenario.load("first-order-adaptive"), "realtime", 1.0, only=["reference_node"], record=False,
+                  workdir=str(tmp_path))
+    monkeypatch.undo()                  # (this process is back to LOCALHOST before anything else runs)
+    res = []
+    t = threading.Thread(target=lambda: res.append(la.run()), daemon=True)
+    t.start()
+    try:
+        wait_until(lambda: la.pid("reference_node") or res, 30, "the launcher to start reference_node")
+        assert not res, f"the launcher ended first: {res[0].reason}"
+        env = _environ(la.pid("reference_node"))
+    finally:
+        la.request_stop()
+        t.join(60)
+    assert not t.is_alive(), "the launcher did not stop"
+    assert env[rosenv.DISCOVERY_RANGE_VAR] == (user_range or "LOCALHOST")
+    assert env[rosenv.DOMAIN_ID_VAR] == str(TEST_DOMAIN)
 
 
 def test_ros_env_sets_localhost_and_domain():
@@ -104,51 +130,35 @@ def test_ensure_local_discovery(monkeypatch):
     assert got == {"ROS_AUTOMATIC_DISCOVERY_RANGE": "OFF", "ROS_DOMAIN_ID": "77"}
 
 
-def test_in_process_pubsub_smoke():
-    rclpy = pytest.importorskip("rclpy")
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
+@pytest.mark.slow
+def test_in_process_pubsub_smoke(peer):
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Float64
 
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=TEST_DOMAIN)
-    node = executor = None
-    try:
-        node = rclpy.create_node("nnac_test_smoke", context=ctx,
-                                 start_parameter_services=False, enable_rosout=False)
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        got: list[float] = []
-        pub = node.create_publisher(Float64, "/nnac_test/smoke", qos)
-        node.create_subscription(Float64, "/nnac_test/smoke", lambda m: got.append(m.data), qos)
-        executor = SingleThreadedExecutor(context=ctx)
-        executor.add_node(node)
-        deadline = time.monotonic() + 10.0
-        i = 0
-        while not got and time.monotonic() < deadline:  # bounded: ~10 s at most
-            i += 1
-            pub.publish(Float64(data=float(i)))
+    node = peer.node
+    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    got: list[float] = []
+    pub = node.create_publisher(Float64, "/nnac_test/smoke", qos)
+    node.create_subscription(Float64, "/nnac_test/smoke", lambda m: got.append(m.data), qos)
+    sent = [0]
+
+    def received():         # publish until the first sample arrives (the reader matches late)
+        if not got:
+            sent[0] += 1
+            pub.publish(Float64(data=float(sent[0])))
             for _ in range(5):
-                executor.spin_once(timeout_sec=0.02)
+                peer.spin_once(0.02)
                 if got:
                     break
-        assert got, "no message received in 10 s"
-        assert 1.0 <= got[0] <= float(i)
-        # once matched, a burst arrives complete and in order on one reliable topic
-        got.clear()
-        for k in range(5):
-            pub.publish(Float64(data=100.0 + k))
-        end = time.monotonic() + 5.0
-        while len(got) < 5 and time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.05)
-        assert got == [100.0, 101.0, 102.0, 103.0, 104.0]
-    finally:
-        if executor is not None:
-            executor.shutdown(timeout_sec=1.0)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
-    assert not ctx.ok()
+        return got
+    wait_until(received, 10, "the first sample on /nnac_test/smoke")
+    assert 1.0 <= got[0] <= float(sent[0])
+    # once matched, a burst arrives complete and in order on one reliable topic
+    got.clear()
+    for k in range(5):
+        pub.publish(Float64(data=100.0 + k))
+    peer.spin_until(lambda: len(got) >= 5, 5, lambda: f"a burst of 5 samples ({got} so far)")
+    assert got == [100.0, 101.0, 102.0, 103.0, 104.0]
 
 
 def test_ament_layout_install_and_wrapper(tmp_path, monkeypatch):
