@@ -86,7 +86,7 @@ class Progress:
                              leave=False, dynamic_ncols=True)
         if self.total is not None and self._bar.total != self.total:
             self._bar.total = self.total
-        self._bar.n = self.done
+        self._bar.n = min(self.done, self.total) if self.total else self.done
         self._bar.refresh()
 
     def _maybe_line(self) -> None:
@@ -101,7 +101,8 @@ class Progress:
             return
         while self._next_line <= self.done + 1e-12:
             self._next_line += step
-        self._print(f"  {self.label}: {self._num(self.done)}/{self._num(total)} {self._units(total)}")
+        shown = min(self.done, total)
+        self._print(f"  {self.label}: {self._num(shown)}/{self._num(total)} {self._units(total)}")
         if finished:
             self._closed = True
 

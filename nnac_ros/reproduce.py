@@ -42,8 +42,25 @@ MC = [  # scenario, perturbation, overrides, label
 SAMPLE_S = 4.0
 
 
+_PROGRESS = None       # the bar of the running `nnac reproduce` (nnac_ros.progress)
+
+
 def _say(msg: str) -> None:
-    print(msg, file=sys.stderr, flush=True)
+    if _PROGRESS is not None:
+        _PROGRESS.say(msg)
+    else:
+        print(msg, file=sys.stderr, flush=True)
+
+
+def _tick() -> None:
+    if _PROGRESS is not None:
+        _PROGRESS.update()
+
+
+def _progress_total() -> int:
+    """Steps of the progress bar: the network runs, the Monte Carlo studies, the timing
+    table's studies, the envelopes, the rest of the offline studies."""
+    return len(RUNS) + len(MC) + len(TIMING_FORMS) * len(TIMING_MODELS) + len(SWEEPS) + 1
 
 
 def _fmt(v, nd=4):
@@ -248,6 +265,7 @@ def offline_studies(seeds: int = 100, jobs: int | None = None, sweep_seeds: int 
             if key not in cache:
                 _say(f"    timing: {label}, {tlabel}")
                 cache[key] = montecarlo(scen, seeds, pert, jobs, timing=spec)
+            _tick()
             s = cache[key]
             timing.append({"form": label, "scenario": scen, "timing": tlabel, "perturb": pert,
                            "success_rate": s["success_rate"], "seeds": seeds,
@@ -256,6 +274,7 @@ def offline_studies(seeds: int = 100, jobs: int | None = None, sweep_seeds: int 
     for label, scen, ov, seeded in SWEEPS:
         _say(f"    envelope: {label}")
         envelopes.append(sweep(scen, SWEEP_AMPLITUDES, sweep_seeds if seeded else 1, 0.0, jobs, ov, label=label))
+        _tick()
     _say(f"    long runs ({LONG_S:g} s) ...")
     long = {}
     for scen in ("robust", "robust-paper"):
@@ -263,7 +282,9 @@ def offline_studies(seeds: int = 100, jobs: int | None = None, sweep_seeds: int 
     carriers = {scen: delta_carriers(simulate(Scenario.load(scen)))
                 for scen in ("robust", "robust-unmodelled", "robust-paper", "robust-paper-unmodelled")}
     _say("    Levant variants ...")
-    return {"timing": timing, "envelopes": envelopes, "long": long, "levant": levant_table(),
+    levant = levant_table()
+    _tick()
+    return {"timing": timing, "envelopes": envelopes, "long": long, "levant": levant,
             "ur_loop": ur_loop_case(), "carriers": carriers, "versions": versions(), "seeds": seeds,
             "sweep_seeds": sweep_seeds}
 
@@ -295,6 +316,7 @@ def run_all(out: Path, seeds: int = 100, jobs: int | None = None, bags: Path | N
         same = bool(n == sim.steps and np.array_equal(run.y[:n], sim.y[:n]) and np.array_equal(run.u[:n], sim.u[:n]))
         results[name] = {"metrics": m, "run": run, "equal_to_simulator": same, "code": res.code,
                          "rms_10_15": _window_rms(run, 10, 15), "rms_15_20": _window_rms(run, 15, 20)}
+        _tick()
         _say(f"    {'diverged at t = %.3f s' % m['diverged_at'] if m['diverged'] else 'ok'}; "
              f"network == simulator: {same}")
     R = {k: v["run"] for k, v in results.items()}
@@ -317,6 +339,7 @@ def run_all(out: Path, seeds: int = 100, jobs: int | None = None, bags: Path | N
     for scen, pert, ov, label in MC:
         _say(f"    {label}, perturbation ±{100 * pert:.0f} %")
         s = montecarlo(scen, seeds, pert, jobs, ov)
+        _tick()
         cache[(scen, pert, tuple(ov), s["timing"], seeds)] = dict(s)
         s["scenario"] = label
         mc.append(s)
@@ -817,8 +840,14 @@ def write_report(data: dict) -> Path:
 
 
 def cmd_reproduce(args) -> int:
+    global _PROGRESS
+    from .progress import Progress
     t0 = time.monotonic()
-    data = run_all(Path(args.out), args.seeds, args.jobs, args.bags)
+    with Progress("reproduce", total=_progress_total(), unit="step") as _PROGRESS:
+        try:
+            data = run_all(Path(args.out), args.seeds, args.jobs, args.bags)
+        finally:
+            _PROGRESS = None
     report = write_report(data)
     if args.samples:
         write_samples()

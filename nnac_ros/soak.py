@@ -8,7 +8,6 @@ publishers sent (per-step topics = the plant's step count).
 from __future__ import annotations
 
 import json
-import sys
 import tempfile
 import threading
 import time
@@ -83,8 +82,9 @@ def cmd_soak(args) -> int:
                          f"(the memory growth is measured after the baseline)")
     from .core import Scenario
     Scenario.load(args.scenario)            # a bad scenario fails here, before any node starts
-    out = soak(args.duration, args.baseline, args.scenario, args.bag,
-               progress=lambda t: print(f"  t = {t:.0f} s", file=sys.stderr, flush=True))
+    from .progress import Progress
+    with Progress(f"soak {args.scenario}", total=args.duration, unit="s") as bar:
+        out = soak(args.duration, args.baseline, args.scenario, args.bag, progress=bar)
     print(json.dumps(out, indent=2))
     return 0 if out["ok"] else 1
 
