@@ -1,11 +1,12 @@
-"""controller_node: subscribes to /y and the reference, publishes /u and diagnostics.
+"""controller_node: subscribes to /y and the reference, publishes /u and, per step, its
+record ``/controller/record`` (the y step answered, the diagnostics of the law).
 
 lockstep: one u_k per y_k, computed from the k-th message of /y and the k-th message of
 every reference topic (FIFOs per topic: messages of one reliable topic arrive in order,
 across topics they need not), so the network reproduces the offline simulator exactly.
 realtime: the same pairing: the reference runs LEAD samples ahead of the plant (see
 reference_node), so ``r_k`` is waiting when ``y_k`` arrives and each y is answered at
-once, in order; ``/controller/y_step`` records which y each u answers.  A realtime run
+once, in order; the record's ``y_step`` says which y each u answers.  A realtime run
 is therefore the offline simulator with the plant's recorded u ages
 (``nnac analyze --replay``).  When no y came for ``y_timeout`` seconds it says so.
 """
@@ -14,12 +15,12 @@ from __future__ import annotations
 import collections
 import time
 
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
 from nnac_ros import topics as T
 from dataclasses import fields
 
-from nnac_ros.core.controller import DIAG_FIELDS, ControllerParams
+from nnac_ros.core.controller import ControllerParams
 from nnac_ros.core.sim import build_controller
 from nnac_ros.ros import diagnostics as D
 from nnac_ros.ros.base import NnacNode
@@ -49,10 +50,15 @@ class ControllerNode(NnacNode):
         self.yq = collections.deque()
         self.refq = [collections.deque() for _ in self.ref_topics]
         self.sub_y = self.fast_subscription(Float64, T.Y, self._on_y, DATA_QOS)
-        self.sub_ref = [self.fast_subscription(Float64, t, self._make_ref_cb(i), DATA_QOS)
+        # the reference runs ahead: taken whenever the loop wakes (for y), waited for only
+        # while a y waits for its sample (passive_wanted)
+        self.sub_ref = [self.fast_subscription(Float64, t, self._make_ref_cb(i), DATA_QOS, wake=False)
                         for i, t in enumerate(self.ref_topics)]
         self.pub_u = None
-        self.pub_diag = None
+        self._record = Float64MultiArray()
+        n = len(T.CONTROLLER_RECORD_FIELDS)
+        self._record.layout.dim = [MultiArrayDimension(label=T.record_label(T.CONTROLLER_RECORD_FIELDS), size=n,
+                                                       stride=n)]
         if not self.lockstep:      # the plant's realtime start barrier: answer its probes at once
             self.pub_ack = self.float_publisher(T.PROBE_ACK)
             self.fast_subscription(Float64, T.PROBE, self.pub_ack.publish, DATA_QOS)
@@ -86,12 +92,14 @@ class ControllerNode(NnacNode):
         if self.sub_y.get_publisher_count() >= 1 and all(s.get_publisher_count() >= 1 for s in self.sub_ref):
             self._ready_timer.cancel()
             self.pub_u = self.float_publisher(T.U)
-            self.pub_diag = [self.float_publisher(T.CONTROLLER_DIAG_FMT.format(n)) for n in DIAG_FIELDS]
+            self.pub_record = self.create_publisher(Float64MultiArray, T.CONTROLLER_RECORD, DATA_QOS)
             self.pub_invalid = self.float_publisher(T.CONTROLLER_INVALID)
             self.pub_sat = self.float_publisher(T.CONTROLLER_SATURATED)
-            self.pub_y_step = None if self.lockstep else self.float_publisher(T.CONTROLLER_Y_STEP)
             self.wall_timer(1.0, self._publish_counters)
             self.announce_ready()
+
+    def passive_wanted(self) -> bool:
+        return bool(self.yq)
 
     def _make_ref_cb(self, i):
         q = self.refq[i]
@@ -118,14 +126,9 @@ class ControllerNode(NnacNode):
         m = Float64()
         m.data = out.u
         self.pub_u.publish(m)           # u first: it is on the loop's critical path
-        if self.pub_y_step is not None:
-            m = Float64()
-            m.data = float(self.steps)
-            self.pub_y_step.publish(m)
-        for pub, v in zip(self.pub_diag, out[1:9]):
-            m = Float64()
-            m.data = v
-            pub.publish(m)
+        rec = self._record
+        rec.data = [float(self.steps), *out[1:9]]     # CONTROLLER_RECORD_FIELDS
+        self.pub_record.publish(rec)
         self.steps += 1
         if self.steps == self.K:        # lockstep: the last step, publish the final counters
             self._publish_counters()

@@ -1,26 +1,22 @@
 """Analysis of recorded or simulated runs: align a bag's topics into per-step arrays and
 compute the same metrics as the offline simulator.  ROS-free (numpy + the bag library).
 
-Alignment (:func:`load_run`):
+Alignment (:func:`load_run`), by message index in both timings, exact:
 
+* step k is the k-th ``/y`` message (y_k) and the k-th sample of every reference topic
+  (the controller pairs them so, in both timings; the reference runs ahead and is
+  truncated to the steps);
+* the k-th ``/plant/record``: x_k, Delta_k, the u the plant integrated over step k and
+  its age a_k (0 = fresh; always 0 in lockstep), so ``Run.u`` is what the plant held;
+* the controller's diagnostics of step k are those of the u it applied: the
+  ``/controller/record`` of u_j, j = k - a_k (NaN before the first u).
 * **lockstep** bags (``custom_data`` ``timing=lockstep``, or written by the simulator,
-  ``nnac.scenario`` set, or ``/y`` logged at exactly ``t0 + k Td``): the k-th message of
-  every per-step topic is step k.  The reference runs up to 2 steps ahead, so every
-  per-step topic is truncated to the number of ``/y`` messages; a recording cut inside
-  its last step (SIGKILL, recovered bag) loses that step whole, so every array has
-  the same length without padding (a topic much shorter than the rest is padded with
-  NaN instead, with a warning).
-* **realtime** bags: step k is the period from the k-th ``/y`` log time ``t_k`` to
-  ``t_(k+1)``.  Signals of another node are zero-order held onto it: the reference at
-  ``t_k`` (latest at or before), ``u`` at the latest *before* ``t_(k+1)``, i.e. the
-  input the plant held over period k (the controller's reply to ``y_k`` when it came
-  within the period, an older one when it was late; ``u = 0``, the plant's initial
-  hold, before the first).  Signals published together with one of these are aligned
-  by message index, not time, since their log times trail by up to milliseconds: the
-  plant's ``/plant/x*`` and ``/plant/delta`` (one per y) by step, the controller
-  diagnostics (one set per u) with the u message chosen for the step.  Should a
-  topic's count disagree (a lost message) it falls back to its log times, with a
-  warning.
+  ``nnac.scenario`` set, or ``/y`` logged at exactly ``t0 + k Td``): a recording cut
+  inside its last step (SIGKILL, recovered bag) loses that step whole, so every array
+  has the same length without padding (a topic much shorter than the rest is padded
+  with NaN instead, with a warning).
+* A bag without records (another recorder's, of /y, /yd, /u only): ``u`` by index in
+  lockstep; in realtime the latest ``/u`` logged before ``t_(k+1)``.
 
 The time base is the plant's ``t_k = k Td`` in both cases (the realtime plant integrates
 exactly ``Td`` per tick); the log times are kept in :attr:`Run.log_time_ns`.
@@ -44,7 +40,6 @@ __all__ = ["Run", "load_run", "analyze", "run_metrics", "COUNTERS"]
 COUNTERS = {"n_saturated": T.CONTROLLER_SATURATED, "invalid_inputs": T.CONTROLLER_INVALID,
             "stale_steps": T.PLANT_STALE, "invalid_u": T.PLANT_INVALID_U,
             "period_p99_ms": T.PLANT_PERIOD_P99}
-_DIAG = {name: T.CONTROLLER_DIAG_FMT.format(name) for name in T.CONTROLLER_DIAG}
 
 
 @dataclass
@@ -69,8 +64,8 @@ class Run:
     e : ndarray
         Tracking error ``yd - y`` (the metrics' definition).
     u_l, u_ad, u_r, e_tilde, w_norm, v_norm, phi, delta : ndarray or None
-        Controller diagnostics and the plant's true ``Delta``; None when the bag lacks
-        the topic (NaN where a shorter topic ends).
+        Controller diagnostics (of the u applied at each step) and the plant's true
+        ``Delta``; None when the bag lacks the record (NaN where a shorter one ends).
     x : ndarray, shape (n, n_states)
         Plant state (zero columns if the bag has none).
     diverged_at : float or None
@@ -82,7 +77,7 @@ class Run:
         Last value of each fault counter topic present (see :data:`COUNTERS`).
     custom_data : dict
     missing : list of str
-        Diagnostic topics the bag lacks.
+        Record topics the bag lacks.
     warnings : list of str
         Anything odd found while aligning (short topics, inconsistent diagnostics).
     """
@@ -132,13 +127,6 @@ def _custom(path: Path) -> dict:
     return {str(k): str(v) for k, v in ((info or {}).get("custom_data") or {}).items()}
 
 
-def _zoh(series, at_ns: np.ndarray, strict: bool = False) -> np.ndarray:
-    """Latest value at (or, if ``strict``, strictly before) each time; NaN before the first."""
-    idx = np.searchsorted(series.log_time_ns, at_ns, side="left" if strict else "right") - 1
-    out = series.values[np.maximum(idx, 0)] if len(series.values) else np.full(len(at_ns), np.nan)
-    return np.where(idx >= 0, out, np.nan)
-
-
 def load_run(bag: str | os.PathLike) -> Run:
     """Read a bag and align its signals into per-step arrays (see the module doc).
 
@@ -184,78 +172,58 @@ def load_run(bag: str | os.PathLike) -> Run:
     r = 0
     while T.YD_DERIV_FMT.format(r + 1) in data:
         r += 1
-    x_topics = []
-    while T.PLANT_STATE_FMT.format(len(x_topics) + 1) in data:
-        x_topics.append(T.PLANT_STATE_FMT.format(len(x_topics) + 1))
-
+    prec = data.get(T.PLANT_RECORD)
+    crec = data.get(T.CONTROLLER_RECORD)
+    prec = prec if prec is not None and len(prec.values) else None
+    crec = crec if crec is not None and len(crec.values) else None
+    n = min(len(data[tp].values) for tp in (T.Y, T.YD))
     if timing == "lockstep":
-        n = min(len(data[tp].values) for tp in (T.Y, T.YD, T.U))
-        step_topics = [tp for tp in [T.PLANT_DELTA, *T.reference_topics(r)[1:], *x_topics,
-                                     *_DIAG.values()] if tp in data and len(data[tp].values)]
-        n_all = min([n] + [len(data[tp].values) for tp in step_topics])
+        n = min(n, len(data[T.U].values))
+        n_all = min([n] + [len(data[tp].values) for tp in T.reference_topics(r)[1:]]
+                    + [len(rec.values) for rec in (prec, crec) if rec is not None])
         if n - n_all <= 2:          # a recording cut inside its last step(s): drop them whole
             n = n_all
-        if n < len(ty):
-            warnings.append(f"the last {len(ty) - n} of {len(ty)} steps are incomplete (some topics "
-                            f"end earlier) and were dropped")
+    if n < len(ty):
+        warnings.append(f"the last {len(ty) - n} of {len(ty)} steps are incomplete (some topics "
+                        f"end earlier) and were dropped")
 
-        def by_index(topic):
-            v = data[topic].values[:n]
-            if len(v) < n:
-                warnings.append(f"{topic} has {len(v)} messages for {n} steps; padded with NaN")
-                v = np.concatenate([v, np.full(n - len(v), np.nan)])
-            return v.astype(float, copy=True)
-        ref = ctrl = state = after = by_index
-        u = by_index(T.U)
+    def by_index(values, name):
+        v = np.asarray(values, dtype=float)[:n]
+        if len(v) < n:
+            warnings.append(f"{name} has {len(v)} messages for {n} steps; padded with NaN")
+            v = np.concatenate([v, np.full(n - len(v), np.nan)])
+        return v.copy()
+
+    y = by_index(data[T.Y].values, T.Y)
+    yd = by_index(data[T.YD].values, T.YD)       # r_k answers y_k, in both timings
+    derivs = [by_index(data[T.YD_DERIV_FMT.format(i)].values, T.YD_DERIV_FMT.format(i)) for i in range(1, r + 1)]
+    missing = []
+    if prec is not None:        # step k: x_k, Delta_k, the u integrated over step k and its age
+        fields = [f for f in prec.fields if f.startswith("x")]
+        x = np.column_stack([by_index(prec.field(f), f"{T.PLANT_RECORD}[{f}]") for f in fields]) \
+            if fields else np.zeros((n, 0))
+        delta = by_index(prec.field("delta"), f"{T.PLANT_RECORD}[delta]")
+        u = by_index(prec.field("u_applied"), f"{T.PLANT_RECORD}[u_applied]")
+        age = by_index(prec.field("u_age"), f"{T.PLANT_RECORD}[u_age]")
     else:
-        n = len(ty)
-        nxt = np.append(ty[1:], ty[-1] + td_ns)               # t_(k+1)
-        nxt2 = np.append(nxt[1:], nxt[-1] + td_ns)            # t_(k+2)
-        su = data[T.U]
-        j = np.searchsorted(su.log_time_ns, nxt, side="left") - 1   # the u held over period k
-        u = np.where(j >= 0, su.values[np.maximum(j, 0)], 0.0)     # before any u: the plant's 0
-
-        def plant(topic, fallback):
-            """Published by the plant with y_k: k-th message; by time if counts disagree."""
-            s = data[topic]
-            if len(s.values) == n:
-                return s.values.astype(float, copy=True)
-            warnings.append(f"{topic} has {len(s.values)} messages for {n} /y; aligned by log time")
-            return _zoh(s, fallback, strict=True)
-
-        def ctrl(topic):
-            """Published with each u: the message of the u held over period k."""
-            s = data[topic]
-            if len(s.values) == len(su.values):
-                return np.where(j >= 0, s.values[np.maximum(j, 0)], np.nan)
-            warnings.append(f"{topic} has {len(s.values)} messages for {len(su.values)} /u; "
-                            f"aligned by log time")
-            return _zoh(s, nxt, strict=True)
-
-        def ref(topic):
-            return _zoh(data[topic], ty)
-
-        def state(topic):
-            return plant(topic, nxt)
-
-        def after(topic):                                     # Delta_k precedes y_(k+1)
-            return plant(topic, nxt2)
-        by_index = state
-
-    y = by_index(T.Y)
-    yd = ref(T.YD)
-    derivs = [ref(T.YD_DERIV_FMT.format(i)) for i in range(1, r + 1)]
-    diag, missing = {}, []
-    for name, topic in _DIAG.items():
-        if topic in data and len(data[topic].values):
-            diag[name] = ctrl(topic)
-        else:
-            diag[name] = None
-            missing.append(topic)
-    delta = after(T.PLANT_DELTA) if T.PLANT_DELTA in data and len(data[T.PLANT_DELTA].values) else None
-    if delta is None:
-        missing.append(T.PLANT_DELTA)
-    x = np.column_stack([state(tp) for tp in x_topics]) if x_topics else np.zeros((n, 0))
+        missing.append(T.PLANT_RECORD)
+        x, delta, age = np.zeros((n, 0)), None, None
+        if timing == "lockstep":
+            u = by_index(data[T.U].values, T.U)
+        else:       # no record of what the plant held: the latest u before t_(k+1)
+            su = data[T.U]
+            nxt = np.append(ty[1:n], ty[n - 1] + td_ns) if n else ty[:0]
+            jj = np.searchsorted(su.log_time_ns, nxt, side="left") - 1
+            u = np.where(jj >= 0, su.values[np.maximum(jj, 0)], 0.0)
+    diag = dict.fromkeys(T.CONTROLLER_DIAG)
+    if crec is not None:        # the record of the u_j applied at step k: j = k - age_k
+        j = np.arange(n) - (np.nan_to_num(age, nan=-1e9).astype(np.int64) if age is not None else 0)
+        ok = (j >= 0) & (j < len(crec.values))
+        for name in T.CONTROLLER_DIAG:
+            v = crec.field(name)
+            diag[name] = np.where(ok, v[np.clip(j, 0, len(v) - 1)], np.nan)
+    else:
+        missing.append(T.CONTROLLER_RECORD)
     e = yd - y
     for label, arr in (("/y", y), ("/yd", yd), ("/u", u)):
         if np.isnan(arr).any():
@@ -264,7 +232,7 @@ def load_run(bag: str | os.PathLike) -> Run:
     if timing == "lockstep" and ok.any():
         dev = float(np.abs(diag["e"][ok] - e[ok]).max())
         if dev > 1e-9 * max(1.0, float(np.abs(e[ok]).max())):
-            warnings.append(f"{_DIAG['e']} differs from yd - y by up to {dev:.3g}: the controller "
+            warnings.append(f"{T.CONTROLLER_RECORD}[e] differs from yd - y by up to {dev:.3g}: the controller "
                             f"diagnostics in this bag may be mislabelled")
 
     diverged_at = None
@@ -290,7 +258,8 @@ def load_run(bag: str | os.PathLike) -> Run:
 def run_timing(run: Run) -> dict:
     """A realtime run's timing: the plant's own summary (custom_data ``nnac.timing``:
     fresh share, stale runs, sampling error, period, y -> u latency) and, recomputed
-    from ``/plant/u_age``, the fresh share, longest stale run and age histogram."""
+    from the ``u_age`` of ``/plant/record``, the fresh share, longest stale run and age
+    histogram."""
     import json
 
     from .core.timing import age_summary
@@ -301,9 +270,11 @@ def run_timing(run: Run) -> dict:
             out.update(json.loads(text))
         except ValueError:
             pass
+    if run.timing != "realtime":
+        return out
     try:
-        ages = read_bag(run.path, [T.PLANT_U_AGE])[T.PLANT_U_AGE].values
-    except BagError:
+        ages = read_bag(run.path, [T.PLANT_RECORD])[T.PLANT_RECORD].field("u_age")
+    except (BagError, KeyError):
         return out
     a = age_summary(ages.astype(np.int64))
     out.update({"fresh_pct": a["fresh_pct"], "longest_stale_run": a["longest_stale_run"],

@@ -1,8 +1,9 @@
 """recorder_node: records every topic of the network to a rosbag2 bag (MCAP storage).
 
 It subscribes (raw, no deserialisation) to the topics the scenario implies -- /clock,
-the reference, y, the plant state, Delta, u, the controller diagnostics and the fault
-counters -- plus any further Float64 or Clock topic that appears on the graph, and
+the reference, y, u, the per-step records of the plant and the controller and the fault
+counters -- plus any further Float64, Float64MultiArray or Clock topic that appears on
+the graph, and
 writes the serialized messages as they arrive.  It
 announces readiness on ``/nnac/ready`` once every expected topic is matched, so the
 plant starts only when nothing can be missed.  SIGINT/SIGTERM finalise the bag
@@ -22,12 +23,11 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Float64, String
+from std_msgs.msg import Float64, Float64MultiArray, String
 
 from . import topics as T
 from .bag import BagWriter, TopicInfo, check_output_dir
 from .bag.metadata import qos_profile_yaml
-from .core.plant import make_plant
 from .ros import diagnostics as D
 from .ros.base import NnacNode
 from .ros.fastloop import POLL_PERIOD_S
@@ -36,20 +36,19 @@ from .ros.runner import EXIT_PARAMS, StopNode, run_node
 
 _CLOCK = struct.Struct("<iI")   # builtin_interfaces/Time after the 4-byte CDR header
 OFFERED_QOS = qos_profile_yaml("reliable", "volatile", "keep_last", DATA_DEPTH)
-TYPES = {T.FLOAT64: Float64, T.CLOCK: Clock, T.STRING: String, D.TYPE: DiagnosticArray}
+TYPES = {T.FLOAT64: Float64, T.CLOCK: Clock, T.STRING: String, D.TYPE: DiagnosticArray,
+         T.FLOAT64_ARRAY: Float64MultiArray}
 #: published at 1 Hz from start-up: they do not gate readiness
 COUNTER_TOPICS = (T.PLANT_STALE, T.PLANT_INVALID_U, T.PLANT_PERIOD_P99, T.PLANT_DIVERGED, T.CONTROLLER_INVALID,
                   T.CONTROLLER_SATURATED)
 
 
 def expected_topics(plant: str, r: int, timing: str = "lockstep") -> list[tuple[str, str]]:
-    """Every topic the network publishes for this plant, relative degree and timing."""
-    n = make_plant(plant).n_states
-    names = ([T.Y, T.U, T.PLANT_DELTA] + T.reference_topics(r) + T.plant_state_topics(n)
-             + T.controller_diag_topics() + list(COUNTER_TOPICS))
-    if timing == "realtime":
-        names += [T.PLANT_U_APPLIED, T.PLANT_U_AGE, T.CONTROLLER_Y_STEP]
-    out = [(T.CLOCK_TOPIC, T.CLOCK)] + [(t, T.FLOAT64) for t in names] + [(D.TOPIC, D.TYPE)]
+    """Every topic the network publishes for this relative degree and timing (the plant
+    model no longer changes the topics: its state travels in ``/plant/record``)."""
+    names = [T.Y, T.U] + T.reference_topics(r) + list(COUNTER_TOPICS)
+    out = ([(T.CLOCK_TOPIC, T.CLOCK)] + [(t, T.FLOAT64) for t in names]
+           + [(T.PLANT_RECORD, T.FLOAT64_ARRAY), (T.CONTROLLER_RECORD, T.FLOAT64_ARRAY), (D.TOPIC, D.TYPE)])
     if timing == "realtime":
         out.append((T.PLANT_TIMING, T.STRING))
     return out
@@ -128,7 +127,7 @@ class RecorderNode(NnacNode):
 
     def _discover(self):
         for name, types in self.get_topic_names_and_types():
-            if name not in self.subs and len(types) == 1 and types[0] in (T.FLOAT64, T.CLOCK) \
+            if name not in self.subs and len(types) == 1 and types[0] in (T.FLOAT64, T.CLOCK, T.FLOAT64_ARRAY) \
                     and not name.startswith("/nnac/"):      # the network's own handshakes
                 self._subscribe(name, types[0])
 

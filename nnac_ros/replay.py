@@ -3,14 +3,13 @@ and compare with the bag sample for sample, bit for bit.
 
 What each node received is in the bag:
 
-* the plant integrated ``/plant/u_applied`` (realtime; in lockstep it is ``/u``, so a
-  lockstep run whose plant replaced an invalid u by the safe 0 does not replay): from
-  ``x(0)`` the replayed plant must emit the recorded ``/y`` and ``/plant/x*`` and report
-  the recorded ``/plant/delta``;
+* the plant integrated the ``u_applied`` of its ``/plant/record`` (in both timings: in
+  lockstep it is ``/u``, or the safe 0 that replaced an invalid u): from ``x(0)`` the
+  replayed plant must emit the recorded ``/y`` and report the recorded x_k and Delta_k;
 * the controller answered ``y_j`` with the reference sample ``r_j`` (it pairs the j-th
-  message of each topic, in both timings; ``/controller/y_step`` records j): the
+  message of each topic, in both timings; its ``/controller/record`` carries j): the
   replayed controller, fed the recorded ``/y`` and reference, must publish the recorded
-  ``/u`` and diagnostics;
+  ``/u`` and record;
 * the reference publishes its samples in order: the replayed one must give the
   recorded ``/yd, /yd_d1, ...``.
 
@@ -36,13 +35,13 @@ from .core.sim import build_controller, build_plant, build_reference
 @dataclass
 class ReplayResult:
     identical: bool
-    compared: dict            # topic -> samples compared
-    first_difference: tuple | None = None    # (topic, step, recorded, replayed)
+    compared: dict            # signal (a topic, or topic[field] of a record) -> samples compared
+    first_difference: tuple | None = None    # (signal, step, recorded, replayed)
 
     def message(self) -> str:
         if self.identical:
             n = sum(self.compared.values())
-            return (f"replay identical: {len(self.compared)} topics, {n:,} samples bit for bit "
+            return (f"replay identical: {len(self.compared)} signals, {n:,} samples bit for bit "
                     f"(plant {self.compared.get(T.Y, 0):,} steps, controller {self.compared.get(T.U, 0):,} steps)")
         topic, k, rec, rep = self.first_difference
         return f"replay differs: {topic} at step {k}: recorded {rec!r}, replayed {rep!r}"
@@ -93,9 +92,13 @@ def replay(bag, params_file=None) -> ReplayResult:
 
     compared: dict[str, int] = {}
     diffs = []
+    prec, crec = data.get(T.PLANT_RECORD), data.get(T.CONTROLLER_RECORD)
+    if prec is None or not prec.fields:
+        raise ValueError(f"{bag}: the bag has no {T.PLANT_RECORD} (the u the plant integrated): "
+                         "it cannot be replayed")
     # -- plant: x(0), then the u it integrated
     plant = build_plant(pp)
-    u_applied = vals(T.PLANT_U_APPLIED) if T.PLANT_U_APPLIED in data else vals(T.U)
+    u_applied = prec.field("u_applied")
     n_x = plant.plant.n_states
     ys, xs, deltas = [], [], []
     for u in u_applied.tolist():
@@ -106,13 +109,12 @@ def replay(bag, params_file=None) -> ReplayResult:
         if plant.diverged:
             break
     if not plant.diverged:
-        ys.append(plant.output())        # the last y (realtime emits y_(k+1) after each step)
-        xs.append(plant.x)
+        ys.append(plant.output())        # y_K after the last step (a realtime plant emits it)
     xs = np.array(xs, dtype=float).reshape(len(xs), n_x)
     diffs.append(_compare(compared, T.Y, vals(T.Y), ys))
-    for i, topic in enumerate(T.plant_state_topics(n_x)):
-        diffs.append(_compare(compared, topic, vals(topic), xs[:, i]))
-    diffs.append(_compare(compared, T.PLANT_DELTA, vals(T.PLANT_DELTA), deltas))
+    for i, f in enumerate(T.plant_record_fields(n_x)[:n_x]):
+        diffs.append(_compare(compared, f"{T.PLANT_RECORD}[{f}]", prec.field(f), xs[:, i]))
+    diffs.append(_compare(compared, f"{T.PLANT_RECORD}[delta]", prec.field("delta"), deltas))
     # -- reference
     ref = build_reference(rp)
     ref_topics = T.reference_topics(rp["relative_degree"])
@@ -131,13 +133,12 @@ def replay(bag, params_file=None) -> ReplayResult:
     n_u = min(len(vals(T.U)), len(y_rec), n_ref)
     outs = [ctrl.step(float(y_rec[j]), tuple(float(r[j]) for r in refs_rec)) for j in range(n_u)]
     diffs.append(_compare(compared, T.U, vals(T.U), [o.u for o in outs]))
-    for i, name in enumerate(DIAG_FIELDS):
-        topic = T.CONTROLLER_DIAG_FMT.format(name)
-        if topic in data:
-            diffs.append(_compare(compared, topic, vals(topic), [o[1 + i] for o in outs]))
-    if T.CONTROLLER_Y_STEP in data:
-        diffs.append(_compare(compared, T.CONTROLLER_Y_STEP, vals(T.CONTROLLER_Y_STEP),
-                              np.arange(len(vals(T.CONTROLLER_Y_STEP)), dtype=float)))
+    if crec is not None and crec.fields:
+        diffs.append(_compare(compared, f"{T.CONTROLLER_RECORD}[y_step]", crec.field("y_step"),
+                              np.arange(len(crec.values), dtype=float)))
+        for i, name in enumerate(DIAG_FIELDS):
+            diffs.append(_compare(compared, f"{T.CONTROLLER_RECORD}[{name}]", crec.field(name),
+                                  [o[1 + i] for o in outs]))
     first = next((d for d in diffs if d is not None), None)
     if first is None and len(u_applied) and compared.get(T.Y, 0) < len(vals(T.Y)):
         first = (T.Y, compared[T.Y], float(vals(T.Y)[compared[T.Y]]), None)     # recorded beyond the replay

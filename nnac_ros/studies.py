@@ -37,7 +37,7 @@ from .core.timing import Outage, TimingModel, age_summary
 
 PERTURB_SEED_BASE = 10_000
 STALE_SEED_BASE = 20_000
-U_AGE_TOPIC = T.PLANT_U_AGE
+U_AGE_TOPIC = T.PLANT_RECORD     # its u_age field: the age of the u applied per step
 
 
 # ---------------------------------------------------------------------------------------
@@ -191,19 +191,25 @@ def _timeout_from_metadata(custom: dict) -> int | None:
 
 
 def timing_from_bag(path) -> TimingSpec:
-    """The age pattern of a realtime bag: ``/plant/u_age`` (std_msgs/Float64, one per
+    """The age pattern of a realtime bag: the ``u_age`` of ``/plant/record`` (one per
     step, in log-time order) and the plant's ``u_timeout_periods`` from the metadata's
     ``nnac.params`` (else the schema default)."""
     from .bag import BagError, read_bag, resolve_bag
     from .core.params import NODE_SPECS
-    want = f"a rosbag2 bag (directory or .mcap) with a {U_AGE_TOPIC} topic (std_msgs/Float64, one per step)"
+    want = f"a rosbag2 bag (directory or .mcap) with a {U_AGE_TOPIC} topic (one record per step, field u_age)"
     try:
         _, _, info = resolve_bag(path)
         data = read_bag(path, [U_AGE_TOPIC])
     except (BagError, OSError, ValueError) as exc:
         why = " ".join(str(exc).split())
         raise ValueError(f"--timing-from {path}: expected {want}: {why}") from None
-    a = data[U_AGE_TOPIC].values
+    if ((info or {}).get("custom_data") or {}).get("timing") != "realtime":
+        raise ValueError(f"--timing-from {path}: expected {want} from a realtime run: this bag is not one "
+                         "(custom_data timing is not 'realtime'; a lockstep or simulator run has every age 0)")
+    rec = data[U_AGE_TOPIC]
+    if "u_age" not in rec.fields and rec.values.size:
+        raise ValueError(f"--timing-from {path}: expected {want}: its fields are {list(rec.fields)}")
+    a = rec.field("u_age") if rec.values.size else rec.values.reshape(-1)
     if a.size == 0:
         raise ValueError(f"--timing-from {path}: expected {want}: {U_AGE_TOPIC} has no messages")
     if not (np.isfinite(a).all() and (a >= 0).all()):

@@ -11,10 +11,25 @@ CLOCK = "rosgraph_msgs/msg/Clock"
 
 CLOCK_TOPIC = "/clock"
 
+FLOAT64_ARRAY = "std_msgs/msg/Float64MultiArray"
+
 # plant_node
 Y = "/y"                       # measured output y_k
-PLANT_DELTA = "/plant/delta"   # true modelling error Delta_k = c*u_k - b(x_k, u_k), eq. (5)
-PLANT_STATE_FMT = "/plant/x{}"  # /plant/x1, /plant/x2, ...
+
+# Per-step records: one std_msgs/Float64MultiArray per step and node, in both timings,
+# its one layout dimension labelled with the field names ("x1,x2,delta,u_applied,u_age").
+# The loop signals (/y, /u, the reference) stay one Float64 topic each.  Everything else
+# a step produces travels in one message instead of one per value: each published message
+# costs its publisher ~17 us per matched reader and wakes the recorder, and with one
+# Float64 topic per value (19 per step) the recording took a third of the two cores from
+# the realtime loop (nnac bench realtime).
+PLANT_RECORD = "/plant/record"
+#: plant record of step k: x_k (the state y_k was measured from), the true modelling error
+#: Delta_k = c u - b(x_k, u) of eq. (5) for the applied u, the u the plant integrated over
+#: step k, and its age in periods (k - j for the controller's u_j; 0 = fresh, always 0 in
+#: lockstep)
+PLANT_RECORD_TAIL = ("delta", "u_applied", "u_age")
+CONTROLLER_RECORD = "/controller/record"
 
 # reference_node: yd and its derivatives, /yd, /yd_d1, ..., /yd_d{r}
 YD = "/yd"
@@ -25,7 +40,9 @@ U = "/u"
 CONTROLLER_DIAG = (   # the order of nnac_ros.core.controller.DIAG_FIELDS (a test checks it)
     "u_l", "u_ad", "u_r", "e", "e_tilde", "w_norm", "v_norm", "phi",
 )
-CONTROLLER_DIAG_FMT = "/controller/{}"
+#: controller record of the j-th u: j (the y step it answers: y_j with r_j), then the
+#: diagnostics of that step
+CONTROLLER_RECORD_FIELDS = ("y_step",) + CONTROLLER_DIAG
 
 
 def reference_topics(r: int) -> list[str]:
@@ -33,12 +50,14 @@ def reference_topics(r: int) -> list[str]:
     return [YD] + [YD_DERIV_FMT.format(i) for i in range(1, r + 1)]
 
 
-def plant_state_topics(n: int) -> list[str]:
-    return [PLANT_STATE_FMT.format(i) for i in range(1, n + 1)]
+def plant_record_fields(n: int) -> tuple[str, ...]:
+    """The fields of ``/plant/record`` for a plant of ``n`` states."""
+    return tuple(f"x{i}" for i in range(1, n + 1)) + PLANT_RECORD_TAIL
 
 
-def controller_diag_topics() -> list[str]:
-    return [CONTROLLER_DIAG_FMT.format(name) for name in CONTROLLER_DIAG]
+def record_label(fields) -> str:
+    """The layout label of a record message: its field names, comma separated."""
+    return ",".join(fields)
 
 # readiness handshake: each node publishes its name once its inputs are matched
 # (std_msgs/String, reliable, transient local); the plant waits for the names in its
@@ -59,8 +78,4 @@ CONTROLLER_INVALID = "/controller/invalid_inputs"
 CONTROLLER_SATURATED = "/controller/saturated"
 PLANT_DIVERGED = "/plant/diverged_at"   # published once, with t [s], when the divergence guard trips
 
-# realtime: every step on record (per step, from the plant and the controller)
-PLANT_U_APPLIED = "/plant/u_applied"   # the u the plant integrated over step k (realtime)
-PLANT_U_AGE = "/plant/u_age"           # its age in periods: k - j for u_j; 0 = fresh (realtime)
-CONTROLLER_Y_STEP = "/controller/y_step"   # j: the y step that each u answers
 PLANT_TIMING = "/plant/timing"         # std_msgs/String, JSON: the realtime timing summary (1 Hz, final)

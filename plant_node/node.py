@@ -1,16 +1,16 @@
-"""plant_node: integrates the plant at Td and publishes y, the state and the true Delta.
+"""plant_node: integrates the plant at Td and publishes y and, per step, its record.
 
-lockstep (simulated time): the plant is the clock.  Step k: publish ``/clock`` = t_k,
-``/y`` = y_k and the state; wait for u_k on ``/u``; publish Delta_k; integrate
-x_(k+1) = RK4(x_k, u_k, Td); go to step k+1.  It runs as fast as the loop allows and
+lockstep (simulated time): the plant is the clock.  Step k: publish ``/clock`` = t_k and
+``/y`` = y_k; wait for u_k on ``/u``; publish the step's record ``/plant/record`` =
+(x_k, Delta_k, u_k, age 0); integrate x_(k+1) = RK4(x_k, u_k, Td); go to step k+1.  It runs as fast as the loop allows and
 reproduces the offline simulator sample for sample.
 realtime: a Td wall-clock timer on a fixed grid t_0 + k Td; at the end of step k it
 integrates with the latest u (zero-order hold, :class:`~nnac_ros.core.timing.HoldPolicy`):
 ``u_j`` answers ``y_j`` (the controller answers every y in order), so the u applied
 has an age of ``k - j`` periods, 0 = fresh.  Once the age reaches
 ``u_timeout_periods`` the safe input u = 0 is applied.  Every step is on record:
-``/plant/u_applied`` and ``/plant/u_age``, so ``nnac analyze --replay`` re-runs the
-plant offline on exactly what it integrated; the timing (fresh share, stale runs, ages,
+``/plant/record`` carries the u integrated over step k and its age, so ``nnac analyze
+--replay`` re-runs the plant offline on exactly what it integrated; the timing (fresh share, stale runs, ages,
 sampling error, period, y -> u latency: :class:`~nnac_ros.core.timing.TimingStats`) is
 published as JSON on ``/plant/timing`` at 1 Hz and at the end, and printed in SUMMARY.
 
@@ -26,7 +26,7 @@ import time
 
 from builtin_interfaces.msg import Time
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Float64, String
+from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
 
 from nnac_ros import topics as T
 from nnac_ros.core.sim import build_plant, steps_for
@@ -60,15 +60,16 @@ class PlantNode(NnacNode):
         self.lockstep = p["timing"] == "lockstep"
         self.pub_clock = self.create_publisher(Clock, T.CLOCK_TOPIC, DATA_QOS)
         self.pub_y = self.float_publisher(T.Y)
-        self.pub_x = [self.float_publisher(t) for t in T.plant_state_topics(self.sim.plant.n_states)]
-        self.pub_delta = self.float_publisher(T.PLANT_DELTA)
+        self.pub_record = self.create_publisher(Float64MultiArray, T.PLANT_RECORD, DATA_QOS)
+        fields = T.plant_record_fields(self.sim.plant.n_states)
+        self._record = Float64MultiArray()
+        self._record.layout.dim = [MultiArrayDimension(label=T.record_label(fields), size=len(fields),
+                                                       stride=len(fields))]
         self.pub_stale = self.float_publisher(T.PLANT_STALE)
         self.pub_invalid = self.float_publisher(T.PLANT_INVALID_U)
         self.pub_p99 = self.float_publisher(T.PLANT_PERIOD_P99)
         self.pub_diverged = self.float_publisher(T.PLANT_DIVERGED)
         if not self.lockstep:
-            self.pub_u_applied = self.float_publisher(T.PLANT_U_APPLIED)
-            self.pub_u_age = self.float_publisher(T.PLANT_U_AGE)
             self.pub_timing = self.create_publisher(String, T.PLANT_TIMING, DATA_QOS)
             self.pub_probe = self.float_publisher(T.PROBE)
             self.sub_ack = self.fast_subscription(Float64, T.PROBE_ACK, self._on_probe_ack, DATA_QOS)
@@ -107,10 +108,9 @@ class PlantNode(NnacNode):
             return
         # every output must be matched by the recorder (when recording) before step 0
         outs = [(self.pub_y, 1 if "controller_node" in self.params["wait_for"] else 0)] + [
-            (p, 0) for p in self.pub_x + [self.pub_delta, self.pub_stale, self.pub_invalid, self.pub_p99,
-                                         self.pub_diverged]]
+            (p, 0) for p in (self.pub_record, self.pub_stale, self.pub_invalid, self.pub_p99, self.pub_diverged)]
         if not self.lockstep:
-            outs += [(self.pub_u_applied, 0), (self.pub_u_age, 0), (self.pub_timing, 0)]
+            outs.append((self.pub_timing, 0))
         if self.lockstep:
             outs.append((self.pub_clock, 1 if "reference_node" in self.params["wait_for"] else 0))
         if not self.outputs_matched(outs):
@@ -176,7 +176,7 @@ class PlantNode(NnacNode):
 
     # -- one step ----------------------------------------------------------------
     def _emit(self):
-        """Publish step k: /clock (lockstep), y_k, x_k."""
+        """Publish step k: /clock (lockstep), y_k."""
         k = self.sim.k
         if self.lockstep:
             ns = int(round(k * self.td * 1e9))
@@ -185,10 +185,6 @@ class PlantNode(NnacNode):
         m.data = self.sim.output()
         self.pub_y.publish(m)
         self._t_pub[k % self.RING] = time.monotonic()
-        for pub, v in zip(self.pub_x, self.sim.x):
-            m = Float64()
-            m.data = v
-            pub.publish(m)
         self.awaiting_u = True
         if k and k % self._progress_every == 0:
             print(f"PROGRESS t={k * self.td:.3f} of={self.K * self.td if self.K else 0:.3f}", flush=True)
@@ -204,11 +200,15 @@ class PlantNode(NnacNode):
                                       f" applying the safe input u = 0; {self.n_invalid_u} invalid so far")
         return 0.0
 
+    def _publish_record(self, x, delta: float, u: float, age: int) -> None:
+        """``/plant/record`` of step k: x_k, Delta_k, the u integrated over step k, its age."""
+        m = self._record
+        m.data = [*x, delta, u, float(age)]
+        self.pub_record.publish(m)
+
     def _advance(self, u: float):
-        """lockstep: publish Delta_k, integrate to k+1, check the guard and the end."""
-        m = Float64()
-        m.data = self.sim.modelling_error(u, self.c)
-        self.pub_delta.publish(m)
+        """lockstep: publish the record of step k, integrate to k+1, check the guard and the end."""
+        self._publish_record(self.sim.x, self.sim.modelling_error(u, self.c), u, 0)
         self.sim.step(u)
         self._check_end()
 
@@ -261,6 +261,7 @@ class PlantNode(NnacNode):
             else:
                 self.get_logger().info("u is back")
         delta = self.sim.modelling_error(u, self.c)
+        x = self.sim.x
         self.sim.step(u)
         going = not self.sim.diverged and (self.K is None or self.sim.k < self.K)
         if going:                       # y_(k+1) first: it is on the loop's critical path
@@ -268,13 +269,9 @@ class PlantNode(NnacNode):
             m.data = self.sim.output()
             self.pub_y.publish(m)
             self._t_pub[(k + 1) % self.RING] = time.monotonic()
-        self.publish_float(self.pub_delta, delta)
-        self.publish_float(self.pub_u_applied, u)
-        self.publish_float(self.pub_u_age, age)
+        self._publish_record(x, delta, u, age)
         if not going:
             self._check_end()
-        for pub, v in zip(self.pub_x, self.sim.x):
-            self.publish_float(pub, v)
         if (k + 1) % self._progress_every == 0:
             print(f"PROGRESS t={(k + 1) * self.td:.3f} of={self.K * self.td if self.K else 0:.3f}", flush=True)
 

@@ -5,8 +5,12 @@ every step up to k + LEAD (LEAD = 2), so that r_k is waiting at the controller w
 y_k arrives and the reference is off the critical path of the loop.  The k-th message
 on each topic is the sample of step k.
 realtime: the same samples, driven by the plant's ``/y``: samples 0 .. RT_LEAD are
-published once the controller listens, and on ``y_k`` every sample up to k + RT_LEAD
-(a run-time change of the reference parameters takes effect RT_LEAD samples later).  The
+published once the controller listens, and for ``y_k`` every sample up to k + RT_LEAD
+(a run-time change of the reference parameters takes effect RT_LEAD samples later).
+The node takes ``/y`` in batches every ``POLL_PERIOD_S`` (10 ms, 5 steps) instead of
+waking for each y, and so publishes its samples in bursts: the controller then wakes
+once per burst for its reference instead of once per sample and topic, which leaves
+the two cores to the loop (the lead stays above RT_LEAD - 5 samples).  The
 k-th message is again the sample of step k (t_k = t_0 + k Td on the plant's wall-clock
 grid), so the controller pairs ``y_k`` with ``r_k`` as in lockstep, and a realtime run
 can be replayed offline exactly.  The reference is off the loop's critical path: its
@@ -21,6 +25,7 @@ from nnac_ros import topics as T
 from nnac_ros.core.sim import build_reference
 from nnac_ros.ros import diagnostics as D
 from nnac_ros.ros.base import NnacNode
+from nnac_ros.ros.fastloop import POLL_PERIOD_S
 from nnac_ros.ros.qos import DATA_QOS
 from nnac_ros.ros.runner import run_node
 
@@ -43,6 +48,7 @@ class ReferenceNode(NnacNode):
         if p["timing"] == "lockstep":
             self.fast_subscription(Clock, T.CLOCK_TOPIC, self._on_clock, DATA_QOS)
         else:
+            self.poll_period = POLL_PERIOD_S     # batch takes of /y (FastLoop)
             self.fast_subscription(Float64, T.Y, self._on_y, DATA_QOS)
         self._ready_timer = self.wall_timer(0.02, self._check_ready)
 

@@ -17,6 +17,11 @@ from nnac_ros.core import Scenario, simulate
 PNG = b"\x89PNG\r\n\x1a\n"
 
 
+def encode(v: float) -> bytes:
+    from nnac_ros.bag.messages import encode_float64
+    return encode_float64(v)
+
+
 @pytest.fixture(scope="module")
 def robust():
     return simulate(Scenario.load("robust"), duration=6)
@@ -45,52 +50,50 @@ def assert_same_metrics(got: dict, want: dict, exact: bool = True) -> None:
 
 def recorder_bag(path, res, timing: str, diverged_topic: bool = False, ref_extra: int = 2):
     """A bag laid out as recorder_node records the network (see the module docs of
-    plant_node, controller_node and reference_node), built from a simulator run."""
-    series = res.series()
+    plant_node, controller_node and reference_node), built from a simulator run: log
+    times lag and jitter as measured, and messages of different topics interleave."""
+    from nnac_ros.bag.messages import RecordLayout, encode_float64
+    from nnac_ros.bag.sim_bag import sim_topics
+    floats, records = sim_topics(res)
     n, td_ns = res.steps, int(round(res.td * 1e9))
     rng = np.random.default_rng(7)
-    topics = [tp for tp in series] + [T.CONTROLLER_SATURATED] + ([T.PLANT_DIVERGED] if diverged_topic else [])
-    msgs = []                                    # (log time, order, topic, value)
+    msgs = []                                    # (log time, order, topic, payload)
     ref_topics = T.reference_topics(res.r)
-    ctrl = [T.U] + T.controller_diag_topics()
     if timing == "lockstep":                     # log times are a lagging sim clock, not k Td
         base = np.arange(n) * td_ns - rng.integers(0, td_ns, n)
         base = np.maximum.accumulate(np.maximum(base, 0)) + 10_000_000
     else:                                        # wall clock: a jittery Td timer
         base = 1_700_000_000_000_000_000 + np.arange(n) * td_ns + rng.integers(-200_000, 200_000, n)
-    ref_vals = {tp: np.concatenate([series[tp], series[tp][-1:].repeat(ref_extra)]) for tp in ref_topics}
+    payload = {tp: RecordLayout(fields).encode_array(rows).tolist() for tp, (fields, rows) in records.items()}
     for k in range(n):
         t = int(base[k])
-        msgs.append((t, 0, T.Y, series[T.Y][k]))
-        for i, tp in enumerate(T.plant_state_topics(res.n_states)):   # with y, trailing up to 1.5 ms
-            msgs.append((t + int(rng.integers(0, 1_500_000)), 1 + i, tp, series[tp][k]))
-        for i, tp in enumerate(ctrl):          # the reply to y_k: u within 0.3 ms, diagnostics
-            lag = 300_000 + (i * 350_000 if i else 0)   # trailing by up to 2.8 ms (> Td), as measured
-            msgs.append((t + lag, 10 + i, tp, series[tp][k]))
-        nxt = int(base[k + 1]) if k + 1 < n else t + td_ns            # Delta_k just before y_(k+1)
-        msgs.append((nxt + int(rng.integers(-5_000, 5_000)), 30, T.PLANT_DELTA, series[T.PLANT_DELTA][k]))
-    if timing == "lockstep":                     # the reference runs 2 steps ahead
-        for j in range(n + ref_extra):
-            t = int(base[max(0, j - 2)])
-            for i, tp in enumerate(ref_topics):
-                msgs.append((t, 40 + i, tp, ref_vals[tp][j]))
-    else:                                        # its own timer, ~0.5 ms before each y
-        for j in range(n):
-            for i, tp in enumerate(ref_topics):
-                msgs.append((int(base[j]) - 500_000, 40 + i, tp, ref_vals[tp][j]))
+        msgs.append((t, 0, T.Y, encode_float64(floats[T.Y][k])))
+        msgs.append((t + 300_000, 10, T.U, encode_float64(floats[T.U][k])))   # the reply to y_k within 0.3 ms
+        msgs.append((t + int(rng.integers(300_000, 2_800_000)), 11, T.CONTROLLER_RECORD,   # trailing, up to > Td
+                     payload[T.CONTROLLER_RECORD][k]))
+        nxt = int(base[k + 1]) if k + 1 < n else t + td_ns            # record k with (lockstep: before) y_(k+1)
+        msgs.append((nxt + int(rng.integers(-5_000, 5_000)), 30, T.PLANT_RECORD, payload[T.PLANT_RECORD][k]))
+    ref_vals = {tp: np.concatenate([floats[tp], floats[tp][-1:].repeat(ref_extra)]) for tp in ref_topics}
+    for j in range(n + ref_extra):               # the reference runs ahead
+        t = int(base[max(0, j - 2)]) if timing == "lockstep" else int(base[0]) - 500_000 + max(0, j - 100) * td_ns
+        for i, tp in enumerate(ref_topics):
+            msgs.append((t, 40 + i, tp, encode_float64(ref_vals[tp][j])))
     end = int(base[-1]) + 2 * td_ns
-    msgs.append((end, 50, T.CONTROLLER_SATURATED, float(res.n_saturated)))
+    msgs.append((end, 50, T.CONTROLLER_SATURATED, encode_float64(float(res.n_saturated))))
     if diverged_topic:
-        msgs.append((end, 51, T.PLANT_DIVERGED, float(res.diverged_at)))
+        msgs.append((end, 51, T.PLANT_DIVERGED, encode_float64(float(res.diverged_at))))
     last: dict[str, int] = {}                    # one topic arrives in order (reliable FIFO)
     for i, (t, o, tp, v) in enumerate(msgs):
         last[tp] = max(t, last.get(tp, t))
         msgs[i] = (last[tp], o, tp, v)
     msgs.sort(key=lambda m: (m[0], m[1]))
     custom = {"timing": timing, "td": repr(res.td), "relative_degree": str(res.r), "plant": "paper"}
-    with BagWriter(path, [TopicInfo.float64(tp) for tp in topics], custom_data=custom) as w:
+    infos = ([TopicInfo.float64(tp) for tp in [*floats, T.CONTROLLER_SATURATED]]
+             + ([TopicInfo.float64(T.PLANT_DIVERGED)] if diverged_topic else [])
+             + [TopicInfo(tp, T.FLOAT64_ARRAY) for tp in records])
+    with BagWriter(path, infos, custom_data=custom) as w:
         for t, _, tp, v in msgs:
-            w.write_float64(tp, float(v), t)
+            w.write(tp, v, t)
     return path
 
 
@@ -115,10 +118,10 @@ def test_analyze_sim_bag_equals_simulate(robust, robust_bag):
     assert run.diverged_at is None and run.duration == 6.0 and run.missing == []
 
 
-def test_controller_e_topic_is_tracking_error(robust_bag):
+def test_controller_e_field_is_tracking_error(robust_bag):
     run = load_run(robust_bag)
-    e_topic = read_bag(robust_bag, [T.CONTROLLER_DIAG_FMT.format("e")])
-    np.testing.assert_allclose(e_topic[T.CONTROLLER_DIAG_FMT.format("e")].values, run.e, atol=1e-12)
+    rec = read_bag(robust_bag, [T.CONTROLLER_RECORD])[T.CONTROLLER_RECORD]
+    np.testing.assert_allclose(rec.field("e"), run.e, atol=1e-12)
     assert run.warnings == []
 
 
@@ -147,27 +150,29 @@ def test_recorder_style_bags_align_to_the_simulator(tmp_path, robust, timing):
     assert_same_metrics({k: v for k, v in m.items() if k != "duration"}, shared)
 
 
-def test_realtime_late_reply_is_held():
-    """A reply that comes after the next y: the plant held the previous u over that period."""
-    import tempfile
-    from pathlib import Path
-    with tempfile.TemporaryDirectory() as tmp:
-        bag = Path(tmp) / "rt"
-        ms, t0 = 1_000_000, 10_000_000
-        with BagWriter(bag, [TopicInfo.float64(tp) for tp in (T.Y, T.YD, T.U, T.CONTROLLER_DIAG_FMT.format("phi"))],
-                       custom_data={"timing": "realtime", "td": "0.002"}) as w:
-            for k in range(4):
-                w.write_float64(T.YD, 10.0 + k, t0 + 2 * k * ms - ms // 2)
-            for k, t_u in enumerate((1 * ms, 5 * ms + ms // 2, 7 * ms, 8 * ms + 1)):   # u_1 is late
-                w.write_float64(T.U, 100.0 + k, t0 + t_u)
-                w.write_float64(T.CONTROLLER_DIAG_FMT.format("phi"), 200.0 + k, t0 + t_u + 3 * ms)
-            for k in range(4):
-                w.write_float64(T.Y, float(k), t0 + 2 * k * ms)
-        run = load_run(bag)
+def test_realtime_late_reply_is_held(tmp_path):
+    """A reply that comes after the next y: the plant held the previous u over that period,
+    and the diagnostics of a step are those of the u it applied (by the recorded age)."""
+    from nnac_ros.bag.messages import RecordLayout
+    bag = tmp_path / "rt"
+    ms, t0 = 1_000_000, 10_000_000
+    plant, ctrl = RecordLayout(T.plant_record_fields(2)), RecordLayout(T.CONTROLLER_RECORD_FIELDS)
+    applied, ages = (0.0, 100.0, 101.0, 102.0), (1, 1, 1, 1)     # u_0 came after t_0 + Td: every u a period late
+    with BagWriter(bag, [TopicInfo.float64(tp) for tp in (T.Y, T.YD, T.U)]
+                   + [TopicInfo(tp, T.FLOAT64_ARRAY) for tp in (T.PLANT_RECORD, T.CONTROLLER_RECORD)],
+                   custom_data={"timing": "realtime", "td": "0.002"}) as w:
+        for k in range(6):
+            w.write_float64(T.YD, 10.0 + k, t0 - ms)
+        for k in range(4):
+            w.write_float64(T.Y, float(k), t0 + 2 * k * ms)
+            w.write(T.U, encode(100.0 + k), t0 + 2 * k * ms + 3 * ms)
+            w.write(T.CONTROLLER_RECORD, ctrl.encode([k, 0, 0, 0, 0, 0, 0, 0, 200.0 + k]), t0 + 2 * k * ms + 3 * ms)
+            w.write(T.PLANT_RECORD, plant.encode([0.0, 0.0, 0.0, applied[k], ages[k]]), t0 + 2 * (k + 1) * ms)
+    run = load_run(bag)
     assert run.timing == "realtime" and run.steps == 4
-    assert list(run.yd) == [10.0, 11.0, 12.0, 13.0]
-    assert list(run.u) == [100.0, 100.0, 101.0, 102.0]      # step 3: u_3 came after t_3 + Td
-    assert list(run.phi) == [200.0, 200.0, 201.0, 202.0]    # with the u chosen, not by time
+    assert list(run.yd) == [10.0, 11.0, 12.0, 13.0]          # r_k with y_k, by index
+    assert list(run.u) == list(applied)
+    assert np.isnan(run.phi[0]) and list(run.phi[1:]) == [200.0, 201.0, 202.0]   # the record of u_(k-1)
     assert run.warnings == []
 
 
@@ -187,7 +192,7 @@ def test_missing_diagnostics_and_smc(tmp_path, robust):
         w.write_float64_table(t, {T.Y: robust.y, T.YD: robust.ref[:, 0], T.U: robust.u})
     run = load_run(bag)
     assert run.u_l is None and run.w_norm is None and run.delta is None and run.x.shape == (n, 0)
-    assert T.PLANT_DELTA in run.missing and T.CONTROLLER_DIAG_FMT.format("phi") in run.missing
+    assert run.missing == [T.PLANT_RECORD, T.CONTROLLER_RECORD]
     m = analyze(bag)
     assert "w_norm_final" not in m and m["iae"] == robust.metrics["iae"]
     from nnac_ros.plots import plot_run
@@ -256,7 +261,7 @@ def test_cli_bag_verify_recover_info(tmp_path, robust_bag, capsys):
     assert "OK, whole" in capsys.readouterr().out
     assert main(["bag", "info", str(robust_bag)]) == 0
     out = capsys.readouterr().out
-    assert "/controller/phi" in out and "3000" in out and "nnac.scenario=robust" in out
+    assert "/controller/record" in out and "3000" in out and "nnac.scenario=robust" in out
 
     broken = tmp_path / "broken"
     shutil.copytree(robust_bag, broken)
@@ -291,14 +296,26 @@ def test_rosbags_reads_the_sim_bag(robust_bag):
         counts = {c.topic: c.msgcount for c in r.connections}
         for conn, t, raw in r.messages():
             msg = store.deserialize_cdr(raw, conn.msgtype)
-            v = msg.data if conn.msgtype == T.FLOAT64 else msg.clock.sec + msg.clock.nanosec / 1e9
+            if conn.msgtype == T.FLOAT64_ARRAY:
+                (dim,) = msg.layout.dim
+                v = (dim.label, dim.size, list(msg.data))
+            else:
+                v = msg.data if conn.msgtype == T.FLOAT64 else msg.clock.sec + msg.clock.nanosec / 1e9
             ts, vs = seen.setdefault(conn.topic, ([], []))
             ts.append(t)
             vs.append(v)
+        # the schemas this library writes parse as what they name (rosbags' own msg parser)
+        from rosbags.typesys import get_types_from_msg
+        for c in r.connections:
+            assert c.msgtype in get_types_from_msg(c.msgdef.data, c.msgtype), c.msgtype
     assert set(types) == set(ours) and types[T.CLOCK_TOPIC] == T.CLOCK
-    assert all(types[tp] == T.FLOAT64 for tp in ours if tp != T.CLOCK_TOPIC)
+    assert {types[tp] for tp in ours if tp != T.CLOCK_TOPIC} == {T.FLOAT64, T.FLOAT64_ARRAY}
     for tp, s in ours.items():
         assert counts[tp] == len(s.values) == 3000, tp
         np.testing.assert_array_equal(np.array(seen[tp][0]), s.log_time_ns)
-        np.testing.assert_array_equal(np.array(seen[tp][1]), s.values)
+        if types[tp] == T.FLOAT64_ARRAY:
+            assert {v[:2] for v in seen[tp][1]} == {(T.record_label(s.fields), len(s.fields))}, tp
+            np.testing.assert_array_equal(np.array([v[2] for v in seen[tp][1]]), s.values)
+        else:
+            np.testing.assert_array_equal(np.array(seen[tp][1]), s.values)
     assert math.isclose(ours[T.CLOCK_TOPIC].values[-1], 5.998)

@@ -69,7 +69,11 @@ def test_bad_u_is_replaced_by_the_safe_input_and_second_publisher_reported(peer,
     assert res.summary["invalid_u"] >= 8
     logs = "\n".join(res.logs["plant_node"])
     assert "publishers on /u" in logs and "safe input u = 0" in logs
-    assert np.all(np.isfinite(read_bag(res.bag)[T.PLANT_DELTA].values))
+    rec = read_bag(res.bag)[T.PLANT_RECORD]
+    assert np.all(np.isfinite(rec.values))
+    assert (rec.field("u_applied") == 0.0).sum() >= 8     # the safe input, on record: the run replays
+    from nnac_ros.replay import replay
+    assert replay(res.bag).identical
 
 
 @pytest.mark.slow

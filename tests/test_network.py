@@ -33,15 +33,20 @@ def _launch(scenario, tmp_path, mode="lockstep", duration=None, overrides=(), re
 def _assert_bag_equals_sim(bag, res):
     data = read_bag(bag)
     n = res.steps
-    pairs = {T.Y: res.y, T.U: res.u, T.PLANT_DELTA: res.delta}
+    prec, crec = data[T.PLANT_RECORD], data[T.CONTROLLER_RECORD]
+    assert prec.fields == T.plant_record_fields(res.n_states) and crec.fields == T.CONTROLLER_RECORD_FIELDS
+    pairs = {T.Y: data[T.Y].values, T.U: data[T.U].values, "delta": prec.field("delta"),
+             "u_applied": prec.field("u_applied"), "u_age": prec.field("u_age"), "y_step": crec.field("y_step")}
+    want = {T.Y: res.y, T.U: res.u, "delta": res.delta, "u_applied": res.u, "u_age": np.zeros(n),
+            "y_step": np.arange(n, dtype=float)}
     for i, name in enumerate(T.reference_topics(res.r)):
-        pairs[name] = res.ref[:, i]
-    for i, name in enumerate(T.plant_state_topics(res.n_states)):
-        pairs[name] = res.x[:, i]
+        pairs[name], want[name] = data[name].values, res.ref[:, i]
+    for i in range(res.n_states):
+        pairs[f"x{i + 1}"], want[f"x{i + 1}"] = prec.field(f"x{i + 1}"), res.x[:, i]
     for name in ("e", "u_l", "u_ad", "u_r", "e_tilde", "w_norm", "v_norm", "phi"):
-        pairs[T.CONTROLLER_DIAG_FMT.format(name)] = res.diag[name]
-    for topic, ref in pairs.items():
-        got = data[topic].values[:n]
+        pairs[name], want[name] = crec.field(name), res.diag[name]
+    for topic, ref in want.items():
+        got = pairs[topic][:n]
         assert got.size == n, f"{topic}: {got.size} samples in the bag, {n} in the simulator"
         bad = np.flatnonzero(np.abs(got - ref) > 1e-12)
         assert bad.size == 0, f"{topic} differs first at step {bad[0]}: {got[bad[0]]!r} vs {ref[bad[0]]!r}"
@@ -69,8 +74,9 @@ def test_lockstep_bag_counts_match_the_plant(tmp_path):
     data = read_bag(bag)
     k = int(out.summary["steps"])
     assert k == 1000
-    for topic in [T.Y, T.U, T.PLANT_DELTA, T.CLOCK_TOPIC] + T.plant_state_topics(3) + T.controller_diag_topics():
-        assert data[topic].values.size == k, topic
+    for topic in [T.Y, T.U, T.CLOCK_TOPIC, T.PLANT_RECORD, T.CONTROLLER_RECORD]:
+        assert len(data[topic].values) == k, topic
+    assert data[T.PLANT_RECORD].fields == T.plant_record_fields(3)
     for topic in T.reference_topics(2):     # the reference runs two samples ahead
         assert data[topic].values.size == k + 2, topic
 

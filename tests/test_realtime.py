@@ -35,13 +35,14 @@ def test_realtime_robust_on_the_paper_plant_is_on_record_and_replays(tmp_path):
     assert s["fresh_pct"] >= 50.0, s        # the loop answers (the figures under load: nnac bench realtime)
     data = read_bag(res.bag)
     assert verify_bag(res.bag).ok
-    for topic in (T.Y, T.U, T.PLANT_U_APPLIED, T.PLANT_U_AGE, T.CONTROLLER_Y_STEP, T.PLANT_DELTA):
-        assert data[topic].values.size == 2000, topic
-    assert np.array_equal(data[T.CONTROLLER_Y_STEP].values, np.arange(2000.0))    # u_j answers y_j
-    ages = data[T.PLANT_U_AGE].values
+    for topic in (T.Y, T.U, T.PLANT_RECORD, T.CONTROLLER_RECORD):
+        assert len(data[topic].values) == 2000, topic
+    prec, crec = data[T.PLANT_RECORD], data[T.CONTROLLER_RECORD]
+    assert np.array_equal(crec.field("y_step"), np.arange(2000.0))    # u_j answers y_j
+    ages = prec.field("u_age")
     assert ages.min() >= 0 and abs(age_summary(ages.astype(int))["fresh_pct"] - s["fresh_pct"]) < 1e-6
     fresh = ages == 0                       # a fresh step applies the u that answers this step's y
-    assert np.array_equal(data[T.PLANT_U_APPLIED].values[fresh], data[T.U].values[fresh])
+    assert np.array_equal(prec.field("u_applied")[fresh], data[T.U].values[fresh])
     timing = json.loads(_custom(res.bag)["nnac.timing"])
     assert timing["steps"] == 2000 and timing["stale"] == int((ages > 0).sum())
     assert 0 < timing["latency_median_ms"] < 2.0 and timing["sampling_error_median_ms"] < 1.0
@@ -64,15 +65,17 @@ def test_realtime_run_with_injected_stalls_replays_identically(tmp_path, peer):
             spin_for(0.005)
         os.kill(ctrl, signal.SIGSTOP)
         try:
-            n1 = len(ys)
-            while len(ys) < n1 + 15:
+            n1, t1 = len(ys), time.monotonic()
+            # 15 more y reach this peer and 50 ms (25 periods) passed: the ys this peer
+            # counts may have been published before the stop, the clock bounds the stall
+            while len(ys) < n1 + 15 or time.monotonic() - t1 < 0.05:
                 assert time.monotonic() < end, "the plant stopped stepping"
                 spin_for(0.001)
         finally:
             os.kill(ctrl, signal.SIGCONT)
     res = run.join()
     assert res.code in (0, 3), res.reason       # diverged or not, the bag must replay
-    ages = read_bag(res.bag)[T.PLANT_U_AGE].values
+    ages = read_bag(res.bag)[T.PLANT_RECORD].field("u_age")
     assert age_summary(ages.astype(int))["longest_stale_run"] >= 10
     r = replay(res.bag)
     assert r.identical, r.message()

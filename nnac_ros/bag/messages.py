@@ -16,6 +16,7 @@ from .. import topics as _t
 FLOAT64 = _t.FLOAT64
 CLOCK = _t.CLOCK
 STRING = _t.STRING
+FLOAT64_ARRAY = _t.FLOAT64_ARRAY
 DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"   # /diagnostics (nnac_ros.ros.diagnostics)
 
 _SEP = "=" * 80
@@ -26,6 +27,9 @@ DEFINITIONS: dict[str, str] = {
     CLOCK: ("builtin_interfaces/Time clock\n"
             f"\n{_SEP}\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"),
     STRING: "string data\n",
+    FLOAT64_ARRAY: ("MultiArrayLayout layout\nfloat64[] data\n"
+                    f"\n{_SEP}\nMSG: std_msgs/MultiArrayLayout\nMultiArrayDimension[] dim\nuint32 data_offset\n"
+                    f"\n{_SEP}\nMSG: std_msgs/MultiArrayDimension\nstring label\nuint32 size\nuint32 stride\n"),
     # dependencies depth first, each level in sorted order (rosbag2's MessageDefinitionCache)
     DIAGNOSTIC_ARRAY: ("std_msgs/Header header\nDiagnosticStatus[] status\n"
                        f"\n{_SEP}\nMSG: diagnostic_msgs/DiagnosticStatus\n"
@@ -41,6 +45,7 @@ TYPE_HASHES: dict[str, str] = {
     FLOAT64: "RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a",
     CLOCK: "RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564",
     STRING: "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18",
+    FLOAT64_ARRAY: "RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f",
     DIAGNOSTIC_ARRAY: "RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e",
 }
 
@@ -137,6 +142,83 @@ def decode_fixed(u8: np.ndarray, payload_offsets: np.ndarray, msgtype: str) -> n
     sec = body[:, :4].copy().view("<i4").reshape(-1).astype(np.float64)
     nsec = body[:, 4:].copy().view("<u4").reshape(-1)
     return sec + nsec / 1e9
+
+
+# -- per-step records: std_msgs/msg/Float64MultiArray with one labelled dimension ----------
+#
+# CDR (after the 4-byte header; offsets from the body, alignment relative to it):
+#   uint32 dim count (1) | uint32 label length incl. NUL | label, NUL | pad to 4 |
+#   uint32 size | uint32 stride | uint32 data_offset (0) | uint32 data count | pad to 8 |
+#   float64 data[count]
+# Every message of one record topic has the same layout, so the doubles are the last
+# 8 n bytes of equal-length payloads and a whole topic decodes as one numpy view.
+
+
+class RecordLayout:
+    """The byte layout of a one-dimension Float64MultiArray with ``fields``."""
+
+    def __init__(self, fields):
+        self.fields = tuple(fields)
+        n = len(self.fields)
+        label = ",".join(self.fields).encode("utf-8") + b"\0"
+        body = struct.pack("<II", 1, len(label)) + label
+        meaningful = [True] * (4 + len(body))
+        pad = -len(body) % 4
+        body += b"\0" * pad
+        meaningful += [False] * pad                 # padding: any value (rclpy leaves it unset)
+        body += struct.pack("<IIII", n, n, 0, n)
+        meaningful += [True] * 16
+        pad = -len(body) % 8
+        body += b"\0" * pad
+        meaningful += [False] * pad
+        self.prefix = CDR_LE_HEADER + body
+        self.size = len(self.prefix) + 8 * n
+        self.mask = np.array(meaningful, dtype=bool)  # bytes of the prefix that must match
+
+    def encode(self, values) -> bytes:
+        return self.prefix + np.asarray(values, dtype="<f8").tobytes()
+
+    def encode_array(self, values: np.ndarray) -> np.ndarray:
+        """One ``V{size}`` payload per row of ``values`` (shape (m, n))."""
+        v = np.ascontiguousarray(np.asarray(values, dtype="<f8")).reshape(-1, len(self.fields))
+        out = np.empty((len(v), self.size), dtype=np.uint8)
+        out[:, :len(self.prefix)] = np.frombuffer(self.prefix, np.uint8)
+        out[:, len(self.prefix):] = v.view(np.uint8).reshape(len(v), -1)
+        return out.reshape(-1).view(f"V{self.size}")
+
+
+def record_fields(cdr: bytes) -> tuple[str, ...]:
+    """The field names of one record message (its layout label), or raise ValueError when
+    the payload is not a little-endian one-dimension Float64MultiArray."""
+    if len(cdr) < 16 or bytes(cdr[:4]) != CDR_LE_HEADER:
+        raise ValueError("not a little-endian CDR Float64MultiArray")
+    ndim, nlab = struct.unpack_from("<II", cdr, 4)
+    if ndim != 1 or 12 + nlab > len(cdr):
+        raise ValueError(f"a record has one layout dimension, this message has {ndim}")
+    fields = tuple(bytes(cdr[12:12 + nlab]).rstrip(b"\0").decode("utf-8").split(","))
+    lay = RecordLayout(fields)
+    if len(cdr) != lay.size:
+        raise ValueError(f"record of {len(fields)} fields has {len(cdr)} bytes, expected {lay.size}")
+    return fields
+
+
+def decode_records(u8: np.ndarray, payload_offsets: np.ndarray, lengths: np.ndarray) -> tuple:
+    """Decode record payloads (``payload_offsets``/``lengths`` into ``u8``) of one topic:
+    ``(fields, values)``, values of shape (m, n).  Raises ValueError when the messages
+    do not share one layout (then the caller decodes them one by one)."""
+    if not len(payload_offsets):
+        return (), np.zeros((0, 0))
+    first = int(payload_offsets[0])
+    fields = record_fields(u8[first:first + int(lengths[0])].tobytes())
+    lay = RecordLayout(fields)
+    if not (lengths == lay.size).all():
+        raise ValueError("record messages of one topic differ in size")
+    rows = u8[payload_offsets[:, None] + np.arange(lay.size)]
+    ref = np.frombuffer(lay.prefix, np.uint8)
+    if not (rows[:, :len(ref)][:, lay.mask] == ref[lay.mask]).all():
+        raise ValueError("record messages of one topic differ in layout")
+    vals = np.ascontiguousarray(rows[:, len(ref):]).view("<f8").reshape(len(rows), len(fields))
+    return fields, vals
 
 
 def payload_size(msgtype: str) -> int | None:

@@ -1,4 +1,5 @@
-"""Read Float64 and Clock series out of rosbag2 MCAP bags, fast and without ROS.
+"""Read Float64, Clock and record (Float64MultiArray) series out of rosbag2 MCAP bags,
+fast and without ROS.
 
 The reader parses chunks itself: each chunk is decompressed once, its records are
 walked with ``struct.unpack_from`` to find the Message offsets, and channel, times
@@ -21,7 +22,7 @@ from .metadata import METADATA_FILE, load_metadata
 
 __all__ = ["Series", "TopicStat", "BagInfo", "read_bag", "bag_info", "resolve_bag"]
 
-_SUPPORTED = (m.FLOAT64, m.CLOCK)
+_SUPPORTED = (m.FLOAT64, m.CLOCK, m.FLOAT64_ARRAY)
 
 
 class Series(NamedTuple):
@@ -32,11 +33,21 @@ class Series(NamedTuple):
     log_time_ns : ndarray of int64
         Log (receive) times in ns.
     values : ndarray of float64
-        ``data`` for Float64 topics; the clock in seconds for Clock topics.
+        ``data`` for Float64 topics; the clock in seconds for Clock topics; for record
+        topics (Float64MultiArray, one labelled dimension) shape ``(m, len(fields))``.
+    fields : tuple of str
+        Record topics: the field names (the layout label); ``()`` otherwise.
     """
 
     log_time_ns: np.ndarray
     values: np.ndarray
+    fields: tuple = ()
+
+    def field(self, name: str) -> np.ndarray:
+        """One field of a record topic, as a 1-D array."""
+        if name not in self.fields:
+            raise KeyError(f"record has no field {name!r}; it has {list(self.fields)}")
+        return self.values[:, self.fields.index(name)]
 
 
 class TopicStat(NamedTuple):
@@ -130,6 +141,16 @@ def _decode_generic(schema_name: str, schema_text: bytes, payloads: list[bytes],
 
     dec = DecoderFactory().decoder_for("cdr", Schema(id=1, name=schema_name,
                                                      encoding="ros2msg", data=schema_text))
+    if msgtype == m.FLOAT64_ARRAY:
+        msgs = [dec(p) for p in payloads]
+        labels = {tuple(d.label for d in msg.layout.dim) for msg in msgs}
+        sizes = {len(msg.data) for msg in msgs}
+        if len(labels) != 1 or len(sizes) != 1 or len(next(iter(labels))) != 1:
+            raise ValueError("record messages of one topic differ in layout")
+        fields = tuple(next(iter(labels))[0].split(","))
+        if len(fields) != next(iter(sizes)):
+            raise ValueError(f"record label names {len(fields)} fields for {next(iter(sizes))} values")
+        return fields, np.array([list(msg.data) for msg in msgs], dtype=np.float64).reshape(len(msgs), len(fields))
     out = np.empty(len(payloads))
     for i, p in enumerate(payloads):
         msg = dec(p)
@@ -160,6 +181,9 @@ def _decode_scan(s: Scan, wanted: set[str] | None) -> dict[str, list[tuple]]:
                 continue
             ch, lt = block.channel[sel], block.log_time[sel]
             offs, lens = block.offsets[sel], block.length[sel]
+            if typ == m.FLOAT64_ARRAY:
+                _decode_records(s, block, u8, chans, ch, lt, offs, lens, out)
+                continue
             vals = np.empty(len(offs))
             fixed = lens == 12
             try:
@@ -184,17 +208,36 @@ def _decode_scan(s: Scan, wanted: set[str] | None) -> dict[str, list[tuple]]:
     return out
 
 
+def _decode_records(s, block, u8, chans, ch, lt, offs, lens, out) -> None:
+    """Record topics of one block: each channel decoded as one view when its messages share
+    one layout (always, for nnac_ros's own), else message by message."""
+    for cid in np.unique(ch).tolist():
+        sel = ch == cid
+        o, n, t = offs[sel], lens[sel], lt[sel]
+        try:
+            fields, vals = m.decode_records(u8, o + MESSAGE_PREFIX, n)
+        except ValueError:
+            sch = s.schemas[s.channels[cid].schema_id]
+            pl = [block.buf[a + MESSAGE_PREFIX:a + MESSAGE_PREFIX + b] for a, b in zip(o.tolist(), n.tolist())]
+            try:
+                fields, vals = _decode_generic(sch.name, sch.data, pl, m.FLOAT64_ARRAY)
+            except Exception as exc:  # mcap_ros2 raises assorted errors
+                raise BagError(f"{s.path}: {chans[cid]}: record message cannot be decoded: {exc}") from None
+        order = np.argsort(t, kind="stable")
+        out[chans[cid]].append((t[order], vals[order], fields))
+
+
 def read_bag(path: str | os.PathLike, topics: Iterable[str] | None = None
              ) -> dict[str, Series]:
-    """Read the Float64 and Clock topics of a bag into numpy arrays.
+    """Read the Float64, Clock and record topics of a bag into numpy arrays.
 
     Parameters
     ----------
     path : str or Path
         Bag directory or ``.mcap`` file.
     topics : iterable of str, optional
-        Topics to read (default: every Float64 / Clock topic; topics of other types
-        are skipped).
+        Topics to read (default: every Float64 / Clock / record topic; topics of other
+        types are skipped).
 
     Returns
     -------
@@ -229,6 +272,12 @@ def read_bag(path: str | os.PathLike, topics: Iterable[str] | None = None
                            + ", ".join(f"{t} is {seen[t]}" for t in bad))
     out: dict[str, Series] = {}
     for topic, chunks in parts.items():
+        fields = ()
+        if seen.get(topic) == m.FLOAT64_ARRAY:
+            layouts = {c[2] for c in chunks}
+            if len(layouts) > 1:
+                raise BagError(f"{path}: {topic}: record messages with different fields {sorted(layouts)}")
+            fields = layouts.pop() if layouts else ()
         if chunks:
             t = np.concatenate([c[0] for c in chunks])
             v = np.concatenate([c[1] for c in chunks])
@@ -236,8 +285,9 @@ def read_bag(path: str | os.PathLike, topics: Iterable[str] | None = None
                 order = np.argsort(t, kind="stable")
                 t, v = t[order], v[order]
         else:
-            t, v = np.zeros(0, np.int64), np.zeros(0, np.float64)
-        out[topic] = Series(t, v)
+            t = np.zeros(0, np.int64)
+            v = np.zeros((0, 0) if fields or seen.get(topic) == m.FLOAT64_ARRAY else 0, np.float64)
+        out[topic] = Series(t, v, fields)
     return out
 
 

@@ -1,4 +1,5 @@
-"""Write an offline simulation run as a bag (``nnac sim --bag DIR``)."""
+"""Write an offline simulation run as a bag (``nnac sim --bag DIR``), with the topics and
+messages the node network publishes (:mod:`nnac_ros.topics`)."""
 from __future__ import annotations
 
 import os
@@ -7,7 +8,28 @@ from typing import Any
 
 import numpy as np
 
+from .. import topics as T
+from ..topics import CLOCK_TOPIC
+from .messages import RecordLayout, encode_clock_array, encode_float64_array
 from .writer import BagWriter, TopicInfo
+
+
+def sim_topics(res: Any) -> tuple[dict[str, np.ndarray], dict[str, tuple[tuple, np.ndarray]]]:
+    """The run's Float64 topics (topic -> values) and record topics (topic -> (fields,
+    rows)) as the nodes publish them: ``/y``, ``/u``, the reference, ``/plant/record``
+    (x_k, Delta_k, the applied u, its age) and ``/controller/record`` (the y step each u
+    answers, the diagnostics)."""
+    k = res.steps
+    floats = {T.Y: res.y, T.U: res.u}
+    for i, name in enumerate(T.reference_topics(res.r)):
+        floats[name] = res.ref[:, i]
+    applied = res.u if getattr(res, "u_applied", None) is None else res.u_applied
+    age = np.zeros(k) if getattr(res, "u_age", None) is None else res.u_age
+    plant = np.column_stack([res.x.reshape(k, res.n_states), res.delta, applied, age])
+    ctrl = np.column_stack([np.arange(k, dtype=float)] + [res.diag[name] for name in T.CONTROLLER_DIAG])
+    records = {T.PLANT_RECORD: (T.plant_record_fields(res.n_states), plant),
+               T.CONTROLLER_RECORD: (T.CONTROLLER_RECORD_FIELDS, ctrl)}
+    return floats, records
 
 
 def write_sim_bag(path: str | os.PathLike, res: Any, params_yaml: str | None = None) -> Path:
@@ -18,9 +40,8 @@ def write_sim_bag(path: str | os.PathLike, res: Any, params_yaml: str | None = N
     path : str or Path
         Bag directory to create (must not exist, or be empty).
     res : SimResult
-        Anything with ``t`` (sample times in s, from 0) and ``series()`` returning
-        topic -> values arrays of the same length; ``scenario``, ``td``, ``duration``
-        and ``diverged_at`` are stored in ``custom_data`` when present.
+        A run of :func:`nnac_ros.core.sim.simulate`; ``scenario``, ``td``, ``duration``
+        and ``diverged_at`` are stored in ``custom_data``.
     params_yaml : str, optional
         The run's parameters (a scenario YAML), stored as ``custom_data`` ``nnac.params``
         as the recorder stores them, for ``nnac analyze --replay``.
@@ -29,16 +50,22 @@ def write_sim_bag(path: str | os.PathLike, res: Any, params_yaml: str | None = N
     -------
     Path
         The bag directory. Each step ``k`` carries a ``/clock`` message with the
-        simulation time ``t_k`` and one Float64 message per topic, all with log time
-        ``t_k`` (ns).
+        simulation time ``t_k`` and one message per topic, all with log time ``t_k`` (ns).
     """
-    series = res.series()
+    floats, records = sim_topics(res)
     t_ns = np.rint(np.asarray(res.t, dtype=np.float64) * 1e9).astype(np.int64)
     custom = {f"nnac.{k}": str(getattr(res, k)) for k in
               ("scenario", "td", "duration", "diverged_at") if hasattr(res, k)}
     if params_yaml:
         custom["nnac.params"] = params_yaml
-    with BagWriter(path, [TopicInfo.float64(name) for name in series],
-                   custom_data=custom) as bag:
-        bag.write_float64_table(t_ns, series, clock=True)
+    infos = [TopicInfo.float64(name) for name in floats] + [TopicInfo(name, T.FLOAT64_ARRAY) for name in records]
+    # step-major, as a live recording interleaves them (a bag cut short loses whole steps)
+    columns = [(CLOCK_TOPIC, encode_clock_array(t_ns).tolist())]
+    columns += [(topic, encode_float64_array(np.asarray(v, dtype=np.float64)).tolist()) for topic, v in floats.items()]
+    columns += [(topic, RecordLayout(fields).encode_array(rows).tolist()) for topic, (fields, rows) in records.items()]
+    with BagWriter(path, [TopicInfo.clock(CLOCK_TOPIC)] + infos, custom_data=custom) as bag:
+        write = bag.write
+        for k, t in enumerate(t_ns.tolist()):
+            for topic, payloads in columns:
+                write(topic, payloads[k], t)
     return Path(path)

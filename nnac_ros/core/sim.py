@@ -24,7 +24,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import topics as T
 from .controller import DIAG_FIELDS, ControllerParams, make_controller
 from .metrics import compute_metrics
 from .plant import PlantSim, make_plant
@@ -78,21 +77,11 @@ class SimResult:
     n_invalid: int = 0
     metrics: dict = field(default_factory=dict)
     u_applied: np.ndarray | None = None     # with a timing model: the u the plant integrated
+    u_age: np.ndarray | None = None         # with a timing model: its age in periods (k - j)
 
     @property
     def steps(self) -> int:
         return self.t.size
-
-    def series(self) -> dict[str, np.ndarray]:
-        """Values per topic, as the node network publishes them (for ``nnac sim --bag``)."""
-        s = {T.Y: self.y, T.U: self.u, T.PLANT_DELTA: self.delta}
-        for i, name in enumerate(T.reference_topics(self.r)):
-            s[name] = self.ref[:, i]
-        for i, name in enumerate(T.plant_state_topics(self.n_states)):
-            s[name] = self.x[:, i]
-        for name in DIAG_FIELDS:
-            s[T.CONTROLLER_DIAG_FMT.format(name)] = self.diag[name]
-        return s
 
 
 def simulate(scenario: Scenario, duration: float | None = None, timing=None) -> SimResult:
@@ -118,7 +107,7 @@ def simulate(scenario: Scenario, duration: float | None = None, timing=None) -> 
     rows = []                      # (y, u, delta, *ref, *x, *diag) per step: lists are cheaper than
     append = rows.append           # per-element numpy writes in this loop
     diverged_at = None
-    us, applied = [], []
+    us, applied, ages = [], [], []
     for k in range(K):
         if plant.diverged:
             diverged_at = k * td
@@ -132,6 +121,7 @@ def simulate(scenario: Scenario, duration: float | None = None, timing=None) -> 
             a, zero = timing.at(k)
             u = 0.0 if zero or k - a < 0 else us[k - a]
             applied.append(u)
+            ages.append(a)
         append((y, out.u, plant.modelling_error(u, c)) + rk + plant.x + out[1:9])
         plant.step(u)
         ref.step()
@@ -147,4 +137,5 @@ def simulate(scenario: Scenario, duration: float | None = None, timing=None) -> 
     res.metrics["n_saturated"] = ctrl.n_saturated
     if timing is not None:
         res.u_applied = np.array(applied, dtype=float)
+        res.u_age = np.array(ages, dtype=float)
     return res

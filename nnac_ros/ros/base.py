@@ -32,6 +32,7 @@ class NnacNode(Node):
         install_runtime_validation(self, self.node_name, self._apply_params)
         self._ready_pub = None
         self.fast_subscriptions = []   # data subscriptions, served by FastLoop's lean wait set
+        self.passive_subscriptions = []   # of these, the ones FastLoop does not wake for (see fastloop)
         self.fast_timers = []          # hot periodic callbacks (the realtime step)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._diag_deltas = D.Deltas()
@@ -49,11 +50,19 @@ class NnacNode(Node):
         /clock arrives (start-up handshakes, watchdogs, realtime stepping)."""
         return self.create_timer(period, callback, clock=self._steady)
 
-    def fast_subscription(self, msg_type, topic: str, callback, qos, raw: bool = False):
-        """A data subscription on the hot path (see :mod:`nnac_ros.ros.fastloop`)."""
+    def fast_subscription(self, msg_type, topic: str, callback, qos, raw: bool = False, wake: bool = True):
+        """A data subscription on the hot path (see :mod:`nnac_ros.ros.fastloop`).  With
+        ``wake=False`` its messages are taken whenever the loop wakes for another reason,
+        and waited for only while :meth:`passive_wanted` is True."""
         sub = self.create_subscription(msg_type, topic, callback, qos, raw=raw)
         self.fast_subscriptions.append(sub)
+        if not wake:
+            self.passive_subscriptions.append(sub)
         return sub
+
+    def passive_wanted(self) -> bool:
+        """Should the loop also wait for the ``wake=False`` subscriptions now?"""
+        return True
 
     def fast_timer(self, period: float, callback):
         from .fastloop import FastTimer

@@ -14,6 +14,13 @@ do not drift), and gives the node's ordinary executor a non-blocking turn every
 the ``use_sim_time`` clock.  Callbacks are the node's own; exceptions raised in them
 (``StopNode``) end :meth:`spin` as with rclpy's executors.
 
+Subscriptions made with ``wake=False`` (the controller's reference: it runs ahead and is
+needed only when a y comes) are not in the wait set: every waiting message of theirs
+is taken first, on each wake-up, before the ready ones.  While the node's
+``passive_wanted()`` says True (a y waits for its reference) they are waited on too.
+Measured in a realtime run: the controller woke ~3 times per step (y, then the
+reference's three topics) and now ~once.
+
 With ``poll_period`` (the recorder: ``POLL_PERIOD_S``) the loop does not wake on each
 message: it takes every waiting message in a batch every ``poll_period``.  The DDS
 layer queues in between (the recorder's histories hold a whole run), and a recorder
@@ -55,6 +62,9 @@ class FastLoop:
         from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
         self._ws = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, self.node.context.handle)
         self._by_ptr = {s.handle.pointer: s for s in subs}
+        passive = set(getattr(self.node, "passive_subscriptions", ()))
+        self._active = [s for s in subs if s not in passive]
+        self._passive = [s for s in subs if s in passive]
         self._n = len(subs)
 
     def spin(self) -> None:
@@ -82,13 +92,18 @@ class FastLoop:
             elif subs:
                 ws = self._ws
                 ws.clear_entities()
-                for s in subs:
+                passive = self._passive
+                for s in (subs if passive and node.passive_wanted() else self._active):
                     ws.add_subscription(s.handle)
                 timeout = max(0.0, deadline - now)
                 ws.wait(int(timeout * 1e9))
+                for s in passive:
+                    _take_all(s)
                 by_ptr = self._by_ptr
                 for p in ws.get_ready_entities("subscription"):
-                    _take_all(by_ptr[p])
+                    s = by_ptr[p]
+                    if s not in passive:
+                        _take_all(s)
             else:
                 time.sleep(max(0.0, min(deadline - now, self.slow_period)))
             now = mono()
