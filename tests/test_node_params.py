@@ -65,6 +65,7 @@ def test_sources_of_overrides(tmp_path):
     assert own == {"substeps", "a", "c"} and shared == {"gamma_w"}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("section, key", [("plant_node", "typo_x"), ("/**", "typo_y")])
 def test_node_exits_2_naming_the_unknown_key(tmp_path, section, key):
     scen = Scenario.load("robust").write(tmp_path / "p.yaml")
@@ -78,6 +79,7 @@ def test_node_exits_2_naming_the_unknown_key(tmp_path, section, key):
     assert len(lines) == 1 and key in lines[0] and "known:" in lines[0] and "substeps" in lines[0], p.stderr
 
 
+@pytest.mark.slow
 def test_node_exits_2_naming_an_all_zero_polynomial(tmp_path):
     scen = Scenario.load("robust").write(tmp_path / "p.yaml")
     extra = tmp_path / "extra.yaml"

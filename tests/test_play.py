@@ -45,6 +45,7 @@ def test_playlist_order_and_synthesised_clock(tmp_path):
         load_playlist(bag, ["/nope"])
 
 
+@pytest.mark.slow
 def test_play_subprocess_delivers_every_message(tmp_path):
     rclpy = pytest.importorskip("rclpy")
     from rclpy.context import Context

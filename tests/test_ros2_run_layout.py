@@ -32,6 +32,7 @@ def test_executables_are_installed_with_the_executable_bit(prefix, name):
     assert exe.is_file() and os.access(exe, os.X_OK), exe
 
 
+@pytest.mark.slow
 def test_ros2_run_style_invocation_runs_the_node(prefix, tmp_path):
     """Run the executable as ros2 run would (by its path, with --ros-args); an invalid
     parameter makes the node exit at once with its own message, proving it ran."""

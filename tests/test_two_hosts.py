@@ -112,6 +112,7 @@ def _launch_in(ns, other_addr, discovery, *args):
                             stdin=subprocess.DEVNULL)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("discovery", list(DISCOVERY))
 def test_plant_and_controller_on_two_hosts(hosts, tmp_path, discovery):
     ns, dev = hosts
