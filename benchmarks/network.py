@@ -47,7 +47,8 @@ def bench_realtime(runs: int, load: int = 0, scenario: str = "robust", duration:
     ``load`` busy-loop processes competing for the cores; per run and in total: survived,
     fresh u, longest stale run, sampling error p99, y -> u latency p99."""
     from nnac_ros.core import Scenario
-    from nnac_ros.launch import EXIT_DIVERGED, Launcher
+    from nnac_ros.interface import EXIT_DIVERGED
+    from nnac_ros.launch import Launcher
     Scenario.load(scenario)     # a bad scenario fails before anything starts
     rows = []
     hogs = busy_loops(load)

@@ -18,6 +18,7 @@ import time
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
 from nnac_ros import topics as T
+from nnac_ros.interface import EXIT_PARAMS
 from dataclasses import fields
 
 from nnac_ros.core.controller import ControllerParams
@@ -25,7 +26,7 @@ from nnac_ros.core.sim import build_controller
 from nnac_ros.ros import diagnostics as D
 from nnac_ros.ros.base import NnacNode
 from nnac_ros.ros.qos import DATA_QOS
-from nnac_ros.ros.runner import EXIT_PARAMS, StopNode, run_node
+from nnac_ros.ros.runner import StopNode, run_node
 
 
 CONTROLLER_FIELDS = {f.name for f in fields(ControllerParams)}
@@ -67,7 +68,6 @@ class ControllerNode(NnacNode):
         self.timed_out = False
         self._ready_timer = self.wall_timer(0.02, self._check_ready)
         self.wall_timer(0.1, self._watchdog)
-        self._warn_t = 0.0
 
     def _design_check(self):
         """The checks of ``nnac design``, logged at start-up; fatal with strict_design."""
@@ -136,12 +136,10 @@ class ControllerNode(NnacNode):
             self._warn_invalid()
 
     def _warn_invalid(self):
-        now = time.monotonic()
-        if now - self._warn_t > 1.0:        # throttled
-            self._warn_t = now
-            self.get_logger().warning(
-                f"invalid input (non-finite or |value| > input_bound = {self.params['input_bound']}): holding "
-                f"u = {self.ctrl.last.u:.6g}, adaptation frozen; {self.ctrl.n_invalid} invalid steps so far")
+        self.get_logger().warning(
+            f"invalid input (non-finite or |value| > input_bound = {self.params['input_bound']}): holding "
+            f"u = {self.ctrl.last.u:.6g}, adaptation frozen; {self.ctrl.n_invalid} invalid steps so far",
+            throttle_duration_sec=1.0)
 
     def _publish_counters(self):
         self.publish_float(self.pub_invalid, self.ctrl.n_invalid)

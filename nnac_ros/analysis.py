@@ -10,8 +10,8 @@ Alignment (:func:`load_run`), by message index in both timings, exact:
   its age a_k (0 = fresh; always 0 in lockstep), so ``Run.u`` is what the plant held;
 * the controller's diagnostics of step k are those of the u it applied: the
   ``/controller/record`` of u_j, j = k - a_k (NaN before the first u).
-* **lockstep** bags (``custom_data`` ``timing=lockstep``, or written by the simulator,
-  ``nnac.scenario`` set, or ``/y`` logged at exactly ``t0 + k Td``): a recording cut
+* **lockstep** bags (``custom_data`` ``nnac.timing_mode=lockstep``, as the recorder and
+  the simulator write it, or ``/y`` logged at exactly ``t0 + k Td``): a recording cut
   inside its last step (SIGKILL, recovered bag) loses that step whole, so every array
   has the same length without padding (a topic much shorter than the rest is padded
   with NaN instead, with a warning).
@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import interface as I
 from . import topics as T
 from .bag import BagError, read_bag, resolve_bag
 from .core.metrics import compute_metrics
@@ -123,8 +124,9 @@ def _float_or_none(s) -> float | None:
 
 
 def _custom(path: Path) -> dict:
+    """The bag's custom_data under the current keys (older bags' too: see :mod:`nnac_ros.interface`)."""
     _, _, info = resolve_bag(path)
-    return {str(k): str(v) for k, v in ((info or {}).get("custom_data") or {}).items()}
+    return I.read_custom_data((info or {}).get("custom_data"))
 
 
 def load_run(bag: str | os.PathLike) -> Run:
@@ -153,21 +155,20 @@ def load_run(bag: str | os.PathLike) -> Run:
         raise BagError(f"{path}: cannot analyse: no messages on {missing_req} "
                        f"(bag has {sorted(data)})")
     ty = data[T.Y].log_time_ns
-    td = _float_or_none(custom.get("td", custom.get("nnac.td")))
+    td = _float_or_none(custom.get(I.BAG_TD))
     if td is None or td <= 0:
         if len(ty) < 2:
             raise BagError(f"{path}: cannot tell the sample period: no td in custom_data "
                            f"and fewer than 2 /y messages")
         td = float(np.median(np.diff(ty))) * 1e-9
     td_ns = int(round(td * 1e9))
-    sim = "nnac.scenario" in custom
-    timing = custom.get("timing") or ("lockstep" if sim else None)
+    timing = custom.get(I.BAG_TIMING_MODE)
     if timing is None:
         k = np.arange(len(ty), dtype=np.int64)
         timing = "lockstep" if np.array_equal(ty - ty[0], np.rint(k * td * 1e9).astype(np.int64)) \
             else "realtime"
     if timing not in ("lockstep", "realtime"):
-        raise BagError(f"{path}: custom_data timing is {timing!r}, expected lockstep or realtime")
+        raise BagError(f"{path}: custom_data {I.BAG_TIMING_MODE} is {timing!r}, expected lockstep or realtime")
     warnings: list[str] = []
     r = 0
     while T.YD_DERIV_FMT.format(r + 1) in data:
@@ -238,15 +239,15 @@ def load_run(bag: str | os.PathLike) -> Run:
     diverged_at = None
     if T.PLANT_DIVERGED in data and len(data[T.PLANT_DIVERGED].values):
         diverged_at = _float_or_none(data[T.PLANT_DIVERGED].values[0])
-    elif sim:
-        diverged_at = _float_or_none(custom.get("nnac.diverged_at"))
-    duration = _float_or_none(custom.get("nnac.duration"))
+    else:
+        diverged_at = _float_or_none(custom.get(I.BAG_DIVERGED_AT))
+    duration = _float_or_none(custom.get(I.BAG_DURATION))
     if duration is not None and diverged_at is None and n < int(round(duration / td)):
         warnings.append(f"the run ends after {n} of {int(round(duration / td))} planned steps "
                         f"without diverging: the recording is incomplete")
     counters = {key: float(data[tp].values[-1]) for key, tp in COUNTERS.items()
                 if tp in data and len(data[tp].values)}
-    name = custom.get("nnac.scenario") or (path.name if path.is_dir() else path.stem)
+    name = custom.get(I.BAG_SCENARIO) or (path.name if path.is_dir() else path.stem)
     return Run(name=name, path=path, timing=timing, td=td, t=np.arange(n) * td,
                log_time_ns=ty[:n].copy(), y=y, yd=yd, yd_derivs=derivs, u=u, e=e,
                u_l=diag["u_l"], u_ad=diag["u_ad"], u_r=diag["u_r"], e_tilde=diag["e_tilde"],
@@ -264,7 +265,7 @@ def run_timing(run: Run) -> dict:
 
     from .core.timing import age_summary
     out = {}
-    text = run.custom_data.get("nnac.timing")
+    text = run.custom_data.get(I.BAG_TIMING)
     if text:
         try:
             out.update(json.loads(text))

@@ -5,9 +5,11 @@ one parameters file, starts every node as its own process with ``--params-file``
 shows the plant's progress in simulated time, and stops everything at the end:
 SIGINT, then SIGTERM after a grace period, then SIGKILL.  Children run in their own
 process groups and die with the launcher (``PR_SET_PDEATHSIG``); Ctrl-C and SIGTERM to
-the launcher stop them the same way.  Exit status: 0 success, 3 the plant diverged,
-2 bad arguments or a node refused its parameters, 1 any other failure; the last line
-names the node.
+the launcher stop them the same way.  Exit status (:mod:`nnac_ros.interface`, ``EXIT_*``):
+0 success, 3 the plant diverged, 2 bad arguments or a node refused its parameters, 1 any
+other failure, 128 + the signal when interrupted; the last line names the node.  The
+nodes talk to the launcher in protocol lines on stdout (``PROGRESS``, ``RECORDED``,
+``SUMMARY``: :func:`nnac_ros.interface.parse_line`).
 
 Scheduling (realtime, ``--priority nice``, the default): the loop's nodes (plant and
 controller; the reference runs ahead of the loop) run at niceness ``LOOP_NICE`` = -10
@@ -41,17 +43,20 @@ import threading
 import time
 from pathlib import Path
 
+from . import interface as I
 from .core.scenario import Scenario
+from .interface import EXIT_DIVERGED, EXIT_FAILED, EXIT_OK, EXIT_PARAMS
 from .ros.env import DISCOVERY_RANGE_VAR, DOMAIN_ID_VAR, pick_domain_id, ros_env
 
-NODES = ("reference_node", "controller_node", "plant_node")
+NODES = I.LOOP_NODES
+_BUT_PLANT = tuple(n for n in I.LOOP_NODES if n != I.PLANT_NODE)   # stopped first when the plant ends the run
 GRACE_S = 5.0
 LOOP_NICE = -10
 LOOP_SLICE_NS = int(os.environ.get("NNAC_LOOP_SLICE_NS", 100_000))  # requested EEVDF slice of the loop's nodes
 PRIORITIES = ("nice", "normal")
-LOOP_NODES = ("controller_node", "plant_node")     # the reference runs 100 samples ahead: off the critical path
+#: the nodes niced in realtime: the reference runs 100 samples ahead, off the critical path
+LOOP_NODES = (I.CONTROLLER_NODE, I.PLANT_NODE)
 START_TIMEOUT_S = 60.0
-EXIT_DIVERGED = 3
 
 
 class _SchedAttr(ctypes.Structure):
@@ -135,7 +140,7 @@ class Child:
 class LaunchResult:
     code: int
     reason: str
-    summary: dict           # the plant's SUMMARY line, parsed
+    summary: dict           # the fields of the plant's SUMMARY line
     bag: str | None
     domain_id: int | None
     wall_s: float
@@ -143,32 +148,22 @@ class LaunchResult:
     priorities: dict = dataclasses.field(default_factory=dict)   # node -> the scheduling it ran with
 
 
-def _parse_kv(line: str) -> dict:
-    out = {}
-    for k, v in re.findall(r"(\w+)=(\S+)", line):
-        try:
-            out[k] = float(v)
-        except ValueError:
-            out[k] = v
-    return out
-
-
 class Launcher:
     def __init__(self, scenario: Scenario, mode: str = "lockstep", duration: float | None = None,
                  only=None, bag: str | None = None, record: bool = True, domain_id: int | None = None,
                  progress=None, extra_args: dict | None = None, workdir: str | None = None,
                  priority: str | None = None):
-        self.only = list(only or NODES) + (["recorder_node"] if record and not only else [])
+        self.only = list(only or NODES) + ([I.RECORDER_NODE] if record and not only else [])
         for n in self.only:
-            if n not in NODES + ("recorder_node",):
-                raise ValueError(f"--only: unknown node {n!r}; allowed: {', '.join(NODES)}, recorder_node")
+            if n not in I.NODES:
+                raise ValueError(f"--only: unknown node {n!r}; allowed: {', '.join(NODES)}, {I.RECORDER_NODE}")
         sc = scenario
         sc.set(f"all.timing={mode}")
         if duration is not None:
             sc.set(f"all.duration={float(duration)}")
-        self.record = record and "recorder_node" in self.only
+        self.record = record and I.RECORDER_NODE in self.only
         if self.record:
-            sc.set("plant_node.wait_for=[controller_node, reference_node, recorder_node]")
+            sc.set(f"{I.PLANT_NODE}.wait_for=[{I.CONTROLLER_NODE}, {I.REFERENCE_NODE}, {I.RECORDER_NODE}]")
             sc.set("all.recording=true")
         sc.params()  # validate before anything starts
         self.scenario = sc
@@ -192,12 +187,11 @@ class Launcher:
 
     # -- processes ---------------------------------------------------------------
     def _cmd(self, name: str, params_file: Path) -> list:
-        cmd = [sys.executable, "-m", name if name != "recorder_node" else "nnac_ros.recorder",
-               "--ros-args", "--params-file", str(params_file)]
-        if self.mode == "lockstep" and name != "plant_node":
+        cmd = [sys.executable, "-m", I.NODE_MODULES[name], "--ros-args", "--params-file", str(params_file)]
+        if self.mode == "lockstep" and name != I.PLANT_NODE:
             cmd += ["-p", "use_sim_time:=true"]
-        if name == "recorder_node":
-            cmd += ["-p", f"output:={self.bag}", "-p", f"plant:={self.scenario.params()['plant_node']['plant']}",
+        if name == I.RECORDER_NODE:
+            cmd += ["-p", f"output:={self.bag}", "-p", f"plant:={self.scenario.params()[I.PLANT_NODE]['plant']}",
                     "-p", f"params_file:={params_file}"]
         extra = self.extra_args.get(name)
         if extra:   # a node-specific file, after the scenario's: it wins over it (a plain -p would not)
@@ -220,18 +214,17 @@ class Launcher:
     def _reader(self, child: Child) -> None:
         for line in child.proc.stdout:
             line = line.rstrip("\n")
-            if line.startswith("PROGRESS"):
-                kv = _parse_kv(line)
+            kind, fields = I.parse_line(line) or (None, None)
+            if kind == I.PROGRESS:
                 if self.progress:
-                    self.progress(kv.get("t", 0.0), kv.get("of", 0.0))
+                    self.progress(float(fields.get("t", 0.0)), float(fields.get("of", 0.0)))
                 continue
-            if line.startswith("RECORDED"):
-                child.summary = _parse_kv(line)
-                child.summary["at"] = time.monotonic()
+            if kind == I.RECORDED:
+                child.summary = dict(fields, at=time.monotonic())
                 continue
-            summary = line.startswith("SUMMARY")
+            summary = kind == I.SUMMARY
             if summary:
-                child.summary = _parse_kv(line)
+                child.summary = fields
             child.lines.append(line)
             if os.environ.get("NNAC_LAUNCH_VERBOSE") or (not summary and (
                     "error" in line.lower() or "warn" in line.lower())):
@@ -253,10 +246,10 @@ class Launcher:
                 except ProcessLookupError:
                     pass
 
-    def stop_all(self, first=("reference_node", "controller_node", "plant_node"), include_recorder=True) -> None:
+    def stop_all(self, first=I.LOOP_NODES, include_recorder=True) -> None:
         """SIGINT, wait, SIGTERM, wait, SIGKILL: nodes first, the recorder last, so that
         it records every message the others sent."""
-        for group in (list(first), ["recorder_node"]) if include_recorder else (list(first),):
+        for group in (list(first), [I.RECORDER_NODE]) if include_recorder else (list(first),):
             self._signal_all(signal.SIGINT, group)
             for sig, wait in ((signal.SIGTERM, GRACE_S), (signal.SIGKILL, 2.0)):
                 deadline = time.monotonic() + wait
@@ -272,7 +265,7 @@ class Launcher:
 
     def _last_words(self, child: Child) -> str:
         for line in reversed(child.lines):
-            if line.strip() and not line.startswith("SUMMARY"):
+            if line.strip() and I.parse_line(line) is None:
                 return re.sub(r"^\[\w+\] \[[\d.]+\] \[\w+\]: ", "", line.strip())
         return ""
 
@@ -296,10 +289,9 @@ class Launcher:
                 signal.signal(s, h)
 
     def _run(self, params_file, t0) -> LaunchResult:
-        order = [n for n in ("recorder_node", "reference_node", "controller_node", "plant_node") if n in self.only]
-        for name in order:
+        for name in (n for n in I.NODES if n in self.only):      # the start order
             self._spawn(name, params_file)
-        plant = next((c for c in self.children if c.name == "plant_node"), None)
+        plant = next((c for c in self.children if c.name == I.PLANT_NODE), None)
         started = time.monotonic()
 
         def result(code, reason):
@@ -309,31 +301,31 @@ class Launcher:
 
         while True:
             if self._stop_requested is not None:
-                return result(130 if self._stop_requested == signal.SIGINT else 143,
+                return result(I.exit_for_signal(self._stop_requested),
                               f"interrupted by {signal.Signals(self._stop_requested).name}")
             for c in self.children:
                 rc = c.proc.poll()
                 if rc is None:
                     continue
                 if c is plant:
-                    if rc == 0:
+                    if rc == EXIT_OK:
                         return self._finish(result)
                     if rc == EXIT_DIVERGED:
-                        self.stop_all(first=("reference_node", "controller_node"), include_recorder=False)
+                        self.stop_all(first=_BUT_PLANT, include_recorder=False)
                         self._wait_recorder(int(c.summary.get("steps", 0)))
                         return result(EXIT_DIVERGED, self._last_words(c).replace("plant_node: ", "plant_node "))
-                    return result(2 if rc == 2 else 1, f"plant_node exited with status {rc}: {self._last_words(c)}")
-                return result(2 if rc == 2 else 1, f"{c.name} exited with status {rc}: {self._last_words(c)}")
+                return result(EXIT_PARAMS if rc == EXIT_PARAMS else EXIT_FAILED,
+                              f"{c.name} exited with status {rc}: {self._last_words(c)}")
             if plant is None and all(c.proc.poll() is None for c in self.children) and not self.children:
-                return result(0, "nothing to run")
+                return result(EXIT_OK, "nothing to run")
             if plant is not None and not plant.lines and time.monotonic() - started > START_TIMEOUT_S:
-                return result(1, f"plant_node did not start within {START_TIMEOUT_S:.0f} s")
+                return result(EXIT_FAILED, f"{I.PLANT_NODE} did not start within {START_TIMEOUT_S:.0f} s")
             time.sleep(0.02)
 
     def _wait_recorder(self, steps: int, timeout: float = 60.0) -> None:
         """Let the recorder catch up: until it has every y of the run and its total has
-        stopped growing (it may be behind: it runs at a lower priority)."""
-        rec = next((c for c in self.children if c.name == "recorder_node"), None)
+        stopped growing (it may be behind: its queues hold a whole run)."""
+        rec = next((c for c in self.children if c.name == I.RECORDER_NODE), None)
         if rec is None:
             return
         end = time.monotonic() + timeout
@@ -349,14 +341,15 @@ class Launcher:
 
     def _finish(self, result) -> LaunchResult:
         """The plant ended the run: stop the nodes, let the recorder drain, stop it."""
-        plant = next(c for c in self.children if c.name == "plant_node")
-        self.stop_all(first=("reference_node", "controller_node"), include_recorder=False)
+        plant = next(c for c in self.children if c.name == I.PLANT_NODE)
+        self.stop_all(first=_BUT_PLANT, include_recorder=False)
         self._wait_recorder(int(plant.summary.get("steps", 0)))
         self.stop_all()
-        rec = next((c for c in self.children if c.name == "recorder_node"), None)
-        if rec is not None and rec.proc.returncode not in (0, None):
-            return result(1, f"recorder_node exited with status {rec.proc.returncode}: {self._last_words(rec)}")
-        return result(0, "ok")
+        rec = next((c for c in self.children if c.name == I.RECORDER_NODE), None)
+        if rec is not None and rec.proc.returncode not in (EXIT_OK, None):
+            return result(EXIT_FAILED, f"{I.RECORDER_NODE} exited with status {rec.proc.returncode}: "
+                          f"{self._last_words(rec)}")
+        return result(EXIT_OK, "ok")
 
 
 def headline(res: LaunchResult, record: bool) -> list[str]:
@@ -374,11 +367,11 @@ def headline(res: LaunchResult, record: bool) -> list[str]:
                    f"{s.get('sampling_error_max_ms', float('nan')):.3f}); y->u latency median "
                    f"{s.get('latency_median_ms', float('nan')):.3f} ms, p99 {s.get('latency_p99_ms', float('nan')):.3f} ms")
         if s.get("ages"):
-            out[-1] += f"; u ages (periods:steps) {s['ages']}"
+            out[-1] += "; u ages (periods:steps) " + ",".join(f"{a}:{n}" for a, n in s["ages"].items())
         loop = sorted({p for n, p in res.priorities.items() if n in LOOP_NODES})
         if loop:
             out[-1] += f"; loop nodes: {', '.join(loop)}"
-    if record and res.bag and res.code in (0, EXIT_DIVERGED):
+    if record and res.bag and res.code in (EXIT_OK, EXIT_DIVERGED):
         try:
             from .analysis import analyze
             m = analyze(res.bag)

@@ -5,7 +5,7 @@ accepts ``bytes`` and calls ``publish_raw``: nothing is deserialised), in log-ti
 order, message ``i`` at ``start + (log_time_i - log_time_0) / rate``.  ``/clock`` is
 published too: the bag's own ``/clock`` messages if it has the topic, else one Clock per
 distinct log time, sent just before that time's messages (``--no-clock`` to skip).
-QoS of every publisher: reliable, volatile, keep_last 1000.  With
+QoS of every publisher: the network's (:data:`nnac_ros.interface.DATA_QOS`).  With
 ``--wait-subscribers N`` playback starts only once the publishers have at least N
 matched subscriptions in total.  The process runs with localhost-only discovery and a
 domain id of its own (``--domain-id``, else ``$ROS_DOMAIN_ID``, else a free one is
@@ -27,7 +27,6 @@ import numpy as np
 from . import cliargs
 from . import topics as T
 
-QOS_DEPTH = 1000
 ACK_TIMEOUT_S = 5.0
 
 
@@ -142,12 +141,11 @@ def play(pl: Playlist, rate: float = 1.0, loop: bool = False, wait_subscribers: 
     from rclpy.context import Context
     from rclpy.duration import Duration
     from rclpy.signals import SignalHandlerOptions
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    from .ros.qos import DATA_QOS as qos
 
     if not rate > 0:
         raise ValueError(f"--rate must be > 0, got {rate}")
-    qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
-                     history=HistoryPolicy.KEEP_LAST, depth=QOS_DEPTH)
     ctx = Context()
     rclpy.init(context=ctx, signal_handler_options=SignalHandlerOptions.NO)  # Ctrl-C: KeyboardInterrupt
     node = None

@@ -25,33 +25,20 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, Float64MultiArray, String
 
+from . import interface as I
+from .interface import EXIT_PARAMS
 from . import topics as T
 from .bag import BagWriter, TopicInfo, check_output_dir
-from .bag.metadata import qos_profile_yaml
+from .bag.metadata import NETWORK_QOS
 from .ros import diagnostics as D
 from .ros.base import NnacNode
 from .ros.fastloop import POLL_PERIOD_S
-from .ros.qos import DATA_DEPTH, RECORDER_QOS
-from .ros.runner import EXIT_PARAMS, StopNode, run_node
+from .ros.qos import RECORDER_QOS
+from .ros.runner import StopNode, run_node
 
 _CLOCK = struct.Struct("<iI")   # builtin_interfaces/Time after the 4-byte CDR header
-OFFERED_QOS = qos_profile_yaml("reliable", "volatile", "keep_last", DATA_DEPTH)
-TYPES = {T.FLOAT64: Float64, T.CLOCK: Clock, T.STRING: String, D.TYPE: DiagnosticArray,
+TYPES = {T.FLOAT64: Float64, T.CLOCK: Clock, T.STRING: String, T.DIAGNOSTIC_ARRAY: DiagnosticArray,
          T.FLOAT64_ARRAY: Float64MultiArray}
-#: published at 1 Hz from start-up: they do not gate readiness
-COUNTER_TOPICS = (T.PLANT_STALE, T.PLANT_INVALID_U, T.PLANT_PERIOD_P99, T.PLANT_DIVERGED, T.CONTROLLER_INVALID,
-                  T.CONTROLLER_SATURATED)
-
-
-def expected_topics(plant: str, r: int, timing: str = "lockstep") -> list[tuple[str, str]]:
-    """Every topic the network publishes for this relative degree and timing (the plant
-    model no longer changes the topics: its state travels in ``/plant/record``)."""
-    names = [T.Y, T.U] + T.reference_topics(r) + list(COUNTER_TOPICS)
-    out = ([(T.CLOCK_TOPIC, T.CLOCK)] + [(t, T.FLOAT64) for t in names]
-           + [(T.PLANT_RECORD, T.FLOAT64_ARRAY), (T.CONTROLLER_RECORD, T.FLOAT64_ARRAY), (D.TOPIC, D.TYPE)])
-    if timing == "realtime":
-        out.append((T.PLANT_TIMING, T.STRING))
-    return out
 
 
 class RecorderNode(NnacNode):
@@ -68,14 +55,17 @@ class RecorderNode(NnacNode):
             check_output_dir(p["output"])
         except ValueError as exc:
             raise StopNode(EXIT_PARAMS, str(exc)) from None
-        self.expected = expected_topics(p["plant"], p["relative_degree"], p["timing"])
-        self.gating = {t for t, _ in self.expected} - set(COUNTER_TOPICS) - {T.PLANT_TIMING, D.TOPIC}
-        custom = {"timing": p["timing"], "td": repr(p["td"]), "relative_degree": str(p["relative_degree"]),
-                  "plant": p["plant"], "recorded_by": "nnac_ros recorder_node"}
+        self.expected = T.network_topics(p["relative_degree"], p["timing"])
+        self.gating = {t for t, _ in self.expected} - set(T.STATUS_TOPICS)
+        custom = {I.BAG_TIMING_MODE: p["timing"], I.BAG_TD: repr(p["td"]),
+                  I.BAG_RELATIVE_DEGREE: str(p["relative_degree"]), I.BAG_PLANT: p["plant"],
+                  I.BAG_WRITTEN_BY: "nnac_ros recorder_node"}
+        if p["duration"] > 0:
+            custom[I.BAG_DURATION] = repr(float(p["duration"]))
         if p["params_file"]:
             try:
                 with open(p["params_file"]) as f:
-                    custom["nnac.params"] = f.read()
+                    custom[I.BAG_PARAMS] = f.read()
             except OSError as exc:
                 raise StopNode(EXIT_PARAMS, f"recorder_node: parameter 'params_file' = {p['params_file']!r}: "
                                f"{exc.strerror or exc}") from None
@@ -95,7 +85,7 @@ class RecorderNode(NnacNode):
     def _report(self):
         """Progress for the launcher, which stops the recorder only once it has caught up."""
         c = self.bag.counts
-        print(f"RECORDED y={c.get(T.Y, 0)} total={sum(c.values())}", flush=True)
+        print(I.format_line(I.RECORDED, y=c.get(T.Y, 0), total=sum(c.values())), flush=True)
 
     def diagnostic_status(self):
         """/diagnostics: the messages recorded (the recorder has no fault state of its own)."""
@@ -105,7 +95,7 @@ class RecorderNode(NnacNode):
         return D.OK, f"{total} messages recorded ({int(self.diag_since('total', total))} in the last period)", kv
 
     def _subscribe(self, name: str, typ: str) -> None:
-        self.bag.add_topic(TopicInfo(name, typ, OFFERED_QOS))
+        self.bag.add_topic(TopicInfo(name, typ, NETWORK_QOS))
         write = self.bag.write
         if name == T.CLOCK_TOPIC:
             def cb(data):
@@ -116,7 +106,7 @@ class RecorderNode(NnacNode):
         elif name == T.PLANT_TIMING:
             def cb(data, now=time.time_ns):
                 write(T.PLANT_TIMING, data, now())
-                self._timing = data        # the last summary goes into custom_data (nnac.timing)
+                self._timing = data        # the last summary goes into custom_data (BAG_TIMING)
         elif self.lockstep:
             def cb(data, name=name):
                 write(name, data, self._now_ns)
@@ -139,10 +129,10 @@ class RecorderNode(NnacNode):
     def on_exit(self, context_ok):
         if self._timing is not None:
             from .bag.messages import decode_string
-            self.bag.custom_data["nnac.timing"] = decode_string(self._timing)
+            self.bag.custom_data[I.BAG_TIMING] = decode_string(self._timing)
         self.bag.close()
         total = sum(self.bag.counts.values())
-        print(f"SUMMARY recorded={total} bag={self.bag.path}", flush=True)
+        print(I.format_line(I.SUMMARY, recorded=total, bag=str(self.bag.path)), flush=True)
 
 
 def main(args=None) -> int:

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 import yaml
 
+from . import interface as I
 from . import topics as T
 from .core.controller import DIAG_FIELDS
 from .core.scenario import Scenario
@@ -54,13 +55,13 @@ def bag_scenario(bag, params_file: str | os.PathLike | None = None) -> Scenario:
     if params_file is not None:
         return Scenario.load(str(params_file))
     _, _, info = resolve_bag(bag)
-    custom = (info or {}).get("custom_data") or {}
-    text = custom.get("nnac.params")
+    custom = I.read_custom_data((info or {}).get("custom_data"))
+    text = custom.get(I.BAG_PARAMS)
     if not text:
         raise ValueError(f"{bag}: the bag holds no parameters (custom_data nnac.params); pass --params FILE, "
                          "the parameters file of the run")
     doc = yaml.safe_load(text)
-    return Scenario(custom.get("nnac.scenario", "bag"), None, doc)
+    return Scenario(custom.get(I.BAG_SCENARIO, "bag"), None, doc)
 
 
 def _bits(a) -> np.ndarray:

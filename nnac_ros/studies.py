@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import interface as I
 from . import topics as T
 from .core import Scenario, simulate
 from .core.plant import make_plant
@@ -169,7 +170,7 @@ def _timeout_from_metadata(custom: dict) -> int | None:
     ``plant_node: {...}``)."""
     import yaml
     from .core.params import NODE_SPECS
-    text = (custom or {}).get("nnac.params")
+    text = (custom or {}).get(I.BAG_PARAMS)
     if not text:
         return None
     try:
@@ -203,7 +204,8 @@ def timing_from_bag(path) -> TimingSpec:
     except (BagError, OSError, ValueError) as exc:
         why = " ".join(str(exc).split())
         raise ValueError(f"--timing-from {path}: expected {want}: {why}") from None
-    if ((info or {}).get("custom_data") or {}).get("timing") != "realtime":
+    custom = I.read_custom_data((info or {}).get("custom_data"))
+    if custom.get(I.BAG_TIMING_MODE) != "realtime":
         raise ValueError(f"--timing-from {path}: expected {want} from a realtime run: this bag is not one "
                          "(custom_data timing is not 'realtime'; a lockstep or simulator run has every age 0)")
     rec = data[U_AGE_TOPIC]
@@ -214,7 +216,6 @@ def timing_from_bag(path) -> TimingSpec:
         raise ValueError(f"--timing-from {path}: expected {want}: {U_AGE_TOPIC} has no messages")
     if not (np.isfinite(a).all() and (a >= 0).all()):
         raise ValueError(f"--timing-from {path}: {U_AGE_TOPIC} must hold finite ages >= 0 (periods)")
-    custom = (info or {}).get("custom_data") or {}
     timeout = _timeout_from_metadata(custom)
     if timeout is None:
         timeout = NODE_SPECS["plant_node"]["u_timeout_periods"].default

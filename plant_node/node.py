@@ -28,13 +28,15 @@ from builtin_interfaces.msg import Time
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
 
+from nnac_ros import interface as I
 from nnac_ros import topics as T
+from nnac_ros.interface import EXIT_DIVERGED, EXIT_OK
 from nnac_ros.core.sim import build_plant, steps_for
 from nnac_ros.core.timing import HoldPolicy, TimingStats
 from nnac_ros.ros import diagnostics as D
-from nnac_ros.ros.base import READY_QOS, NnacNode
-from nnac_ros.ros.qos import DATA_QOS
-from nnac_ros.ros.runner import EXIT_DIVERGED, EXIT_OK, StopNode, run_node
+from nnac_ros.ros.base import NnacNode
+from nnac_ros.ros.qos import DATA_QOS, READY_QOS
+from nnac_ros.ros.runner import StopNode, run_node
 
 SETTLE_S = 0.3     # after every awaited node is ready, let the remaining matches settle
 # realtime start barrier: probe round trips plant -> controller -> plant until PROBE_N in a
@@ -86,7 +88,6 @@ class PlantNode(NnacNode):
         self._in_timeout = False
         self.n_invalid_u = 0
         self.n_extra_u = 0
-        self._warn_t = 0.0
         self._multi_pub_warned = False
         self._start_at = None
         self._t_wall0 = None
@@ -187,17 +188,15 @@ class PlantNode(NnacNode):
         self._t_pub[k % self.RING] = time.monotonic()
         self.awaiting_u = True
         if k and k % self._progress_every == 0:
-            print(f"PROGRESS t={k * self.td:.3f} of={self.K * self.td if self.K else 0:.3f}", flush=True)
+            self._progress(k)
 
     def _safe_u(self, u: float) -> float:
         if math.isfinite(u) and abs(u) <= self.params["u_bound"]:
             return u
         self.n_invalid_u += 1
-        now = time.monotonic()
-        if now - self._warn_t > 1.0:
-            self._warn_t = now
-            self.get_logger().warning(f"invalid u = {u!r} (non-finite or |u| > u_bound = {self.params['u_bound']}):"
-                                      f" applying the safe input u = 0; {self.n_invalid_u} invalid so far")
+        self.get_logger().warning(f"invalid u = {u!r} (non-finite or |u| > u_bound = {self.params['u_bound']}):"
+                                  f" applying the safe input u = 0; {self.n_invalid_u} invalid so far",
+                                  throttle_duration_sec=1.0)
         return 0.0
 
     def _publish_record(self, x, delta: float, u: float, age: int) -> None:
@@ -273,9 +272,14 @@ class PlantNode(NnacNode):
         if not going:
             self._check_end()
         if (k + 1) % self._progress_every == 0:
-            print(f"PROGRESS t={(k + 1) * self.td:.3f} of={self.K * self.td if self.K else 0:.3f}", flush=True)
+            self._progress(k + 1)
 
     # -- reporting -----------------------------------------------------------------
+    def _progress(self, k: int) -> None:
+        """The launcher's progress line (simulated time of step k, of the run's length)."""
+        print(I.format_line(I.PROGRESS, t=round(k * self.td, 6), of=round(self.K * self.td, 6) if self.K else 0.0),
+              flush=True)
+
     def _publish_counters(self):
         self.publish_float(self.pub_invalid, self.n_invalid_u)
         if not self.lockstep:
@@ -329,14 +333,13 @@ class PlantNode(NnacNode):
             self._publish_counters()
         wall = (self._t_end or time.perf_counter()) - self._t_wall0
         k = self.sim.k
-        line = (f"SUMMARY steps={k} t={k * self.td:.3f} wall={wall:.3f} steps_per_s={k / wall if wall else 0:.1f} "
-                f"invalid_u={self.n_invalid_u} extra_u={self.n_extra_u}")
+        fields = {"steps": k, "t": round(k * self.td, 6), "wall": wall, "steps_per_s": k / wall if wall else 0.0,
+                  "invalid_u": self.n_invalid_u, "extra_u": self.n_extra_u}
         if not self.lockstep:
             st = self.timing.summary()
-            line += "".join(f" {a}={b:.4f}" if isinstance(b, float) else f" {a}={b}"
-                            for a, b in st.items() if a not in ("steps", "age_histogram"))
-            line += " ages=" + ",".join(f"{a}:{n}" for a, n in st["age_histogram"].items())
-        print(line, flush=True)
+            fields.update({a: b for a, b in st.items() if a not in ("steps", "age_histogram")})
+            fields["ages"] = st["age_histogram"]
+        print(I.format_line(I.SUMMARY, **fields), flush=True)
 
 
 def main(args=None) -> int:

@@ -599,7 +599,7 @@ def test_no_rclpy_and_no_upward_import():
             importlib.import_module(f"nnac_ros.bag.{m.name}")
         assert "rclpy" not in sys.modules
         above = sorted(n for n in sys.modules if n.startswith("nnac_ros.")
-                       and not n.startswith("nnac_ros.bag") and n != "nnac_ros.topics")
+                       and not n.startswith("nnac_ros.bag") and n not in ("nnac_ros.topics", "nnac_ros.interface"))
         assert not above, above
     """)
     subprocess.run([sys.executable, "-c", code], check=True, cwd=REPO)

@@ -20,7 +20,7 @@ from nnac_ros import topics as T
 from nnac_ros.bag import BagError, read_bag, recover_bag, verify_bag
 from nnac_ros.core import Scenario
 from nnac_ros.launch import Launcher
-from nnac_ros.ros.base import READY_QOS
+from nnac_ros.ros.qos import READY_QOS
 from nnac_ros.ros.qos import DATA_QOS
 
 from helpers import Background, wait_until

@@ -13,7 +13,7 @@ from std_msgs.msg import Float64, String
 
 from nnac_ros import topics as T
 from nnac_ros.core import Scenario, simulate
-from nnac_ros.ros.base import READY_QOS
+from nnac_ros.ros.qos import READY_QOS
 from nnac_ros.ros.env import ros_env
 from nnac_ros.ros.qos import DATA_QOS
 

@@ -10,8 +10,9 @@ import pytest
 from ament_index_python.packages import get_package_prefix
 
 from nnac_ros.core import Scenario
+from nnac_ros.interface import NODE_ENTRY_POINTS, NODES
 
-NODES = ["plant_node", "controller_node", "reference_node", "recorder_node"]
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture
@@ -24,6 +25,17 @@ def test_package_is_in_the_ament_index(prefix):
     assert prefix == Path(sys.prefix)
     assert (prefix / "share" / "ament_index" / "resource_index" / "packages" / "nnac_ros").is_file()
     assert (prefix / "share" / "nnac_ros" / "package.xml").is_file()
+
+
+def test_pyproject_lists_the_nodes_of_the_interface():
+    """pyproject cannot import the node list: it must spell the same one."""
+    import tomllib
+    proj = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    assert {k: v for k, v in proj["project"]["scripts"].items() if k in NODES} == NODE_ENTRY_POINTS
+    files = proj["tool"]["setuptools"]["data-files"]["lib/nnac_ros"]
+    assert sorted(files) == sorted(f"nnac_ros/ros/ament/lib/{n}" for n in NODES)
+    wrappers = {(ROOT / f).read_text() for f in files}
+    assert len(wrappers) == 1          # one script, four names
 
 
 @pytest.mark.parametrize("name", NODES)

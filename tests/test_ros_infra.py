@@ -163,7 +163,7 @@ def test_in_process_pubsub_smoke(peer):
 
 def test_ament_layout_install_and_wrapper(tmp_path, monkeypatch):
     """The ros2-run layout: marker + executable wrappers under a prefix, found by
-    ament_index_python, each wrapper running <prefix>/bin/python -m <module> (also when
+    ament_index_python, each wrapper running <prefix>/bin/python on its node (also when
     invoked through a symlink), with a sourced system ROS kept out."""
     import subprocess
 
@@ -184,15 +184,15 @@ def test_ament_layout_install_and_wrapper(tmp_path, monkeypatch):
     link.symlink_to(prefix / "lib" / "nnac_ros" / "plant_node")
     env = dict(os.environ, PYTHONPATH="/opt/ros/jazzy/lib/python3.12/site-packages",
                AMENT_PREFIX_PATH=f"/opt/ros/jazzy:{prefix}")
-    for exe, module in ((prefix / "lib" / "nnac_ros" / "plant_node", "plant_node"),
-                        (link, "plant_node"),
-                        (prefix / "lib" / "nnac_ros" / "recorder_node", "nnac_ros.recorder")):
+    for exe, name in ((prefix / "lib" / "nnac_ros" / "plant_node", "plant_node"),
+                      (link, "plant_node"),
+                      (prefix / "lib" / "nnac_ros" / "recorder_node", "recorder_node")):
         out = subprocess.run([str(exe), "--ros-args", "-p", "a:=1"], env=env,
                              capture_output=True, text=True, timeout=10)
         assert out.returncode == 0, out.stderr
         py, args, pythonpath, ament_path = out.stdout.strip().split("|")
         assert Path(py).resolve() == fake_py.resolve()
-        assert args == f"-m {module} --ros-args -p a:=1"
+        assert args == f"-m nnac_ros.ros.ament exec {name} --ros-args -p a:=1"
         assert pythonpath == "unset"
         assert ament_path == env["AMENT_PREFIX_PATH"]     # left as the user set it
     # ament_index_python finds the package in that prefix

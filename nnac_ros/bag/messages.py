@@ -219,8 +219,3 @@ def decode_records(u8: np.ndarray, payload_offsets: np.ndarray, lengths: np.ndar
         raise ValueError("record messages of one topic differ in layout")
     vals = np.ascontiguousarray(rows[:, len(ref):]).view("<f8").reshape(len(rows), len(fields))
     return fields, vals
-
-
-def payload_size(msgtype: str) -> int | None:
-    """Fixed CDR size of a natively known type, else None."""
-    return {FLOAT64: CDR_FLOAT64_SIZE, CLOCK: CDR_CLOCK_SIZE}.get(msgtype)

@@ -24,6 +24,7 @@ from typing import Any
 
 import yaml
 
+from .. import interface as I
 from .errors import BagError
 
 METADATA_FILE = "metadata.yaml"
@@ -69,9 +70,12 @@ def qos_profile_yaml(reliability: str = "reliable", durability: str = "volatile"
             f"  avoid_ros_namespace_conventions: false")
 
 
-#: QoS of a topic registered without one: reliable, volatile, keep_last(10), rclpy's default
-#: profile (the recorder declares the QoS its subscriptions offered).
+#: QoS of a topic registered without one: rclpy's default profile (reliable, volatile,
+#: keep_last 10).  The network's own bags declare :data:`NETWORK_QOS` instead.
 DEFAULT_QOS = qos_profile_yaml()
+#: what every publisher of the node network offers (:data:`nnac_ros.interface.DATA_QOS`):
+#: the QoS of every topic of a recorded bag and of a simulated one alike.
+NETWORK_QOS = qos_profile_yaml(*I.DATA_QOS)
 #: QoS of /clock as rclcpp::ClockQoS / rosbag2 play offer it: best effort, keep_last(1).
 CLOCK_QOS = qos_profile_yaml("best_effort", "volatile", "keep_last", 1)
 

@@ -8,9 +8,11 @@ from typing import Any
 
 import numpy as np
 
+from .. import interface as I
 from .. import topics as T
 from ..topics import CLOCK_TOPIC
 from .messages import RecordLayout, encode_clock_array, encode_float64_array
+from .metadata import NETWORK_QOS
 from .writer import BagWriter, TopicInfo
 
 
@@ -40,8 +42,10 @@ def write_sim_bag(path: str | os.PathLike, res: Any, params_yaml: str | None = N
     path : str or Path
         Bag directory to create (must not exist, or be empty).
     res : SimResult
-        A run of :func:`nnac_ros.core.sim.simulate`; ``scenario``, ``td``, ``duration``
-        and ``diverged_at`` are stored in ``custom_data``.
+        A run of :func:`nnac_ros.core.sim.simulate`; its scenario, td, relative degree,
+        duration and ``diverged_at`` are stored in ``custom_data`` under the keys the
+        recorder uses (:mod:`nnac_ros.interface`, ``BAG_*``), and every topic with the
+        QoS the network's publishers offer.
     params_yaml : str, optional
         The run's parameters (a scenario YAML), stored as ``custom_data`` ``nnac.params``
         as the recorder stores them, for ``nnac analyze --replay``.
@@ -54,16 +58,18 @@ def write_sim_bag(path: str | os.PathLike, res: Any, params_yaml: str | None = N
     """
     floats, records = sim_topics(res)
     t_ns = np.rint(np.asarray(res.t, dtype=np.float64) * 1e9).astype(np.int64)
-    custom = {f"nnac.{k}": str(getattr(res, k)) for k in
-              ("scenario", "td", "duration", "diverged_at") if hasattr(res, k)}
+    custom = {I.BAG_TIMING_MODE: "lockstep", I.BAG_TD: repr(float(res.td)), I.BAG_RELATIVE_DEGREE: str(res.r),
+              I.BAG_DURATION: repr(float(res.duration)), I.BAG_WRITTEN_BY: "nnac_ros simulator",
+              I.BAG_SCENARIO: str(res.scenario), I.BAG_DIVERGED_AT: str(res.diverged_at)}
     if params_yaml:
-        custom["nnac.params"] = params_yaml
-    infos = [TopicInfo.float64(name) for name in floats] + [TopicInfo(name, T.FLOAT64_ARRAY) for name in records]
+        custom[I.BAG_PARAMS] = params_yaml
+    infos = ([TopicInfo(name, T.FLOAT64, NETWORK_QOS) for name in floats]
+             + [TopicInfo(name, T.FLOAT64_ARRAY, NETWORK_QOS) for name in records])
     # step-major, as a live recording interleaves them (a bag cut short loses whole steps)
     columns = [(CLOCK_TOPIC, encode_clock_array(t_ns).tolist())]
     columns += [(topic, encode_float64_array(np.asarray(v, dtype=np.float64)).tolist()) for topic, v in floats.items()]
     columns += [(topic, RecordLayout(fields).encode_array(rows).tolist()) for topic, (fields, rows) in records.items()]
-    with BagWriter(path, [TopicInfo.clock(CLOCK_TOPIC)] + infos, custom_data=custom) as bag:
+    with BagWriter(path, [TopicInfo(CLOCK_TOPIC, T.CLOCK, NETWORK_QOS)] + infos, custom_data=custom) as bag:
         write = bag.write
         for k, t in enumerate(t_ns.tolist()):
             for topic, payloads in columns:

@@ -1,6 +1,7 @@
 """The ROS-free core of nnac_ros: LTI blocks, plants, reference, the robust adaptive
 controller and Levant's sliding-mode controller, metrics, scenarios and the offline
-simulator.  Imports numpy and scipy only (never rclpy)."""
+simulator.  Imports numpy, scipy, yaml (scenario files) and, of the project, only
+:mod:`nnac_ros.interface` (the node names); never rclpy."""
 from .controller import ControllerParams, ControlOutput, LevantController, RobustAdaptiveController, make_controller
 from .lti import DiscreteLTI, ScalarFilter
 from .metrics import compute_metrics

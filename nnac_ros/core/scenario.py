@@ -11,9 +11,10 @@ from pathlib import Path
 
 import yaml
 
+from ..interface import LOOP_NODES as NODES
+from ..interface import RECORDER_NODE
 from .params import NODE_SPECS, validate_node_params
 
-NODES = ("plant_node", "reference_node", "controller_node")
 WILDCARD = "/**"
 
 
@@ -95,7 +96,7 @@ class Scenario:
         :meth:`load` checks them, later calls reuse that)."""
         if self._checked is None or self._checked[0] is not self.raw:
             for key in self.raw:
-                if key != WILDCARD and key not in NODES and key != "recorder_node":
+                if key != WILDCARD and key not in NODES and key != RECORDER_NODE:
                     raise ValueError(f"scenario {self.name}: unknown section {key!r}; allowed: {WILDCARD}, "
                                      f"{', '.join(NODES)}")
             self._checked = (self.raw, {n: self.node_params(n) for n in NODES})

@@ -7,8 +7,10 @@ be executable.  The files live in ``nnac_ros/ros/ament/``:
 
 * ``resource_index/nnac_ros``: the (empty) marker;
 * ``lib/{plant,controller,reference,recorder}_node``: one ``/bin/sh`` wrapper (four
-  identical copies) that runs ``<prefix>/bin/python -m <module>`` with the python of the
-  environment it is installed in, whatever ``python3`` is on ``PATH``.
+  identical copies) that runs ``<prefix>/bin/python -m nnac_ros.ros.ament exec <node>``
+  with the python of the environment it is installed in, whatever ``python3`` is on
+  ``PATH``; :func:`exec_node` then runs the node's module, which it takes from
+  :data:`nnac_ros.interface.NODE_MODULES` (the one list of the nodes).
 
 A non-editable ``pip install .`` installs them into ``sys.prefix`` through
 ``[tool.setuptools.data-files]`` (the executable bit survives: wheels record file modes
@@ -25,12 +27,15 @@ from __future__ import annotations
 
 import argparse
 import os
+import runpy
 import shutil
 import sys
 from pathlib import Path
 
+from ..interface import EXIT_FAILED, EXIT_OK, EXIT_PARAMS, NODE_MODULES, NODES
+
 PACKAGE = "nnac_ros"
-EXECUTABLES = ("plant_node", "controller_node", "reference_node", "recorder_node")
+EXECUTABLES = NODES
 MARKER_DIR = Path("share", "ament_index", "resource_index", "packages")
 SOURCE_DIR = Path(__file__).resolve().with_name("ament")
 
@@ -81,7 +86,22 @@ def check_ament_layout(prefix: str | os.PathLike | None = None) -> list[str]:
     return problems
 
 
+def exec_node(name: str, args: list[str]) -> int:
+    """Run node program ``name`` with ``args`` as ``python -m <its module>`` would (the
+    wrappers' last step); returns only for a name that is no node of the package."""
+    module = NODE_MODULES.get(name)
+    if module is None:
+        print(f"{name}: not an nnac_ros executable; executables: {', '.join(NODES)}", file=sys.stderr)
+        return EXIT_PARAMS
+    sys.argv = [name, *args]
+    runpy.run_module(module, run_name="__main__", alter_sys=True)
+    return EXIT_OK
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["exec"] and len(argv) >= 2:     # the wrappers: the rest are the node's own arguments
+        return exec_node(argv[1], argv[2:])
     ap = argparse.ArgumentParser(prog="python -m nnac_ros.ros.ament", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("command", choices=("install", "check"))
@@ -91,15 +111,15 @@ def main(argv: list[str] | None = None) -> int:
         if args.prefix is None and sys.prefix == sys.base_prefix:
             print("refusing to write into the system prefix outside a venv; pass --prefix",
                   file=sys.stderr)
-            return 2
+            return EXIT_PARAMS
         for p in install_ament_layout(args.prefix):
             print(p)
         print(f"now: {EXPORT_LINE}")
-        return 0
+        return EXIT_OK
     problems = check_ament_layout(args.prefix)
     for p in problems:
         print(p)
-    return 1 if problems else 0
+    return EXIT_FAILED if problems else EXIT_OK
 
 
 if __name__ == "__main__":

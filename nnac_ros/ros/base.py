@@ -7,16 +7,12 @@ import socket
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64, String
 
 from .. import topics as T
 from . import diagnostics as D
 from .paramdecl import declare_all, install_runtime_validation
-from .qos import DATA_QOS
-
-READY_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                       history=HistoryPolicy.KEEP_LAST, depth=10)
+from .qos import DATA_QOS, READY_QOS
 
 
 class NnacNode(Node):

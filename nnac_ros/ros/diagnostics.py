@@ -23,8 +23,9 @@ from __future__ import annotations
 import os
 from collections.abc import Mapping
 
-TOPIC = "/diagnostics"
-TYPE = "diagnostic_msgs/msg/DiagnosticArray"
+from ..interface import DIAGNOSTIC_ARRAY as TYPE
+from ..interface import DIAGNOSTICS as TOPIC
+
 PERIOD_S = 1.0
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3

@@ -1,17 +1,26 @@
-"""QoS profiles of the network (documented in the README).
-
-Every data topic is reliable, volatile, keep-last with a depth that covers the
-reference's lead and bursts: in lockstep mode a lost or overwritten sample would break
-determinism, and in realtime mode the depth only bounds memory.  ``/clock`` uses the
-same reliable profile (a lockstep run must never skip a step)."""
+"""The network's QoS profiles as rclpy ``QoSProfile`` objects.  They are defined, as
+plain data, in :mod:`nnac_ros.interface` (``DATA_QOS``, ``RECORDER_QOS``,
+``READY_QOS``: why each is what it is is written there); this module only translates."""
 from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-DATA_DEPTH = 1000       # publisher history bounds how far a (recording) reader may lag
-RECORDER_DEPTH = 100000     # a whole 20 s lockstep run per topic: a recorder behind loses nothing
+from .. import interface as I
 
-DATA_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
-                      history=HistoryPolicy.KEEP_LAST, depth=DATA_DEPTH)
-RECORDER_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
-                          history=HistoryPolicy.KEEP_LAST, depth=RECORDER_DEPTH)
+_RELIABILITY = {"reliable": ReliabilityPolicy.RELIABLE, "best_effort": ReliabilityPolicy.BEST_EFFORT,
+                "system_default": ReliabilityPolicy.SYSTEM_DEFAULT}
+_DURABILITY = {"volatile": DurabilityPolicy.VOLATILE, "transient_local": DurabilityPolicy.TRANSIENT_LOCAL,
+               "system_default": DurabilityPolicy.SYSTEM_DEFAULT}
+_HISTORY = {"keep_last": HistoryPolicy.KEEP_LAST, "keep_all": HistoryPolicy.KEEP_ALL,
+            "system_default": HistoryPolicy.SYSTEM_DEFAULT}
+
+
+def profile(q: I.Qos) -> QoSProfile:
+    """The rclpy profile of an :class:`nnac_ros.interface.Qos`."""
+    return QoSProfile(reliability=_RELIABILITY[q.reliability], durability=_DURABILITY[q.durability],
+                      history=_HISTORY[q.history], depth=q.depth)
+
+
+DATA_QOS = profile(I.DATA_QOS)
+RECORDER_QOS = profile(I.RECORDER_QOS)
+READY_QOS = profile(I.READY_QOS)

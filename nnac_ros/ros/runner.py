@@ -1,19 +1,16 @@
 """The common ``main()`` of every node program (ros2/examples style on Jazzy):
 ``rclpy.init(); spin; destroy_node(); rclpy.try_shutdown()``, with the node's own
 SIGINT/SIGTERM handling (the loop ends with the context up, the last samples are
-acknowledged, then the node finishes) and exit statuses a launcher can act on."""
+acknowledged, then the node finishes) and exit statuses a launcher can act on
+(:mod:`nnac_ros.interface`, ``EXIT_*``)."""
 from __future__ import annotations
 
 import gc
 import os
 import sys
 
+from ..interface import EXIT_OK, EXIT_PARAMS
 from .env import ensure_local_discovery
-
-EXIT_OK = 0
-EXIT_PARAMS = 2        # invalid parameter / design refused at start-up
-EXIT_DIVERGED = 3      # the plant's divergence guard stopped the run
-EXIT_FAILED = 1
 
 
 class StopNode(Exception):
@@ -85,7 +82,7 @@ def run_node(factory, args=None, *, drain_on_signal: bool = False) -> int:
         try:
             node = factory()
         except ValueError as exc:   # values the schema accepts but the model refuses (e.g. a plant's
-            raise ParameterError(str(exc)) from None     # relative degree): exit 2, one line
+            raise ParameterError(str(exc)) from None     # relative degree): EXIT_PARAMS, one line
         # Everything allocated so far (modules, the node) is long-lived: move it out of the
         # collector's reach, so a full collection during the run does not walk it and
         # stall the loop (measured: one full collection over the ~10^5 objects of numpy, scipy

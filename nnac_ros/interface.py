@@ -1,0 +1,232 @@
+"""The contracts between the processes of nnac_ros, each written once.
+
+What one process of the network must agree on with another: the node names (and the
+module each runs), the topics and their message types, the QoS every publisher offers
+(as plain data; :mod:`nnac_ros.ros.qos` turns it into rclpy profiles and
+:mod:`nnac_ros.bag.metadata` into the YAML a bag stores), the exit statuses a node gives
+its launcher, the lines a node prints for its launcher (``PROGRESS``, ``RECORDED``,
+``SUMMARY``: formatted and parsed here only) and the ``custom_data`` keys of a bag, read
+here also under the names older bags used.
+
+The ground floor of the package: it imports nothing of the project and no rclpy, so the
+core, the bag library, the nodes and the launcher can all take their contracts from it.
+"""
+from __future__ import annotations
+
+import json
+from typing import Any, NamedTuple
+
+# -- nodes ---------------------------------------------------------------------------
+REFERENCE_NODE = "reference_node"
+CONTROLLER_NODE = "controller_node"
+PLANT_NODE = "plant_node"
+RECORDER_NODE = "recorder_node"
+#: the nodes of the control loop, in start order: the plant, which starts the run once
+#: the others are ready, last
+LOOP_NODES = (REFERENCE_NODE, CONTROLLER_NODE, PLANT_NODE)
+#: every node program, in start order (the recorder first: it must see every message)
+NODES = (RECORDER_NODE,) + LOOP_NODES
+#: the module ``python -m`` runs for each node (``ros2 run nnac_ros <node>``, the launcher)
+NODE_MODULES = {REFERENCE_NODE: "reference_node", CONTROLLER_NODE: "controller_node",
+                PLANT_NODE: "plant_node", RECORDER_NODE: "nnac_ros.recorder"}
+#: the console-script entry point of each node (pyproject ``[project.scripts]``; a test checks it)
+NODE_ENTRY_POINTS = {REFERENCE_NODE: "reference_node.node:main", CONTROLLER_NODE: "controller_node.node:main",
+                     PLANT_NODE: "plant_node.node:main", RECORDER_NODE: "nnac_ros.recorder:main"}
+
+# -- message types -------------------------------------------------------------------
+FLOAT64 = "std_msgs/msg/Float64"
+FLOAT64_ARRAY = "std_msgs/msg/Float64MultiArray"
+STRING = "std_msgs/msg/String"
+CLOCK = "rosgraph_msgs/msg/Clock"
+DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
+
+# -- topics --------------------------------------------------------------------------
+CLOCK_TOPIC = "/clock"
+DIAGNOSTICS = "/diagnostics"    # every node's DiagnosticArray (nnac_ros.ros.diagnostics)
+
+# plant_node
+Y = "/y"                       # measured output y_k
+
+# Per-step records: one std_msgs/Float64MultiArray per step and node, in both timings,
+# its one layout dimension labelled with the field names ("x1,x2,delta,u_applied,u_age").
+# The loop signals (/y, /u, the reference) stay one Float64 topic each.  Everything else
+# a step produces travels in one message instead of one per value: each published message
+# costs its publisher ~17 us per matched reader and wakes the recorder, and with one
+# Float64 topic per value (19 per step) the recording took a third of the two cores from
+# the realtime loop (nnac bench realtime).
+PLANT_RECORD = "/plant/record"
+#: plant record of step k: x_k (the state y_k was measured from), the true modelling error
+#: Delta_k = c u - b(x_k, u) of eq. (5) for the applied u, the u the plant integrated over
+#: step k, and its age in periods (k - j for the controller's u_j; 0 = fresh, always 0 in
+#: lockstep)
+PLANT_RECORD_TAIL = ("delta", "u_applied", "u_age")
+CONTROLLER_RECORD = "/controller/record"
+
+# reference_node: yd and its derivatives, /yd, /yd_d1, ..., /yd_d{r}
+YD = "/yd"
+YD_DERIV_FMT = "/yd_d{}"
+
+# controller_node
+U = "/u"
+CONTROLLER_DIAG = (   # the order of nnac_ros.core.controller.DIAG_FIELDS (a test checks it)
+    "u_l", "u_ad", "u_r", "e", "e_tilde", "w_norm", "v_norm", "phi",
+)
+#: controller record of the j-th u: j (the y step it answers: y_j with r_j), then the
+#: diagnostics of that step
+CONTROLLER_RECORD_FIELDS = ("y_step",) + CONTROLLER_DIAG
+
+# readiness handshake: each node publishes its name once its inputs are matched
+# (std_msgs/String, READY_QOS); the plant waits for the names in its `wait_for`
+# parameter before the first step.
+READY = "/nnac/ready"
+
+# realtime start barrier: the plant starts once the controller has answered PROBE_N
+# consecutive probes within PROBE_OK_S (Float64 probe ids; not recorded)
+PROBE = "/nnac/probe"
+PROBE_ACK = "/nnac/probe_ack"
+
+# fault / liveness diagnostics (Float64 counters, published at 1 Hz and at the end)
+PLANT_STALE = "/plant/stale_steps"
+PLANT_PERIOD_P99 = "/plant/period_p99"
+PLANT_INVALID_U = "/plant/invalid_u"
+CONTROLLER_INVALID = "/controller/invalid_inputs"
+CONTROLLER_SATURATED = "/controller/saturated"
+PLANT_DIVERGED = "/plant/diverged_at"   # published once, with t [s], when the divergence guard trips
+COUNTER_TOPICS = (PLANT_STALE, PLANT_INVALID_U, PLANT_PERIOD_P99, PLANT_DIVERGED, CONTROLLER_INVALID,
+                  CONTROLLER_SATURATED)
+
+PLANT_TIMING = "/plant/timing"         # std_msgs/String, JSON: the realtime timing summary (1 Hz, final)
+
+#: published from start-up or only now and then: a recorder does not wait for them
+#: before it declares itself ready
+STATUS_TOPICS = COUNTER_TOPICS + (PLANT_TIMING, DIAGNOSTICS)
+
+
+def reference_topics(r: int) -> list[str]:
+    """The reference topics for relative degree ``r``: yd, yd', ..., yd^(r)."""
+    return [YD] + [YD_DERIV_FMT.format(i) for i in range(1, r + 1)]
+
+
+def plant_record_fields(n: int) -> tuple[str, ...]:
+    """The fields of ``/plant/record`` for a plant of ``n`` states."""
+    return tuple(f"x{i}" for i in range(1, n + 1)) + PLANT_RECORD_TAIL
+
+
+def record_label(fields) -> str:
+    """The layout label of a record message: its field names, comma separated."""
+    return ",".join(fields)
+
+
+def network_topics(r: int, timing: str = "lockstep") -> list[tuple[str, str]]:
+    """(topic, type) of everything the network publishes for relative degree ``r`` and
+    ``timing`` (the plant model does not change the topics: its state travels in
+    ``/plant/record``); the handshake topics under ``/nnac/`` aside."""
+    floats = [Y, U] + reference_topics(r) + list(COUNTER_TOPICS)
+    out = ([(CLOCK_TOPIC, CLOCK)] + [(t, FLOAT64) for t in floats]
+           + [(PLANT_RECORD, FLOAT64_ARRAY), (CONTROLLER_RECORD, FLOAT64_ARRAY), (DIAGNOSTICS, DIAGNOSTIC_ARRAY)])
+    if timing == "realtime":
+        out.append((PLANT_TIMING, STRING))
+    return out
+
+
+# -- QoS -------------------------------------------------------------------------------
+class Qos(NamedTuple):
+    """A QoS profile as plain data (rosbag2's enum names; the other policies are the
+    defaults: deadline, lifespan and lease infinite, liveliness automatic)."""
+
+    reliability: str = "reliable"
+    durability: str = "volatile"
+    history: str = "keep_last"
+    depth: int = 10
+
+
+#: every data topic, ``/clock`` included: reliable (in lockstep a lost or overwritten
+#: sample would break determinism; a lockstep run must never skip a step), volatile,
+#: keep-last with a depth that covers the reference's lead and bursts and bounds how far a
+#: (recording) reader may lag; in realtime mode the depth only bounds memory.  What every
+#: publisher offers, and so what every bag (recorded or simulated) declares.
+DATA_QOS = Qos(depth=1000)
+#: the recorder's subscriptions: a whole 20 s lockstep run per topic, so a recorder that
+#: is behind loses nothing
+RECORDER_QOS = Qos(depth=100000)
+#: ``/nnac/ready``: a node that comes late still sees who is ready
+READY_QOS = Qos(durability="transient_local", depth=10)
+
+# -- exit statuses ---------------------------------------------------------------------
+EXIT_OK = 0
+EXIT_FAILED = 1        # any other failure
+EXIT_PARAMS = 2        # invalid parameter / design refused at start-up; bad arguments
+EXIT_DIVERGED = 3      # the plant's divergence guard stopped the run
+
+
+def exit_for_signal(signum: int) -> int:
+    """The shell's status of a run ended by signal ``signum`` (130 for SIGINT)."""
+    return 128 + int(signum)
+
+
+# -- stdout protocol (node -> launcher) ------------------------------------------------
+#: the plant's progress in simulated time: ``t`` [s], ``of`` (the run's length, 0 = unbounded)
+PROGRESS = "PROGRESS"
+#: the recorder's counts, 4 times a second: ``y`` (messages of /y), ``total``
+RECORDED = "RECORDED"
+#: a node's last word: the plant's figures (steps, t, wall, steps_per_s, invalid_u,
+#: extra_u and in realtime the timing summary, ``ages`` its age histogram), the
+#: recorder's (recorded, bag)
+SUMMARY = "SUMMARY"
+LINE_KINDS = (PROGRESS, RECORDED, SUMMARY)
+
+
+def _plain(o: Any) -> Any:
+    item = getattr(o, "item", None)     # numpy scalars
+    return item() if callable(item) else str(o)
+
+
+def format_line(kind: str, **fields: Any) -> str:
+    """One protocol line: ``KIND {json}`` (one line, no newline)."""
+    if kind not in LINE_KINDS:
+        raise ValueError(f"protocol line kind {kind!r}; allowed: {', '.join(LINE_KINDS)}")
+    return f"{kind} {json.dumps(fields, separators=(',', ':'), default=_plain)}"
+
+
+def parse_line(line: str) -> tuple[str, dict] | None:
+    """``(kind, fields)`` of a protocol line, or None for any other output."""
+    kind, _, rest = line.strip().partition(" ")
+    if kind not in LINE_KINDS or not rest.startswith("{"):
+        return None
+    try:
+        fields = json.loads(rest)
+    except ValueError:
+        return None
+    return (kind, fields) if isinstance(fields, dict) else None
+
+
+# -- bag custom_data -------------------------------------------------------------------
+# Written by the recorder and the simulator alike (values are strings).
+BAG_TIMING_MODE = "nnac.timing_mode"     # lockstep or realtime
+BAG_TD = "nnac.td"                       # sample time Td [s]
+BAG_RELATIVE_DEGREE = "nnac.relative_degree"
+BAG_DURATION = "nnac.duration"           # planned run length [s] (absent: until stopped)
+BAG_PARAMS = "nnac.params"               # the run's parameters (YAML text), for replay (when given)
+BAG_WRITTEN_BY = "nnac.written_by"       # "nnac_ros recorder_node" or "nnac_ros simulator"
+# Written where known:
+BAG_PLANT = "nnac.plant"                 # plant model (the recorder; the simulator's is in nnac.params)
+BAG_SCENARIO = "nnac.scenario"           # scenario name (the simulator; a recorder is not told it)
+BAG_DIVERGED_AT = "nnac.diverged_at"     # t [s] the guard tripped, "None" (the simulator; a recording has the topic)
+BAG_TIMING = "nnac.timing"               # realtime: the plant's last /plant/timing summary (JSON)
+
+#: the keys older bags used: recorder bags before the keys were shared
+_OLD_KEYS = {"timing": BAG_TIMING_MODE, "td": BAG_TD, "relative_degree": BAG_RELATIVE_DEGREE,
+             "plant": BAG_PLANT, "recorded_by": BAG_WRITTEN_BY}
+
+
+def read_custom_data(custom: dict | None) -> dict[str, str]:
+    """A bag's ``custom_data`` under the current keys (``BAG_*``), also for bags written
+    before the recorder and the simulator shared them; an old simulator bag (``nnac.scenario``
+    and no timing mode) is a lockstep run."""
+    out = {str(k): str(v) for k, v in (custom or {}).items()}
+    for old, new in _OLD_KEYS.items():
+        if old in out and new not in out:
+            out[new] = out[old]
+    if BAG_TIMING_MODE not in out and BAG_SCENARIO in out:
+        out[BAG_TIMING_MODE] = "lockstep"
+    return out
