@@ -168,6 +168,9 @@ def _smooth_sign(fn: str, eps: float, delta: float):
     return lambda e: e / (abs(e) + delta)
 
 
+_new_output = tuple.__new__
+
+
 class RobustAdaptiveController:
     """Stateful runner of the control law above (modes linear, adaptive, robust).
 
@@ -203,15 +206,23 @@ class RobustAdaptiveController:
         # filter state X and Theta evolve together as one linear map per step,
         #   [Theta; X]_{k+1} = [[1, k_k], [0, a]] [Theta; X]_k + [0; R_k],
         # k_k = Td gamma e~_k c_T b_T (47), so (44) and (47) cost one matrix product.
-        # Buffers S (scratch row for s, then Theta) are double-buffered.
+        # Buffers S (scratch row for s, then Theta) are double-buffered; the views into
+        # both are made once here (a view costs ~0.1 us, about as much as a small ufunc).
         self._S = [np.zeros((2, N + 2, m)), np.zeros((2, N + 2, m))]
         self._S[0][0, 1] = w0
         self._S[0][0, 2:] = V0
+        self._viewsets = [self._views(S) for S in self._S]
         self._cur = 0
         self._bind()
         self.R = np.zeros((N + 1, m))
+        self._psi, self._Psi = self.R[0], self.R[1:]
         self._Q = np.zeros((2, m))
+        self._Q0, self._Q1, self._Q1row = self._Q[0], self._Q[1], self._Q[1:]
         self._sig = np.zeros(m)
+        self._dsig = np.zeros(m)
+        self._ones = np.ones(m)
+        self._z = np.zeros(N)                  # zeta as an array, filled in place each step
+        self._zcol = self._z[:, None]
         self.phi = float(p.phi0)
         self.zeta = [1.0] + [0.0] * (N - 1)
         T = self.lti_tinv
@@ -250,6 +261,7 @@ class RobustAdaptiveController:
         p = self.p
         self._sgn = _smooth_sign(p.robust_fn, p.epsilon, p.delta)
         self._zeta_max = p.zeta_max if p.robust_form == "bounded" else math.inf
+        self._kphi = p.td * p.gamma_phi                 # the leading product of the phi law (47)
         if self._fast_t:
             cb = float(self.lti_tinv.C[0] * self.lti_tinv.B[0])
             self._kw = p.td * p.gamma_w * cb
@@ -264,7 +276,7 @@ class RobustAdaptiveController:
 
     @staticmethod
     def _views(S):
-        return (S.reshape(2, -1),  # _Sflat
+        return (S.reshape(2, -1),  # _Sflat: [Theta block; X block], what the fused map acts on
                 S[0, 0],           # _s: scratch row for s = V^T zeta
                 S[0, 1:],          # theta = [w^T; V]
                 S[0, 1:].reshape(-1),
@@ -275,8 +287,6 @@ class RobustAdaptiveController:
 
     def _bind(self) -> None:
         """Point the named views at the current buffer of the double-buffered state."""
-        if not hasattr(self, "_viewsets") or self._viewsets[0][0].base is not self._S[0]:
-            self._viewsets = [self._views(S) for S in self._S]
         (self._Sflat, self._s, self.theta, self._thflat, self.w, self.V, self._sw,
          self.X) = self._viewsets[self._cur]
 
@@ -287,41 +297,54 @@ class RobustAdaptiveController:
         return math.sqrt(float(np.einsum("ij,ij->", self.V, self.V)))
 
     def _inputs_valid(self, y, ref) -> bool:
+        """``y`` and every entry of ``ref`` finite with magnitude <= ``input_bound``, and
+        ``ref`` long enough.  ``input_bound`` is finite (schema), so ``-b <= v <= b`` is
+        that test in one comparison: NaN and +-inf fail it."""
         b = self.p.input_bound
-        if not (math.isfinite(y) and abs(y) <= b) or len(ref) < self.r + 1:
+        if not -b <= y <= b or len(ref) <= self.r:
             return False
-        return all(math.isfinite(v) and abs(v) <= b for v in ref)
+        for v in ref:
+            if not -b <= v <= b:
+                return False
+        return True
 
     def _shift_in(self, y: float, u_alpha: float) -> list:
         """Tapped delay lines (26): zeta = [1, y_k..y_(k-n1+1), u_alpha_k..., u_ad_(k-1)...]."""
         z = self.zeta
         n1, na = self.p.n1, self._n_ua
-        ys = [y] + z[1:n1]
-        uas = [u_alpha] + z[1 + n1:n1 + na]
-        self.zeta = z = [1.0] + ys + uas + z[1 + n1 + na:]
+        self.zeta = z = [1.0, y, *z[1:n1], u_alpha, *z[1 + n1:n1 + na], *z[1 + n1 + na:]]
         return z
 
     def step(self, y: float, ref) -> ControlOutput:
-        """One sample of the control law (steps 1-8 of the module docstring)."""
+        """One sample of the control law (steps 1-8 of the module docstring).
+
+        Written for speed at the sizes of Section 5 (zeta of 8, 20 neurons), where
+        numpy's cost is per call (~0.3-0.5 us), not per element: preallocated buffers
+        and ``out=`` everywhere, ``ndarray.dot`` rather than ``@`` (the same BLAS ddot,
+        ~0.4 us less per call), scalars as Python floats.  Every operation is the one
+        the plain formulas of the docstring call for, in the same order (bit-identical
+        to the straightforward code)."""
         if not self._inputs_valid(y, ref):
             self.n_invalid += 1
             return self.last._replace(valid=False)
         p = self.p
         yd_r = ref[self.r]
         e = ref[0] - y
-        u_l = self.f_l.output(e)
-        e_t = self.f_ad.output(e)
+        u_l = self.f_l.output(e)                                 # (13)
+        e_t = self.f_ad.output(e)                                # (14)
         u_ad = u_r = w_norm = v_norm = 0.0
         if self._adapt:
             zl = self._shift_in(y, yd_r + u_l - self.u_r_prev)   # u_alpha_k with uR_(k-1)
-            z = np.array(zl)
+            z = self._z
+            z[:] = zl
             w = self.w
-            s = np.dot(z, self.V, out=self._s)
-            sigma = np.tanh(s, out=self._sig)
-            u_ad = float(w @ sigma)                              # Lemma 1
-            w2 = float(w @ w)
+            s = z.dot(self.V, self._s)                           # s = V^T zeta
+            sigma = np.tanh(s, self._sig)
+            u_ad = float(w.dot(sigma))                           # Lemma 1
+            w2 = float(w.dot(w))
             w_norm = math.sqrt(w2)
-            v_norm = math.sqrt(max(float(self._thflat @ self._thflat) - w2, 0.0))
+            th = self._thflat
+            v_norm = math.sqrt(max(float(th.dot(th)) - w2, 0.0))
             g = robust_gain(w_norm, v_norm, math.sqrt(sum([x * x for x in zl])), self.phi, self._zeta_max)
             if self._robust:
                 u_r = -g * self.phi * self._sgn(e_t)             # (39) with (56)
@@ -339,14 +362,15 @@ class RobustAdaptiveController:
             self.n_saturated += 1
         if self._adapt:
             self._adapt_step(z, s, sigma, g, e_t, sat)
-            if self._n_uad:
-                n = len(self.zeta)
-                self.zeta[n - self._n_uad:] = [u_ad] + self.zeta[n - self._n_uad:n - 1]
+            nd = self._n_uad
+            if nd:
+                zl[-nd:] = [u_ad, *zl[-nd:-1]]
         self.f_l.update(e)
         self.f_ad.update(e)
         self.u_r_prev = u_r
         self.k += 1
-        out = ControlOutput(u, u_l, u_ad, u_r, e, e_t, w_norm, v_norm, self.phi, sat, True)
+        # tuple.__new__ skips the NamedTuple's Python-level __new__ (~0.3 us)
+        out = _new_output(ControlOutput, (u, u_l, u_ad, u_r, e, e_t, w_norm, v_norm, self.phi, sat, True))
         self.last = out
         return out
 
@@ -357,26 +381,31 @@ class RobustAdaptiveController:
         Q = self._Q
         if s is not self._s:       # callers other than step() (tests) pass their own s
             self._s[:] = s
-        dsig = 1.0 - sigma * sigma
-        np.multiply(self._sw, dsig, out=Q)                     # [s o sigma'; w o sigma']
-        np.subtract(sigma, Q[0], out=R[0])                     # psi = sigma - sigma' s
-        np.multiply.outer(z, Q[1], out=R[1:])                  # Psi = zeta (w o sigma')^T
+        dsig = np.multiply(sigma, sigma, self._dsig)
+        np.subtract(self._ones, dsig, dsig)                    # sigma' = 1 - sigma^2
+        np.multiply(self._sw, dsig, Q)                         # [s o sigma'; w o sigma']
+        np.subtract(sigma, self._Q0, self._psi)                # psi = sigma - sigma' s
         p = self.p
         g_f = self.f_g.output(g)
         self.f_g.update(g)
         if self._fast_t:
+            # Psi = zeta (w o sigma')^T as a (N x 1)(1 x m) product: one rounding per
+            # entry as in the elementwise outer product (zeros may differ in sign, which
+            # X = a X + Psi, never -0, cannot see); ~1 us less than the broadcast ufunc
+            zc = self._zcol if z is self._z else np.asarray(z)[:, None]
+            zc.dot(self._Q1row, self._Psi)
             M = self._M
             k = 0.0 if frozen else e_t
             M[0, 1] = self._kw * k
-            old_X_V = self.X[1:]
-            nxt = 1 - self._cur
-            np.dot(M, self._Sflat, out=self._S[nxt].reshape(2, -1))
-            self._cur = nxt
+            cur = self._cur
+            nxt = self._cur = 1 - cur
+            M.dot(self._Sflat, self._viewsets[nxt][0])
             self._bind()
             if self._kv != self._kw and k:       # gamma_V != gamma_w: correct the V rows
-                self.V += ((self._kv - self._kw) * k) * old_X_V
-            self.X += R
+                self.V += ((self._kv - self._kw) * k) * self._viewsets[cur][7][1:]
+            np.add(self.X, R, self.X)
         else:
+            np.multiply.outer(z, self._Q1, out=self._Psi)      # Psi = zeta (w o sigma')^T
             T = self.lti_tinv
             R_f = T.output(self.X, R)
             if not frozen:
@@ -384,7 +413,7 @@ class RobustAdaptiveController:
                 self.V += (p.td * e_t * p.gamma_v) * R_f[1:]
             self.X = T.update(self.X, R)
         if self._robust and not frozen:
-            self.phi += p.td * p.gamma_phi * abs(e_t) * g_f
+            self.phi += self._kphi * abs(e_t) * g_f
 
 
 class LevantController:
