@@ -123,8 +123,9 @@ def test_fast_path_equals_generic_path():
 
 
 @pytest.mark.parametrize("scenario", ["robust", "robust-unmodelled"])
-@pytest.mark.parametrize("seed", range(10))
+@pytest.mark.parametrize("seed", [*range(3), *(pytest.param(s, marks=pytest.mark.slow) for s in range(3, 10))])
 def test_robust_mode_tracks_unit_step(scenario, seed):
+    """Ten initial weight draws; seeds 3-9 (7 s of 20 s runs) only in the full suite."""
     res = simulate(Scenario.load(scenario, [f"controller_node.seed={seed}"]))
     m = res.metrics
     assert not m["diverged"]
