@@ -282,13 +282,11 @@ class RobustAdaptiveController:
                 S[0, 1:].reshape(-1),
                 S[0, 1],           # w
                 S[0, 2:],          # V
-                S[0, :2],          # _sw: rows [s; w], adjacent on purpose
                 S[1, 1:])          # X: T^-1 bank state (scaled), same shape as theta
 
     def _bind(self) -> None:
         """Point the named views at the current buffer of the double-buffered state."""
-        (self._Sflat, self._s, self.theta, self._thflat, self.w, self.V, self._sw,
-         self.X) = self._viewsets[self._cur]
+        self._Sflat, self._s, self.theta, self._thflat, self.w, self.V, self.X = self._viewsets[self._cur]
 
     def _wn(self) -> float:
         return math.sqrt(float(self.w @ self.w))
@@ -378,12 +376,12 @@ class RobustAdaptiveController:
         """Regressors (35) through the T^-1 bank (44) and the adaptation laws (47),
         forward Euler over Td; ``frozen`` (saturated step) skips the weight update."""
         R = self.R
-        Q = self._Q
         if s is not self._s:       # callers other than step() (tests) pass their own s
             self._s[:] = s
         dsig = np.multiply(sigma, sigma, self._dsig)
         np.subtract(self._ones, dsig, dsig)                    # sigma' = 1 - sigma^2
-        np.multiply(self._sw, dsig, Q)                         # [s o sigma'; w o sigma']
+        np.multiply(self._s, dsig, self._Q0)                   # Q = [s o sigma'; w o sigma']
+        np.multiply(self.w, dsig, self._Q1)
         np.subtract(sigma, self._Q0, self._psi)                # psi = sigma - sigma' s
         p = self.p
         g_f = self.f_g.output(g)
@@ -402,7 +400,7 @@ class RobustAdaptiveController:
             M.dot(self._Sflat, self._viewsets[nxt][0])
             self._bind()
             if self._kv != self._kw and k:       # gamma_V != gamma_w: correct the V rows
-                self.V += ((self._kv - self._kw) * k) * self._viewsets[cur][7][1:]
+                self.V += ((self._kv - self._kw) * k) * self._viewsets[cur][6][1:]
             np.add(self.X, R, self.X)
         else:
             np.multiply.outer(z, self._Q1, out=self._Psi)      # Psi = zeta (w o sigma')^T

@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from operator import mul
 
 import numpy as np
-from scipy import signal as sps
 
 from .params import REFERENCE_SIGNAL
 from .paramspec import SchemaFields
@@ -58,6 +58,7 @@ class Reference:
         A[-1, :] = -a[::-1]                        # z_n' = -an z0 - ... - a1 z_{n-1} + b0 r
         B = np.zeros((n, 1))
         B[-1, 0] = b0
+        from scipy import signal as sps      # here, not at import (see nnac_ros.core)
         ad, bd, *_ = sps.cont2discrete((A, B, np.eye(n), np.zeros((n, 1))), params.td, method="zoh")
         # plain floats: the filter has 2-3 states and runs every 2 ms, numpy's per-call
         # overhead would dominate
@@ -91,10 +92,19 @@ class Reference:
         if self.r < self.n:
             return tuple(z[: self.r + 1])
         cmd = self.command(self.k * self.p.td)
-        return tuple(z) + (sum(a * zi for a, zi in zip(self._a_rev, z)) + self._b0 * cmd,)
+        return (*z, sum(map(mul, self._a_rev, z)) + self._b0 * cmd)
 
     def step(self) -> None:
+        """``z_(k+1) = Ad z_k + Bd r_k``.  Order 2 (the Section 5 pre-filter) is written
+        out (~6x faster than the generic row sums); its ``0.0 +`` is where :func:`sum`
+        starts, so both paths round alike."""
         cmd = self.command(self.k * self.p.td)
         z = self.z
-        self.z = [sum(a * zi for a, zi in zip(row, z)) + b * cmd for row, b in zip(self._Ad, self._Bd)]
+        if self.n == 2:
+            (a00, a01), (a10, a11) = self._Ad
+            b0, b1 = self._Bd
+            z0, z1 = z
+            self.z = [0.0 + a00 * z0 + a01 * z1 + b0 * cmd, 0.0 + a10 * z0 + a11 * z1 + b1 * cmd]
+        else:
+            self.z = [sum(map(mul, row, z)) + b * cmd for row, b in zip(self._Ad, self._Bd)]
         self.k += 1

@@ -108,23 +108,27 @@ def simulate(scenario: Scenario, duration: float | None = None, timing=None) -> 
     append = rows.append           # per-element numpy writes in this loop
     diverged_at = None
     us, applied, ages = [], [], []
+    # bound methods looked up once (each lookup in the loop costs ~0.05-0.1 us a step)
+    ctrl_step, ref_output, ref_step, plant_step = ctrl.step, ref.output, ref.step, plant.step
+    y_of, merr = plant.plant.output, plant.plant.modelling_error
     for k in range(K):
         if plant.diverged:
             diverged_at = k * td
             break
-        y = plant.output()
-        rk = ref.output()
-        out = ctrl.step(y, rk)
-        u = out.u
+        x = plant.x
+        y = y_of(x)
+        rk = ref_output()
+        out = ctrl_step(y, rk)
+        u = out[0]
         if timing is not None:
             us.append(u)
             a, zero = timing.at(k)
             u = 0.0 if zero or k - a < 0 else us[k - a]
             applied.append(u)
             ages.append(a)
-        append((y, out.u, plant.modelling_error(u, c)) + rk + plant.x + out[1:9])
-        plant.step(u)
-        ref.step()
+        append((y, out[0], merr(x, u, c)) + rk + x + out[1:9])
+        plant_step(u)
+        ref_step()
     a = np.array(rows, dtype=float).reshape(len(rows), 3 + (r + 1) + n + len(DIAG_FIELDS))
     i_ref, i_x, i_d = 3, 3 + r + 1, 3 + r + 1 + n
     res = SimResult(scenario.name, td, duration, r, n, np.arange(len(rows)) * td, a[:, 0].copy(),
