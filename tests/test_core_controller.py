@@ -222,14 +222,30 @@ def test_diagnostic_names_follow_the_output_record():
     assert [getattr(out, n) for n in DIAG_FIELDS] == list(out[1:9])
 
 
-def test_controller_regressors_are_those_of_lemma2():
-    """The fused regressor code of the controller computes (35) as nnac_ros.core.nn does."""
-    c = _ctrl()
+@pytest.mark.parametrize("fused", [True, False])
+def test_controller_regressors_are_those_of_lemma2(fused):
+    """The controller's buffered regressor code computes (35) bit for bit as the plain
+    formulas of nnac_ros.core.nn do (the same roundings: only the calls differ)."""
+    c = _ctrl(fused=fused)
     rng = np.random.default_rng(9)
     z = np.concatenate([[1.0], rng.uniform(-1, 1, c.n_in - 1)])
     w0, V0 = c.w.copy(), c.V.copy()
     s, sigma, _ = mlp_forward(w0, V0, z)
     c.adapt(z, 0.0, frozen=True)
     psi, Psi = regressors(w0, z, s, sigma)
-    np.testing.assert_allclose(c.R[0], psi, rtol=1e-14, atol=1e-15)
-    np.testing.assert_allclose(c.R[1:], Psi, rtol=1e-14, atol=1e-15)
+    assert np.array_equal(c.R[0], psi) and np.array_equal(c.R[1:], Psi)
+
+
+def test_controller_step_network_output_is_that_of_lemma1():
+    """Along a closed-loop run, each step's u_ad and ||w|| are exactly mlp_forward's
+    w^T tanh(V^T zeta) and numpy's norm, at the weights the step started from."""
+    res = simulate(Scenario.load("robust"), duration=1.0)
+    c = _ctrl()
+    nd = c.p.n1 - c.r - 1                 # the u_ad taps of zeta (26)
+    for k in range(res.steps):
+        w0, V0, tail = c.w.copy(), c.V.copy(), c.zeta[-nd:]
+        out = c.step(float(res.y[k]), tuple(map(float, res.ref[k])))
+        zeta = np.array(c.zeta[:-nd] + tail)   # this step's zeta, before u_ad_k is shifted in
+        assert zeta[0] == 1.0 and zeta[1] == res.y[k]
+        assert out.u_ad == mlp_forward(w0, V0, zeta)[2] == res.diag["u_ad"][k]
+        assert out.w_norm == float(np.linalg.norm(w0))
