@@ -249,7 +249,8 @@ class Launcher:
     def stop_all(self, first=I.LOOP_NODES, include_recorder=True) -> None:
         """SIGINT, wait, SIGTERM, wait, SIGKILL: nodes first, the recorder last, so that
         it records every message the others sent."""
-        for group in (list(first), [I.RECORDER_NODE]) if include_recorder else (list(first),):
+        groups = (list(first), [I.RECORDER_NODE]) if include_recorder else (list(first),)
+        for group in groups:
             self._signal_all(signal.SIGINT, group)
             for sig, wait in ((signal.SIGTERM, GRACE_S), (signal.SIGKILL, 2.0)):
                 deadline = time.monotonic() + wait
@@ -257,11 +258,13 @@ class Launcher:
                         c.proc.poll() is None for c in self.children if c.name in group):
                     time.sleep(0.02)
                 self._signal_all(sig, group)
-        for c in self.children:
-            try:
-                c.proc.wait(timeout=2.0)
-            except subprocess.TimeoutExpired:
-                pass
+        stopped = {n for g in groups for n in g}
+        for c in self.children:         # reap what was stopped (not the recorder still at work)
+            if c.name in stopped:
+                try:
+                    c.proc.wait(timeout=2.0)
+                except subprocess.TimeoutExpired:
+                    pass
 
     def _last_words(self, child: Child) -> str:
         for line in reversed(child.lines):
@@ -323,21 +326,23 @@ class Launcher:
             time.sleep(0.02)
 
     def _wait_recorder(self, steps: int, timeout: float = 60.0) -> None:
-        """Let the recorder catch up: until it has every y of the run and its total has
-        stopped growing (it may be behind: its queues hold a whole run)."""
+        """Let the recorder catch up: until it has every y and every plant record of the
+        run (exact: one each per step) and its count of data messages (all but the 1 Hz
+        /diagnostics, its own included) has not grown for 0.25 s: the other nodes' last
+        counters, sent before they exited."""
         rec = next((c for c in self.children if c.name == I.RECORDER_NODE), None)
         if rec is None:
             return
         end = time.monotonic() + timeout
-        last_total, since = -1, time.monotonic()
+        last, since = -1, time.monotonic()
         while time.monotonic() < end and rec.proc.poll() is None:
             s = rec.summary
-            total = s.get("total", -1)
-            if total != last_total:
-                last_total, since = total, time.monotonic()
-            if s.get("y", -1) >= steps and time.monotonic() - since > 0.6:
+            data = s.get("data", s.get("total", -1))
+            if data != last:
+                last, since = data, time.monotonic()
+            if s.get("y", -1) >= steps and s.get("plant_record", steps) >= steps and time.monotonic() - since > 0.25:
                 return
-            time.sleep(0.05)
+            time.sleep(0.02)
 
     def _finish(self, result) -> LaunchResult:
         """The plant ended the run: stop the nodes, let the recorder drain, stop it."""

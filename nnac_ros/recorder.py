@@ -80,12 +80,14 @@ class RecorderNode(NnacNode):
         self._ready_timer = self.wall_timer(0.02, self._check_ready)
         self.wall_timer(0.5, self._discover)
         self.wall_timer(p["flush_period"], self.bag.flush)
-        self.wall_timer(0.25, self._report)
+        self.wall_timer(0.1, self._report)
 
     def _report(self):
         """Progress for the launcher, which stops the recorder only once it has caught up."""
         c = self.bag.counts
-        print(I.format_line(I.RECORDED, y=c.get(T.Y, 0), total=sum(c.values())), flush=True)
+        total = sum(c.values())
+        print(I.format_line(I.RECORDED, y=c.get(T.Y, 0), plant_record=c.get(T.PLANT_RECORD, 0), total=total,
+                            data=total - c.get(D.TOPIC, 0)), flush=True)     # data: without /diagnostics
 
     def diagnostic_status(self):
         """/diagnostics: the messages recorded (the recorder has no fault state of its own)."""

@@ -16,7 +16,6 @@ from pathlib import Path
 import numpy as np
 
 from .core import Scenario, simulate
-from .core.design import check_design
 
 RUNS = [  # name, scenario, overrides
     ("linear", "linear", []),
@@ -344,6 +343,7 @@ def run_all(out: Path, seeds: int = 100, jobs: int | None = None, bags: Path | N
         s["scenario"] = label
         mc.append(s)
     plot_summary(mc, figs / "montecarlo.png")
+    from .core.design import check_design       # scipy: imported when used, not by `nnac --help`
     designs = {s: check_design(Scenario.load(s).params()["controller_node"]) for s in ("robust", "first-order-robust")}
     _say("offline studies ...")
     offline = offline_studies(seeds, jobs, sweep_seeds=min(SWEEP_SEEDS, seeds), cache=cache)
@@ -666,7 +666,7 @@ def timing_section(off: dict) -> str:
                  by[(f, t)]["success_rate"] == by[(f, "none")]["success_rate"] for f in forms
                  for t in ("stale 0.5 %", "stale 2 %")) else "")
              + "  A realtime run with a measured fresh-u rate can be "
-             "replayed the same way with `nnac montecarlo --timing-from BAG` (the bag's `/plant/u_age` and "
+             "replayed the same way with `nnac montecarlo --timing-from BAG` (the bag's `u_age` of `/plant/record` and "
              "`u_timeout_periods`).\n")
     return "\n".join(L) + "\n"
 

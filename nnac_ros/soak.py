@@ -65,7 +65,7 @@ def soak(duration: float = 600.0, baseline: float = 60.0, scenario: str = "robus
     if res.code == 0:
         info = bag_info(bag)
         steps = int(res.summary.get("steps", 0))
-        per_step = {t: info.topics[t].count for t in ("/y", "/u", "/plant/delta") if t in info.topics}
+        per_step = {t: info.topics[t].count for t in ("/y", "/u", "/plant/record") if t in info.topics}
         out["bag"] = {"path": bag, "messages": info.message_count, "per_step_counts": per_step, "steps": steps,
                       "whole": verify_bag(bag).ok}
         # realtime: the plant publishes y once per step; the controller answers every y it gets

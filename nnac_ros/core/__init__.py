@@ -2,16 +2,28 @@
 controller and Levant's sliding-mode controller, metrics, scenarios and the offline
 simulator.  Imports numpy, scipy, yaml (scenario files) and, of the project, only
 :mod:`nnac_ros.interface` (the node names); never rclpy."""
-from .controller import ControllerParams, ControlOutput, LevantController, RobustAdaptiveController, make_controller
-from .lti import DiscreteLTI, ScalarFilter
-from .metrics import compute_metrics
-from .plant import PaperPlant, PlantSim, make_plant
-from .reference import Reference, ReferenceParams
-from .scenario import Scenario, list_scenarios, resolve_scenario
-from .sim import SimResult, simulate
-
 __all__ = [
     "ControllerParams", "ControlOutput", "LevantController", "RobustAdaptiveController", "make_controller",
     "DiscreteLTI", "ScalarFilter", "compute_metrics", "PaperPlant", "PlantSim", "make_plant", "Reference",
     "ReferenceParams", "Scenario", "list_scenarios", "resolve_scenario", "SimResult", "simulate",
 ]
+
+# Lazy (PEP 562): ``import nnac_ros.core.params`` (every node and the launcher) must not
+# pay for scipy.signal, which the package's controller imports: measured ~1 s of CPU per
+# process at start-up on these machines, four processes starting at once on two cores.
+_WHERE = {"ControllerParams": "controller", "ControlOutput": "controller", "LevantController": "controller",
+          "RobustAdaptiveController": "controller", "make_controller": "controller", "DiscreteLTI": "lti",
+          "ScalarFilter": "lti", "compute_metrics": "metrics", "PaperPlant": "plant", "PlantSim": "plant",
+          "make_plant": "plant", "Reference": "reference", "ReferenceParams": "reference", "Scenario": "scenario",
+          "list_scenarios": "scenario", "resolve_scenario": "scenario", "SimResult": "sim", "simulate": "sim"}
+
+
+def __getattr__(name: str):
+    mod = _WHERE.get(name)
+    if mod is None:
+        raise AttributeError(f"module 'nnac_ros.core' has no attribute {name!r}")
+    import importlib
+    value = getattr(importlib.import_module(f".{mod}", __name__), name)
+    globals()[name] = value
+    return value
+

@@ -126,7 +126,7 @@ class NnacNode(Node):
         if rclpy.ok(context=self.context) and self._diag_pub is not None:
             try:
                 self.publish_diagnostics()
-                self._diag_pub.wait_for_all_acked(Duration(seconds=0.5))
+                self._diag_pub.wait_for_all_acked(Duration(seconds=0.1))   # see runner._flush_publishers
             except Exception:  # noqa: BLE001  (best effort at shutdown)
                 pass
             self._diag_pub = None

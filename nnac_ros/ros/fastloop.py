@@ -115,7 +115,7 @@ class FastLoop:
                 next_slow = mono() + self.slow_period
 
 
-    def drain(self, quiet_s: float = 0.3, limit_s: float = 30.0) -> int:
+    def drain(self, quiet_s: float = 0.15, limit_s: float = 30.0) -> int:
         """Take every message already delivered to the data subscriptions, until none has
         come for ``quiet_s`` (or ``limit_s`` passed); returns how many."""
         n = 0

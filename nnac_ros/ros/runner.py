@@ -22,10 +22,15 @@ class StopNode(Exception):
         self.reason = reason
 
 
-def _flush_publishers(node, timeout_s: float = 1.0) -> None:
-    """Wait (at most ``timeout_s`` in all) until every reliable sample this node sent is
-    acknowledged, so a node that ends the run (the plant) does not take its last
-    messages with it."""
+def _flush_publishers(node, timeout_s: float = 0.1) -> None:
+    """Give the last reliable samples of a node that ends (the plant's) a moment to reach
+    their readers: wait until every one is acknowledged, at most ``timeout_s`` in all.
+    The bound is short on purpose: Fast DDS sends the acknowledgement in answer to the
+    writer's heartbeat (every 3 s by default), not on receipt, so waiting for it only
+    waited out the timeout (measured: ``wait_for_all_acked`` of a sample the reader had
+    at once returned after 2.8-3.0 s; the old 1 s bound cost every node 1 s at exit).
+    On this host's shared-memory transport a sample is in the reader's queue when
+    ``publish`` returns; the launcher then checks the recorder's counts."""
     import time
 
     from rclpy.duration import Duration
