@@ -1,6 +1,7 @@
-"""``python -m benchmarks [ARGS]``: the same as ``nnac bench [ARGS]``."""
+"""``python -m benchmarks [ARGS]``: the same as ``nnac bench [ARGS]``.  It execs the CLI
+rather than importing it: ``nnac bench`` runs this package, so the package must not
+import the CLI back (no circle between the floors)."""
+import os
 import sys
 
-from .suite import main
-
-sys.exit(main())
+os.execv(sys.executable, [sys.executable, "-m", "nnac_ros.cli", "bench", *sys.argv[1:]])

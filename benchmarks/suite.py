@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import os
 import platform
-import sys
 
 
 def run_suite(steps: int = 10000, quick: bool = False, mc_seeds: int = 40, say=print, progress=None) -> dict:
@@ -100,8 +99,3 @@ def run_suite(steps: int = 10000, quick: bool = False, mc_seeds: int = 40, say=p
     out["realtime"] = network.bench_realtime(1, out=say)
     tick()
     return out
-
-
-def main(argv=None) -> int:
-    from nnac_ros.cli import main as nnac_main
-    return nnac_main(["bench", *(sys.argv[1:] if argv is None else argv)])

@@ -11,6 +11,11 @@ other failure, 128 + the signal when interrupted; the last line names the node. 
 nodes talk to the launcher in protocol lines on stdout (``PROGRESS``, ``RECORDED``,
 ``SUMMARY``: :func:`nnac_ros.interface.parse_line`).
 
+Why ~460 lines: process management (spawn, priorities set before exec, process groups,
+the stop sequence, reaping), the run's state machine (start, divergence, the
+recorder's catch-up) and the command line with its one-line errors belong to one
+object, :class:`Launcher`, whose whole life is one run.
+
 Scheduling (realtime, ``--priority nice``, the default): the loop's nodes (plant and
 controller; the reference runs ahead of the loop) run at niceness ``LOOP_NICE`` = -10
 and ask the scheduler for a short slice (``LOOP_SLICE_NS`` = 0.1 ms, sched_setattr's

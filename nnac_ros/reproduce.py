@@ -4,6 +4,12 @@ states, for each claim of the paper, the measured numbers and whether it held.
 
 Everything in the report is deterministic (lockstep runs, seeded Monte Carlo), so a
 clean checkout regenerates it; wall-clock figures are kept out of it.
+
+Why one file of ~870 lines: it is the report's text, section by section (one function
+per experiment of Section 5 and per offline study, each with the paragraph that states
+its scope and verdict), read top to bottom like the report it writes; the runs it makes
+go through :mod:`nnac_ros.launch` and :mod:`nnac_ros.studies`, the figures through
+:mod:`nnac_ros.plots`.  Splitting it would scatter the report's prose, not its logic.
 """
 from __future__ import annotations
 

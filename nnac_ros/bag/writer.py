@@ -1,4 +1,5 @@
-"""Write rosbag2 (ROS 2 Jazzy, storage ``mcap``) bags without ROS.
+"""Write rosbag2 (ROS 2 Jazzy, storage ``mcap``) bags without ROS (~400 lines: the
+writer's API, its one-at-a-time and vectorised paths, and the rosbag2 metadata).
 
 A bag is a directory ``NAME/`` holding ``NAME_0.mcap`` and ``metadata.yaml``, the
 layout ``ros2 bag record -s mcap`` produces, so ``ros2 bag info/play`` and the
