@@ -13,13 +13,12 @@ seeded per run, so results do not depend on the engine or on ``--jobs``.  Report
 """
 from __future__ import annotations
 
-import json
-
 import numpy as np
 
 from .core import Scenario
 from .studies import (Run, TimingSpec, check_perturb, check_scheduler, check_seeds, perturbation_overrides,
-                      progress_printer, run_many, run_one, scenario_ref, summarize, synthetic_timing, timing_from_bag)
+                      print_study, progress_printer, run_many, run_one, scenario_ref, summarize, synthetic_timing,
+                      timing_from_bag)
 
 __all__ = ["montecarlo", "format_summary", "plot_summary", "run_one", "perturbation_overrides"]
 
@@ -94,13 +93,7 @@ def cmd_montecarlo(args) -> int:
     with progress_printer(f"montecarlo {args.scenario}") as bar:
         s = montecarlo(args.scenario, args.seeds, args.perturb, args.jobs, args.overrides, args.duration,
                        bar, timing, args.scheduler)
-    if args.plot:
-        plot_summary([s], args.plot)
-    if args.json:
-        print(json.dumps(s, indent=2))
-    else:
-        print(format_summary(s))
-    return 0
+    return print_study(s, args, plot_summary, format_summary)
 
 
 def add_timing_args(p) -> None:

@@ -379,3 +379,20 @@ def progress_printer(label: str = "runs"):
     lines otherwise)."""
     from .progress import Progress
     return Progress(label, unit="run")
+
+
+def print_study(s: dict, args, plot, text) -> int:
+    """The end of ``nnac montecarlo`` and ``nnac sweep``: the figure (``--plot``), then the
+    summary as JSON (``--json``) or as ``text(s)``; returns the exit status."""
+    import json
+    import sys
+    if args.plot:
+        plot([s], args.plot)
+    if args.json:
+        print(json.dumps(s, indent=2))
+    else:
+        print(text(s))
+        if args.plot:
+            print(f"figure: {args.plot}", file=sys.stderr)
+    return 0
+

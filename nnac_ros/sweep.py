@@ -11,12 +11,9 @@ processes, or an existing Dask cluster with ``--scheduler tcp://HOST:PORT``.
 """
 from __future__ import annotations
 
-import json
-import sys
-
 from .core import Scenario
-from .studies import (Run, TimingSpec, check_perturb, check_seeds, parse_amplitudes, progress_printer, run_many,
-                      scenario_ref, summarize)
+from .studies import (Run, TimingSpec, check_perturb, check_seeds, parse_amplitudes, print_study, progress_printer,
+                      run_many, scenario_ref, summarize)
 
 
 def sweep(scenario: str, amplitudes, seeds: int = 10, perturb: float = 0.0, jobs: int | None = None,
@@ -104,15 +101,7 @@ def cmd_sweep(args) -> int:
     with progress_printer(f"sweep {args.scenario}") as bar:
         s = sweep(args.scenario, amps, args.seeds, args.perturb, args.jobs, args.overrides, args.duration,
                   bar, timing, scheduler=args.scheduler)
-    if args.plot:
-        plot_envelopes([s], args.plot)
-    if args.json:
-        print(json.dumps(s, indent=2))
-    else:
-        print(format_sweep(s))
-        if args.plot:
-            print(f"figure: {args.plot}", file=sys.stderr)
-    return 0
+    return print_study(s, args, plot_envelopes, format_sweep)
 
 
 def register(sub) -> None:

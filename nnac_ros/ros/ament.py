@@ -58,6 +58,12 @@ def install_ament_layout(prefix: str | os.PathLike | None = None) -> list[Path]:
     paths["marker"].parent.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(SOURCE_DIR / "resource_index" / PACKAGE, paths["marker"])
     written.append(paths["marker"])
+    manifest = SOURCE_DIR.parents[2] / "package.xml"     # a source checkout (editable install)
+    if manifest.is_file():      # share/<pkg>/package.xml, as the wheel's data files install it
+        dst = Path(prefix or sys.prefix) / "share" / PACKAGE / "package.xml"
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(manifest, dst)
+        written.append(dst)
     for name in EXECUTABLES:
         dst = paths[name]
         dst.parent.mkdir(parents=True, exist_ok=True)
