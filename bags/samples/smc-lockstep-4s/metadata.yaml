@@ -5,7 +5,7 @@ rosbag2_bagfile_information:
     nanoseconds: 1156000000
   starting_time:
     nanoseconds_since_epoch: 0
-  message_count: 9862
+  message_count: 4663
   topics_with_message_count:
   - topic_metadata:
       name: /clock
@@ -13,7 +13,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
-        depth: 100
+        depth: 1000
         reliability: reliable
         durability: volatile
         deadline:
@@ -35,7 +35,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
-        depth: 100
+        depth: 1000
         reliability: reliable
         durability: volatile
         deadline:
@@ -57,29 +57,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
-        depth: 100
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-    message_count: 579
-  - topic_metadata:
-      name: /plant/delta
-      type: std_msgs/msg/Float64
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 100
+        depth: 1000
         reliability: reliable
         durability: volatile
         deadline:
@@ -101,7 +79,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
-        depth: 100
+        depth: 1000
         reliability: reliable
         durability: volatile
         deadline:
@@ -123,7 +101,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
-        depth: 100
+        depth: 1000
         reliability: reliable
         durability: volatile
         deadline:
@@ -145,7 +123,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
-        depth: 100
+        depth: 1000
         reliability: reliable
         durability: volatile
         deadline:
@@ -162,232 +140,12 @@ rosbag2_bagfile_information:
       type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
     message_count: 581
   - topic_metadata:
-      name: /plant/x1
-      type: std_msgs/msg/Float64
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 100
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-    message_count: 579
-  - topic_metadata:
-      name: /plant/x2
-      type: std_msgs/msg/Float64
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 100
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-    message_count: 579
-  - topic_metadata:
-      name: /controller/u_l
-      type: std_msgs/msg/Float64
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 100
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-    message_count: 579
-  - topic_metadata:
-      name: /controller/u_ad
-      type: std_msgs/msg/Float64
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 100
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-    message_count: 579
-  - topic_metadata:
-      name: /controller/u_r
-      type: std_msgs/msg/Float64
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 100
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-    message_count: 579
-  - topic_metadata:
-      name: /controller/e
-      type: std_msgs/msg/Float64
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 100
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-    message_count: 579
-  - topic_metadata:
-      name: /controller/e_tilde
-      type: std_msgs/msg/Float64
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 100
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-    message_count: 579
-  - topic_metadata:
-      name: /controller/w_norm
-      type: std_msgs/msg/Float64
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 100
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-    message_count: 579
-  - topic_metadata:
-      name: /controller/v_norm
-      type: std_msgs/msg/Float64
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 100
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-    message_count: 579
-  - topic_metadata:
-      name: /controller/phi
-      type: std_msgs/msg/Float64
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 100
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: automatic
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-    message_count: 579
-  - topic_metadata:
       name: /plant/stale_steps
       type: std_msgs/msg/Float64
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
-        depth: 100
+        depth: 1000
         reliability: reliable
         durability: volatile
         deadline:
@@ -402,14 +160,14 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-    message_count: 2
+    message_count: 0
   - topic_metadata:
       name: /plant/invalid_u
       type: std_msgs/msg/Float64
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
-        depth: 100
+        depth: 1000
         reliability: reliable
         durability: volatile
         deadline:
@@ -431,7 +189,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
-        depth: 100
+        depth: 1000
         reliability: reliable
         durability: volatile
         deadline:
@@ -453,7 +211,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
-        depth: 100
+        depth: 1000
         reliability: reliable
         durability: volatile
         deadline:
@@ -475,7 +233,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
-        depth: 100
+        depth: 1000
         reliability: reliable
         durability: volatile
         deadline:
@@ -490,14 +248,14 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-    message_count: 4
+    message_count: 3
   - topic_metadata:
       name: /controller/saturated
       type: std_msgs/msg/Float64
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
-        depth: 100
+        depth: 1000
         reliability: reliable
         durability: volatile
         deadline:
@@ -512,7 +270,73 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-    message_count: 4
+    message_count: 3
+  - topic_metadata:
+      name: /plant/record
+      type: std_msgs/msg/Float64MultiArray
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1000
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f
+    message_count: 579
+  - topic_metadata:
+      name: /controller/record
+      type: std_msgs/msg/Float64MultiArray
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1000
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f
+    message_count: 579
+  - topic_metadata:
+      name: /diagnostics
+      type: diagnostic_msgs/msg/DiagnosticArray
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 1000
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: automatic
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
+    message_count: 16
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -523,11 +347,13 @@ rosbag2_bagfile_information:
       nanoseconds_since_epoch: 0
     duration:
       nanoseconds: 1156000000
-    message_count: 9862
+    message_count: 4663
   custom_data:
-    timing: lockstep
-    td: '0.002'
-    relative_degree: '2'
-    plant: paper
-    recorded_by: nnac_ros recorder_node
+    nnac.timing_mode: lockstep
+    nnac.td: '0.002'
+    nnac.relative_degree: '2'
+    nnac.plant: paper
+    nnac.written_by: nnac_ros recorder_node
+    nnac.duration: '4.0'
+    nnac.params: "plant_node:\n  ros__parameters:\n    plant: paper\n    wait_for:\n    - controller_node\n    - reference_node\n    - recorder_node\ncontroller_node:\n  ros__parameters:\n    mode: smc\n/**:\n  ros__parameters:\n    timing: lockstep\n    duration: 4.0\n    recording: true\n"
   ros_distro: jazzy
