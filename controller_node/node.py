@@ -22,6 +22,11 @@ from nnac_ros.interface import EXIT_PARAMS
 from dataclasses import fields
 
 from nnac_ros.core.controller import ControllerParams
+# scipy.signal (the design check, the LTI blocks) is imported here, before rclpy starts
+# DDS, as every node did before nnac_ros.core imported it lazily: imported during node
+# construction instead, the two-host test (controller alone on one network namespace)
+# lost discovery over the link every time (measured, 5 of 5; cause not found)
+import scipy.signal  # noqa: E402,F401
 from nnac_ros.core.sim import build_controller
 from nnac_ros.ros import diagnostics as D
 from nnac_ros.ros.base import NnacNode

@@ -171,7 +171,9 @@ def test_ament_layout_install_and_wrapper(tmp_path, monkeypatch):
 
     prefix = tmp_path / "venv"
     written = ament.install_ament_layout(prefix)
-    assert len(written) == 1 + len(ament.EXECUTABLES)
+    manifest = [p for p in written if p.name == "package.xml"]    # written from a source checkout only
+    assert len(written) == 1 + len(ament.EXECUTABLES) + len(manifest) and len(manifest) <= 1
+    assert all(p.parent.name == "nnac_ros" and p.parent.parent.name == "share" for p in manifest)
     for name in ament.EXECUTABLES:
         assert os.access(prefix / "lib" / "nnac_ros" / name, os.X_OK)
     # a stand-in interpreter that reports how it was called
