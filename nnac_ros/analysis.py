@@ -69,6 +69,9 @@ class Run:
         ``Delta``; None when the bag lacks the record (NaN where a shorter one ends).
     x : ndarray, shape (n, n_states)
         Plant state (zero columns if the bag has none).
+    u_age : ndarray or None
+        Age in periods of the u applied at each step (``/plant/record``; 0 = fresh), None
+        for a bag without records.
     diverged_at : float or None
         From ``/plant/diverged_at`` (first value), else the simulator's
         ``custom_data`` ``nnac.diverged_at``.
@@ -103,6 +106,7 @@ class Run:
     phi: np.ndarray | None
     delta: np.ndarray | None
     x: np.ndarray
+    u_age: np.ndarray | None = None
     diverged_at: float | None = None
     duration: float | None = None
     counters: dict = field(default_factory=dict)
@@ -251,7 +255,7 @@ def load_run(bag: str | os.PathLike) -> Run:
     return Run(name=name, path=path, timing=timing, td=td, t=np.arange(n) * td,
                log_time_ns=ty[:n].copy(), y=y, yd=yd, yd_derivs=derivs, u=u, e=e,
                u_l=diag["u_l"], u_ad=diag["u_ad"], u_r=diag["u_r"], e_tilde=diag["e_tilde"],
-               w_norm=diag["w_norm"], v_norm=diag["v_norm"], phi=diag["phi"], delta=delta, x=x,
+               w_norm=diag["w_norm"], v_norm=diag["v_norm"], phi=diag["phi"], delta=delta, x=x, u_age=age,
                diverged_at=diverged_at, duration=duration,
                counters=counters, custom_data=custom, missing=missing, warnings=warnings)
 
@@ -271,12 +275,9 @@ def run_timing(run: Run) -> dict:
             out.update(json.loads(text))
         except ValueError:
             pass
-    if run.timing != "realtime":
+    if run.timing != "realtime" or run.u_age is None:
         return out
-    try:
-        ages = read_bag(run.path, [T.PLANT_RECORD])[T.PLANT_RECORD].field("u_age")
-    except (BagError, KeyError):
-        return out
+    ages = run.u_age[np.isfinite(run.u_age)]        # (NaN: steps past the end of the records)
     a = age_summary(ages.astype(np.int64))
     out.update({"fresh_pct": a["fresh_pct"], "longest_stale_run": a["longest_stale_run"],
                 "age_histogram": {str(k): v for k, v in a["age_histogram"].items()}, "steps": a["steps"]})
