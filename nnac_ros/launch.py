@@ -60,7 +60,7 @@ LOOP_NICE = -10
 LOOP_SLICE_NS = int(os.environ.get("NNAC_LOOP_SLICE_NS", 100_000))  # requested EEVDF slice of the loop's nodes
 PRIORITIES = ("nice", "normal")
 #: the nodes niced in realtime: the reference runs 100 samples ahead, off the critical path
-LOOP_NODES = (I.CONTROLLER_NODE, I.PLANT_NODE)
+NICED_NODES = (I.CONTROLLER_NODE, I.PLANT_NODE)
 START_TIMEOUT_S = 60.0
 
 
@@ -209,7 +209,7 @@ class Launcher:
     def _spawn(self, name: str, params_file: Path) -> Child:
         proc = subprocess.Popen(self._cmd(name, params_file), env=self.env, stdout=subprocess.PIPE,
                                 stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True, bufsize=1,
-                                preexec_fn=_pre_exec(self.priority if name in LOOP_NODES else "normal"))
+                                preexec_fn=_pre_exec(self.priority if name in NICED_NODES else "normal"))
         self.priorities[name] = priority_of(proc.pid)
         child = Child(name, proc, [])
         threading.Thread(target=self._reader, args=(child,), daemon=True).start()
@@ -342,10 +342,10 @@ class Launcher:
         last, since = -1, time.monotonic()
         while time.monotonic() < end and rec.proc.poll() is None:
             s = rec.summary
-            data = s.get("data", s.get("total", -1))
+            data = s.get("data", -1)
             if data != last:
                 last, since = data, time.monotonic()
-            if s.get("y", -1) >= steps and s.get("plant_record", steps) >= steps and time.monotonic() - since > 0.25:
+            if min(s.get("y", -1), s.get("plant_record", -1)) >= steps and time.monotonic() - since > 0.25:
                 return
             time.sleep(0.02)
 
@@ -378,7 +378,7 @@ def headline(res: LaunchResult, record: bool) -> list[str]:
                    f"{s.get('latency_median_ms', float('nan')):.3f} ms, p99 {s.get('latency_p99_ms', float('nan')):.3f} ms")
         if s.get("ages"):
             out[-1] += "; u ages (periods:steps) " + ",".join(f"{a}:{n}" for a, n in s["ages"].items())
-        loop = sorted({p for n, p in res.priorities.items() if n in LOOP_NODES})
+        loop = sorted({p for n, p in res.priorities.items() if n in NICED_NODES})
         if loop:
             out[-1] += f"; loop nodes: {', '.join(loop)}"
     if record and res.bag and res.code in (EXIT_OK, EXIT_DIVERGED):
