@@ -174,6 +174,10 @@ RECORDED = "RECORDED"
 #: recorder's (recorded, bag)
 SUMMARY = "SUMMARY"
 LINE_KINDS = (PROGRESS, RECORDED, SUMMARY)
+#: the environment variable that asks a node for these lines: ``nnac launch`` sets it to
+#: "1" for every node it starts; a node started without it (by hand) prints lines for a
+#: person instead (:mod:`nnac_ros.ros.lines`)
+MACHINE_LINES_VAR = "NNAC_MACHINE_LINES"
 
 
 def _plain(o: Any) -> Any:

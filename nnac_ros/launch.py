@@ -40,6 +40,7 @@ import ctypes
 import dataclasses
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -180,9 +181,12 @@ class Launcher:
             self.domain_id = pick_domain_id()
         if self.domain_id is not None:
             self.env[DOMAIN_ID_VAR] = str(self.domain_id)
+        self.env[I.MACHINE_LINES_VAR] = "1"     # the nodes print protocol lines for this launcher
         self.progress = progress
         self.extra_args = extra_args or {}
-        self.workdir = Path(workdir or tempfile.mkdtemp(prefix="nnac_launch_"))
+        # the run's parameter files: in ``workdir`` if given, else in a temporary
+        # directory that run() makes and removes
+        self.workdir = Path(workdir) if workdir else None
         self.children: list[Child] = []
         self._stop_requested = None
         if priority is not None and priority not in PRIORITIES:
@@ -280,7 +284,9 @@ class Launcher:
     # -- run -------------------------------------------------------------------------
     def run(self) -> LaunchResult:
         t0 = time.monotonic()
-        params_file = self.scenario.write(self.workdir / "params.yaml")
+        own_dir = self.workdir is None
+        if own_dir:
+            self.workdir = Path(tempfile.mkdtemp(prefix="nnac_launch_"))
         main = threading.current_thread() is threading.main_thread()
         old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)} if main else {}
 
@@ -290,11 +296,14 @@ class Launcher:
         for s in old:       # (signals reach only the main thread; run() elsewhere is for tests)
             signal.signal(s, on_signal)
         try:
-            return self._run(params_file, t0)
+            return self._run(self.scenario.write(self.workdir / "params.yaml"), t0)
         finally:
             self.stop_all()
             for s, h in old.items():
                 signal.signal(s, h)
+            if own_dir:
+                shutil.rmtree(self.workdir, ignore_errors=True)
+                self.workdir = None
 
     def _run(self, params_file, t0) -> LaunchResult:
         for name in (n for n in I.NODES if n in self.only):      # the start order

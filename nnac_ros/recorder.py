@@ -31,6 +31,7 @@ from . import topics as T
 from .bag import BagWriter, TopicInfo, check_output_dir
 from .bag.metadata import NETWORK_QOS
 from .ros import diagnostics as D
+from .ros import lines
 from .ros.base import NnacNode
 from .ros.fastloop import POLL_PERIOD_S
 from .ros.qos import RECORDER_QOS
@@ -86,8 +87,8 @@ class RecorderNode(NnacNode):
         """Progress for the launcher, which stops the recorder only once it has caught up."""
         c = self.bag.counts
         total = sum(c.values())
-        print(I.format_line(I.RECORDED, y=c.get(T.Y, 0), plant_record=c.get(T.PLANT_RECORD, 0), total=total,
-                            data=total - c.get(D.TOPIC, 0)), flush=True)     # data: without /diagnostics
+        lines.emit(I.RECORDED, I.RECORDER_NODE, y=c.get(T.Y, 0), plant_record=c.get(T.PLANT_RECORD, 0), total=total,
+                   data=total - c.get(D.TOPIC, 0))     # data: without /diagnostics
 
     def diagnostic_status(self):
         """/diagnostics: the messages recorded (the recorder has no fault state of its own)."""
@@ -134,7 +135,7 @@ class RecorderNode(NnacNode):
             self.bag.custom_data[I.BAG_TIMING] = decode_string(self._timing)
         self.bag.close()
         total = sum(self.bag.counts.values())
-        print(I.format_line(I.SUMMARY, recorded=total, bag=str(self.bag.path)), flush=True)
+        lines.emit(I.SUMMARY, I.RECORDER_NODE, recorded=total, bag=str(self.bag.path))
 
 
 def main(args=None) -> int:

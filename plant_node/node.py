@@ -34,6 +34,7 @@ from nnac_ros.interface import EXIT_DIVERGED, EXIT_OK
 from nnac_ros.core.sim import build_plant, steps_for
 from nnac_ros.core.timing import HoldPolicy, TimingStats
 from nnac_ros.ros import diagnostics as D
+from nnac_ros.ros import lines
 from nnac_ros.ros.base import NnacNode
 from nnac_ros.ros.qos import DATA_QOS, READY_QOS
 from nnac_ros.ros.runner import StopNode, run_node
@@ -277,8 +278,7 @@ class PlantNode(NnacNode):
     # -- reporting -----------------------------------------------------------------
     def _progress(self, k: int) -> None:
         """The launcher's progress line (simulated time of step k, of the run's length)."""
-        print(I.format_line(I.PROGRESS, t=round(k * self.td, 6), of=round(self.K * self.td, 6) if self.K else 0.0),
-              flush=True)
+        lines.emit(I.PROGRESS, I.PLANT_NODE, t=round(k * self.td, 6), of=round(self.K * self.td, 6) if self.K else 0.0)
 
     def _publish_counters(self):
         self.publish_float(self.pub_invalid, self.n_invalid_u)
@@ -339,7 +339,7 @@ class PlantNode(NnacNode):
             st = self.timing.summary()
             fields.update({a: b for a, b in st.items() if a not in ("steps", "age_histogram")})
             fields["ages"] = st["age_histogram"]
-        print(I.format_line(I.SUMMARY, **fields), flush=True)
+        lines.emit(I.SUMMARY, I.PLANT_NODE, **fields)
 
 
 def main(args=None) -> int:
