@@ -87,10 +87,9 @@ def output_dir(s):
 
 def new_bag_dir(s):
     """A bag directory to create: must not exist, or be an empty directory."""
-    from .bag import BagError
-    from .bag.writer import BagWriter
+    from .bag import BagError, check_bag_dir
     try:
-        BagWriter._check_target(Path(s))
+        check_bag_dir(Path(s))
     except BagError as exc:
         raise argparse.ArgumentTypeError(f"{exc}; allowed: a new or empty directory") from None
     return s
