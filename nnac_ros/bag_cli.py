@@ -146,15 +146,28 @@ def cmd_info(args) -> int:
         _, _, meta = resolve_bag(args.bag)
     except (BagError, OSError) as exc:
         return _err("bag info", exc)
+    custom = (meta or {}).get("custom_data") or {}
+    if args.params:
+        from .interface import BAG_PARAMS
+        if BAG_PARAMS not in custom:
+            return _err("bag info", BagError(f"{args.bag}: no {BAG_PARAMS} in the bag's custom_data; "
+                                                    f"it has: {', '.join(custom) or 'nothing'}"))
+        print(str(custom[BAG_PARAMS]).rstrip("\n"))
+        return 0
     dur = info.duration_ns * 1e-9
     print(f"bag:       {info.path}")
     print(f"files:     {', '.join(str(f) for f in info.files)}")
     print(f"messages:  {info.message_count}" + ("" if info.from_summary else " (scanned: no summary)"))
     print(f"start:     {info.start_ns * 1e-9:.9f} s")
     print(f"duration:  {dur:.6f} s")
-    custom = (meta or {}).get("custom_data") or {}
     if custom:
-        print("custom:    " + ", ".join(f"{k}={v}" for k, v in custom.items()))
+        print("custom:")
+        kw = max(len(str(k)) for k in custom)
+        for k, v in custom.items():
+            v = str(v)
+            if "\n" in v.rstrip("\n"):         # the run's parameters (YAML): one line here
+                v = f"({len(v.splitlines())} lines of YAML: nnac bag info {args.bag} --params)"
+            print(f"  {str(k).ljust(kw)}  {v}")
     w = max([len(t) for t in info.topics] + [5])
     print("topics:")
     for topic, st in sorted(info.topics.items()):
@@ -200,6 +213,8 @@ def register(sub) -> None:
     q.set_defaults(func=cmd_recover)
     q = bsub.add_parser("info", help="topics, types, counts and duration of a bag")
     q.add_argument("bag")
+    q.add_argument("--params", action="store_true",
+                   help="print only the run's parameters stored in the bag (custom_data nnac.params, YAML)")
     q.set_defaults(func=cmd_info)
 
     p = sub.add_parser("play", help="republish a bag into the ROS graph with its timing (and /clock)")

@@ -22,9 +22,11 @@ def _add_scenario_args(p: argparse.ArgumentParser) -> None:
 
 def cmd_scenarios(args) -> int:
     from .core.scenario import list_scenarios, resolve_scenario
-    for name in list_scenarios():
+    names = list_scenarios()
+    w = max(map(len, names), default=0)
+    for name in names:
         first = resolve_scenario(name).read_text().splitlines()[0].lstrip("# ")
-        print(f"{name:22s} {first}")
+        print(f"{name.ljust(w)}  {first}")
     return 0
 
 
@@ -161,6 +163,21 @@ def _input_errors() -> tuple:
     return ValueError, OSError, BagError, yaml.YAMLError
 
 
+def _stdout_gone() -> int:
+    """The reader of stdout went away (a pipe into ``head``): point stdout at /dev/null so
+    that the interpreter's last flush stays quiet, and exit as a process killed by SIGPIPE
+    would (141)."""
+    import os
+    import signal
+    try:
+        fd = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(fd, sys.stdout.fileno())
+        os.close(fd)
+    except (OSError, ValueError):
+        pass
+    return 128 + signal.SIGPIPE
+
+
 def main(argv=None) -> int:
     ap = build_parser()
     args, extra = ap.parse_known_args(argv)
@@ -171,6 +188,8 @@ def main(argv=None) -> int:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:          # `nnac ... | head`: the reader left; end quietly
+        return _stdout_gone()
     except _input_errors() as exc:
         return cliargs.report(args, exc)
 

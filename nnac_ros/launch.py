@@ -400,8 +400,10 @@ def headline(res: LaunchResult, record: bool) -> list[str]:
             if m.get("diverged"):
                 out.append(f"result: diverged at t = {m['diverged_at']:.3f} s")
             else:
-                out.append(f"result: tracked; RMS(e) last 5 s {m.get('rms_e_last5', float('nan')):.4g}, "
-                           f"max |e| last 5 s {m.get('max_abs_e_last5', float('nan')):.4g}, "
+                from .core.metrics import last5_scope
+                w = last5_scope(m)
+                out.append(f"result: tracked; RMS(e) {w} {m.get('rms_e_last5', float('nan')):.4g}, "
+                           f"max |e| {w} {m.get('max_abs_e_last5', float('nan')):.4g}, "
                            f"TV(u) {m.get('tv_u', float('nan')):.4g}, max |u| {m.get('max_abs_u', float('nan')):.4g}")
             out.append(f"analyse: nnac analyze {res.bag} --plots {res.bag}/plots"
                        + (f"   (exact offline replay: nnac analyze {res.bag} --replay)" if s else ""))

@@ -3,7 +3,8 @@
 Messages go out as the recorded serialized (CDR) bytes (rclpy's ``Publisher.publish``
 accepts ``bytes`` and calls ``publish_raw``: nothing is deserialised), in log-time
 order, message ``i`` at ``start + (log_time_i - log_time_0) / rate``.  ``/clock`` is
-published too: the bag's own ``/clock`` messages if it has the topic, else one Clock per
+published too: the bag's own ``/clock`` messages if it holds any, else (a realtime
+recording, whose ``/clock`` topic is empty, or a bag without the topic) one Clock per
 distinct log time, sent just before that time's messages (``--no-clock`` to skip).
 QoS of every publisher: the network's (:data:`nnac_ros.interface.DATA_QOS`).  With
 ``--wait-subscribers N`` playback starts only once the publishers have at least N
@@ -64,19 +65,23 @@ def load_playlist(bag: str | os.PathLike, topics=None, clock: bool = True) -> Pl
     """
     from .bag import BagError, bag_info, encode_clock, read_serialized
 
-    types = {topic: st.type for topic, st in bag_info(bag).topics.items()}
+    stats = bag_info(bag).topics
+    types = {topic: st.type for topic, st in stats.items()}
     if topics:
         unknown = sorted(set(topics) - set(types))
         if unknown:
             raise BagError(f"{bag}: topics not in the bag: {unknown}; it has {sorted(types)}")
     wanted = set(topics or types)
-    if clock and T.CLOCK_TOPIC in types:
+    # a realtime recording lists /clock with no message in it (nothing published one):
+    # such a bag has no clock of its own and gets one made from its log times
+    own_clock = stats[T.CLOCK_TOPIC].count > 0 if T.CLOCK_TOPIC in stats else False
+    if clock and own_clock:
         wanted.add(T.CLOCK_TOPIC)
-    if not clock:
+    if not clock or not own_clock:
         wanted.discard(T.CLOCK_TOPIC)
     msgs = read_serialized(bag, wanted)
     names, t, ix, payloads = list(msgs.names), msgs.log_time_ns, msgs.topic_index, msgs.payloads
-    if clock and T.CLOCK_TOPIC not in types and len(t):
+    if clock and not own_clock and len(t):
         names.append(T.CLOCK_TOPIC)
         uniq = np.unique(t)
         t = np.concatenate([uniq, t])               # stable sort below puts each clock first

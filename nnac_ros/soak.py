@@ -1,14 +1,15 @@
 """``nnac soak``: a long realtime run with recording; the resident memory of every
 process is sampled, and the bag is checked to hold every step.
 
-Pass criteria (the fault issue): each process's RSS stays within 10 % of its value
-after the first minute (``--baseline``), and the bag holds every message its
-publishers sent (per-step topics = the plant's step count).
+Pass criteria: each process's RSS stays within 10 % of its value at the baseline (after
+the first minute, ``--baseline``; half the run for runs shorter than 2 minutes), and the
+bag holds every message its publishers sent (per-step topics = the plant's step count).
+The command ends with one summary line (``--json``: the whole result as JSON after it);
+the bag is kept (default ``bags/soak-<scenario>-<time>``).
 """
 from __future__ import annotations
 
 import json
-import tempfile
 import threading
 import time
 from pathlib import Path
@@ -31,10 +32,8 @@ def soak(duration: float = 600.0, baseline: float = 60.0, scenario: str = "robus
     from .bag import bag_info, verify_bag
     from .core import Scenario
     from .launch import Launcher
-    tmp = None
     if bag is None:
-        tmp = tempfile.mkdtemp(prefix="nnac_soak_")
-        bag = str(Path(tmp) / "soak")
+        bag = default_bag(scenario)
     la = Launcher(Scenario.load(scenario), "realtime", duration, bag=bag, record=True)
     box = {}
     th = threading.Thread(target=lambda: box.setdefault("res", la.run()), daemon=True)
@@ -58,7 +57,7 @@ def soak(duration: float = 600.0, baseline: float = 60.0, scenario: str = "robus
         later = [r for t, r in ss if t >= baseline]
         if base is None or not later:
             continue
-        growth = 100.0 * (max(later) - base) / base
+        growth = round(100.0 * (max(later) - base) / base, 2)
         out["processes"][name] = {"rss_at_baseline_kib": base, "rss_max_after_kib": max(later),
                                   "rss_final_kib": later[-1], "growth_pct": growth}
         ok = ok and growth <= 10.0
@@ -76,24 +75,68 @@ def soak(duration: float = 600.0, baseline: float = 60.0, scenario: str = "robus
     return out
 
 
+def default_bag(scenario: str) -> str:
+    """Where a soak records unless told: ``bags/soak-<scenario>-<time>`` (kept)."""
+    return str(Path("bags") / f"soak-{Path(scenario).stem}-{time.strftime('%Y%m%d-%H%M%S')}")
+
+
+def default_baseline(duration: float) -> float:
+    """The RSS reference time: after the first minute, or half of a run shorter than 2 min."""
+    return min(60.0, duration / 2.0)
+
+
+def summary_line(out: dict, duration: float, baseline: float) -> str:
+    """The one line a soak ends with: verdict, memory growth, message loss, the bag."""
+    parts = [f"soak {'ok' if out['ok'] else 'FAILED'}: {duration:g} s realtime"]
+    if out["code"] != 0:
+        parts.append(f"the run failed ({out['reason']})")
+    procs = out["processes"]
+    if procs:
+        worst = max(procs, key=lambda n: procs[n]["growth_pct"])
+        parts.append(f"RSS growth after {baseline:g} s at most {procs[worst]['growth_pct']:.2f} % "
+                     f"({worst}; limit 10 %)")
+    else:
+        parts.append(f"no RSS sample after {baseline:g} s")
+    b = out["bag"]
+    if isinstance(b, dict):
+        y = b["per_step_counts"].get("/y", 0)
+        parts.append(f"bag {'whole' if b['whole'] else 'NOT whole'}, {y} /y messages for {b['steps']} steps"
+                     + (" (y LOST)" if b["lost_y"] else ""))
+        parts.append(f"bag {b['path']}")
+    else:
+        parts.append(f"bag {b}")
+    return "; ".join(parts)
+
+
 def cmd_soak(args) -> int:
-    if args.baseline >= args.duration:
-        raise ValueError(f"--baseline {args.baseline:g} must be < --duration {args.duration:g} "
+    baseline = default_baseline(args.duration) if args.baseline is None else args.baseline
+    if baseline >= args.duration:
+        raise ValueError(f"--baseline {baseline:g} must be < --duration {args.duration:g} "
                          f"(the memory growth is measured after the baseline)")
     from .core import Scenario
     Scenario.load(args.scenario)            # a bad scenario fails here, before any node starts
+    bag = args.bag or default_bag(args.scenario)
+    from .bag import check_output_dir
+    check_output_dir(bag)                   # an unwritable output fails before any node starts
     from .progress import Progress
     with Progress(f"soak {args.scenario}", total=args.duration, unit="s") as bar:
-        out = soak(args.duration, args.baseline, args.scenario, args.bag, progress=bar)
-    print(json.dumps(out, indent=2))
+        out = soak(args.duration, baseline, args.scenario, bag, sample_every=min(5.0, args.duration / 10.0),
+                   progress=bar)
+    print(summary_line(out, args.duration, baseline))
+    if args.json:
+        print(json.dumps(out, indent=2))
     return 0 if out["ok"] else 1
 
 
 def register(sub) -> None:
     p = sub.add_parser("soak", help="long realtime run with recording: memory and message-loss check")
-    p.add_argument("--duration", type=cliargs.positive, default=600.0, help="run length [s] (default 600)")
-    p.add_argument("--baseline", type=cliargs.non_negative, default=60.0,
-                   help="RSS reference time [s], < --duration (default: after 1 min)")
-    p.add_argument("--scenario", default="robust")
-    p.add_argument("--bag", type=cliargs.new_bag_dir, default=None)
+    p.add_argument("--duration", type=cliargs.positive, default=600.0, metavar="S",
+                   help="run length [s] (default 600)")
+    p.add_argument("--baseline", type=cliargs.non_negative, default=None, metavar="S",
+                   help="RSS reference time [s], < --duration (default 60, or half of a --duration under 120)")
+    p.add_argument("--scenario", default="robust",
+                   help="packaged scenario name or parameters YAML (default robust)")
+    p.add_argument("--bag", type=cliargs.new_bag_dir, default=None, metavar="DIR",
+                   help="bag directory (default: bags/soak-<scenario>-<time>, kept)")
+    p.add_argument("--json", action="store_true", help="also print the whole result as JSON")
     p.set_defaults(func=cmd_soak)

@@ -4,7 +4,9 @@ the reproduction and the Monte Carlo runs alike.
 With ``e = yd - y`` sampled at ``Td``:
 
 * ``iae = sum |e| Td``, ``ise = sum e^2 Td``, ``itae = sum t |e| Td``;
-* ``rms_e_last5`` and ``max_abs_e_last5``: over the last 5 s of the run (``t >= t_end - 5``);
+* ``rms_e_last5`` and ``max_abs_e_last5``: over the last 5 s of the run (``t >= t_end - 5``),
+  or over the whole run when it is shorter (it diverged early, or was short);
+  ``last5_window`` = ``[t_from, t_end]`` [s], the window they cover;
 * ``overshoot_pct``: ``100 max(0, max(y) - yd_end) / |yd_end|`` (step-like references);
 * ``settling_time_2pct``: the first time after which ``|y - yd_end| <= 0.02 |yd_end|``
   for the rest of the run (``None`` if never, or if ``yd_end`` is 0);
@@ -55,6 +57,7 @@ def compute_metrics(t, y, yd, u, td: float, *, w_norm=None, v_norm=None, phi=Non
     last = t >= t_end - LAST_WINDOW_S - 1e-9
     out["rms_e_last5"] = _f(np.sqrt(np.mean(e[last] ** 2)))
     out["max_abs_e_last5"] = _f(ae[last].max())
+    out["last5_window"] = [round(float(t[last][0]), 9), round(float(t_end), 9)]
     yd_end = yd[-1]
     if abs(yd_end) > 1e-9:
         out["overshoot_pct"] = _f(100.0 * max(0.0, (y.max() - yd_end) / abs(yd_end)))
@@ -87,7 +90,21 @@ METRIC_LABELS = {
     "int_u2": "int u^2", "max_abs_u": "max|u|", "w_norm_final": "||w|| final", "w_norm_max": "||w|| max",
     "v_norm_final": "||V||F final", "v_norm_max": "||V||F max", "phi_final": "phi final", "phi_max": "phi max",
     "diverged": "diverged", "diverged_at": "diverged at [s]",
+    # the fault counters of a recorded run (nnac_ros.analysis.COUNTERS)
+    "n_saturated": "saturated steps", "invalid_inputs": "invalid inputs (controller)",
+    "stale_steps": "stale steps (plant)", "invalid_u": "invalid u (plant)", "period_p99_ms": "period p99 [ms]",
 }
+#: the metrics over the last 5 s of a run (their window: ``last5_window``)
+LAST5_KEYS = ("rms_e_last5", "max_abs_e_last5")
+
+
+def last5_scope(m: dict) -> str:
+    """Which window the ``*_last5`` metrics of ``m`` cover: ``"last 5 s"``, or for a run
+    shorter than 5 s (one that diverged early) ``"t = 0-1.34 s, the whole run"``."""
+    w = m.get("last5_window")
+    if not w or w[1] - w[0] >= LAST_WINDOW_S - 1e-6:
+        return f"last {LAST_WINDOW_S:g} s"
+    return f"t = {w[0]:.3g}-{w[1]:.3g} s, the whole run"
 
 
 def format_table(rows: dict[str, dict], keys=None) -> str:
@@ -95,7 +112,6 @@ def format_table(rows: dict[str, dict], keys=None) -> str:
     keys = keys or [k for k in METRIC_LABELS if any(k in m for m in rows.values())]
     names = list(rows)
     w0 = max(len(METRIC_LABELS.get(k, k)) for k in keys) + 2
-    cols = [max(12, len(n) + 2) for n in names]
 
     def fmt(v):
         if v is None:
@@ -106,8 +122,17 @@ def format_table(rows: dict[str, dict], keys=None) -> str:
             return f"{v:.4g}"
         return str(v)
 
+    def cell(k, m):
+        text = fmt(m.get(k))
+        scope = last5_scope(m)
+        if k in LAST5_KEYS and m.get(k) is not None and not scope.startswith("last"):
+            text += f" ({scope})"      # a short run: the window is the whole run
+        return text
+
+    cells = {n: [cell(k, rows[n]) for k in keys] for n in names}
+    cols = [max([12, len(n) + 2] + [len(c) + 2 for c in cells[n]]) for n in names]
     lines = ["".ljust(w0) + "".join(n.rjust(c) for n, c in zip(names, cols))]
-    for k in keys:
+    for i, k in enumerate(keys):
         lines.append(METRIC_LABELS.get(k, k).ljust(w0)
-                     + "".join(fmt(rows[n].get(k)).rjust(c) for n, c in zip(names, cols)))
+                     + "".join(cells[n][i].rjust(c) for n, c in zip(names, cols)))
     return "\n".join(lines)

@@ -4,7 +4,7 @@
 (``KIND {json}``, :func:`nnac_ros.interface.format_line`) and asks for them explicitly:
 it sets ``NNAC_MACHINE_LINES=1`` (:data:`nnac_ros.interface.MACHINE_LINES_VAR`) in every
 node's environment.  A node started by hand, without that variable, prints the same
-facts as sentences instead: the plant's progress every :data:`PROGRESS_EVERY_S` seconds
+facts as sentences instead: the plant's progress at every :data:`PROGRESS_EVERY_S` seconds
 of simulated time and its result at the end, the recorder's count every
 :data:`RECORDED_EVERY_S` seconds of wall time and the bag it wrote at the end.
 
@@ -13,7 +13,6 @@ The nodes call :func:`emit` where they would print a protocol line.  Imports no 
 from __future__ import annotations
 
 import os
-import sys
 import time
 
 from .. import interface as I
@@ -41,9 +40,10 @@ def human_line(kind: str, who: str, fields: dict) -> str | None:
     nothing now, e.g. progress between two reports)."""
     if kind == I.PROGRESS:
         t, of = float(fields.get("t", 0.0)), float(fields.get("of", 0.0))
-        if t - _last.get(kind, -1e300) < PROGRESS_EVERY_S - 1e-9 and not (of and t >= of):
+        due = (t + 1e-9) // PROGRESS_EVERY_S           # at each multiple of PROGRESS_EVERY_S
+        if due <= _last.get(kind, 0.0):
             return None
-        _last[kind] = t
+        _last[kind] = due
         return f"{who}: t = {t:.3f} s" + (f" of {of:.3f} s" if of else " (runs until stopped)")
     if kind == I.RECORDED:
         now = time.monotonic()

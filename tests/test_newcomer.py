@@ -1,0 +1,290 @@
+"""Issue 24, "Tried as a new user would, again": each point a new user hit, as a test.
+
+Python versions, /clock from realtime bags, a short soak, machine lines only for the
+launcher, nothing left in /tmp, broken pipes, the scope of the last-5-s metrics, the
+readable output of scenarios, bag info and analyze, and the README against --help."""
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pytest
+
+from nnac_ros import cli
+from nnac_ros import interface as I
+from nnac_ros import topics as T
+from nnac_ros.bag import CLOCK_QOS, BagWriter, TopicInfo, bag_info
+
+ROOT = Path(__file__).resolve().parents[1]
+SAMPLE = ROOT / "bags" / "samples" / "robust-lockstep-4s"
+README = (ROOT / "README.md").read_text()
+
+
+def _nnac(*argv, **kw) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "nnac_ros.cli", *map(str, argv)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=kw.pop("timeout", 120), **kw)
+
+
+# -- 0. Python versions ----------------------------------------------------------------
+def test_requires_python_admits_every_version_with_ros_wheels():
+    import tomllib
+
+    from packaging.specifiers import SpecifierSet
+    spec = SpecifierSet(tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["requires-python"])
+    for v in ("3.10", "3.11", "3.12", "3.13"):       # ros-jazzy-rclpy 7.1.6's wheels
+        assert spec.contains(v), (v, str(spec))
+    assert not spec.contains("3.9")
+
+
+def test_ci_and_readme_name_the_tested_versions():
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert "python3.11 -m venv" in ci and "python3.12" in ci
+    assert 'pytest -m "not slow"' in ci.split("python3.12", 1)[1]         # the fast subset on 3.12
+    assert re.search(r"Python 3\.11.*3\.12", README, re.S)
+
+
+# -- 1. nnac play makes /clock for realtime bags -------------------------------------------
+def _realtime_bag(path: Path, n: int = 50, t0: int = 1_765_000_000_000_000_000) -> tuple[Path, list[int]]:
+    """A bag as a realtime recording is: /clock listed with no message, system log times."""
+    times = [t0 + k * 2_000_000 for k in range(n)]
+    with BagWriter(path, [TopicInfo(T.CLOCK_TOPIC, T.CLOCK, CLOCK_QOS), TopicInfo.float64(T.Y)]) as w:
+        for k, t in enumerate(times):
+            w.write_float64(T.Y, float(k), t)
+    return path, times
+
+
+def test_play_makes_clock_for_a_bag_whose_clock_topic_is_empty(tmp_path):
+    from nnac_ros.bag import encode_clock
+    from nnac_ros.play import load_playlist
+    bag, times = _realtime_bag(tmp_path / "rt")
+    assert bag_info(bag).topics[T.CLOCK_TOPIC].count == 0
+    pl = load_playlist(bag)
+    kinds = [pl.names[j] for j in pl.topic_index]
+    assert kinds == [T.CLOCK_TOPIC, T.Y] * len(times)
+    clocks = [p for p, j in zip(pl.payloads, pl.topic_index) if pl.names[j] == T.CLOCK_TOPIC]
+    assert clocks == [encode_clock(t) for t in times]           # the bag's own time base
+    # a bag with clock messages of its own plays those, not made ones
+    own = load_playlist(SAMPLE, [T.Y])
+    n_clock = sum(1 for j in own.topic_index if own.names[j] == T.CLOCK_TOPIC)
+    assert n_clock == bag_info(SAMPLE).topics[T.CLOCK_TOPIC].count
+
+
+@pytest.mark.slow
+def test_play_realtime_bag_into_a_use_sim_time_node(tmp_path):
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import Float64
+
+    from nnac_ros.ros.env import ros_env
+    from nnac_ros.ros.qos import DATA_QOS
+    from helpers import wait_until
+
+    bag, times = _realtime_bag(tmp_path / "rt", n=100)
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = executor = proc = None
+    seen: list[tuple[float, int]] = []           # (y, the node's ROS time when it arrived)
+    try:
+        node = rclpy.create_node("nnac_test_sim_time", context=ctx, start_parameter_services=False,
+                                 parameter_overrides=[Parameter("use_sim_time", value=True)])
+        node.create_subscription(Float64, T.Y, lambda m: seen.append((m.data, node.get_clock().now().nanoseconds)),
+                                 DATA_QOS)
+        executor = SingleThreadedExecutor(context=ctx)
+        executor.add_node(node)
+        proc = subprocess.Popen([sys.executable, "-m", "nnac_ros.play", str(bag), "--wait-subscribers", "2",
+                                 "--wait-timeout", "30"], cwd=ROOT, env=ros_env(), stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+        wait_until(lambda: len(seen) == len(times), 45.0, lambda: f"{len(times)} /y messages, got {len(seen)}",
+                   step=lambda: executor.spin_once(timeout_sec=0.02))
+        out, err = proc.communicate(timeout=30)
+        assert proc.returncode == 0, err
+    finally:
+        if proc is not None and proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
+        if executor is not None:
+            executor.shutdown(timeout_sec=1.0)
+        if node is not None:
+            node.destroy_node()
+        ctx.try_shutdown()
+    assert [y for y, _ in seen] == [float(k) for k in range(len(times))]
+    now = [t for _, t in seen]
+    # the node's time is the bag's: each y arrives after the clock of its own log time
+    assert all(t >= times[0] for t in now), (now[:3], times[0])
+    assert max(now) == times[-1] and now == sorted(now)
+
+
+# -- 2. nnac soak ----------------------------------------------------------------------
+def test_soak_help_shows_the_default_baseline():
+    out = _nnac("soak", "--help").stdout
+    assert "--duration S" in out and "--baseline S" in out and "default 60" in out and "--json" in out
+
+
+def test_soak_short_duration_gets_a_baseline_inside_it():
+    from nnac_ros.soak import default_baseline
+    for d in (2.0, 10.0, 119.0, 600.0):
+        assert 0 < default_baseline(d) < d
+    assert default_baseline(600.0) == 60.0
+
+
+def test_soak_summary_line_is_readable():
+    from nnac_ros.soak import summary_line
+    out = {"ok": True, "code": 0, "reason": "ok",
+           "processes": {"plant_node": {"growth_pct": 0.2}, "recorder_node": {"growth_pct": 1.25}},
+           "bag": {"path": "bags/soak-x", "whole": True, "steps": 5000, "lost_y": False,
+                   "per_step_counts": {"/y": 5000}}}
+    line = summary_line(out, 10.0, 5.0)
+    assert "\n" not in line and line.startswith("soak ok")
+    assert "1.25 %" in line and "recorder_node" in line and "5000 /y messages for 5000 steps" in line
+    assert "bags/soak-x" in line
+
+
+@pytest.mark.slow
+def test_soak_duration_10_runs_and_ends_with_a_summary_line(tmp_path):
+    bag = tmp_path / "soak"
+    p = _nnac("soak", "--duration", "10", "--scenario", "first-order-adaptive", "--bag", bag, timeout=180,
+              env=dict(os.environ, NNAC_PROGRESS="off"))
+    assert p.returncode == 0, p.stdout + p.stderr
+    lines = p.stdout.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("soak ok: 10 s realtime"), p.stdout
+    assert "e-" not in lines[0] and not re.search(r"\d\.\d{5,}", lines[0])    # no float noise
+    assert bag.is_dir() and str(bag) in lines[0]                                # the bag is kept
+
+
+# -- 3. machine lines only for the launcher ----------------------------------------------
+def test_nodes_print_machine_lines_only_when_asked(capsys, monkeypatch):
+    from nnac_ros.ros import lines
+    monkeypatch.setenv(I.MACHINE_LINES_VAR, "1")
+    lines.emit(I.SUMMARY, I.PLANT_NODE, steps=10, t=0.02, wall=0.5, steps_per_s=20.0, invalid_u=0, extra_u=0)
+    assert I.parse_line(capsys.readouterr().out)[0] == I.SUMMARY
+    monkeypatch.delenv(I.MACHINE_LINES_VAR)
+    lines.emit(I.SUMMARY, I.PLANT_NODE, steps=10, t=0.02, wall=0.5, steps_per_s=20.0, invalid_u=0, extra_u=0)
+    out = capsys.readouterr().out
+    assert I.parse_line(out) is None and out.startswith("plant_node: done, 10 steps, t = 0.020 s")
+    lines.emit(I.SUMMARY, I.RECORDER_NODE, recorded=7, bag="bags/x")
+    out = capsys.readouterr().out
+    assert "7 messages recorded in bags/x" in out and "nnac analyze bags/x" in out
+    for t in (1.0, 2.0, 5.0, 6.0, 10.0):            # by hand: progress every 5 s of simulated time
+        lines.emit(I.PROGRESS, I.PLANT_NODE, t=t, of=20.0)
+    shown = [ln for ln in capsys.readouterr().out.splitlines() if ln]
+    assert all(ln.startswith("plant_node: t = ") for ln in shown) and 1 <= len(shown) <= 3, shown
+    assert not any("PROGRESS" in ln for ln in shown)
+
+
+def test_launcher_asks_its_nodes_for_machine_lines():
+    from nnac_ros.core import Scenario
+    from nnac_ros.launch import Launcher
+    la = Launcher(Scenario.load("robust"), "lockstep", 0.1, record=False, domain_id=0)
+    assert la.env[I.MACHINE_LINES_VAR] == "1"
+    assert I.MACHINE_LINES_VAR not in os.environ or os.environ[I.MACHINE_LINES_VAR] != "1"
+
+
+# -- 4. nothing left in /tmp ---------------------------------------------------------------
+def test_launcher_made_but_not_run_leaves_no_directory(tmp_path, monkeypatch):
+    from nnac_ros.core import Scenario
+    from nnac_ros.launch import Launcher
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    Launcher(Scenario.load("robust"), "lockstep", 0.1, record=False, domain_id=0)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.slow
+def test_launch_and_sim_leave_nothing_in_tmp(tmp_path):
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    env = dict(os.environ, TMPDIR=str(tmp))
+    p = _nnac("launch", "--duration", "0.2", "--bag", tmp_path / "b", env=env)
+    assert p.returncode == 0, p.stdout + p.stderr
+    p = _nnac("sim", "--duration", "0.2", env=env)
+    assert p.returncode == 0, p.stderr
+    assert sorted(x.name for x in tmp.iterdir()) == []
+
+
+# -- 6. broken pipes -------------------------------------------------------------------
+@pytest.mark.parametrize("argv", [["bag", "info", SAMPLE], ["scenarios"], ["--help"]])
+def test_output_into_a_closed_pipe_ends_quietly(argv):
+    r, w = os.pipe()
+    os.close(r)                    # the reader is gone before the first write: `| head -0`
+    try:
+        p = subprocess.run([sys.executable, "-m", "nnac_ros.cli", *map(str, argv)], cwd=ROOT, stdout=w,
+                           stderr=subprocess.PIPE, text=True, timeout=60)
+    finally:
+        os.close(w)
+    assert p.stderr == "", p.stderr
+    assert p.returncode in (0, 141), p.returncode         # 141: as a process killed by SIGPIPE
+
+
+# -- 7. the scope of the last-5-s metrics ---------------------------------------------------
+def test_diverged_run_says_over_which_window():
+    from nnac_ros.core import Scenario, simulate
+    from nnac_ros.core.metrics import format_table, last5_scope
+    res = simulate(Scenario.load("linear"))
+    assert res.diverged_at is not None and res.diverged_at < 5.0
+    m = res.metrics
+    assert m["last5_window"][0] == 0.0 and m["last5_window"][1] == pytest.approx(res.diverged_at, abs=0.01)
+    scope = last5_scope(m)
+    assert scope.startswith("t = 0-1.3") and "whole run" in scope
+    row = next(ln for ln in format_table({"linear": m}).splitlines() if ln.startswith("RMS(e)"))
+    assert scope in row
+    full = simulate(Scenario.load("robust"), 6.0).metrics
+    assert last5_scope(full) == "last 5 s" and full["last5_window"] == [pytest.approx(1.0), pytest.approx(6.0)]
+    assert "whole run" not in format_table({"robust": full})
+
+
+# -- 9. smaller points --------------------------------------------------------------------
+def test_scenarios_columns_stay_aligned(capsys):
+    assert cli.main(["scenarios"]) == 0
+    rows = capsys.readouterr().out.splitlines()
+    starts = {re.search(r"\s{2,}(\S)", r).start(1) for r in rows}
+    assert len(rows) >= 10 and len(starts) == 1, rows
+
+
+def test_bag_info_keeps_the_parameters_off_the_custom_lines(capsys):
+    assert cli.main(["bag", "info", str(SAMPLE)]) == 0
+    out = capsys.readouterr().out
+    assert "ros__parameters" not in out
+    assert re.search(r"^  nnac\.params\s+\(\d+ lines of YAML: nnac bag info .* --params\)$", out, re.M), out
+    assert cli.main(["bag", "info", str(SAMPLE), "--params"]) == 0
+    assert "ros__parameters" in capsys.readouterr().out
+
+
+def test_analyze_labels_are_readable(capsys):
+    from nnac_ros.analysis import COUNTERS
+    from nnac_ros.core.metrics import METRIC_LABELS
+    assert all(k in METRIC_LABELS for k in COUNTERS)
+    assert cli.main(["analyze", str(SAMPLE)]) == 0
+    out = capsys.readouterr().out
+    for k in COUNTERS:
+        assert not re.search(rf"^{k}\b", out, re.M), k
+
+
+def test_readme_commands_agree_with_help():
+    """Every option of every subcommand's --help appears in the README's Commands table
+    row of that command, and every option the row shows exists."""
+    table = README.split("## Commands", 1)[1].split("\n\n", 2)[1]
+    rows = {}
+    for ln in table.splitlines()[2:]:
+        m = re.match(r"\| `nnac ([a-z]+)", ln)
+        if m:                      # the command column only
+            rows.setdefault(m.group(1), []).append(ln.split(" | ")[0])
+    from nnac_ros import cliargs
+    subs = cliargs.subparsers(cli.build_parser())
+    assert set(rows) <= set(subs)
+    for name in ("record", "soak", "play", "launch", "sim", "analyze"):
+        text = " ".join(rows[name])
+        opts = {o for a in subs[name]._actions for o in a.option_strings if o.startswith("--") and o != "--help"}
+        shown = set(re.findall(r"--[a-z][a-z-]*", text))
+        assert shown <= opts, (name, shown - opts)
+        missing = {o for o in opts - shown if o not in HIDDEN_FROM_TABLE.get(name, ())}
+        assert not missing, (name, missing)
+
+
+#: options the table leaves to --help
+HIDDEN_FROM_TABLE: dict = {}
