@@ -16,7 +16,8 @@ def decode(n: int = 1_000_000, topics: int = 25, repeats: int = 3) -> dict:
     ``repeats``), ``read_msgs_per_s``, ``write_msgs_per_s``.
     """
     from nnac_ros.bag import read_bag
-    from nnac_ros.bag.writer import BagWriter, TopicInfo
+    from nnac_ros.bag import BagWriter, TopicInfo
+    from nnac_ros.bag.messages import encode_float64_array
     steps = max(1, n // topics)
     t = np.arange(steps, dtype=np.int64) * 1_000_000
     names = [f"/bench/x{i}" for i in range(topics)]
@@ -24,8 +25,10 @@ def decode(n: int = 1_000_000, topics: int = 25, repeats: int = 3) -> dict:
     with tempfile.TemporaryDirectory(prefix="nnac_bench_") as tmp:
         path = Path(tmp) / "bench"
         t0 = time.perf_counter()
-        with BagWriter(path, [TopicInfo.float64(x) for x in names]) as bag:
-            bag.write_float64_table(t, cols)
+        with BagWriter(path, [TopicInfo.float64(x) for x in names]) as bag:   # one vectorised write, step-major
+            times = np.repeat(t, topics)
+            bag.write_many(names, np.tile(np.arange(topics), steps), times, times,
+                           np.stack([encode_float64_array(c) for c in cols.values()], axis=1).reshape(-1))
         write_s = time.perf_counter() - t0
         size = sum(f.stat().st_size for f in path.iterdir())
         best = float("inf")

@@ -99,3 +99,22 @@ class Background:
         self.thread.join(timeout)
         assert self.result is not None, "the launcher did not finish"
         return self.result
+
+
+def write_float64_table(bag, t_ns, columns, clock: bool = False) -> None:
+    """Write Float64 series on one time base into the open ``BagWriter`` ``bag`` with its
+    public vectorised path (``write_many``), step-major as a live recording interleaves
+    them: per step the /clock message if ``clock`` (its topic registered here), then each
+    column in the given order."""
+    import numpy as np
+
+    from nnac_ros.bag import CLOCK, CLOCK_QOS, TopicInfo
+    from nnac_ros.bag.messages import encode_clock_array, encode_float64_array
+    t = np.asarray(t_ns, dtype=np.int64)
+    names, payloads = list(columns), [encode_float64_array(np.asarray(v, np.float64)) for v in columns.values()]
+    if clock:
+        bag.add_topic(TopicInfo("/clock", CLOCK, CLOCK_QOS))
+        names, payloads = ["/clock", *names], [encode_clock_array(t), *payloads]
+    times = np.repeat(t, len(names))
+    bag.write_many(names, np.tile(np.arange(len(names)), len(t)), times, times,
+                   np.stack(payloads, axis=1).reshape(-1))

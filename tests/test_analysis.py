@@ -13,6 +13,7 @@ from nnac_ros.analysis import analyze, load_run, run_metrics
 from nnac_ros.bag import BagError, BagWriter, TopicInfo, read_bag, write_sim_bag
 from nnac_ros.cli import main
 from nnac_ros.core import Scenario, simulate
+from helpers import write_float64_table
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -189,7 +190,7 @@ def test_missing_diagnostics_and_smc(tmp_path, robust):
     t = np.arange(n, dtype=np.int64) * 2_000_000
     with BagWriter(bag, [TopicInfo.float64(tp) for tp in (T.Y, T.YD, T.U)],
                    custom_data={"timing": "lockstep", "td": "0.002"}) as w:
-        w.write_float64_table(t, {T.Y: robust.y, T.YD: robust.ref[:, 0], T.U: robust.u})
+        write_float64_table(w, t, {T.Y: robust.y, T.YD: robust.ref[:, 0], T.U: robust.u})
     run = load_run(bag)
     assert run.u_l is None and run.w_norm is None and run.delta is None and run.x.shape == (n, 0)
     assert run.missing == [T.PLANT_RECORD, T.CONTROLLER_RECORD]

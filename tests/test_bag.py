@@ -18,15 +18,19 @@ from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap_ros2.decoder import DecoderFactory
 
+from helpers import write_float64_table
+from nnac_ros import topics as T
 from nnac_ros.bag import (CLOCK, CLOCK_QOS, DEFAULT_QOS, FLOAT64, BagError, BagWriter,
                           TopicInfo, bag_info, check_bag_dir, check_output_dir, encode_clock,
                           encode_float64, qos_profile_yaml, read_bag, read_serialized,
                           recover_bag, verify_bag, write_sim_bag)
 
 REPO = Path(__file__).resolve().parents[1]
-Y, U, YD, DELTA = "/y", "/u", "/yd", "/plant/delta"
-DIAG = [f"/controller/{x}" for x in ("u_l", "u_ad", "u_r", "e", "e_tilde", "w_norm", "v_norm",
-                                     "phi")]
+Y, U, YD = T.Y, T.U, T.YD
+#: the network's Float64 topics (the loop signals, the reference and the status counters)
+FLOATS = [Y, U, *T.reference_topics(3), T.PLANT_STALE, T.PLANT_INVALID_U, T.CONTROLLER_INVALID,
+          T.CONTROLLER_SATURATED]
+LATE = T.PLANT_DIVERGED         # a topic first published mid-run
 
 
 # --------------------------------------------------------------------------- fixtures
@@ -41,22 +45,23 @@ def sim_columns(n: int, names: list[str]) -> tuple[np.ndarray, dict[str, np.ndar
 def make_table_bag(path: Path, n: int = 20_000, chunk_size: int = 64 * 1024,
                    names: list[str] | None = None) -> tuple[np.ndarray, dict]:
     """A simulator-style bag: many Float64 topics plus /clock on one time base."""
-    names = names or [Y, U, YD] + DIAG
+    names = names or FLOATS
     t, cols = sim_columns(n, names)
     with BagWriter(path, [TopicInfo.float64(x) for x in names], chunk_size=chunk_size,
                    custom_data={"nnac.scenario": "test"}) as w:
-        w.write_float64_table(t, cols, clock=True)
+        write_float64_table(w, t, cols, clock=True)
     return t, cols
 
 
 def make_message_bag(path: Path, n: int = 3_000, **kw) -> dict[str, tuple[list, list]]:
     """A recorder-style bag written message by message, with a topic added mid-run."""
     want: dict[str, tuple[list, list]] = {Y: ([], []), U: ([], []), "/clock": ([], []),
-                                          DELTA: ([], [])}
-    with BagWriter(path, [TopicInfo.float64(Y), TopicInfo.float64(U)], **kw) as w:
+                                          LATE: ([], [])}
+    with BagWriter(path, [TopicInfo.float64(Y), TopicInfo.float64(U),
+                          TopicInfo("/clock", CLOCK, CLOCK_QOS)], **kw) as w:
         for k in range(n):
             t = 1_700_000_000_000_000_000 + k * 10_000_000 + (k % 7)
-            w.write_clock(t)
+            w.write("/clock", encode_clock(t), t)
             want["/clock"][0].append(t)
             want["/clock"][1].append(t // 10**9 + (t % 10**9) * 1e-9)
             for topic, v in ((Y, np.sin(k * 0.01)), (U, -k * 0.5)):
@@ -64,11 +69,11 @@ def make_message_bag(path: Path, n: int = 3_000, **kw) -> dict[str, tuple[list, 
                 want[topic][0].append(t + 1)
                 want[topic][1].append(v)
             if k == n // 2:
-                w.add_topic(TopicInfo.float64(DELTA))
+                w.add_topic(TopicInfo.float64(LATE))
             if k > n // 2:
-                w.write(DELTA, encode_float64(k * 1e-3), t + 2, t)
-                want[DELTA][0].append(t + 2)
-                want[DELTA][1].append(k * 1e-3)
+                w.write(LATE, encode_float64(k * 1e-3), t + 2, t)
+                want[LATE][0].append(t + 2)
+                want[LATE][1].append(k * 1e-3)
     return want
 
 
@@ -129,7 +134,7 @@ def test_series_and_clock_encoding(tmp_path):
         + (7).to_bytes(4, "little")
     t = np.array([0, 10, 20], np.int64)
     with BagWriter(tmp_path / "b", [TopicInfo.float64("/a")]) as w:
-        w.write_float64_series("/a", t, [1.0, 2.0, 3.0])
+        write_float64_table(w, t, {"/a": [1.0, 2.0, 3.0]})
         # a big-endian CDR Float64 from some other publisher
         w.write("/a", b"\x00\x00\x00\x00" + np.float64(4.0).byteswap().tobytes(), 30)
     got = read_bag(tmp_path / "b")["/a"]
@@ -422,11 +427,11 @@ def test_recover_after_sigkill(tmp_path):
     script = textwrap.dedent(f"""
         import os, signal, sys
         sys.path.insert(0, {str(REPO)!r})
-        from nnac_ros.bag import BagWriter, TopicInfo
-        w = BagWriter({str(bag)!r}, [TopicInfo.float64("/y")])
+        from nnac_ros.bag import CLOCK, CLOCK_QOS, BagWriter, TopicInfo, encode_clock
+        w = BagWriter({str(bag)!r}, [TopicInfo.float64("/y"), TopicInfo("/clock", CLOCK, CLOCK_QOS)])
         for k in range(5000):
             w.write_float64("/y", k * 0.5, k * 1000)
-            w.write_clock(k * 1000)
+            w.write("/clock", encode_clock(k * 1000), k * 1000)
         w.flush()
         w.add_topic(TopicInfo.float64("/u"))
         for k in range(5000, 5100):   # stays in the open chunk, never reaches the disk
@@ -466,7 +471,7 @@ def test_writer_errors(tmp_path):
     with pytest.raises(BagError, match="not registered"):
         w.write_float64("/b", 1.0, 0)
     with pytest.raises(BagError, match="already registered as"):
-        w.add_topic(TopicInfo.clock("/a"))
+        w.add_topic(TopicInfo("/a", CLOCK, CLOCK_QOS))
     with pytest.raises(BagError, match="no message definition"):
         w.add_topic(TopicInfo("/s", "std_msgs/msg/Int32"))     # a type with no built-in definition
     with pytest.raises(ValueError, match=">= 0"):
@@ -535,7 +540,6 @@ def test_write_many_and_read_serialized(tmp_path):
     assert got["/a"].values.tolist() == [1.0, 2.0, 3.0] and got["/a"].log_time_ns.tolist() == [10, 20, 30]
     assert got["/b"].values.tolist() == [-1.0]
     msgs = read_serialized(tmp_path / "b")
-    assert msgs.types == {"/a": FLOAT64, "/b": FLOAT64, "/s": "std_msgs/msg/String"}
     assert msgs.names == ["/a", "/b", "/s"]
     assert msgs.log_time_ns.tolist() == [10, 10, 15, 20, 30]       # stable among equal times
     assert [msgs.names[i] for i in msgs.topic_index] == ["/a", "/b", "/s", "/a", "/a"]

@@ -59,10 +59,11 @@ def test_read_bag_decodes_rclpy_records_and_refuses_mixed_fields(tmp_path):
     bag = tmp_path / "rec"
     with BagWriter(bag, [TopicInfo(T.CONTROLLER_RECORD, T.FLOAT64_ARRAY)]) as w:
         for k in range(50):
-            w.write(T.CONTROLLER_RECORD, _rclpy(fields, np.arange(9) + k), 1000 + k)
+            w.write(T.CONTROLLER_RECORD, _rclpy(fields, np.arange(len(fields)) + k), 1000 + k)
     s = read_bag(bag)[T.CONTROLLER_RECORD]
-    assert s.fields == fields and s.values.shape == (50, 9)
-    assert np.array_equal(s.field("y_step"), np.arange(50.0)) and np.array_equal(s.field("phi"), np.arange(50.0) + 8)
+    assert s.fields == fields and s.values.shape == (50, len(fields))
+    assert np.array_equal(s.field("y_step"), np.arange(50.0))
+    assert np.array_equal(s.field("phi"), np.arange(50.0) + fields.index("phi"))
     with pytest.raises(KeyError, match="no field"):
         s.field("zeta")
     mixed = tmp_path / "mixed"

@@ -22,9 +22,9 @@ from .messages import (CDR_FLOAT64_HEADER, CDR_LE_HEADER, CLOCK, DEFINITIONS, FL
                        TYPE_HASHES, encode_clock, encode_float64)
 from .metadata import CLOCK_QOS, DEFAULT_QOS, qos_profile_yaml
 from .outdir import check_bag_dir, check_output_dir
-from .reader import BagInfo, Series, TopicStat, bag_info, read_bag, resolve_bag
+from .reader import (BagInfo, SerializedMessages, Series, TopicStat, bag_info, read_bag,
+                     read_serialized, resolve_bag)
 from .recover import RecoverReport, recover_bag
-from .serialized import SerializedMessages, read_serialized
 from .sim_bag import write_sim_bag
 from .verify import VerifyReport, verify_bag
 from .writer import DEFAULT_CHUNK_SIZE, BagWriter, TopicInfo

@@ -12,7 +12,8 @@ path                                    mcap            here
 write one message at a time             3.2 us/msg      1.0 us/msg
   (``Writer.add_message``; a bare
   ``records.Message.write``: 1.5)
-write a simulator table (bulk)          3.2 us/msg      0.22 us/msg
+write equal-sized payloads in bulk      3.2 us/msg      0.22 us/msg
+  (``BagWriter.write_many``)
 read every message (``iter_messages``)  1.84 s          0.075 s (``read_bag``)
 walk every record                       0.78 s          0.033 s (``_scan.scan``)
   (``StreamReader(validate_crcs)``)
@@ -36,7 +37,8 @@ from .errors import BagError
 MESSAGE_PREFIX = 1 + 8 + 2 + 4 + 8 + 8
 
 _OP = int(Opcode.MESSAGE)
-_BQ = struct.Struct("<BQ")
+#: The head of every MCAP record: opcode u8, body length u64.
+RECORD_HEAD = struct.Struct("<BQ")
 _MSG_HEAD = struct.Struct("<BQHIQQ")
 _INDEX_HEAD = struct.Struct("<BQHI")   # MessageIndex: opcode, length, channel, array bytes
 
@@ -102,7 +104,7 @@ def message_offsets(buf: bytes, where: str) -> tuple[np.ndarray, list[tuple[int,
     runs: list[np.ndarray] = []
     single: list[int] = []
     other: list[tuple[int, int, int]] = []
-    unpack = _BQ.unpack_from
+    unpack = RECORD_HEAD.unpack_from
     pos, end, window, scalar_left = 0, len(buf), 64, 0
     try:
         while pos < end:

@@ -1,31 +1,134 @@
-"""Linear scan of an MCAP data section, tolerant of truncation and corruption.
+"""An MCAP file read record by record, tolerant of truncation and corruption.
 
-:func:`scan` walks the file record by record from the magic to the DataEnd record and
-keeps everything it could parse before the first bad byte. It never raises for a
-damaged file; instead :attr:`Scan.stop_reason` says why and where it stopped. The
-reader refuses such a file, the verifier reports it, and the recoverer uses exactly
-what was kept. Records are parsed by mcap (:mod:`nnac_ros.bag._mcap`), Message records
-gathered columnwise (:mod:`nnac_ros.bag._fast`).
+Records are parsed by :mod:`mcap.records` (``Schema.read`` ...), chunks decompressed and
+CRC-checked by :func:`mcap.stream_reader.get_chunk_data_stream`, the summary read by
+:meth:`mcap.reader.SeekingReader.get_summary`. What this module adds is the framing
+that never trusts a length field beyond the bytes present (:func:`walk`) and a strict
+byte stream under mcap's parsers (a field running past its record is an error, not a
+short read), so that one :func:`scan` serves reading, verification and recovery of a
+damaged file: it keeps everything it could parse before the first bad byte and says in
+:attr:`Scan.stop_reason` why and where it stopped. Message records are found and
+gathered columnwise by :mod:`nnac_ros.bag._fast`.
 """
 from __future__ import annotations
 
 import io
 import struct
-import zlib
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import zstandard
 from mcap.data_stream import ReadDataStream
-from mcap.records import Channel, Chunk, DataEnd, Footer, Header, Schema
+from mcap.exceptions import McapError
+from mcap.opcode import Opcode
+from mcap.reader import FOOTER_SIZE, make_reader
+from mcap.records import (Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, McapRecord,
+                          Schema, Statistics)
+from mcap.stream_reader import get_chunk_data_stream
+from mcap.summary import Summary
+from mcap.writer import MCAP0_MAGIC as MAGIC
 
-from ._fast import MESSAGE_PREFIX, MessageBlock, message_offsets
-from ._mcap import MAGIC, PARSE_ERRORS, Opcode, chunk_data, op_name, read_record, walk
+from ._fast import MESSAGE_PREFIX, RECORD_HEAD, MessageBlock, message_offsets
 from .errors import BagError
 
-_BQ = struct.Struct("<BQ")
+_READERS = {Opcode.HEADER: Header.read, Opcode.SCHEMA: Schema.read,
+            Opcode.CHANNEL: Channel.read, Opcode.CHUNK: Chunk.read,
+            Opcode.DATA_END: DataEnd.read, Opcode.FOOTER: Footer.read,
+            Opcode.STATISTICS: Statistics.read, Opcode.CHUNK_INDEX: ChunkIndex.read}
+
+#: What parsing a damaged record may raise (mcap, struct, utf-8, zstd and our own).
+PARSE_ERRORS = (ValueError, McapError, struct.error, BagError, zstandard.ZstdError)
+
+
+def op_name(op: int) -> str:
+    """``'MessageIndex (0x07)'`` style name of an MCAP opcode (the spec's record name)."""
+    try:
+        name = "".join(w.capitalize() for w in Opcode(op).name.split("_"))
+    except ValueError:
+        name = "unknown record"
+    return f"{name} (0x{op:02x})"
+
+
+def walk(buf: memoryview | bytes, pos: int, end: int) -> Iterator[tuple[int, int, int]]:
+    """Yield ``(opcode, record_start, body_end)`` for each whole record in ``buf[pos:end]``;
+    stop silently at the first record whose length runs past ``end``."""
+    unpack = RECORD_HEAD.unpack_from
+    while pos + 9 <= end:
+        op, n = unpack(buf, pos)
+        stop = pos + 9 + n
+        if stop > end:
+            return
+        yield op, pos, stop
+        pos = stop
+
+
+class _Exact(io.BytesIO):
+    """A byte stream whose reads never come back short (mcap's parsers trust lengths)."""
+
+    def read(self, n: int | None = -1) -> bytes:
+        out = super().read(n)
+        if n is not None and n >= 0 and len(out) != n:
+            raise ValueError(f"field of {n} bytes runs past the record end")
+        return out
+
+
+def read_record(op: int, body: bytes | memoryview) -> McapRecord | None:
+    """The mcap record of opcode ``op`` with body ``body`` (None for the opcodes a bag
+    reader skips: Message, MessageIndex, Metadata, attachments, unknown); ValueError if a
+    field runs past the body or a string is not UTF-8."""
+    parse = _READERS.get(op)
+    return None if parse is None else parse(ReadDataStream(_Exact(bytes(body))))
+
+
+def chunk_data(chunk: Chunk) -> bytes:
+    """The decompressed records of ``chunk``, its CRC checked by mcap when it has one;
+    ValueError on an unknown compression, a CRC mismatch or a wrong size."""
+    if chunk.compression not in ("", "zstd", "lz4"):
+        raise ValueError(f"unsupported chunk compression {chunk.compression!r}")
+    stream, size = get_chunk_data_stream(chunk, validate_crc=True)
+    raw = stream.read(size)
+    if len(raw) != chunk.uncompressed_size:
+        raise ValueError(f"chunk decompressed to {len(raw)} bytes, header says "
+                         f"{chunk.uncompressed_size}")
+    return raw
+
+
+def read_footer(buf: memoryview | bytes) -> Footer | None:
+    """The Footer record, or None if the file does not end with a footer and the magic."""
+    if len(buf) < 8 + FOOTER_SIZE + 8 or bytes(buf[-8:]) != MAGIC:
+        return None
+    at = len(buf) - 8 - FOOTER_SIZE
+    op, n = RECORD_HEAD.unpack_from(buf, at)
+    if op != Opcode.FOOTER or n != FOOTER_SIZE - 9:
+        return None
+    return read_record(op, buf[at + 9:at + FOOTER_SIZE])
+
+
+def summary(buf: bytes, where: str) -> Summary | None:
+    """The summary section as mcap reads it, or None if the file has no footer/summary.
+
+    Raises
+    ------
+    BagError
+        If the footer points outside the file or the section is not whole records.
+    """
+    footer = read_footer(buf)
+    if footer is None or footer.summary_start == 0:
+        return None
+    start, end = footer.summary_start, len(buf) - 8 - FOOTER_SIZE
+    if not 8 <= start <= end:
+        raise BagError(f"{where}: footer points to a summary at offset {start} outside the file")
+    last = start
+    for _, _, last in walk(buf, start, end):
+        pass
+    if last != end:
+        raise BagError(f"{where}: summary section is not a whole number of records")
+    try:
+        return make_reader(io.BytesIO(buf)).get_summary()
+    except PARSE_ERRORS as exc:
+        raise BagError(f"{where}: bad summary section: {exc}") from None
 
 
 @dataclass
@@ -52,7 +155,6 @@ class Scan:
     chunks: list[ChunkInfo] = field(default_factory=list)
     loose_messages: int = 0
     data_end: tuple[int, int] | None = None  # (offset of DataEnd record, stored crc)
-    data_crc: int | None = None              # crc32 of bytes before DataEnd
     stop_offset: int = 0
     stop_reason: str | None = None           # None: data section complete
     partial_chunk_messages: int | None = None
@@ -170,8 +272,8 @@ def scan(path: Path, buf: bytes | None = None) -> Scan:
     s = Scan(Path(path), len(buf))
     if len(buf) < 8 or buf[:8] != MAGIC:
         if not buf or not MAGIC.startswith(bytes(buf[:8])):   # empty, or not MCAP at all: unreadable
-            raise BagError(f"{path}: " + ("empty file" if not buf else "not an MCAP file (no MCAP magic at its start)") + "; "
-                           f"expected a rosbag2 bag directory or a .mcap file")
+            why = "empty file" if not buf else "not an MCAP file (no MCAP magic at its start)"
+            raise BagError(f"{path}: {why}; expected a rosbag2 bag directory or a .mcap file")
         s.stop_reason = f"truncated inside the MCAP magic (file is {len(buf)} bytes)"
         return s
     loose: list[int] = []
@@ -206,7 +308,6 @@ def scan(path: Path, buf: bytes | None = None) -> Scan:
             elif isinstance(r, DataEnd):
                 flush_loose()
                 s.data_end = (rec, r.data_section_crc)
-                s.data_crc = zlib.crc32(memoryview(buf)[:rec])
                 s.stop_offset = stop
                 return s
             elif isinstance(r, Footer):
@@ -226,7 +327,7 @@ def scan(path: Path, buf: bytes | None = None) -> Scan:
         s.stop_reason = f"truncated at byte {len(buf)} (no DataEnd record; file ends " \
                         f"{len(buf) - pos} bytes into a record header)"
     else:
-        op, n = _BQ.unpack_from(buf, pos)
+        op, n = RECORD_HEAD.unpack_from(buf, pos)
         s.stop_reason = (f"truncated at byte {len(buf)}: {op_name(op)} record at byte {pos} "
                          f"declares {n} bytes, {len(buf) - pos - 9} present (no DataEnd)")
         if op == Opcode.CHUNK:

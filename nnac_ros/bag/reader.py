@@ -1,26 +1,32 @@
-"""Read Float64, Clock and record (Float64MultiArray) series out of rosbag2 MCAP bags,
-fast and without ROS.
+"""Read rosbag2 MCAP bags without ROS: Float64, Clock and record (Float64MultiArray)
+topics into numpy arrays, any topic as serialized messages, and what a bag holds.
 
-The reader parses chunks itself: each chunk is decompressed once, its records are
-walked with ``struct.unpack_from`` to find the Message offsets, and channel, times
-and the 12-byte CDR payloads are then gathered with numpy — no per-message objects.
-(``mcap.reader`` yields one Python object per message; measured ~20x slower.)
+:func:`read_bag` decompresses each chunk once and gathers channel, times and payloads
+columnwise (:mod:`nnac_ros.bag._fast`): no per-message objects, which ``mcap``'s
+reader makes (its docstring has the figures). Payloads of an unusual layout are decoded
+by ``mcap_ros2``. :func:`read_serialized` and :func:`bag_info` read through ``mcap``.
 """
 from __future__ import annotations
 
+import io
 import os
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
+from mcap.records import Channel, Message
+from mcap.stream_reader import StreamReader
 
 from . import messages as m
-from ._mcap import MESSAGE_PREFIX, BagError, read_summary
-from ._scan import Scan, read_bytes, scan
+from ._fast import MESSAGE_PREFIX
+from ._scan import PARSE_ERRORS, Scan, read_bytes, scan, summary
+from .errors import BagError
 from .metadata import METADATA_FILE, load_metadata
 
-__all__ = ["Series", "TopicStat", "BagInfo", "read_bag", "bag_info", "resolve_bag"]
+__all__ = ["Series", "TopicStat", "BagInfo", "SerializedMessages", "read_bag", "bag_info",
+           "read_serialized", "resolve_bag"]
 
 _SUPPORTED = (m.FLOAT64, m.CLOCK, m.FLOAT64_ARRAY)
 
@@ -81,6 +87,16 @@ class BagInfo:
     from_summary: bool
 
 
+class SerializedMessages(NamedTuple):
+    """Messages of a bag in log-time order (file order among equal times): ``topic_index``
+    indexes ``names`` (the topics read, sorted); ``payloads`` are the CDR bytes."""
+
+    names: list[str]
+    log_time_ns: np.ndarray
+    topic_index: np.ndarray
+    payloads: list[bytes]
+
+
 def resolve_bag(path: str | os.PathLike) -> tuple[Path | None, list[Path], dict | None]:
     """Find a bag's MCAP files.
 
@@ -123,108 +139,51 @@ def resolve_bag(path: str | os.PathLike) -> tuple[Path | None, list[Path], dict 
     return None, [p], None
 
 
-def _scan_whole(path: Path) -> Scan:
-    s = scan(path)
-    if not s.whole:
-        raise BagError(f"{path}: {s.stop_reason}; the bag is not whole "
-                       f"(run `nnac bag recover {path}` first)")
-    if s.profile != "ros2":
-        raise BagError(f"{path}: MCAP profile is {s.profile!r}, expected 'ros2'")
-    return s
+def _not_whole(path: Path, why: str) -> BagError:
+    return BagError(f"{path}: {why}; the bag is not whole (run `nnac bag recover {path}` first)")
 
 
-def _decode_generic(schema_name: str, schema_text: bytes, payloads: list[bytes],
-                    msgtype: str) -> np.ndarray:
-    """Slow path for Float64/Clock payloads that are not 12 bytes: mcap_ros2 decoding."""
-    from mcap.records import Schema
+def _decode_generic(sch, payloads: list[bytes], msgtype: str):
+    """``(fields, values)`` of payloads that the vectorised decoders refuse, by mcap_ros2."""
     from mcap_ros2.decoder import DecoderFactory
 
-    dec = DecoderFactory().decoder_for("cdr", Schema(id=1, name=schema_name,
-                                                     encoding="ros2msg", data=schema_text))
-    if msgtype == m.FLOAT64_ARRAY:
-        msgs = [dec(p) for p in payloads]
-        labels = {tuple(d.label for d in msg.layout.dim) for msg in msgs}
-        sizes = {len(msg.data) for msg in msgs}
-        if len(labels) != 1 or len(sizes) != 1 or len(next(iter(labels))) != 1:
-            raise ValueError("record messages of one topic differ in layout")
-        fields = tuple(next(iter(labels))[0].split(","))
-        if len(fields) != next(iter(sizes)):
-            raise ValueError(f"record label names {len(fields)} fields for {next(iter(sizes))} values")
-        return fields, np.array([list(msg.data) for msg in msgs], dtype=np.float64).reshape(len(msgs), len(fields))
-    out = np.empty(len(payloads))
-    for i, p in enumerate(payloads):
-        msg = dec(p)
-        out[i] = msg.data if msgtype == m.FLOAT64 else \
-            msg.clock.sec + msg.clock.nanosec / 1e9
-    return out
+    dec = DecoderFactory().decoder_for("cdr", sch)
+    msgs = [dec(p) for p in payloads]
+    if msgtype == m.FLOAT64:
+        return (), np.array([msg.data for msg in msgs], np.float64)
+    if msgtype == m.CLOCK:
+        return (), np.array([msg.clock.sec + msg.clock.nanosec / 1e9 for msg in msgs], np.float64)
+    labels = {tuple(d.label for d in msg.layout.dim) for msg in msgs}
+    sizes = {len(msg.data) for msg in msgs}
+    if len(labels) != 1 or len(sizes) != 1 or len(next(iter(labels))) != 1:
+        raise ValueError("record messages of one topic differ in layout")
+    fields = tuple(next(iter(labels))[0].split(","))
+    if len(fields) != next(iter(sizes)):
+        raise ValueError(f"record label names {len(fields)} fields for {next(iter(sizes))} values")
+    return fields, np.array([list(msg.data) for msg in msgs], np.float64).reshape(len(msgs), len(fields))
 
 
-def _decode_scan(s: Scan, wanted: set[str] | None) -> dict[str, list[tuple]]:
-    """Per topic: list of (log_time, values) array pairs from every block of a scan."""
-    by_type: dict[str, dict[int, str]] = {t: {} for t in _SUPPORTED}
-    out: dict[str, list[tuple]] = {}
-    for cid in s.channels:
-        topic, typ = s.topic_type(cid)
-        if typ in _SUPPORTED and (wanted is None or topic in wanted):
-            by_type[typ][cid] = topic
-            out.setdefault(topic, [])
-    for block in s.blocks:
-        if not len(block.offsets):
-            continue
-        u8 = np.frombuffer(block.buf, dtype=np.uint8)
-        for typ, chans in by_type.items():
-            if not chans:
-                continue
-            ids = np.fromiter(chans, dtype=np.uint16)
-            sel = np.isin(block.channel, ids)
-            if not sel.any():
-                continue
-            ch, lt = block.channel[sel], block.log_time[sel]
-            offs, lens = block.offsets[sel], block.length[sel]
-            if typ == m.FLOAT64_ARRAY:
-                _decode_records(s, block, u8, chans, ch, lt, offs, lens, out)
-                continue
-            vals = np.empty(len(offs))
-            fixed = lens == 12
+def _decode(s: Scan, cid: int, typ: str, block) -> tuple:
+    """``(log_time, values, fields)`` of channel ``cid``'s messages in one block: 12-byte
+    Float64 / Clock payloads and one-layout records as numpy views, others by mcap_ros2."""
+    sel = np.flatnonzero(block.channel == cid)
+    offs, lens = block.offsets[sel] + MESSAGE_PREFIX, block.length[sel]
+    u8 = np.frombuffer(block.buf, np.uint8)
+    topic = s.channels[cid].topic
+    try:
+        if typ != m.FLOAT64_ARRAY and (lens == 12).all():
+            return block.log_time[sel], m.decode_fixed(u8, offs, typ), ()
+        if typ == m.FLOAT64_ARRAY:
             try:
-                vals[fixed] = m.decode_fixed(u8, offs[fixed] + MESSAGE_PREFIX, typ)
-            except ValueError as exc:
-                raise BagError(f"{s.path}: {typ} message cannot be decoded: {exc}") from None
-            if not fixed.all():
-                idx = np.flatnonzero(~fixed)
-                sch = s.schemas[s.channels[int(ch[idx[0]])].schema_id]
-                pl = [block.buf[o + MESSAGE_PREFIX:o + MESSAGE_PREFIX + n]
-                      for o, n in zip(offs[idx].tolist(), lens[idx].tolist())]
-                try:
-                    vals[idx] = _decode_generic(sch.name, sch.data, pl, typ)
-                except Exception as exc:  # mcap_ros2 raises assorted errors
-                    raise BagError(f"{s.path}: {typ} message cannot be decoded: {exc}") from None
-            order = np.lexsort((lt, ch))
-            ch, lt, vals = ch[order], lt[order], vals[order]
-            cuts = np.flatnonzero(np.diff(ch)) + 1
-            for part_ch, part_t, part_v in zip(np.split(ch, cuts), np.split(lt, cuts),
-                                               np.split(vals, cuts)):
-                out[chans[int(part_ch[0])]].append((part_t, part_v))
-    return out
-
-
-def _decode_records(s, block, u8, chans, ch, lt, offs, lens, out) -> None:
-    """Record topics of one block: each channel decoded as one view when its messages share
-    one layout (always, for nnac_ros's own), else message by message."""
-    for cid in np.unique(ch).tolist():
-        sel = ch == cid
-        o, n, t = offs[sel], lens[sel], lt[sel]
-        try:
-            fields, vals = m.decode_records(u8, o + MESSAGE_PREFIX, n)
-        except ValueError:
-            sch = s.schemas[s.channels[cid].schema_id]
-            pl = [block.buf[a + MESSAGE_PREFIX:a + MESSAGE_PREFIX + b] for a, b in zip(o.tolist(), n.tolist())]
-            try:
-                fields, vals = _decode_generic(sch.name, sch.data, pl, m.FLOAT64_ARRAY)
-            except Exception as exc:  # mcap_ros2 raises assorted errors
-                raise BagError(f"{s.path}: {chans[cid]}: record message cannot be decoded: {exc}") from None
-        order = np.argsort(t, kind="stable")
-        out[chans[cid]].append((t[order], vals[order], fields))
+                fields, vals = m.decode_records(u8, offs, lens)
+                return block.log_time[sel], vals, fields
+            except ValueError:   # not one layout: message by message
+                pass
+        pl = [block.buf[o:o + n] for o, n in zip(offs.tolist(), lens.tolist())]
+        fields, vals = _decode_generic(s.schemas[s.channels[cid].schema_id], pl, typ)
+        return block.log_time[sel], vals, fields
+    except Exception as exc:  # mcap_ros2 raises assorted errors
+        raise BagError(f"{s.path}: {topic}: {typ} message cannot be decoded: {exc}") from None
 
 
 def read_bag(path: str | os.PathLike, topics: Iterable[str] | None = None
@@ -256,12 +215,22 @@ def read_bag(path: str | os.PathLike, topics: Iterable[str] | None = None
     parts: dict[str, list[tuple]] = {}
     seen: dict[str, str] = {}
     for f in files:
-        s = _scan_whole(f)
+        s = scan(f)
+        if not s.whole:
+            raise _not_whole(f, s.stop_reason)
+        if s.profile != "ros2":
+            raise BagError(f"{f}: MCAP profile is {s.profile!r}, expected 'ros2'")
+        chans = {}
         for cid in s.channels:
             topic, typ = s.topic_type(cid)
             seen[topic] = typ
-        for topic, chunks in _decode_scan(s, wanted).items():
-            parts.setdefault(topic, []).extend(chunks)
+            if typ in _SUPPORTED and (wanted is None or topic in wanted):
+                chans[cid] = (topic, typ)
+                parts.setdefault(topic, [])
+        for block in s.blocks:
+            for cid in np.unique(block.channel).tolist():
+                if cid in chans:
+                    parts[chans[cid][0]].append(_decode(s, cid, chans[cid][1], block))
     if wanted is not None:
         missing = sorted(wanted - set(seen))
         if missing:
@@ -272,12 +241,10 @@ def read_bag(path: str | os.PathLike, topics: Iterable[str] | None = None
                            + ", ".join(f"{t} is {seen[t]}" for t in bad))
     out: dict[str, Series] = {}
     for topic, chunks in parts.items():
-        fields = ()
-        if seen.get(topic) == m.FLOAT64_ARRAY:
-            layouts = {c[2] for c in chunks}
-            if len(layouts) > 1:
-                raise BagError(f"{path}: {topic}: record messages with different fields {sorted(layouts)}")
-            fields = layouts.pop() if layouts else ()
+        fields = {c[2] for c in chunks}
+        if len(fields) > 1:
+            raise BagError(f"{path}: {topic}: record messages with different fields {sorted(fields)}")
+        fields = fields.pop() if fields else ()
         if chunks:
             t = np.concatenate([c[0] for c in chunks])
             v = np.concatenate([c[1] for c in chunks])
@@ -286,9 +253,41 @@ def read_bag(path: str | os.PathLike, topics: Iterable[str] | None = None
                 t, v = t[order], v[order]
         else:
             t = np.zeros(0, np.int64)
-            v = np.zeros((0, 0) if fields or seen.get(topic) == m.FLOAT64_ARRAY else 0, np.float64)
+            v = np.zeros((0, 0) if seen[topic] == m.FLOAT64_ARRAY else 0, np.float64)
         out[topic] = Series(t, v, fields)
     return out
+
+
+def read_serialized(path: str | os.PathLike, topics: Iterable[str] | None = None
+                    ) -> SerializedMessages:
+    """The serialized messages of ``topics`` (default: every topic) of a whole bag, read by
+    ``mcap``'s stream reader (which checks every CRC); nothing is deserialised, so every
+    message type works (``nnac play``). Topics the bag lacks are ignored.
+
+    Raises
+    ------
+    BagError
+        If the bag is missing, unreadable or not whole (truncated / corrupt).
+    """
+    _, files, _ = resolve_bag(path)
+    rows: list[tuple[int, str, bytes]] = []
+    names: set[str] = set()
+    for f in files:
+        topic_of: dict[int, str] = {}
+        try:
+            for r in StreamReader(io.BytesIO(read_bytes(f)), validate_crcs=True).records:
+                if isinstance(r, Channel):
+                    topic_of[r.id] = r.topic
+                elif isinstance(r, Message):
+                    rows.append((r.log_time, topic_of[r.channel_id], r.data))
+        except (*PARSE_ERRORS, KeyError) as exc:
+            raise _not_whole(f, f"{type(exc).__name__}: {exc}") from None
+        names |= set(topic_of.values())
+    names = sorted(names if topics is None else names & set(topics))
+    pos = {t: i for i, t in enumerate(names)}
+    rows = sorted((r for r in rows if r[1] in pos), key=lambda r: r[0])   # stable
+    return SerializedMessages(names, np.array([r[0] for r in rows], np.int64),
+                              np.array([pos[r[1]] for r in rows], np.int64), [r[2] for r in rows])
 
 
 def bag_info(path: str | os.PathLike) -> BagInfo:
@@ -303,32 +302,28 @@ def bag_info(path: str | os.PathLike) -> BagInfo:
     lo, hi, from_summary = None, None, True
     for f in files:
         buf = read_bytes(f)
-        summ = None
         try:
-            summ = read_summary(buf, str(f))
+            summ = summary(buf, str(f))
         except BagError:
-            pass
+            summ = None
         if summ is not None and summ.statistics is not None:
-            count, t0, t1, per, _ = summ.statistics
-            chans = {cid: (c.topic, summ.schemas[c.schema_id].name
-                           if c.schema_id in summ.schemas else "")
-                     for cid, c in summ.channels.items()}
-            counts = {cid: per.get(cid, 0) for cid in chans}
+            st = summ.statistics
+            chans = {cid: (c.topic, summ.schemas[c.schema_id].name if c.schema_id in summ.schemas
+                           else "") for cid, c in summ.channels.items()}
+            counts, span = st.channel_message_counts, (st.message_start_time, st.message_end_time)
+            count = st.message_count
         else:
             from_summary = False
             s = scan(f, buf)
             chans = {cid: s.topic_type(cid) for cid in s.channels}
-            counts = s.channel_counts()
+            counts, span = s.channel_counts(), s.time_range() or (0, 0)
             count = sum(counts.values())
-            times = [b.log_time for b in s.blocks if len(b.log_time)]
-            t0 = int(min(t.min() for t in times)) if times else 0
-            t1 = int(max(t.max() for t in times)) if times else 0
         for cid, (topic, typ) in chans.items():
             prev = topics.get(topic, TopicStat(typ, 0))
             topics[topic] = TopicStat(typ, prev.count + counts.get(cid, 0))
         if count:
-            lo = t0 if lo is None else min(lo, t0)
-            hi = t1 if hi is None else max(hi, t1)
+            lo = span[0] if lo is None else min(lo, span[0])
+            hi = span[1] if hi is None else max(hi, span[1])
     start, end = (lo, hi) if lo is not None else (0, 0)
     return BagInfo(Path(path), files, topics, sum(t.count for t in topics.values()),
                    start, end, end - start, from_summary)

@@ -1,28 +1,31 @@
 """Check that a bag is whole and self-consistent (:func:`verify_bag`).
 
-The MCAP structure (magic, header, every record, chunk CRCs, data-section CRC,
-summary, summary CRC, footer), that every message decodes as its schema, and that
-metadata.yaml agrees with the file. Rebuilding a damaged bag is
+The MCAP structure as :func:`~nnac_ros.bag._scan.scan` reads it (magic, header, every
+record, chunk CRCs: it names the first bad byte) and as ``mcap``'s
+``StreamReader(validate_crcs=True)`` reads it (through the summary and footer to the
+closing magic, with the data-section CRC); the summary CRC, which mcap does not check,
+and the summary against the data section; that every message decodes as its schema;
+and that metadata.yaml agrees with the file. Rebuilding a damaged bag is
 :mod:`nnac_ros.bag.recover`'s.
 """
 from __future__ import annotations
 
+import io
 import os
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
-from mcap.summary import Summary
+from mcap.records import Channel, ChunkIndex, DataEnd, Statistics
+from mcap.stream_reader import CRCValidationError, StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
 from . import messages as m
 from ._fast import MESSAGE_PREFIX
-from ._mcap import FOOTER_SIZE, read_footer, summary
-from ._scan import Scan, read_bytes, scan
+from ._scan import FOOTER_SIZE, PARSE_ERRORS, Scan, read_bytes, read_footer, scan
 from .errors import BagError
-from .metadata import METADATA_FILE, metadata_topic_counts
+from .metadata import METADATA_FILE, METADATA_VERSION, metadata_topic_counts
 from .reader import resolve_bag
 
 __all__ = ["VerifyReport", "verify_bag", "open_bag"]
@@ -108,28 +111,48 @@ def _check_decodable(s: Scan, name: str) -> list[str]:
 
 
 def _check_summary(buf: bytes, s: Scan, name: str) -> list[str]:
-    """The footer and summary of a file whose data section is whole, against the scan."""
+    """The data-section CRC, footer and summary of a file whose data section is whole."""
     footer = read_footer(buf)
     if footer is None:
         return [f"{name}: no footer / closing magic (file not finished)"]
     problems = []
-    start, crc = footer.summary_start, footer.summary_crc
-    foot = len(buf) - 8 - FOOTER_SIZE
+    start, crc, foot = footer.summary_start, footer.summary_crc, len(buf) - 8 - FOOTER_SIZE
     if start and start != s.stop_offset:
         problems.append(f"{name}: summary starts at byte {start}, data section "
                         f"ends at {s.stop_offset}")
-    if crc:
-        got = zlib.crc32(memoryview(buf)[start or foot:foot + FOOTER_SIZE - 4])
-        if got != crc:
-            problems.append(f"{name}: summary CRC mismatch (stored {crc:#010x}, "
-                            f"computed {got:#010x})")
+    if crc and zlib.crc32(memoryview(buf)[start or foot:foot + FOOTER_SIZE - 4]) != crc:
+        problems.append(f"{name}: summary CRC mismatch (stored {crc:#010x}, computed "
+                        f"{zlib.crc32(memoryview(buf)[start or foot:foot + FOOTER_SIZE - 4]):#010x})")
+    summ: dict[type, list] = {Statistics: [], ChunkIndex: [], Channel: []}
+    after = False
     try:
-        summ = summary(buf, name)
-    except BagError as exc:
-        return problems + [str(exc)]
-    if summ is None or summ.statistics is None:
+        for r in StreamReader(io.BytesIO(buf), emit_chunks=True, validate_crcs=True).records:
+            after = after or isinstance(r, DataEnd)
+            if after and type(r) in summ:
+                summ[type(r)].append(r)
+    except CRCValidationError as exc:
+        return problems + [f"{name}: data-section CRC mismatch (stored {exc.expected:#010x}, "
+                           f"computed {exc.actual:#010x})"]
+    except PARSE_ERRORS as exc:
+        return problems + [f"{name}: bad summary section: {type(exc).__name__}: {exc}"]
+    if not summ[Statistics]:
         return problems + [f"{name}: no summary statistics"]
-    return problems + _compare_summary(s, summ, name)
+    st = summ[Statistics][0]
+    has = {"message count": s.message_count, "chunk count": len(s.chunks),
+           "time range": s.time_range() or (0, 0),
+           "counts per channel": {c: n for c, n in s.channel_counts().items() if n},
+           "chunk indexes": [(c.offset, c.length) for c in s.chunks],
+           "channels": {cid: ch.topic for cid, ch in s.channels.items()}}
+    says = {"message count": st.message_count, "chunk count": st.chunk_count,
+            "time range": (st.message_start_time, st.message_end_time),
+            "counts per channel": {c: n for c, n in st.channel_message_counts.items() if n},
+            "chunk indexes": sorted((c.chunk_start_offset, c.chunk_length) for c in summ[ChunkIndex]),
+            "channels": {c.id: c.topic for c in summ[Channel]}}
+    for k, v in has.items():
+        if says[k] != v:
+            detail = "" if isinstance(v, (list, dict)) else f" ({says[k]} vs {v})"
+            problems.append(f"{name}: the summary's {k} differs from the data section's{detail}")
+    return problems
 
 
 def _check_file(f: Path) -> tuple[Scan | None, list[str], list[str]]:
@@ -144,12 +167,8 @@ def _check_file(f: Path) -> tuple[Scan | None, list[str], list[str]]:
         problems.append(f"{name}: {s.stop_reason}")
     if s.profile is not None and s.profile != "ros2":
         problems.append(f"{name}: MCAP profile is {s.profile!r}, rosbag2 requires 'ros2'")
-    if s.data_end is not None:
-        if s.data_end[1] == 0:
-            notes.append(f"{name}: data-section CRC not stored by the writer")
-        elif s.data_end[1] != s.data_crc:
-            problems.append(f"{name}: data-section CRC mismatch (stored {s.data_end[1]:#010x}, "
-                            f"computed {s.data_crc:#010x})")
+    if s.data_end is not None and s.data_end[1] == 0:
+        notes.append(f"{name}: data-section CRC not stored by the writer")
     unchecked = sum(1 for c in s.chunks if c.crc == 0)
     if unchecked:
         notes.append(f"{name}: {unchecked} chunks carry no CRC (not checked)")
@@ -157,35 +176,7 @@ def _check_file(f: Path) -> tuple[Scan | None, list[str], list[str]]:
         problems += _check_summary(buf, s, name)
     elif read_footer(buf) is None:
         problems.append(f"{name}: no footer / closing magic (file not finished)")
-    problems += _check_decodable(s, name)
-    return s, problems, notes
-
-
-def _compare_summary(s: Scan, summ: Summary, name: str) -> list[str]:
-    out = []
-    st = summ.statistics
-    if st.message_count != s.message_count:
-        out.append(f"{name}: summary statistics say {st.message_count} messages, data section "
-                   f"has {s.message_count}")
-    per = st.channel_message_counts
-    for cid, n in s.channel_counts().items():
-        if per.get(cid, 0) != n:
-            out.append(f"{name}: summary says channel {cid} ({s.channels[cid].topic}) has "
-                       f"{per.get(cid, 0)} messages, data section has {n}")
-    if st.chunk_count != len(s.chunks):
-        out.append(f"{name}: summary says {st.chunk_count} chunks, data section has "
-                   f"{len(s.chunks)}")
-    index = sorted((c.chunk_start_offset, c.chunk_length) for c in summ.chunk_indexes)
-    if index != [(c.offset, c.length) for c in s.chunks]:
-        out.append(f"{name}: chunk indexes do not match the chunks in the data section")
-    span = s.time_range()
-    if span is not None and (st.message_start_time, st.message_end_time) != span:
-        out.append(f"{name}: summary time range [{st.message_start_time}, "
-                   f"{st.message_end_time}] != messages' [{span[0]}, {span[1]}]")
-    for cid, ch in s.channels.items():
-        if cid not in summ.channels or summ.channels[cid].topic != ch.topic:
-            out.append(f"{name}: channel {cid} ({ch.topic}) missing from the summary")
-    return out
+    return s, problems + _check_decodable(s, name), notes
 
 
 def _file_stats(s: Scan) -> tuple[dict[str, int], dict[str, str], int | None, int | None]:
@@ -199,57 +190,43 @@ def _file_stats(s: Scan) -> tuple[dict[str, int], dict[str, str], int | None, in
     return counts, types, lo, hi
 
 
-def _compare_metadata(info: dict, meta_path: Path, files: list[Path], scans: dict[Path, Scan],
+def _compare_metadata(info: dict, mp: Path, files: list[Path], scans: dict[Path, Scan],
                       counts: dict[str, int], types: dict[str, str],
                       lo: int | None, hi: int | None) -> list[str]:
-    """Problems where metadata.yaml disagrees with the MCAP file(s)."""
+    """Problems where metadata.yaml (at ``mp``) disagrees with the MCAP file(s)."""
     out: list[str] = []
-    mp = str(meta_path)
-
-    def get(d: dict, *keys: str) -> Any:
-        for k in keys:
-            if not isinstance(d, dict) or k not in d:
-                raise KeyError(".".join(keys))
-            d = d[k]
-        return d
-
     try:
-        if get(info, "version") > 9:
-            out.append(f"{mp}: version {info['version']} is newer than Jazzy's 9")
-        if get(info, "storage_identifier") != "mcap":
-            out.append(f"{mp}: storage_identifier is {info['storage_identifier']!r}, "
-                       f"expected 'mcap'")
+        if info["version"] > METADATA_VERSION:
+            out.append(f"{mp}: version {info['version']} is newer than Jazzy's {METADATA_VERSION}")
+        if info["storage_identifier"] != "mcap":
+            out.append(f"{mp}: storage_identifier is {info['storage_identifier']!r}, expected 'mcap'")
         if info.get("compression_mode", ""):
             out.append(f"{mp}: compression_mode {info['compression_mode']!r} is not supported "
                        f"(bag files must be plain MCAP)")
-        meta_topics = {}
-        for t in get(info, "topics_with_message_count"):
-            tm = get(t, "topic_metadata")
-            meta_topics[get(tm, "name")] = (get(tm, "type"), int(get(t, "message_count")),
-                                            tm.get("serialization_format"))
-        for topic in sorted(set(meta_topics) | set(counts)):
-            if topic not in meta_topics:
+        meta = {t["topic_metadata"]["name"]: t for t in info["topics_with_message_count"]}
+        for topic in sorted(set(meta) | set(counts)):
+            if topic not in meta:
                 out.append(f"{mp}: topic {topic} ({counts[topic]} messages in the file) is "
                            f"missing from metadata.yaml")
                 continue
-            typ, n, fmt = meta_topics[topic]
+            tm, n = meta[topic]["topic_metadata"], int(meta[topic]["message_count"])
             if topic not in counts:
                 out.append(f"{mp}: lists topic {topic} ({n} messages) that is not in the file")
                 continue
-            if typ != types[topic]:
-                out.append(f"{mp}: topic {topic} has type {typ} in metadata.yaml but "
+            if tm["type"] != types[topic]:
+                out.append(f"{mp}: topic {topic} has type {tm['type']} in metadata.yaml but "
                            f"{types[topic]} in the file")
-            if fmt != "cdr":
-                out.append(f"{mp}: topic {topic} serialization_format is {fmt!r}, not 'cdr'")
+            if tm.get("serialization_format") != "cdr":
+                out.append(f"{mp}: topic {topic} serialization_format is "
+                           f"{tm.get('serialization_format')!r}, not 'cdr'")
             if n != counts[topic]:
-                out.append(f"{mp}: says {topic} has {n} messages, "
-                           f"the file has {counts[topic]}")
+                out.append(f"{mp}: says {topic} has {n} messages, the file has {counts[topic]}")
         total = sum(counts.values())
-        if int(get(info, "message_count")) != total:
+        if int(info["message_count"]) != total:
             out.append(f"{mp}: message_count is {info['message_count']}, the file has {total}")
         if total:
-            start = int(get(info, "starting_time", "nanoseconds_since_epoch"))
-            dur = int(get(info, "duration", "nanoseconds"))
+            start = int(info["starting_time"]["nanoseconds_since_epoch"])
+            dur = int(info["duration"]["nanoseconds"])
             if start != lo:
                 out.append(f"{mp}: starting_time is {start} ns, first message is at {lo} ns")
             if dur != hi - lo:
@@ -257,19 +234,17 @@ def _compare_metadata(info: dict, meta_path: Path, files: list[Path], scans: dic
         listed = {Path(str(e.get("path", ""))).name: e for e in info.get("files") or []}
         for f in files:
             e = listed.get(f.name)
-            s = scans.get(f)
             if e is None:
                 out.append(f"{mp}: no 'files' entry for {f.name}")
+            if e is None or f not in scans:
                 continue
-            if s is None:
-                continue
-            fc, _, flo, fhi = _file_stats(s)
+            fc, _, flo, fhi = _file_stats(scans[f])
             if int(e.get("message_count", -1)) != sum(fc.values()):
                 out.append(f"{mp}: files entry {f.name} says {e.get('message_count')} "
                            f"messages, the file has {sum(fc.values())}")
             if flo is not None:
-                fs = int(get(e, "starting_time", "nanoseconds_since_epoch"))
-                fd = int(get(e, "duration", "nanoseconds"))
+                fs = int(e["starting_time"]["nanoseconds_since_epoch"])
+                fd = int(e["duration"]["nanoseconds"])
                 if fs != flo or fd != fhi - flo:
                     out.append(f"{mp}: files entry {f.name} start/duration {fs}/{fd} ns, "
                                f"file has {flo}/{fhi - flo} ns")
@@ -294,9 +269,6 @@ def open_bag(path: Path) -> tuple[Path | None, list[Path], dict | None, list[str
     if bag_dir is not None and info is None and p.is_dir():
         problems.append(f"{p / METADATA_FILE}: missing (bag directory has no metadata.yaml)")
     return bag_dir, files, info, problems
-
-
-# --------------------------------------------------------------------------- API
 
 
 def verify_bag(path: str | os.PathLike) -> VerifyReport:
@@ -343,8 +315,8 @@ def verify_bag(path: str | os.PathLike) -> VerifyReport:
             hi = fhi if hi is None else max(hi, fhi)
     meta_counts = None
     if info is not None:
-        meta_path = (bag_dir or p.parent) / METADATA_FILE
-        problems += _compare_metadata(info, meta_path, files, scans, counts, types, lo, hi)
+        problems += _compare_metadata(info, (bag_dir or p.parent) / METADATA_FILE, files, scans,
+                                      counts, types, lo, hi)
         try:
             meta_counts = metadata_topic_counts(info)
         except (KeyError, TypeError, ValueError):

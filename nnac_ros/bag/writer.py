@@ -1,31 +1,24 @@
-"""Write rosbag2 (ROS 2 Jazzy, storage ``mcap``) bags without ROS (~400 lines: the
-writer's API, its one-at-a-time and vectorised paths, and the rosbag2 metadata).
+"""Write rosbag2 (ROS 2 Jazzy, storage ``mcap``) bags without ROS.
 
-A bag is a directory ``NAME/`` holding ``NAME_0.mcap`` and ``metadata.yaml``, the
-layout ``ros2 bag record -s mcap`` produces, so ``ros2 bag info/play`` and the
-``rosbags`` library read it.
-
-MCAP layout written: profile ``ros2``; one Schema per type (encoding ``ros2msg``), one
-Channel per topic (message encoding ``cdr``, metadata ``offered_qos_profiles`` = QoS
-YAML string and ``topic_type_hash`` = RIHS01 hash, as rosbag2_storage_mcap writes);
-zstd-compressed chunks with CRCs and per-chunk message indexes; a ``rosbag2``
-Metadata record with ``serialized_metadata``; DataEnd with the data-section CRC;
-summary (schemas, channels, statistics, chunk and metadata indexes, summary offsets)
-and footer with summary CRC.
+A bag is a directory ``NAME/`` holding ``NAME_0.mcap`` and ``metadata.yaml``, the layout
+``ros2 bag record -s mcap`` produces, so ``ros2 bag info/play`` and ``rosbags`` read it.
+The MCAP file (:mod:`nnac_ros.bag._mcap_writer`) has profile ``ros2``, one Schema per
+type (``ros2msg``), one Channel per topic (message encoding ``cdr``, metadata
+``offered_qos_profiles`` and ``topic_type_hash`` as rosbag2_storage_mcap writes them),
+zstd chunks with CRCs and message indexes, a ``rosbag2`` Metadata record, and a summary.
 
 Chunk size: 256 KiB (uncompressed) by default. A chunk is written when full or on
-:meth:`BagWriter.flush`, so a SIGKILLed recorder loses at most the open chunk, i.e.
-at most ~6,100 Float64 messages (43-byte records) or whatever arrived since the last
-flush. zstd on 256 KiB of records already compresses close to its asymptotic ratio,
-and the per-chunk cost (index record, decompression call) stays negligible; larger
-chunks (rosbag2's mcap default is 768 KiB) would only enlarge the loss window.
+:meth:`BagWriter.flush`, so a SIGKILLed recorder loses at most the open chunk (~6,100
+Float64 messages) or what arrived since the last flush. zstd on 256 KiB already
+compresses close to its asymptotic ratio; larger chunks (rosbag2's default is 768 KiB)
+would only widen the loss window.
 """
 from __future__ import annotations
 
 import os
 import threading
 from collections.abc import Iterable, Mapping, Sequence
-from importlib.metadata import PackageNotFoundError, version
+from importlib.metadata import version
 from pathlib import Path
 from typing import NamedTuple
 
@@ -34,23 +27,12 @@ import numpy as np
 from . import messages as m
 from ._mcap_writer import McapFileWriter
 from .errors import BagError
-from .metadata import (CLOCK_QOS, DEFAULT_QOS, build_metadata, dump_metadata, qos_list,
-                       qos_profile_yaml, write_metadata)
-from .messages import (CDR_FLOAT64_HEADER, encode_clock, encode_float64)  # noqa: F401 (API)
+from .metadata import DEFAULT_QOS, build_metadata, dump_metadata, qos_list, write_metadata
 from .outdir import check_bag_dir
 
-__all__ = ["TopicInfo", "BagWriter", "qos_profile_yaml", "DEFAULT_QOS", "CLOCK_QOS",
-           "DEFAULT_CHUNK_SIZE", "CDR_FLOAT64_HEADER", "encode_float64", "encode_clock"]
+__all__ = ["TopicInfo", "BagWriter", "DEFAULT_CHUNK_SIZE"]
 
 DEFAULT_CHUNK_SIZE = 256 * 1024
-
-
-def _library() -> str:
-    try:
-        mcap_v = version("mcap")
-    except PackageNotFoundError:  # pragma: no cover
-        mcap_v = "?"
-    return f"nnac_ros.bag (mcap-python {mcap_v} records)"
 
 
 class TopicInfo(NamedTuple):
@@ -63,9 +45,9 @@ class TopicInfo(NamedTuple):
     type : str
         ROS type, e.g. ``std_msgs/msg/Float64``.
     qos : str
-        ``offered_qos_profiles`` as a YAML string (see :func:`qos_profile_yaml`).
+        ``offered_qos_profiles`` as a YAML string (see :func:`~nnac_ros.bag.qos_profile_yaml`).
     definition : str or None
-        ``ros2msg`` schema text; None for the natively known types.
+        ``ros2msg`` schema text; None for the types of :data:`~nnac_ros.bag.DEFINITIONS`.
     type_hash : str or None
         RIHS01 type hash; None for the known types (looked up) or unknown ('').
     """
@@ -81,24 +63,16 @@ class TopicInfo(NamedTuple):
         """A ``std_msgs/msg/Float64`` topic."""
         return cls(name, m.FLOAT64, qos)
 
-    @classmethod
-    def clock(cls, name: str = "/clock", qos: str = CLOCK_QOS) -> "TopicInfo":
-        """The ``rosgraph_msgs/msg/Clock`` topic (best effort, keep_last 1)."""
-        return cls(name, m.CLOCK, qos)
 
-
-def _check_times(t: np.ndarray, what: str) -> np.ndarray:
+def _times(t: np.ndarray, what: str) -> np.ndarray:
     t = np.asarray(t)
-    if t.ndim != 1 or not (np.issubdtype(t.dtype, np.integer)):
-        raise ValueError(f"{what} must be a 1-D integer array of nanoseconds")
-    t = t.astype(np.int64, copy=False)
-    if len(t) and t.min() < 0:
-        raise ValueError(f"{what} must be >= 0 ns")
-    return t
+    if t.ndim != 1 or not np.issubdtype(t.dtype, np.integer) or (len(t) and t.min() < 0):
+        raise ValueError(f"{what} must be a 1-D integer array of nanoseconds >= 0")
+    return t.astype(np.int64, copy=False)
 
 
 class BagWriter:
-    """Write a rosbag2 MCAP bag directory.
+    """Write a rosbag2 MCAP bag directory; thread-safe.
 
     Parameters
     ----------
@@ -112,7 +86,7 @@ class BagWriter:
     compression : {'zstd', None}
         Chunk compression.
     custom_data : mapping of str to str, optional
-        Written to metadata.yaml ``custom_data``.
+        Written to metadata.yaml ``custom_data`` (also settable until :meth:`close`).
 
     Raises
     ------
@@ -147,8 +121,9 @@ class BagWriter:
         self._schemas: dict[str, int] = {}
         self._closed = False
         try:
-            self._w = McapFileWriter(self._fh, profile="ros2", library=_library(),
-                                     chunk_size=chunk_size, compression=compression or "")
+            self._w = McapFileWriter(self._fh, profile="ros2", chunk_size=chunk_size,
+                                     library=f"nnac_ros.bag (mcap-python {version('mcap')} records)",
+                                     compression=compression or "")
             for t in topics:
                 self.add_topic(t)
         except BaseException:  # leave nothing half-made behind
@@ -158,9 +133,6 @@ class BagWriter:
                 self.path.rmdir()
             raise
 
-    _check_target = staticmethod(check_bag_dir)   # deprecated: use nnac_ros.bag.check_bag_dir
-
-    # ------------------------------------------------------------------ topics
     def add_topic(self, info: TopicInfo) -> None:
         """Register a topic (idempotent for an identical name and type).
 
@@ -192,8 +164,7 @@ class BagWriter:
             info = info._replace(definition=definition, type_hash=type_hash)
             sid = self._schemas.get(info.type)
             if sid is None:
-                encoding = "ros2idl" if definition.startswith("=" * 80 + "\nIDL: ") \
-                    else "ros2msg"
+                encoding = "ros2idl" if definition.startswith("=" * 80 + "\nIDL: ") else "ros2msg"
                 sid = self._schemas[info.type] = self._w.add_schema(
                     info.type, encoding, definition.encode())
             cid = self._w.add_channel(info.name, sid, "cdr", {
@@ -201,18 +172,9 @@ class BagWriter:
             self._topics[info.name] = (info, cid)
 
     @property
-    def topics(self) -> list[TopicInfo]:
-        """Registered topics in registration order."""
-        return [t for t, _ in self._topics.values()]
-
-    @property
     def counts(self) -> dict[str, int]:
         """Messages written so far per topic."""
         return {name: self._w.counts[cid] for name, (_, cid) in self._topics.items()}
-
-    @property
-    def closed(self) -> bool:
-        return self._closed
 
     def _ensure_open(self) -> None:
         if self._closed:
@@ -228,7 +190,6 @@ class BagWriter:
             raise BagError(f"{self.file_path}: topic {topic} has type {info.type}, not {msgtype}")
         return cid
 
-    # ------------------------------------------------------------------ writing
     def write(self, topic: str, cdr_bytes: bytes, log_time_ns: int,
               publish_time_ns: int | None = None) -> None:
         """Write one serialized (CDR) message.
@@ -244,83 +205,21 @@ class BagWriter:
         publish_time_ns : int, optional
             Publish time (rosbag2 ``send_timestamp``); defaults to ``log_time_ns``.
         """
-        if log_time_ns < 0 or (publish_time_ns is not None and publish_time_ns < 0):
+        pub = log_time_ns if publish_time_ns is None else publish_time_ns
+        if log_time_ns < 0 or pub < 0:
             raise ValueError(f"message times must be >= 0 ns (topic {topic})")
         with self._lock:
             self._ensure_open()
-            cid = self._channel(topic)
-            self._w.add_message(cid, int(log_time_ns), int(
-                log_time_ns if publish_time_ns is None else publish_time_ns), bytes(cdr_bytes))
+            self._w.add_message(self._channel(topic), int(log_time_ns), int(pub), bytes(cdr_bytes))
 
     def write_float64(self, topic: str, value: float, log_time_ns: int) -> None:
-        """Write one ``std_msgs/msg/Float64`` message."""
+        """Write one ``std_msgs/msg/Float64`` message (publish time = log time)."""
         if log_time_ns < 0:
             raise ValueError(f"message times must be >= 0 ns (topic {topic})")
         with self._lock:
             self._ensure_open()
-            cid = self._channel(topic, m.FLOAT64)
             t = int(log_time_ns)
-            self._w.add_message(cid, t, t, encode_float64(value))
-
-    def write_clock(self, t_ns: int, log_time_ns: int | None = None,
-                    topic: str = "/clock") -> None:
-        """Write one ``rosgraph_msgs/msg/Clock`` message with ``clock = t_ns``.
-
-        The topic is registered with :data:`CLOCK_QOS` on first use.
-        """
-        if t_ns < 0 or (log_time_ns is not None and log_time_ns < 0):
-            raise ValueError("clock and log times must be >= 0 ns")
-        if topic not in self._topics:
-            self.add_topic(TopicInfo.clock(topic))
-        with self._lock:
-            self._ensure_open()
-            cid = self._channel(topic, m.CLOCK)
-            t = int(t_ns if log_time_ns is None else log_time_ns)
-            self._w.add_message(cid, t, t, encode_clock(t_ns))
-
-    def write_float64_series(self, topic: str, t_ns: np.ndarray, values: np.ndarray) -> None:
-        """Write a whole Float64 time series (vectorised), log time = publish time = ``t_ns``."""
-        self.write_float64_table(t_ns, {topic: values})
-
-    def write_float64_table(self, t_ns: np.ndarray, columns: Mapping[str, np.ndarray], *,
-                            clock: bool = False, clock_topic: str = "/clock") -> None:
-        """Write several Float64 series sharing the time base ``t_ns`` (vectorised).
-
-        Messages are interleaved in time order (per time step: the Clock message if
-        ``clock``, then each column in the given order), as a live recording would be.
-
-        Parameters
-        ----------
-        t_ns : array of int
-            Log (= publish) times in ns, shape ``(n,)``.
-        columns : mapping of topic -> array of float, each shape ``(n,)``
-            Registered Float64 topics and their values.
-        clock : bool
-            Also write ``/clock`` with ``clock = t_ns`` at each step (registered on demand).
-        """
-        t = _check_times(t_ns, "t_ns")
-        n = len(t)
-        if clock and clock_topic not in self._topics:
-            self.add_topic(TopicInfo.clock(clock_topic))
-        with self._lock:
-            self._ensure_open()
-            cids, payloads = [], []
-            if clock:
-                cids.append(self._channel(clock_topic, m.CLOCK))
-                payloads.append(m.encode_clock_array(t))
-            for topic, vals in columns.items():
-                v = np.asarray(vals, dtype=np.float64)
-                if v.shape != (n,):
-                    raise ValueError(f"values of {topic} have shape {v.shape}, expected ({n},)")
-                cids.append(self._channel(topic, m.FLOAT64))
-                payloads.append(m.encode_float64_array(v))
-            k = len(cids)
-            if k == 0 or n == 0:
-                return
-            payload = np.stack(payloads, axis=1).reshape(-1)            # time-major
-            channel = np.tile(np.asarray(cids, dtype=np.uint16), n)
-            times = np.repeat(t, k)
-            self._w.add_fixed(channel, times, times, payload)
+            self._w.add_message(self._channel(topic, m.FLOAT64), t, t, m.encode_float64(value))
 
     def write_many(self, topics: Sequence[str], index: np.ndarray, log_time_ns: np.ndarray,
                    publish_time_ns: np.ndarray, payloads: np.ndarray) -> None:
@@ -335,12 +234,11 @@ class BagWriter:
         log_time_ns, publish_time_ns : array of int, shape ``(n,)``
             Times in ns, >= 0.
         payloads : array of a void dtype ``V<size>``, shape ``(n,)``
-            The CDR payloads, one element each (e.g. from ``np.frombuffer(b, f"V{size}")``).
+            The CDR payloads, one element each (e.g. :func:`~nnac_ros.bag.messages.encode_float64_array`).
         """
-        log_t = _check_times(log_time_ns, "log_time_ns")
-        pub_t = _check_times(publish_time_ns, "publish_time_ns")
-        index = np.asarray(index)
-        p = np.asarray(payloads)
+        log_t = _times(log_time_ns, "log_time_ns")
+        pub_t = _times(publish_time_ns, "publish_time_ns")
+        index, p = np.asarray(index), np.asarray(payloads)
         if not (len(index) == len(log_t) == len(pub_t) == len(p)) or p.ndim != 1 \
                 or p.dtype.kind != "V":
             raise ValueError("write_many: index, times and payloads must be 1-D of one length, "
@@ -352,28 +250,11 @@ class BagWriter:
                 self._w.add_fixed(cids[index], log_t, pub_t, p)
 
     def flush(self, fsync: bool = False) -> None:
-        """Write the open chunk to disk (so a killed process loses nothing before it).
-
-        Parameters
-        ----------
-        fsync : bool
-            Also ``os.fsync`` the file (survives power loss, not just process death).
-        """
+        """Write the open chunk to disk (so a killed process loses nothing before it);
+        with ``fsync`` also ``os.fsync`` the file (survives power loss too)."""
         with self._lock:
             if not self._closed:
                 self._w.flush(fsync)
-
-    # ------------------------------------------------------------------ closing
-    def metadata(self) -> dict:
-        """The metadata.yaml document describing what was written so far (closed chunks
-        and the open one)."""
-        w = self._w
-        start, end = w.time_range() or (0, 0)
-        return build_metadata(
-            file_name=self.file_path.name, start_ns=start, duration_ns=end - start,
-            custom_data=self.custom_data,
-            topics=[{"name": t.name, "type": t.type, "qos": t.qos, "type_hash": t.type_hash,
-                     "count": w.counts[cid]} for t, cid in self._topics.values()])
 
     def close(self) -> None:
         """Finish the MCAP file (summary, footer) and write metadata.yaml. Idempotent."""
@@ -381,11 +262,17 @@ class BagWriter:
             if self._closed:
                 return
             self._closed = True
+            w = self._w
+            start, end = w.time_range() or (0, 0)
+            doc = build_metadata(
+                file_name=self.file_path.name, start_ns=start, duration_ns=end - start,
+                custom_data=self.custom_data,
+                topics=[{"name": t.name, "type": t.type, "qos": t.qos, "type_hash": t.type_hash,
+                         "count": w.counts[cid]} for t, cid in self._topics.values()])
             try:
-                doc = self.metadata()
-                self._w.add_metadata("rosbag2", {"serialized_metadata": dump_metadata(
+                w.add_metadata("rosbag2", {"serialized_metadata": dump_metadata(
                     doc["rosbag2_bagfile_information"])})
-                self._w.finish()
+                w.finish()
             finally:
                 self._fh.close()
             write_metadata(self.path, doc)
@@ -399,4 +286,3 @@ class BagWriter:
     def __repr__(self) -> str:
         state = "closed" if self._closed else "open"
         return f"BagWriter({str(self.path)!r}, {len(self._topics)} topics, {state})"
-
