@@ -5,6 +5,8 @@ One run (:func:`plot_run`): ``tracking.png`` (y and yd, Figs. 3/4), ``error.png`
 the true Delta, Fig. 5), ``weights.png`` (||w||, ||V||_F, phi, Fig. 7).
 Several runs (:func:`plot_compare`): ``compare_tracking.png``, ``compare_error.png`` and
 ``compare_control.png`` (u of each run stacked, Figs. 4, 9, 10).
+A study (:func:`plot_study_lines`, ``nnac sweep --plot``): success rate, median RMS(e)
+and median TV(u) against the swept value.
 
 The plant is the paper's academic example, so its signals are dimensionless: their
 axes say ``[-]``; time is in seconds.  matplotlib is imported on first use only.
@@ -16,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["plot_run", "plot_compare"]
+__all__ = ["plot_run", "plot_compare", "plot_study_lines"]
 
 DPI = 120
 
@@ -219,3 +221,67 @@ def plot_compare(runs, out_dir: str | os.PathLike, labels=None) -> list[Path]:
     axs[0].set_title("Control signal $u$")
     files.append(_finish(fig, axs, out / "compare_control.png"))
     return files
+
+
+def _log_ticks(ax) -> None:
+    """Enough labels on a log axis (1, 2, 5 per decade, plain numbers), not the 2-3 decades."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+    ax.yaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.yaxis.set_minor_formatter(NullFormatter())
+
+
+def plot_study_lines(series, path, xlabel: str, ticks, seeds: int, title: str) -> Path:
+    """Success rate, median RMS(e) over the last 5 s and median TV(u) against the swept
+    value, one line per series ``(name, x, cells)`` (cells: ``success_rate``,
+    ``rms_e_last5_median``, ``tv_u_median``).  A point where every run diverged has no
+    median: it is marked with a red x on the bottom edge of those two panels.  One series
+    is named in the title, several in a legend."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.4), sharex=True)
+    gone_label = "every run diverged (no median)"
+    for name, x, cells in series:
+        line, = axes[0].plot(x, [100 * c["success_rate"] for c in cells], marker="o", label=name)
+        for ax, key in ((axes[1], "rms_e_last5_median"), (axes[2], "tv_u_median")):
+            ax.plot(x, [c[key] if c[key] is not None else float("nan") for c in cells], marker="o",
+                    color=line.get_color(), label=name)
+            gone = [xi for xi, c in zip(x, cells) if c[key] is None]
+            if gone:
+                ax.plot(gone, [0.0] * len(gone), ls="none", marker="x", ms=9, mew=2, color="red", clip_on=False,
+                        transform=ax.get_xaxis_transform(), label=gone_label, zorder=5)
+    axes[0].set_ylabel("success (no divergence) [%]")
+    axes[0].set_ylim(-5, 105)
+    axes[1].set_ylabel("median RMS(e) over the last 5 s")
+    axes[2].set_ylabel("median TV(u)")
+    for ax in axes[1:]:         # log only where the medians span a decade or more
+        ys = np.concatenate([np.asarray(ln.get_ydata(), float) for ln in ax.get_lines()
+                             if ln.get_label() != gone_label] or [np.zeros(0)])
+        ys = ys[np.isfinite(ys) & (ys > 0)]
+        if ys.size and ys.max() >= 10 * ys.min():
+            ax.set_yscale("log")
+            _log_ticks(ax)
+    for ax in axes:
+        ax.set_xlabel(xlabel)
+        ax.grid(True, which="both", alpha=0.3)
+        if ticks is not None:
+            ax.set_xticks(range(len(ticks)), ticks, rotation=30, fontsize=8)
+    handles, labels = [], []
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    names = [n for n, _, _ in series]
+    one = len(names) == 1
+    if one:
+        handles = [h for h, lab in zip(handles, labels) if lab == gone_label]
+        labels = [gone_label] * len(handles)
+    if labels:
+        fig.legend(handles, labels, loc="lower center", ncol=min(4, len(labels)), fontsize=8)
+    fig.suptitle(f"{title}{': ' + names[0] if one else ''} (offline; medians over the runs that did not "
+                 f"diverge; up to {seeds} seeds per point)", fontsize=10)
+    rows = (len(labels) + 3) // 4
+    fig.tight_layout(rect=(0, 0.06 * rows + 0.02, 1, 1))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)

@@ -393,6 +393,6 @@ def print_study(s: dict, args, plot, text) -> int:
     else:
         print(text(s))
         if args.plot:
-            print(f"figure: {args.plot}", file=sys.stderr)
+            print(f"plot written: {args.plot}", file=sys.stderr)
     return 0
 

@@ -339,33 +339,8 @@ def plot_param_sweep(sweeps: list[dict], path) -> None:
 
 
 def _plot_lines(series, path, xlabel, ticks, seeds, title) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.4), sharex=True)
-    for name, x, cells in series:
-        axes[0].plot(x, [100 * c["success_rate"] for c in cells], marker="o", label=name)
-        for ax, key in ((axes[1], "rms_e_last5_median"), (axes[2], "tv_u_median")):
-            ax.plot(x, [c[key] if c[key] is not None else float("nan") for c in cells], marker="o", label=name)
-    axes[0].set_ylabel("success (no divergence) [%]")
-    axes[0].set_ylim(-5, 105)
-    axes[1].set_ylabel("median RMS(e) over the last 5 s")
-    axes[2].set_ylabel("median TV(u)")
-    for ax in axes[1:]:
-        ax.set_yscale("log")
-    for ax in axes:
-        ax.set_xlabel(xlabel)
-        ax.grid(True, alpha=0.3)
-        if ticks is not None:
-            ax.set_xticks(range(len(ticks)), ticks, rotation=30, fontsize=8)
-    handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=min(4, max(1, len(labels))), fontsize=8)
-    fig.suptitle(f"{title} (offline; medians over the runs that did not diverge; up to {seeds} seeds "
-                 "per point)", fontsize=10)
-    rows = (len(labels) + 3) // 4
-    fig.tight_layout(rect=(0, 0.06 * rows + 0.02, 1, 1))
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    from .plots import plot_study_lines
+    plot_study_lines(series, path, xlabel, ticks, seeds, title)
 
 
 def cmd_sweep(args) -> int:

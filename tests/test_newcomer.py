@@ -288,3 +288,34 @@ def test_readme_commands_agree_with_help():
 
 #: options the table leaves to --help
 HIDDEN_FROM_TABLE: dict = {}
+
+
+def test_sweep_figure_marks_diverged_points_and_labels_its_log_axes(tmp_path, monkeypatch):
+    from matplotlib.figure import Figure
+
+    from nnac_ros.plots import plot_study_lines
+    figs = []
+    save = Figure.savefig
+    monkeypatch.setattr(Figure, "savefig", lambda self, *a, **k: (figs.append(self), save(self, *a, **k))[1])
+    cells = [{"success_rate": 1.0, "rms_e_last5_median": 0.001, "tv_u_median": 3.0},
+             {"success_rate": 1.0, "rms_e_last5_median": 0.05, "tv_u_median": 300.0},
+             {"success_rate": 0.0, "rms_e_last5_median": None, "tv_u_median": None}]
+    out = plot_study_lines([("robust", [0.5, 1.0, 3.0], cells)], tmp_path / "s.png", "amplitude", None, 4,
+                           "Robustness envelope")
+    assert out.is_file() and len(figs) == 1
+    fig = figs[0]
+    for ax in fig.axes[1:]:
+        marks = [ln for ln in ax.get_lines() if ln.get_marker() == "x"]
+        assert len(marks) == 1 and list(marks[0].get_xdata()) == [3.0]      # the diverged amplitude
+        assert ax.get_yscale() == "log"
+        lo, hi = ax.get_ylim()
+        assert len([t for t in ax.get_yticks() if lo <= t <= hi]) >= 4, ax.get_yticks()
+    assert "robust" in fig._suptitle.get_text()
+    assert [t.get_text() for lg in fig.legends for t in lg.get_texts()] == ["every run diverged (no median)"]
+
+
+def test_studies_name_their_figure_as_analyze_does(tmp_path):
+    p = _nnac("sweep", "--scenario", "robust", "--amplitudes", "0.5", "--seeds", "1", "--duration", "0.2",
+              "--jobs", "1", "--plot", tmp_path / "s.png", env=dict(os.environ, NNAC_PROGRESS="off", MPLBACKEND="Agg"))
+    assert p.returncode == 0, p.stderr
+    assert f"plot written: {tmp_path / 's.png'}" in p.stderr and "figure:" not in p.stderr
