@@ -23,6 +23,7 @@ import numpy as np
 from . import node_params as knobs
 from .paramspec import ParamSpec, Rule, Schema, specs
 from .plant import PLANTS
+from .plugins import plant_problem
 
 INF = math.inf
 
@@ -41,7 +42,9 @@ SHARED = {
 }
 
 PLANT = specs(
-    ParamSpec("plant", "paper", "Plant model", choices=tuple(PLANTS), read_only=True),
+    ParamSpec("plant", "paper", f"Plant model: a built-in one ({', '.join(PLANTS)}), the name of an installed "
+              "plug-in (entry-point group nnac_ros.plants) or module:Class (see nnac_ros.core.plugins)",
+              read_only=True),
     ParamSpec("coefficients", [], "Plant coefficients k (empty = the model's nominal values)", -1e6, 1e6,
               read_only=True),
     ParamSpec("substeps", 4, "RK4 sub-steps per sample", 1, 1000, read_only=True),
@@ -131,6 +134,11 @@ REFERENCE_RULES = (
          "is invalid (not Hurwitz); allowed: a stable pre-filter, every root with Re < 0"),
 )
 
+#: the plant spec must name a plant that builds with these coefficients, of this relative degree
+PLANT_RULES = (
+    Rule(("plant", "coefficients", "relative_degree", "initial_state"), plant_problem),
+)
+
 #: the fields of :class:`~nnac_ros.core.controller.ControllerParams`: the control law
 CONTROLLER_LAW = Schema("controller_node", {**LOOP, **CONTROLLER}, CONTROLLER_RULES)
 #: the fields of :class:`~nnac_ros.core.reference.ReferenceParams`: the reference generator
@@ -138,7 +146,7 @@ REFERENCE_SIGNAL = Schema("reference_node", {**REFERENCE, **_pick(LOOP, "relativ
 
 #: what each node declares: the physics and design above, then its node-only knobs
 NODE_SCHEMAS = {
-    "plant_node": Schema("plant_node", {**SHARED, **knobs.SHARED, **PLANT, **knobs.PLANT}),
+    "plant_node": Schema("plant_node", {**SHARED, **knobs.SHARED, **PLANT, **knobs.PLANT}, PLANT_RULES),
     "reference_node": Schema("reference_node", {**SHARED, **knobs.SHARED, **REFERENCE}, REFERENCE_RULES),
     "controller_node": Schema("controller_node", {**SHARED, **knobs.SHARED, **CONTROLLER, **knobs.CONTROLLER},
                               CONTROLLER_RULES),

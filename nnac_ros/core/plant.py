@@ -8,6 +8,10 @@ derivative of the output, which is ``b(x, u)`` of (3).  The true modelling error
 
 Integration: fixed-step classic RK4 over each sample ``Td`` with ``substeps`` equal
 sub-steps (default 4, i.e. 0.5 ms), the input held constant over the sample (ZOH).
+
+Plants outside this module are plug-ins (:mod:`nnac_ros.core.plugins`): a scenario
+names one as ``module:Class`` or by the name an installed package registers in the
+entry-point group ``nnac_ros.plants``.
 """
 from __future__ import annotations
 
@@ -20,15 +24,59 @@ _FLOAT_MAX = sys.float_info.max
 
 
 class Plant:
-    """Interface of a SISO plant of known relative degree.
+    """The plant protocol: a SISO plant of known relative degree (built in or a plug-in).
 
-    Subclasses set ``name``, ``n_states``, ``relative_degree`` and implement
-    :meth:`dynamics`, :meth:`output` and :meth:`y_r`.  States are tuples of floats.
+    A plant is an object with the attributes and methods below.  Deriving from
+    ``Plant`` is the simple way (it supplies :meth:`integrate`, :meth:`modelling_error`
+    and the NaN default of :meth:`y_r`); a class that does not derive from it but has
+    the same members is accepted too (:class:`nnac_ros.core.plugins.PluginPlant`
+    adapts it).  The simulator and ``plant_node`` build it the same way, so a lockstep
+    run of the network is bit-identical to ``nnac sim`` for any plant.
+
+    Construction: ``Class()`` gives the nominal plant; ``Class(k=(k1, ..., kn))``
+    the plant with the coefficients of a scenario's ``coefficients`` (which must
+    then have ``len(Class().k)`` values).  A constructor may raise ``ValueError`` for
+    coefficients it refuses (reported with the plant's name, exit status 2).
+
+    Attributes
+    ----------
+    n_states : int
+        Number of states n >= 1 (may be a property that depends on ``k``).
+    relative_degree : int
+        Relative degree r of (1), 1 <= r <= 5: ``y^(r)`` is the first derivative of
+        the output in which ``u`` appears.  It must equal the scenario's
+        ``relative_degree``.
+    k : tuple of float, optional
+        The coefficients (nominal unless overridden); ``()`` (the default) for a plant
+        without any.  ``nnac montecarlo --perturb`` perturbs them.
+    name : str, optional
+        A short name for messages.
+
+    Methods
+    -------
+    dynamics(x, u) -> tuple
+        Required.  ``dx/dt`` at state ``x`` (a tuple of n floats) and input ``u``
+        (float): a tuple of n floats.  Pure: no state of its own.
+    output(x) -> float
+        Required.  The measured output ``y = h(x)``.
+    y_r(x, u) -> float
+        Optional.  The true ``b(x, u) = y^(r)`` of (3), so that the plant can report
+        the true modelling error (5) ``Delta = c u - b(x, u)`` (Fig. 5).  Without it
+        ``Delta`` is recorded as NaN (the controller never reads it).
+    integrate(x, u, h, n) -> tuple
+        Optional.  ``n`` classic RK4 steps of size ``h`` with ``u`` held; override only
+        with the same RK4 written faster.
+
+    Notes
+    -----
+    Assumption 2 of the paper asks for ``db/du`` bounded away from 0 with a known sign
+    (``c`` of ``b_hat = c u`` takes that sign); the controller cannot check it.
     """
 
     name: ClassVar[str] = "plant"
     n_states: int = 0
     relative_degree: int = 0
+    k: tuple = ()
 
     def dynamics(self, x: Sequence[float], u: float) -> tuple:
         raise NotImplementedError
@@ -37,11 +85,12 @@ class Plant:
         raise NotImplementedError
 
     def y_r(self, x: Sequence[float], u: float) -> float:
-        """``y^(r) = b(x, u)`` of (3)."""
-        raise NotImplementedError
+        """``y^(r) = b(x, u)`` of (3); NaN where the plant does not know it."""
+        return math.nan
 
     def modelling_error(self, x, u: float, c: float) -> float:
-        """True modelling error (5) for the model ``b_hat = c*u``: ``c*u - b(x, u)``."""
+        """True modelling error (5) for the model ``b_hat = c*u``: ``c*u - b(x, u)``
+        (NaN without :meth:`y_r`)."""
         return c * u - self.y_r(x, u)
 
     def integrate(self, x: tuple, u: float, h: float, n: int) -> tuple:
@@ -168,6 +217,8 @@ class FirstOrderPlant(Plant):
         return self.dynamics(x, u)[0]
 
 
+#: the built-in plants, by name: consulted before the entry points of ``nnac_ros.plants``
+#: (:mod:`nnac_ros.core.plugins`); a factory takes ``k=`` (None: the nominal coefficients)
 PLANTS: dict[str, Callable[..., Plant]] = {
     "paper": lambda k=None: PaperPlant(False, tuple(k) if k else PaperPlant.k),
     "paper_unmodelled": lambda k=None: PaperPlant(True, tuple(k) if k else PaperPlant.k),
@@ -176,18 +227,11 @@ PLANTS: dict[str, Callable[..., Plant]] = {
 
 
 def make_plant(name: str, k=None) -> Plant:
-    """Build a plant by name (``paper``, ``paper_unmodelled``, ``first_order``);
-    ``k`` overrides its coefficients."""
-    try:
-        factory = PLANTS[name]
-    except KeyError:
-        raise ValueError(f"plant: unknown plant {name!r}; allowed: {', '.join(sorted(PLANTS))}") from None
-    if k:
-        n = len(factory().k)
-        if len(k) != n:
-            raise ValueError(f"plant_node: parameter 'coefficients' has {len(k)} values; allowed: [] (the nominal "
-                             f"ones) or {n} values for plant {name!r}")
-    return factory(k)
+    """Build a plant by its spec: a built-in name (``paper``, ``paper_unmodelled``,
+    ``first_order``), an installed plug-in's name or ``module:Class``
+    (:func:`nnac_ros.core.plugins.make_plant`); ``k`` overrides its coefficients."""
+    from .plugins import make_plant as _make
+    return _make(name, k)
 
 
 def rk4_step(f, x: tuple, u: float, h: float) -> tuple:

@@ -26,7 +26,8 @@ import numpy as np
 
 from .controller import DIAG_FIELDS, ControllerParams, make_controller
 from .metrics import compute_metrics
-from .plant import PlantSim, make_plant
+from .plant import PlantSim
+from .plugins import make_plant
 from .reference import Reference, ReferenceParams
 from .scenario import Scenario
 
@@ -36,8 +37,11 @@ def steps_for(duration: float, td: float) -> int:
 
 
 def build_plant(p: dict) -> PlantSim:
-    """A :class:`PlantSim` from validated ``plant_node`` parameters."""
-    plant = make_plant(p["plant"], p["coefficients"] or None)
+    """A :class:`PlantSim` from validated ``plant_node`` parameters: the plant their
+    ``plant`` spec names (built in, an installed plug-in or ``module:Class``,
+    :mod:`nnac_ros.core.plugins`), with their coefficients.  Raises ``ValueError`` of
+    one line naming the plant when it cannot be built (``plant_node`` exits with 2)."""
+    plant = make_plant(p["plant"], p["coefficients"] or None, p["initial_state"])
     if plant.relative_degree != p["relative_degree"]:
         raise ValueError(f"plant_node: plant {p['plant']!r} has relative degree {plant.relative_degree}, "
                          f"but relative_degree = {p['relative_degree']}")

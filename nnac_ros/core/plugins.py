@@ -1,0 +1,222 @@
+"""Plants as plug-ins: a scenario's ``plant`` names a built-in plant, an entry point of
+the group ``nnac_ros.plants`` that an installed package registers, or ``module:Class``.
+
+Resolution (:func:`load_plant_factory`), in this order:
+
+1. ``module:Attr`` (any spec with a colon): ``importlib.import_module(module)``, then
+   the attribute (dotted for a nested one, ``pkg.mod:Outer.Inner``);
+2. a built-in name (:data:`nnac_ros.core.plant.PLANTS`: ``paper``, ``paper_unmodelled``,
+   ``first_order``), consulted first so they never depend on installed metadata;
+3. an entry point of :data:`GROUP` with that name
+   (``importlib.metadata.entry_points(group="nnac_ros.plants")``).
+
+What is found is a *factory*: a :class:`~nnac_ros.core.plant.Plant` class (or any
+callable) called as ``factory()`` for the nominal coefficients and ``factory(k=(...))``
+to override them.  :func:`make_plant` builds the plant and checks it against the
+protocol documented in :class:`~nnac_ros.core.plant.Plant`.  Every failure is a
+:class:`PlantSpecError` (a ``ValueError``, so the CLI and the nodes end with exit
+status 2) of one line: ``plant '<spec>': <what is wrong>``.
+
+ROS-free: imports only the standard library and :mod:`nnac_ros.core.plant`.
+"""
+from __future__ import annotations
+
+import functools
+import importlib
+import math
+from importlib import metadata
+from typing import Callable, Sequence
+
+from .plant import PLANTS, Plant
+
+#: the entry-point group under which installed packages register plants
+GROUP = "nnac_ros.plants"
+#: the relative degrees the controller supports (the schema's range of relative_degree)
+R_MIN, R_MAX = 1, 5
+
+
+class PlantSpecError(ValueError):
+    """A plant spec that cannot be used: ``plant '<spec>': <reason>``, one line."""
+
+    def __init__(self, spec: str, reason: str):
+        self.spec = spec
+        self.reason = " ".join(str(reason).split())
+        super().__init__(f"plant {spec!r}: {self.reason}")
+
+
+def _one_line(exc: BaseException) -> str:
+    return f"{type(exc).__name__}: {' '.join(str(exc).split())}" if str(exc) else type(exc).__name__
+
+
+def entry_point_plants() -> dict:
+    """Installed plug-ins: name -> ``importlib.metadata.EntryPoint`` of :data:`GROUP`."""
+    return {ep.name: ep for ep in metadata.entry_points(group=GROUP)}
+
+
+def allowed_plants() -> str:
+    """What a plant spec may be, for error messages."""
+    eps = sorted(set(entry_point_plants()) - set(PLANTS))
+    return (f"a built-in plant ({', '.join(PLANTS)}), "
+            + (f"an installed plug-in ({', '.join(eps)}; entry points of {GROUP})" if eps
+               else f"an installed plug-in (none registered under {GROUP})")
+            + " or module:Class")
+
+
+def _import_attr(spec: str) -> object:
+    mod_name, _, attr = spec.partition(":")
+    mod_name, attr = mod_name.strip(), attr.strip()
+    if not mod_name or not attr:
+        raise PlantSpecError(spec, "expected module:Class (a module name, a colon, a class name)")
+    try:
+        mod = importlib.import_module(mod_name)
+    except Exception as exc:  # noqa: BLE001  (any import failure of a plug-in is the plug-in's)
+        raise PlantSpecError(spec, f"cannot import module {mod_name!r}: {_one_line(exc)}") from None
+    obj = mod
+    for part in attr.split("."):
+        try:
+            obj = getattr(obj, part)
+        except AttributeError:
+            raise PlantSpecError(spec, f"module {mod_name!r} has no attribute {attr!r}") from None
+    return obj
+
+
+@functools.lru_cache(maxsize=None)
+def load_plant_factory(spec: str) -> Callable[..., object]:
+    """The factory a plant spec names (see the module docstring); cached per spec
+    (failures are not cached)."""
+    if not isinstance(spec, str) or not spec.strip():
+        raise PlantSpecError(str(spec), f"empty plant name; allowed: {allowed_plants()}")
+    if ":" in spec:
+        obj = _import_attr(spec)
+    elif spec in PLANTS:
+        obj = PLANTS[spec]
+    else:
+        ep = entry_point_plants().get(spec)
+        if ep is None:
+            raise PlantSpecError(spec, f"unknown plant; allowed: {allowed_plants()}")
+        try:
+            obj = ep.load()
+        except Exception as exc:  # noqa: BLE001
+            raise PlantSpecError(spec, f"cannot load entry point {ep.name} = {ep.value} of {GROUP}: "
+                                       f"{_one_line(exc)}") from None
+    if not callable(obj):
+        raise PlantSpecError(spec, f"names a {type(obj).__name__}, not a plant class")
+    return obj
+
+
+class PluginPlant(Plant):
+    """A plant of a class that implements the protocol without deriving from
+    :class:`~nnac_ros.core.plant.Plant`: its methods are bound here as they are (no extra
+    call per evaluation), the rest (RK4 :meth:`integrate`, NaN ``y_r`` when it has none)
+    comes from :class:`~nnac_ros.core.plant.Plant`."""
+
+    def __init__(self, obj):
+        self.wrapped = obj
+        self.name = getattr(obj, "name", type(obj).__name__)
+        self.n_states = obj.n_states
+        self.relative_degree = obj.relative_degree
+        self.k = tuple(getattr(obj, "k", ()) or ())
+        self.dynamics = obj.dynamics
+        self.output = obj.output
+        for opt in ("y_r", "integrate", "modelling_error"):
+            f = getattr(obj, opt, None)
+            if callable(f):
+                setattr(self, opt, f)
+
+
+def _has(plant, method: str) -> bool:
+    """``plant`` implements ``method`` (a Plant subclass must override the base's)."""
+    f = getattr(plant, method, None)
+    if not callable(f):
+        return False
+    if isinstance(plant, Plant) and not isinstance(plant, PluginPlant):
+        return getattr(type(plant), method, None) is not getattr(Plant, method)
+    return True
+
+
+def _real(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) or hasattr(v, "__float__")
+
+
+def check_plant(spec: str, plant, x0: Sequence[float] | None = None) -> Plant:
+    """Check ``plant`` against the protocol of :class:`~nnac_ros.core.plant.Plant` and
+    return it as a ``Plant`` (wrapped in :class:`PluginPlant` if it does not derive
+    from it).  Its methods are evaluated once, at ``x0`` (zeros by default) with u = 0."""
+    for method, sig in (("dynamics", "dynamics(x, u)"), ("output", "output(x)")):
+        if not _has(plant, method):
+            raise PlantSpecError(spec, f"lacks the method {sig} of the plant protocol (nnac_ros.core.plant.Plant)")
+    for attr, lo, hi in (("n_states", 1, 10**6), ("relative_degree", R_MIN, R_MAX)):
+        v = getattr(plant, attr, None)
+        if v is None:
+            raise PlantSpecError(spec, f"lacks the attribute {attr} of the plant protocol (nnac_ros.core.plant.Plant)")
+        if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+            raise PlantSpecError(spec, f"{attr} = {v!r} is invalid; allowed: integer in [{lo}, {hi}]")
+    k = getattr(plant, "k", ())
+    if not isinstance(k, (tuple, list)) or not all(_real(c) for c in k):
+        raise PlantSpecError(spec, f"k = {k!r} is invalid; allowed: a tuple of float coefficients (may be empty)")
+    if not isinstance(plant, Plant):
+        plant = PluginPlant(plant)
+    n = plant.n_states
+    x = tuple(float(v) for v in (x0 or ()))[:n]
+    x = x + (0.0,) * (n - len(x))
+
+    def call(what, f, *args):
+        try:
+            return f(*args)
+        except Exception as exc:  # noqa: BLE001
+            raise PlantSpecError(spec, f"{what} raised {_one_line(exc)}") from None
+
+    d = call("dynamics(x0, 0.0)", plant.dynamics, x, 0.0)
+    if not isinstance(d, (tuple, list)) or len(d) != n or not all(_real(v) for v in d):
+        got = f"{len(d)} values" if isinstance(d, (tuple, list)) else repr(d)
+        raise PlantSpecError(spec, f"dynamics(x, u) returned {got}; expected a tuple of n_states = {n} floats")
+    for what, f, args in (("output(x0)", plant.output, (x,)), ("y_r(x0, 0.0)", plant.y_r, (x, 0.0))):
+        v = call(what, f, *args)
+        if not _real(v):
+            raise PlantSpecError(spec, f"{what} returned {v!r}; expected a float")
+    xi = call("integrate(x0, 0.0, h, 1)", plant.integrate, x, 0.0, 1e-4, 1)
+    if not isinstance(xi, (tuple, list)) or len(xi) != n:
+        raise PlantSpecError(spec, f"integrate(x, u, h, n) returned {xi!r}; expected a tuple of {n} floats")
+    return plant
+
+
+def make_plant(spec: str, k: Sequence[float] | None = None, x0: Sequence[float] | None = None) -> Plant:
+    """Build and check the plant ``spec`` names; ``k`` (non-empty) overrides its
+    nominal coefficients and must have as many values."""
+    factory = load_plant_factory(spec)
+
+    def build(*args, **kw):
+        try:
+            return factory(*args, **kw)
+        except PlantSpecError:
+            raise
+        except Exception as exc:  # noqa: BLE001
+            what = "with coefficients k = " + repr(list(kw["k"])) if kw else "with its nominal coefficients"
+            raise PlantSpecError(spec, f"cannot be built {what}: {_one_line(exc)}") from None
+
+    nominal = build()
+    n_k = len(getattr(nominal, "k", ()) or ())
+    if not k:
+        return check_plant(spec, nominal, x0)
+    if len(k) != n_k:
+        raise PlantSpecError(spec, f"takes {n_k} coefficients, but parameter 'coefficients' has {len(k)} values; "
+                                   f"allowed: [] (the nominal ones)" + (f" or {n_k} values" if n_k else ""))
+    return check_plant(spec, build(k=tuple(float(v) for v in k)), x0)
+
+
+def plant_problem(spec: str, k, relative_degree: int, x0) -> str | None:
+    """The schema's rule on ``plant_node`` parameters: ``None`` when ``spec`` builds a
+    plant with these coefficients, of this relative degree, with enough initial state;
+    else what is wrong (the rest of ``parameter 'plant' = '<spec>' ...``)."""
+    try:
+        plant = make_plant(spec, k, x0)
+    except PlantSpecError as exc:
+        return f"is invalid: {exc.reason}"
+    if plant.relative_degree != relative_degree:
+        return f"has relative degree {plant.relative_degree}, but relative_degree = {relative_degree}"
+    if x0 and len(x0) < plant.n_states:
+        return (f"has {plant.n_states} states, but initial_state has {len(x0)} values; allowed: "
+                f"[] (zeros) or at least {plant.n_states} values")
+    if not all(math.isfinite(v) for v in (x0 or ())):
+        return "is invalid: initial_state is not finite"
+    return None
