@@ -175,6 +175,33 @@ def _smooth_sign(fn: str, eps: float, delta: float):
 _new_output = tuple.__new__
 
 
+def _common_state(ctrl) -> dict:
+    """The step count, the saturated/invalid counters and the last output of a controller."""
+    last = ctrl.last
+    return {"counts": np.array([ctrl.k, ctrl.n_saturated, ctrl.n_invalid], dtype=np.int64),
+            "last": np.array(last[:9], dtype=np.float64), "last_flags": np.array(last[9:], dtype=bool)}
+
+
+def _checked_state(state, shapes: dict) -> dict:
+    """``state``'s entries as arrays, each checked for presence, a numeric dtype and its shape."""
+    shapes = {**shapes, "counts": (3,), "last": (9,), "last_flags": (2,)}
+    out = {}
+    for name, shape in shapes.items():
+        if name not in state:
+            raise ValueError(f"controller state: no entry {name!r}; expected {', '.join(shapes)}")
+        a = np.asarray(state[name])
+        if a.shape != tuple(shape) or a.dtype.kind not in "biuf":
+            raise ValueError(f"controller state: {name!r} is {a.dtype} of shape {a.shape}, "
+                             f"expected numbers of shape {tuple(shape)}")
+        out[name] = a
+    return out
+
+
+def _load_common_state(ctrl, s: dict) -> None:
+    ctrl.k, ctrl.n_saturated, ctrl.n_invalid = (int(v) for v in s["counts"])
+    ctrl.last = ControlOutput(*s["last"].tolist(), *(bool(v) for v in s["last_flags"]))
+
+
 class RobustAdaptiveController:
     """Stateful runner of the control law above (modes linear, adaptive, robust).
 
@@ -250,6 +277,40 @@ class RobustAdaptiveController:
     def fused(self) -> bool:
         """True when (44) and (47) run as the fused order-1 update (see :meth:`reset`)."""
         return self._fast_t
+
+    def state(self) -> dict:
+        """A copy of everything a later :meth:`step` reads: the weights ``theta = [w^T; V]``
+        and the T^-1 bank state ``X`` of (44) (scaled by ``1/b_T`` on the fused path), the
+        states of the filters (13), (14) and of ``T^-1 g``, the delay lines ``zeta`` (26),
+        ``phi`` (47), ``uR_(k-1)``, the counters and the last output.  Name -> ndarray
+        (0-d for scalars), so that :meth:`load_state` on a controller of the same
+        parameters continues bit for bit (:mod:`nnac_ros.core.checkpoint` writes it)."""
+        f64 = np.float64
+        return {
+            "theta": self.theta.copy(), "X": np.array(self.X, dtype=f64),
+            "f_l": np.array(self.f_l.x, dtype=f64), "f_ad": np.array(self.f_ad.x, dtype=f64),
+            "f_g": np.array(self.f_g.x, dtype=f64), "zeta": np.array(self.zeta, dtype=f64),
+            "phi": np.array(self.phi, dtype=f64), "u_r_prev": np.array(self.u_r_prev, dtype=f64),
+            **_common_state(self),
+        }
+
+    def load_state(self, state) -> None:
+        """Make this controller continue from ``state`` (a :meth:`state` of a controller of
+        the same structural parameters).  Arrays are written into the existing buffers
+        (the double-buffered views stay bound); every entry is checked before anything is
+        changed, and a missing entry or another shape raises a one-line ``ValueError``."""
+        N, m = self.n_in, self.p.hidden
+        shapes = {"theta": (N + 1, m), "X": self.X.shape, "f_l": (self.f_l.n,), "f_ad": (self.f_ad.n,),
+                  "f_g": (self.f_g.n,), "zeta": (N,), "phi": (), "u_r_prev": ()}
+        s = _checked_state(state, shapes)
+        np.copyto(self.theta, s["theta"])
+        np.copyto(self.X, s["X"])
+        for f, name in ((self.f_l, "f_l"), (self.f_ad, "f_ad"), (self.f_g, "f_g")):
+            f.reset(s[name])
+        self.zeta = s["zeta"].tolist()
+        self.phi = float(s["phi"])
+        self.u_r_prev = float(s["u_r_prev"])
+        _load_common_state(self, s)
 
     def adapt(self, z, e_tilde: float, g: float = 1.0, frozen: bool = False) -> None:
         """One adaptation step alone, at the network input ``z`` (zeta) with the error
@@ -462,6 +523,17 @@ class LevantController:
         self.n_invalid = 0
         self.k = 0
         self.last = ControlOutput(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+    def state(self) -> dict:
+        """A copy of the differentiator state ``z0, z1``, the counters and the last output
+        (as :meth:`RobustAdaptiveController.state`)."""
+        return {"z": np.array([self.z0, self.z1], dtype=np.float64), **_common_state(self)}
+
+    def load_state(self, state) -> None:
+        """Continue from ``state`` (a :meth:`state`); see :meth:`RobustAdaptiveController.load_state`."""
+        s = _checked_state(state, {"z": (2,)})
+        self.z0, self.z1 = s["z"].tolist()
+        _load_common_state(self, s)
 
     _inputs_valid = RobustAdaptiveController._inputs_valid
 
