@@ -262,7 +262,8 @@ def test_cli_bag_verify_recover_info(tmp_path, robust_bag, capsys):
     assert "OK, whole" in capsys.readouterr().out
     assert main(["bag", "info", str(robust_bag)]) == 0
     out = capsys.readouterr().out
-    assert "/controller/record" in out and "3000" in out and "nnac.scenario=robust" in out
+    assert "/controller/record" in out and "3000" in out
+    assert ["nnac.scenario", "robust"] in [ln.split() for ln in out.splitlines()]     # one key per line
 
     broken = tmp_path / "broken"
     shutil.copytree(robust_bag, broken)
