@@ -16,7 +16,7 @@ from helpers import wait_until
 from nnac_ros.core import checkpoint as ckpt
 from nnac_ros.core.controller import ControllerParams, RobustAdaptiveController
 from nnac_ros.core.scenario import Scenario, list_scenarios
-from nnac_ros.core.sim import build_controller, build_plant, build_reference
+from nnac_ros.core.sim import build_controller, build_plant, build_reference, simulate
 
 K1, K2 = 400, 1100          # checkpoint after K1 steps (before the earliest divergence, smc's ~580), then K2 more
 
@@ -293,3 +293,28 @@ def test_load_state_checks_every_entry_before_changing_anything():
     _assert_states_equal(ctrl.state(), before)
     smc = build_controller(_params("smc")["controller_node"])
     _one_line_error(lambda: smc.load_state({**smc.state(), "z": np.zeros(3)}), "'z'")
+
+
+def _signals(res):
+    return np.column_stack([res.y, res.u, res.x, res.delta, *res.diag.values()])
+
+
+def test_simulate_models_a_restart_from_a_checkpoint_or_the_initial_state():
+    sc = Scenario.load("robust")
+    full = simulate(sc, duration=3.0)
+    resumed = simulate(sc, duration=3.0, restart_at=K1, resume_from=K1)
+    _assert_bits_equal(_signals(resumed), _signals(full), "simulate resumed vs uninterrupted")
+    assert resumed.n_saturated == full.n_saturated and resumed.metrics == full.metrics
+    for kw in ({"restart_at": K1}, {"restart_at": K1, "resume_from": K1 - 100}):
+        other = simulate(sc, duration=3.0, **kw)
+        n = min(other.steps, full.steps)
+        _assert_bits_equal(_signals(other)[:K1], _signals(full)[:K1], f"{kw} before the restart")
+        assert other.u[K1] != full.u[K1], kw
+        assert (other.u[K1:n] != full.u[K1:n]).sum() > (n - K1) // 2, kw
+
+
+def test_simulate_restart_arguments_are_checked():
+    sc = Scenario.load("robust")
+    _one_line_error(lambda: simulate(sc, duration=0.1, restart_at=-1), "restart_at = -1", ">= 0")
+    _one_line_error(lambda: simulate(sc, duration=0.1, restart_at=5, resume_from=6), "resume_from = 6", "0 .. restart_at = 5")
+    _one_line_error(lambda: simulate(sc, duration=0.1, resume_from=3), "resume_from = 3 needs restart_at")

@@ -226,3 +226,46 @@ def load_checkpoint(ctrl, path, *, tunables: str = "keep") -> Resumed:
     :func:`restore`; every error a one-line ``ValueError`` naming the file)."""
     cp = read_checkpoint(path)
     return Resumed(cp, restore(ctrl, cp, tunables=tunables, source=f"checkpoint {path}"))
+
+
+class RestartedController:
+    """A controller restarted once, for the offline simulator: before step ``restart_at``
+    the controller of ``make()`` is replaced by a new one, restored from the snapshot
+    taken before step ``resume_from`` (``<= restart_at``) or, with ``resume_from =
+    None``, in its initial state.  Steps ``resume_from .. restart_at - 1`` are thus
+    lost, as after the last periodic checkpoint of a killed node.  The restart itself
+    takes no time here (an outage of the realtime network, during which the plant
+    applies its own policy, is a timing model's business).  ``n_saturated`` and
+    ``n_invalid`` count the steps of the run (the restored counters may replay some)."""
+
+    def __init__(self, make, restart_at: int, resume_from: int | None = None):
+        if restart_at < 0:
+            raise ValueError(f"restart_at = {restart_at}; allowed: a step index >= 0")
+        if resume_from is not None and not 0 <= resume_from <= restart_at:
+            raise ValueError(f"resume_from = {resume_from}; allowed: a step 0 .. restart_at = {restart_at}")
+        self._make, self._at, self._cp_at = make, restart_at, resume_from
+        self.ctrl = make()
+        self._k = 0
+        self._snap = None
+        self._before = (0, 0)
+
+    def step(self, y, ref):
+        k = self._k
+        self._k = k + 1
+        if k == self._cp_at:
+            self._snap = snapshot(self.ctrl)
+        if k == self._at:
+            old, new = self.ctrl, self._make()
+            if self._snap is not None:
+                restore(new, self._snap)
+            self._before = (old.n_saturated - new.n_saturated, old.n_invalid - new.n_invalid)
+            self.ctrl = new
+        return self.ctrl.step(y, ref)
+
+    @property
+    def n_saturated(self) -> int:
+        return self.ctrl.n_saturated + self._before[0]
+
+    @property
+    def n_invalid(self) -> int:
+        return self.ctrl.n_invalid + self._before[1]

@@ -88,11 +88,15 @@ class SimResult:
         return self.t.size
 
 
-def simulate(scenario: Scenario, duration: float | None = None, timing=None) -> SimResult:
+def simulate(scenario: Scenario, duration: float | None = None, timing=None,
+             restart_at: int | None = None, resume_from: int | None = None) -> SimResult:
     """Run a scenario offline.  ``duration`` overrides the scenario's; ``timing`` (a
     :class:`~nnac_ros.core.timing.TimingModel`) gives the u the plant applies per step
     (default: every u on time, as in lockstep).  ``SimResult.u`` is the controller's
-    u; with a timing model ``SimResult.u_applied`` is what the plant integrated."""
+    u; with a timing model ``SimResult.u_applied`` is what the plant integrated.
+    ``restart_at = k``: the controller restarts before step k, from its initial state or
+    from the checkpoint taken before step ``resume_from`` (<= k)
+    (:class:`~nnac_ros.core.checkpoint.RestartedController`)."""
     params = scenario.params()
     pp, rp, cp = params["plant_node"], params["reference_node"], params["controller_node"]
     td = pp["td"]
@@ -104,6 +108,11 @@ def simulate(scenario: Scenario, duration: float | None = None, timing=None) -> 
     if not (duration > 0 and math.isfinite(duration)):
         raise ValueError(f"duration must be > 0 s for the offline simulator, got {duration}")
     plant, ref, ctrl = build_plant(pp), build_reference(rp), build_controller(cp)
+    if restart_at is not None:
+        from .checkpoint import RestartedController
+        ctrl = RestartedController(lambda: build_controller(cp), restart_at, resume_from)
+    elif resume_from is not None:
+        raise ValueError(f"resume_from = {resume_from} needs restart_at (the step the controller restarts at)")
     c = pp["c"]
     r = pp["relative_degree"]
     K = steps_for(duration, td)
