@@ -355,8 +355,11 @@ def run_all(out: Path, seeds: int = 100, jobs: int | None = None, bags: Path | N
     offline = offline_studies(seeds, jobs, sweep_seeds=min(SWEEP_SEEDS, seeds), cache=cache)
     plot_envelopes(offline["envelopes"], figs / "envelope.png")
     plot_long(offline["long"], figs / "long_run.png")
+    from .report_sensitivity import run as sensitivity_study      # issue 22: sweeps, network confirmations, figure
+    _say("sensitivity study ...")
+    sensitivity = sensitivity_study(out, min(SWEEP_SEEDS, seeds), jobs, bags=bags)
     return {"results": results, "figures": fig, "montecarlo": mc, "designs": designs, "offline": offline, "out": out,
-            "bags": str(bags)}
+            "bags": str(bags), "sensitivity": sensitivity}
 
 
 def plot_long(long: dict, path) -> None:
@@ -835,6 +838,9 @@ def write_report(data: dict) -> Path:
       "adaptive term removes it, and here the robust term adds a small error of its own (its smoothed "
       "tanh(e~/0.9) term keeps pushing while phi grows).\n")
     w(figs("fo") + "\n")
+    if data.get("sensitivity") is not None:
+        from .report_sensitivity import section as sensitivity_section
+        w(sensitivity_section(data["sensitivity"]))
     w("## Observations beyond the paper\n")
     w(observations_text(off))
     report = out / "REPORT.md"

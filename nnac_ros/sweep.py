@@ -104,8 +104,9 @@ class Axis:
         return [f"{self.node}.{n}={_fmt_value(v)}" for n, v in zip(self.names, self.values[k])]
 
     def value(self, k: int):
-        v = self.values[k]
-        return v[0] if len(v) == 1 else list(v)
+        """The value(s) of cell index ``k`` as JSON gives them back: vectors as lists."""
+        v = [list(x) if isinstance(x, tuple) else x for x in self.values[k]]
+        return v[0] if len(v) == 1 else v
 
 
 def _spec_kind(node: str, name: str) -> tuple:

@@ -1,0 +1,605 @@
+"""The sensitivity study of the report (issue 22): the Conclusions' "the proposed method
+is not very sensitive to these constants and functions" and the Abstract's "no
+restrictive conditions on the design parameters for achieving the systems stability are
+required", judged with ``nnac sweep --param`` (:mod:`nnac_ros.sweep`).
+
+For each constant of Section 5 (learning rates gamma_w, gamma_V, gamma_phi of (47), the
+width eps of tanh(e~/eps) (56), c of v = c u (12), the NN size: hidden neurons m and the
+delay-line length n1 of (26), the scale of the "small" initial weights, the error filter
+G_ad = N_ad/D_ad of (14), the filter T of (20)-(22)) and for the sample time Td: one
+sweep on the packaged ``robust`` scenario (g of (39) bounded) and on ``robust-paper``
+(the law as printed), unit step, 20 s, weight seeds 0..N-1, offline.  Per cell: the
+success rate (no divergence), the median RMS(e) over the last 5 s and the median TV(u).
+Filters are swept in bandwidth (G_ad(s/F), T(s/F): ``Fx`` of :mod:`nnac_ros.sweep`),
+integers and Td by value.  For the filter cells the design check (:mod:`nnac_ros.core.design`)
+says which of the paper's conditions hold; for the c cells, how often condition (12)
+holds along the run of seed 0.  Cells that reverse a verdict (a factor within [1/2, 2]
+that loses seeds against the paper's value) are confirmed by a lockstep run of the node
+network (:func:`confirm`).
+
+Data: :func:`study` (one :func:`~nnac_ros.studies.run_many` over every cell: a local pool
+or ``scheduler`` a Dask cluster, the same rows); Markdown: :func:`section`; figure:
+:func:`plot`.  ``python -m nnac_ros.report_sensitivity`` runs it alone and writes
+``report/sensitivity.json``, ``report/figures/sensitivity.png`` and the section into
+``report/REPORT.md``; ``nnac reproduce`` runs it with the rest of the report.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+FACTORS = "0.1x,0.25x,0.5x,1x,2x,4x,10x"
+SEEDS = 20
+LAWS = (("robust", "g bounded"), ("robust-paper", "g as printed"))
+#: success may drop by this much (one seed of 20) and the median RMS(e) change by this
+#: factor either way before a cell counts as sensitive
+SUCCESS_TOL = 0.05
+RMS_RATIO = 2.0
+#: at most this many network confirmations
+MAX_CONFIRM = 3
+SPR = "Gbar = G T strictly positive real (16), (22)"      # the condition's name in nnac_ros.core.design
+BEGIN = "<!-- begin: sensitivity study (nnac_ros/report_sensitivity.py) -->"
+END = "<!-- end: sensitivity study -->"
+
+
+@dataclass(frozen=True)
+class Constant:
+    key: str
+    label: str            # as the paper writes it
+    param: str            # nnac sweep --param
+    values: str           # nnac sweep --values
+    how: str              # what a factor means
+
+
+CONSTANTS = (
+    Constant("gamma_w", "gamma_w (47), 0.9", "controller_node.gamma_w", FACTORS, "factor"),
+    Constant("gamma_v", "gamma_V (47), 0.9", "controller_node.gamma_v", FACTORS, "factor"),
+    Constant("gamma_phi", "gamma_phi (47), 0.1", "controller_node.gamma_phi", FACTORS, "factor"),
+    Constant("epsilon", "width of tanh(e~/0.9) (56)", "controller_node.epsilon", FACTORS, "factor"),
+    Constant("c", "c of v = c u (12), 2", "all.c", FACTORS, "factor"),
+    Constant("weight_scale", "initial weights, std 0.1", "controller_node.weight_scale", FACTORS, "factor"),
+    Constant("hidden", "hidden neurons m, 20", "controller_node.hidden", "5,10,20,40,80", "value"),
+    Constant("n1", "delay-line length n1 (26), 4", "controller_node.n1", "3,4,6,8", "value"),
+    Constant("g_ad", "G_ad = N_ad/D_ad (14), bandwidth", "controller_node.nad_num+nad_den", FACTORS,
+             "bandwidth: G_ad(s/F)"),
+    Constant("t", "T(s) = 0.5 s + 1 (20)-(22), bandwidth", "controller_node.t_num", FACTORS,
+             "bandwidth: T(s/F), 1/T F times faster"),
+    Constant("td", "sample time Td, 2 ms", "all.td", "0.001,0.002,0.005,0.01,0.02", "value"),
+)
+
+
+def _factor(cell: dict, key: str, base) -> float:
+    lab = cell["labels"][key]
+    if lab.endswith("x"):
+        return float(lab[:-1])
+    return float(cell["values"][key]) / float(base)
+
+
+def _design(sc_name: str, cell_set: list) -> dict:
+    from .core import Scenario
+    from .core.design import check_design
+    p = Scenario.load(sc_name, cell_set).params()["controller_node"]
+    rep = check_design(p)
+    spr = next(c for c in rep.conditions if c.name == SPR)
+    ev = {k: float(np.polyval(p[k], 0.0)) for k in ("nl_num", "nl_den", "nad_num", "nad_den", "t_num")}
+    den0 = ev["nad_den"] * ev["nl_num"]                 # D_ad(0) (0^r D_L(0) + N_L(0)), r >= 1
+    gbar0 = ev["nl_den"] * ev["nad_num"] * ev["t_num"] / den0 if den0 else math.inf    # (16), (22) at s = 0
+    return {"ok": rep.ok, "failed": rep.failed(), "min_re_gbar": rep.min_re_gbar, "w_min_re_gbar": rep.w_min_re_gbar,
+            "spr": spr.ok, "gbar0": gbar0}
+
+
+def condition12(sc_name: str, cell_set: list, seed: int = 0) -> dict | None:
+    """How often (12) holds along run ``seed``: |c| > |db/du| / 2 > 0 and sgn c = sgn db/du
+    (db/du of the plant by central differences of its y^(r) = b(x, u)), over the steps
+    before any divergence."""
+    from .core import Scenario, simulate
+    from .core.plant import make_plant
+    sc = Scenario.load(sc_name, list(cell_set) + [f"controller_node.seed={seed}"])
+    p = sc.params()["plant_node"]
+    plant = make_plant(p["plant"], p["coefficients"] or None)
+    res = simulate(sc)
+    c = p["c"]
+    h = 1e-6
+    ok = 0
+    for x, u in zip(res.x, res.u):
+        xs = tuple(float(v) for v in x)
+        db = (plant.y_r(xs, float(u) + h) - plant.y_r(xs, float(u) - h)) / (2 * h)
+        ok += bool(np.sign(db) == np.sign(c) and abs(c) > abs(db) / 2 > 0)
+    return {"steps": int(res.steps), "holds_pct": 100.0 * ok / max(1, res.steps), "diverged_at": res.diverged_at}
+
+
+def study(seeds: int = SEEDS, jobs: int | None = None, scheduler: str | None = None, duration: float | None = None,
+          constants=CONSTANTS, laws=LAWS, progress=None, conditions: bool = True) -> dict:
+    """Every cell of every constant for every law, in one run list (one pool, or one
+    submission to the Dask cluster at ``scheduler``); returns the sweeps by law and
+    constant, plus the design check of the filter cells and condition (12) of the c
+    cells (``conditions``)."""
+    from .studies import run_many
+    from .sweep import collect, plan
+    plans, runs = [], []
+    for scen, _ in laws:
+        for c in constants:
+            sc, axes, cells, rs = plan(scen, [(c.param, c.values)], seeds, duration=duration)
+            j = len(plans)
+            plans.append((scen, c, sc, axes, cells))
+            runs += [replace(r, tag=(j, r.tag)) for r in rs]
+    rows = run_many(runs, jobs, progress, scheduler)
+    by = {}
+    for j, (scen, c, sc, axes, cells) in enumerate(plans):
+        rs = [{**r, "tag": r["tag"][1]} for r in rows if r["tag"][0] == j]
+        s = collect(sc, axes, cells, rs, seeds=seeds, perturb=0.0, duration=duration, timing=None)
+        base = s["params"][0]["base"]
+        for cell in s["cells"]:
+            cell["factor"] = _factor(cell, c.param, base) if c.key not in ("g_ad", "t") else \
+                float(cell["labels"][c.param][:-1])
+            if conditions and c.key in ("g_ad", "t"):
+                cell["design"] = _design(scen, cell["set"])
+            if conditions and c.key == "c" and scen == laws[0][0]:
+                cell["condition12"] = condition12(scen, cell["set"])
+        by.setdefault(scen, {})[c.key] = s
+    return {"seeds": seeds, "duration": duration, "laws": [list(x) for x in laws],
+            "constants": [c.__dict__ for c in constants], "sweeps": by, "runs": len(runs)}
+
+
+# ---------------------------------------------------------------------------------------
+# verdicts
+
+def baseline(cells: list[dict]) -> dict:
+    return min(cells, key=lambda c: abs(math.log(c["factor"])))
+
+
+def surprising(data: dict) -> list[dict]:
+    """Cells within a factor of 2 of the paper's value that lose seeds against it: the
+    ones that reverse a verdict, biggest loss first, one per (law, constant)."""
+    out = []
+    for scen, sweeps in data["sweeps"].items():
+        for key, s in sweeps.items():
+            b = baseline(s["cells"])
+            near = [c for c in s["cells"] if 0.5 - 1e-9 <= c["factor"] <= 2 + 1e-9 and c is not b
+                    and c["success_rate"] < b["success_rate"] - SUCCESS_TOL - 1e-12]
+            if near:
+                c = min(near, key=lambda c: c["success_rate"])
+                lost = [i for i in c["diverged_runs"] if i not in b["diverged_runs"]]
+                out.append({"scenario": scen, "constant": key, "set": c["set"], "label": c["labels"][s["params"][0]["param"]],
+                            "loss": b["success_rate"] - c["success_rate"], "seed": (lost or c["diverged_runs"])[0]})
+    return sorted(out, key=lambda x: -x["loss"])
+
+
+# ---------------------------------------------------------------------------------------
+# network confirmation of the cells that reverse a verdict
+
+def confirm(data: dict, bags: Path, limit: int = MAX_CONFIRM) -> list[dict]:
+    """A lockstep run of the node network, recorded to ``bags/sensitivity-<n>``, for each
+    of the first ``limit`` :func:`surprising` cells (one per constant), at the seed the
+    cell lost; compared with :func:`~nnac_ros.core.sim.simulate` of the same scenario."""
+    import shutil
+
+    from .analysis import analyze, load_run
+    from .core import Scenario, simulate
+    from .launch import Launcher
+    out, seen = [], set()
+    for k, s in enumerate(surprising(data)):
+        if len(out) >= limit:
+            break
+        if s["constant"] in seen:
+            continue
+        seen.add(s["constant"])
+        sets = list(s["set"]) + [f"controller_node.seed={s['seed']}"]
+        bag = Path(bags) / f"sensitivity-{len(out) + 1}"
+        if bag.exists():
+            shutil.rmtree(bag)
+        res = Launcher(Scenario.load(s["scenario"], sets), "lockstep", None, bag=str(bag)).run()
+        m = analyze(bag)
+        run = load_run(bag)
+        sim = simulate(Scenario.load(s["scenario"], sets))
+        n = min(sim.steps, run.y.size)
+        same = bool(n == sim.steps and np.array_equal(run.y[:n], sim.y[:n]) and np.array_equal(run.u[:n], sim.u[:n]))
+        base = baseline(data["sweeps"][s["scenario"]][s["constant"]]["cells"])
+        out.append({**s, "bag": str(bag), "code": res.code, "diverged": bool(m["diverged"]),
+                    "diverged_at": m["diverged_at"], "sim_diverged_at": sim.diverged_at, "equal_to_simulator": same,
+                    "baseline_tracks": s["seed"] not in base["diverged_runs"]})
+    return out
+
+
+# ---------------------------------------------------------------------------------------
+# figure
+
+def plot(data: dict, path) -> None:
+    """One panel per constant: success rate (solid, left axis) and median RMS(e) over the
+    last 5 s (dashed, right axis, log) against the factor of the paper's value, one colour
+    per law."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import matplotlib.ticker
+    consts = data["constants"]
+    ncol = 4
+    nrow = (len(consts) + ncol - 1) // ncol
+    fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.2 * nrow), squeeze=False)
+    colours = ("tab:blue", "tab:red", "tab:green")
+    handles = []
+    for ax, c in zip(axes.flat, consts):
+        ax2 = ax.twinx()
+        for (scen, law), col in zip(data["laws"], colours):
+            cells = sorted(data["sweeps"][scen][c["key"]]["cells"], key=lambda x: x["factor"])
+            f = [x["factor"] for x in cells]
+            ax.plot(f, [100 * x["success_rate"] for x in cells], "-o", color=col, ms=4, label=f"{law}: success")
+            ax2.plot(f, [x["rms_e_last5_median"] if x["rms_e_last5_median"] is not None else float("nan")
+                         for x in cells], "--s", color=col, ms=3, alpha=0.7, label=f"{law}: RMS(e)")
+            if not handles or len(handles) < 2 * len(data["laws"]):
+                handles += [ax.get_lines()[-1], ax2.get_lines()[-1]]
+        ax.axvline(1.0, color="0.6", lw=0.8)
+        ax.set_xscale("log")
+        f = sorted(x["factor"] for x in data["sweeps"][data["laws"][0][0]][c["key"]]["cells"])
+        ax.set_xticks(f, [f"{v:g}" for v in f])
+        ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
+        ax2.set_yscale("log")
+        ax.set_ylim(-5, 105)
+        ax.set_title(c["label"], fontsize=9)
+        ax.set_xlabel("factor of the paper's value", fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax2.tick_params(labelsize=7)
+        ax.grid(True, alpha=0.3)
+    for ax in axes.flat[len(consts):]:
+        ax.axis("off")
+    axes[0, 0].set_ylabel("success [%] (solid)", fontsize=8)
+    fig.legend(handles, [h.get_label() for h in handles], loc="lower right", fontsize=8, bbox_to_anchor=(0.98, 0.04))
+    fig.suptitle(f"Sensitivity (offline; unit step, 20 s, {data['seeds']} weight seeds per point; dashed: median "
+                 "RMS(e) over the last 5 s of the runs that did not diverge, right axis)", fontsize=10)
+    fig.tight_layout(rect=(0, 0, 1, 0.96))
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+# ---------------------------------------------------------------------------------------
+# Markdown
+
+INTRO = """## Sensitivity to the design constants and the sample time (offline, `nnac sweep --param`)
+
+The Conclusions: "the proposed method is not very sensitive to these constants and functions".  Each constant of
+Section 5 swept alone, the others at the paper's values, for the packaged `robust` scenario (g of (39) bounded) and
+`robust-paper` (the law as printed).  Scope: the paper's plant (nominal coefficients, no unmodelled state), unit step
+through 2/(s^2 + 1.6 s + 2), 20 s, weight seeds 0..{last} ({seeds} runs per cell), offline (`nnac_ros.core.sim`,
+bit-identical to lockstep network runs); {runs} runs in all.  Numbers are factors of the paper's value; the filters
+are swept in bandwidth (G_ad(s/F): poles and zeros of (14) times F, G_ad(0) and G_ad(inf) kept; T(s/F): 1/T of (44)
+F times faster, T(0) = 1 kept), the integers and Td by value.  Regenerate one row with e.g. `nnac sweep --scenario
+robust --param controller_node.gamma_phi --values {factors} --seeds {seeds}` (`--param
+controller_node.nad_num+nad_den` for G_ad, `all.td --values 0.001,0.002,0.005,0.01,0.02` for Td); the whole study
+with `python -m nnac_ros.report_sensitivity` (also run by `nnac reproduce`; on a Dask cluster with `--scheduler
+tcp://HOST:PORT`, the same table).  A cell counts as *different* from the paper's value when it loses more than one
+seed of {seeds} or its median RMS(e) over the last 5 s changes by more than a factor of {ratio:g} either way.
+"""
+
+
+def _pct(x) -> str:
+    return f"{100 * x:.0f} %"
+
+
+def _g(v, nd=3) -> str:
+    return "-" if v is None else f"{v:.{nd}g}"
+
+
+def table(data: dict) -> list[str]:
+    laws = data["laws"]
+    head = "| constant | value | " + " | ".join(f"{law}: success, RMS(e), TV(u)" for _, law in laws) + " | conditions |"
+    L = [head, "|---|---|" + "---|" * len(laws) + "---|"]
+    for c in data["constants"]:
+        sweeps = [data["sweeps"][scen][c["key"]] for scen, _ in laws]
+        param = sweeps[0]["params"][0]["param"]
+        for k, cell in enumerate(sweeps[0]["cells"]):
+            lab = cell["labels"][param]
+            v = cell["values"][param]
+            val = lab if not lab.endswith("x") else (f"{lab} = {v:.4g}" if isinstance(v, float) else lab)
+            cols = []
+            for s in sweeps:
+                x = s["cells"][k]
+                cols.append(f"{_pct(x['success_rate'])}, {_g(x['rms_e_last5_median'])}, {_g(x['tv_u_median'])}")
+            cond = ""
+            if "design" in cell:
+                d = cell["design"]
+                other = [f for f in d["failed"] if f != SPR]
+                cond = (f"{'SPR' if d['spr'] else 'not SPR'}: min Re Gbar(jw) = {_g(d['min_re_gbar'])}, "
+                        f"Gbar(0) = {_g(d['gbar0'])}" + (f"; fails: {', '.join(other)}" if other else ""))
+            elif "condition12" in cell:
+                cond = f"(12) holds on {cell['condition12']['holds_pct']:.0f} % of the steps of seed 0"
+            L.append(f"| {c['label'] if k == 0 else ''} | {'**' + val + '**' if cell['factor'] == 1 else val} | "
+                     + " | ".join(cols) + f" | {cond} |")
+    return L
+
+
+def _contiguous(cells, bad) -> tuple:
+    """(lowest, highest) factor of the run of cells around the paper's value with not bad(cell, baseline)."""
+    cs = sorted(cells, key=lambda c: c["factor"])
+    b = baseline(cs)
+    lo = hi = cs.index(b)
+    while lo > 0 and not bad(cs[lo - 1], b):
+        lo -= 1
+    while hi < len(cs) - 1 and not bad(cs[hi + 1], b):
+        hi += 1
+    return cs[lo]["factor"], cs[hi]["factor"]
+
+
+def _loses(c, b) -> bool:
+    return c["success_rate"] < b["success_rate"] - SUCCESS_TOL - 1e-12
+
+
+def _rms_moves(c, b) -> bool:
+    x, y = c["rms_e_last5_median"], b["rms_e_last5_median"]
+    if x is None or y is None:
+        return (x is None) != (y is None)
+    return not (1 / RMS_RATIO <= x / y <= RMS_RATIO)
+
+
+def _span(lo, hi) -> str:
+    return f"{lo:g}x" if lo == hi else f"{lo:g}x-{hi:g}x"
+
+
+def _wide(cells, lo, hi) -> bool:
+    """Does [lo, hi] reach a factor of 2 either way (or the neighbours of the paper's
+    value, for values that are not factors of 2 apart)?"""
+    fs = sorted(c["factor"] for c in cells)
+    below = [f for f in fs if f < 1 - 1e-9]
+    above = [f for f in fs if f > 1 + 1e-9]
+    need_lo = max([f for f in below if f >= 0.5 - 1e-9] or below[-1:] or [1.0])
+    need_hi = min([f for f in above if f <= 2 + 1e-9] or above[:1] or [1.0])
+    return lo <= need_lo + 1e-9 and hi >= need_hi - 1e-9
+
+
+def verdicts(data: dict) -> list[dict]:
+    """Per constant and law: the factors over which no seed is lost (beyond one) and
+    over which the median RMS(e) stays within RMS_RATIO; insensitive when both reach a
+    factor of 2 either way (or the neighbouring values)."""
+    out = []
+    for c in data["constants"]:
+        for scen, law in data["laws"]:
+            cells = data["sweeps"][scen][c["key"]]["cells"]
+            t = _contiguous(cells, _loses)
+            r = _contiguous(cells, lambda x, b: _loses(x, b) or _rms_moves(x, b))
+            fs = sorted(x["factor"] for x in cells)
+            out.append({"constant": c["key"], "label": c["label"], "law": law, "tracks": t, "rms": r,
+                        "tested": (fs[0], fs[-1]), "insensitive": _wide(cells, *r), "keeps_seeds": _wide(cells, *t)})
+    return out
+
+
+def verdict_conclusions(data: dict) -> str:
+    V = verdicts(data)
+    L = ["| constant | law | tested | no seed lost over | and RMS(e) within a factor of "
+         f"{RMS_RATIO:g} over | insensitive |", "|---|---|---|---|---|---|"]
+    for v in V:
+        L.append(f"| {v['label']} | {v['law']} | {_span(*v['tested'])} | {_span(*v['tracks'])} | {_span(*v['rms'])} | "
+                 f"{'yes' if v['insensitive'] else 'seeds kept, RMS moves' if v['keeps_seeds'] else '**no**'} |")
+    keys = list(dict.fromkeys(v["constant"] for v in V))
+    lab = {v["constant"]: v["label"] for v in V}
+    ins = [lab[k] for k in keys if all(v["insensitive"] for v in V if v["constant"] == k)]
+    kept = [lab[k] for k in keys if k not in [x for x in keys if lab[x] in ins]
+            and all(v["keeps_seeds"] for v in V if v["constant"] == k)]
+    lost = [lab[k] for k in keys if lab[k] not in ins + kept]
+    lost_by = {k: [v["law"] for v in V if v["constant"] == k and not v["keeps_seeds"]] for k in keys}
+    verdict = "Partly" if ins or kept else "Does not hold"
+    txt = (f"**{verdict}.** Insensitive (both laws keep every seed, RMS(e) within a factor of {RMS_RATIO:g}, over at "
+           f"least a factor of 2 either way of the paper's value, or both neighbouring values): "
+           f"{'; '.join(ins) or 'none'}.  Seeds kept over that range but RMS(e) moves by more: "
+           f"{'; '.join(kept) or 'none'}.  Sensitive (a factor of 2, or the neighbouring value, loses seeds): "
+           + ("; ".join(f"{lab[k]} ({', '.join(lost_by[k])})" for k in keys if lab[k] in lost) or "none")
+           + f".  Scope: the paper's plant, unit step, 20 s, {data['seeds']} weight seeds per cell, offline; one "
+           "constant at a time (no interactions).\n")
+    return "\n".join(L) + "\n\n" + txt
+
+
+def td_text(data: dict) -> str:
+    def ms(c):
+        return f"{1000 * c['values']['all.td']:g} ms"
+    parts = []
+    for scen, law in data["laws"]:
+        cells = sorted(data["sweeps"][scen]["td"]["cells"], key=lambda c: c["factor"])
+        b = baseline(cells)
+        ok = [c for c in cells if not _loses(c, b)]
+        bad = [c for c in cells if _loses(c, b)]
+        parts.append(f"{law}: no seed lost (beyond one) at Td = "
+                     + ", ".join(ms(c) for c in ok)
+                     + f" (TV(u) {', '.join(_g(c['tv_u_median']) for c in ok)})"
+                     + (f", not at {', '.join(ms(c) for c in bad)}" if bad else ""))
+    return ("### Which sample time the controller needs\n\n" + ";  ".join(parts)
+            + ".  The design and the proof are continuous-time; the controller runs them at the sample time Td, and "
+            f"TV(u) grows with Td.  Scope: unit step, 20 s, {data['seeds']} weight seeds, offline, "
+            "lockstep timing (every u on time; a realtime run adds the timing faults of the section above).\n")
+
+
+def confirm_text(conf: list[dict]) -> list[str]:
+    if not conf:
+        return ["No cell within a factor of 2 of the paper's value lost seeds: no network run needed.\n"]
+    L = ["Network confirmation of the cells that reverse a verdict (a factor within [1/2, 2] that loses seeds): "
+         "lockstep runs of the node network (`nnac launch`), recorded like the runs above, at the seed the cell lost.\n",
+         "| law | constant | cell | seed | tracks at the paper's value (offline) | network: diverged at [s] | "
+         "offline: diverged at [s] | network == simulator |", "|---|---|---|---|---|---|---|---|"]
+    for c in conf:
+        L.append(f"| {c['scenario']} | {c['constant']} | {c['label']} (`{' '.join(c['set'])}`) | {c['seed']} | "
+                 f"{'yes' if c['baseline_tracks'] else 'no'} | {_g(c['diverged_at'], 4) if c['diverged'] else 'no'} | "
+                 f"{_g(c['sim_diverged_at'], 4)} | {'bit-identical' if c['equal_to_simulator'] else 'NO'} |")
+    bags = ", ".join(f"`{c['bag']}`" for c in conf)
+    L.append(f"\nBags: {bags}.\n")
+    return L
+
+
+def _window(cells, law_name) -> str:
+    """The factors at which every seed tracks."""
+    ok = sorted(c["factor"] for c in cells if c["success_rate"] == 1.0)
+    return f"{law_name}: " + (", ".join(f"{f:g}x" for f in ok) if ok else "none")
+
+
+def verdict_abstract(data: dict) -> str:
+    laws = data["laws"]
+    first = laws[0][0]
+    sw = data["sweeps"]
+    gad = sorted(sw[first]["g_ad"]["cells"], key=lambda c: c["factor"])
+    tt = sorted(sw[first]["t"]["cells"], key=lambda c: c["factor"])
+    cc = sorted(sw[first]["c"]["cells"], key=lambda c: c["factor"])
+    base = baseline(gad)["design"]
+    other_fail = [f for f in base["failed"] if f != SPR]
+    spr_g = [f"{c['factor']:g}x" for c in gad if c["design"]["spr"]]
+    spr_t = [f"{c['factor']:g}x" for c in tt if c["design"]["spr"]]
+    pr = [f"G_ad {c['factor']:g}x" for c in gad if c["design"]["min_re_gbar"] > -1e-6] + \
+        [f"T {c['factor']:g}x" for c in tt if c["design"]["min_re_gbar"] > -1e-6]
+    zero0 = all(c["design"]["gbar0"] == 0 for c in gad + tt)
+    c12 = {c["factor"]: c["condition12"]["holds_pct"] for c in cc if "condition12" in c}
+
+    def win(key):
+        return "; ".join(_window(sw[scen][key]["cells"], law) for scen, law in laws)
+    L = ["### The Abstract: \"no restrictive conditions on the design parameters for achieving the systems stability "
+         "are required\"\n",
+         "**Does not hold.** The stability result (Lemma 3 and the Theorem, through Kalman-Yakubovich (24)-(25)) needs, "
+         "on the design parameters: (a) s^r D_L + N_L Hurwitz and the degree conditions (17)-(20); (b) G_ad = N_ad/D_ad "
+         "stable, minimum phase, G_ad(0) != 0 (14); (c) Gbar = G T strictly positive real (16), (22); (d) the step "
+         "response of T^-1(s) without overshoot; (e) condition (12) on b_hat = c u: sgn c = sgn db/du and |c| > "
+         "|db/du|/2 > 0 wherever the loop goes; (f) a robust gain phi \"sufficiently large\" (Remark 1), reached through "
+         "gamma_phi; and, implicitly, (g) sgn in uR (the proof's; the example uses tanh(e~/eps)) and (h) continuous time "
+         "(the example samples at Td).  The checks are `nnac design` (a-d) and, for (e), db/du of the plant by central "
+         "differences along the run of seed 0.\n",
+         f"What the example meets: (a), (b), (d){' except ' + ', '.join(other_fail) if other_fail else ''}; it fails "
+         f"(c): min Re Gbar(jw) = {_g(base['min_re_gbar'])} at w = {_g(base['w_min_re_gbar'])} rad/s (see the design "
+         "check above).  Condition (12) holds on "
+         f"{_g(c12.get(1.0), 3)} % of the steps of the paper's run (c = 2): db/du = 3 (2 x1 x2 + u)^2 vanishes wherever "
+         "u = -2 x1 x2, so |db/du|/2 > 0 cannot hold along a run that starts at x = 0, u = 0, and |c| > |db/du|/2 "
+         "fails where |u| is large.  (f)-(h) are not conditions one can check before a run.\n",
+         shows_text(data, spr_g, spr_t, pr, zero0, c12, win)]
+    return "\n".join(L)
+
+
+def shows_text(data, spr_g, spr_t, pr, zero0, c12, win) -> str:
+    """What the sweeps show where the conditions are not met (every claim from the data)."""
+    sw, laws = data["sweeps"], data["laws"]
+
+    def kept(scen, key, pick):
+        cells = sw[scen][key]["cells"]
+        b = baseline(cells)
+        sel = [c for c in cells if pick(c)]
+        return sum(not _loses(c, b) for c in sel), len(sel)
+    t = ["What the sweeps show when they are not met: Gbar is SPR at G_ad bandwidth factors "
+         f"{', '.join(spr_g) or 'none'} and T factors {', '.join(spr_t) or 'none'}"]
+    if zero0:
+        t.append(": no filter can make it SPR, since D_L = s (s + 7) puts a zero of Gbar at s = 0 (Gbar(0) = 0 in every "
+                 "cell), a condition on N_L/D_L that the paper's compensator does not meet")
+    if pr:
+        t.append(f"; Re Gbar(jw) >= 0 to 1e-6 (positive real, not strictly) at {', '.join(pr)}")
+    t.append(f".  Every seed tracks at G_ad factors ({win('g_ad')}) and T factors ({win('t')}), so the loop tracks "
+             "without SPR.  ")
+    if pr:
+        parts = []
+        for scen, law in laws:
+            k1, n1 = kept(scen, "g_ad", lambda c: c["design"]["min_re_gbar"] > -1e-6)
+            k2, n2 = kept(scen, "t", lambda c: c["design"]["min_re_gbar"] > -1e-6)
+            parts.append(f"{law} {k1 + k2} of {n1 + n2}")
+        t.append("Of the filter cells where Gbar is positive real (the closest to the condition), the ones that lose no "
+                 f"seed against the paper's filters: {', '.join(parts)}.  ")
+    base12 = c12.get(1.0)
+    more = [f for f, v in c12.items() if base12 is not None and v >= base12 and f > 1]
+    lost_more = {law: [f"{f:g}x" for f in more if _loses(next(c for c in sw[scen]["c"]["cells"] if c["factor"] == f),
+                                                         baseline(sw[scen]["c"]["cells"]))] for scen, law in laws}
+    t.append(f"Condition (12) along seed 0: {', '.join(f'c {f:g}x: {v:.0f} %' for f, v in sorted(c12.items()))} of the "
+             f"steps; every seed tracks at c factors ({win('c')})")
+    if any(lost_more.values()):
+        t.append("; the larger c that meet (12) on as many steps or more lose seeds ("
+                 + "; ".join(f"{law}: {', '.join(v)}" for law, v in lost_more.items() if v) + ")")
+    t.append(f".  gamma_phi (the route to (f)): every seed tracks at ({win('gamma_phi')}).  Td (h): ({win('td')}).  "
+             "Stability in the example rests on ranges of these constants found by trial (the table above), not on "
+             "conditions the design parameters could be checked against beforehand.  Scope: the paper's plant, unit "
+             f"step, 20 s, {data['seeds']} weight seeds, offline; (a)-(d) from `nnac_ros.core.design`.\n")
+    return "".join(t)
+
+
+def section(data: dict, figure: str = "figures/sensitivity.png") -> str:
+    """The report's section: scope, figure, table, the two verdicts, the network runs."""
+    L = [BEGIN, INTRO.format(last=data["seeds"] - 1, seeds=data["seeds"], runs=data["runs"], factors=FACTORS,
+                             ratio=RMS_RATIO),
+         f"![sensitivity]({figure})\n",
+         "Per cell: success rate (no divergence), median RMS(e) over the last 5 s and median TV(u) over the runs "
+         "that did not diverge; the paper's value in bold.  Conditions: the design check of the filter cells (the "
+         "bounded and the printed law share the filters), condition (12) along the bounded law's run of seed 0 for c.\n",
+         *table(data), "",
+         "### The Conclusions: \"not very sensitive to these constants and functions\"\n",
+         verdict_conclusions(data),
+         *confirm_text(data.get("confirm", [])),
+         td_text(data), verdict_abstract(data), END]
+    return "\n".join(L) + "\n"
+
+
+def insert_section(report: Path, text: str, before: str = "## Observations beyond the paper") -> None:
+    """Put ``text`` into ``report``: in place of an earlier version (between BEGIN and
+    END), else before the heading ``before`` (else at the end)."""
+    doc = report.read_text()
+    if BEGIN in doc and END in doc:
+        a, b = doc.index(BEGIN), doc.index(END) + len(END)
+        doc = doc[:a] + text.rstrip("\n") + doc[b:]
+    elif before in doc:
+        i = doc.index(before)
+        doc = doc[:i] + text + "\n" + doc[i:]
+    else:
+        doc = doc.rstrip("\n") + "\n\n" + text
+    report.write_text(doc)
+
+
+def run(out: Path, seeds: int = SEEDS, jobs: int | None = None, scheduler: str | None = None,
+        bags: Path | None = None, network: bool = True, progress=None) -> dict:
+    """The study, its network confirmations, ``out/sensitivity.json`` and
+    ``out/figures/sensitivity.png``; returns the data (:func:`section` renders it)."""
+    out = Path(out)
+    (out / "figures").mkdir(parents=True, exist_ok=True)
+    t0 = time.monotonic()
+    data = study(seeds, jobs, scheduler, progress=progress)
+    data["compute_s"] = round(time.monotonic() - t0, 1)
+    data["confirm"] = []
+    (out / "sensitivity.json").write_text(json.dumps(data, indent=1))
+    if network:
+        data["confirm"] = confirm(data, Path(bags or Path("bags") / "reproduce"))
+        (out / "sensitivity.json").write_text(json.dumps(data, indent=1))
+    plot(data, out / "figures" / "sensitivity.png")
+    return data
+
+
+def main(argv=None) -> int:
+    import argparse
+
+    from .cliargs import Parser, count
+    from .montecarlo import _scheduler_type
+    ap = Parser(prog="python -m nnac_ros.report_sensitivity",
+                description="The sensitivity study of the report: sweeps, network confirmations, figure, section.")
+    ap.add_argument("--out", default="report", help="report directory (default: report/)")
+    ap.add_argument("--seeds", type=count, default=SEEDS)
+    ap.add_argument("--jobs", type=count, default=None)
+    ap.add_argument("--scheduler", type=_scheduler_type, default=None, metavar="tcp://HOST:PORT")
+    ap.add_argument("--bags", default=None, help="where the network runs' bags go (default: bags/reproduce/)")
+    ap.add_argument("--no-network", dest="network", action="store_false", help="skip the network confirmations")
+    ap.add_argument("--from-json", dest="from_json", default=None, metavar="JSON",
+                    help="render the section from a study already computed (no runs)")
+    ap.add_argument("--json-only", dest="json_only", action="store_true",
+                    help="print the study's table rows as JSON instead of writing the report")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    if args.from_json:
+        data = json.loads(Path(args.from_json).read_text())
+    else:
+        from .progress import Progress
+        with Progress("sensitivity", unit="run") as bar:
+            data = run(out, args.seeds, args.jobs, args.scheduler, args.bags, args.network and not args.json_only,
+                       progress=bar)
+    if args.json_only:
+        print(json.dumps(data["sweeps"], sort_keys=True))
+        return 0
+    report = out / "REPORT.md"
+    if report.exists():
+        insert_section(report, section(data))
+        print(report)
+    else:
+        print(section(data))
+    del argparse
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
