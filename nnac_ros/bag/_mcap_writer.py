@@ -2,10 +2,10 @@
 
 Every record but Message and MessageIndex is an :mod:`mcap.records` record written by
 mcap's :class:`~mcap.data_stream.RecordBuilder`; those two are packed by
-:mod:`nnac_ros.bag._fast` (one at a time or a whole table at once; its docstring has
-the measurements against ``mcap.writer.Writer``). mcap's ``Writer`` is not used
-because it puts Schema and Channel records inside the open chunk, where a SIGKILLed
-recorder loses them with it, and because a bulk table cannot be handed to it.
+:mod:`nnac_ros.bag._fast` (one at a time or many at once; its docstring has the
+measurements against ``mcap.writer.Writer``). mcap's ``Writer`` is not used because it
+puts Schema and Channel records inside the open chunk, where a SIGKILLed recorder loses
+them with it, and because an array of messages cannot be handed to it.
 """
 from __future__ import annotations
 
@@ -36,7 +36,7 @@ class McapFileWriter:
     Schema and Channel records go to the data section outside chunks as soon as they
     are added (and are flushed to the OS), so every complete chunk that follows can be
     decoded on its own; they are repeated in the summary. ``flush`` closes the open
-    chunk.
+    chunk. ``counts`` (messages per channel id) are also the next sequence numbers.
     """
 
     def __init__(self, fh: IO[bytes], *, profile: str, library: str, chunk_size: int,
@@ -52,15 +52,13 @@ class McapFileWriter:
         self.schemas: list[Schema] = []
         self.channels: list[Channel] = []
         self.counts: dict[int, int] = {}
-        self._seq: dict[int, int] = {}
         self._chunk_indexes: list[ChunkIndex] = []
         self._metadata_indexes: list[MetadataIndex] = []
-        self.t_min: int | None = None
+        self.t_min: int | None = None     # log times of the closed chunks
         self.t_max: int | None = None
         self._new_chunk()
         self._emit(MAGIC + _build(Header(profile=profile, library=library)))
 
-    # -- output ---------------------------------------------------------------
     def _emit(self, data: bytes) -> None:
         self._fh.write(data)
         self._crc = zlib.crc32(data, self._crc)
@@ -68,12 +66,9 @@ class McapFileWriter:
 
     def _new_chunk(self) -> None:
         self._buf = bytearray()
-        self._idx: dict[int, list] = {}  # channel -> [times list, offsets list]
-        self._idx_arrays: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
-        self._c0: int | None = None
-        self._c1: int | None = None
+        self._one: list[tuple[int, int, int]] = []          # (channel, log time, offset)
+        self._many: list[tuple[np.ndarray, ...]] = []       # the same, as arrays
 
-    # -- definitions ------------------------------------------------------------
     def add_schema(self, name: str, encoding: str, data: bytes) -> int:
         s = Schema(id=len(self.schemas) + 1, name=name, encoding=encoding, data=data)
         self.schemas.append(s)
@@ -86,7 +81,6 @@ class McapFileWriter:
                     metadata=dict(metadata), schema_id=schema_id)
         self.channels.append(c)
         self.counts[c.id] = 0
-        self._seq[c.id] = 0
         self._emit(_build(c))
         self._fh.flush()  # a topic is on disk once added, even if killed before a chunk
         return c.id
@@ -97,23 +91,12 @@ class McapFileWriter:
         self._metadata_indexes.append(MetadataIndex(offset=self._pos, length=len(rec), name=name))
         self._emit(rec)
 
-    # -- messages ---------------------------------------------------------------
-    def _times(self, t0: int, t1: int) -> None:
-        self._c0 = t0 if self._c0 is None else min(self._c0, t0)
-        self._c1 = t1 if self._c1 is None else max(self._c1, t1)
-
     def add_message(self, channel_id: int, log_time: int, publish_time: int,
                     data: bytes) -> None:
-        seq = self._seq[channel_id]
-        self._seq[channel_id] = seq + 1
-        self.counts[channel_id] += 1
-        idx = self._idx.get(channel_id)
-        if idx is None:
-            idx = self._idx[channel_id] = [[], []]
-        idx[0].append(log_time)
-        idx[1].append(len(self._buf))
+        seq = self.counts[channel_id]
+        self.counts[channel_id] = seq + 1
+        self._one.append((channel_id, log_time, len(self._buf)))
         self._buf += pack_message(channel_id, seq, log_time, publish_time, data)
-        self._times(log_time, log_time)
         if len(self._buf) >= self._chunk_size:
             self.close_chunk()
 
@@ -124,35 +107,22 @@ class McapFileWriter:
         ``payload`` is a 1-D array of a void dtype ``V<n>`` (one element per message).
         """
         n = len(channel)
-        if n == 0:
-            return
         if (log_time < 0).any() or (publish_time < 0).any():
             raise ValueError("message times must be >= 0 ns")
-        # per-channel sequence numbers continue each channel's count
-        seq = np.empty(n, dtype=np.int64)
-        for cid in np.unique(channel):
-            cid = int(cid)
+        seq = np.empty(n, dtype=np.int64)          # each channel's sequence continues
+        for cid in np.unique(channel).tolist():
             m = channel == cid
             k = int(m.sum())
-            seq[m] = np.arange(self._seq[cid], self._seq[cid] + k)
-            self._seq[cid] += k
+            seq[m] = np.arange(self.counts[cid], self.counts[cid] + k)
             self.counts[cid] += k
         recs = pack_messages(channel, seq, log_time, publish_time, payload)
         size = recs.dtype.itemsize
         i = 0
         while i < n:
-            room = max(1, -(-(self._chunk_size - len(self._buf)) // size))
-            j = min(n, i + room)
-            part = recs[i:j]
-            base = len(self._buf)
-            self._buf += part.tobytes()
-            offs = base + np.arange(j - i, dtype=np.int64) * size
-            ch = part["ch"]
-            lt = part["log"].astype(np.int64)
-            for cid in np.unique(ch):
-                m = ch == cid
-                self._idx_arrays.setdefault(int(cid), []).append((lt[m], offs[m]))
-            self._times(int(lt.min()), int(lt.max()))
+            j = min(n, i + max(1, -(-(self._chunk_size - len(self._buf)) // size)))
+            self._many.append((channel[i:j].astype(np.int64), log_time[i:j].astype(np.int64),
+                               len(self._buf) + np.arange(j - i, dtype=np.int64) * size))
+            self._buf += recs[i:j].tobytes()
             if len(self._buf) >= self._chunk_size:
                 self.close_chunk()
             i = j
@@ -161,38 +131,31 @@ class McapFileWriter:
         """Compress and write the open chunk with its message indexes (no-op if empty)."""
         if not self._buf:
             return
+        parts = self._many + ([tuple(np.array(self._one, np.int64).T)] if self._one else [])
+        ch, lt, offs = (np.concatenate(x) for x in zip(*parts))
+        c0, c1 = int(lt.min()), int(lt.max())
         raw = bytes(self._buf)
         data = self._zstd.compress(raw) if self._zstd else raw
         chunk = _build(Chunk(compression=self._compression, data=data,
-                             message_start_time=self._c0, message_end_time=self._c1,
+                             message_start_time=c0, message_end_time=c1,
                              uncompressed_crc=zlib.crc32(raw), uncompressed_size=len(raw)))
         start = self._pos
         self._emit(chunk)
         index_start = self._pos
         offsets: dict[int, int] = {}
-        parts = []
-        for cid in sorted(set(self._idx) | set(self._idx_arrays)):
-            pairs = self._idx_arrays.get(cid, [])
-            if cid in self._idx:
-                pairs = pairs + [tuple(self._idx[cid])]
-            offsets[cid] = index_start + sum(len(p) for p in parts)
-            parts.append(message_index(cid, np.concatenate([np.asarray(t, np.int64) for t, _ in pairs]),
-                                       np.concatenate([np.asarray(o, np.int64) for _, o in pairs])))
-        self._emit(b"".join(parts))
+        indexes = b""
+        for cid in np.unique(ch).tolist():
+            offsets[cid] = index_start + len(indexes)
+            indexes += message_index(cid, lt[ch == cid], offs[ch == cid])
+        self._emit(indexes)
         self._chunk_indexes.append(ChunkIndex(
-            message_start_time=self._c0, message_end_time=self._c1, chunk_start_offset=start,
+            message_start_time=c0, message_end_time=c1, chunk_start_offset=start,
             chunk_length=len(chunk), message_index_offsets=offsets,
-            message_index_length=self._pos - index_start, compression=self._compression,
+            message_index_length=len(indexes), compression=self._compression,
             compressed_size=len(data), uncompressed_size=len(raw)))
-        self.t_min = self._c0 if self.t_min is None else min(self.t_min, self._c0)
-        self.t_max = self._c1 if self.t_max is None else max(self.t_max, self._c1)
+        self.t_min = c0 if self.t_min is None else min(self.t_min, c0)
+        self.t_max = c1 if self.t_max is None else max(self.t_max, c1)
         self._new_chunk()
-
-    def time_range(self) -> tuple[int, int] | None:
-        """(min, max) log time of all messages added so far, or None if there are none."""
-        lo = [x for x in (self.t_min, self._c0) if x is not None]
-        hi = [x for x in (self.t_max, self._c1) if x is not None]
-        return (min(lo), max(hi)) if lo else None
 
     def flush(self, fsync: bool = False) -> None:
         self.close_chunk()

@@ -1,8 +1,7 @@
 """An MCAP file read record by record, tolerant of truncation and corruption.
 
 Records are parsed by :mod:`mcap.records` (``Schema.read`` ...), chunks decompressed and
-CRC-checked by :func:`mcap.stream_reader.get_chunk_data_stream`, the summary read by
-:meth:`mcap.reader.SeekingReader.get_summary`. What this module adds is the framing
+CRC-checked by :func:`mcap.stream_reader.get_chunk_data_stream`. What this module adds is the framing
 that never trusts a length field beyond the bytes present (:func:`walk`) and a strict
 byte stream under mcap's parsers (a field running past its record is an error, not a
 short read), so that one :func:`scan` serves reading, verification and recovery of a
@@ -17,17 +16,17 @@ import struct
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import zstandard
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
-from mcap.reader import FOOTER_SIZE, make_reader
+from mcap.reader import FOOTER_SIZE
 from mcap.records import (Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, McapRecord,
                           Schema, Statistics)
 from mcap.stream_reader import get_chunk_data_stream
-from mcap.summary import Summary
 from mcap.writer import MCAP0_MAGIC as MAGIC
 
 from ._fast import MESSAGE_PREFIX, RECORD_HEAD, MessageBlock, message_offsets
@@ -106,38 +105,9 @@ def read_footer(buf: memoryview | bytes) -> Footer | None:
     return read_record(op, buf[at + 9:at + FOOTER_SIZE])
 
 
-def summary(buf: bytes, where: str) -> Summary | None:
-    """The summary section as mcap reads it, or None if the file has no footer/summary.
-
-    Raises
-    ------
-    BagError
-        If the footer points outside the file or the section is not whole records.
-    """
-    footer = read_footer(buf)
-    if footer is None or footer.summary_start == 0:
-        return None
-    start, end = footer.summary_start, len(buf) - 8 - FOOTER_SIZE
-    if not 8 <= start <= end:
-        raise BagError(f"{where}: footer points to a summary at offset {start} outside the file")
-    last = start
-    for _, _, last in walk(buf, start, end):
-        pass
-    if last != end:
-        raise BagError(f"{where}: summary section is not a whole number of records")
-    try:
-        return make_reader(io.BytesIO(buf)).get_summary()
-    except PARSE_ERRORS as exc:
-        raise BagError(f"{where}: bad summary section: {exc}") from None
-
-
-@dataclass
-class ChunkInfo:
+class ChunkInfo(NamedTuple):
     offset: int
     length: int
-    messages: int
-    start_time: int
-    end_time: int
     crc: int           # 0 = writer did not store one
 
 
@@ -146,14 +116,11 @@ class Scan:
     """Everything recovered from one MCAP file's data section."""
 
     path: Path
-    size: int
     profile: str | None = None
-    library: str | None = None
     schemas: dict[int, Schema] = field(default_factory=dict)
     channels: dict[int, Channel] = field(default_factory=dict)
     blocks: list[MessageBlock] = field(default_factory=list)
     chunks: list[ChunkInfo] = field(default_factory=list)
-    loose_messages: int = 0
     data_end: tuple[int, int] | None = None  # (offset of DataEnd record, stored crc)
     stop_offset: int = 0
     stop_reason: str | None = None           # None: data section complete
@@ -262,14 +229,13 @@ def _add_chunk(s: Scan, buf: bytes, chunk: Chunk, rec: int, stop: int) -> None:
     if (block.length < 0).any():
         raise ValueError("Message record shorter than its fixed fields")
     s.blocks.append(block)
-    s.chunks.append(ChunkInfo(rec, stop - rec, len(offs), chunk.message_start_time,
-                              chunk.message_end_time, chunk.uncompressed_crc))
+    s.chunks.append(ChunkInfo(rec, stop - rec, chunk.uncompressed_crc))
 
 
 def scan(path: Path, buf: bytes | None = None) -> Scan:
     """Scan the data section of the MCAP file at ``path`` (bytes ``buf`` if given)."""
     buf = read_bytes(path) if buf is None else buf
-    s = Scan(Path(path), len(buf))
+    s = Scan(Path(path))
     if len(buf) < 8 or buf[:8] != MAGIC:
         if not buf or not MAGIC.startswith(bytes(buf[:8])):   # empty, or not MCAP at all: unreadable
             why = "empty file" if not buf else "not an MCAP file (no MCAP magic at its start)"
@@ -292,14 +258,13 @@ def scan(path: Path, buf: bytes | None = None) -> Scan:
                 r = read_record(op, memoryview(buf)[rec + 9:stop])
                 if not isinstance(r, Header):
                     raise ValueError("first record is not a Header")
-                s.profile, s.library = r.profile, r.library
+                s.profile = r.profile
                 first = False
                 continue
             if op == Opcode.MESSAGE:
                 if stop - rec < MESSAGE_PREFIX:
                     raise ValueError("Message record shorter than its fixed fields")
                 loose.append(rec)
-                s.loose_messages += 1
                 continue
             r = read_record(op, memoryview(buf)[rec + 9:stop])
             if isinstance(r, Chunk):

@@ -11,13 +11,10 @@ import struct
 
 import numpy as np
 
-from .. import topics as _t
+from .. import interface as I
 
-FLOAT64 = _t.FLOAT64
-CLOCK = _t.CLOCK
-STRING = _t.STRING
-FLOAT64_ARRAY = _t.FLOAT64_ARRAY
-DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"   # /diagnostics (nnac_ros.ros.diagnostics)
+FLOAT64, CLOCK, STRING, FLOAT64_ARRAY = I.FLOAT64, I.CLOCK, I.STRING, I.FLOAT64_ARRAY
+DIAGNOSTIC_ARRAY = I.DIAGNOSTIC_ARRAY
 
 _SEP = "=" * 80
 
@@ -49,99 +46,59 @@ TYPE_HASHES: dict[str, str] = {
     DIAGNOSTIC_ARRAY: "RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e",
 }
 
+#: CDR encapsulation header: representation identifier CDR_LE (0x0001), options 0.
+CDR_LE_HEADER = b"\x00\x01\x00\x00"
+#: Float64 and Clock payloads (12 bytes each: the header and a float64, or int32 sec and
+#: uint32 nanosec), as numpy records of either byte order.
+_FIXED = {FLOAT64: np.dtype([("hdr", "V4"), ("data", "<f8")]),
+          CLOCK: np.dtype([("hdr", "V4"), ("sec", "<i4"), ("nanosec", "<u4")])}
+
 
 def decode_string(cdr: bytes) -> str:
     """``std_msgs/msg/String`` from CDR: header, uint32 length (with the NUL), bytes."""
     (n,) = struct.unpack_from("<I", cdr, 4)
     return bytes(cdr[8:8 + n]).rstrip(b"\0").decode("utf-8")
 
-#: CDR encapsulation header: representation identifier CDR_LE (0x0001), options 0.
-CDR_LE_HEADER = b"\x00\x01\x00\x00"
-CDR_FLOAT64_HEADER = CDR_LE_HEADER
-#: Serialized sizes: 4-byte header + float64; 4-byte header + int32 sec + uint32 nanosec.
-CDR_FLOAT64_SIZE = 12
-CDR_CLOCK_SIZE = 12
-
-_F64 = struct.Struct("<4sd")
-_CLOCK = struct.Struct("<4siI")
-_F64_DT = np.dtype([("hdr", "V4"), ("v", "<f8")])
-_CLOCK_DT = np.dtype([("hdr", "V4"), ("sec", "<i4"), ("nsec", "<u4")])
-
 
 def encode_float64(value: float) -> bytes:
     """CDR (little endian) of ``std_msgs/msg/Float64(data=value)``: 12 bytes."""
-    return _F64.pack(CDR_LE_HEADER, value)
+    return CDR_LE_HEADER + struct.pack("<d", value)
 
 
 def encode_clock(t_ns: int) -> bytes:
     """CDR of ``rosgraph_msgs/msg/Clock`` for time ``t_ns`` nanoseconds: 12 bytes."""
-    sec, nsec = divmod(int(t_ns), 1_000_000_000)
-    return _CLOCK.pack(CDR_LE_HEADER, sec, nsec)
+    return CDR_LE_HEADER + struct.pack("<iI", *divmod(int(t_ns), 1_000_000_000))
 
 
 def encode_float64_array(values: np.ndarray) -> np.ndarray:
     """Vectorised :func:`encode_float64`: one ``V12`` element per value."""
-    out = np.empty(len(values), dtype=_F64_DT)
-    out["hdr"] = np.void(CDR_LE_HEADER)
-    out["v"] = values
+    out = np.empty(len(values), dtype=_FIXED[FLOAT64])
+    out["hdr"], out["data"] = np.void(CDR_LE_HEADER), values
     return out.view("V12")
 
 
 def encode_clock_array(t_ns: np.ndarray) -> np.ndarray:
     """Vectorised :func:`encode_clock`: one ``V12`` element per time."""
-    t = np.asarray(t_ns, dtype=np.int64)
-    out = np.empty(len(t), dtype=_CLOCK_DT)
+    out = np.empty(len(t_ns), dtype=_FIXED[CLOCK])
     out["hdr"] = np.void(CDR_LE_HEADER)
-    out["sec"], out["nsec"] = np.divmod(t, 1_000_000_000)
+    out["sec"], out["nanosec"] = np.divmod(np.asarray(t_ns, dtype=np.int64), 1_000_000_000)
     return out.view("V12")
 
 
-def _rows(u8: np.ndarray, payload_offsets: np.ndarray) -> np.ndarray:
-    return np.ascontiguousarray(u8[payload_offsets[:, None] + np.arange(12)])
-
-
-def _valid_rows(rows: np.ndarray, msgtype: str) -> np.ndarray:
-    ok = (rows[:, 0] == 0) & (rows[:, 1] <= 1)       # CDR_BE (00 00) or CDR_LE (00 01)
-    if msgtype == CLOCK:
-        le = rows[:, 8:12].copy().view("<u4").reshape(-1)
-        be = rows[:, 8:12].copy().view(">u4").reshape(-1)
-        ok &= np.where(rows[:, 1] == 1, le, be) < 1_000_000_000
-    return ok
-
-
-def fixed_valid(u8: np.ndarray, payload_offsets: np.ndarray, msgtype: str) -> np.ndarray:
-    """Per message: is the 12-byte Float64 / Clock payload at each offset well formed?"""
-    return _valid_rows(_rows(u8, payload_offsets), msgtype)
-
-
-def decode_fixed(u8: np.ndarray, payload_offsets: np.ndarray, msgtype: str) -> np.ndarray:
-    """Decode 12-byte Float64 or Clock payloads starting at ``payload_offsets`` in ``u8``.
-
-    Returns float64 values (``data`` for Float64, seconds for Clock). Handles both
-    CDR_LE and CDR_BE encapsulation. The caller has checked every length is 12.
-
-    Raises
-    ------
-    ValueError
-        If an encapsulation header is not plain CDR (LE/BE), or a Clock nanosec >= 1e9.
-    """
-    rows = _rows(u8, payload_offsets)
-    if not _valid_rows(rows, msgtype).all():
-        raise ValueError("payload is not plain CDR (encapsulation header not 00 00 / 00 01)"
-                         + (" or Clock nanosec >= 1e9" if msgtype == CLOCK else ""))
-    big = rows[:, 1] == 0
-    body = rows[:, 4:]
-    if big.any():
-        body = body.copy()
-        width = 8 if msgtype == FLOAT64 else 4
-        body[big] = body[big].reshape(len(np.flatnonzero(big)), -1, width)[..., ::-1] \
-            .reshape(-1, 8)
-    body = np.ascontiguousarray(body)
+def decode_fixed(u8: np.ndarray, payload_offsets: np.ndarray, msgtype: str
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """``(valid, values)`` of the 12-byte Float64 or Clock payloads at ``payload_offsets``
+    in ``u8``: ``data``, or the clock in seconds, of CDR_LE or CDR_BE payloads; ``valid``
+    is False where the header is not plain CDR (00 01 / 00 00) or a nanosec >= 1e9."""
+    rows = np.ascontiguousarray(u8[payload_offsets[:, None] + np.arange(12)])
+    little = rows[:, 1] == 1
+    le = rows.view(_FIXED[msgtype]).reshape(-1)
+    be = rows.view(_FIXED[msgtype].newbyteorder(">")).reshape(-1)
+    valid = (rows[:, 0] == 0) & (rows[:, 1] <= 1)
     if msgtype == FLOAT64:
-        return body.view("<f8").reshape(-1)
-    sec = body[:, :4].copy().view("<i4").reshape(-1).astype(np.float64)
-    nsec = body[:, 4:].copy().view("<u4").reshape(-1)
-    return sec + nsec / 1e9
+        return valid, np.where(little, le["data"], be["data"])
+    nsec = np.where(little, le["nanosec"], be["nanosec"])
+    return valid & (nsec < 1_000_000_000), np.where(little, le["sec"], be["sec"]) + nsec / 1e9
 
 
 # -- per-step records: std_msgs/msg/Float64MultiArray with one labelled dimension ----------

@@ -16,12 +16,13 @@ from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
+from mcap.reader import make_reader
 from mcap.records import Channel, Message
 from mcap.stream_reader import StreamReader
 
 from . import messages as m
 from ._fast import MESSAGE_PREFIX
-from ._scan import PARSE_ERRORS, Scan, read_bytes, scan, summary
+from ._scan import PARSE_ERRORS, Scan, read_bytes, read_footer, scan
 from .errors import BagError
 from .metadata import METADATA_FILE, load_metadata
 
@@ -172,7 +173,11 @@ def _decode(s: Scan, cid: int, typ: str, block) -> tuple:
     topic = s.channels[cid].topic
     try:
         if typ != m.FLOAT64_ARRAY and (lens == 12).all():
-            return block.log_time[sel], m.decode_fixed(u8, offs, typ), ()
+            valid, vals = m.decode_fixed(u8, offs, typ)
+            if not valid.all():
+                raise ValueError("payload is not plain CDR (encapsulation header not 00 00 / 00 01)"
+                                 " or a Clock nanosec >= 1e9")
+            return block.log_time[sel], vals, ()
         if typ == m.FLOAT64_ARRAY:
             try:
                 fields, vals = m.decode_records(u8, offs, lens)
@@ -303,8 +308,8 @@ def bag_info(path: str | os.PathLike) -> BagInfo:
     for f in files:
         buf = read_bytes(f)
         try:
-            summ = summary(buf, str(f))
-        except BagError:
+            summ = make_reader(io.BytesIO(buf)).get_summary() if read_footer(buf) else None
+        except Exception:  # a damaged summary (mcap raises assorted errors): scan instead
             summ = None
         if summ is not None and summ.statistics is not None:
             st = summ.statistics

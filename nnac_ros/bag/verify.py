@@ -86,8 +86,8 @@ def _check_decodable(s: Scan, name: str) -> list[str]:
             offs, lens = b.offsets[sel], b.length[sel]
             if sch.name in (m.FLOAT64, m.CLOCK):
                 fixed = lens == 12
-                valid = m.fixed_valid(np.frombuffer(b.buf, np.uint8),
-                                      offs[fixed] + MESSAGE_PREFIX, sch.name)
+                valid = m.decode_fixed(np.frombuffer(b.buf, np.uint8),
+                                       offs[fixed] + MESSAGE_PREFIX, sch.name)[0]
                 if not valid.all():
                     bad += int((~valid).sum())
                     first = first or "bad CDR encapsulation header or Clock nanosec >= 1e9"

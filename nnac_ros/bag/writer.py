@@ -263,7 +263,8 @@ class BagWriter:
                 return
             self._closed = True
             w = self._w
-            start, end = w.time_range() or (0, 0)
+            w.close_chunk()
+            start, end = w.t_min or 0, w.t_max or 0
             doc = build_metadata(
                 file_name=self.file_path.name, start_ns=start, duration_ns=end - start,
                 custom_data=self.custom_data,
