@@ -186,6 +186,44 @@ def test_launcher_asks_its_nodes_for_machine_lines():
     assert I.MACHINE_LINES_VAR not in os.environ or os.environ[I.MACHINE_LINES_VAR] != "1"
 
 
+@pytest.mark.slow
+def test_nodes_started_by_hand_print_lines_for_a_person():
+    """The README's "Run them by hand" (lockstep, no recorder): the plant's stdout is
+    sentences, its result at the end; no protocol line from any node."""
+    import signal
+
+    from nnac_ros.core.scenario import resolve_scenario
+    from nnac_ros.ros.env import ros_env
+    params = str(resolve_scenario("robust"))
+    env = ros_env()
+    env.pop(I.MACHINE_LINES_VAR, None)
+    others = {}
+    try:
+        for name in (I.REFERENCE_NODE, I.CONTROLLER_NODE):
+            others[name] = subprocess.Popen(
+                [sys.executable, "-m", I.NODE_MODULES[name], "--ros-args", "--params-file", params,
+                 "-p", "use_sim_time:=true"], cwd=ROOT, env=env, stdout=subprocess.PIPE,
+                stderr=subprocess.DEVNULL, text=True)
+        plant = subprocess.run([sys.executable, "-m", I.NODE_MODULES[I.PLANT_NODE], "--ros-args", "--params-file",
+                                params, "-p", "duration:=0.5"], cwd=ROOT, env=env, capture_output=True, text=True,
+                               timeout=120)
+    finally:
+        for p in others.values():          # (they may end with the plant, or keep running)
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        outs = {}
+        for name, p in others.items():
+            try:
+                outs[name] = p.communicate(timeout=20)[0]
+            except subprocess.TimeoutExpired:
+                p.kill()
+                outs[name] = p.communicate()[0]
+    assert plant.returncode == 0, plant.stdout + plant.stderr
+    assert "plant_node: done, 250 steps, t = 0.500 s" in plant.stdout, plant.stdout
+    for name, out in dict(outs, plant_node=plant.stdout).items():
+        assert not [ln for ln in out.splitlines() if I.parse_line(ln)], (name, out)
+
+
 # -- 4. nothing left in /tmp ---------------------------------------------------------------
 def test_launcher_made_but_not_run_leaves_no_directory(tmp_path, monkeypatch):
     from nnac_ros.core import Scenario
@@ -277,12 +315,14 @@ def test_readme_commands_agree_with_help():
     from nnac_ros import cliargs
     subs = cliargs.subparsers(cli.build_parser())
     assert set(rows) <= set(subs)
-    for name in ("record", "soak", "play", "launch", "sim", "analyze"):
-        text = " ".join(rows[name])
-        opts = {o for a in subs[name]._actions for o in a.option_strings if o.startswith("--") and o != "--help"}
-        shown = set(re.findall(r"--[a-z][a-z-]*", text))
-        assert shown <= opts, (name, shown - opts)
-        missing = {o for o in opts - shown if o not in HIDDEN_FROM_TABLE.get(name, ())}
+    opts: dict[str, set] = {}          # row -> the options of its subcommands ("bag info" is in `nnac bag`'s)
+    for name, sp in subs.items():
+        opts.setdefault(name.split()[0], set()).update(
+            o for a in sp._actions for o in a.option_strings if o.startswith("--") and o != "--help")
+    for name, have in opts.items():
+        shown = set(re.findall(r"--[a-z][a-z-]*", " ".join(rows[name])))
+        assert shown <= have, (name, shown - have)
+        missing = {o for o in have - shown if o not in HIDDEN_FROM_TABLE.get(name, ())}
         assert not missing, (name, missing)
 
 
