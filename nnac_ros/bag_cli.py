@@ -26,6 +26,27 @@ def _table_keys(rows: dict) -> list[str]:
     return keys + [k for k in COUNTERS if k not in keys and any(k in m for m in rows.values())]
 
 
+#: readable names of a realtime run's timing figures (nnac_ros.core.timing summaries)
+TIMING_LABELS = {"steps": "steps", "fresh_pct": "fresh u [%]", "stale": "stale steps",
+                 "longest_stale_run": "longest stale run", "safe": "safe-input steps"}
+_SPREADS = {"sampling_error": "sampling error", "period": "period", "latency": "y->u latency"}
+
+
+def timing_text(timing: dict) -> str:
+    """One line of a run's timing with readable names: ``fresh u [%] 98.2, ..., y->u
+    latency median/p99/max 0.41/2.3/7.1 ms`` (the age histogram left to ``--json``)."""
+    def num(v):
+        return f"{v:.4g}" if isinstance(v, float) else str(v)
+    parts = [f"{label} {num(timing[k])}" for k, label in TIMING_LABELS.items() if k in timing]
+    for key, label in _SPREADS.items():
+        got = [timing.get(f"{key}_{q}_ms") for q in ("median", "p99", "max")]
+        if any(v is not None for v in got):
+            parts.append(f"{label} median/p99/max " + "/".join("-" if v is None else num(v) for v in got) + " ms")
+    known = set(TIMING_LABELS) | {f"{k}_{q}_ms" for k in _SPREADS for q in ("median", "p99", "max")}
+    parts += [f"{k} {num(v)}" for k, v in timing.items() if k not in known and k != "age_histogram"]
+    return ", ".join(parts)
+
+
 def _report(run, m: dict) -> dict:
     return dict(m, name=run.name, bag=str(run.path), timing=run.timing, steps=run.steps,
                 warnings=list(run.warnings), missing_topics=list(run.missing))
@@ -68,8 +89,7 @@ def cmd_analyze(args) -> int:
           + (f", DIVERGED at t = {run.diverged_at:.3f} s" if run.diverged_at is not None else ""))
     print(format_table({run.name: m}, _table_keys({run.name: m})))
     if timing:
-        print("timing: " + ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
-                                     for k, v in timing.items() if k != "age_histogram"))
+        print("timing: " + timing_text(timing))
     if diags:
         from .ros.diagnostics import format_worst
         print("diagnostics (worst level per node): " + format_worst(diags))

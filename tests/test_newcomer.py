@@ -301,6 +301,12 @@ def test_analyze_labels_are_readable(capsys):
     out = capsys.readouterr().out
     for k in COUNTERS:
         assert not re.search(rf"^{k}\b", out, re.M), k
+    from nnac_ros.bag_cli import timing_text
+    line = timing_text({"steps": 100, "fresh_pct": 98.0, "stale": 2, "longest_stale_run": 1, "safe": 0,
+                        "sampling_error_median_ms": 0.1, "sampling_error_p99_ms": 1.1, "sampling_error_max_ms": 2.0,
+                        "latency_median_ms": 0.4, "latency_p99_ms": 2.3, "latency_max_ms": 7.0,
+                        "age_histogram": {"0": 98, "1": 2}})
+    assert "_" not in line and "fresh u [%] 98" in line and "y->u latency median/p99/max 0.4/2.3/7 ms" in line
 
 
 def test_readme_commands_agree_with_help():
