@@ -1,40 +1,107 @@
-"""controller_node: subscribes to /y and the reference, publishes /u and, per step, its
-record ``/controller/record`` (the y step answered, the diagnostics of the law).
+"""controller_node: subscribes to /y and the reference, publishes /u and, per step of the
+law, its record ``/controller/record`` (the step, the y and reference sample it used, the
+sequence number of the u it published, the diagnostics of the law).
 
-lockstep: one u_k per y_k, computed from the k-th message of /y and the k-th message of
-every reference topic (FIFOs per topic: messages of one reliable topic arrive in order,
-across topics they need not), so the network reproduces the offline simulator exactly.
-realtime: the same pairing: the reference runs LEAD samples ahead of the plant (see
-reference_node), so ``r_k`` is waiting when ``y_k`` arrives and each y is answered at
-once, in order; the record's ``y_step`` says which y each u answers.  A realtime run
-is therefore the offline simulator with the plant's recorded u ages
-(``nnac analyze --replay``).  When no y came for ``y_timeout`` seconds it says so.
+Step k is the k-th y of the plant, counted from the plant's first y: the publication
+sequence number of the sample on ``/y`` minus one (the writer's own count, so it holds
+whatever the controller missed: samples published before it matched, samples lost on
+the wire).  The reference sample of step k is likewise the k-th sample of every
+reference topic.
+
+lockstep: one u_k per y_k, from the k-th message of /y and the k-th message of every
+reference topic (reliable readers, FIFOs per topic: messages of one topic arrive in
+order, across topics they need not), so the network reproduces the offline simulator
+exactly.
+realtime: best-effort readers (:data:`nnac_ros.interface.LOOP_RT_QOS`: the newest sample,
+never a wait for a lost one), and no dependence on how the plant starts: the controller
+answers the first y it gets with the law's initial state, whatever the plant did before
+(published y before this node was up, at another rate, with no readiness message).
+Each y is answered at once:
+
+* the reference runs ahead (reference_node keeps RT_LEAD samples ahead of the newest y),
+  so r_k is normally waiting; if it is not (lost, or the reference is late), the newest
+  sample before k is used and the record says which (``ref_step``); a y with no
+  reference sample at or before it (the reference has not started) is not answered;
+* a y lost on the wire (k jumps by more than one) is caught up: the law steps through
+  the missing steps with the last y it has (a zero-order hold on the measurement), so
+  its filters, delay line and adaptation stay on the plant's time base, at most
+  ``CATCHUP_MAX`` steps (beyond that the law resumes at k without them, and says so);
+* when several y wait at one wake-up (a burst after a stall), the law steps through all
+  of them and only the newest is answered on /u.
+
+Every step of the law is on record (``/controller/record``: ``y_step``, ``y_source``,
+``ref_step``, ``u_seq``), so ``nnac analyze --replay`` re-runs the law offline on exactly
+what it used.
+
+Checkpoints (``checkpoint``: a file; ``checkpoint_period`` [s]): the law's state (NN
+weights, phi, filter states) is written periodically and at exit; ``resume_from`` starts
+the law from such a file instead of its initial state (a controller restarted mid-run
+rejoins: the plant holds or stops by its policy meanwhile).
 """
 from __future__ import annotations
 
 import collections
 import time
+from dataclasses import fields
 
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
-from nnac_ros import topics as T
+from nnac_ros import interface
 from nnac_ros.interface import EXIT_PARAMS
-from dataclasses import fields
-
 from nnac_ros.core.controller import ControllerParams
 # scipy.signal (the design check, the LTI blocks) is imported here, before rclpy starts
-# DDS, as every node did before nnac_ros.core imported it lazily: imported during node
-# construction instead, the two-host test (controller alone on one network namespace)
-# lost discovery over the link every time (measured, 5 of 5; cause not found)
+# DDS (see the two-host test)
 import scipy.signal  # noqa: E402,F401
 from nnac_ros.core.sim import build_controller
-from nnac_ros.ros import diagnostics as D
+from nnac_ros.ros import diagnostics
 from nnac_ros.ros.base import NnacNode
-from nnac_ros.ros.qos import DATA_QOS
+from nnac_ros.ros.qos import DATA_QOS, loop_reader_qos
 from nnac_ros.ros.runner import StopNode, run_node
 
 
 CONTROLLER_FIELDS = {f.name for f in fields(ControllerParams)}
+#: realtime: the most steps of lost y the law catches up at once (1 s at 2 ms)
+CATCHUP_MAX = 500
+#: realtime: reference samples kept, by index (8 s at 2 ms; the reference leads by 100)
+REF_RING = 4096
+#: realtime: how far back the newest reference sample is looked for when r_k is missing
+REF_HOLD_MAX = 1000
+#: a node that is still waiting after this long says what for, once [s]
+WAIT_REPORT_S = 2.0
+
+
+class ReferenceStore:
+    """The reference samples received in realtime, by index (sample j of every topic is
+    the (j+1)-th sample its writer published), in a ring of ``REF_RING``."""
+
+    def __init__(self, n_topics: int, size: int = REF_RING):
+        self.size = size
+        self.val = [[0.0] * n_topics for _ in range(size)]
+        self.idx = [[-1] * n_topics for _ in range(size)]
+        self.n = n_topics
+        self.newest = -1         # the newest index complete on every topic
+
+    def put(self, topic: int, j: int, value: float) -> None:
+        slot = j % self.size
+        self.val[slot][topic] = value
+        self.idx[slot][topic] = j
+        if j > self.newest and all(i == j for i in self.idx[slot]):
+            self.newest = j
+
+    def complete(self, j: int) -> bool:
+        return all(i == j for i in self.idx[j % self.size])
+
+    def sample(self, k: int):
+        """``(ref, j)``: the sample of step k, or the newest complete one before it
+        (at most ``REF_HOLD_MAX`` back); None if there is none."""
+        if self.complete(k):
+            return tuple(self.val[k % self.size]), k
+        j, lo = min(k - 1, self.newest), max(-1, k - REF_HOLD_MAX - 1)
+        while j > lo:
+            if self.complete(j):
+                return tuple(self.val[j % self.size]), j
+            j -= 1
+        return None
 
 
 class ControllerNode(NnacNode):
@@ -49,31 +116,55 @@ class ControllerNode(NnacNode):
         p = self.params
         self.ctrl = build_controller(p)
         self._design_check()
+        self._resume()
         self.r = p["relative_degree"]
         self.lockstep = p["timing"] == "lockstep"
         self.K = round(p["duration"] / p["td"]) if p["duration"] > 0 else None
-        self.ref_topics = T.reference_topics(self.r)
-        self.yq = collections.deque()
-        self.refq = [collections.deque() for _ in self.ref_topics]
-        self.sub_y = self.fast_subscription(Float64, T.Y, self._on_y, DATA_QOS)
-        # the reference runs ahead: taken whenever the loop wakes (for y), waited for only
-        # while a y waits for its sample (passive_wanted)
-        self.sub_ref = [self.fast_subscription(Float64, t, self._make_ref_cb(i), DATA_QOS, wake=False)
-                        for i, t in enumerate(self.ref_topics)]
+        self.ref_topics = interface.reference_topics(self.r)
+        qos = loop_reader_qos(p["timing"])
+        if self.lockstep:
+            self.yq = collections.deque()
+            self.refq = [collections.deque() for _ in self.ref_topics]
+            self.sub_y = self.fast_subscription(Float64, interface.Y, self._on_y_lockstep, qos)
+            # the reference runs ahead: taken whenever the loop wakes (for y), waited for only
+            # while a y waits for its sample (passive_wanted)
+            self.sub_ref = [self.fast_subscription(Float64, t, self._make_ref_fifo(i), qos, wake=False)
+                            for i, t in enumerate(self.ref_topics)]
+        else:
+            self.refs = ReferenceStore(len(self.ref_topics))
+            self._pending = []          # (k, y) taken at this wake-up
+            self.sub_y = self.fast_subscription(Float64, interface.Y, self._on_y_realtime, qos, with_info=True)
+            self.sub_ref = [self.fast_subscription(Float64, t, self._make_ref_store(i), qos, wake=False,
+                                                   with_info=True)
+                            for i, t in enumerate(self.ref_topics)]
+            # the plant's realtime start barrier: answer its probes at once, padded as the plant's
+            self.pub_ack = self.create_publisher(Float64MultiArray, interface.PROBE_ACK, DATA_QOS)
+            self._ack = Float64MultiArray()
+            self._ack_pad = [0.0] * interface.probe_pad_floats(self.r, to_plant=True)
+            self.fast_subscription(Float64MultiArray, interface.PROBE, self._on_probe, qos)
         self.pub_u = None
         self._record = Float64MultiArray()
-        n = len(T.CONTROLLER_RECORD_FIELDS)
-        self._record.layout.dim = [MultiArrayDimension(label=T.record_label(T.CONTROLLER_RECORD_FIELDS), size=n,
-                                                       stride=n)]
-        if not self.lockstep:      # the plant's realtime start barrier: answer its probes at once
-            self.pub_ack = self.float_publisher(T.PROBE_ACK)
-            self.fast_subscription(Float64, T.PROBE, self.pub_ack.publish, DATA_QOS)
-        self.steps = 0
+        n = len(interface.CONTROLLER_RECORD_FIELDS)
+        self._record.layout.dim = [MultiArrayDimension(label=interface.record_label(interface.CONTROLLER_RECORD_FIELDS),
+                                                       size=n, stride=n)]
+        self.steps = 0              # steps of the law taken
+        self.k_last = None          # realtime: the last step taken
+        self.y_last, self.y_last_idx = 0.0, -1
+        self.n_u = 0                # u published (= the publication sequence number of the last)
+        self.n_caught_up = 0        # realtime: steps taken with a held y (lost y)
+        self.n_ref_held = 0         # realtime: steps taken with an earlier reference sample
+        self.n_skipped = 0          # realtime: y not answered (no reference yet) or beyond CATCHUP_MAX
+        self.n_old = 0              # realtime: y older than the last step (out of order, duplicates)
         self.last_y_wall = None
         self.timed_out = False
+        self._t_created = time.monotonic()
+        self._wait_reported = False
         self._ready_timer = self.wall_timer(0.02, self._check_ready)
         self.wall_timer(0.1, self._watchdog)
+        if p["checkpoint"] and p["checkpoint_period"] > 0:
+            self.wall_timer(p["checkpoint_period"], self._save_checkpoint)
 
+    # -- start-up ----------------------------------------------------------------
     def _design_check(self):
         """The checks of ``nnac design``, logged at start-up; fatal with strict_design."""
         from nnac_ros.core.design import check_design
@@ -85,6 +176,27 @@ class ControllerNode(NnacNode):
             raise StopNode(EXIT_PARAMS, "controller_node: strict_design: the design fails "
                            + "; ".join(report.failed()))
 
+    def _resume(self):
+        """Start the law from ``resume_from`` (a checkpoint file) when it is set."""
+        path = self.params["resume_from"]
+        if not path:
+            return
+        from nnac_ros.core.checkpoint import load_checkpoint
+        try:
+            load_checkpoint(self.ctrl, path)
+        except (OSError, ValueError) as exc:
+            raise StopNode(EXIT_PARAMS, f"controller_node: resume_from = {path!r}: {exc}") from None
+        self.get_logger().info(f"resumed the law from {path} (w_norm {self.ctrl.last.w_norm:.6g}, "
+                               f"phi {self.ctrl.last.phi:.6g})")
+
+    def _save_checkpoint(self):
+        from nnac_ros.core.checkpoint import save_checkpoint
+        try:
+            save_checkpoint(self.ctrl, self.params["checkpoint"])
+        except OSError as exc:
+            self.get_logger().error(f"checkpoint {self.params['checkpoint']!r} not written: {exc}",
+                                    throttle_duration_sec=10.0)
+
     def _apply_params(self, changes):
         law = {k: v for k, v in changes.items() if k in CONTROLLER_FIELDS}
         if law:
@@ -94,19 +206,26 @@ class ControllerNode(NnacNode):
     def _check_ready(self):
         # create /u only once every input has a publisher: the plant waits for this node's
         # readiness before its first step
-        if self.sub_y.get_publisher_count() >= 1 and all(s.get_publisher_count() >= 1 for s in self.sub_ref):
+        subs = [self.sub_y] + self.sub_ref
+        if all(s.get_publisher_count() >= 1 for s in subs):
             self._ready_timer.cancel()
-            self.pub_u = self.float_publisher(T.U)
-            self.pub_record = self.create_publisher(Float64MultiArray, T.CONTROLLER_RECORD, DATA_QOS)
-            self.pub_invalid = self.float_publisher(T.CONTROLLER_INVALID)
-            self.pub_sat = self.float_publisher(T.CONTROLLER_SATURATED)
+            self.pub_u = self.float_publisher(interface.U)
+            self.pub_record = self.create_publisher(Float64MultiArray, interface.CONTROLLER_RECORD, DATA_QOS)
+            self.pub_invalid = self.float_publisher(interface.CONTROLLER_INVALID)
+            self.pub_sat = self.float_publisher(interface.CONTROLLER_SATURATED)
             self.wall_timer(1.0, self._publish_counters)
             self.announce_ready()
+        elif not self._wait_reported and time.monotonic() - self._t_created > WAIT_REPORT_S:
+            self._wait_reported = True
+            missing = [s.topic_name for s in subs if s.get_publisher_count() < 1]
+            self.get_logger().info("waiting for a publisher on " + ", ".join(missing)
+                                   + " (the plant's y and the reference) before answering")
 
+    # -- lockstep: FIFO pairing ------------------------------------------------------
     def passive_wanted(self) -> bool:
-        return bool(self.yq)
+        return self.lockstep and bool(self.yq)
 
-    def _make_ref_cb(self, i):
+    def _make_ref_fifo(self, i):
         q = self.refq[i]
 
         def cb(msg):
@@ -114,7 +233,7 @@ class ControllerNode(NnacNode):
             self._drain()
         return cb
 
-    def _on_y(self, msg):
+    def _on_y_lockstep(self, msg):
         self.last_y_wall = time.monotonic()
         self.yq.append(msg.data)
         self._drain()
@@ -122,19 +241,85 @@ class ControllerNode(NnacNode):
     def _drain(self):
         yq, refq = self.yq, self.refq
         while yq and all(refq):
-            self._step(yq.popleft(), tuple(q.popleft() for q in refq))
+            y, ref = yq.popleft(), tuple(q.popleft() for q in refq)
+            if self.pub_u is not None:      # inputs before the handshake are not this run's
+                k = self.steps
+                self._step(k, y, k, ref, k, publish=True)
 
-    def _step(self, y, ref):
-        if self.pub_u is None:      # not ready: inputs before the handshake are not this run's
+    # -- realtime: pairing by index --------------------------------------------------
+    def _make_ref_store(self, i):
+        put = self.refs.put
+
+        def cb(msg, seq):
+            put(i, seq - 1, msg.data)
+        return cb
+
+    def _on_y_realtime(self, msg, seq):
+        self._pending.append((seq - 1, msg.data))
+
+    def _on_probe(self, msg):
+        a = self._ack
+        a.data = [msg.data[0], *self._ack_pad] if msg.data else [0.0]
+        self.pub_ack.publish(a)
+
+    def after_take(self):
+        """realtime: answer the y taken at this wake-up (the newest on /u)."""
+        if self.lockstep or not self._pending:
             return
+        pending, self._pending = self._pending, []
+        self.last_y_wall = time.monotonic()
+        if self.pub_u is None:
+            return
+        if len(pending) > 1:
+            pending.sort()
+        newest = pending[-1][0]
+        for k, y in pending:
+            if self.k_last is not None and k <= self.k_last:
+                self.n_old += 1
+                continue
+            got = self.refs.sample(k)
+            if got is None:             # no reference at or before k yet: not answered
+                self.n_skipped += 1
+                continue
+            if self.k_last is not None and k - self.k_last > 1:
+                self._catch_up(k)
+            ref, j = got
+            self._step(k, y, k, ref, j, publish=k == newest)
+            self.y_last, self.y_last_idx = y, k
+
+    def _catch_up(self, k: int) -> None:
+        """Steps ``k_last+1 .. k-1`` (their y were lost) with the last y received."""
+        first = self.k_last + 1
+        if k - first > CATCHUP_MAX:
+            self.n_skipped += k - first - CATCHUP_MAX
+            self.get_logger().warning(f"{k - first} y lost (steps {first} .. {k - 1}): the law catches up the "
+                                      f"last {CATCHUP_MAX} with y held and skips the rest",
+                                      throttle_duration_sec=1.0)
+            first = k - CATCHUP_MAX
+        for i in range(first, k):
+            got = self.refs.sample(i)
+            if got is None:
+                continue
+            ref, j = got
+            self._step(i, self.y_last, self.y_last_idx, ref, j, publish=False)
+            self.n_caught_up += 1
+
+    # -- one step of the law -----------------------------------------------------------
+    def _step(self, k: int, y: float, y_source: int, ref, ref_step: int, publish: bool) -> None:
         out = self.ctrl.step(y, ref)
-        m = Float64()
-        m.data = out.u
-        self.pub_u.publish(m)           # u first: it is on the loop's critical path
+        if publish:
+            m = Float64()
+            m.data = out.u
+            self.pub_u.publish(m)           # u first: it is on the loop's critical path
+            self.n_u += 1
+        if ref_step != k:
+            self.n_ref_held += 1
         rec = self._record
-        rec.data = [float(self.steps), *out[1:9]]     # CONTROLLER_RECORD_FIELDS
+        rec.data = [float(k), float(y_source), float(ref_step), float(self.n_u if publish else 0),
+                    *out[1:9]]       # CONTROLLER_RECORD_FIELDS
         self.pub_record.publish(rec)
         self.steps += 1
+        self.k_last = k
         if self.steps == self.K:        # lockstep: the last step, publish the final counters
             self._publish_counters()
         if not out.valid:
@@ -157,38 +342,53 @@ class ControllerNode(NnacNode):
         if silent > self.params["y_timeout"] and not self.timed_out:
             self.timed_out = True
             self.get_logger().warning(f"no y for {silent:.3f} s (> y_timeout = {self.params['y_timeout']} s): "
-                                      "not publishing u until y returns")
+                                      "no u until y returns")
         elif silent <= self.params["y_timeout"] and self.timed_out:
             self.timed_out = False
             self.get_logger().info("y is back")
 
     def diagnostic_status(self):
         """/diagnostics: STALE no y for y_timeout, WARN invalid inputs or saturation in the
-        last period, WARN a design that fails the paper's conditions (``nnac design``)."""
+        last period, WARN a design that fails the paper's conditions (``nnac design``),
+        WARN (realtime) y lost or reference samples missing in the last period."""
         c = self.ctrl
-        kv = {"steps": self.steps, "invalid_inputs": c.n_invalid, "saturated": c.n_saturated,
-              "y_timeout": self.timed_out, "design": "fails: " + "; ".join(self.design_failed)
-              if self.design_failed else "passes"}
+        kv = {"steps": self.steps, "u_published": self.n_u, "invalid_inputs": c.n_invalid,
+              "saturated": c.n_saturated, "y_timeout": self.timed_out,
+              "design": "fails: " + "; ".join(self.design_failed) if self.design_failed else "passes"}
+        if not self.lockstep:
+            kv.update({"caught_up": self.n_caught_up, "ref_held": self.n_ref_held, "skipped": self.n_skipped,
+                       "old_y": self.n_old})
         if self.pub_u is None:
-            return D.OK, "waiting for publishers on /y and the reference", kv
-        r = D.Report(f"{int(self.diag_since('steps', self.steps))} steps in the last period")
+            return diagnostics.OK, "waiting for publishers on /y and the reference", kv
+        r = diagnostics.Report(f"{int(self.diag_since('steps', self.steps))} steps in the last period")
         if self.design_failed:
-            r.add(D.WARN, "design fails the paper's conditions: " + "; ".join(self.design_failed))
+            r.add(diagnostics.WARN, "design fails the paper's conditions: " + "; ".join(self.design_failed))
         sat = self.diag_since("saturated", c.n_saturated)
         if sat:
-            r.add(D.WARN, f"u saturated in {int(sat)} steps of the last period")
+            r.add(diagnostics.WARN, f"u saturated in {int(sat)} steps of the last period")
         bad = self.diag_since("invalid", c.n_invalid)
         if bad:
-            r.add(D.WARN, f"{int(bad)} invalid inputs in the last period: u held, adaptation frozen")
+            r.add(diagnostics.WARN, f"{int(bad)} invalid inputs in the last period: u held, adaptation frozen")
+        if not self.lockstep:
+            lost = self.diag_since("caught_up", self.n_caught_up)
+            if lost:
+                r.add(diagnostics.WARN, f"{int(lost)} y lost in the last period (caught up with y held)")
+            held = self.diag_since("ref_held", self.n_ref_held)
+            if held:
+                r.add(diagnostics.WARN, f"{int(held)} steps with an earlier reference sample in the last period")
         if self.timed_out:      # the inputs stopped: that says more than the rest
-            return D.STALE, f"no y for more than y_timeout = {self.params['y_timeout']} s", kv
+            return diagnostics.STALE, f"no y for more than y_timeout = {self.params['y_timeout']} s", kv
         return (*r.result(), kv)
 
     def on_exit(self, context_ok):
         if self.pub_u is not None and context_ok:
             self._publish_counters()
-        self.get_logger().info(f"{self.steps} steps, {self.ctrl.n_invalid} invalid inputs, "
-                               f"{self.ctrl.n_saturated} saturated")
+        if self.params["checkpoint"] and self.steps:
+            self._save_checkpoint()
+        extra = "" if self.lockstep else (f", {self.n_caught_up} caught up for lost y, {self.n_ref_held} with an "
+                                          f"earlier reference sample, {self.n_skipped} not answered")
+        self.get_logger().info(f"{self.steps} steps, {self.n_u} u published, {self.ctrl.n_invalid} invalid "
+                               f"inputs, {self.ctrl.n_saturated} saturated{extra}")
 
 
 def main(args=None) -> int:

@@ -9,7 +9,7 @@ Alignment (:func:`load_run`), by message index in both timings, exact:
 * the k-th ``/plant/record``: x_k, Delta_k, the u the plant integrated over step k and
   its age a_k (0 = fresh; always 0 in lockstep), so ``Run.u`` is what the plant held;
 * the controller's diagnostics of step k are those of the u it applied: the
-  ``/controller/record`` of u_j, j = k - a_k (NaN before the first u).
+  ``/controller/record`` of step j (its ``y_step``), j = k - a_k (NaN before the first u).
 * **lockstep** bags (``custom_data`` ``nnac.timing_mode=lockstep``, as the recorder and
   the simulator write it, or ``/y`` logged at exactly ``t0 + k Td``): a recording cut
   inside its last step (SIGKILL, recovered bag) loses that step whole, so every array
@@ -221,12 +221,18 @@ def load_run(bag: str | os.PathLike) -> Run:
             jj = np.searchsorted(su.log_time_ns, nxt, side="left") - 1
             u = np.where(jj >= 0, su.values[np.maximum(jj, 0)], 0.0)
     diag = dict.fromkeys(T.CONTROLLER_DIAG)
-    if crec is not None:        # the record of the u_j applied at step k: j = k - age_k
+    if crec is not None:        # the record of the step j whose u was applied at step k: j = k - age_k
         j = np.arange(n) - (np.nan_to_num(age, nan=-1e9).astype(np.int64) if age is not None else 0)
-        ok = (j >= 0) & (j < len(crec.values))
+        steps = crec.field("y_step").astype(np.int64)
+        row_of = np.full(max(int(steps.max()) + 1 if steps.size else 0, n), -1, dtype=np.int64)
+        ok_steps = steps >= 0
+        row_of[steps[ok_steps]] = np.flatnonzero(ok_steps)      # the record of each step (its last, if several)
+        ok = (j >= 0) & (j < row_of.size)
+        rows = np.where(ok, row_of[np.clip(j, 0, row_of.size - 1)], -1)
+        ok &= rows >= 0
         for name in T.CONTROLLER_DIAG:
             v = crec.field(name)
-            diag[name] = np.where(ok, v[np.clip(j, 0, len(v) - 1)], np.nan)
+            diag[name] = np.where(ok, v[np.clip(rows, 0, len(v) - 1)], np.nan)
     else:
         missing.append(T.CONTROLLER_RECORD)
     e = yd - y

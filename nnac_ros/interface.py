@@ -71,9 +71,16 @@ U = "/u"
 CONTROLLER_DIAG = (   # the order of nnac_ros.core.controller.DIAG_FIELDS (a test checks it)
     "u_l", "u_ad", "u_r", "e", "e_tilde", "w_norm", "v_norm", "phi",
 )
-#: controller record of the j-th u: j (the y step it answers: y_j with r_j), then the
-#: diagnostics of that step
-CONTROLLER_RECORD_FIELDS = ("y_step",) + CONTROLLER_DIAG
+#: controller record of one step of the law, published for every step it takes:
+#: ``y_step`` k (the step: the k-th y of the plant, counted from the plant's first y),
+#: ``y_source`` (the index of the y it used: k, or in realtime the last y received when
+#: y_k was lost), ``ref_step`` (the index of the reference sample it used: k, or in
+#: realtime the newest one before k when r_k was missing), ``u_seq`` (the publication
+#: sequence number of the u published for this step on ``/u``, 0 when none was: in
+#: realtime a step caught up for a lost y, or one of a burst answered by its newest),
+#: then the diagnostics of the law at that step
+CONTROLLER_RECORD_HEAD = ("y_step", "y_source", "ref_step", "u_seq")
+CONTROLLER_RECORD_FIELDS = CONTROLLER_RECORD_HEAD + CONTROLLER_DIAG
 
 # readiness handshake: each node publishes its name once its inputs are matched
 # (std_msgs/String, READY_QOS); the plant waits for the names in its `wait_for`
@@ -81,9 +88,31 @@ CONTROLLER_RECORD_FIELDS = ("y_step",) + CONTROLLER_DIAG
 READY = "/nnac/ready"
 
 # realtime start barrier: the plant starts once the controller has answered PROBE_N
-# consecutive probes within PROBE_OK_S (Float64 probe ids; not recorded)
+# consecutive probes within PROBE_OK_S (std_msgs/Float64MultiArray: the probe id, padded to
+# the bytes one step of the loop sends that way, so that the barrier loads the link as the
+# run will; not recorded)
 PROBE = "/nnac/probe"
 PROBE_ACK = "/nnac/probe_ack"
+#: bytes a Float64 sample costs on a UDP link beyond its payload: RTPS header (20), INFO_TS
+#: (12) and DATA (24) submessages, CDR encapsulation (4), UDP/IPv4 headers (28); rounded
+WIRE_OVERHEAD_B = 96
+
+
+def probe_pad_floats(r: int, to_plant: bool) -> int:
+    """Padding (float64s) of a barrier probe so that one probe costs about the bytes one
+    step of the loop sends that way: plant -> controller y and r + 1 reference samples;
+    controller -> plant (and its recorder) u and the controller record."""
+    if to_plant:
+        wire = 2 * WIRE_OVERHEAD_B + 8 + 8 * len(CONTROLLER_RECORD_FIELDS) + 24 + 8 * len(CONTROLLER_RECORD_FIELDS) + 16
+    else:
+        wire = (r + 2) * (WIRE_OVERHEAD_B + 8)
+    return max(0, (wire - WIRE_OVERHEAD_B - 24) // 8)
+
+
+def loop_bits_per_s(r: int, td: float) -> tuple[float, float]:
+    """(to the controller, to the plant): what the realtime loop sends each way [bit/s],
+    from :func:`probe_pad_floats`' estimate of one step's bytes."""
+    return tuple(8.0 * (WIRE_OVERHEAD_B + 24 + 8 * (1 + probe_pad_floats(r, d))) / td for d in (False, True))
 
 # fault / liveness diagnostics (Float64 counters, published at 1 Hz and at the end)
 PLANT_STALE = "/plant/stale_steps"
@@ -140,12 +169,20 @@ class Qos(NamedTuple):
     depth: int = 10
 
 
-#: every data topic, ``/clock`` included: reliable (in lockstep a lost or overwritten
-#: sample would break determinism; a lockstep run must never skip a step), volatile,
-#: keep-last with a depth that covers the reference's lead and bursts and bounds how far a
-#: (recording) reader may lag; in realtime mode the depth only bounds memory.  What every
-#: publisher offers, and so what every bag (recorded or simulated) declares.
+#: what every publisher offers, ``/clock`` included, in both timings, and so what every bag
+#: (recorded or simulated) declares: reliable (a lockstep run must never skip a step, and
+#: the recorder wants every sample), volatile, keep-last with a depth that covers the
+#: reference's lead and bursts and bounds how far a (recording) reader may lag.  Also what
+#: the loop's readers ask for in lockstep.
 DATA_QOS = Qos(depth=1000)
+#: what the loop's readers ask for in realtime (the controller's /y and reference, the
+#: reference's /y, the plant's /u and /controller/record, the barrier's probes): best
+#: effort, so that a sample lost on the wire is never waited for.  With a reliable reader
+#: one lost packet holds back every later sample until the writer's next heartbeat repairs
+#: it (Fast DDS: 3 s by default); a control loop wants the newest sample, not every sample.
+#: The writers stay reliable, so the recorder (RECORDER_QOS) still gets every sample.  The
+#: depth covers a burst of samples taken at one wake-up (the reference's 100-sample lead).
+LOOP_RT_QOS = Qos(reliability="best_effort", depth=1000)
 #: the recorder's subscriptions: a whole 20 s lockstep run per topic, so a recorder that
 #: is behind loses nothing
 RECORDER_QOS = Qos(depth=100000)
@@ -157,6 +194,9 @@ EXIT_OK = 0
 EXIT_FAILED = 1        # any other failure
 EXIT_PARAMS = 2        # invalid parameter / design refused at start-up; bad arguments
 EXIT_DIVERGED = 3      # the plant's divergence guard stopped the run
+EXIT_NO_INPUT = 4      # realtime: no fresh u for u_stop_periods (or u_timeout_periods with action stop)
+EXIT_LINK = 5          # realtime: the start barrier found a link that cannot carry the loop
+EXIT_FOREIGN = 6       # a publisher other than the paired one commands the plant (foreign_u = stop)
 
 
 def exit_for_signal(signum: int) -> int:

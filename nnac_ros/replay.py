@@ -6,10 +6,12 @@ What each node received is in the bag:
 * the plant integrated the ``u_applied`` of its ``/plant/record`` (in both timings: in
   lockstep it is ``/u``, or the safe 0 that replaced an invalid u): from ``x(0)`` the
   replayed plant must emit the recorded ``/y`` and report the recorded x_k and Delta_k;
-* the controller answered ``y_j`` with the reference sample ``r_j`` (it pairs the j-th
-  message of each topic, in both timings; its ``/controller/record`` carries j): the
-  replayed controller, fed the recorded ``/y`` and reference, must publish the recorded
-  ``/u`` and record;
+* the controller stepped its law once per record of ``/controller/record``, with the
+  y of index ``y_source`` and the reference sample ``ref_step`` (both the step ``y_step``
+  itself, but in realtime for a lost y or reference sample), and published a u where
+  ``u_seq`` > 0: the replayed controller, fed those, must publish the recorded ``/u`` and
+  record (a u stream that restarts, ``u_seq`` back to 1, is a new controller: replayed
+  from its initial state);
 * the reference publishes its samples in order: the replayed one must give the
   recorded ``/yd, /yd_d1, ...``.
 
@@ -127,18 +129,35 @@ def replay(bag, params_file=None) -> ReplayResult:
     rs = np.array(rs, dtype=float).reshape(n_ref, len(ref_topics))
     for i, topic in enumerate(ref_topics):
         diffs.append(_compare(compared, topic, vals(topic), rs[:, i]))
-    # -- controller: the j-th y with the j-th reference sample
-    ctrl = build_controller(cp)
+    # -- controller: each step of its record, with the y and the reference sample it used
     y_rec = vals(T.Y)
     refs_rec = [vals(t) for t in ref_topics]
-    n_u = min(len(vals(T.U)), len(y_rec), n_ref)
-    outs = [ctrl.step(float(y_rec[j]), tuple(float(r[j]) for r in refs_rec)) for j in range(n_u)]
-    diffs.append(_compare(compared, T.U, vals(T.U), [o.u for o in outs]))
     if crec is not None and crec.fields:
-        diffs.append(_compare(compared, f"{T.CONTROLLER_RECORD}[y_step]", crec.field("y_step"),
-                              np.arange(len(crec.values), dtype=float)))
+        n_c = len(crec.values)
+        y_step = crec.field("y_step").astype(np.int64)
+        y_src = crec.field("y_source").astype(np.int64) if "y_source" in crec.fields else y_step
+        r_src = crec.field("ref_step").astype(np.int64) if "ref_step" in crec.fields else y_step
+        u_seq = crec.field("u_seq").astype(np.int64) if "u_seq" in crec.fields else np.arange(1, n_c + 1)
+        beyond = np.flatnonzero((y_src < 0) | (y_src >= len(y_rec)) | (r_src < 0) | (r_src >= n_ref))
+        if beyond.size:         # steps whose inputs the bag does not hold (a recording cut short)
+            n_c = int(beyond[0])
+    else:       # a bag without the controller's record: the j-th y with the j-th reference sample
+        n_c = min(len(vals(T.U)), len(y_rec), n_ref)
+        y_step = y_src = r_src = np.arange(n_c)
+        u_seq = np.arange(1, n_c + 1)
+    ctrl = build_controller(cp)
+    outs, us = [], []
+    for i in range(n_c):
+        if u_seq[i] == 1 and us:
+            ctrl = build_controller(cp)     # the u stream restarted: a new controller, from its initial state
+        o = ctrl.step(float(y_rec[y_src[i]]), tuple(float(r[r_src[i]]) for r in refs_rec))
+        outs.append(o)
+        if u_seq[i] > 0:
+            us.append(o.u)
+    diffs.append(_compare(compared, T.U, vals(T.U), us))
+    if crec is not None and crec.fields:
         for i, name in enumerate(DIAG_FIELDS):
-            diffs.append(_compare(compared, f"{T.CONTROLLER_RECORD}[{name}]", crec.field(name),
+            diffs.append(_compare(compared, f"{T.CONTROLLER_RECORD}[{name}]", crec.field(name)[:n_c],
                                   [o[1 + i] for o in outs]))
     first = next((d for d in diffs if d is not None), None)
     if first is None and len(u_applied) and compared.get(T.Y, 0) < len(vals(T.Y)):

@@ -5,14 +5,27 @@ lockstep (simulated time): the plant is the clock.  Step k: publish ``/clock`` =
 (x_k, Delta_k, u_k, age 0); integrate x_(k+1) = RK4(x_k, u_k, Td); go to step k+1.  It runs as fast as the loop allows and
 reproduces the offline simulator sample for sample.
 realtime: a Td wall-clock timer on a fixed grid t_0 + k Td; at the end of step k it
-integrates with the latest u (zero-order hold, :class:`~nnac_ros.core.timing.HoldPolicy`):
-``u_j`` answers ``y_j`` (the controller answers every y in order), so the u applied
-has an age of ``k - j`` periods, 0 = fresh.  Once the age reaches
-``u_timeout_periods`` the safe input u = 0 is applied.  Every step is on record:
-``/plant/record`` carries the u integrated over step k and its age, so ``nnac analyze
---replay`` re-runs the plant offline on exactly what it integrated; the timing (fresh share, stale runs, ages,
+integrates with the latest u (zero-order hold, :class:`~nnac_ros.core.timing.InputPolicy`).
+The loop's readers are best effort (:data:`nnac_ros.interface.LOOP_RT_QOS`): a u lost on
+the wire is never waited for, the next one is applied.  Each u is matched to the y it
+answers by the controller's record (``y_step`` of the record whose ``u_seq`` is the u's
+publication sequence number), so the u applied has an exact age of ``k - j`` periods (0 =
+fresh); with a controller that publishes no record, j is estimated as the newest y
+published when the u arrived.  Once the age reaches ``u_timeout_periods`` the u counts as
+lost and ``u_timeout_action`` applies: hold the last u, apply 0, or stop the run (exit
+status 4); with hold or zero a u ``u_stop_periods`` old stops the run too.  A fresh u
+that comes back is applied at once.  Every step is on record: ``/plant/record`` carries
+the u integrated over step k and its age, so ``nnac analyze --replay`` re-runs the plant
+offline on exactly what it integrated; the timing (fresh share, stale runs, ages,
 sampling error, period, y -> u latency: :class:`~nnac_ros.core.timing.TimingStats`) is
 published as JSON on ``/plant/timing`` at 1 Hz and at the end, and printed in SUMMARY.
+
+The realtime start barrier sends one probe per period, padded to the bytes a step of the
+loop sends (:func:`nnac_ros.interface.probe_pad_floats`), so that it loads the link as
+the run will; the controller answers each at once.  The run starts once
+``PROBE_MIN_SHARE`` of the last ``PROBE_N`` probes came back within ``PROBE_OK_S``.
+Otherwise, after ``PROBE_LIMIT_S``, with ``start_barrier = require`` the plant refuses to
+start (exit status 5) with one line saying what it measured and what the loop needs.
 
 Invalid u (non-finite, or |u| > u_bound) is never integrated: the safe input 0 is
 applied instead, counted and reported.  The divergence guard ends the run with exit
@@ -20,6 +33,7 @@ status 3 and the message "diverged at t = ...".
 """
 from __future__ import annotations
 
+import collections
 import json
 import math
 import time
@@ -30,22 +44,26 @@ from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
 
 from nnac_ros import interface as I
 from nnac_ros import topics as T
-from nnac_ros.interface import EXIT_DIVERGED, EXIT_OK
+from nnac_ros.interface import EXIT_DIVERGED, EXIT_LINK, EXIT_NO_INPUT, EXIT_OK
 from nnac_ros.core.sim import build_plant, steps_for
-from nnac_ros.core.timing import HoldPolicy, TimingStats
+from nnac_ros.core.timing import InputPolicy, TimingStats, group_ages
 from nnac_ros.ros import diagnostics as D
 from nnac_ros.ros import lines
 from nnac_ros.ros.base import NnacNode
-from nnac_ros.ros.qos import DATA_QOS, READY_QOS
+from nnac_ros.ros.qos import DATA_QOS, READY_QOS, loop_reader_qos
 from nnac_ros.ros.runner import StopNode, run_node
 
 SETTLE_S = 0.3     # after every awaited node is ready, let the remaining matches settle
-# realtime start barrier: probe round trips plant -> controller -> plant until PROBE_N in a
-# row took less than PROBE_OK_S (warm processes, code paths and DDS paths; a controller
-# still busy with its start-up), at most PROBE_LIMIT_S, then the run starts regardless
+# realtime start barrier: probe round trips plant -> controller -> plant, one per period,
+# until PROBE_MIN_SHARE of the last PROBE_N came back within PROBE_OK_S (warm processes, code
+# paths and DDS paths; a controller still busy with its start-up; a link that carries the
+# loop's bytes: a share, not a run, so that a lossy link that carries the loop passes), at
+# most PROBE_LIMIT_S
 PROBE_N = 100          # 0.2 s of the loop's rhythm: one probe per period
 PROBE_OK_S = 0.001
+PROBE_MIN_SHARE = 0.8
 PROBE_LIMIT_S = 5.0
+U_INDEX_RING = 4096    # u sequence number -> the y step it answers (from the controller's record)
 
 
 class PlantNode(NnacNode):
@@ -72,18 +90,31 @@ class PlantNode(NnacNode):
         self.pub_invalid = self.float_publisher(T.PLANT_INVALID_U)
         self.pub_p99 = self.float_publisher(T.PLANT_PERIOD_P99)
         self.pub_diverged = self.float_publisher(T.PLANT_DIVERGED)
+        qos = loop_reader_qos(p["timing"])
         if not self.lockstep:
             self.pub_timing = self.create_publisher(String, T.PLANT_TIMING, DATA_QOS)
-            self.pub_probe = self.float_publisher(T.PROBE)
-            self.sub_ack = self.fast_subscription(Float64, T.PROBE_ACK, self._on_probe_ack, DATA_QOS)
-        self.sub_u = self.fast_subscription(Float64, T.U, self._on_u, DATA_QOS)
+            self.pub_probe = self.create_publisher(Float64MultiArray, T.PROBE, DATA_QOS)
+            self._probe_msg = Float64MultiArray()
+            self._probe_pad = [0.0] * I.probe_pad_floats(p["relative_degree"], to_plant=False)
+            self.sub_ack = self.fast_subscription(Float64MultiArray, T.PROBE_ACK, self._on_probe_ack, qos)
+            self.sub_u = self.fast_subscription(Float64, T.U, self._on_u_realtime, qos, with_info=True)
+            # the controller's record says which y each u answers; taken whenever the loop wakes
+            self.sub_crec = self.fast_subscription(Float64MultiArray, T.CONTROLLER_RECORD, self._on_crec, qos,
+                                                   wake=False)
+            self._u_index = [(-1, -1)] * U_INDEX_RING     # (u_seq, y_step) at u_seq % ring
+            self._crec_cols = None
+            self._u_latest = None        # (u, seq, newest y index when it arrived) not yet matched
+            self._u_seq_last = 0
+            self.n_controller_restarts = 0
+        else:
+            self.sub_u = self.fast_subscription(Float64, T.U, self._on_u, qos)
         self._probe = None      # the probe phase's state (see _probe_send)
         self.probe_report = ""
         self.ready = set()
         self.create_subscription(String, T.READY, self._on_ready, READY_QOS)
         self.started = False
         self.awaiting_u = False
-        self.hold = HoldPolicy(p["u_timeout_periods"])
+        self.hold = InputPolicy(p["u_timeout_periods"], p["u_timeout_action"], p["u_stop_periods"])
         self.timing = TimingStats(self.td)
         self._t_pub = [0.0] * self.RING        # publish time of y_k, at k % RING (latency)
         self._in_timeout = False
@@ -130,38 +161,68 @@ class PlantNode(NnacNode):
         self._start()
 
     def _probe_tick(self, now: float) -> None:
-        """Start the probe phase: one probe per period, on the loop's own 2 ms timer."""
+        """Start the probe phase: one probe per period, on the loop's own timer."""
         if self._probe is None:
-            self._probe = {"id": -1, "sent": now, "answered": True, "run": 0, "since": now, "n": 0}
+            self._probe = {"id": -1, "sent": {}, "answered": set(), "since": now, "n": 0,
+                           "ok": collections.deque(maxlen=PROBE_N), "rtt": collections.deque(maxlen=PROBE_N)}
             self._probe_timer = self.fast_timer(self.td, self._probe_send)
 
     def _probe_send(self):
         pr, now = self._probe, time.monotonic()
         if now - pr["since"] > PROBE_LIMIT_S:
-            self.probe_report = (f"start barrier: {pr['n']} probes, the controller did not answer {PROBE_N} in a "
-                                 f"row within {PROBE_OK_S * 1e3:g} ms in {PROBE_LIMIT_S:g} s; starting anyway")
-            self.get_logger().warning(self.probe_report)
-            self._start()
+            self._probe_verdict(now)
             return
-        if not pr["answered"]:
-            pr["run"] = 0                   # not answered within the period
-        pr["id"] += 1
-        pr["sent"], pr["answered"] = now, False
-        self.publish_float(self.pub_probe, float(pr["id"]))
+        last = pr["id"]
+        if last >= 0 and last not in pr["answered"]:
+            pr["ok"].append(False)          # not answered within its period
+            pr["n"] += 1
+        pid = pr["id"] = last + 1
+        pr["sent"][pid] = now
+        pr["sent"].pop(pid - 2 * PROBE_N, None)
+        pr["answered"].discard(pid - 2 * PROBE_N)
+        m = self._probe_msg
+        m.data = [float(pid), *self._probe_pad]
+        self.pub_probe.publish(m)
 
     def _on_probe_ack(self, msg):
         pr = self._probe
-        if self.started or pr is None or msg.data != pr["id"]:
+        if self.started or pr is None or not msg.data:
+            return
+        pid = int(msg.data[0])
+        sent = pr["sent"].get(pid)
+        if sent is None or pid in pr["answered"]:
             return
         now = time.monotonic()
-        pr["answered"] = True
+        pr["answered"].add(pid)
+        pr["rtt"].append(now - sent)
+        if pid != pr["id"]:
+            return                          # late: counted as not answered when the next probe went
+        pr["ok"].append(now - sent < PROBE_OK_S)
         pr["n"] += 1
-        pr["run"] = pr["run"] + 1 if now - pr["sent"] < PROBE_OK_S else 0
-        if pr["run"] >= PROBE_N:
-            self.probe_report = (f"start barrier: {pr['n']} probes, the last {PROBE_N} round trips within "
-                                 f"{PROBE_OK_S * 1e3:g} ms, {now - pr['since']:.3f} s")
+        ok = pr["ok"]
+        if len(ok) >= PROBE_N and sum(ok) >= PROBE_MIN_SHARE * PROBE_N:
+            self.probe_report = (f"start barrier: {pr['n']} probes, {sum(ok)} of the last {PROBE_N} round trips "
+                                 f"within {PROBE_OK_S * 1e3:g} ms, {now - pr['since']:.3f} s")
             self.get_logger().info(self.probe_report)
             self._start()
+
+    def _probe_verdict(self, now: float) -> None:
+        """The barrier's time is up: refuse to start (start_barrier = require) or start anyway."""
+        import statistics
+        pr = self._probe
+        ok, rtt = pr["ok"], pr["rtt"]
+        med = f"{statistics.median(rtt) * 1e3:.3g} ms" if rtt else "none came back"
+        need = I.loop_bits_per_s(self.params["relative_degree"], self.td)
+        what = (f"start barrier: in {PROBE_LIMIT_S:g} s the controller answered {sum(ok)} of the last {len(ok)} "
+                f"probes within {PROBE_OK_S * 1e3:g} ms (needed: {PROBE_MIN_SHARE:.0%} of {PROBE_N}); round trip "
+                f"median {med}; the loop needs about {need[0] / 1e6:.1f} Mbit/s to the controller and "
+                f"{need[1] / 1e6:.1f} Mbit/s back, each y answered within {self.td * 1e3:g} ms")
+        if self.params["start_barrier"] == "require":
+            raise StopNode(EXIT_LINK, f"plant_node: {what}: refusing to start (start_barrier = require; "
+                           "start_barrier:=warn starts anyway)")
+        self.probe_report = what + "; starting anyway (start_barrier = warn)"
+        self.get_logger().warning(self.probe_report)
+        self._start()
 
     def _start(self) -> None:
         self._start_timer.cancel()
@@ -226,40 +287,84 @@ class PlantNode(NnacNode):
             raise StopNode(EXIT_OK, "")
 
     def _on_u(self, msg):
+        """lockstep: u_k answers y_k; integrate and emit y_(k+1)."""
         if not self._multi_pub_warned and self.sub_u.get_publisher_count() > 1:
             self._multi_pub_warned = True
             self.get_logger().error(f"{self.sub_u.get_publisher_count()} publishers on {T.U}: only one "
                                     "controller may command the plant")
         u = self._safe_u(msg.data)
-        if self.lockstep:
-            if not self.awaiting_u:
-                self.n_extra_u += 1      # a u with no y outstanding: not this loop's
+        if not self.awaiting_u:
+            self.n_extra_u += 1      # a u with no y outstanding: not this loop's
+            return
+        self.awaiting_u = False
+        self._advance(u)
+        self._emit()
+
+    def _on_crec(self, msg):
+        """realtime: the controller's record: which y step the u of sequence ``u_seq`` answers."""
+        if self._crec_cols is None:
+            dims = msg.layout.dim
+            names = dims[0].label.split(",") if dims else []
+            if "u_seq" not in names or "y_step" not in names:
+                self._crec_cols = ()        # not nnac's record: estimate the ages instead
                 return
-            self.awaiting_u = False
-            self._advance(u)
-            self._emit()
+            self._crec_cols = (names.index("u_seq"), names.index("y_step"))
+        if not self._crec_cols:
+            return
+        d = msg.data
+        seq = int(d[self._crec_cols[0]])
+        if seq > 0:
+            self._u_index[seq % U_INDEX_RING] = (seq, int(d[self._crec_cols[1]]))
+
+    def _on_u_realtime(self, msg, seq):
+        if not self._multi_pub_warned and self.sub_u.get_publisher_count() > 1:
+            self._multi_pub_warned = True
+            self.get_logger().error(f"{self.sub_u.get_publisher_count()} publishers on {T.U}: only one "
+                                    "controller may command the plant")
+        if seq <= self._u_seq_last:          # the u stream restarted: a new controller
+            self.n_controller_restarts += 1
+            self.get_logger().warning(f"the u stream restarted (sequence {seq} after {self._u_seq_last}): "
+                                      "a new controller")
+            self._u_index = [(-1, -1)] * U_INDEX_RING
+        self._u_seq_last = seq
+        self._u_latest = (self._safe_u(msg.data), seq, self.sim.k, time.monotonic())
+
+    def _match_u(self) -> None:
+        """Hand the latest u to the policy with the index of the y it answers."""
+        got = self._u_latest
+        if got is None:
+            return
+        u, seq, k_at, t_arr = got
+        s_, j = self._u_index[seq % U_INDEX_RING]
+        if s_ != seq:
+            j = k_at                        # no record of it: the newest y published when it arrived
+        self._u_latest = None
+        if self.hold.receive(u, j):
+            if self.sim.k - j < self.RING and j >= 0:
+                self.timing.latency.add(t_arr - self._t_pub[j % self.RING])
         else:
-            j_before = self.hold.j
-            j = self.hold.receive(u, self.sim.k)
-            if j == j_before:
-                self.n_extra_u += 1      # more u than y: not (only) this loop's controller
-            elif self.sim.k - j < self.RING:
-                self.timing.latency.add(time.monotonic() - self._t_pub[j % self.RING])
+            self.n_extra_u += 1             # not newer than the u held
 
     def _on_tick(self):
-        """End of step k: apply the latest u (its age, the timeout), integrate, emit y_(k+1)."""
+        """End of step k: apply the latest u (its age, the policy), integrate, emit y_(k+1)."""
         k = self.sim.k
         now = time.monotonic()
-        u, age, safe = self.hold.apply(k)
+        self._match_u()
+        u, age, replaced, stop = self.hold.apply(k)
         # sampling instant of y_(k+1): its error from the grid instant it was due at
-        self.timing.step(now - self._tick_timer.scheduled, now, age, safe)
-        if safe != self._in_timeout:
-            self._in_timeout = safe
-            if safe:
-                self.get_logger().warning(f"no fresh u for {age} periods (u_timeout_periods = "
-                                          f"{self.hold.timeout}): applying the safe input u = 0")
+        self.timing.step(now - self._tick_timer.scheduled, now, age, replaced)
+        lost = age >= self.hold.timeout
+        if lost != self._in_timeout:
+            self._in_timeout = lost
+            if lost:
+                what = {"hold": "holding the last u", "zero": "applying the safe input u = 0",
+                        "stop": "stopping the run"}[self.hold.action]
+                self.get_logger().error(f"no fresh u for {age} periods (u_timeout_periods = {self.hold.timeout}): "
+                                        f"{what}")
             else:
-                self.get_logger().info("u is back")
+                self.get_logger().info(f"fresh u is back at step {k}")
+        if stop:
+            self._stop_no_input(k, age)
         delta = self.sim.modelling_error(u, self.c)
         x = self.sim.x
         self.sim.step(u)
@@ -274,6 +379,16 @@ class PlantNode(NnacNode):
             self._check_end()
         if (k + 1) % self._progress_every == 0:
             self._progress(k + 1)
+
+    def _stop_no_input(self, k: int, age: int) -> None:
+        self._t_end = time.perf_counter()
+        self._stopped_no_input = True
+        self._publish_counters()
+        limit = (f"u_timeout_periods = {self.hold.timeout}, u_timeout_action = stop" if self.hold.action == "stop"
+                 else f"u_stop_periods = {self.hold.stop_periods}")
+        raise StopNode(EXIT_NO_INPUT, f"plant_node: stopped at t = {k * self.td:.3f} s (step {k}): no fresh u for "
+                       f"{age} periods ({limit}); state {tuple(round(v, 4) for v in self.sim.x)}, on record up to "
+                       f"step {k - 1}")
 
     # -- reporting -----------------------------------------------------------------
     def _progress(self, k: int) -> None:
@@ -309,18 +424,26 @@ class PlantNode(NnacNode):
             r.add(D.WARN, f"{int(bad)} invalid u in the last period: safe input applied")
         extra = self.diag_since("extra_u", self.n_extra_u)
         if extra:
-            r.add(D.WARN, f"{int(extra)} u with no y outstanding in the last period (a second publisher on /u?)")
+            r.add(D.WARN, f"{int(extra)} u that answer no new y in the last period (a second publisher on /u?)")
         if not self.lockstep:
             t = self.timing
             n = self.diag_since("timing_steps", t.steps)
             stale = n - self.diag_since("fresh", int(t.ages[0]))
             safe = self.diag_since("safe", t.n_safe)
             if self._in_timeout:
-                r.add(D.ERROR, f"no fresh u for {self.hold.timeout}+ periods: applying the safe input u = 0")
+                what = {"hold": "holding the last u", "zero": "applying the safe input u = 0",
+                        "stop": "stopping"}[self.hold.action]
+                r.add(D.ERROR, f"no fresh u for {self.hold.timeout}+ periods: {what}")
             elif safe:
                 r.add(D.WARN, f"safe input u = 0 applied in {int(safe)} steps of the last period")
-            if n and stale > D.STALE_WARN_SHARE * n:
+            if n and stale > D.STALE_ERROR_SHARE * n:
+                r.add(D.ERROR, f"stale u in {100.0 * stale / n:.1f} % of the last period's steps: the link to the "
+                      "controller does not carry the loop")
+            elif n and stale > D.STALE_WARN_SHARE * n:
                 r.add(D.WARN, f"stale u in {100.0 * stale / n:.1f} % of the last period's steps")
+            restarts = self.diag_since("controller_restarts", self.n_controller_restarts)
+            if restarts:
+                r.add(D.WARN, "the u stream restarted in the last period (a new controller)")
             st = getattr(self, "_timing_summary", None) or {}
             kv.update({key: st[key] for key in self.TIMING_KEYS if key in st})
             kv["in_timeout"] = self._in_timeout
@@ -338,7 +461,8 @@ class PlantNode(NnacNode):
         if not self.lockstep:
             st = self.timing.summary()
             fields.update({a: b for a, b in st.items() if a not in ("steps", "age_histogram")})
-            fields["ages"] = st["age_histogram"]
+            fields["ages"] = group_ages(st["age_histogram"])
+            fields["controller_restarts"] = self.n_controller_restarts
         lines.emit(I.SUMMARY, I.PLANT_NODE, **fields)
 
 

@@ -1,20 +1,22 @@
 """reference_node: yd, yd', ..., yd^(r) on /yd, /yd_d1, ..., one Float64 topic each.
 
+Sample k is the reference at t_k = k Td, published as the (k+1)-th message of every
+topic, from k = 0, in both timings.
+
 lockstep: driven by ``/clock``; on the clock of step k it publishes the reference of
 every step up to k + LEAD (LEAD = 2), so that r_k is waiting at the controller when
-y_k arrives and the reference is off the critical path of the loop.  The k-th message
-on each topic is the sample of step k.
-realtime: the same samples, driven by the plant's ``/y``: samples 0 .. RT_LEAD are
-published once the controller listens, and for ``y_k`` every sample up to k + RT_LEAD
-(a run-time change of the reference parameters takes effect RT_LEAD samples later).
-The node takes ``/y`` in batches every ``POLL_PERIOD_S`` (10 ms, 5 steps) instead of
-waking for each y, and so publishes its samples in bursts: the controller then wakes
-once per burst for its reference instead of once per sample and topic, which leaves
-the two cores to the loop (the lead stays above RT_LEAD - 5 samples).  The
-k-th message is again the sample of step k (t_k = t_0 + k Td on the plant's wall-clock
-grid), so the controller pairs ``y_k`` with ``r_k`` as in lockstep, and a realtime run
-can be replayed offline exactly.  The reference is off the loop's critical path: its
-samples wait at the controller before the y they belong to arrives.
+y_k arrives and the reference is off the critical path of the loop.
+realtime: driven by the plant's ``/y`` (best effort: the newest y, never a wait for a
+lost one): y_k is the k-th y of the plant (its publication sequence number minus one,
+so it counts from the plant's first y whatever this node missed), and for it every
+sample up to k + RT_LEAD is published; samples 0 .. RT_LEAD go out once the controller
+listens.  A reference that starts after the plant (a plant that is not nnac's, already
+running) publishes every sample from 0 at its first y, so that sample k stays the
+(k+1)-th message.  A run-time change of the reference parameters takes effect RT_LEAD
+samples later.  The node takes ``/y`` in batches every ``POLL_PERIOD_S`` (10 ms, 5
+steps) instead of waking for each y, and so publishes its samples in bursts: the
+controller then wakes once per burst for its reference instead of once per sample and
+topic, which leaves the two cores to the loop.
 """
 from __future__ import annotations
 
@@ -26,7 +28,7 @@ from nnac_ros.core.sim import build_reference
 from nnac_ros.ros import diagnostics as D
 from nnac_ros.ros.base import NnacNode
 from nnac_ros.ros.fastloop import POLL_PERIOD_S
-from nnac_ros.ros.qos import DATA_QOS
+from nnac_ros.ros.qos import loop_reader_qos
 from nnac_ros.ros.runner import run_node
 
 LEAD = 2            # lockstep: samples ahead of /clock
@@ -44,12 +46,14 @@ class ReferenceNode(NnacNode):
         self.td = p["td"]
         self.pubs = [self.float_publisher(t) for t in T.reference_topics(p["relative_degree"])]
         self.published = 0        # samples published so far (= index of the next one)
-        self.n_y = 0
+        self.ready = False
+        self.k_newest = -1        # realtime: index of the newest y seen
+        qos = loop_reader_qos(p["timing"])
         if p["timing"] == "lockstep":
-            self.fast_subscription(Clock, T.CLOCK_TOPIC, self._on_clock, DATA_QOS)
+            self.fast_subscription(Clock, T.CLOCK_TOPIC, self._on_clock, qos)
         else:
             self.poll_period = POLL_PERIOD_S     # batch takes of /y (FastLoop)
-            self.fast_subscription(Float64, T.Y, self._on_y, DATA_QOS)
+            self.fast_subscription(Float64, T.Y, self._on_y, qos, with_info=True)
         self._ready_timer = self.wall_timer(0.02, self._check_ready)
 
     def _apply_params(self, changes):
@@ -65,6 +69,7 @@ class ReferenceNode(NnacNode):
         # inputs: none but /clock in lockstep; wait until the controller listens
         if self.outputs_matched([(pub, 1) for pub in self.pubs]):
             self._ready_timer.cancel()
+            self.ready = True
             if self.params["timing"] == "realtime":
                 self._publish_up_to(RT_LEAD)   # r_0 .. r_RT_LEAD wait at the controller for y_0
             self.announce_ready()
@@ -88,10 +93,15 @@ class ReferenceNode(NnacNode):
         k = round((msg.clock.sec * 1_000_000_000 + msg.clock.nanosec) / (self.td * 1e9))
         self._publish_up_to(k + LEAD)
 
-    def _on_y(self, msg):
-        """realtime: y_k arrived (the k-th y), keep the reference LEAD samples ahead."""
-        self._publish_up_to(self.n_y + RT_LEAD)
-        self.n_y += 1
+    def _on_y(self, msg, seq):
+        """realtime: y_k arrived (k = seq - 1)."""
+        if seq - 1 > self.k_newest:
+            self.k_newest = seq - 1
+
+    def after_take(self):
+        """realtime: keep the reference RT_LEAD samples ahead of the newest y."""
+        if self.k_newest >= 0 and self.ready:
+            self._publish_up_to(self.k_newest + RT_LEAD)
 
 
 def main(args=None) -> int:

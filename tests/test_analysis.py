@@ -167,7 +167,8 @@ def test_realtime_late_reply_is_held(tmp_path):
         for k in range(4):
             w.write_float64(T.Y, float(k), t0 + 2 * k * ms)
             w.write(T.U, encode(100.0 + k), t0 + 2 * k * ms + 3 * ms)
-            w.write(T.CONTROLLER_RECORD, ctrl.encode([k, 0, 0, 0, 0, 0, 0, 0, 200.0 + k]), t0 + 2 * k * ms + 3 * ms)
+            w.write(T.CONTROLLER_RECORD, ctrl.encode([k, k, k, k + 1, 0, 0, 0, 0, 0, 0, 0, 200.0 + k]),
+                    t0 + 2 * k * ms + 3 * ms)
             w.write(T.PLANT_RECORD, plant.encode([0.0, 0.0, 0.0, applied[k], ages[k]]), t0 + 2 * (k + 1) * ms)
     run = load_run(bag)
     assert run.timing == "realtime" and run.steps == 4

@@ -10,8 +10,8 @@ from nnac_ros import topics as T
 from nnac_ros.bag import write_sim_bag
 from nnac_ros.core import Scenario, simulate
 from nnac_ros.core.controller import robust_gain
-from nnac_ros.core.timing import (HoldPolicy, Histogram, Outage, TimingModel, TimingStats, age_summary,
-                                  ages_from_misses)
+from nnac_ros.core.timing import (Histogram, InputPolicy, Outage, TimingModel, TimingStats, age_summary,
+                                  ages_from_misses, group_ages)
 from nnac_ros.replay import replay
 
 
@@ -27,20 +27,36 @@ def test_age_summary():
     assert s["age_histogram"] == {0: 6, 1: 2, 2: 1, 3: 1, 4: 1, 5: 1}
 
 
-def test_hold_policy_ages_and_timeout():
-    h = HoldPolicy(timeout_periods=3)
-    assert h.apply(0) == (0.0, 1, False)          # no u yet: hold 0, age k + 1
-    assert h.receive(0.5, newest_y=0) == 0
-    assert h.apply(0) == (0.5, 0, False)          # u_0 answers y_0 in time
-    assert h.apply(1) == (0.5, 1, False)
-    assert h.apply(2) == (0.5, 2, False)
-    assert h.apply(3) == (0.0, 3, True)           # 3 periods old: the safe input
-    assert h.receive(0.7, newest_y=3) == 1
-    assert h.apply(3) == (0.7, 2, False)          # u_1 at the end of step 3: 2 periods old
-    h2 = HoldPolicy(5)
-    for u in (1.0, 2.0, 3.0):
-        h2.receive(u, newest_y=1)                 # more u than y: the extra ones answer y_1
-    assert h2.j == 1 and h2.apply(1) == (3.0, 0, False)
+def test_input_policy_ages_and_the_three_timeout_actions():
+    h = InputPolicy(timeout_periods=3, action="zero")
+    assert h.apply(0) == (0.0, 1, False, False)        # no u yet: hold 0, age k + 1
+    assert h.receive(0.5, 0)
+    assert h.apply(0) == (0.5, 0, False, False)        # u_0 answers y_0 in time
+    assert h.apply(2) == (0.5, 2, False, False)
+    assert h.apply(3) == (0.0, 3, True, False)         # 3 periods old: lost, zero applies 0
+    assert h.receive(0.7, 1)
+    assert h.apply(3) == (0.7, 2, False, False)        # u_1 at the end of step 3: 2 periods old
+    assert not h.receive(0.9, 1) and h.u == 0.7        # not newer than the u held: ignored
+    hold = InputPolicy(3, "hold", stop_periods=10)
+    hold.receive(0.5, 0)
+    assert hold.apply(5) == (0.5, 5, False, False)     # lost, the last u held
+    assert hold.apply(10) == (0.5, 10, False, True)    # u_stop_periods old: stop
+    assert hold.receive(0.6, 11) and hold.apply(11) == (0.6, 0, False, False)   # a fresh u: resumes at once
+    stop = InputPolicy(3, "stop")
+    stop.receive(0.5, 0)
+    assert stop.apply(2)[3] is False and stop.apply(3)[3] is True
+    never = InputPolicy(3, "zero", stop_periods=0)
+    never.receive(0.5, 0)
+    assert never.apply(10 ** 6)[3] is False            # 0: never stops
+    with pytest.raises(ValueError, match="u_timeout_action 'drop'; allowed: hold, zero, stop"):
+        InputPolicy(3, "drop")
+
+
+def test_group_ages_groups_the_histogram_as_printed():
+    hist = {0: 900, 1: 50, 2: 10, 4: 5, 5: 3, 24: 1, 25: 2, 750: 1, ">1000": 4}
+    assert group_ages(hist) == {"0": 900, "1": 50, "2-4": 15, "5-24": 4, ">=25": 7}
+    assert group_ages({"0": 3, "7": 1}) == {"0": 3, "5-24": 1}
+    assert sum(group_ages(hist).values()) == sum(hist.values())
 
 
 def test_histogram_percentiles_match_numpy_to_a_bin():

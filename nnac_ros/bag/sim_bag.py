@@ -28,7 +28,8 @@ def sim_topics(res: Any) -> tuple[dict[str, np.ndarray], dict[str, tuple[tuple, 
     applied = res.u if getattr(res, "u_applied", None) is None else res.u_applied
     age = np.zeros(k) if getattr(res, "u_age", None) is None else res.u_age
     plant = np.column_stack([res.x.reshape(k, res.n_states), res.delta, applied, age])
-    ctrl = np.column_stack([np.arange(k, dtype=float)] + [res.diag[name] for name in T.CONTROLLER_DIAG])
+    steps = np.arange(k, dtype=float)       # y_step, y_source, ref_step, u_seq: every step answered in time
+    ctrl = np.column_stack([steps, steps, steps, steps + 1.0] + [res.diag[name] for name in T.CONTROLLER_DIAG])
     records = {T.PLANT_RECORD: (T.plant_record_fields(res.n_states), plant),
                T.CONTROLLER_RECORD: (T.CONTROLLER_RECORD_FIELDS, ctrl)}
     return floats, records

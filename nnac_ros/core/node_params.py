@@ -20,13 +20,28 @@ PLANT = specs(
     ParamSpec("u_bound", 1.0e6, "Inputs u with |u| above this are rejected like non-finite ones", 0.0, 1e300),
     ParamSpec("wait_for", ["controller_node", "reference_node"], "Nodes whose readiness (on /nnac/ready) the "
               "plant waits for before its first step", read_only=True),
-    ParamSpec("u_timeout_periods", 25, "realtime: once the u the plant holds is this many periods old (no "
-              "fresh u), apply the safe input u = 0", 1, 1000000, read_only=True),
+    ParamSpec("u_timeout_periods", 25, "realtime: a u this many periods old (no fresh u) counts as lost: the "
+              "plant applies u_timeout_action from then on", 1, 1000000, read_only=True),
+    ParamSpec("u_timeout_action", "hold", "realtime: what the plant applies once the u is lost: hold (the last u), "
+              "zero (u = 0), stop (end the run at once, exit status 4); hold and zero also stop at u_stop_periods. "
+              "hold by measurement on the paper's plant (open-loop unstable): offline, an outage at t = 5 s with the "
+              "last u held survives 1.5 s (10/10 seeds), with u = 0 0.5 s (9/10)",
+              choices=("hold", "zero", "stop"), read_only=True),
+    ParamSpec("u_stop_periods", 750, "realtime: with u_timeout_action hold or zero, a u this many periods old "
+              "ends the run (exit status 4, the state on record); 0 = never", 0, 100000000, read_only=True),
+    ParamSpec("start_barrier", "require", "realtime: require: refuse to start (exit status 5, what was measured) "
+              "when the probes of the start barrier do not show a link that carries the loop; warn: start anyway",
+              choices=("require", "warn"), read_only=True),
 )
 
 CONTROLLER = specs(
     ParamSpec("y_timeout", 0.5, "realtime: stop publishing u when no y came for this long [s]", 1e-4, 1e6),
     ParamSpec("strict_design", False, "Refuse to start when the design check fails"),
+    ParamSpec("checkpoint", "", "File the law's state (NN weights, phi, filter states) is written to every "
+              "checkpoint_period and at exit; empty: none", read_only=True),
+    ParamSpec("checkpoint_period", 1.0, "How often the checkpoint is written [s]", 0.01, 1e6, read_only=True),
+    ParamSpec("resume_from", "", "Start the law from this checkpoint file instead of its initial state; "
+              "empty: the initial state", read_only=True),
 )
 
 #: the recorder's own parameters (it also declares the plant model: see core.params)

@@ -5,7 +5,8 @@ the end of step k the plant integrates ``x_(k+1) = RK4(x_k, u_applied_k, Td)`` w
 the latest u it has received: ``u_applied_k = u_(k - a_k)``, the **age** ``a_k >= 0``
 counted in periods (0 = the answer to this step's y arrived in time, as in lockstep).
 Before any u has arrived (``k - a_k < 0``) the plant holds 0; after
-``u_timeout_periods`` periods without a fresh u it applies the safe input 0.
+``u_timeout_periods`` periods without a fresh u it applies its ``u_timeout_action``
+(:class:`InputPolicy`: hold the last u, apply 0, or stop).
 
 A :class:`TimingModel` holds ``a_k`` and the steps where 0 was applied instead, so the
 offline simulator (:func:`nnac_ros.core.sim.simulate`) reproduces a realtime run given
@@ -98,11 +99,12 @@ class TimingModel:
         return cls(ages, zero)
 
     @classmethod
-    def recorded(cls, ages, timeout_periods: int) -> "TimingModel":
-        """A realtime bag's age pattern; 0 was applied where the age reached the
-        plant's ``u_timeout_periods``."""
+    def recorded(cls, ages, timeout_periods: int, action: str = "zero") -> "TimingModel":
+        """A realtime bag's age pattern; with the plant's ``u_timeout_action`` zero, 0 was
+        applied where the age reached its ``u_timeout_periods`` (with hold, the last u
+        was held: nothing replaced)."""
         a = np.asarray(ages, dtype=np.int64)
-        return cls(a, a >= timeout_periods)
+        return cls(a, a >= timeout_periods if action == "zero" else np.zeros(a.shape, bool))
 
     def at(self, k: int) -> tuple[int, bool]:
         if k < self.ages.size:
@@ -173,35 +175,75 @@ class Histogram:
         return {"median_ms": self.percentile_ms(50), "p99_ms": self.percentile_ms(99), "max_ms": self.max_s * 1e3}
 
 
-class HoldPolicy:
-    """The realtime plant's input policy (zero-order hold with a timeout).
+#: what the realtime plant applies once its u is lost (``u_timeout_action``)
+TIMEOUT_ACTIONS = ("hold", "zero", "stop")
 
-    The controller answers every y in order, so the n-th u received answers ``y_n``
-    (a u cannot answer a y not yet published: extra u, from a second publisher, are
-    taken as answers to the newest y).  At the end of step k the plant applies the
-    latest u, of age ``k - j`` periods (``j`` its index; ``k + 1`` before any u arrived,
-    when the plant holds 0), and the safe input 0 once the age reaches
-    ``timeout_periods``.
+
+class InputPolicy:
+    """The realtime plant's input policy: a zero-order hold of the latest u, and what
+    to do once it is lost.
+
+    The plant is told, for each u that arrives, the index j of the y it answers (from the
+    controller's record, or an estimate for a controller that sends none: the newest y
+    published when it arrived).  At the end of step k it applies the latest u, of age
+    ``k - j`` periods (``k + 1`` before any u arrived, when it holds 0).  Once the age
+    reaches ``timeout_periods`` the u counts as lost and ``action`` applies:
+
+    * ``hold``: go on holding the last u;
+    * ``zero``: apply the safe input 0 until a fresh u comes;
+    * ``stop``: end the run at once.
+
+    With ``hold`` or ``zero``, an age of ``stop_periods`` (> 0) ends the run too.  A u
+    that comes back is applied at once: the loop resumes within the period.
     """
 
-    def __init__(self, timeout_periods: int):
+    def __init__(self, timeout_periods: int, action: str = "hold", stop_periods: int = 0):
+        if action not in TIMEOUT_ACTIONS:
+            raise ValueError(f"u_timeout_action {action!r}; allowed: {', '.join(TIMEOUT_ACTIONS)}")
         self.timeout = int(timeout_periods)
+        self.action = action
+        self.stop_periods = int(stop_periods)
         self.j = -1           # index of the y that the latest u answers
         self.u = 0.0
 
-    def receive(self, u: float, newest_y: int) -> int:
-        """A u arrived while ``y_newest_y`` is the newest y published; returns the
-        index j of the y it answers."""
-        self.u = u
-        self.j = min(self.j + 1, newest_y)
-        return self.j
+    def receive(self, u: float, j: int) -> bool:
+        """A u answering ``y_j`` arrived; False (and ignored) if it is not newer than the
+        one held."""
+        if j <= self.j:
+            return False
+        self.u, self.j = u, j
+        return True
 
-    def apply(self, k: int) -> tuple[float, int, bool]:
-        """(u to integrate over step k, its age, safe input applied)."""
+    def apply(self, k: int) -> tuple[float, int, bool, bool]:
+        """(u to integrate over step k, its age, replaced by the safe 0, stop the run)."""
         age = k - self.j
+        stop = self.stop_periods > 0 and age >= self.stop_periods and self.action != "stop"
         if age >= self.timeout:
-            return 0.0, age, True
-        return (self.u if self.j >= 0 else 0.0), age, False
+            if self.action == "stop":
+                return self.u if self.j >= 0 else 0.0, age, False, True
+            if self.action == "zero":
+                return 0.0, age, True, stop
+        return (self.u if self.j >= 0 else 0.0), age, False, stop
+
+
+#: the groups of the printed u-age histogram [periods]: 0, 1, 2-4, 5-24, >= 25
+AGE_GROUPS = ((0, 0), (1, 1), (2, 4), (5, 24), (25, None))
+
+
+def group_ages(hist: dict) -> dict[str, int]:
+    """An age histogram ``{age: steps}`` (keys int or str, ``">1000"`` for the overflow)
+    grouped as :data:`AGE_GROUPS`: ``{"0": n, "1": n, "2-4": n, "5-24": n, ">=25": n}``
+    (empty groups left out)."""
+    out: dict[str, int] = {}
+    for key, n in hist.items():
+        a = int(str(key).lstrip(">"))
+        for lo, hi in AGE_GROUPS:
+            if a >= lo and (hi is None or a <= hi):
+                label = str(lo) if lo == hi else (f">={lo}" if hi is None else f"{lo}-{hi}")
+                out[label] = out.get(label, 0) + int(n)
+                break
+    order = [str(lo) if lo == hi else (f">={lo}" if hi is None else f"{lo}-{hi}") for lo, hi in AGE_GROUPS]
+    return {g: out[g] for g in order if g in out}
 
 
 class TimingStats:

@@ -46,11 +46,20 @@ class NnacNode(Node):
         /clock arrives (start-up handshakes, watchdogs, realtime stepping)."""
         return self.create_timer(period, callback, clock=self._steady)
 
-    def fast_subscription(self, msg_type, topic: str, callback, qos, raw: bool = False, wake: bool = True):
+    def fast_subscription(self, msg_type, topic: str, callback, qos, raw: bool = False, wake: bool = True,
+                          with_info: bool = False):
         """A data subscription on the hot path (see :mod:`nnac_ros.ros.fastloop`).  With
         ``wake=False`` its messages are taken whenever the loop wakes for another reason,
-        and waited for only while :meth:`passive_wanted` is True."""
-        sub = self.create_subscription(msg_type, topic, callback, qos, raw=raw)
+        and waited for only while :meth:`passive_wanted` is True.  With ``with_info`` the
+        callback is ``callback(msg, seq)``, ``seq`` the sample's publication sequence
+        number (1 for the writer's first sample)."""
+        if with_info:        # rclpy passes (msg, MessageInfo) to a two-argument callback, and so does FastLoop
+            def cb(msg, info, _cb=callback):
+                _cb(msg, info["publication_sequence_number"])
+        else:
+            cb = callback
+        sub = self.create_subscription(msg_type, topic, cb, qos, raw=raw)
+        sub.nnac_with_info = with_info
         self.fast_subscriptions.append(sub)
         if not wake:
             self.passive_subscriptions.append(sub)
@@ -59,6 +68,10 @@ class NnacNode(Node):
     def passive_wanted(self) -> bool:
         """Should the loop also wait for the ``wake=False`` subscriptions now?"""
         return True
+
+    def after_take(self) -> None:
+        """Called by :class:`~nnac_ros.ros.fastloop.FastLoop` after the messages of one
+        wake-up have been taken (nodes that act once per batch override it)."""
 
     def fast_timer(self, period: float, callback):
         from .fastloop import FastTimer

@@ -36,6 +36,8 @@ SEVERITY = {OK: 0, STALE: 1, WARN: 2, ERROR: 3}
 
 #: a realtime plant warns when more than this share of the last period's steps had a stale u
 STALE_WARN_SHARE = 0.10
+#: the plant's /diagnostics go to ERROR when more than this share of a period's steps had a stale u
+STALE_ERROR_SHARE = 0.5
 
 
 def level_name(level: int) -> str:

@@ -14,6 +14,10 @@ do not drift), and gives the node's ordinary executor a non-blocking turn every
 the ``use_sim_time`` clock.  Callbacks are the node's own; exceptions raised in them
 (``StopNode``) end :meth:`spin` as with rclpy's executors.
 
+After the messages of one wake-up are taken the loop calls the node's ``after_take()``:
+a node that wants to act once per batch (the realtime controller answers the newest of
+several waiting y) does it there.
+
 Subscriptions made with ``wake=False`` (the controller's reference: it runs ahead and is
 needed only when a y comes) are not in the wait set: every waiting message of theirs
 is taken first, on each wake-up, before the ready ones.  While the node's
@@ -35,14 +39,22 @@ POLL_PERIOD_S = 0.01
 
 
 def _take_all(sub) -> int:
-    """Take and dispatch every message waiting on ``sub``; returns how many."""
+    """Take and dispatch every message waiting on ``sub``; returns how many.  A
+    subscription made with ``with_info=True`` (:meth:`NnacNode.fast_subscription`) gets
+    the message and its publication sequence number (the writer's count of samples, from
+    1: the index of the sample in its stream, whatever was lost or came before the reader
+    matched)."""
     h, mt, raw, cb = sub.handle, sub.msg_type, sub.raw, sub.callback
+    info = getattr(sub, "nnac_with_info", False)
     n = 0
     while True:
         taken = h.take_message(mt, raw)
         if taken is None:
             return n
-        cb(taken[0])
+        if info:
+            cb(taken[0], taken[1])
+        else:
+            cb(taken[0])
         n += 1
 
 
@@ -72,6 +84,7 @@ class FastLoop:
         ctx = node.context
         next_slow = 0.0
         mono = time.monotonic
+        after_take = getattr(node, "after_take", None) or (lambda: None)
         while ctx.ok():
             if self.stop():
                 if self.drain_on_stop:
@@ -89,6 +102,7 @@ class FastLoop:
                 time.sleep(max(0.0, min(deadline - now, self.poll_period)))
                 for s in subs:
                     _take_all(s)
+                after_take()
             elif subs:
                 ws = self._ws
                 ws.clear_entities()
@@ -104,6 +118,7 @@ class FastLoop:
                     s = by_ptr[p]
                     if s not in passive:
                         _take_all(s)
+                after_take()
             else:
                 time.sleep(max(0.0, min(deadline - now, self.slow_period)))
             now = mono()

@@ -1,6 +1,6 @@
 """The network's QoS profiles as rclpy ``QoSProfile`` objects.  They are defined, as
-plain data, in :mod:`nnac_ros.interface` (``DATA_QOS``, ``RECORDER_QOS``,
-``READY_QOS``: why each is what it is is written there); this module only translates."""
+plain data, in :mod:`nnac_ros.interface` (``DATA_QOS``, ``LOOP_RT_QOS``,
+``RECORDER_QOS``, ``READY_QOS``: why each is what it is is written there); this module only translates."""
 from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -22,5 +22,12 @@ def profile(q: I.Qos) -> QoSProfile:
 
 
 DATA_QOS = profile(I.DATA_QOS)
+LOOP_RT_QOS = profile(I.LOOP_RT_QOS)
 RECORDER_QOS = profile(I.RECORDER_QOS)
 READY_QOS = profile(I.READY_QOS)
+
+
+def loop_reader_qos(timing: str) -> QoSProfile:
+    """The QoS a loop reader asks for: reliable in lockstep (every step, in order), best
+    effort in realtime (the newest sample; a lost one is never waited for)."""
+    return DATA_QOS if timing == "lockstep" else LOOP_RT_QOS
