@@ -137,15 +137,17 @@ def declare_all(node, node_name: str) -> dict:
     for name, spec in specs.items():
         _, ptype = _TYPES[spec.kind]
         default = list(spec.default) if isinstance(spec.default, (list, tuple)) else spec.default
+        # an empty array default is declared by its type: rclpy takes the type of [] as BYTE_ARRAY
+        # and would refuse a double array given for it (plant_node's coefficients)
+        value = ptype if isinstance(default, list) and not default else Parameter(name, ptype, default).value
         try:
-            p = node.declare_parameter(name, Parameter(name, ptype, default).value, descriptor(spec),
-                                       ignore_override=False)
+            p = node.declare_parameter(name, value, descriptor(spec), ignore_override=False)
         except Exception as exc:  # rclpy's InvalidParameterValue/Type exceptions
             override = node._parameter_overrides.get(name)
             shown = override.value if override is not None else "?"
             raise ParameterError(f"{node_name}: parameter '{name}' = {shown!r} is invalid; allowed: "
                                  f"{spec.kind} {spec.allowed()} ({type(exc).__name__}: {exc})") from None
-        v = p.value
+        v = p.value if p.value is not None else default     # None: declared by type and not given
         values[name] = list(v) if spec.kind.endswith("_array") else v
     try:
         return NODE_SCHEMAS[node_name].validate(values)
