@@ -233,6 +233,16 @@ def test_write_leaves_no_temporary_file_and_replaces_atomically(tmp_path, monkey
     assert ckpt.read_checkpoint(path).k == 5
 
 
+def test_unwritable_checkpoint_path_is_one_line(tmp_path, monkeypatch):
+    ctrl = build_controller(_params("robust")["controller_node"])
+    bad = tmp_path / "no-such-dir" / "c.npz"
+    _one_line_error(lambda: ckpt.save_checkpoint(ctrl, bad), f"checkpoint {bad}: cannot write", "No such file")
+    assert not bad.parent.exists()
+    monkeypatch.chdir(tmp_path)
+    rel = ckpt.save_checkpoint(ctrl, "c.npz")                  # a bare file name: the working directory
+    assert rel.name == "c.npz" and ckpt.read_checkpoint(tmp_path / "c.npz").k == 0
+
+
 def test_a_writer_killed_at_any_moment_leaves_a_whole_checkpoint(tmp_path):
     """A process writing checkpoints back to back is SIGKILLed: the file is whole."""
     path = tmp_path / "c.npz"

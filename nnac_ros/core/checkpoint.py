@@ -35,7 +35,7 @@ import json
 import os
 import tempfile
 import zipfile
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import NamedTuple
 
@@ -70,7 +70,7 @@ class Checkpoint:
 
 
 def _params_json(p: ControllerParams) -> dict:
-    return {name: list(v) if isinstance(v, tuple) else v for name, v in p._values().items()}
+    return {name: list(v) if isinstance(v, tuple) else v for name, v in asdict(p).items()}
 
 
 def _law_hash(params: dict) -> str:
@@ -104,10 +104,14 @@ def write_checkpoint(cp: Checkpoint, path, *, fsync: bool = False) -> Path:
     """Write ``cp`` to ``path`` (exactly that name; ``.npz`` is not appended) atomically:
     a temporary file in the same directory, then :func:`os.replace`.  ``fsync`` also
     flushes file and directory to the disk (survives a power loss, not only a killed
-    process; costs milliseconds)."""
+    process; costs milliseconds).  A file that cannot be written (no such directory, no
+    permission) is a ``ValueError`` of one line naming it."""
     path = Path(path)
-    d = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(dir=d, prefix=f".{path.name}.", suffix=".tmp")
+    d = path.parent
+    try:
+        fd, tmp = tempfile.mkstemp(dir=d, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise ValueError(f"checkpoint {path}: cannot write ({type(exc).__name__}: {exc.strerror})") from None
     try:
         with os.fdopen(fd, "wb") as f:
             np.savez(f, header=np.array(json.dumps(cp.header())), **cp.state)
