@@ -1,0 +1,14 @@
+# Aeropendulum (example plug-in, relative degree 2): robust adaptive uL + u_ad + uR
+# x1' = x2, x2' = -4 sin(x1) - 0.4 x2 + 2 (u + 0.5 u |u|), y = x1 [rad] (nnac_example_plants.plants.AeroPendulum);
+# plant 'aeropendulum' is the name the package registers (entry point of nnac_ros.plants);
+# without installing it, name it nnac_example_plants.plants:AeroPendulum with the package on PYTHONPATH.
+# Every parameter not written here is the schema's default (nnac_ros/core/params.py): the
+# paper's Section 5 design (c = 2, N_L/D_L, G_ad, T(s), n1 = 4, 20 hidden neurons, learning
+# rates), a unit step (1 rad) at t = 0 through 2/(s^2 + 1.6 s + 2), x(0) = 0, a 20 s run.
+plant_node:
+  ros__parameters:
+    plant: aeropendulum
+    initial_state: [0.0, 0.0]
+controller_node:
+  ros__parameters:
+    mode: robust
