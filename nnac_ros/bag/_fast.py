@@ -1,10 +1,8 @@
-"""The vectorised Message-record path: the only MCAP records this library packs and scans itself.
-
-Everything else (opcodes, every other record, chunk decompression and CRC checks, the
-summary) comes from the ``mcap`` package (:mod:`nnac_ros.bag._mcap`). Message and
-MessageIndex records are packed and found here, with numpy, because the library's
-per-message objects cost too much. Measured with mcap 1.6 on 250,000 Float64 messages
-of 25 topics, best of 3, on this project's 2-core machine with nothing else running:
+"""Message and MessageIndex records, packed and found with numpy: the only MCAP records
+this library handles itself (every other one, chunk decompression and CRC checks come
+from ``mcap``, :mod:`nnac_ros.bag._scan`), because mcap's per-message objects cost too
+much. mcap 1.6 against this module on 250,000 Float64 messages of 25 topics, best of 3,
+on this project's 2-core machine with nothing else running:
 
 ======================================  ==============  ======================
 path                                    mcap            here

@@ -64,19 +64,9 @@ class TopicStat(NamedTuple):
 
 @dataclass
 class BagInfo:
-    """What a bag's MCAP file(s) contain.
-
-    Attributes
-    ----------
-    path : Path
-    files : list of Path
-    topics : dict of topic -> TopicStat
-    message_count : int
-    start_ns, end_ns, duration_ns : int
-        Min / max log time and their difference (0 for an empty bag).
-    from_summary : bool
-        True if taken from the MCAP summaries, False if from a scan (no summary).
-    """
+    """What a bag's MCAP file(s) contain: ``start_ns``, ``end_ns`` and ``duration_ns`` are
+    the min / max log time and their difference (0 for an empty bag); ``from_summary``
+    is False when a file had no readable summary and was scanned."""
 
     path: Path
     files: list[Path]
@@ -99,22 +89,10 @@ class SerializedMessages(NamedTuple):
 
 
 def resolve_bag(path: str | os.PathLike) -> tuple[Path | None, list[Path], dict | None]:
-    """Find a bag's MCAP files.
-
-    Parameters
-    ----------
-    path : str or Path
-        A bag directory (its metadata.yaml lists the files; without one, every
-        ``*.mcap`` inside is taken in name order) or a single ``.mcap`` file.
-
-    Returns
-    -------
-    bag_dir : Path or None
-        The bag directory (None for a lone .mcap file outside a bag directory).
-    files : list of Path
-    metadata : dict or None
-        The ``rosbag2_bagfile_information`` mapping if a metadata.yaml applies.
-    """
+    """``(bag_dir, files, metadata)`` of a bag directory (its metadata.yaml lists the
+    files; without one, every ``*.mcap`` inside in name order) or of one ``.mcap`` file
+    (``bag_dir`` None outside a bag directory); ``metadata`` is the
+    ``rosbag2_bagfile_information`` mapping if a metadata.yaml applies, else None."""
     p = Path(path)
     if p.is_dir():
         if (p / METADATA_FILE).exists():
@@ -193,21 +171,9 @@ def _decode(s: Scan, cid: int, typ: str, block) -> tuple:
 
 def read_bag(path: str | os.PathLike, topics: Iterable[str] | None = None
              ) -> dict[str, Series]:
-    """Read the Float64, Clock and record topics of a bag into numpy arrays.
-
-    Parameters
-    ----------
-    path : str or Path
-        Bag directory or ``.mcap`` file.
-    topics : iterable of str, optional
-        Topics to read (default: every Float64 / Clock / record topic; topics of other
-        types are skipped).
-
-    Returns
-    -------
-    dict of str -> Series
-        Samples sorted by log time (stable), one entry per topic (empty arrays for a
-        topic without messages).
+    """Read the Float64, Clock and record topics of a bag (directory or ``.mcap`` file)
+    into numpy arrays: topic -> :class:`Series`, sorted by log time (stable), empty arrays
+    for a topic without messages. ``topics`` defaults to every topic of those types.
 
     Raises
     ------

@@ -32,22 +32,16 @@ class RecoverReport:
     ----------
     out : Path
         The new, whole bag directory.
-    recovered : dict of topic -> int
-    recovered_total : int
-    expected : dict of topic -> int, or None
-        Counts from the damaged bag's metadata.yaml, if it had one.
-    lost : dict of topic -> int, or None
-        ``expected - recovered`` per topic (None without metadata).
-    lost_total : int or 'unknown'
+    expected, lost : dict of topic -> int, or None
+        Counts from the damaged bag's metadata.yaml, and ``expected - recovered`` per
+        topic (None without metadata; ``lost_total`` is then ``'unknown'``).
     complete_chunks : int
         Chunks that were whole and passed their CRC (all their messages are kept).
     partial_chunk_messages : int or None
-        Messages in the truncated (partial) chunk, which are not recovered since the
-        chunk cannot be checked: exact if ``partial_chunk_exact`` (all records of the
-        file have one size, so the chunk header's uncompressed size tells), else the
-        whole Message records found in its still-decompressible prefix (a lower
+        Messages in the truncated chunk, which cannot be checked and is not recovered:
+        exact if ``partial_chunk_exact`` (all records of one size, so the chunk header's
+        uncompressed size tells), else those in its still-decompressible prefix (a lower
         bound). None when no chunk was cut or its header is cut too.
-    partial_chunk_exact : bool
     stop_reasons : list of str
         Where and why reading stopped in each damaged file (empty if all whole).
     """
@@ -83,16 +77,11 @@ def _qos_string(qos: Any) -> str:
     return yaml.safe_dump(qos, sort_keys=False, default_flow_style=False).strip()
 
 
-def _copy(s: Scan, w: BagWriter, topics: dict[str, TopicInfo]) -> dict[str, int]:
-    """Write the messages of scan ``s`` whose topics are in ``topics``; counts per topic.
-
-    The messages of a block that share one payload size (every Float64 and Clock
-    message) are copied as one vectorised write.
-    """
+def _copy(s: Scan, w: BagWriter, topics: dict[str, TopicInfo]) -> None:
+    """Write the messages of scan ``s`` whose topics are in ``topics``, those of a block
+    that share one payload size (every Float64 and Clock message) as one vectorised write."""
     names = sorted({ch.topic for ch in s.channels.values() if ch.topic in topics})
-    pos = {t: i for i, t in enumerate(names)}
-    counts = np.zeros(len(names), dtype=np.int64)
-    for b, idx in zip(s.blocks, s.topic_positions(pos)):
+    for b, idx in zip(s.blocks, s.topic_positions({t: i for i, t in enumerate(names)})):
         keep = np.flatnonzero(idx >= 0)
         payloads = b.payload_array(keep)
         if payloads is not None:
@@ -100,36 +89,18 @@ def _copy(s: Scan, w: BagWriter, topics: dict[str, TopicInfo]) -> dict[str, int]
         else:
             for i in keep.tolist():
                 w.write(names[idx[i]], b.payload(i), int(b.log_time[i]), int(b.publish_time[i]))
-        counts += np.bincount(idx[keep], minlength=len(names))
-    return dict(zip(names, counts.tolist()))
 
 
 def recover_bag(path: str | os.PathLike, out: str | os.PathLike | None = None
                 ) -> RecoverReport:
     """Rebuild a whole bag from a damaged (e.g. SIGKILLed, truncated) one.
 
-    Every record is read in order up to the first bad byte; all messages of every
-    complete chunk whose CRC matches, and every complete un-chunked Message record,
-    are written, in file order, to a new bag with fresh metadata.
-
-    Parameters
-    ----------
-    path : str or Path
-        Damaged bag directory or ``.mcap`` file.
-    out : str or Path, optional
-        New bag directory; default ``<path>_recovered`` (for a file: the path without
-        ``.mcap`` plus ``_recovered``). Must not exist or be empty.
-
-    Returns
-    -------
-    RecoverReport
-        ``lost_total`` is metadata count minus recovered when the damaged bag had a
-        metadata.yaml, else ``'unknown'``.
-
-    Raises
-    ------
-    BagError
-        If ``path`` is missing, no file starts with an MCAP header, or ``out`` exists.
+    Every record of ``path`` (a bag directory or ``.mcap`` file) is read in order up to
+    the first bad byte; all messages of every complete chunk whose CRC matches, and every
+    complete un-chunked Message record, are written in file order to a new bag ``out``
+    (default ``<path>_recovered``, for a file without its ``.mcap``; it must not exist or
+    be empty) with fresh metadata. BagError if ``path`` is missing, no file starts with an
+    MCAP header, or ``out`` exists.
     """
     p = Path(path)
     bag_dir, files, info, _ = open_bag(p)
@@ -162,11 +133,10 @@ def recover_bag(path: str | os.PathLike, out: str | os.PathLike | None = None
                 "offered_qos_profiles")) or DEFAULT_QOS, None, tm.get("type_description_hash"))
     custom = dict((info or {}).get("custom_data") or {})
     custom["nnac.recovered_from"] = str(p)
-    recovered = {name: 0 for name in topics}
     with BagWriter(out, topics.values(), custom_data=custom) as w:
         for s in scans:
-            for topic, n in _copy(s, w, topics).items():
-                recovered[topic] += n
+            _copy(s, w, topics)
+    recovered = w.counts
     expected = metadata_topic_counts(info) if info is not None else None
     lost = None
     lost_total: int | Literal["unknown"] = "unknown"

@@ -13,6 +13,7 @@ from __future__ import annotations
 import io
 import os
 import zlib
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -65,44 +66,32 @@ class VerifyReport:
 
 
 def _check_decodable(s: Scan, name: str) -> list[str]:
-    """One problem line per channel with undecodable messages."""
+    """One problem line per channel without a cdr schema or with messages that do not
+    decode (12-byte Float64 / Clock payloads checked vectorised, the others by mcap_ros2)."""
     problems = []
     for cid, ch in s.channels.items():
         sch = s.schemas.get(ch.schema_id)
-        if sch is None:
-            problems.append(f"{name}: channel {ch.topic} refers to missing schema "
-                            f"{ch.schema_id}")
+        if sch is None or ch.message_encoding != "cdr":
+            problems.append(f"{name}: channel {ch.topic} " + (
+                f"refers to missing schema {ch.schema_id}" if sch is None else
+                f"has message encoding {ch.message_encoding!r}, rosbag2 requires 'cdr'"))
             continue
-        if ch.message_encoding != "cdr":
-            problems.append(f"{name}: channel {ch.topic} has message encoding "
-                            f"{ch.message_encoding!r}, rosbag2 requires 'cdr'")
-            continue
-        bad, first = 0, ""
-        dec = None
+        bad, first, dec = 0, "", None
         for b in s.blocks:
             sel = b.channel == cid
-            if not sel.any():
-                continue
-            offs, lens = b.offsets[sel], b.length[sel]
+            offs, lens = b.offsets[sel] + MESSAGE_PREFIX, b.length[sel]
             if sch.name in (m.FLOAT64, m.CLOCK):
                 fixed = lens == 12
-                valid = m.decode_fixed(np.frombuffer(b.buf, np.uint8),
-                                       offs[fixed] + MESSAGE_PREFIX, sch.name)[0]
+                valid = m.decode_fixed(np.frombuffer(b.buf, np.uint8), offs[fixed], sch.name)[0]
                 if not valid.all():
                     bad += int((~valid).sum())
                     first = first or "bad CDR encapsulation header or Clock nanosec >= 1e9"
                 offs, lens = offs[~fixed], lens[~fixed]
-            if len(offs) and dec is None:
-                try:
-                    dec = DecoderFactory().decoder_for("cdr", sch)
-                except Exception as exc:  # mcap_ros2 raises assorted errors
-                    problems.append(f"{name}: schema {sch.name} ({sch.encoding}) of "
-                                    f"{ch.topic} cannot be parsed: {exc}")
-                    break
             for o, n in zip(offs.tolist(), lens.tolist()):
                 try:
-                    dec(b.buf[o + MESSAGE_PREFIX:o + MESSAGE_PREFIX + n])
-                except Exception as exc:
+                    dec = dec or DecoderFactory().decoder_for("cdr", sch)
+                    dec(b.buf[o:o + n])
+                except Exception as exc:  # mcap_ros2 raises assorted errors
                     bad, first = bad + 1, first or f"{type(exc).__name__}: {exc}"
         if bad:
             problems.append(f"{name}: {bad} messages on {ch.topic} cannot be decoded as "
@@ -179,22 +168,23 @@ def _check_file(f: Path) -> tuple[Scan | None, list[str], list[str]]:
     return s, problems + _check_decodable(s, name), notes
 
 
-def _file_stats(s: Scan) -> tuple[dict[str, int], dict[str, str], int | None, int | None]:
+def _stats(scans: Iterable[Scan]) -> tuple[dict[str, int], dict[str, str], tuple | None]:
+    """Messages and type per topic, and the (first, last) log time, of some scanned files."""
     counts: dict[str, int] = {}
     types: dict[str, str] = {}
-    for cid, n in s.channel_counts().items():
-        topic, typ = s.topic_type(cid)
-        counts[topic] = counts.get(topic, 0) + n
-        types[topic] = typ
-    lo, hi = s.time_range() or (None, None)
-    return counts, types, lo, hi
+    spans = []
+    for s in scans:
+        for cid, n in s.channel_counts().items():
+            topic, types[topic] = s.topic_type(cid)
+            counts[topic] = counts.get(topic, 0) + n
+        spans += [s.time_range()] if s.time_range() else []
+    return counts, types, (min(a for a, _ in spans), max(b for _, b in spans)) if spans else None
 
 
-def _compare_metadata(info: dict, mp: Path, files: list[Path], scans: dict[Path, Scan],
-                      counts: dict[str, int], types: dict[str, str],
-                      lo: int | None, hi: int | None) -> list[str]:
+def _compare_metadata(info: dict, mp: Path, files: list[Path], scans: dict[Path, Scan]) -> list[str]:
     """Problems where metadata.yaml (at ``mp``) disagrees with the MCAP file(s)."""
     out: list[str] = []
+    counts, types, span = _stats(scans.values())
     try:
         if info["version"] > METADATA_VERSION:
             out.append(f"{mp}: version {info['version']} is newer than Jazzy's {METADATA_VERSION}")
@@ -221,33 +211,20 @@ def _compare_metadata(info: dict, mp: Path, files: list[Path], scans: dict[Path,
                            f"{tm.get('serialization_format')!r}, not 'cdr'")
             if n != counts[topic]:
                 out.append(f"{mp}: says {topic} has {n} messages, the file has {counts[topic]}")
-        total = sum(counts.values())
-        if int(info["message_count"]) != total:
-            out.append(f"{mp}: message_count is {info['message_count']}, the file has {total}")
-        if total:
-            start = int(info["starting_time"]["nanoseconds_since_epoch"])
-            dur = int(info["duration"]["nanoseconds"])
-            if start != lo:
-                out.append(f"{mp}: starting_time is {start} ns, first message is at {lo} ns")
-            if dur != hi - lo:
-                out.append(f"{mp}: duration is {dur} ns, messages span {hi - lo} ns")
         listed = {Path(str(e.get("path", ""))).name: e for e in info.get("files") or []}
+        entries = [("", info, span, sum(counts.values()))]   # (what, entry, span, messages)
         for f in files:
-            e = listed.get(f.name)
-            if e is None:
+            if f.name not in listed:
                 out.append(f"{mp}: no 'files' entry for {f.name}")
-            if e is None or f not in scans:
-                continue
-            fc, _, flo, fhi = _file_stats(scans[f])
-            if int(e.get("message_count", -1)) != sum(fc.values()):
-                out.append(f"{mp}: files entry {f.name} says {e.get('message_count')} "
-                           f"messages, the file has {sum(fc.values())}")
-            if flo is not None:
-                fs = int(e["starting_time"]["nanoseconds_since_epoch"])
-                fd = int(e["duration"]["nanoseconds"])
-                if fs != flo or fd != fhi - flo:
-                    out.append(f"{mp}: files entry {f.name} start/duration {fs}/{fd} ns, "
-                               f"file has {flo}/{fhi - flo} ns")
+            elif f in scans:
+                fc, _, fspan = _stats([scans[f]])
+                entries.append((f"files entry {f.name} ", listed[f.name], fspan, sum(fc.values())))
+        for what, e, sp, n in entries:
+            said = [("message_count", int(e["message_count"]), n)]
+            if sp:
+                said += [("starting_time", int(e["starting_time"]["nanoseconds_since_epoch"]), sp[0]),
+                         ("duration", int(e["duration"]["nanoseconds"]), sp[1] - sp[0])]
+            out += [f"{mp}: {what}{key} is {v}, the file has {want}" for key, v, want in said if v != want]
     except (KeyError, TypeError, ValueError) as exc:
         out.append(f"{mp}: malformed metadata ({type(exc).__name__}: {exc})")
     return out
@@ -296,29 +273,17 @@ def verify_bag(path: str | os.PathLike) -> VerifyReport:
     bag_dir, files, info, problems = open_bag(p)
     notes: list[str] = []
     scans: dict[Path, Scan] = {}
-    counts: dict[str, int] = {}
-    types: dict[str, str] = {}
-    lo = hi = None
     for f in files:
         s, prob, note = _check_file(f)
         problems += prob
         notes += note
-        if s is None:
-            continue
-        scans[f] = s
-        fc, ft, flo, fhi = _file_stats(s)
-        for topic, n in fc.items():
-            counts[topic] = counts.get(topic, 0) + n
-        types.update(ft)
-        if flo is not None:
-            lo = flo if lo is None else min(lo, flo)
-            hi = fhi if hi is None else max(hi, fhi)
+        if s is not None:
+            scans[f] = s
     meta_counts = None
     if info is not None:
-        problems += _compare_metadata(info, (bag_dir or p.parent) / METADATA_FILE, files, scans,
-                                      counts, types, lo, hi)
+        problems += _compare_metadata(info, (bag_dir or p.parent) / METADATA_FILE, files, scans)
         try:
             meta_counts = metadata_topic_counts(info)
         except (KeyError, TypeError, ValueError):
             meta_counts = None
-    return VerifyReport(p, not problems, problems, counts, meta_counts, notes)
+    return VerifyReport(p, not problems, problems, _stats(scans.values())[0], meta_counts, notes)

@@ -12,6 +12,9 @@ Chunk size: 256 KiB (uncompressed) by default. A chunk is written when full or o
 Float64 messages) or what arrived since the last flush. zstd on 256 KiB already
 compresses close to its asymptotic ratio; larger chunks (rosbag2's default is 768 KiB)
 would only widen the loss window.
+
+:func:`check_bag_dir` and :func:`check_output_dir` say, before anything is written or
+any node starts, whether a bag can be made at a path.
 """
 from __future__ import annotations
 
@@ -28,9 +31,8 @@ from . import messages as m
 from ._mcap_writer import McapFileWriter
 from .errors import BagError
 from .metadata import DEFAULT_QOS, build_metadata, dump_metadata, qos_list, write_metadata
-from .outdir import check_bag_dir
 
-__all__ = ["TopicInfo", "BagWriter", "DEFAULT_CHUNK_SIZE"]
+__all__ = ["TopicInfo", "BagWriter", "DEFAULT_CHUNK_SIZE", "check_bag_dir", "check_output_dir"]
 
 DEFAULT_CHUNK_SIZE = 256 * 1024
 
@@ -64,6 +66,69 @@ class TopicInfo(NamedTuple):
         return cls(name, m.FLOAT64, qos)
 
 
+def check_bag_dir(path: str | os.PathLike) -> None:
+    """Check, without creating anything, that a bag directory can be made at ``path``.
+
+    Raises
+    ------
+    BagError
+        If ``path`` exists and is not an empty directory, an existing ancestor is a
+        file, or the nearest existing directory is not writable.
+    """
+    path = Path(path)
+    if path.exists():
+        if not path.is_dir():
+            raise BagError(f"{path}: exists and is not a directory")
+        if any(path.iterdir()):
+            raise BagError(f"{path}: bag directory exists and is not empty")
+        probe = path
+    else:
+        probe = path.parent
+        while not probe.exists():
+            probe = probe.parent
+        if not probe.is_dir():
+            raise BagError(f"{path}: {probe} is not a directory")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise BagError(f"{path}: directory {probe} is not writable")
+
+
+def check_output_dir(path: str | os.PathLike) -> None:
+    """Fail early, with a clear message, when the recorder cannot create a bag at ``path``.
+
+    :func:`check_bag_dir`, then the directory (and its parents) are really created and a
+    probe file written, then everything this check created is removed again (a
+    read-only file system or a full quota shows only when writing).
+
+    Raises
+    ------
+    ValueError
+        ``recorder: cannot record to PATH: why``.
+    """
+    p = Path(path)
+    try:
+        check_bag_dir(p)
+    except BagError as exc:
+        raise ValueError(f"recorder: cannot record to {path}: {exc}") from None
+    created = []
+    probe = p / ".nnac_write_probe"
+    try:
+        q = p
+        while not q.exists():
+            created.append(q)
+            q = q.parent
+        p.mkdir(parents=True, exist_ok=True)
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise ValueError(f"recorder: cannot record to {path}: {exc.strerror or exc}") from None
+    finally:
+        for d in created:               # deepest first
+            try:
+                os.rmdir(d)
+            except OSError:
+                pass
+
+
 def _times(t: np.ndarray, what: str) -> np.ndarray:
     t = np.asarray(t)
     if t.ndim != 1 or not np.issubdtype(t.dtype, np.integer) or (len(t) and t.min() < 0):
@@ -77,26 +142,15 @@ class BagWriter:
     Parameters
     ----------
     path_dir : str or Path
-        Bag directory to create. It may exist only if empty. Checked for writability
-        before anything is created.
+        Bag directory to create; it may exist only if empty. Checked (writable, not a
+        file) before anything is created, else :class:`BagError`.
     topics : iterable of TopicInfo
         Topics known at the start; more can be added with :meth:`add_topic`.
     chunk_size : int
         Uncompressed chunk size in bytes (default 256 KiB; see module doc).
     compression : {'zstd', None}
-        Chunk compression.
     custom_data : mapping of str to str, optional
-        Written to metadata.yaml ``custom_data`` (also settable until :meth:`close`).
-
-    Raises
-    ------
-    BagError
-        If ``path_dir`` exists non-empty, is a file, or cannot be created/written.
-
-    Examples
-    --------
-    >>> with BagWriter(tmp / "run", [TopicInfo.float64("/y")]) as bag:  # doctest: +SKIP
-    ...     bag.write_float64("/y", 0.5, 1_000_000)
+        Written to metadata.yaml ``custom_data`` (the dict can change until :meth:`close`).
     """
 
     def __init__(self, path_dir: str | os.PathLike, topics: Iterable[TopicInfo] = (), *,
@@ -134,14 +188,9 @@ class BagWriter:
             raise
 
     def add_topic(self, info: TopicInfo) -> None:
-        """Register a topic (idempotent for an identical name and type).
-
-        Raises
-        ------
-        BagError
-            If the name is registered with another type, the type's definition is
-            unknown and not given, or the QoS string is not valid YAML.
-        """
+        """Register a topic (idempotent for an identical name and type); BagError if the
+        name has another type, the type's definition is unknown and not given, or the
+        QoS string is not valid YAML."""
         with self._lock:
             self._ensure_open()
             old = self._topics.get(info.name)
@@ -192,19 +241,10 @@ class BagWriter:
 
     def write(self, topic: str, cdr_bytes: bytes, log_time_ns: int,
               publish_time_ns: int | None = None) -> None:
-        """Write one serialized (CDR) message.
-
-        Parameters
-        ----------
-        topic : str
-            A registered topic.
-        cdr_bytes : bytes
-            The CDR payload including its 4-byte encapsulation header.
-        log_time_ns : int
-            Receive/log time in ns (rosbag2 ``recv_timestamp``), >= 0.
-        publish_time_ns : int, optional
-            Publish time (rosbag2 ``send_timestamp``); defaults to ``log_time_ns``.
-        """
+        """Write one serialized (CDR) message to a registered topic: ``cdr_bytes``
+        including its 4-byte encapsulation header, ``log_time_ns`` (rosbag2
+        ``recv_timestamp``) and ``publish_time_ns`` (``send_timestamp``, default the log
+        time) in ns >= 0."""
         pub = log_time_ns if publish_time_ns is None else publish_time_ns
         if log_time_ns < 0 or pub < 0:
             raise ValueError(f"message times must be >= 0 ns (topic {topic})")
