@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["plot_run", "plot_compare", "plot_study_lines"]
+__all__ = ["plot_compare", "plot_run", "plot_study_lines"]
 
 DPI = 120
 

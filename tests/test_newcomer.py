@@ -10,7 +10,6 @@ import re
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import pytest
@@ -27,13 +26,12 @@ README = (ROOT / "README.md").read_text()
 
 def _nnac(*argv, **kw) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "nnac_ros.cli", *map(str, argv)], cwd=ROOT,
-                          capture_output=True, text=True, timeout=kw.pop("timeout", 120), **kw)
+                          capture_output=True, text=True, timeout=kw.pop("timeout", 120), check=False, **kw)
 
 
 # -- 0. Python versions ----------------------------------------------------------------
 def test_requires_python_admits_every_version_with_ros_wheels():
     import tomllib
-
     from packaging.specifiers import SpecifierSet
     spec = SpecifierSet(tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["requires-python"])
     for v in ("3.10", "3.11", "3.12", "3.13"):       # ros-jazzy-rclpy 7.1.6's wheels
@@ -45,7 +43,7 @@ def test_ci_and_readme_name_the_tested_versions():
     ci = (ROOT / ".ci" / "run").read_text()
     assert "python3.11 -m venv" in ci and "python3.12" in ci
     assert 'pytest -m "not slow"' in ci.split("python3.12", 1)[1]         # the fast subset on 3.12
-    assert re.search(r"Python 3\.11.*3\.12", README, re.S)
+    assert re.search(r"Python 3\.11.*3\.12", README, re.DOTALL)
 
 
 # -- 1. nnac play makes /clock for realtime bags -------------------------------------------
@@ -77,6 +75,7 @@ def test_play_makes_clock_for_a_bag_whose_clock_topic_is_empty(tmp_path):
 @pytest.mark.slow
 def test_play_realtime_bag_into_a_use_sim_time_node(tmp_path):
     import rclpy
+    from helpers import wait_until
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
@@ -84,7 +83,6 @@ def test_play_realtime_bag_into_a_use_sim_time_node(tmp_path):
 
     from nnac_ros.ros.env import ros_env
     from nnac_ros.ros.qos import DATA_QOS
-    from helpers import wait_until
 
     bag, times = _realtime_bag(tmp_path / "rt", n=100)
     ctx = Context()
@@ -103,7 +101,7 @@ def test_play_realtime_bag_into_a_use_sim_time_node(tmp_path):
                                 stderr=subprocess.PIPE, text=True)
         wait_until(lambda: len(seen) == len(times), 45.0, lambda: f"{len(times)} /y messages, got {len(seen)}",
                    step=lambda: executor.spin_once(timeout_sec=0.02))
-        out, err = proc.communicate(timeout=30)
+        _, err = proc.communicate(timeout=30)
         assert proc.returncode == 0, err
     finally:
         if proc is not None and proc.poll() is None:
@@ -206,7 +204,7 @@ def test_nodes_started_by_hand_print_lines_for_a_person():
                 stderr=subprocess.DEVNULL, text=True)
         plant = subprocess.run([sys.executable, "-m", I.NODE_MODULES[I.PLANT_NODE], "--ros-args", "--params-file",
                                 params, "-p", "duration:=0.5"], cwd=ROOT, env=env, capture_output=True, text=True,
-                               timeout=120)
+                               timeout=120, check=False)
     finally:
         for p in others.values():          # (they may end with the plant, or keep running)
             if p.poll() is None:
@@ -245,6 +243,38 @@ def test_launch_and_sim_leave_nothing_in_tmp(tmp_path):
     assert sorted(x.name for x in tmp.iterdir()) == []
 
 
+def _picker(lock_dir: Path, lo: int, hi: int, hold: str = "") -> subprocess.Popen:
+    code = ("import sys, time\nfrom nnac_ros.ros import env\n"
+            f"env.LOCK_DIR = {str(lock_dir)!r}\n"
+            f"print(env.pick_domain_id({lo}, {hi}), flush=True)\n"
+            + ("sys.stdin.readline()\n" if hold else ""))
+    return subprocess.Popen([sys.executable, "-c", code], cwd=ROOT, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def test_a_picked_domain_id_leaves_no_lock_file(tmp_path):
+    from nnac_ros.ros import env as rosenv
+    lock_dir = tmp_path / "nnac_ros_domains"
+    lo, hi = rosenv.DEFAULT_DOMAIN_RANGE
+    free = [d for d in range(lo, hi) if not rosenv.domain_in_use(d)]
+    d = free[len(free) // 2]
+    holder = _picker(lock_dir, d, d + 1, hold="yes")
+    try:
+        assert int(holder.stdout.readline()) == d
+        assert (lock_dir / f"{d}.lock").exists()              # held while the process lives
+        other = _picker(lock_dir, d, d + 1)
+        _, err = other.communicate(timeout=60)
+        assert other.returncode != 0 and "no free ROS domain id" in err
+    finally:
+        holder.communicate("\n", timeout=60)                # the holder exits normally
+    assert holder.returncode == 0
+    assert not lock_dir.exists(), list(lock_dir.iterdir())   # its lock file and the empty directory went
+    again = _picker(lock_dir, d, d + 1)
+    out, err = again.communicate(timeout=60)
+    assert again.returncode == 0 and int(out) == d, err      # free again, and again nothing left
+    assert not lock_dir.exists()
+
+
 # -- 6. broken pipes -------------------------------------------------------------------
 @pytest.mark.parametrize("argv", [["bag", "info", SAMPLE], ["scenarios"], ["--help"]])
 def test_output_into_a_closed_pipe_ends_quietly(argv):
@@ -252,7 +282,7 @@ def test_output_into_a_closed_pipe_ends_quietly(argv):
     os.close(r)                    # the reader is gone before the first write: `| head -0`
     try:
         p = subprocess.run([sys.executable, "-m", "nnac_ros.cli", *map(str, argv)], cwd=ROOT, stdout=w,
-                           stderr=subprocess.PIPE, text=True, timeout=60)
+                           stderr=subprocess.PIPE, text=True, timeout=60, check=False)
     finally:
         os.close(w)
     assert p.stderr == "", p.stderr
@@ -288,7 +318,7 @@ def test_bag_info_keeps_the_parameters_off_the_custom_lines(capsys):
     assert cli.main(["bag", "info", str(SAMPLE)]) == 0
     out = capsys.readouterr().out
     assert "ros__parameters" not in out
-    assert re.search(r"^  nnac\.params\s+\(\d+ lines of YAML: nnac bag info .* --params\)$", out, re.M), out
+    assert re.search(r"^  nnac\.params\s+\(\d+ lines of YAML: nnac bag info .* --params\)$", out, re.MULTILINE), out
     assert cli.main(["bag", "info", str(SAMPLE), "--params"]) == 0
     assert "ros__parameters" in capsys.readouterr().out
 
@@ -300,7 +330,7 @@ def test_analyze_labels_are_readable(capsys):
     assert cli.main(["analyze", str(SAMPLE)]) == 0
     out = capsys.readouterr().out
     for k in COUNTERS:
-        assert not re.search(rf"^{k}\b", out, re.M), k
+        assert not re.search(rf"^{k}\b", out, re.MULTILINE), k
     from nnac_ros.bag_cli import timing_text
     line = timing_text({"steps": 100, "fresh_pct": 98.0, "stale": 2, "longest_stale_run": 1, "safe": 0,
                         "sampling_error_median_ms": 0.1, "sampling_error_p99_ms": 1.1, "sampling_error_max_ms": 2.0,

@@ -48,6 +48,7 @@ below stays at 10..101.
 """
 from __future__ import annotations
 
+import atexit
 import errno
 import fcntl
 import os
@@ -185,13 +186,26 @@ def domain_in_use(domain_id: int) -> bool:
 
 
 def _try_lock(domain_id: int) -> bool:
-    os.makedirs(LOCK_DIR, mode=0o1777, exist_ok=True)
     path = os.path.join(LOCK_DIR, f"{domain_id}.lock")
-    fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o666)
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
+    for _ in range(5):
+        os.makedirs(LOCK_DIR, mode=0o1777, exist_ok=True)
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o666)
+        except FileNotFoundError:       # the directory went with the last lock in it: again
+            continue
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            return False
+        try:        # the file its holder removed when it let go is no lock: take the path's
+            same = os.stat(path).st_ino == os.fstat(fd).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
         os.close(fd)
+    else:
         return False
     port = _coordinator_socket(domain_id)       # ROS tools that use domain_coordinator see it taken
     if port is None:
@@ -200,9 +214,19 @@ def _try_lock(domain_id: int) -> bool:
         return False
     os.ftruncate(fd, 0)
     os.write(fd, f"{os.getpid()}\n".encode())
+    if not _held_locks:
+        atexit.register(_release_all, os.getpid())
     _held_locks[domain_id] = fd
     _held_ports[domain_id] = port
     return True
+
+
+def _release_all(owner: int) -> None:
+    """At exit: let go of every id this process picked, lock files removed (a forked child
+    shares the locks' open files and must not release them: only the owner does)."""
+    if os.getpid() == owner:
+        for d in list(_held_locks):
+            release_domain_id(d)
 
 
 def pick_domain_id(
@@ -242,6 +266,12 @@ def release_domain_id(domain_id: int) -> None:
         port.close()
     fd = _held_locks.pop(int(domain_id), None)
     if fd is not None:
+        try:    # removed while still held, so nothing is left in /tmp: a process that opened
+            # it meanwhile finds it gone once it gets the lock, and takes a new one (_try_lock)
+            os.unlink(os.path.join(LOCK_DIR, f"{int(domain_id)}.lock"))
+            os.rmdir(LOCK_DIR)                  # only when it was the last one
+        except OSError:
+            pass
         try:
             fcntl.flock(fd, fcntl.LOCK_UN)
         finally:
