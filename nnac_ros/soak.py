@@ -108,6 +108,17 @@ def summary_line(out: dict, duration: float, baseline: float) -> str:
     return "; ".join(parts)
 
 
+def rounded(o, digits: int = 6):
+    """``o`` with every float to ``digits`` significant digits (no ``0.20249999999999999``)."""
+    if isinstance(o, float):
+        return float(f"{o:.{digits}g}")
+    if isinstance(o, dict):
+        return {k: rounded(v, digits) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [rounded(v, digits) for v in o]
+    return o
+
+
 def cmd_soak(args) -> int:
     baseline = default_baseline(args.duration) if args.baseline is None else args.baseline
     if baseline >= args.duration:
@@ -124,7 +135,7 @@ def cmd_soak(args) -> int:
                    progress=bar)
     print(summary_line(out, args.duration, baseline))
     if args.json:
-        print(json.dumps(out, indent=2))
+        print(json.dumps(rounded(out), indent=2))
     return 0 if out["ok"] else 1
 
 

@@ -144,6 +144,12 @@ def test_soak_summary_line_is_readable():
     assert "bags/soak-x" in line
 
 
+def test_soak_json_has_no_float_noise():
+    from nnac_ros.soak import rounded
+    got = rounded({"a": 0.20249999999999999 + 1e-17, "b": [1.0 / 3.0, 7], "c": "x", "d": {"e": 123456789.123}})
+    assert got == {"a": 0.2025, "b": [0.333333, 7], "c": "x", "d": {"e": 123457000.0}}
+
+
 @pytest.mark.slow
 def test_soak_duration_10_runs_and_ends_with_a_summary_line(tmp_path):
     bag = tmp_path / "soak"
