@@ -94,7 +94,7 @@ def _design(sc_name: str, cell_set: list) -> dict:
             "spr": spr.ok, "gbar0": gbar0}
 
 
-def condition12(sc_name: str, cell_set: list, seed: int = 0) -> dict | None:
+def condition12(sc_name: str, cell_set: list, seed: int = 0, duration: float | None = None) -> dict | None:
     """How often (12) holds along run ``seed``: |c| > |db/du| / 2 > 0 and sgn c = sgn db/du
     (db/du of the plant by central differences of its y^(r) = b(x, u)), over the steps
     before any divergence."""
@@ -103,7 +103,7 @@ def condition12(sc_name: str, cell_set: list, seed: int = 0) -> dict | None:
     sc = Scenario.load(sc_name, list(cell_set) + [f"controller_node.seed={seed}"])
     p = sc.params()["plant_node"]
     plant = make_plant(p["plant"], p["coefficients"] or None)
-    res = simulate(sc)
+    res = simulate(sc, duration)
     c = p["c"]
     h = 1e-6
     ok = 0
@@ -141,7 +141,7 @@ def study(seeds: int = SEEDS, jobs: int | None = None, scheduler: str | None = N
             if conditions and c.key in ("g_ad", "t"):
                 cell["design"] = _design(scen, cell["set"])
             if conditions and c.key == "c" and scen == laws[0][0]:
-                cell["condition12"] = condition12(scen, cell["set"])
+                cell["condition12"] = condition12(scen, cell["set"], duration=duration)
         by.setdefault(scen, {})[c.key] = s
     return {"seeds": seeds, "duration": duration, "laws": [list(x) for x in laws],
             "constants": [c.__dict__ for c in constants], "sweeps": by, "runs": len(runs)}

@@ -186,3 +186,51 @@ def test_param_sweep_and_study_on_a_cluster_equal_the_local_runs():
         st_dist = study(seeds=2, duration=1.0, constants=consts, conditions=False, scheduler=cl.scheduler_address)
     assert json.dumps(local, sort_keys=True) == json.dumps(dist, sort_keys=True)
     assert json.dumps(st_local, sort_keys=True) == json.dumps(st_dist, sort_keys=True)
+
+
+# ---------------------------------------------------------------------------------------
+# the report's sensitivity study (nnac_ros.report_sensitivity): its cells are sweep cells
+
+@pytest.mark.slow
+def test_sensitivity_study_cells_are_sweep_cells_and_the_section_renders(tmp_path):
+    from nnac_ros import report_sensitivity as R
+    consts = [c for c in R.CONSTANTS if c.key in ("gamma_phi", "c", "g_ad", "t", "td")]
+    data = R.study(seeds=2, jobs=2, duration=1.0, constants=consts)
+    assert data["runs"] == 2 * 2 * sum(len(split_values(c.values)) for c in consts)
+    for scen, _ in R.LAWS:
+        for c in consts:
+            one = sweep_params(scen, [(c.param, c.values)], seeds=2, duration=1.0, jobs=1)
+            got = data["sweeps"][scen][c.key]
+            assert [{k: v for k, v in x.items() if k not in ("factor", "design", "condition12")} for x in got["cells"]] \
+                == one["cells"], (scen, c.key)
+            assert [x["factor"] for x in got["cells"]] == (
+                [0.1, 0.25, 0.5, 1.0, 2.0, 4.0, 10.0] if c.key != "td" else [0.5, 1.0, 2.5, 5.0, 10.0])
+    d = data["sweeps"]["robust"]["g_ad"]["cells"][3]["design"]
+    assert d["spr"] is False and d["gbar0"] == 0.0 and d["min_re_gbar"] < 0      # the paper's design is not SPR
+    assert 0 < data["sweeps"]["robust"]["c"]["cells"][3]["condition12"]["holds_pct"] <= 100
+    text = R.section(data)
+    assert text.startswith(R.BEGIN) and text.rstrip().endswith(R.END)
+    rows = [ln for ln in text.splitlines() if ln.startswith("| ") and "%" in ln and "," in ln]
+    assert len(rows) == sum(len(split_values(c.values)) for c in consts)
+    for h in ("The Conclusions", "The Abstract", "Which sample time"):
+        assert h in text
+    rep = tmp_path / "REPORT.md"
+    rep.write_text("# R\n\n## Observations beyond the paper\n\nx\n")
+    R.insert_section(rep, text)
+    R.insert_section(rep, text.replace("Which sample time", "WHICH SAMPLE TIME"))      # replaced, not added
+    doc = rep.read_text()
+    assert doc.count(R.BEGIN) == 1 and "WHICH SAMPLE TIME" in doc and doc.index(R.END) < doc.index("## Observations")
+    R.plot(data, tmp_path / "s.png")
+    assert (tmp_path / "s.png").stat().st_size > 0
+
+
+def test_sensitivity_verdict_ranges():
+    from nnac_ros import report_sensitivity as R
+
+    def cell(f, ok, rms):
+        return {"factor": f, "success_rate": ok, "rms_e_last5_median": rms, "diverged_runs": []}
+    cells = [cell(0.1, 0.0, None), cell(0.5, 0.95, 0.011), cell(1.0, 1.0, 0.01), cell(2.0, 1.0, 0.03),
+             cell(4.0, 0.5, 0.01)]
+    assert R._contiguous(cells, R._loses) == (0.5, 2.0)          # one seed of 20 lost is within the tolerance
+    assert R._contiguous(cells, lambda c, b: R._loses(c, b) or R._rms_moves(c, b)) == (0.5, 1.0)
+    assert R._wide(cells, 0.5, 2.0) and not R._wide(cells, 0.5, 1.0)
