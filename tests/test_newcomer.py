@@ -401,3 +401,9 @@ def test_studies_name_their_figure_as_analyze_does(tmp_path):
               "--jobs", "1", "--plot", tmp_path / "s.png", env=dict(os.environ, NNAC_PROGRESS="off", MPLBACKEND="Agg"))
     assert p.returncode == 0, p.stderr
     assert f"plot written: {tmp_path / 's.png'}" in p.stderr and "figure:" not in p.stderr
+
+
+def test_readme_has_no_words_of_how_the_project_was_built():
+    for doc in (README, (ROOT / "bags" / "README.md").read_text()):
+        for words in ("closing note", "issue 9", "before these changes", "Before the per-step records"):
+            assert words.lower() not in doc.lower(), words
