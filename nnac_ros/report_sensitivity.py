@@ -369,8 +369,8 @@ def verdicts(data: dict) -> list[dict]:
 
 def verdict_conclusions(data: dict) -> str:
     V = verdicts(data)
-    L = ["| constant | law | tested | no seed lost over | and RMS(e) within a factor of "
-         f"{RMS_RATIO:g} over | insensitive |", "|---|---|---|---|---|---|"]
+    L = [("| constant | law | tested | no seed lost over | and RMS(e) within a factor of "
+          f"{RMS_RATIO:g} over | insensitive |"), "|---|---|---|---|---|---|"]
     for v in V:
         L.append(f"| {v['label']} | {v['law']} | {_span(*v['tested'])} | {_span(*v['tracks'])} | {_span(*v['rms'])} | "
                  f"{'yes' if v['insensitive'] else 'seeds kept, RMS moves' if v['keeps_seeds'] else '**no**'} |")
@@ -414,10 +414,11 @@ def td_text(data: dict) -> str:
 def confirm_text(conf: list[dict]) -> list[str]:
     if not conf:
         return ["No cell within a factor of 2 of the paper's value lost seeds: no network run needed.\n"]
-    L = ["Network confirmation of the cells that reverse a verdict (a factor within [1/2, 2] that loses seeds): "
-         "lockstep runs of the node network (`nnac launch`), recorded like the runs above, at the seed the cell lost.\n",
-         "| law | constant | cell | seed | tracks at the paper's value (offline) | network: diverged at [s] | "
-         "offline: diverged at [s] | network == simulator |", "|---|---|---|---|---|---|---|---|"]
+    L = [("Network confirmation of the cells that reverse a verdict (a factor within [1/2, 2] that loses seeds): "
+          "lockstep runs of the node network (`nnac launch`), recorded like the runs above, at the seed the cell "
+          "lost.\n"),
+         ("| law | constant | cell | seed | tracks at the paper's value (offline) | network: diverged at [s] | "
+          "offline: diverged at [s] | network == simulator |"), "|---|---|---|---|---|---|---|---|"]
     for c in conf:
         L.append(f"| {c['scenario']} | {c['constant']} | {c['label']} (`{' '.join(c['set'])}`) | {c['seed']} | "
                  f"{'yes' if c['baseline_tracks'] else 'no'} | {_g(c['diverged_at'], 4) if c['diverged'] else 'no'} | "
@@ -451,22 +452,22 @@ def verdict_abstract(data: dict) -> str:
 
     def win(key):
         return "; ".join(_window(sw[scen][key]["cells"], law) for scen, law in laws)
-    L = ["### The Abstract: \"no restrictive conditions on the design parameters for achieving the systems stability "
-         "are required\"\n",
-         "**Does not hold.** The stability result (Lemma 3 and the Theorem, through Kalman-Yakubovich (24)-(25)) needs, "
+    L = [("### The Abstract: \"no restrictive conditions on the design parameters for achieving the systems "
+          "stability are required\"\n"),
+         ("**Does not hold.** The stability result (Lemma 3 and the Theorem, through Kalman-Yakubovich (24)-(25)) needs, "
          "on the design parameters: (a) s^r D_L + N_L Hurwitz and the degree conditions (17)-(20); (b) G_ad = N_ad/D_ad "
          "stable, minimum phase, G_ad(0) != 0 (14); (c) Gbar = G T strictly positive real (16), (22); (d) the step "
          "response of T^-1(s) without overshoot; (e) condition (12) on b_hat = c u: sgn c = sgn db/du and |c| > "
          "|db/du|/2 > 0 wherever the loop goes; (f) a robust gain phi \"sufficiently large\" (Remark 1), reached through "
          "gamma_phi; and, implicitly, (g) sgn in uR (the proof's; the example uses tanh(e~/eps)) and (h) continuous time "
          "(the example samples at Td).  The checks are `nnac design` (a-d) and, for (e), db/du of the plant by central "
-         "differences along the run of seed 0.\n",
-         f"What the example meets: (a), (b), (d){' except ' + ', '.join(other_fail) if other_fail else ''}; it fails "
+         "differences along the run of seed 0.\n"),
+         (f"What the example meets: (a), (b), (d){' except ' + ', '.join(other_fail) if other_fail else ''}; it fails "
          f"(c): min Re Gbar(jw) = {_g(base['min_re_gbar'])} at w = {_g(base['w_min_re_gbar'])} rad/s (see the design "
          "check above).  Condition (12) holds on "
          f"{_g(c12.get(1.0), 3)} % of the steps of the paper's run (c = 2): db/du = 3 (2 x1 x2 + u)^2 vanishes wherever "
          "u = -2 x1 x2, so |db/du|/2 > 0 cannot hold along a run that starts at x = 0, u = 0, and |c| > |db/du|/2 "
-         "fails where |u| is large.  (f)-(h) are not conditions one can check before a run.\n",
+         "fails where |u| is large.  (f)-(h) are not conditions one can check before a run.\n"),
          shows_text(data, spr_g, spr_t, pr, zero0, c12, win)]
     return "\n".join(L)
 
@@ -480,8 +481,8 @@ def shows_text(data, spr_g, spr_t, pr, zero0, c12, win) -> str:
         b = baseline(cells)
         sel = [c for c in cells if pick(c)]
         return sum(not _loses(c, b) for c in sel), len(sel)
-    t = ["What the sweeps show when they are not met: Gbar is SPR at G_ad bandwidth factors "
-         f"{', '.join(spr_g) or 'none'} and T factors {', '.join(spr_t) or 'none'}"]
+    t = [("What the sweeps show when they are not met: Gbar is SPR at G_ad bandwidth factors "
+          f"{', '.join(spr_g) or 'none'} and T factors {', '.join(spr_t) or 'none'}")]
     if zero0:
         t.append(": no filter can make it SPR, since D_L = s (s + 7) puts a zero of Gbar at s = 0 (Gbar(0) = 0 in every "
                  "cell), a condition on N_L/D_L that the paper's compensator does not meet")
@@ -518,9 +519,9 @@ def section(data: dict, figure: str = "figures/sensitivity.png") -> str:
     L = [BEGIN, INTRO.format(last=data["seeds"] - 1, seeds=data["seeds"], runs=data["runs"], factors=FACTORS,
                              ratio=RMS_RATIO),
          f"![sensitivity]({figure})\n",
-         "Per cell: success rate (no divergence), median RMS(e) over the last 5 s and median TV(u) over the runs "
+         ("Per cell: success rate (no divergence), median RMS(e) over the last 5 s and median TV(u) over the runs "
          "that did not diverge; the paper's value in bold.  Conditions: the design check of the filter cells (the "
-         "bounded and the printed law share the filters), condition (12) along the bounded law's run of seed 0 for c.\n",
+         "bounded and the printed law share the filters), condition (12) along the bounded law's run of seed 0 for c.\n"),
          *table(data), "",
          "### The Conclusions: \"not very sensitive to these constants and functions\"\n",
          verdict_conclusions(data),
