@@ -85,60 +85,35 @@ def gather(u8: np.ndarray, offs: np.ndarray, width: int, dtype: str) -> np.ndarr
 
 
 def message_offsets(buf: bytes, where: str) -> tuple[np.ndarray, list[tuple[int, int, int]]]:
-    """Offsets of Message records in decompressed chunk ``buf`` plus its other records.
+    """Offsets of the Message records in decompressed chunk ``buf``, and its other records
+    as ``(opcode, start, end)``.
 
-    Runs of equal-sized Message records (the usual case: every Float64 / Clock record
-    is 43 bytes) are found with numpy: from a record boundary ``p`` with length ``L``
-    the candidates ``p + k*L`` are checked for opcode 0x05 and the same length; by
-    induction each one that passes is a true record boundary, so this is exact.
-    The other records come back as ``(opcode, start, end)``.
-
-    Raises
-    ------
-    BagError
-        If the records do not tile ``buf`` exactly (a corrupt chunk).
+    A chunk of equal-sized Message records only (a Float64 / Clock table: every record is
+    43 bytes) is checked at once: from record 0 of length ``L``, every ``k*L`` holds
+    opcode 0x05 and the same length, so by induction each is a true record boundary.
+    Any other chunk is walked record by record. BagError if the records do not tile
+    ``buf`` exactly (a corrupt chunk).
     """
     u8 = np.frombuffer(buf, dtype=np.uint8)
-    runs: list[np.ndarray] = []
-    single: list[int] = []
-    other: list[tuple[int, int, int]] = []
+    end = len(buf)
+    if end >= 9:
+        op, n = RECORD_HEAD.unpack_from(buf, 0)
+        if op == _OP and end % (9 + n) == 0:
+            offs = np.arange(0, end, 9 + n, dtype=np.int64)
+            if (u8[offs] == _OP).all() and (gather(u8, offs + 1, 8, "<u8") == n).all():
+                return offs, []
+    offs, other, pos = [], [], 0
     unpack = RECORD_HEAD.unpack_from
-    pos, end, window, scalar_left = 0, len(buf), 64, 0
-    try:
-        while pos < end:
-            op, n = unpack(buf, pos)
-            step = 9 + n
-            if op != _OP:
-                other.append((op, pos, pos + step))
-                pos += step
-                continue
-            kmax = min((end - pos) // step, window)
-            if scalar_left or kmax < 4:
-                single.append(pos)
-                pos += step
-                scalar_left = max(0, scalar_left - 1)
-                continue
-            cand = pos + np.arange(1, kmax, dtype=np.int64) * step
-            ok = (u8[cand] == _OP) & (gather(u8, cand + 1, 8, "<u8") == n)
-            bad = np.flatnonzero(~ok)
-            k = 1 + (int(bad[0]) if len(bad) else kmax - 1)  # records accepted, incl. pos
-            runs.append(pos + np.arange(k, dtype=np.int64) * step)
-            pos += k * step
-            if k == kmax:
-                window *= 4
-            else:
-                window = 64
-                scalar_left = 0 if k >= 16 else 32
-    except struct.error:
-        pos = end + 1
+    while pos + 9 <= end:
+        op, n = unpack(buf, pos)
+        if op == _OP:
+            offs.append(pos)
+        else:
+            other.append((op, pos, pos + 9 + n))
+        pos += 9 + n
     if pos != end:
         raise BagError(f"{where}: chunk records do not tile the chunk (corrupt chunk)")
-    if single:
-        runs.append(np.asarray(single, dtype=np.int64))
-    offs = np.concatenate(runs) if runs else np.zeros(0, np.int64)
-    if single and len(runs) > 1:
-        offs.sort()
-    return offs, other
+    return np.asarray(offs, dtype=np.int64), other
 
 
 @dataclass

@@ -1,13 +1,12 @@
 """An MCAP file read record by record, tolerant of truncation and corruption.
 
-Records are parsed by :mod:`mcap.records` (``Schema.read`` ...), chunks decompressed and
-CRC-checked by :func:`mcap.stream_reader.get_chunk_data_stream`. What this module adds is the framing
-that never trusts a length field beyond the bytes present (:func:`walk`) and a strict
-byte stream under mcap's parsers (a field running past its record is an error, not a
-short read), so that one :func:`scan` serves reading, verification and recovery of a
-damaged file: it keeps everything it could parse before the first bad byte and says in
-:attr:`Scan.stop_reason` why and where it stopped. Message records are found and
-gathered columnwise by :mod:`nnac_ros.bag._fast`.
+Records are parsed by :mod:`mcap.records`, chunks decompressed and CRC-checked by
+:func:`mcap.stream_reader.get_chunk_data_stream`. What this module adds is framing that
+never trusts a length beyond the bytes present (:func:`walk`) and a strict byte stream
+under mcap's parsers (a field running past its record is an error, not a short read),
+so that one :func:`scan` serves reading, verification and recovery of a damaged file:
+it keeps all it could parse before the first bad byte, and :attr:`Scan.stop_reason`
+says why and where it stopped. Message records are :mod:`nnac_ros.bag._fast`'s.
 """
 from __future__ import annotations
 
@@ -24,18 +23,15 @@ from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.reader import FOOTER_SIZE
-from mcap.records import (Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, McapRecord,
-                          Schema, Statistics)
+from mcap.records import Channel, Chunk, DataEnd, Footer, Header, McapRecord, Schema
 from mcap.stream_reader import get_chunk_data_stream
 from mcap.writer import MCAP0_MAGIC as MAGIC
 
 from ._fast import MESSAGE_PREFIX, RECORD_HEAD, MessageBlock, message_offsets
 from .errors import BagError
 
-_READERS = {Opcode.HEADER: Header.read, Opcode.SCHEMA: Schema.read,
-            Opcode.CHANNEL: Channel.read, Opcode.CHUNK: Chunk.read,
-            Opcode.DATA_END: DataEnd.read, Opcode.FOOTER: Footer.read,
-            Opcode.STATISTICS: Statistics.read, Opcode.CHUNK_INDEX: ChunkIndex.read}
+_READERS = {Opcode.HEADER: Header.read, Opcode.SCHEMA: Schema.read, Opcode.CHANNEL: Channel.read,
+            Opcode.CHUNK: Chunk.read, Opcode.DATA_END: DataEnd.read, Opcode.FOOTER: Footer.read}
 
 #: What parsing a damaged record may raise (mcap, struct, utf-8, zstd and our own).
 PARSE_ERRORS = (ValueError, McapError, struct.error, BagError, zstandard.ZstdError)
@@ -74,9 +70,9 @@ class _Exact(io.BytesIO):
 
 
 def read_record(op: int, body: bytes | memoryview) -> McapRecord | None:
-    """The mcap record of opcode ``op`` with body ``body`` (None for the opcodes a bag
-    reader skips: Message, MessageIndex, Metadata, attachments, unknown); ValueError if a
-    field runs past the body or a string is not UTF-8."""
+    """The mcap record of opcode ``op`` with body ``body`` (None for the opcodes a scan
+    skips: Message, indexes, Metadata, the summary's, unknown); ValueError if a field runs
+    past the body or a string is not UTF-8."""
     parse = _READERS.get(op)
     return None if parse is None else parse(ReadDataStream(_Exact(bytes(body))))
 
@@ -219,7 +215,7 @@ def _partial_chunk(s: Scan, buf: bytes, rec: int, end: int) -> None:
                                    if op == Opcode.MESSAGE)
 
 
-def _add_chunk(s: Scan, buf: bytes, chunk: Chunk, rec: int, stop: int) -> None:
+def _add_chunk(s: Scan, chunk: Chunk, rec: int, stop: int) -> None:
     raw = chunk_data(chunk)
     offs, other = message_offsets(raw, f"{s.path} chunk at {rec}")
     s.chunks_only_messages &= not other
@@ -236,13 +232,13 @@ def scan(path: Path, buf: bytes | None = None) -> Scan:
     """Scan the data section of the MCAP file at ``path`` (bytes ``buf`` if given)."""
     buf = read_bytes(path) if buf is None else buf
     s = Scan(Path(path))
-    if len(buf) < 8 or buf[:8] != MAGIC:
+    if buf[:8] != MAGIC:
         if not buf or not MAGIC.startswith(bytes(buf[:8])):   # empty, or not MCAP at all: unreadable
             why = "empty file" if not buf else "not an MCAP file (no MCAP magic at its start)"
             raise BagError(f"{path}: {why}; expected a rosbag2 bag directory or a .mcap file")
         s.stop_reason = f"truncated inside the MCAP magic (file is {len(buf)} bytes)"
         return s
-    loose: list[int] = []
+    loose: list[int] = []          # Message records outside chunks, since the last block
 
     def flush_loose() -> None:
         if loose:
@@ -250,33 +246,26 @@ def scan(path: Path, buf: bytes | None = None) -> Scan:
             loose.clear()
 
     pos = 8
-    first = True
     for op, rec, stop in walk(buf, 8, len(buf)):
         pos = stop
         try:
-            if first:
-                r = read_record(op, memoryview(buf)[rec + 9:stop])
+            r = None if op == Opcode.MESSAGE else read_record(op, memoryview(buf)[rec + 9:stop])
+            if rec == 8:
                 if not isinstance(r, Header):
                     raise ValueError("first record is not a Header")
                 s.profile = r.profile
-                first = False
-                continue
-            if op == Opcode.MESSAGE:
+            elif op == Opcode.MESSAGE:
                 if stop - rec < MESSAGE_PREFIX:
                     raise ValueError("Message record shorter than its fixed fields")
                 loose.append(rec)
-                continue
-            r = read_record(op, memoryview(buf)[rec + 9:stop])
-            if isinstance(r, Chunk):
-                flush_loose()
-                _add_chunk(s, buf, r, rec, stop)
-            elif isinstance(r, DataEnd):
-                flush_loose()
-                s.data_end = (rec, r.data_section_crc)
-                s.stop_offset = stop
-                return s
             elif isinstance(r, Footer):
                 raise ValueError("Footer before DataEnd")
+            elif isinstance(r, (Chunk, DataEnd)):
+                flush_loose()
+                if isinstance(r, DataEnd):
+                    s.data_end, s.stop_offset = (rec, r.data_section_crc), stop
+                    return s
+                _add_chunk(s, r, rec, stop)
             else:
                 s.define(r)
         except PARSE_ERRORS as exc:
@@ -286,7 +275,7 @@ def scan(path: Path, buf: bytes | None = None) -> Scan:
             return s
     flush_loose()
     s.stop_offset = pos
-    if first:
+    if pos == 8:
         s.stop_reason = f"truncated inside the Header record (file is {len(buf)} bytes)"
     elif pos + 9 > len(buf):
         s.stop_reason = f"truncated at byte {len(buf)} (no DataEnd record; file ends " \
@@ -298,4 +287,3 @@ def scan(path: Path, buf: bytes | None = None) -> Scan:
         if op == Opcode.CHUNK:
             _partial_chunk(s, buf, pos, len(buf))
     return s
-

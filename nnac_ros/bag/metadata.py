@@ -16,8 +16,6 @@ Format facts (rosbag2 Jazzy ``rosbag2_storage/yaml.hpp`` and ``qos.cpp``):
 """
 from __future__ import annotations
 
-import copy
-import functools
 import os
 from pathlib import Path
 from typing import Any
@@ -41,22 +39,10 @@ _CHOICES = {
 
 def qos_profile_yaml(reliability: str = "reliable", durability: str = "volatile",
                      history: str = "keep_last", depth: int = 10) -> str:
-    """One offered QoS profile as the YAML string rosbag2 Jazzy stores in MCAP channels.
-
-    Parameters
-    ----------
-    reliability : {'reliable', 'best_effort', 'system_default'}
-    durability : {'volatile', 'transient_local', 'system_default'}
-    history : {'keep_last', 'keep_all', 'system_default'}
-    depth : int
-        History depth (ignored by DDS for keep_all; written as given).
-
-    Returns
-    -------
-    str
-        A one-element YAML sequence in yaml-cpp block style, deadline / lifespan /
-        liveliness lease infinite, liveliness automatic.
-    """
+    """One offered QoS profile as the YAML string rosbag2 Jazzy stores in MCAP channels: a
+    one-element sequence in yaml-cpp block style, deadline / lifespan / liveliness lease
+    infinite, liveliness automatic. The three names take the values of ``_CHOICES``;
+    ``depth`` is written as given (DDS ignores it for keep_all)."""
     for key, val in (("reliability", reliability), ("durability", durability),
                      ("history", history)):
         if val not in _CHOICES[key]:
@@ -86,11 +72,6 @@ _Dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 
 def qos_list(qos: str) -> list[dict[str, Any]]:
     """Parse an ``offered_qos_profiles`` YAML string into the v9 metadata.yaml sequence."""
-    return copy.deepcopy(_qos_list(qos))
-
-
-@functools.lru_cache(maxsize=64)
-def _qos_list(qos: str) -> list[dict[str, Any]]:
     if not qos.strip():
         return []
     try:
@@ -150,13 +131,8 @@ def write_metadata(bag_dir: Path, doc: dict[str, Any]) -> Path:
 
 
 def load_metadata(bag_dir: Path) -> dict[str, Any]:
-    """Load and minimally validate ``bag_dir/metadata.yaml``; return the inner mapping.
-
-    Raises
-    ------
-    BagError
-        If the file is missing, not YAML, or lacks the rosbag2 top-level key.
-    """
+    """The ``rosbag2_bagfile_information`` mapping of ``bag_dir/metadata.yaml``; BagError
+    if the file is missing, not YAML, or lacks that top-level key."""
     path = Path(bag_dir) / METADATA_FILE
     try:
         doc = yaml.load(path.read_text(encoding="utf-8"), Loader=_Loader)
