@@ -90,18 +90,43 @@ def _register_sweep(sub):
 
 
 def _register_design(sub):
-    p = sub.add_parser("design", help="check a controller design against the paper's conditions")
+    p = sub.add_parser("design", help="check a controller design against the paper's conditions, or synthesize one")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--scenario", default=None,     # None: argparse tells "--scenario robust" from the default
                    help="scenario name or parameters YAML (--params is the same; default: robust)")
     g.add_argument("--params", dest="scenario")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="NODE.PARAM=VALUE")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="NODE.PARAM=VALUE",
+                   help="override a parameter of the scenario (with --synthesize: add it to the file written)")
     p.add_argument("--strict", action="store_true", help="exit 1 when any condition fails")
     p.add_argument("--json", action="store_true")
+    s = p.add_argument_group("synthesis (--synthesize: N_L/D_L, N_ad/D_ad and T that pass --strict, as a "
+                             "scenario file; nnac_ros/core/synth.py)")
+    s.add_argument("--synthesize", action="store_true", help="synthesize a design instead of checking one")
+    s.add_argument("--relative-degree", dest="syn_r", type=int, default=None, metavar="R",
+                   help="relative degree r of the plant (1..5)")
+    s.add_argument("--c", dest="syn_c", type=float, default=None, metavar="C",
+                   help="gain c of the model b_hat = c u: the sign and rough size of db/du (12); nonzero")
+    s.add_argument("--bandwidth", dest="syn_bw", type=float, default=None, metavar="W",
+                   help="bandwidth w_b [rad/s] of the linear loop, (s + w_b)^(k + r) (0.01..10)")
+    s.add_argument("--order", dest="syn_k", type=int, default=None, metavar="K",
+                   help="k = deg D_L (default r - 1, the least (17) allows; r - 1..r + 1)")
+    s.add_argument("--filter-gain", dest="syn_gain", type=float, default=None, metavar="G",
+                   help="DC gain G_ad(0) of the error filter (default 4)")
+    s.add_argument("--plant", dest="syn_plant", default=None, metavar="NAME",
+                   help="plant of the scenario written (default: the built-in plant of relative degree r)")
+    s.add_argument("--out", dest="syn_out", default=None, metavar="FILE",
+                   help="write the scenario here (default: print it on stdout)")
     p.set_defaults(func=cmd_design)
 
 
 def cmd_design(args) -> int:
+    if args.synthesize:
+        return cmd_synthesize(args)
+    given = [o for o, v in (("--relative-degree", args.syn_r), ("--c", args.syn_c), ("--bandwidth", args.syn_bw),
+                            ("--order", args.syn_k), ("--filter-gain", args.syn_gain), ("--plant", args.syn_plant),
+                            ("--out", args.syn_out)) if v is not None]
+    if given:
+        raise ValueError(f"{', '.join(given)}: only with --synthesize")
     from .core import Scenario
     from .core.design import check_design
     rep = check_design(Scenario.load(args.scenario or "robust", args.overrides).params()["controller_node"])
@@ -110,6 +135,53 @@ def cmd_design(args) -> int:
     else:
         print("\n".join(rep.lines()))
     return 1 if (args.strict and not rep.ok) else 0
+
+
+def cmd_synthesize(args) -> int:
+    """``nnac design --synthesize``: synthesize, write the scenario, check it as ``--strict`` does."""
+    from pathlib import Path
+
+    from .core import synth
+    from .core.design import check_design, spr_certificate
+    if args.scenario is not None:
+        raise ValueError("--scenario/--params: not with --synthesize (it writes a scenario; check it afterwards "
+                         "with nnac design --strict --scenario FILE)")
+    missing = [o for o, v in (("--relative-degree", args.syn_r), ("--c", args.syn_c), ("--bandwidth", args.syn_bw))
+               if v is None]
+    if missing:
+        raise ValueError(f"--synthesize needs {', '.join(missing)}")
+    for opt, check in (("--relative-degree", lambda: synth.check_r(args.syn_r)),
+                       ("--c", lambda: synth.check_c(args.syn_c)),
+                       ("--bandwidth", lambda: synth.check_bandwidth(args.syn_bw)),
+                       ("--order", lambda: args.syn_k is None or synth.check_order(args.syn_k, args.syn_r)),
+                       ("--filter-gain", lambda: args.syn_gain is None or synth.check_gain(args.syn_gain))):
+        try:
+            check()
+        except ValueError as exc:
+            raise ValueError(f"{opt} {exc}") from None
+    try:
+        plant = args.syn_plant or synth.default_plant(args.syn_r)
+    except ValueError as exc:
+        raise ValueError(f"--plant: {exc}") from None
+    gain = synth.GAD_DC_GAIN if args.syn_gain is None else args.syn_gain
+    syn = synth.synthesize(args.syn_r, args.syn_c, args.syn_bw, args.syn_k, gain)
+    text = synth.scenario_text(syn, plant, args.overrides)
+    if args.syn_out is not None:
+        Path(args.syn_out).write_text(text)
+    rep = check_design(syn.controller_params())
+    cert = spr_certificate(syn.controller_params())
+    if args.json:
+        print(json.dumps({"ok": rep.ok and cert.ok, "out": args.syn_out, "design": syn.controller_params(),
+                          "choices": [{"name": c.name, "value": c.value, "reason": c.reason} for c in syn.choices],
+                          "conditions": rep.to_dict()["conditions"] + [
+                              {"name": cert.name, "ok": cert.ok, "value": cert.value}],
+                          "scenario": None if args.syn_out else text}, indent=2))
+    elif args.syn_out is None:
+        print(text, end="")
+    else:
+        print("\n".join([c.line() for c in syn.choices] + rep.lines()[:-1] + [cert.line()]
+                        + [f"scenario written: {args.syn_out} (nnac design --strict --scenario {args.syn_out})"]))
+    return 0 if rep.ok and cert.ok else 1
 
 
 def _register_reproduce(sub):

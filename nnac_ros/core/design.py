@@ -145,3 +145,36 @@ def _check_design(params: dict) -> DesignReport:
     else:
         add(Condition("T^-1(s) step response without overshoot", False, "T(s) is not Hurwitz"))
     return rep
+
+
+def spr_certificate(params: dict) -> Condition:
+    """SPR of ``Gbar = G T`` (16), (22) decided without a frequency grid.
+
+    ``Re Gbar(jw) |den(jw)|^2 = Re[num(jw) conj(den(jw))] = R(w^2)`` with ``R`` a real
+    polynomial; with ``den`` Hurwitz and relative degree 1, ``Gbar`` is SPR exactly when
+    ``R(0) > 0``, the leading coefficient of ``R`` (which is ``lim w^2 Re Gbar`` times a
+    positive factor) is > 0 with ``deg R = p - 1``, and ``R`` has no real root ``x >= 0``
+    (its roots by :func:`numpy.roots`; a root counts as real when its imaginary part is
+    below 1e-7 of its modulus)."""
+    r = int(params["relative_degree"])
+    dl, nl = _trim(params["nl_den"]), _trim(params["nl_num"])
+    sr = np.zeros(r + 1)
+    sr[0] = 1.0
+    num = np.polymul(np.polymul(dl, _trim(params["nad_num"])), _trim(params["t_num"]))
+    den = np.polymul(_trim(params["nad_den"]), np.polyadd(np.polymul(sr, dl), nl))
+    name = "Gbar SPR, polynomial certificate (no grid)"
+    p = _deg(den)
+    if _deg(num) != p - 1 or not _hurwitz(den)[0]:
+        return Condition(name, False, f"relative degree {p - _deg(num)}, den Hurwitz: {_hurwitz(den)[0]}")
+
+    def in_w(poly):             # poly(jw) as a polynomial in w (complex coefficients)
+        n = poly.size - 1
+        return poly * (1j ** np.arange(n, -1, -1))
+    prod = np.polymul(in_w(num), np.conj(in_w(den)))
+    rw = np.real(prod)                                    # even polynomial in w
+    rx = _trim(rw[::-1][::2][::-1])                       # coefficients of R(x), x = w^2
+    roots = np.roots(rx) if rx.size > 1 else np.zeros(0)
+    bad = [z for z in roots if abs(z.imag) <= 1e-7 * max(abs(z), 1e-300) and z.real >= 0]
+    ok = rx[-1] > 0 and rx[0] > 0 and _deg(rx) == p - 1 and not bad
+    return Condition(name, ok, f"R(0) = {rx[-1]:.4g}, leading {rx[0]:.4g}, deg R = {_deg(rx)} (p - 1 = {p - 1}), "
+                               f"real roots x >= 0: {len(bad)}")
