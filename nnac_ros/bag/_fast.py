@@ -59,13 +59,8 @@ def pack_messages(channel: np.ndarray, sequence: np.ndarray, log_time: np.ndarra
     """Message records of equal-sized payloads (``payload``: 1-D ``V<n>``), as one array."""
     width = payload.dtype.itemsize
     recs = np.empty(len(channel), dtype=message_dtype(width))
-    recs["op"] = _OP
-    recs["len"] = MESSAGE_PREFIX - 9 + width
-    recs["ch"] = channel
-    recs["seq"] = sequence & 0xFFFFFFFF
-    recs["log"] = log_time
-    recs["pub"] = publish_time
-    recs["data"] = payload
+    recs["op"], recs["len"], recs["ch"] = _OP, MESSAGE_PREFIX - 9 + width, channel
+    recs["seq"], recs["log"], recs["pub"], recs["data"] = sequence & 0xFFFFFFFF, log_time, publish_time, payload
     return recs
 
 
@@ -134,21 +129,16 @@ class MessageBlock:
             e = np.zeros(0, np.int64)
             return cls(buf, e, e.astype(np.uint16), e, e, e)
         rec_len = gather(u8, offs + 1, 8, "<i8")
-        step = int(rec_len[0]) + 9
+        step, length = int(rec_len[0]) + 9, rec_len - (MESSAGE_PREFIX - 9)
         if step >= MESSAGE_PREFIX and (rec_len == rec_len[0]).all() and (
                 len(offs) == 1 or (np.diff(offs) == step).all()):
             # one contiguous run of equal records: read the fields through a structured view
             view = np.frombuffer(buf, dtype=message_dtype(step - MESSAGE_PREFIX),
                                  count=len(offs), offset=int(offs[0]))
             return cls(buf, offs, view["ch"].copy(), view["log"].astype(np.int64),
-                       view["pub"].astype(np.int64), rec_len - (MESSAGE_PREFIX - 9))
-        return cls(
-            buf, offs,
-            gather(u8, offs + 9, 2, "<u2"),
-            gather(u8, offs + 15, 8, "<i8"),
-            gather(u8, offs + 23, 8, "<i8"),
-            rec_len - (MESSAGE_PREFIX - 9),
-        )
+                       view["pub"].astype(np.int64), length)
+        return cls(buf, offs, gather(u8, offs + 9, 2, "<u2"), gather(u8, offs + 15, 8, "<i8"),
+                   gather(u8, offs + 23, 8, "<i8"), length)
 
     def payload(self, i: int) -> bytes:
         """The serialized payload of message ``i``."""

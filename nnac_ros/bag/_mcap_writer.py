@@ -41,8 +41,7 @@ class McapFileWriter:
 
     def __init__(self, fh: IO[bytes], *, profile: str, library: str, chunk_size: int,
                  compression: str) -> None:
-        if compression not in ("zstd", ""):
-            raise ValueError(f"compression must be 'zstd' or '' (none), not {compression!r}")
+        """``compression``: 'zstd' or '' (none)."""
         self._fh = fh
         self._chunk_size = int(chunk_size)
         self._compression = compression
@@ -102,13 +101,9 @@ class McapFileWriter:
 
     def add_fixed(self, channel: np.ndarray, log_time: np.ndarray, publish_time: np.ndarray,
                   payload: np.ndarray) -> None:
-        """Append many messages whose payloads all have the same size, in the order given.
-
-        ``payload`` is a 1-D array of a void dtype ``V<n>`` (one element per message).
-        """
+        """Append many messages whose payloads (``payload``: 1-D, of a void dtype ``V<n>``)
+        all have the same size, in the order given."""
         n = len(channel)
-        if (log_time < 0).any() or (publish_time < 0).any():
-            raise ValueError("message times must be >= 0 ns")
         seq = np.empty(n, dtype=np.int64)          # each channel's sequence continues
         for cid in np.unique(channel).tolist():
             m = channel == cid
@@ -181,8 +176,7 @@ class McapFileWriter:
             (Opcode.CHUNK_INDEX, b"".join(_build(c) for c in self._chunk_indexes)),
             (Opcode.METADATA_INDEX, b"".join(_build(m) for m in self._metadata_indexes)),
         ]
-        summary = bytearray()
-        offsets = bytearray()
+        summary, offsets = bytearray(), bytearray()
         for op, blob in groups:
             if blob:
                 offsets += _build(SummaryOffset(group_opcode=op,

@@ -178,14 +178,11 @@ def read_bytes(path: Path) -> bytes:
 
 
 def _partial_chunk(s: Scan, buf: bytes, rec: int, end: int) -> None:
-    """Count the messages of the truncated chunk at ``rec`` as well as possible.
-
-    Exact when every Message record seen so far has one size ``L`` and chunks hold only
-    Message records (as this library writes them): the chunk header's uncompressed
-    size divided by ``L``. Otherwise the whole Message records found in the part of the
-    chunk that still decompresses (a lower bound). The header is read field by field
-    as :meth:`mcap.records.Chunk.read` does, since mcap cannot parse a cut record.
-    """
+    """Count the messages of the truncated chunk at ``rec``: exactly when every Message
+    record seen has one size ``L`` and chunks hold only Message records (as this library
+    writes them: the uncompressed size over ``L``), else those in the part that still
+    decompresses (a lower bound). The header is read field by field as
+    :meth:`mcap.records.Chunk.read` does, since mcap cannot parse a cut record."""
     head = ReadDataStream(io.BytesIO(buf[rec + 9:end]))
     try:
         head.read8(), head.read8()              # message start, end time

@@ -101,18 +101,13 @@ def decode_fixed(u8: np.ndarray, payload_offsets: np.ndarray, msgtype: str
     return valid & (nsec < 1_000_000_000), np.where(little, le["sec"], be["sec"]) + nsec / 1e9
 
 
-# -- per-step records: std_msgs/msg/Float64MultiArray with one labelled dimension ----------
-#
-# CDR (after the 4-byte header; offsets from the body, alignment relative to it):
-#   uint32 dim count (1) | uint32 label length incl. NUL | label, NUL | pad to 4 |
-#   uint32 size | uint32 stride | uint32 data_offset (0) | uint32 data count | pad to 8 |
-#   float64 data[count]
-# Every message of one record topic has the same layout, so the doubles are the last
-# 8 n bytes of equal-length payloads and a whole topic decodes as one numpy view.
-
-
 class RecordLayout:
-    """The byte layout of a one-dimension Float64MultiArray with ``fields``."""
+    """The CDR of a per-step record: a std_msgs/msg/Float64MultiArray with one dimension
+    whose label names the ``fields``. After the 4-byte header (alignment relative to the
+    body): uint32 dim count (1) | uint32 label length incl. NUL | label, NUL | pad to 4 |
+    uint32 size | uint32 stride | uint32 data_offset (0) | uint32 data count | pad to 8 |
+    float64 data[count]. Every message of one record topic has this one layout, so the
+    doubles are the last 8 n bytes of equal-length payloads: a topic is one numpy view."""
 
     def __init__(self, fields):
         self.fields = tuple(fields)

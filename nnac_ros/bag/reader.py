@@ -33,18 +33,10 @@ _SUPPORTED = (m.FLOAT64, m.CLOCK, m.FLOAT64_ARRAY)
 
 
 class Series(NamedTuple):
-    """One topic's samples in log-time order.
-
-    Attributes
-    ----------
-    log_time_ns : ndarray of int64
-        Log (receive) times in ns.
-    values : ndarray of float64
-        ``data`` for Float64 topics; the clock in seconds for Clock topics; for record
-        topics (Float64MultiArray, one labelled dimension) shape ``(m, len(fields))``.
-    fields : tuple of str
-        Record topics: the field names (the layout label); ``()`` otherwise.
-    """
+    """One topic's samples in log-time order: log (receive) times in ns (int64), and the
+    values (float64): ``data`` of Float64 topics, the clock in seconds of Clock topics,
+    shape ``(m, len(fields))`` for record topics (Float64MultiArray, one dimension whose
+    label names the ``fields``; ``()`` for the others)."""
 
     log_time_ns: np.ndarray
     values: np.ndarray
@@ -132,14 +124,13 @@ def _decode_generic(sch, payloads: list[bytes], msgtype: str):
         return (), np.array([msg.data for msg in msgs], np.float64)
     if msgtype == m.CLOCK:
         return (), np.array([msg.clock.sec + msg.clock.nanosec / 1e9 for msg in msgs], np.float64)
-    labels = {tuple(d.label for d in msg.layout.dim) for msg in msgs}
-    sizes = {len(msg.data) for msg in msgs}
-    if len(labels) != 1 or len(sizes) != 1 or len(next(iter(labels))) != 1:
-        raise ValueError("record messages of one topic differ in layout")
-    fields = tuple(next(iter(labels))[0].split(","))
-    if len(fields) != next(iter(sizes)):
-        raise ValueError(f"record label names {len(fields)} fields for {next(iter(sizes))} values")
-    return fields, np.array([list(msg.data) for msg in msgs], np.float64).reshape(len(msgs), len(fields))
+    layouts = {(tuple(d.label for d in msg.layout.dim), len(msg.data)) for msg in msgs}
+    (labels, size), = layouts if len(layouts) == 1 else [((), -1)]
+    fields = tuple(labels[0].split(",")) if len(labels) == 1 else ()
+    if len(fields) != size:
+        raise ValueError("record messages of one topic must share one dimension, its label "
+                         "naming each value")
+    return fields, np.array([list(msg.data) for msg in msgs], np.float64).reshape(len(msgs), size)
 
 
 def _decode(s: Scan, cid: int, typ: str, block) -> tuple:
@@ -231,15 +222,10 @@ def read_bag(path: str | os.PathLike, topics: Iterable[str] | None = None
 
 def read_serialized(path: str | os.PathLike, topics: Iterable[str] | None = None
                     ) -> SerializedMessages:
-    """The serialized messages of ``topics`` (default: every topic) of a whole bag, read by
-    ``mcap``'s stream reader (which checks every CRC); nothing is deserialised, so every
-    message type works (``nnac play``). Topics the bag lacks are ignored.
-
-    Raises
-    ------
-    BagError
-        If the bag is missing, unreadable or not whole (truncated / corrupt).
-    """
+    """The serialized messages of ``topics`` (default: every topic; those the bag lacks are
+    ignored) of a whole bag, read by ``mcap``'s stream reader, which checks every CRC.
+    Nothing is deserialised, so every message type works (``nnac play``). BagError if the
+    bag is missing, unreadable or not whole."""
     _, files, _ = resolve_bag(path)
     rows: list[tuple[int, str, bytes]] = []
     names: set[str] = set()

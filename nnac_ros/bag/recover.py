@@ -26,25 +26,13 @@ __all__ = ["RecoverReport", "recover_bag"]
 
 @dataclass
 class RecoverReport:
-    """Result of :func:`recover_bag`.
-
-    Attributes
-    ----------
-    out : Path
-        The new, whole bag directory.
-    expected, lost : dict of topic -> int, or None
-        Counts from the damaged bag's metadata.yaml, and ``expected - recovered`` per
-        topic (None without metadata; ``lost_total`` is then ``'unknown'``).
-    complete_chunks : int
-        Chunks that were whole and passed their CRC (all their messages are kept).
-    partial_chunk_messages : int or None
-        Messages in the truncated chunk, which cannot be checked and is not recovered:
-        exact if ``partial_chunk_exact`` (all records of one size, so the chunk header's
-        uncompressed size tells), else those in its still-decompressible prefix (a lower
-        bound). None when no chunk was cut or its header is cut too.
-    stop_reasons : list of str
-        Where and why reading stopped in each damaged file (empty if all whole).
-    """
+    """Result of :func:`recover_bag`: the new, whole bag ``out``; messages per topic
+    recovered, expected (the damaged bag's metadata.yaml) and lost (None, and
+    ``lost_total`` ``'unknown'``, without one); the chunks kept whole (CRC checked); the
+    messages of the truncated chunk, which is not recovered (None when none was cut or
+    its header is cut too): exact if ``partial_chunk_exact`` (records of one size: the
+    chunk header's uncompressed size tells), else those of its still-decompressible
+    prefix (a lower bound); and where and why reading stopped in each damaged file."""
 
     out: Path
     recovered: dict[str, int]
@@ -111,24 +99,18 @@ def recover_bag(path: str | os.PathLike, out: str | os.PathLike | None = None
     if not any(s.profile is not None for s in scans):
         raise BagError(f"{p}: no readable MCAP header in {[str(f) for f in files]}; "
                        f"nothing to recover")
-    meta_topics: dict[str, dict] = {}
-    if info is not None:
-        for t in info.get("topics_with_message_count") or []:
-            tm = t.get("topic_metadata") or {}
-            if "name" in tm:
-                meta_topics[tm["name"]] = tm
     topics: dict[str, TopicInfo] = {}
     for s in scans:
-        for cid in s.channels:
-            ch = s.channels[cid]
+        for ch in s.channels.values():
             sch = s.schemas.get(ch.schema_id)
-            if sch is None or ch.topic in topics:
-                continue
-            topics[ch.topic] = TopicInfo(
-                ch.topic, sch.name, ch.metadata.get("offered_qos_profiles", DEFAULT_QOS),
-                sch.data.decode("utf-8", "replace"), ch.metadata.get("topic_type_hash", ""))
-    for name, tm in meta_topics.items():   # topics whose channel record was lost
-        if name not in topics and tm.get("type") in m.DEFINITIONS:
+            if sch is not None and ch.topic not in topics:
+                topics[ch.topic] = TopicInfo(
+                    ch.topic, sch.name, ch.metadata.get("offered_qos_profiles", DEFAULT_QOS),
+                    sch.data.decode("utf-8", "replace"), ch.metadata.get("topic_type_hash", ""))
+    for t in (info or {}).get("topics_with_message_count") or []:   # channel records lost
+        tm = t.get("topic_metadata") or {}
+        name = tm.get("name")
+        if name is not None and name not in topics and tm.get("type") in m.DEFINITIONS:
             topics[name] = TopicInfo(name, tm["type"], _qos_string(tm.get(
                 "offered_qos_profiles")) or DEFAULT_QOS, None, tm.get("type_description_hash"))
     custom = dict((info or {}).get("custom_data") or {})
@@ -138,16 +120,12 @@ def recover_bag(path: str | os.PathLike, out: str | os.PathLike | None = None
             _copy(s, w, topics)
     recovered = w.counts
     expected = metadata_topic_counts(info) if info is not None else None
-    lost = None
-    lost_total: int | Literal["unknown"] = "unknown"
-    if expected is not None:
-        lost = {t: expected.get(t, 0) - recovered.get(t, 0)
-                for t in sorted(set(expected) | set(recovered))}
-        lost_total = sum(lost.values())
+    lost = None if expected is None else {t: expected.get(t, 0) - recovered.get(t, 0)
+                                          for t in sorted(set(expected) | set(recovered))}
     partial = [s.partial_chunk_messages for s in scans if s.partial_chunk_messages is not None]
     return RecoverReport(
         out=Path(out), recovered=recovered, recovered_total=sum(recovered.values()),
-        expected=expected, lost=lost, lost_total=lost_total,
+        expected=expected, lost=lost, lost_total="unknown" if lost is None else sum(lost.values()),
         complete_chunks=sum(len(s.chunks) for s in scans),
         partial_chunk_messages=sum(partial) if partial else None,
         partial_chunk_exact=bool(partial) and all(

@@ -34,22 +34,9 @@ __all__ = ["VerifyReport", "verify_bag", "open_bag"]
 
 @dataclass
 class VerifyReport:
-    """Result of :func:`verify_bag`.
-
-    Attributes
-    ----------
-    path : Path
-    ok : bool
-        True iff the bag is whole: no problems.
-    problems : list of str
-        One precise line per defect, naming the file.
-    file_counts : dict of topic -> int
-        Messages per topic found by reading the MCAP file(s).
-    metadata_counts : dict of topic -> int, or None
-        Messages per topic according to metadata.yaml (None if it is missing).
-    notes : list of str
-        Non-fatal observations (e.g. a CRC the writer did not store).
-    """
+    """Result of :func:`verify_bag`: ``ok`` iff there are no ``problems`` (one line per
+    defect, naming the file); messages per topic in the MCAP file(s) and in metadata.yaml
+    (None without one); ``notes``, what is not a defect (e.g. a CRC not stored)."""
 
     path: Path
     ok: bool
@@ -249,26 +236,11 @@ def open_bag(path: Path) -> tuple[Path | None, list[Path], dict | None, list[str
 
 
 def verify_bag(path: str | os.PathLike) -> VerifyReport:
-    """Check that a bag is whole and self-consistent.
-
-    Parameters
-    ----------
-    path : str or Path
-        Bag directory (checked with its metadata.yaml) or a lone ``.mcap`` file.
-
-    Returns
-    -------
-    VerifyReport
-        ``ok`` is False with one line per problem if the MCAP structure is damaged
-        (truncated, bad CRC, missing summary/footer), a message does not decode as its
-        schema, or metadata.yaml disagrees with the file (topics, types, counts,
-        start, duration, files entries).
-
-    Raises
-    ------
-    BagError
-        If ``path`` does not exist.
-    """
+    """Check that a bag (a directory, with its metadata.yaml, or a lone ``.mcap`` file) is
+    whole and self-consistent: the report is not ``ok`` if the MCAP structure is damaged
+    (truncated, a bad CRC, no summary or footer), a message does not decode as its schema,
+    or metadata.yaml disagrees with the file (topics, types, counts, start, duration,
+    files entries). BagError if ``path`` does not exist or is not a bag."""
     p = Path(path)
     bag_dir, files, info, problems = open_bag(p)
     notes: list[str] = []

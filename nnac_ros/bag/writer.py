@@ -38,21 +38,10 @@ DEFAULT_CHUNK_SIZE = 256 * 1024
 
 
 class TopicInfo(NamedTuple):
-    """A topic to record.
-
-    Attributes
-    ----------
-    name : str
-        Topic name, e.g. ``/y``.
-    type : str
-        ROS type, e.g. ``std_msgs/msg/Float64``.
-    qos : str
-        ``offered_qos_profiles`` as a YAML string (see :func:`~nnac_ros.bag.qos_profile_yaml`).
-    definition : str or None
-        ``ros2msg`` schema text; None for the types of :data:`~nnac_ros.bag.DEFINITIONS`.
-    type_hash : str or None
-        RIHS01 type hash; None for the known types (looked up) or unknown ('').
-    """
+    """A topic to record: name, ROS type (``std_msgs/msg/Float64``), ``offered_qos_profiles``
+    as a YAML string (:func:`~nnac_ros.bag.qos_profile_yaml`), the ``ros2msg`` schema text
+    and the RIHS01 type hash (both None for the types of :data:`~nnac_ros.bag.DEFINITIONS`,
+    which are looked up; an unknown hash is '')."""
 
     name: str
     type: str
@@ -67,14 +56,9 @@ class TopicInfo(NamedTuple):
 
 
 def check_bag_dir(path: str | os.PathLike) -> None:
-    """Check, without creating anything, that a bag directory can be made at ``path``.
-
-    Raises
-    ------
-    BagError
-        If ``path`` exists and is not an empty directory, an existing ancestor is a
-        file, or the nearest existing directory is not writable.
-    """
+    """Check, without creating anything, that a bag directory can be made at ``path``:
+    BagError if it exists and is not an empty directory, an existing ancestor is a file,
+    or the nearest existing directory is not writable."""
     path = Path(path)
     if path.exists():
         if not path.is_dir():
@@ -93,36 +77,22 @@ def check_bag_dir(path: str | os.PathLike) -> None:
 
 
 def check_output_dir(path: str | os.PathLike) -> None:
-    """Fail early, with a clear message, when the recorder cannot create a bag at ``path``.
-
-    :func:`check_bag_dir`, then the directory (and its parents) are really created and a
-    probe file written, then everything this check created is removed again (a
-    read-only file system or a full quota shows only when writing).
-
-    Raises
-    ------
-    ValueError
-        ``recorder: cannot record to PATH: why``.
-    """
-    p = Path(path)
+    """Fail early (ValueError ``recorder: cannot record to PATH: why``) when the recorder
+    cannot create a bag at ``path``: :func:`check_bag_dir`, then the directory is really
+    created and a probe file written, and all this check created is removed again (a
+    read-only file system or a full quota shows only when writing)."""
+    p, created = Path(path), []
     try:
         check_bag_dir(p)
-    except BagError as exc:
-        raise ValueError(f"recorder: cannot record to {path}: {exc}") from None
-    created = []
-    probe = p / ".nnac_write_probe"
-    try:
-        q = p
-        while not q.exists():
-            created.append(q)
-            q = q.parent
+        created = [q for q in (p, *p.parents) if not q.exists()]     # deepest first
         p.mkdir(parents=True, exist_ok=True)
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as exc:
-        raise ValueError(f"recorder: cannot record to {path}: {exc.strerror or exc}") from None
+        (p / ".nnac_write_probe").write_bytes(b"")
+        (p / ".nnac_write_probe").unlink()
+    except (BagError, OSError) as exc:
+        why = exc.strerror or exc if isinstance(exc, OSError) else exc
+        raise ValueError(f"recorder: cannot record to {path}: {why}") from None
     finally:
-        for d in created:               # deepest first
+        for d in created:
             try:
                 os.rmdir(d)
             except OSError:
@@ -263,19 +233,10 @@ class BagWriter:
 
     def write_many(self, topics: Sequence[str], index: np.ndarray, log_time_ns: np.ndarray,
                    publish_time_ns: np.ndarray, payloads: np.ndarray) -> None:
-        """Write many serialized messages whose payloads all have one size (vectorised).
-
-        Parameters
-        ----------
-        topics : sequence of str
-            Registered topics.
-        index : array of int, shape ``(n,)``
-            Message ``i`` goes to ``topics[index[i]]``; messages are written in this order.
-        log_time_ns, publish_time_ns : array of int, shape ``(n,)``
-            Times in ns, >= 0.
-        payloads : array of a void dtype ``V<size>``, shape ``(n,)``
-            The CDR payloads, one element each (e.g. :func:`~nnac_ros.bag.messages.encode_float64_array`).
-        """
+        """Write many serialized messages whose payloads all have one size (vectorised), in
+        the order given: message ``i`` to ``topics[index[i]]`` (registered topics) with
+        times in ns >= 0 and payload ``payloads[i]`` (1-D, of a void dtype ``V<size>``,
+        e.g. from :func:`~nnac_ros.bag.messages.encode_float64_array`)."""
         log_t = _times(log_time_ns, "log_time_ns")
         pub_t = _times(publish_time_ns, "publish_time_ns")
         index, p = np.asarray(index), np.asarray(payloads)
@@ -323,7 +284,3 @@ class BagWriter:
 
     def __exit__(self, *exc) -> None:
         self.close()
-
-    def __repr__(self) -> str:
-        state = "closed" if self._closed else "open"
-        return f"BagWriter({str(self.path)!r}, {len(self._topics)} topics, {state})"
