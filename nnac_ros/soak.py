@@ -2,7 +2,8 @@
 process is sampled, and the bag is checked to hold every step.
 
 Pass criteria: each process's RSS stays within 10 % of its value at the baseline (after
-the first minute, ``--baseline``; half the run for runs shorter than 2 minutes), and the
+the first minute of the run, counted from the plant's first step, ``--baseline``; half the
+run for runs shorter than 2 minutes), and the
 bag holds every message its publishers sent (per-step topics = the plant's step count).
 The command ends with one summary line (``--json``: the whole result as JSON after it);
 the bag is kept (default ``bags/soak-<scenario>-<time>``).
@@ -34,15 +35,16 @@ def soak(duration: float = 600.0, baseline: float = 60.0, scenario: str = "robus
     from .launch import Launcher
     if bag is None:
         bag = default_bag(scenario)
-    la = Launcher(Scenario.load(scenario), "realtime", duration, bag=bag, record=True)
+    run_t = [0.0]           # the run's time: the plant's progress (realtime: simulated = wall), 0 before step 0
+    la = Launcher(Scenario.load(scenario), "realtime", duration, bag=bag, record=True,
+                  progress=lambda t, of: run_t.__setitem__(0, t))
     box = {}
     th = threading.Thread(target=lambda: box.setdefault("res", la.run()), daemon=True)
-    t0 = time.monotonic()
     th.start()
     samples: dict[str, list] = {}
     while th.is_alive():
         time.sleep(sample_every)
-        t = time.monotonic() - t0
+        t = run_t[0]        # the baseline counts from the start of the run, not of the processes
         for c in la.children:
             r = rss_kib(c.proc.pid) if c.proc.poll() is None else None
             if r is not None:

@@ -93,6 +93,7 @@ def test_launch_prints_the_runs_headline_once(tmp_path):
     assert sum(line.startswith("plant: 1000 steps") for line in out) == 1
     assert "SUMMARY" not in p.stdout + p.stderr              # the plant's summary is shown once, as 'plant:'
     assert any(line.startswith("timing: fresh u") and "latency" in line for line in out)
-    assert any(line.startswith("result: tracked; RMS(e) last 5 s") for line in out)
+    # a 2 s run: its "last 5 s" metrics are over the whole run, and the line says so
+    assert any(line.startswith("result: tracked; RMS(e) t = 0-2 s, the whole run") for line in out)
     assert f"nnac analyze {bag}" in p.stdout
     assert "no y for" not in p.stderr                         # the end of a run is not a timeout
