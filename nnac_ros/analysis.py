@@ -133,6 +133,25 @@ def _custom(path: Path) -> dict:
     return I.read_custom_data((info or {}).get("custom_data"))
 
 
+def _align_starts(data: dict, seqs: dict) -> int:
+    """Trim the loop's streams of ``data`` (in place) so that each starts at the same step
+    k0, and return k0.  A recorder that started after the plant (a plant that is not
+    nnac's, already running) holds y from sample ``first`` of the plant's stream, and the
+    reference from its own first sample (custom_data ``nnac.sequences``); without that
+    key every stream starts at step 0."""
+    from .bag.reader import Series
+    streams = [t for t in data if t in seqs and (t in (T.Y, T.PLANT_RECORD) or t.startswith(T.YD))]
+    if not streams:
+        return 0
+    k0 = max(seqs[t][0] - 1 for t in streams)
+    for t in streams:
+        d = k0 - (seqs[t][0] - 1)
+        if d > 0:
+            s = data[t]
+            data[t] = Series(s.log_time_ns[d:], s.values[d:], s.fields)
+    return k0
+
+
 def load_run(bag: str | os.PathLike) -> Run:
     """Read a bag and align its signals into per-step arrays (see the module doc).
 
@@ -158,6 +177,7 @@ def load_run(bag: str | os.PathLike) -> Run:
     if missing_req:
         raise BagError(f"{path}: cannot analyse: no messages on {missing_req} "
                        f"(bag has {sorted(data)})")
+    k0 = _align_starts(data, I.read_sequences(custom))
     ty = data[T.Y].log_time_ns
     td = _float_or_none(custom.get(I.BAG_TD))
     if td is None or td <= 0:
@@ -222,7 +242,7 @@ def load_run(bag: str | os.PathLike) -> Run:
             u = np.where(jj >= 0, su.values[np.maximum(jj, 0)], 0.0)
     diag = dict.fromkeys(T.CONTROLLER_DIAG)
     if crec is not None:        # the record of the step j whose u was applied at step k: j = k - age_k
-        j = np.arange(n) - (np.nan_to_num(age, nan=-1e9).astype(np.int64) if age is not None else 0)
+        j = k0 + np.arange(n) - (np.nan_to_num(age, nan=-1e9).astype(np.int64) if age is not None else 0)
         steps = crec.field("y_step").astype(np.int64)
         row_of = np.full(max(int(steps.max()) + 1 if steps.size else 0, n), -1, dtype=np.int64)
         ok_steps = steps >= 0
@@ -252,13 +272,13 @@ def load_run(bag: str | os.PathLike) -> Run:
     else:
         diverged_at = _float_or_none(custom.get(I.BAG_DIVERGED_AT))
     duration = _float_or_none(custom.get(I.BAG_DURATION))
-    if duration is not None and diverged_at is None and n < int(round(duration / td)):
-        warnings.append(f"the run ends after {n} of {int(round(duration / td))} planned steps "
+    if duration is not None and diverged_at is None and k0 + n < int(round(duration / td)):
+        warnings.append(f"the run ends after {k0 + n} of {int(round(duration / td))} planned steps "
                         f"without diverging: the recording is incomplete")
     counters = {key: float(data[tp].values[-1]) for key, tp in COUNTERS.items()
                 if tp in data and len(data[tp].values)}
     name = custom.get(I.BAG_SCENARIO) or (path.name if path.is_dir() else path.stem)
-    return Run(name=name, path=path, timing=timing, td=td, t=np.arange(n) * td,
+    return Run(name=name, path=path, timing=timing, td=td, t=(k0 + np.arange(n)) * td,
                log_time_ns=ty[:n].copy(), y=y, yd=yd, yd_derivs=derivs, u=u, e=e,
                u_l=diag["u_l"], u_ad=diag["u_ad"], u_r=diag["u_r"], e_tilde=diag["e_tilde"],
                w_norm=diag["w_norm"], v_norm=diag["v_norm"], phi=diag["phi"], delta=delta, x=x, u_age=age,

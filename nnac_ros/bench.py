@@ -67,10 +67,26 @@ def load_benchmarks(root=None):
 def run_bench(args) -> int:
     from .core import Scenario
     from .progress import Progress
-    if args.what == "realtime":
+    if args.what != "all":
         Scenario.load(args.scenario)    # a bad scenario fails before the package is looked for
     load_benchmarks()
     text = sys.stderr if args.json else sys.stdout
+    if args.what == "foreign":
+        from benchmarks.foreign import bench_foreign
+        with Progress("bench foreign", unit="pair") as bar:
+            t = bench_foreign(args.runs, args.duration, args.scenario, not args.no_bag,
+                              out=lambda line: bar.say(line, file=text), progress=bar)
+        if args.json:
+            print(json.dumps(t, indent=2))
+        return 0
+    if args.what == "impair":
+        from benchmarks.impair import bench_impair
+        with Progress("bench impair", unit="run") as bar:
+            t = bench_impair(args.runs, args.duration, args.scenario, out=lambda line: bar.say(line, file=text),
+                             progress=bar)
+        if args.json:
+            print(json.dumps(t, indent=2))
+        return 0
     if args.what == "realtime":
         from benchmarks.network import bench_realtime
         with Progress("bench realtime", unit="run") as bar:
@@ -91,8 +107,11 @@ def run_bench(args) -> int:
 def register(sub) -> None:
     p = sub.add_parser("bench", help="benchmarks that print figures (from a source checkout; `nnac bench realtime` "
                                      "for realtime runs)")
-    p.add_argument("what", nargs="?", choices=("all", "realtime"), default="all",
-                   help="all (default): core, bags, Monte Carlo, network; realtime: N realtime runs with recording")
+    p.add_argument("what", nargs="?", choices=("all", "realtime", "foreign", "impair"), default="all",
+                   help="all (default): core, bags, Monte Carlo, network; realtime: N realtime runs with recording; "
+                        "foreign: N pairs of runs, the controller against a plain-rclpy plant "
+                        "(examples/plain_rclpy_plant.py) and against nnac's own plant; impair: the two-host rig "
+                        "(root) with loss, partitions, a bandwidth cap and a controller restart, N runs each")
     p.add_argument("--steps", type=cliargs.number(int, 100, 10**7), default=10000,
                    help="controller steps to time (default 10000)")
     p.add_argument("--mc-seeds", type=cliargs.number(int, 2, 100000), default=40,

@@ -257,10 +257,28 @@ BAG_PLANT = "nnac.plant"                 # plant model (the recorder; the simula
 BAG_SCENARIO = "nnac.scenario"           # scenario name (the simulator; a recorder is not told it)
 BAG_DIVERGED_AT = "nnac.diverged_at"     # t [s] the guard tripped, "None" (the simulator; a recording has the topic)
 BAG_TIMING = "nnac.timing"               # realtime: the plant's last /plant/timing summary (JSON)
+#: the recorder's view of each stream's publication sequence numbers (JSON: topic ->
+#: [first, last, [[from, to], ...] the sequence numbers it never got]): the bag's i-th
+#: message of a topic is the writer's sample ``first + i`` where no gap lies before it, so
+#: the k-th y of the plant is known even when the recorder started after the plant
+BAG_SEQUENCES = "nnac.sequences"
 
 #: the keys older bags used: recorder bags before the keys were shared
 _OLD_KEYS = {"timing": BAG_TIMING_MODE, "td": BAG_TD, "relative_degree": BAG_RELATIVE_DEGREE,
              "plant": BAG_PLANT, "recorded_by": BAG_WRITTEN_BY}
+
+
+def read_sequences(custom: dict) -> dict[str, tuple[int, int, list]]:
+    """``BAG_SEQUENCES`` of a bag's custom data (current keys): topic -> (first, last,
+    gaps); ``{}`` when the bag has none (the simulator's, older recorders')."""
+    text = custom.get(BAG_SEQUENCES)
+    if not text:
+        return {}
+    try:
+        doc = json.loads(text)
+        return {str(t): (int(v[0]), int(v[1]), [(int(a), int(b)) for a, b in v[2]]) for t, v in doc.items()}
+    except (ValueError, TypeError, IndexError):
+        return {}
 
 
 def read_custom_data(custom: dict | None) -> dict[str, str]:

@@ -75,6 +75,9 @@ class RecorderNode(NnacNode):
         self._timing = None
         self.lockstep = p["timing"] == "lockstep"
         self._now_ns = 0
+        #: the loop's streams, whose publication sequence numbers go into the bag (BAG_SEQUENCES)
+        self.sequenced = {T.Y, T.U, T.PLANT_RECORD, T.CONTROLLER_RECORD, *T.reference_topics(p["relative_degree"])}
+        self.sequences = {}
         for name, typ in self.expected:
             self._subscribe(name, typ)
         self._ready = False
@@ -116,11 +119,25 @@ class RecorderNode(NnacNode):
         else:
             def cb(data, name=name, now=time.time_ns):
                 write(name, data, now())
+        if name in self.sequenced:          # the loop's streams: which samples the bag holds
+            seqs = self.sequences[name] = [0, 0, []]
+
+            def with_seq(data, seq, _cb=cb, seqs=seqs):
+                if seqs[0] == 0:
+                    seqs[0] = seq
+                elif seq != seqs[1] + 1 and seq > seqs[1]:
+                    seqs[2].append((seqs[1] + 1, seq - 1))      # never delivered to the recorder
+                seqs[1] = max(seqs[1], seq)
+                _cb(data)
+            self.subs[name] = self.fast_subscription(TYPES[typ], name, with_seq, RECORDER_QOS, raw=True,
+                                                     with_info=True)
+            return
         self.subs[name] = self.fast_subscription(TYPES[typ], name, cb, RECORDER_QOS, raw=True)
 
     def _discover(self):
+        taken = set(self.subs) | {s.topic_name for s in self.subs.values()}     # (remapped names too)
         for name, types in self.get_topic_names_and_types():
-            if name not in self.subs and len(types) == 1 and types[0] in (T.FLOAT64, T.CLOCK, T.FLOAT64_ARRAY) \
+            if name not in taken and len(types) == 1 and types[0] in (T.FLOAT64, T.CLOCK, T.FLOAT64_ARRAY) \
                     and not name.startswith("/nnac/"):      # the network's own handshakes
                 self._subscribe(name, types[0])
 
@@ -130,6 +147,9 @@ class RecorderNode(NnacNode):
             self.announce_ready()
 
     def on_exit(self, context_ok):
+        import json
+        self.bag.custom_data[I.BAG_SEQUENCES] = json.dumps(
+            {t: [a, b, [list(g) for g in gaps]] for t, (a, b, gaps) in self.sequences.items() if a})
         if self._timing is not None:
             from .bag.messages import decode_string
             self.bag.custom_data[I.BAG_TIMING] = decode_string(self._timing)

@@ -44,8 +44,10 @@ class ReplayResult:
     def message(self) -> str:
         if self.identical:
             n = sum(self.compared.values())
+            plant = (f"plant {self.compared[T.Y]:,} steps" if T.Y in self.compared
+                     else f"no {T.PLANT_RECORD}: the plant is not nnac's, not replayed")
             return (f"replay identical: {len(self.compared)} signals, {n:,} samples bit for bit "
-                    f"(plant {self.compared.get(T.Y, 0):,} steps, controller {self.compared.get(T.U, 0):,} steps)")
+                    f"({plant}, controller {self.compared.get(T.U, 0):,} steps)")
         topic, k, rec, rep = self.first_difference
         return f"replay differs: {topic} at step {k}: recorded {rec!r}, replayed {rep!r}"
 
@@ -81,25 +83,8 @@ def _compare(out: dict, topic: str, recorded, replayed) -> tuple | None:
     return None
 
 
-def replay(bag, params_file=None) -> ReplayResult:
-    """Replay the plant, the controller and the reference of ``bag`` offline."""
-    from .bag import read_bag
-    sc = bag_scenario(bag, params_file)
-    p = sc.params()
-    pp, rp, cp = p["plant_node"], p["reference_node"], p["controller_node"]
-    data = read_bag(bag)
-
-    def vals(topic):
-        s = data.get(topic)
-        return s.values if s is not None else np.zeros(0)
-
-    compared: dict[str, int] = {}
-    diffs = []
-    prec, crec = data.get(T.PLANT_RECORD), data.get(T.CONTROLLER_RECORD)
-    if prec is None or not prec.fields:
-        raise ValueError(f"{bag}: the bag has no {T.PLANT_RECORD} (the u the plant integrated): "
-                         "it cannot be replayed")
-    # -- plant: x(0), then the u it integrated
+def _replay_plant(pp: dict, prec, y_rec, compared: dict, diffs: list) -> None:
+    """The plant from x(0) on the u it integrated: its /y and record must come out."""
     plant = build_plant(pp)
     u_applied = prec.field("u_applied")
     n_x = plant.plant.n_states
@@ -114,30 +99,67 @@ def replay(bag, params_file=None) -> ReplayResult:
     if not plant.diverged:
         ys.append(plant.output())        # y_K after the last step (a realtime plant emits it)
     xs = np.array(xs, dtype=float).reshape(len(xs), n_x)
-    diffs.append(_compare(compared, T.Y, vals(T.Y), ys))
+    diffs.append(_compare(compared, T.Y, y_rec, ys))
     for i, f in enumerate(T.plant_record_fields(n_x)[:n_x]):
         diffs.append(_compare(compared, f"{T.PLANT_RECORD}[{f}]", prec.field(f), xs[:, i]))
     diffs.append(_compare(compared, f"{T.PLANT_RECORD}[delta]", prec.field("delta"), deltas))
-    # -- reference
+
+
+def replay(bag, params_file=None) -> ReplayResult:
+    """Replay the plant, the controller and the reference of ``bag`` offline."""
+    from .bag import read_bag
+    from .bag.reader import resolve_bag
+    sc = bag_scenario(bag, params_file)
+    p = sc.params()
+    pp, rp, cp = p["plant_node"], p["reference_node"], p["controller_node"]
+    data = read_bag(bag)
+
+    def vals(topic):
+        s = data.get(topic)
+        return s.values if s is not None else np.zeros(0)
+
+    compared: dict[str, int] = {}
+    diffs = []
+    prec, crec = data.get(T.PLANT_RECORD), data.get(T.CONTROLLER_RECORD)
+    has_plant = prec is not None and bool(prec.fields)
+    if has_plant:
+        _replay_plant(pp, prec, vals(T.Y), compared, diffs)
+    elif crec is None or not crec.fields:
+        raise ValueError(f"{bag}: the bag has neither {T.PLANT_RECORD} (the u the plant integrated) nor "
+                         f"{T.CONTROLLER_RECORD}: nothing to replay")
+    # -- reference: sample j is the (j+1)-th of its stream; a recorder that started late holds
+    # them from sample ``first`` on (custom_data nnac.sequences)
+    seqs = I.read_sequences(I.read_custom_data((resolve_bag(bag)[2] or {}).get("custom_data")))
     ref = build_reference(rp)
     ref_topics = T.reference_topics(rp["relative_degree"])
-    n_ref = min(len(vals(t)) for t in ref_topics)
+    r_off = {t: (seqs[t][0] - 1 if t in seqs else 0) for t in ref_topics}
+    if len(set(r_off.values())) > 1:      # start every reference topic at the same sample
+        top = max(r_off.values())
+        refs_cut = {t: vals(t)[top - r_off[t]:] for t in ref_topics}
+        r_off = dict.fromkeys(ref_topics, top)
+    else:
+        refs_cut = {t: vals(t) for t in ref_topics}
+    off_r = r_off[ref_topics[0]]
+    n_ref = min(len(refs_cut[t]) for t in ref_topics)
     rs = []
-    for _ in range(n_ref):
-        rs.append(ref.output())
+    for j in range(off_r + n_ref):
+        if j >= off_r:
+            rs.append(ref.output())
         ref.step()
     rs = np.array(rs, dtype=float).reshape(n_ref, len(ref_topics))
     for i, topic in enumerate(ref_topics):
-        diffs.append(_compare(compared, topic, vals(topic), rs[:, i]))
+        diffs.append(_compare(compared, topic, refs_cut[topic], rs[:, i]))
     # -- controller: each step of its record, with the y and the reference sample it used
     y_rec = vals(T.Y)
-    refs_rec = [vals(t) for t in ref_topics]
+    off_y = seqs[T.Y][0] - 1 if T.Y in seqs else 0
+    refs_rec = [refs_cut[t] for t in ref_topics]
     if crec is not None and crec.fields:
         n_c = len(crec.values)
         y_step = crec.field("y_step").astype(np.int64)
         y_src = crec.field("y_source").astype(np.int64) if "y_source" in crec.fields else y_step
         r_src = crec.field("ref_step").astype(np.int64) if "ref_step" in crec.fields else y_step
         u_seq = crec.field("u_seq").astype(np.int64) if "u_seq" in crec.fields else np.arange(1, n_c + 1)
+        y_src, r_src = y_src - off_y, r_src - off_r       # indices into the bag's streams
         beyond = np.flatnonzero((y_src < 0) | (y_src >= len(y_rec)) | (r_src < 0) | (r_src >= n_ref))
         if beyond.size:         # steps whose inputs the bag does not hold (a recording cut short)
             n_c = int(beyond[0])
@@ -160,6 +182,6 @@ def replay(bag, params_file=None) -> ReplayResult:
             diffs.append(_compare(compared, f"{T.CONTROLLER_RECORD}[{name}]", crec.field(name)[:n_c],
                                   [o[1 + i] for o in outs]))
     first = next((d for d in diffs if d is not None), None)
-    if first is None and len(u_applied) and compared.get(T.Y, 0) < len(vals(T.Y)):
+    if first is None and has_plant and compared.get(T.Y, 0) < len(vals(T.Y)):
         first = (T.Y, compared[T.Y], float(vals(T.Y)[compared[T.Y]]), None)     # recorded beyond the replay
     return ReplayResult(first is None, compared, first)

@@ -10,9 +10,10 @@ realtime: driven by the plant's ``/y`` (best effort: the newest y, never a wait 
 lost one): y_k is the k-th y of the plant (its publication sequence number minus one,
 so it counts from the plant's first y whatever this node missed), and for it every
 sample up to k + RT_LEAD is published; samples 0 .. RT_LEAD go out once the controller
-listens.  A reference that starts after the plant (a plant that is not nnac's, already
-running) publishes every sample from 0 at its first y, so that sample k stays the
-(k+1)-th message.  A run-time change of the reference parameters takes effect RT_LEAD
+listens, and whenever y come (also before the controller listens).  A reference that
+starts after the plant (a plant that is not nnac's, already running) publishes every
+sample from 0 at its first y, so that sample k stays the (k+1)-th message; a controller
+that joins later answers from the first y whose sample it has received.  A run-time change of the reference parameters takes effect RT_LEAD
 samples later.  The node takes ``/y`` in batches every ``POLL_PERIOD_S`` (10 ms, 5
 steps) instead of waking for each y, and so publishes its samples in bursts: the
 controller then wakes once per burst for its reference instead of once per sample and
@@ -46,7 +47,6 @@ class ReferenceNode(NnacNode):
         self.td = p["td"]
         self.pubs = [self.float_publisher(t) for t in T.reference_topics(p["relative_degree"])]
         self.published = 0        # samples published so far (= index of the next one)
-        self.ready = False
         self.k_newest = -1        # realtime: index of the newest y seen
         qos = loop_reader_qos(p["timing"])
         if p["timing"] == "lockstep":
@@ -69,7 +69,6 @@ class ReferenceNode(NnacNode):
         # inputs: none but /clock in lockstep; wait until the controller listens
         if self.outputs_matched([(pub, 1) for pub in self.pubs]):
             self._ready_timer.cancel()
-            self.ready = True
             if self.params["timing"] == "realtime":
                 self._publish_up_to(RT_LEAD)   # r_0 .. r_RT_LEAD wait at the controller for y_0
             self.announce_ready()
@@ -99,8 +98,10 @@ class ReferenceNode(NnacNode):
             self.k_newest = seq - 1
 
     def after_take(self):
-        """realtime: keep the reference RT_LEAD samples ahead of the newest y."""
-        if self.k_newest >= 0 and self.ready:
+        """realtime: keep the reference RT_LEAD samples ahead of the newest y (also before
+        the controller listens: a plant already running is caught up with at once, and a
+        controller that joins later finds the samples ahead of the y it gets)."""
+        if self.k_newest >= 0:
             self._publish_up_to(self.k_newest + RT_LEAD)
 
 

@@ -1,0 +1,115 @@
+"""nnac's controller against a plant that is not nnac's (``nnac bench foreign``).
+
+One foreign run: ``examples/plain_rclpy_plant.py`` (plain rclpy, the paper's plant on
+``/robot/y`` and ``/robot/u``, 2 ms wall-clock timer, latest u held, no handshake) is
+started first; the reference and the controller (remapped with ``--ros-args -r
+/y:=/robot/y -r /u:=/robot/u``, realtime) and optionally the recorder join while it
+runs.  The plant's own count says in which share of its periods a new u arrived since its
+previous y (from the first u on).
+
+``bench_foreign`` alternates foreign runs with runs of nnac's own plant
+(:class:`nnac_ros.launch.Launcher`, realtime, same scenario, same recording choice), so
+both are measured on the machine in the same state.  Its figure is the difference of the
+two fresh shares: nnac's plant counts a step fresh when the u it applies answers this
+step's y, the foreign plant when a new u came in the period; both are 100 % for a loop
+that answers every y within its period.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+PLANT = ROOT / "examples" / "plain_rclpy_plant.py"
+REMAP = ["-r", "/y:=/robot/y", "-r", "/u:=/robot/u"]
+
+
+def _node(module: str, params: Path, *extra: str) -> list[str]:
+    return [sys.executable, "-m", module, "--ros-args", "--params-file", str(params), *REMAP, *extra]
+
+
+def run_foreign(workdir: Path, duration: float = 20.0, scenario: str = "robust", step_at: float = 6.0,
+                record: bool = True, overrides=()) -> dict:
+    """One run against the plain-rclpy plant; returns the plant's JSON summary (``steps``,
+    ``fresh_pct``, ``longest_without_new_u``, ``max_abs_y``, ``diverged``) plus
+    ``returncode``, ``logs`` (the nodes' output) and ``bag`` (when recording).
+
+    ``step_at``: the reference's step time [s of the plant's time, from its first y]: the
+    controller joins a plant that has been running for 2-5 s, and a step already taken when
+    it joins is a step with no pre-filter (yd = 1, yd' = yd'' = 0)."""
+    from nnac_ros.core import Scenario
+    workdir = Path(workdir)
+    sc = Scenario.load(scenario, ["all.timing=realtime", f"all.duration={duration}", "all.recording=false",
+                                  f"reference_node.start_time={step_at}", *overrides])
+    params = sc.write(workdir / "params.yaml")
+    env = dict(os.environ)
+    procs: dict[str, subprocess.Popen] = {}
+    out = {"bag": str(workdir / "bag") if record else None}
+    try:
+        if record:
+            procs["recorder"] = subprocess.Popen(
+                _node("nnac_ros.recorder", params, "-p", f"output:={workdir / 'bag'}", "-p",
+                      f"params_file:={params}"), env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        procs["plant"] = subprocess.Popen([sys.executable, str(PLANT), "--duration", str(duration)], env=env,
+                                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        for name, module in (("reference", "reference_node"), ("controller", "controller_node")):
+            procs[name] = subprocess.Popen(_node(module, params), env=env, stdout=subprocess.PIPE,
+                                           stderr=subprocess.STDOUT, text=True)
+        plant_out, plant_err = procs["plant"].communicate(timeout=duration + 60)
+        out["returncode"] = procs["plant"].returncode
+        lines = [ln for ln in plant_out.splitlines() if ln.startswith("{")]
+        out.update(json.loads(lines[-1]) if lines else {"error": plant_err[-2000:]})
+    finally:
+        for name, p in procs.items():
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        out["logs"] = {name: (p.communicate(timeout=30)[0] or "") for name, p in procs.items() if name != "plant"}
+    return out
+
+
+def bench_foreign(runs: int = 10, duration: float = 20.0, scenario: str = "robust", record: bool = False,
+                  out=print, progress=None) -> dict:
+    """``runs`` pairs: a run against the plain-rclpy plant, then one of nnac's own plant."""
+    from nnac_ros.core import Scenario
+    from nnac_ros.launch import Launcher
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="nnac_bench_foreign_") as tmp:
+        for i in range(runs):
+            f = run_foreign(Path(tmp) / f"f{i}", duration, scenario, record=record)
+            tracked = f.get("returncode") == 0 and not f.get("diverged", True)
+            res = Launcher(Scenario.load(scenario), "realtime", duration, bag=f"{tmp}/n{i}", record=record).run()
+            own = res.summary.get("fresh_pct")
+            rows.append({"run": i, "foreign_tracked": tracked, "foreign_fresh_pct": f.get("fresh_pct"),
+                         "foreign_longest_without_new_u": f.get("longest_without_new_u"),
+                         "foreign_max_abs_y": f.get("max_abs_y"), "own_survived": res.code == 0,
+                         "own_fresh_pct": own})
+            out(f"pair {i + 1}/{runs}: foreign plant {'tracked' if tracked else 'FAILED'}, new u in "
+                f"{_f(f.get('fresh_pct'))} % of periods (longest gap {f.get('longest_without_new_u')}); "
+                f"nnac's plant {'survived' if res.code == 0 else 'FAILED'}, fresh u {_f(own)} %")
+            if progress:
+                progress(i + 1, runs)
+
+    def med(key):
+        v = [r[key] for r in rows if r.get(key) is not None]
+        return float(np.median(v)) if v else float("nan")
+
+    total = {"runs": runs, "duration": duration, "scenario": scenario, "recording": record,
+             "foreign_tracked": sum(r["foreign_tracked"] for r in rows), "own_survived": sum(r["own_survived"] for r in rows),
+             "foreign_fresh_pct_median": med("foreign_fresh_pct"), "own_fresh_pct_median": med("own_fresh_pct"),
+             "rows": rows}
+    total["difference_points"] = total["own_fresh_pct_median"] - total["foreign_fresh_pct_median"]
+    out(f"foreign plant: tracked {total['foreign_tracked']}/{runs}, new u median {_f(total['foreign_fresh_pct_median'])} %; "
+        f"nnac's plant: survived {total['own_survived']}/{runs}, fresh u median {_f(total['own_fresh_pct_median'])} %; "
+        f"difference {_f(total['difference_points'])} points")
+    return total
+
+
+def _f(v, nd: int = 2) -> str:
+    return "n/a" if v is None or v != v else f"{v:.{nd}f}"

@@ -1,0 +1,41 @@
+"""The controller against a plant that is not nnac's: ``examples/plain_rclpy_plant.py``,
+plain rclpy (no nnac import), the paper's plant on ``/robot/y`` and ``/robot/u`` at a
+2 ms wall-clock timer, holding the latest u, publishing y from its first tick with no
+start-up handshake.  It is started first; the recorder, the reference and the controller
+(remapped with ``--ros-args -r /y:=/robot/y -r /u:=/robot/u``, realtime) join while it
+runs (:func:`benchmarks.foreign.run_foreign`).  The run tracks, the plant got a new u in
+nearly every period, and the bag is analysed and replayed (the controller and the
+reference: the plant is not nnac's)."""
+import pytest
+
+from benchmarks.foreign import PLANT, run_foreign
+from nnac_ros.analysis import load_run, run_metrics
+from nnac_ros.replay import replay
+
+DURATION = 16.0
+
+pytestmark = pytest.mark.slow
+
+
+def test_the_plant_example_imports_nothing_of_nnac():
+    text = PLANT.read_text()
+    assert "nnac" not in "".join(ln for ln in text.splitlines() if ln.startswith(("import", "from")))
+
+
+def test_controller_and_reference_against_a_plain_rclpy_plant(tmp_path):
+    f = run_foreign(tmp_path, DURATION)
+    assert f["returncode"] == 0, f"the plant diverged or failed: {f}"
+    assert f["steps"] == int(round(DURATION / 0.002))
+    assert not f["diverged"] and f["max_abs_y"] < 2.0
+    # a new u in nearly every period once the controller answered (on a loaded 2-core
+    # machine some periods miss: `nnac bench foreign` compares it with nnac's own plant;
+    # the failure this guards against got 32-36 %)
+    assert f["fresh_pct"] > 75.0, (f["fresh_pct"], f["logs"]["controller"][-3000:])
+    run = load_run(f["bag"])
+    m = run_metrics(run)
+    assert m["diverged"] is False and m["rms_e_last5"] < 0.05, m
+    res = replay(f["bag"])
+    assert res.identical, res.message()
+    assert "not nnac's" in res.message()
+    assert res.compared["/u"] > 0.5 * f["steps"]      # (the controller joins 2-5 s in)
+    assert res.compared["/yd"] > 0.5 * f["steps"]
