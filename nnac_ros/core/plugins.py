@@ -24,8 +24,8 @@ from __future__ import annotations
 import functools
 import importlib
 import math
+from collections.abc import Callable, Sequence
 from importlib import metadata
-from typing import Callable, Sequence
 
 from .plant import PLANTS, Plant
 
@@ -80,7 +80,7 @@ def _import_attr(spec: str) -> object:
     return obj
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def load_plant_factory(spec: str) -> Callable[..., object]:
     """The factory a plant spec names (see the module docstring); cached per spec
     (failures are not cached)."""
