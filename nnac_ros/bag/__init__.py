@@ -1,14 +1,9 @@
-"""ROS-free rosbag2 (Jazzy, MCAP storage) bag library for nnac_ros, over ``mcap`` and
-``mcap_ros2``, with what they lack: a writer whose bags survive a killed recorder,
-vectorised Message paths (``_fast``), rosbag2 metadata.yaml, verification and recovery
-of damaged bags. No command line here (``nnac bag`` is :mod:`nnac_ros.bag_cli`); never
-imports rclpy.
-
-Modules, each importing only the ones before it: ``errors`` · ``_fast`` (Message
-records, vectorised) · ``messages`` (types, CDR) · ``metadata`` (metadata.yaml, QoS) ·
-``_scan`` (an MCAP file record by record, truncation-tolerant) ·
-``_mcap_writer`` · ``writer`` (:class:`BagWriter`) · ``reader`` (:func:`read_bag`,
-:func:`read_serialized`, :func:`bag_info`) · ``verify`` · ``recover`` · ``sim_bag``.
+"""ROS-free rosbag2 (Jazzy, MCAP storage) bags over ``mcap`` and ``mcap_ros2``, with what
+they lack: a writer whose bags survive a killed recorder, vectorised Message paths,
+rosbag2 metadata.yaml, verification and recovery of damaged bags. Never imports rclpy;
+the command line is :mod:`nnac_ros.bag_cli`. Each module imports only those before it:
+``errors`` · ``_fast`` · ``messages`` · ``metadata`` · ``_scan`` · ``_mcap_writer`` ·
+``writer`` · ``reader`` · ``verify`` · ``recover`` · ``sim_bag``.
 """
 from .errors import BagError
 from .messages import CLOCK, DEFINITIONS, FLOAT64, TYPE_HASHES, encode_clock, encode_float64

@@ -1,21 +1,13 @@
 """Message and MessageIndex records, packed and found with numpy: the only MCAP records
 this library handles itself (every other one, chunk decompression and CRC checks come
 from ``mcap``, :mod:`nnac_ros.bag._scan`), because mcap's per-message objects cost too
-much. mcap 1.6 against this module on 250,000 Float64 messages of 25 topics, best of 3,
-on this project's 2-core machine with nothing else running:
+much. On 250,000 Float64 messages of 25 topics (mcap 1.6, best of 3, this project's
+2-core machine with nothing else running):
 
-======================================  ==============  ======================
-path                                    mcap            here
-======================================  ==============  ======================
-write one message at a time             3.2 us/msg      1.0 us/msg
-  (``Writer.add_message``; a bare
-  ``records.Message.write``: 1.5)
-write equal-sized payloads in bulk      3.2 us/msg      0.22 us/msg
-  (``BagWriter.write_many``)
-read every message (``iter_messages``)  1.84 s          0.075 s (``read_bag``)
-walk every record                       0.78 s          0.033 s (``_scan.scan``)
-  (``StreamReader(validate_crcs)``)
-======================================  ==============  ======================
+* writing one message at a time: 1.0 us/msg here, 3.2 with mcap's ``Writer.add_message``
+  (a bare ``records.Message.write``: 1.5); in bulk (``BagWriter.write_many``): 0.22;
+* reading every message: 0.075 s (``read_bag``), 1.84 s with ``iter_messages``;
+* walking every record: 0.033 s (``_scan.scan``), 0.78 s with ``StreamReader(validate_crcs)``.
 
 Record layout (https://mcap.dev/spec): opcode u8, length u64, channel u16, sequence u32,
 log time u64, publish time u64, payload.
@@ -59,8 +51,9 @@ def pack_messages(channel: np.ndarray, sequence: np.ndarray, log_time: np.ndarra
     """Message records of equal-sized payloads (``payload``: 1-D ``V<n>``), as one array."""
     width = payload.dtype.itemsize
     recs = np.empty(len(channel), dtype=message_dtype(width))
-    recs["op"], recs["len"], recs["ch"] = _OP, MESSAGE_PREFIX - 9 + width, channel
-    recs["seq"], recs["log"], recs["pub"], recs["data"] = sequence & 0xFFFFFFFF, log_time, publish_time, payload
+    recs["op"], recs["len"], recs["ch"], recs["seq"] = (_OP, MESSAGE_PREFIX - 9 + width, channel,
+                                                       sequence & 0xFFFFFFFF)
+    recs["log"], recs["pub"], recs["data"] = log_time, publish_time, payload
     return recs
 
 

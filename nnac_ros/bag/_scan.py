@@ -77,19 +77,6 @@ def read_record(op: int, body: bytes | memoryview) -> McapRecord | None:
     return None if parse is None else parse(ReadDataStream(_Exact(bytes(body))))
 
 
-def chunk_data(chunk: Chunk) -> bytes:
-    """The decompressed records of ``chunk``, its CRC checked by mcap when it has one;
-    ValueError on an unknown compression, a CRC mismatch or a wrong size."""
-    if chunk.compression not in ("", "zstd", "lz4"):
-        raise ValueError(f"unsupported chunk compression {chunk.compression!r}")
-    stream, size = get_chunk_data_stream(chunk, validate_crc=True)
-    raw = stream.read(size)
-    if len(raw) != chunk.uncompressed_size:
-        raise ValueError(f"chunk decompressed to {len(raw)} bytes, header says "
-                         f"{chunk.uncompressed_size}")
-    return raw
-
-
 def read_footer(buf: memoryview | bytes) -> Footer | None:
     """The Footer record, or None if the file does not end with a footer and the magic."""
     if len(buf) < 8 + FOOTER_SIZE + 8 or bytes(buf[-8:]) != MAGIC:
@@ -133,12 +120,9 @@ class Scan:
         return sum(len(b.offsets) for b in self.blocks)
 
     def channel_counts(self) -> dict[int, int]:
-        out = {cid: 0 for cid in self.channels}
-        for b in self.blocks:
-            ids, n = np.unique(b.channel, return_counts=True)
-            for cid, k in zip(ids.tolist(), n.tolist()):
-                out[cid] = out.get(cid, 0) + k
-        return out
+        ids, n = np.unique(np.concatenate([np.zeros(0, np.uint16)] + [b.channel for b in self.blocks]),
+                           return_counts=True)
+        return {cid: 0 for cid in self.channels} | dict(zip(ids.tolist(), n.tolist()))
 
     def topic_type(self, cid: int) -> tuple[str, str]:
         ch = self.channels[cid]
@@ -148,9 +132,7 @@ class Scan:
     def time_range(self) -> tuple[int, int] | None:
         """(min, max) log time of the messages kept, or None without messages."""
         times = [b.log_time for b in self.blocks if len(b.log_time)]
-        if not times:
-            return None
-        return int(min(t.min() for t in times)), int(max(t.max() for t in times))
+        return (int(min(t.min() for t in times)), int(max(t.max() for t in times))) if times else None
 
     def topic_positions(self, pos: Mapping[str, int]) -> list[np.ndarray]:
         """Per block, per message: ``pos[topic]`` of its topic, -1 for topics not in ``pos``."""
@@ -213,7 +195,15 @@ def _partial_chunk(s: Scan, buf: bytes, rec: int, end: int) -> None:
 
 
 def _add_chunk(s: Scan, chunk: Chunk, rec: int, stop: int) -> None:
-    raw = chunk_data(chunk)
+    """Keep the records of ``chunk``, decompressed and its CRC checked by mcap when it has
+    one; ValueError on an unknown compression, a CRC mismatch or a wrong size."""
+    if chunk.compression not in ("", "zstd", "lz4"):
+        raise ValueError(f"unsupported chunk compression {chunk.compression!r}")
+    stream, size = get_chunk_data_stream(chunk, validate_crc=True)
+    raw = stream.read(size)
+    if len(raw) != chunk.uncompressed_size:
+        raise ValueError(f"chunk decompressed to {len(raw)} bytes, header says "
+                         f"{chunk.uncompressed_size}")
     offs, other = message_offsets(raw, f"{s.path} chunk at {rec}")
     s.chunks_only_messages &= not other
     for op, a, b in other:

@@ -1,10 +1,8 @@
 """Read rosbag2 MCAP bags without ROS: Float64, Clock and record (Float64MultiArray)
-topics into numpy arrays, any topic as serialized messages, and what a bag holds.
-
-:func:`read_bag` decompresses each chunk once and gathers channel, times and payloads
-columnwise (:mod:`nnac_ros.bag._fast`): no per-message objects, which ``mcap``'s
-reader makes (its docstring has the figures). Payloads of an unusual layout are decoded
-by ``mcap_ros2``. :func:`read_serialized` and :func:`bag_info` read through ``mcap``.
+topics into numpy arrays (:func:`read_bag`: each chunk decompressed once, channel, times
+and payloads gathered columnwise by :mod:`nnac_ros.bag._fast`, payloads of an unusual
+layout decoded by ``mcap_ros2``), any topic as serialized messages and what a bag holds
+(:func:`read_serialized`, :func:`bag_info`: through ``mcap``).
 """
 from __future__ import annotations
 
@@ -99,14 +97,12 @@ def resolve_bag(path: str | os.PathLike) -> tuple[Path | None, list[Path], dict 
         return p, files, None
     if not p.exists():
         raise BagError(f"{p}: no such bag directory or file")
-    parent = p.parent
-    if (parent / METADATA_FILE).exists():
-        try:
-            info = load_metadata(parent)
-            if p.name in [Path(str(r)).name for r in info.get("relative_file_paths") or []]:
-                return parent, [p], info
-        except BagError:
-            pass
+    try:   # a file of a bag directory, if its metadata.yaml lists it
+        info = load_metadata(p.parent) if (p.parent / METADATA_FILE).exists() else {}
+        if p.name in [Path(str(r)).name for r in info.get("relative_file_paths") or []]:
+            return p.parent, [p], info
+    except BagError:
+        pass
     return None, [p], None
 
 

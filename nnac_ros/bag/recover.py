@@ -1,9 +1,6 @@
-"""Rebuild a whole bag from a damaged one (:func:`recover_bag`), e.g. after SIGKILL.
-
-Everything readable before the first bad byte is rewritten into a new bag with fresh
-metadata; the report says what was kept and, when the damaged bag had a
-metadata.yaml, what was lost.
-"""
+"""Rebuild a whole bag from a damaged one (:func:`recover_bag`), e.g. after SIGKILL: all
+readable before the first bad byte, into a new bag with fresh metadata; the report says
+what was kept and, when the damaged bag had a metadata.yaml, what was lost."""
 from __future__ import annotations
 
 import os

@@ -1,12 +1,9 @@
-"""Check that a bag is whole and self-consistent (:func:`verify_bag`).
-
-The MCAP structure as :func:`~nnac_ros.bag._scan.scan` reads it (magic, header, every
-record, chunk CRCs: it names the first bad byte) and as ``mcap``'s
-``StreamReader(validate_crcs=True)`` reads it (through the summary and footer to the
+"""Check that a bag is whole and self-consistent (:func:`verify_bag`): the MCAP structure
+as :func:`~nnac_ros.bag._scan.scan` reads it (every record and chunk CRC; it names the
+first bad byte) and as ``mcap``'s ``StreamReader(validate_crcs=True)`` reads it (to the
 closing magic, with the data-section CRC); the summary CRC, which mcap does not check,
-and the summary against the data section; that every message decodes as its schema;
-and that metadata.yaml agrees with the file. Rebuilding a damaged bag is
-:mod:`nnac_ros.bag.recover`'s.
+and the summary against the data section; that every message decodes as its schema; and
+that metadata.yaml agrees with the file. :mod:`nnac_ros.bag.recover` rebuilds a bag.
 """
 from __future__ import annotations
 
@@ -145,9 +142,8 @@ def _check_file(f: Path) -> tuple[Scan | None, list[str], list[str]]:
         problems.append(f"{name}: MCAP profile is {s.profile!r}, rosbag2 requires 'ros2'")
     if s.data_end is not None and s.data_end[1] == 0:
         notes.append(f"{name}: data-section CRC not stored by the writer")
-    unchecked = sum(1 for c in s.chunks if c.crc == 0)
-    if unchecked:
-        notes.append(f"{name}: {unchecked} chunks carry no CRC (not checked)")
+    if any(c.crc == 0 for c in s.chunks):
+        notes.append(f"{name}: {sum(c.crc == 0 for c in s.chunks)} chunks carry no CRC (not checked)")
     if s.whole:
         problems += _check_summary(buf, s, name)
     elif read_footer(buf) is None:
@@ -229,10 +225,9 @@ def open_bag(path: Path) -> tuple[Path | None, list[Path], dict | None, list[str
                 raise BagError(f"{exc}; and no .mcap file in {p}") from None
             return p, files, None, [str(exc)]
         raise
-    problems = []
-    if bag_dir is not None and info is None and p.is_dir():
-        problems.append(f"{p / METADATA_FILE}: missing (bag directory has no metadata.yaml)")
-    return bag_dir, files, info, problems
+    missing = bag_dir is not None and info is None and p.is_dir()
+    return bag_dir, files, info, [f"{p / METADATA_FILE}: missing (bag directory has no "
+                                  f"metadata.yaml)"] if missing else []
 
 
 def verify_bag(path: str | os.PathLike) -> VerifyReport:

@@ -1,4 +1,5 @@
-"""Write rosbag2 (ROS 2 Jazzy, storage ``mcap``) bags without ROS.
+"""Write rosbag2 (ROS 2 Jazzy, storage ``mcap``) bags without ROS; say beforehand
+(:func:`check_bag_dir`, :func:`check_output_dir`) whether one can be made at a path.
 
 A bag is a directory ``NAME/`` holding ``NAME_0.mcap`` and ``metadata.yaml``, the layout
 ``ros2 bag record -s mcap`` produces, so ``ros2 bag info/play`` and ``rosbags`` read it.
@@ -7,14 +8,10 @@ type (``ros2msg``), one Channel per topic (message encoding ``cdr``, metadata
 ``offered_qos_profiles`` and ``topic_type_hash`` as rosbag2_storage_mcap writes them),
 zstd chunks with CRCs and message indexes, a ``rosbag2`` Metadata record, and a summary.
 
-Chunk size: 256 KiB (uncompressed) by default. A chunk is written when full or on
-:meth:`BagWriter.flush`, so a SIGKILLed recorder loses at most the open chunk (~6,100
-Float64 messages) or what arrived since the last flush. zstd on 256 KiB already
-compresses close to its asymptotic ratio; larger chunks (rosbag2's default is 768 KiB)
-would only widen the loss window.
-
-:func:`check_bag_dir` and :func:`check_output_dir` say, before anything is written or
-any node starts, whether a bag can be made at a path.
+Chunks hold 256 KiB (uncompressed) by default and are written when full or on
+:meth:`BagWriter.flush`: a SIGKILLed recorder loses at most the open chunk (~6,100
+Float64 messages). zstd on 256 KiB already compresses close to its asymptotic ratio;
+larger chunks (rosbag2's default is 768 KiB) would only widen the loss window.
 """
 from __future__ import annotations
 
@@ -210,26 +207,22 @@ class BagWriter:
         return cid
 
     def write(self, topic: str, cdr_bytes: bytes, log_time_ns: int,
-              publish_time_ns: int | None = None) -> None:
+              publish_time_ns: int | None = None, *, msgtype: str | None = None) -> None:
         """Write one serialized (CDR) message to a registered topic: ``cdr_bytes``
         including its 4-byte encapsulation header, ``log_time_ns`` (rosbag2
         ``recv_timestamp``) and ``publish_time_ns`` (``send_timestamp``, default the log
-        time) in ns >= 0."""
+        time) in ns >= 0; with ``msgtype``, BagError unless the topic has that type."""
         pub = log_time_ns if publish_time_ns is None else publish_time_ns
         if log_time_ns < 0 or pub < 0:
             raise ValueError(f"message times must be >= 0 ns (topic {topic})")
         with self._lock:
             self._ensure_open()
-            self._w.add_message(self._channel(topic), int(log_time_ns), int(pub), bytes(cdr_bytes))
+            self._w.add_message(self._channel(topic, msgtype), int(log_time_ns), int(pub),
+                                bytes(cdr_bytes))
 
     def write_float64(self, topic: str, value: float, log_time_ns: int) -> None:
         """Write one ``std_msgs/msg/Float64`` message (publish time = log time)."""
-        if log_time_ns < 0:
-            raise ValueError(f"message times must be >= 0 ns (topic {topic})")
-        with self._lock:
-            self._ensure_open()
-            t = int(log_time_ns)
-            self._w.add_message(self._channel(topic, m.FLOAT64), t, t, m.encode_float64(value))
+        self.write(topic, m.encode_float64(value), log_time_ns, msgtype=m.FLOAT64)
 
     def write_many(self, topics: Sequence[str], index: np.ndarray, log_time_ns: np.ndarray,
                    publish_time_ns: np.ndarray, payloads: np.ndarray) -> None:
