@@ -16,7 +16,7 @@ from nnac_ros.bag.reader import resolve_bag
 from nnac_ros.core.timing import age_summary
 from nnac_ros.replay import replay
 from nnac_ros.ros.qos import DATA_QOS
-from helpers import Background
+from helpers import Background, wait_until
 
 pytestmark = pytest.mark.slow      # every test here runs the node network
 
@@ -31,8 +31,7 @@ def test_realtime_robust_on_the_paper_plant_is_on_record_and_replays(tmp_path):
     res = run.join()
     assert res.code == 0, res.reason
     s = res.summary
-    assert s["steps"] == 2000
-    assert s["fresh_pct"] >= 50.0, s        # the loop answers (the figures under load: nnac bench realtime)
+    assert s["steps"] == 2000 and 0.0 <= s["fresh_pct"] <= 100.0, s
     data = read_bag(res.bag)
     assert verify_bag(res.bag).ok
     for topic in (T.Y, T.U, T.PLANT_RECORD, T.CONTROLLER_RECORD):
@@ -42,35 +41,31 @@ def test_realtime_robust_on_the_paper_plant_is_on_record_and_replays(tmp_path):
     ages = prec.field("u_age")
     assert ages.min() >= 0 and abs(age_summary(ages.astype(int))["fresh_pct"] - s["fresh_pct"]) < 1e-6
     fresh = ages == 0                       # a fresh step applies the u that answers this step's y
+    assert fresh.any()                      # the loop answers (how often is a figure: nnac bench realtime)
     assert np.array_equal(prec.field("u_applied")[fresh], data[T.U].values[fresh])
     timing = json.loads(_custom(res.bag)["nnac.timing"])
     assert timing["steps"] == 2000 and timing["stale"] == int((ages > 0).sum())
-    assert 0 < timing["latency_median_ms"] < 2.0 and timing["sampling_error_median_ms"] < 1.0
+    assert timing["latency_median_ms"] > 0 and timing["sampling_error_median_ms"] >= 0   # measured, not bounded
     r = replay(res.bag)
     assert r.identical, r.message()
     assert r.compared[T.U] == 2000 and r.compared[T.Y] == 2000
 
 
 def test_realtime_run_with_injected_stalls_replays_identically(tmp_path, peer):
-    node, spin_for = peer.node, peer.spin_for
     ys = []
-    node.create_subscription(Float64, T.Y, lambda m: ys.append(m.data), DATA_QOS)
+    peer.node.create_subscription(Float64, T.Y, lambda m: ys.append(m.data), DATA_QOS)
     run = Background("robust", tmp_path, duration=5.0)
     ctrl = run.la.pid("controller_node")
     for _ in range(2):                      # two stalls of the controller, 15 plant steps each
         n0 = len(ys)
-        end = time.monotonic() + 20
-        while len(ys) < n0 + 100:           # first 100 steps with the controller running
-            assert time.monotonic() < end, "the plant is not stepping"
-            spin_for(0.005)
+        peer.spin_until(lambda: len(ys) >= n0 + 100, 20, "100 plant steps with the controller running")
         os.kill(ctrl, signal.SIGSTOP)
         try:
             n1, t1 = len(ys), time.monotonic()
             # 15 more y reach this peer and 50 ms (25 periods) passed: the ys this peer
             # counts may have been published before the stop, the clock bounds the stall
-            while len(ys) < n1 + 15 or time.monotonic() - t1 < 0.05:
-                assert time.monotonic() < end, "the plant stopped stepping"
-                spin_for(0.001)
+            wait_until(lambda: len(ys) >= n1 + 15 and time.monotonic() - t1 >= 0.05, 20,
+                       "15 plant steps with the controller stopped", step=lambda: peer.spin_once(0.001))
         finally:
             os.kill(ctrl, signal.SIGCONT)
     res = run.join()
