@@ -44,9 +44,9 @@ class AeroPendulum(Plant):
     * ``kappa`` [-], the quadratic share of the thrust.
 
     Nominal: a counterweighted arm with ``sqrt(a) = 2`` rad/s (period 3.1 s), light
-    damping ``d = 0.4`` /s, ``b = 2`` /s^2 (so ``b_hat = c u`` with the scenario's
-    ``c = 2`` is the linear part of the actuator) and ``kappa = 0.5``.  Holding the arm
-    at 1 rad takes ``u + 0.5 u |u| = 2 sin(1)``, u ~ 1.1.
+    damping ``d = 0.4`` /s, ``b = 2`` /s^2 and ``kappa = 0.5``, so
+    ``db/du = 2 (1 + |u|)``.  Holding the arm at 1 rad takes ``u + 0.5 u |u| = 2 sin(1)``,
+    u ~ 1.1.
     """
 
     k: tuple = (4.0, 0.4, 2.0, 0.5)
@@ -88,8 +88,8 @@ class LaggedAeroPendulum(Plant):
 
     ``y''' = b(x, u) = -a cos(x1) x2 - d x2' + (b / T_m) (u + kappa u |u| - x3)``,
 
-    and ``db/du = (b / T_m)(1 + 2 kappa |u|) >= b / T_m``: the scenario's ``c = b / T_m``.
-    Nominal: as :class:`AeroPendulum` with ``T_m = 0.2`` s, so ``b / T_m = 10``.
+    and ``db/du = (b / T_m)(1 + 2 kappa |u|) >= b / T_m``.
+    Nominal: as :class:`AeroPendulum` with ``T_m = 0.2`` s, so ``db/du = 10 (1 + |u|)``.
     """
 
     k: tuple = (4.0, 0.4, 2.0, 0.5, 0.2)
