@@ -358,8 +358,11 @@ def run_all(out: Path, seeds: int = 100, jobs: int | None = None, bags: Path | N
     from .report_sensitivity import run as sensitivity_study      # issue 22: sweeps, network confirmations, figure
     _say("sensitivity study ...")
     sensitivity = sensitivity_study(out, min(SWEEP_SEEDS, seeds), jobs, bags=bags)
+    from .report_design import study as design_study      # issue 20: the paper's design against a synthesized one
+    _say("design comparison ...")
+    design_cmp = design_study(seeds, jobs, bags, cache=cache)
     return {"results": results, "figures": fig, "montecarlo": mc, "designs": designs, "offline": offline, "out": out,
-            "bags": str(bags), "sensitivity": sensitivity}
+            "bags": str(bags), "sensitivity": sensitivity, "design_comparison": design_cmp}
 
 
 def plot_long(long: dict, path) -> None:
@@ -841,6 +844,9 @@ def write_report(data: dict) -> Path:
     if data.get("sensitivity") is not None:
         from .report_sensitivity import section as sensitivity_section
         w(sensitivity_section(data["sensitivity"]))
+    if data.get("design_comparison") is not None:
+        from .report_design import section as design_section
+        w(design_section(data["design_comparison"]))
     w("## Observations beyond the paper\n")
     w(observations_text(off))
     report = out / "REPORT.md"

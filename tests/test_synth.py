@@ -262,3 +262,40 @@ def test_lockstep_network_runs_the_synthesized_design_as_nnac_sim(which, tmp_pat
     out = Launcher(Scenario.load(scen), "lockstep", 3.0, bag=str(bag), domain_id=int(os.environ["ROS_DOMAIN_ID"])).run()
     assert out.code == 0, out.reason
     _assert_bag_is_sim_bit_for_bit(bag, res)
+
+
+# -- the report's section ---------------------------------------------------------------
+
+def _fake_study(rms_fixed: float) -> dict:
+    """A study's data with made-up figures, as nnac_ros.report_design.study returns them."""
+    def design(label, scen, rms, nl_den):
+        mc = {"success_rate": 1.0, "diverged_runs": [], "rms_e_last5": {"n": 100, "median": rms, "p5": rms, "p95": rms},
+              "tv_u": {"n": 100, "median": 20.0}}
+        return {"label": label, "scenario": scen, "overrides": [],
+                "check": {"ok": nl_den[-1] != 0, "failed": [] if nl_den[-1] else ["Gbar SPR"], "min_re_gbar": -0.007,
+                          "w_min_re_gbar": 0.3, "gbar0": 0.0,
+                          "design": {"nl_num": [18.0], "nl_den": nl_den, "nad_num": [1.0], "nad_den": [1.0],
+                                     "t_num": [1.0]}},
+                "mc": {"0.0": mc, "0.2": mc},
+                "envelope": [{"amplitude": a, "success_rate": float(a < 1.5), "rms_e_last5_median": rms}
+                             for a in (1.0, 1.2, 1.5)]}
+    return {"seeds": 100, "envelope_seeds": 10, "perturb": 0.2, "amplitudes": [1.0, 1.2, 1.5],
+            "designs": [design("paper", "robust", 0.0074, [1.0, 7.0, 0.0]),
+                        design("fixed", "robust", rms_fixed, [1.0, 7.0, 0.5]),
+                        design("synth", "robust-synth", 0.0033, [1.0, 9.0])],
+            "r3": {"check": {"ok": True, "failed": []}, "choices": ["k = deg D_L = 2: (17)"], "sets": [], "plant": "p",
+                   "bandwidth": 2.0, "c": 10.0, "lockstep": None,
+                   "offline": [{"rms_e_last5": 2e-5, "tv_u": 1.4, "diverged": False}],
+                   "section5": {"robust": [{"diverged": True}], "adaptive": [{"diverged": False}]}}}
+
+
+def test_the_report_section_states_its_scope_and_reads_its_verdict_from_the_figures():
+    from nnac_ros.report_design import section
+    text = section(_fake_study(0.0075))
+    assert "## The paper's design and one that satisfies its conditions" in text
+    assert "Monte Carlo 100 weight seeds" in text and "U[0.8, 1.2]" in text and "Relative degree 3" in text
+    assert "by itself does not change what the controller does" in text
+    assert "0.446 times the paper's" in text                    # 0.0033 / 0.0074
+    assert "every run tracks up to a step of 1.2 (first divergence at 1.5)" in text
+    text = section(_fake_study(0.02))                          # the minimal fix would change the behaviour
+    assert "does not change" not in text and "changes its median RMS(e) by a factor 2.7" in text
