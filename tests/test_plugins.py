@@ -375,3 +375,28 @@ def test_lockstep_network_equals_the_simulator_for_plugins(example, plugdir, tmp
                    domain_id=int(os.environ["ROS_DOMAIN_ID"])).run()
     assert out.code == 0, out.reason
     _assert_bag_is_sim_bit_for_bit(bag, res)
+
+
+def test_plugin_loading_keeps_the_core_ros_free(example):
+    code = ("import sys; from nnac_ros.core.plugins import make_plant; "
+            "p = make_plant('aeropendulum'); assert p.n_states == 2; "
+            "from nnac_ros.core import Scenario, simulate; "
+            f"simulate(Scenario.load({str(SCEN_R2)!r}), 0.1); "
+            "assert 'rclpy' not in sys.modules, 'rclpy imported'")
+    p = subprocess.run([sys.executable, "-c", code], check=False, env=dict(os.environ), capture_output=True, text=True,
+                       timeout=120)
+    assert p.returncode == 0, p.stderr
+
+
+def test_the_readme_add_a_plant_example_runs(tmp_path, monkeypatch):
+    """The class and the scenario of the README's "Add a plant", as written there."""
+    import re
+    text = (ROOT / "README.md").read_text()
+    sec = text[text.index("## Add a plant"):]
+    sec = sec[:sec.index("\n## ", 1)]
+    blocks = {lang: body for lang, body in reversed(re.findall(r"```(\w+)\n(.*?)```", sec, re.DOTALL))}   # the first of each
+    (tmp_path / "my_plants.py").write_text(blocks["python"])
+    (tmp_path / "pendulum.yaml").write_text(blocks["yaml"])
+    monkeypatch.syspath_prepend(str(tmp_path))
+    res = simulate(Scenario.load(str(tmp_path / "pendulum.yaml")))
+    assert res.diverged_at is None and res.metrics["max_abs_e_last5"] < 0.02, res.metrics["max_abs_e_last5"]
