@@ -26,7 +26,7 @@ from nnac_ros.bag import (CLOCK, CLOCK_QOS, DEFAULT_QOS, FLOAT64, BagError, BagW
                           recover_bag, verify_bag, write_sim_bag)
 
 REPO = Path(__file__).resolve().parents[1]
-Y, U, YD = T.Y, T.U, T.YD
+Y, U = T.Y, T.U
 #: the network's Float64 topics (the loop signals, the reference and the status counters)
 FLOATS = [Y, U, *T.reference_topics(3), T.PLANT_STALE, T.PLANT_INVALID_U, T.CONTROLLER_INVALID,
           T.CONTROLLER_SATURATED]

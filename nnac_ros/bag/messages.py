@@ -113,19 +113,13 @@ class RecordLayout:
         self.fields = tuple(fields)
         n = len(self.fields)
         label = ",".join(self.fields).encode("utf-8") + b"\0"
-        body = struct.pack("<II", 1, len(label)) + label
-        meaningful = [True] * (4 + len(body))
-        pad = -len(body) % 4
-        body += b"\0" * pad
-        meaningful += [False] * pad                 # padding: any value (rclpy leaves it unset)
-        body += struct.pack("<IIII", n, n, 0, n)
-        meaningful += [True] * 16
-        pad = -len(body) % 8
-        body += b"\0" * pad
-        meaningful += [False] * pad
-        self.prefix = CDR_LE_HEADER + body
+        head = struct.pack("<II", 1, len(label)) + label
+        pad4 = -len(head) % 4
+        pad8 = -(len(head) + pad4 + 16) % 8
+        self.prefix = CDR_LE_HEADER + head + bytes(pad4) + struct.pack("<IIII", n, n, 0, n) + bytes(pad8)
         self.size = len(self.prefix) + 8 * n
-        self.mask = np.array(meaningful, dtype=bool)  # bytes of the prefix that must match
+        # the bytes of the prefix that must match: all but the padding (rclpy leaves it unset)
+        self.mask = np.array([True] * (4 + len(head)) + [False] * pad4 + [True] * 16 + [False] * pad8)
 
     def encode(self, values) -> bytes:
         return self.prefix + np.asarray(values, dtype="<f8").tobytes()

@@ -203,11 +203,12 @@ def _compare_metadata(info: dict, mp: Path, files: list[Path], scans: dict[Path,
                 fc, _, fspan = _stats([scans[f]])
                 entries.append((f"files entry {f.name} ", listed[f.name], fspan, sum(fc.values())))
         for what, e, sp, n in entries:
-            said = [("message_count", int(e["message_count"]), n)]
+            said = [("message_count", int(e["message_count"]), n, "")]
             if sp:
-                said += [("starting_time", int(e["starting_time"]["nanoseconds_since_epoch"]), sp[0]),
-                         ("duration", int(e["duration"]["nanoseconds"]), sp[1] - sp[0])]
-            out += [f"{mp}: {what}{key} is {v}, the file has {want}" for key, v, want in said if v != want]
+                said += [("starting_time", int(e["starting_time"]["nanoseconds_since_epoch"]), sp[0], " ns"),
+                         ("duration", int(e["duration"]["nanoseconds"]), sp[1] - sp[0], " ns")]
+            out += [f"{mp}: {what}{key} is {v}{u}, the file has {want}{u}"
+                    for key, v, want, u in said if v != want]
     except (KeyError, TypeError, ValueError) as exc:
         out.append(f"{mp}: malformed metadata ({type(exc).__name__}: {exc})")
     return out

@@ -166,8 +166,7 @@ class BagWriter:
                     raise BagError(f"{self.file_path}: topic {info.name} already registered "
                                    f"as {old[0].type}, not {info.type}")
                 return
-            definition = info.definition if info.definition is not None \
-                else m.DEFINITIONS.get(info.type)
+            definition = m.DEFINITIONS.get(info.type) if info.definition is None else info.definition
             if definition is None:
                 raise BagError(f"{self.file_path}: no message definition known for type "
                                f"{info.type} (topic {info.name}); pass TopicInfo(definition=...)")
@@ -175,8 +174,7 @@ class BagWriter:
                 qos_list(info.qos)
             except ValueError as exc:
                 raise BagError(f"{self.file_path}: topic {info.name}: {exc}") from None
-            type_hash = info.type_hash if info.type_hash is not None \
-                else m.TYPE_HASHES.get(info.type, "")
+            type_hash = m.TYPE_HASHES.get(info.type, "") if info.type_hash is None else info.type_hash
             info = info._replace(definition=definition, type_hash=type_hash)
             sid = self._schemas.get(info.type)
             if sid is None:
