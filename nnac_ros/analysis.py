@@ -208,6 +208,8 @@ def load_run(bag: str | os.PathLike) -> Run:
                     + [len(rec.values) for rec in (prec, crec) if rec is not None])
         if n - n_all <= 2:          # a recording cut inside its last step(s): drop them whole
             n = n_all
+    elif prec is not None and len(prec.values) == n - 1:
+        n -= 1                      # a realtime run the plant stopped: its last y has no record
     if n < len(ty):
         warnings.append(f"the last {len(ty) - n} of {len(ty)} steps are incomplete (some topics "
                         f"end earlier) and were dropped")

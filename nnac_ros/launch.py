@@ -6,8 +6,12 @@ shows the plant's progress in simulated time, and stops everything at the end:
 SIGINT, then SIGTERM after a grace period, then SIGKILL.  Children run in their own
 process groups and die with the launcher (``PR_SET_PDEATHSIG``); Ctrl-C and SIGTERM to
 the launcher stop them the same way.  Exit status (:mod:`nnac_ros.interface`, ``EXIT_*``):
-0 success, 3 the plant diverged, 2 bad arguments or a node refused its parameters, 1 any
-other failure, 128 + the signal when interrupted; the last line names the node.  The
+0 success, 3 the plant diverged, 4 the plant stopped the run by its input policy (no
+fresh u), 5 the plant refused a link that cannot carry the loop, 6 a foreign publisher
+commands the plant, 2 bad arguments or a node refused its parameters, 1 any other failure,
+128 + the signal when interrupted; the last line names the node and what happened.  After
+the plant ends the launcher waits at most ``RECORDER_CATCHUP_S`` for the recorder, and
+says what it does meanwhile: it never sits silent.  The
 nodes talk to the launcher in protocol lines on stdout (``PROGRESS``, ``RECORDED``,
 ``SUMMARY``: :func:`nnac_ros.interface.parse_line`).
 
@@ -51,7 +55,12 @@ from pathlib import Path
 
 from . import interface as I
 from .core.scenario import Scenario
-from .interface import EXIT_DIVERGED, EXIT_FAILED, EXIT_OK, EXIT_PARAMS
+from .interface import EXIT_DIVERGED, EXIT_FAILED, EXIT_FOREIGN, EXIT_LINK, EXIT_NO_INPUT, EXIT_OK, EXIT_PARAMS
+
+#: the plant's own ends of a run: its status is the launcher's, its last line the reason
+PLANT_ENDS = (EXIT_DIVERGED, EXIT_NO_INPUT, EXIT_LINK, EXIT_FOREIGN)
+#: after the plant ends, the longest the launcher waits for the recorder to catch up [s]
+RECORDER_CATCHUP_S = 4.0
 from .ros.env import DISCOVERY_RANGE_VAR, DOMAIN_ID_VAR, pick_domain_id, ros_env
 
 NODES = I.LOOP_NODES
@@ -327,10 +336,10 @@ class Launcher:
                 if c is plant:
                     if rc == EXIT_OK:
                         return self._finish(result)
-                    if rc == EXIT_DIVERGED:
+                    if rc in PLANT_ENDS:
                         self.stop_all(first=_BUT_PLANT, include_recorder=False)
                         self._wait_recorder(int(c.summary.get("steps", 0)))
-                        return result(EXIT_DIVERGED, self._last_words(c).replace("plant_node: ", "plant_node "))
+                        return result(rc, self._last_words(c).replace("plant_node: ", "plant_node "))
                 return result(EXIT_PARAMS if rc == EXIT_PARAMS else EXIT_FAILED,
                               f"{c.name} exited with status {rc}: {self._last_words(c)}")
             if plant is None and all(c.proc.poll() is None for c in self.children) and not self.children:
@@ -339,11 +348,12 @@ class Launcher:
                 return result(EXIT_FAILED, f"{I.PLANT_NODE} did not start within {START_TIMEOUT_S:.0f} s")
             time.sleep(0.02)
 
-    def _wait_recorder(self, steps: int, timeout: float = 60.0) -> None:
+    def _wait_recorder(self, steps: int, timeout: float = RECORDER_CATCHUP_S) -> None:
         """Let the recorder catch up: until it has every y and every plant record of the
         run (exact: one each per step) and its count of data messages (all but the 1 Hz
         /diagnostics, its own included) has not grown for 0.25 s: the other nodes' last
-        counters, sent before they exited."""
+        counters, sent before they exited.  At most ``timeout`` seconds: then it says what
+        the recorder lacks and goes on (``nnac bag verify`` names the missing samples)."""
         rec = next((c for c in self.children if c.name == I.RECORDER_NODE), None)
         if rec is None:
             return
@@ -357,6 +367,11 @@ class Launcher:
             if min(s.get("y", -1), s.get("plant_record", -1)) >= steps and time.monotonic() - since > 0.25:
                 return
             time.sleep(0.02)
+        if rec.proc.poll() is None:
+            s = rec.summary
+            print(f"nnac launch: the recorder has {s.get('y', 0)} y and {s.get('plant_record', 0)} plant records of "
+                  f"{steps} steps after {timeout:g} s; stopping it (nnac bag verify names what is missing)",
+                  file=sys.stderr, flush=True)
 
     def _finish(self, result) -> LaunchResult:
         """The plant ended the run: stop the nodes, let the recorder drain, stop it."""
@@ -390,7 +405,7 @@ def headline(res: LaunchResult, record: bool) -> list[str]:
         loop = sorted({p for n, p in res.priorities.items() if n in NICED_NODES})
         if loop:
             out[-1] += f"; loop nodes: {', '.join(loop)}"
-    if record and res.bag and res.code in (EXIT_OK, EXIT_DIVERGED):
+    if record and res.bag and res.code in (EXIT_OK, EXIT_DIVERGED, EXIT_NO_INPUT, EXIT_FOREIGN):
         try:
             from .analysis import analyze
             m = analyze(res.bag)
@@ -399,6 +414,8 @@ def headline(res: LaunchResult, record: bool) -> list[str]:
         else:
             if m.get("diverged"):
                 out.append(f"result: diverged at t = {m['diverged_at']:.3f} s")
+            elif res.code != EXIT_OK:
+                out.append(f"result: the run ended early at t = {s.get('t', float('nan')):.3f} s: {res.reason}")
             else:
                 from .core.metrics import last5_scope
                 w = last5_scope(m)

@@ -21,19 +21,23 @@ topic, which leaves the two cores to the loop.
 """
 from __future__ import annotations
 
+import time
+
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, String
 
 from nnac_ros import topics as T
 from nnac_ros.core.sim import build_reference
+from nnac_ros.interface import CONTROLLER_NODE
 from nnac_ros.ros import diagnostics as D
 from nnac_ros.ros.base import NnacNode
 from nnac_ros.ros.fastloop import POLL_PERIOD_S
-from nnac_ros.ros.qos import loop_reader_qos
+from nnac_ros.ros.qos import READY_QOS, loop_reader_qos
 from nnac_ros.ros.runner import run_node
 
 LEAD = 2            # lockstep: samples ahead of /clock
 RT_LEAD = 100       # realtime: samples ahead of /y (0.2 s): a late reference never holds up the loop
+CONTROLLER_WAIT_S = 2.0     # realtime: how long the first lead waits for the controller's readiness
 
 
 class ReferenceNode(NnacNode):
@@ -54,6 +58,10 @@ class ReferenceNode(NnacNode):
         else:
             self.poll_period = POLL_PERIOD_S     # batch takes of /y (FastLoop)
             self.fast_subscription(Float64, T.Y, self._on_y, qos, with_info=True)
+        self.peers_ready = set()
+        self._matched_at = None
+        if p["timing"] == "realtime":
+            self.create_subscription(String, T.READY, self._on_ready, READY_QOS)
         self._ready_timer = self.wall_timer(0.02, self._check_ready)
 
     def _apply_params(self, changes):
@@ -65,13 +73,23 @@ class ReferenceNode(NnacNode):
             newp.validate()
             self.ref.p = newp
 
+    def _on_ready(self, msg):
+        self.peers_ready.add(msg.data)
+
     def _check_ready(self):
         # inputs: none but /clock in lockstep; wait until the controller listens
-        if self.outputs_matched([(pub, 1) for pub in self.pubs]):
-            self._ready_timer.cancel()
-            if self.params["timing"] == "realtime":
-                self._publish_up_to(RT_LEAD)   # r_0 .. r_RT_LEAD wait at the controller for y_0
-            self.announce_ready()
+        if not self.outputs_matched([(pub, 1) for pub in self.pubs]):
+            return
+        if self.params["timing"] == "realtime":
+            # the lead goes out once the controller's readers have matched this node's writers
+            # too (its readiness says so): best-effort readers drop what comes before; a
+            # controller that never announces (not nnac's) gets it after CONTROLLER_WAIT_S
+            self._matched_at = self._matched_at or time.monotonic()
+            if CONTROLLER_NODE not in self.peers_ready and time.monotonic() - self._matched_at < CONTROLLER_WAIT_S:
+                return
+            self._publish_up_to(RT_LEAD)   # r_0 .. r_RT_LEAD wait at the controller for y_0
+        self._ready_timer.cancel()
+        self.announce_ready()
 
     def diagnostic_status(self):
         """/diagnostics: the samples published (the reference has no fault state)."""

@@ -24,11 +24,13 @@ PLANT = specs(
               "plant applies u_timeout_action from then on", 1, 1000000, read_only=True),
     ParamSpec("u_timeout_action", "hold", "realtime: what the plant applies once the u is lost: hold (the last u), "
               "zero (u = 0), stop (end the run at once, exit status 4); hold and zero also stop at u_stop_periods. "
-              "hold by measurement on the paper's plant (open-loop unstable): offline, an outage at t = 5 s with the "
-              "last u held survives 1.5 s (10/10 seeds), with u = 0 0.5 s (9/10)",
+              "hold by measurement on the paper's plant (open-loop unstable; README, \"A loop on a real network\"): "
+              "offline, an outage at t = 5 s with the last u held is survived for 1.5 s, with u = 0 for 0.5 s",
               choices=("hold", "zero", "stop"), read_only=True),
-    ParamSpec("u_stop_periods", 750, "realtime: with u_timeout_action hold or zero, a u this many periods old "
-              "ends the run (exit status 4, the state on record); 0 = never", 0, 100000000, read_only=True),
+    ParamSpec("u_stop_periods", 125, "realtime: with u_timeout_action hold or zero, a u this many periods old "
+              "ends the run (exit status 4, the state on record) before the plant can diverge; 0 = never. 125 "
+              "(0.25 s) by measurement on the paper's plant: during its step response (t = 3 s) an outage of 0.2 s, "
+              "held or zero, loses every seed", 0, 100000000, read_only=True),
     ParamSpec("start_barrier", "require", "realtime: require: refuse to start (exit status 5, what was measured) "
               "when the probes of the start barrier do not show a link that carries the loop; warn: start anyway",
               choices=("require", "warn"), read_only=True),

@@ -1,0 +1,75 @@
+"""The loop through an impaired link between two hosts (:mod:`benchmarks.impair`, one run
+per case; ``nnac bench impair --runs N`` gives the table): packet loss, partitions, a
+bandwidth cap and a controller restart.  Root, iproute2 and nftables are needed: the
+cases skip with the reason otherwise, and fail instead under ``NNAC_REQUIRE_NETNS=1``
+(``.ci/run``)."""
+import os
+
+import pytest
+
+from benchmarks.impair import impair_run
+from benchmarks.netrig import unavailable
+
+pytestmark = pytest.mark.slow
+DURATION = 10.0         # the event at t = 5 s, 5 s after it
+
+
+@pytest.fixture
+def rig_ok():
+    why = unavailable(need_nft=True)
+    if why is not None:
+        if os.environ.get("NNAC_REQUIRE_NETNS") == "1":
+            pytest.fail(f"NNAC_REQUIRE_NETNS=1 but the impairment tests cannot run: {why}")
+        pytest.skip(why)
+
+
+def _run(case, tmp_path, **kw):
+    r = impair_run(case, tmp_path, DURATION, domain_id=int(os.environ["ROS_DOMAIN_ID"]), **kw)
+    ctx = f"{case}: {r['outcome']} {r['message']}\n{r.get('log', '')[-2500:]}"
+    # whatever happened: the launcher ended within a few seconds of the plant, the bag verifies
+    assert r["launcher_after_plant_s"] is not None and r["launcher_after_plant_s"] < 5.0, ctx
+    assert r.get("bag_ok", False), (ctx, r.get("bag_problems"))
+    return r, ctx
+
+
+@pytest.mark.parametrize("case, fresh_min", [("loss1", 90.0), ("loss5", 80.0)])
+def test_packet_loss_is_survived(rig_ok, tmp_path, case, fresh_min):
+    r, ctx = _run(case, tmp_path)
+    assert r["outcome"] == "survived", ctx
+    assert r["fresh_pct"] >= fresh_min, ctx
+
+
+def test_a_100_ms_partition_is_survived_and_the_loop_resumes(rig_ok, tmp_path):
+    r, ctx = _run("part100ms", tmp_path)
+    assert r["outcome"] == "survived", ctx
+    assert r["longest_stale_run"] >= 40, ctx       # the partition did cut the loop (50 periods)
+    assert r["resumed_after_periods"] is not None and r["resumed_after_periods"] <= 10, ctx
+
+
+def test_a_2_s_partition_never_diverges_silently(rig_ok, tmp_path):
+    r, ctx = _run("part2s", tmp_path)
+    assert r["outcome"] in ("survived", "stopped"), ctx
+    if r["outcome"] == "stopped":
+        assert r["code"] == 4 and "no fresh u" in r["message"], ctx
+    else:
+        assert r["resumed_after_periods"] is not None, ctx
+
+
+def test_a_link_too_slow_for_the_loop_is_refused_with_what_was_measured(rig_ok, tmp_path):
+    r, ctx = _run("cap1mbit", tmp_path)
+    assert r["outcome"] == "refused" and r["code"] == 5, ctx
+    assert "refusing to start" in r["message"] and "Mbit/s" in r["message"] and "round trip" in r["message"], ctx
+
+
+@pytest.mark.parametrize("case", ["restart", "restart-cold"])
+def test_a_restarted_controller_rejoins_from_its_checkpoint_or_its_initial_state(rig_ok, tmp_path, case):
+    r, ctx = _run(case, tmp_path)
+    assert r["outcome"] == "survived", ctx
+    assert r["resumed_after_periods"] is not None, ctx          # fresh u came back with the new controller
+    before, after, initial = r["w_norm_before_restart"], r["w_norm_after_restart"], r["w_norm_initial"]
+    gap = abs(before - initial)
+    assert gap > 1e-3, ctx          # the weights had moved: the two ways can be told apart
+    if case == "restart":           # resumed from the checkpoint written at exit: the weights go on
+        assert abs(after - before) < 0.1 * gap, (before, after, initial)
+    else:                           # from the initial state
+        assert abs(after - initial) < 0.1 * gap, (before, after, initial)
