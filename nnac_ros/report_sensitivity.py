@@ -411,6 +411,15 @@ def td_text(data: dict) -> str:
             "lockstep timing (every u on time; a realtime run adds the timing faults of the section above).\n")
 
 
+def _shown(path: str) -> str:
+    """A bag path relative to the working directory when it is below it."""
+    p = Path(path)
+    try:
+        return str(p.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
 def confirm_text(conf: list[dict]) -> list[str]:
     if not conf:
         return ["No cell within a factor of 2 of the paper's value lost seeds: no network run needed.\n"]
@@ -423,14 +432,15 @@ def confirm_text(conf: list[dict]) -> list[str]:
         L.append(f"| {c['scenario']} | {c['constant']} | {c['label']} (`{' '.join(c['set'])}`) | {c['seed']} | "
                  f"{'yes' if c['baseline_tracks'] else 'no'} | {_g(c['diverged_at'], 4) if c['diverged'] else 'no'} | "
                  f"{_g(c['sim_diverged_at'], 4)} | {'bit-identical' if c['equal_to_simulator'] else 'NO'} |")
-    bags = ", ".join(f"`{c['bag']}`" for c in conf)
+    bags = ", ".join(f"`{_shown(c['bag'])}`" for c in conf)
     L.append(f"\nBags: {bags}.\n")
     return L
 
 
 def _window(cells, law_name) -> str:
-    """The factors at which every seed tracks."""
-    ok = sorted(c["factor"] for c in cells if c["success_rate"] == 1.0)
+    """The factors that lose no seed (beyond one) against the paper's value."""
+    b = baseline(cells)
+    ok = sorted(c["factor"] for c in cells if not _loses(c, b))
     return f"{law_name}: " + (", ".join(f"{f:g}x" for f in ok) if ok else "none")
 
 
@@ -488,8 +498,8 @@ def shows_text(data, spr_g, spr_t, pr, zero0, c12, win) -> str:
                  "cell), a condition on N_L/D_L that the paper's compensator does not meet")
     if pr:
         t.append(f"; Re Gbar(jw) >= 0 to 1e-6 (positive real, not strictly) at {', '.join(pr)}")
-    t.append(f".  Every seed tracks at G_ad factors ({win('g_ad')}) and T factors ({win('t')}), so the loop tracks "
-             "without SPR.  ")
+    t.append(".  The factors that lose no seed (beyond one) against the paper's value: G_ad "
+             f"({win('g_ad')}), T ({win('t')}); the paper's own filters track without SPR.  ")
     if pr:
         parts = []
         for scen, law in laws:
@@ -497,17 +507,17 @@ def shows_text(data, spr_g, spr_t, pr, zero0, c12, win) -> str:
             k2, n2 = kept(scen, "t", lambda c: c["design"]["min_re_gbar"] > -1e-6)
             parts.append(f"{law} {k1 + k2} of {n1 + n2}")
         t.append("Of the filter cells where Gbar is positive real (the closest to the condition), the ones that lose no "
-                 f"seed against the paper's filters: {', '.join(parts)}.  ")
+                 f"seed (beyond one) against the paper's filters: {', '.join(parts)}.  ")
     base12 = c12.get(1.0)
     more = [f for f, v in c12.items() if base12 is not None and v >= base12 and f > 1]
     lost_more = {law: [f"{f:g}x" for f in more if _loses(next(c for c in sw[scen]["c"]["cells"] if c["factor"] == f),
                                                          baseline(sw[scen]["c"]["cells"]))] for scen, law in laws}
     t.append(f"Condition (12) along seed 0: {', '.join(f'c {f:g}x: {v:.0f} %' for f, v in sorted(c12.items()))} of the "
-             f"steps; every seed tracks at c factors ({win('c')})")
+             f"steps; c factors that lose no seed (beyond one): ({win('c')})")
     if any(lost_more.values()):
         t.append("; the larger c that meet (12) on as many steps or more lose seeds ("
                  + "; ".join(f"{law}: {', '.join(v)}" for law, v in lost_more.items() if v) + ")")
-    t.append(f".  gamma_phi (the route to (f)): every seed tracks at ({win('gamma_phi')}).  Td (h): ({win('td')}).  "
+    t.append(f".  gamma_phi (the route to (f)), the same: ({win('gamma_phi')}); Td (h): ({win('td')}).  "
              "Stability in the example rests on ranges of these constants found by trial (the table above), not on "
              "conditions the design parameters could be checked against beforehand.  Scope: the paper's plant, unit "
              f"step, 20 s, {data['seeds']} weight seeds, offline; (a)-(d) from `nnac_ros.core.design`.\n")
