@@ -19,7 +19,6 @@ import numpy as np
 from .params import REFERENCE_SIGNAL
 from .paramspec import SchemaFields
 
-
 _d = REFERENCE_SIGNAL.default
 
 
@@ -43,6 +42,21 @@ class ReferenceParams(SchemaFields):
     td: float = _d("td")
 
 
+def zoh(A: np.ndarray, B: np.ndarray, td: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretisation ``Ad = e^(A td)``, ``Bd = int_0^td e^(A s) ds B``
+    from one matrix exponential, ``expm([[A, B], [0, 0]] td) = [[Ad, Bd], [0, I]]``.
+
+    The same arithmetic as ``scipy.signal.cont2discrete(..., method="zoh")`` (bit for
+    bit), with ``scipy.linalg`` only: ``scipy.signal`` costs ~0.5 s more to import, on
+    the reference node's start path.
+    """
+    from scipy.linalg import expm  # here, not at import (see nnac_ros.core)
+    n, m = A.shape[0], B.shape[1]
+    em = np.vstack((np.hstack((A, B)), np.zeros((m, n + m))))
+    ms = expm(td * em)[:n, :]
+    return ms[:, :n], ms[:, n:]
+
+
 class Reference:
     """Stateful reference: :meth:`output` gives ``(yd, yd', ..., yd^(r))`` at step k,
     :meth:`step` advances to k+1."""
@@ -58,8 +72,7 @@ class Reference:
         A[-1, :] = -a[::-1]                        # z_n' = -an z0 - ... - a1 z_{n-1} + b0 r
         B = np.zeros((n, 1))
         B[-1, 0] = b0
-        from scipy import signal as sps      # here, not at import (see nnac_ros.core)
-        ad, bd, *_ = sps.cont2discrete((A, B, np.eye(n), np.zeros((n, 1))), params.td, method="zoh")
+        ad, bd = zoh(A, B, params.td)
         # plain floats: the filter has 2-3 states and runs every 2 ms, numpy's per-call
         # overhead would dominate
         self._Ad = [list(map(float, row)) for row in ad]
