@@ -164,29 +164,29 @@ def _one_value(param: str, node: str, name: str, spec, base, item: str):
     where = f"--values {item!r} for {param}"
     kind = spec.kind
     factor = None
-    if item[-1:] in ("x", "g") and item[:-1].strip() and item[0] not in "[":
+    numeric = kind in ("double", "integer", "double_array")     # strings and booleans take values only
+    if numeric and item[-1:] in ("x", "g") and item[:-1].strip() and item[0] not in "[":
         try:
             factor = float(item[:-1])
         except ValueError:
             raise ValueError(f"{where}: a factor is a finite number > 0 followed by x"
-                             + (" (bandwidth) or g (gain)" if kind == "double_array" else "") + ", e.g. 0.5x")
+                             + (" (bandwidth) or g (gain)" if kind == "double_array" else "") + ", e.g. 0.5x") from None
         if not (math.isfinite(factor) and factor > 0):
             raise ValueError(f"{where}: a factor must be a finite number > 0, e.g. 0.5x or 2x")
         mode = item[-1]
     if factor is not None:
-        if kind == "double" and mode == "x":
+        if kind == "integer":
+            raise ValueError(f"{where}: {name} is an integer; give values (e.g. 5,10,20,40), not factors")
+        if kind == "double" and mode == "g":
+            raise ValueError(f"{where}: Fg (gain) is for polynomials; a number takes Fx, e.g. 2x")
+        if kind == "double":
             if base == 0:
                 raise ValueError(f"{where}: the scenario's {name} is 0, so factors cannot move it; give values")
             value = float(base) * factor
         elif kind == "double_array" and len(base) == 0:
             raise ValueError(f"{where}: the scenario's {name} is empty; give values")
-        elif kind == "double_array":
-            value = bandwidth(base, factor) if mode == "x" else tuple(float(a) * factor for a in base)
-        elif kind == "integer":
-            raise ValueError(f"{where}: {name} is an integer; give values (e.g. 5,10,20,40), not factors")
         else:
-            raise ValueError(f"{where}: {name} is a {kind}; give values"
-                             + (f" ({spec.allowed()})" if spec.choices else "") + ", not factors")
+            value = bandwidth(base, factor) if mode == "x" else tuple(float(a) * factor for a in base)
     else:
         if len(param.split(".", 1)[1].split("+")) > 1:
             raise ValueError(f"{where}: polynomials varied together take factors (Fx bandwidth, Fg gain), "

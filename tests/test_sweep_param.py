@@ -146,6 +146,9 @@ BAD = [
     (["--param", "controller_node.hidden", "--values", "2x"], "integer"),
     (["--param", "controller_node.hidden", "--values", "2.5"], "integer"),
     (["--param", "controller_node.robust_fn", "--values", "2x"], "sgn | sat | tanh | frac"),
+    (["--param", "controller_node.gamma_w", "--values", "2g"], "polynomials"),
+    (["--param", "controller_node.t_num", "--values=-2g"], "factor"),
+    (["--param", "controller_node.t_num", "--values", "[1, 2"], "t_num"),
     (["--param", "controller_node.seed", "--values", "1,2"], "run index"),              # owned by the seeding
     (["--param", "plant_node.duration", "--values", "1"], "--duration"),
     (["--param", "controller_node.y_timeout", "--values", "1"], "node-only"),          # not read offline
