@@ -475,9 +475,11 @@ def verdict_abstract(data: dict) -> str:
          (f"What the example meets: (a), (b), (d){' except ' + ', '.join(other_fail) if other_fail else ''}; it fails "
          f"(c): min Re Gbar(jw) = {_g(base['min_re_gbar'])} at w = {_g(base['w_min_re_gbar'])} rad/s (see the design "
          "check above).  Condition (12) holds on "
-         f"{_g(c12.get(1.0), 3)} % of the steps of the paper's run (c = 2): db/du = 3 (2 x1 x2 + u)^2 vanishes wherever "
-         "u = -2 x1 x2, so |db/du|/2 > 0 cannot hold along a run that starts at x = 0, u = 0, and |c| > |db/du|/2 "
-         "fails where |u| is large.  (f)-(h) are not conditions one can check before a run.\n"),
+         f"{_g(c12.get(1.0), 3)} % of the steps of the paper's run (c = 2).  For this plant db/du = 3 (2 x1 x2 + u)^2: "
+         "it vanishes on the surface u = -2 x1 x2, where the > 0 of (12) (and Assumption 2) fails, and |c| > |db/du|/2 "
+         "fails wherever |2 x1 x2 + u| >= sqrt(2 |c| / 3) (1.15 for c = 2), so no constant c meets (12) on the whole "
+         "domain; the steps counted as failing are those of the second kind.  (f)-(h) are not conditions one can "
+         "check before a run.\n"),
          shows_text(data, spr_g, spr_t, pr, zero0, c12, win)]
     return "\n".join(L)
 
