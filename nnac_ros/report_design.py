@@ -295,7 +295,8 @@ def section(data: dict) -> str:
     if rt:
         tm = rt.get("timing", {})
         L.append(f"Realtime, `robust-synth`, {REALTIME_S:g} s, one run: "
-                 + (f"RMS(e) last 5 s {_g(rt.get('rms_e_last5'))}, TV(u) {_g(rt.get('tv_u'))}, "
+                 + (f"RMS(e) last 5 s {_g(rt.get('rms_e_last5'))} (t = {REALTIME_S - 5:g}-{REALTIME_S:g} s, not the "
+                    f"15-20 s of the rows above), TV(u) {_g(rt.get('tv_u'))}, "
                     f"{'diverged' if rt.get('diverged') else 'no divergence'}; fresh u {_g(tm.get('fresh_pct'), 4)} % "
                     f"of steps, longest stale run {tm.get('longest_stale_run')}, sampling error p99 "
                     f"{_g(tm.get('sampling_error_p99_ms'))} ms" if rt["code"] in (0, 3) else
