@@ -41,21 +41,43 @@ def lockstep(record: bool, scenario: str = "robust", duration: float = 20.0) -> 
     return out
 
 
-def bench_realtime(runs: int, load: int = 0, scenario: str = "robust", duration: float = 20.0,
-                   record: bool = True, priority: str | None = None, out=print, progress=None) -> dict:
-    """``runs`` realtime runs of ``scenario`` (recorded unless ``record`` is False), with
-    ``load`` busy-loop processes competing for the cores; per run and in total: survived,
-    fresh u, longest stale run, sampling error p99, y -> u latency p99."""
+#: the longest floor measurement ``bench_realtime`` makes beside its runs [s]
+FLOOR_S = 10.0
+
+
+def _load(scenario: str, td: float | None):
     from nnac_ros.core import Scenario
-    from nnac_ros.interface import EXIT_DIVERGED
+    sc = Scenario.load(scenario)
+    if td is not None:
+        sc.set(f"all.td={td!r}")
+    return sc
+
+
+def bench_realtime(runs: int, load: int = 0, scenario: str = "robust", duration: float = 20.0,
+                   record: bool = True, priority: str | None = None, out=print, progress=None,
+                   td: float | None = None, floor: bool = True) -> dict:
+    """``runs`` realtime runs of ``scenario`` (recorded unless ``record`` is False) at the
+    period ``td`` (default: the scenario's), with ``load`` busy-loop processes competing
+    for the cores; per run and in total: survived, fresh u, longest stale run, sampling
+    error p99, y -> u latency p99.  With ``floor`` (default), the machine's floor
+    (:func:`benchmarks.floor.measure_floor`, ``min(duration, FLOOR_S)`` s at the same
+    period and load, before the runs) is printed beside the totals, with the differences
+    (``total["floor"]``, ``total["vs_floor"]``)."""
+    from nnac_ros.interface import EXIT_DIVERGED, PLANT_NODE
     from nnac_ros.launch import Launcher
-    Scenario.load(scenario)     # a bad scenario fails before anything starts
+    sc0 = _load(scenario, td)     # a bad scenario or period fails before anything starts
+    period = float(sc0.params()[PLANT_NODE]["td"])
     rows = []
+    fl = None
     hogs = busy_loops(load)
     try:
+        if floor:
+            from .floor import floor_line, measure_floor
+            fl = measure_floor(period, min(duration, FLOOR_S), priority=priority or "nice")
+            out(floor_line(fl))
         with tempfile.TemporaryDirectory(prefix="nnac_bench_rt_") as tmp:
             for i in range(runs):
-                res = Launcher(Scenario.load(scenario), "realtime", duration, bag=f"{tmp}/run{i}", record=record,
+                res = Launcher(_load(scenario, td), "realtime", duration, bag=f"{tmp}/run{i}", record=record,
                                priority=priority).run()
                 s = res.summary
                 row = {"run": i, "code": res.code, "survived": res.code == 0,
@@ -82,17 +104,36 @@ def bench_realtime(runs: int, load: int = 0, scenario: str = "robust", duration:
         return float(np.median(v)) if v else float("nan")
 
     total = {"scenario": scenario, "runs": runs, "load": load, "recording": record, "duration": duration,
+             "td_ms": period * 1e3,
              "survived": sum(r["survived"] for r in rows), "fresh_pct_median": med("fresh_pct"),
              "fresh_pct_min": min((r["fresh_pct"] for r in rows if r.get("fresh_pct") is not None), default=None),
              "longest_stale_run_max": max((r["longest_stale_run"] or 0 for r in rows), default=0),
              "sampling_error_p99_ms_median": med("sampling_error_p99_ms"),
              "latency_p99_ms_median": med("latency_p99_ms"), "rows": rows}
-    out(f"realtime {scenario} {duration:g} s, {'with' if record else 'without'} recording, load {load}: "
+    out(f"realtime {scenario} {duration:g} s at Td = {period * 1e3:g} ms, {'with' if record else 'without'} "
+        f"recording, load {load}: "
         f"survived {total['survived']}/{runs}; fresh u median {_f(total['fresh_pct_median'], 2)} % "
         f"(min {_f(total['fresh_pct_min'], 2)}); longest stale run {total['longest_stale_run_max']}; "
         f"sampling error p99 median {_f(total['sampling_error_p99_ms_median'], 3)} ms; latency p99 median "
         f"{_f(total['latency_p99_ms_median'], 3)} ms")
+    if fl is not None:
+        total["floor"] = fl
+        total["vs_floor"] = vs = {
+            "fresh_pct_minus_answered_pct": total["fresh_pct_median"] - fl["answered_pct"],
+            "latency_p99_minus_rtt_p99_ms": total["latency_p99_ms_median"] - fl["rtt_p99_ms"],
+            "sampling_error_p99_minus_sleep_late_p99_ms": total["sampling_error_p99_ms_median"]
+            - fl["sleep_late_p99_ms"]}
+        out(f"beside the floor (same run, Td = {period * 1e3:g} ms): fresh u {_f(total['fresh_pct_median'], 2)} % vs "
+            f"answered {fl['answered_pct']:.2f} % ({_d(vs['fresh_pct_minus_answered_pct'], 2)} points); latency p99 "
+            f"{_f(total['latency_p99_ms_median'], 3)} vs round trip p99 {fl['rtt_p99_ms']:.3f} ms "
+            f"({_d(vs['latency_p99_minus_rtt_p99_ms'], 3)} ms); sampling error p99 "
+            f"{_f(total['sampling_error_p99_ms_median'], 3)} vs sleep loop late p99 {fl['sleep_late_p99_ms']:.3f} ms "
+            f"({_d(vs['sampling_error_p99_minus_sleep_late_p99_ms'], 3)} ms)")
     return total
+
+
+def _d(v, nd: int) -> str:
+    return "n/a" if v is None or v != v else f"{v:+.{nd}f}"
 
 
 def _f(v, nd: int) -> str:

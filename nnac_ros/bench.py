@@ -6,7 +6,8 @@ parents) or in the checkout an editable install points to, and imports it by its
 without one, ``nnac bench`` exits 2 saying to run it from a source checkout.
 
 ``nnac bench`` prints every figure (``--json``: one JSON object on stdout, the lines on
-stderr); ``nnac bench realtime`` runs N realtime runs (:mod:`benchmarks.network`).
+stderr); ``nnac bench realtime`` runs N realtime runs (:mod:`benchmarks.network`) beside
+the machine's floor, ``nnac bench floor`` the floor alone (:mod:`benchmarks.floor`).
 """
 from __future__ import annotations
 
@@ -70,6 +71,8 @@ def run_bench(args) -> int:
     if args.what != "all":
         Scenario.load(args.scenario)    # a bad scenario fails before the package is looked for
     load_benchmarks()
+    if args.runs is None:
+        args.runs = 1 if args.what == "floor" else 10
     text = sys.stderr if args.json else sys.stdout
     if args.what == "foreign":
         from benchmarks.foreign import bench_foreign
@@ -87,11 +90,19 @@ def run_bench(args) -> int:
         if args.json:
             print(json.dumps(t, indent=2))
         return 0
+    if args.what == "floor":
+        from benchmarks.floor import bench_floor
+        with Progress("bench floor", unit="run") as bar:
+            t = bench_floor(args.runs, args.td or 0.002, args.duration, out=lambda line: bar.say(line, file=text),
+                            progress=bar)
+        if args.json:
+            print(json.dumps(t, indent=2))
+        return 0
     if args.what == "realtime":
         from benchmarks.network import bench_realtime
         with Progress("bench realtime", unit="run") as bar:
             t = bench_realtime(args.runs, args.load, args.scenario, args.duration, not args.no_bag,
-                               out=lambda line: bar.say(line, file=text), progress=bar)
+                               out=lambda line: bar.say(line, file=text), progress=bar, td=args.td)
         if args.json:
             print(json.dumps(t, indent=2))
         return 0
@@ -107,8 +118,10 @@ def run_bench(args) -> int:
 def register(sub) -> None:
     p = sub.add_parser("bench", help="benchmarks that print figures (from a source checkout; `nnac bench realtime` "
                                      "for realtime runs)")
-    p.add_argument("what", nargs="?", choices=("all", "realtime", "foreign", "impair"), default="all",
-                   help="all (default): core, bags, Monte Carlo, network; realtime: N realtime runs with recording; "
+    p.add_argument("what", nargs="?", choices=("all", "realtime", "floor", "foreign", "impair"), default="all",
+                   help="all (default): core, bags, Monte Carlo, network; realtime: N realtime runs with recording "
+                        "and the machine's floor measured beside them; floor: the floor alone (two bare rclpy "
+                        "processes: an absolute-deadline sleep loop's lateness, a paced ping-pong at --td); "
                         "foreign: N pairs of runs, the controller against a plain-rclpy plant "
                         "(examples/plain_rclpy_plant.py) and against nnac's own plant; impair: the two-host rig "
                         "(root) with loss, partitions, a bandwidth cap and a controller restart, N runs each")
@@ -117,14 +130,17 @@ def register(sub) -> None:
     p.add_argument("--mc-seeds", type=cliargs.number(int, 2, 100000), default=40,
                    help="Monte Carlo runs timed locally and on the LocalCluster (default 40)")
     p.add_argument("--quick", action="store_true", help="skip the ROS benchmarks")
-    p.add_argument("--runs", type=cliargs.number(int, 1, 1000), default=10,
-                   help="realtime: number of runs (1-1000, default 10)")
+    p.add_argument("--runs", type=cliargs.number(int, 1, 1000), default=None,
+                   help="realtime, floor, foreign, impair: number of runs (1-1000, default 10; floor 1)")
     p.add_argument("--load", type=cliargs.number(int, 0, 64), default=0,
                    help="realtime: busy-loop processes competing for the cores (0-64, default 0)")
     p.add_argument("--scenario", default="robust", help="realtime: scenario (default robust)")
     p.add_argument("--duration", type=cliargs.number(float, 0.1, 3600.0), default=20.0,
-                   help="realtime: seconds per run (0.1-3600, default 20)")
+                   help="realtime, floor: seconds per run (0.1-3600, default 20)")
     p.add_argument("--no-bag", action="store_true", help="realtime: do not record (for comparison)")
+    p.add_argument("--td", type=cliargs.number(float, 0.0001, 1.0), default=None, metavar="S",
+                   help="realtime, floor: the loop period Td in seconds (0.0001-1; default: the scenario's, "
+                        "0.002 for floor)")
     p.add_argument("--json", action="store_true",
                    help="print every figure as one JSON object on stdout (the text lines go to stderr)")
     p.set_defaults(func=run_bench)

@@ -1,0 +1,99 @@
+"""``nnac bench floor`` and the floor beside ``nnac bench realtime``: bad inputs exit 2
+with one line before anything starts; the measurement returns consistent figures (no
+speed is asserted: a shared machine) and reaps both of its processes."""
+import io
+import os
+from contextlib import redirect_stderr, redirect_stdout
+
+import pytest
+
+from nnac_ros.cli import main
+
+
+def run_cli(argv):
+    out, err = io.StringIO(), io.StringIO()
+    with redirect_stdout(out), redirect_stderr(err):
+        try:
+            code = main(argv)
+        except SystemExit as exc:
+            code = exc.code
+    return code, out.getvalue(), err.getvalue()
+
+
+BAD = [
+    (["bench", "floor", "--td", "0"], "--td"),
+    (["bench", "floor", "--td", "2"], "--td"),
+    (["bench", "floor", "--td", "abc"], "--td"),
+    (["bench", "floor", "--td", "nan"], "--td"),
+    (["bench", "floor", "--td", "0.00001"], "--td"),
+    (["bench", "floor", "--runs", "0"], "--runs"),
+    (["bench", "floor", "--duration", "0"], "--duration"),
+    (["bench", "realtime", "--td", "0"], "--td"),
+    (["bench", "realtime", "--td", "-0.001"], "--td"),
+    (["bench", "realtime", "--td", "inf"], "--td"),
+]
+
+
+@pytest.mark.parametrize("argv, name", BAD, ids=[" ".join(a) for a, _ in BAD])
+def test_bad_input_is_one_line_and_exit_2(argv, name):
+    code, out, err = run_cli(argv)
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert code == 2, (code, out, err)
+    assert len(lines) == 1, err
+    assert name in lines[0] and lines[0].startswith("nnac"), lines[0]
+    if name == "--td":
+        assert ">= 0.0001 and <= 1" in lines[0], lines[0]      # the allowed range
+    assert "Traceback" not in out + err
+
+
+def test_measure_floor_refuses_a_bad_period():
+    from nnac_ros.bench import load_benchmarks
+    load_benchmarks()
+    from benchmarks.floor import measure_floor
+    with pytest.raises(ValueError, match="td"):
+        measure_floor(0.0, 1.0)
+
+
+def test_sleep_lateness_is_measured():
+    from nnac_ros.bench import load_benchmarks
+    load_benchmarks()
+    from benchmarks.floor import sleep_lateness
+    r = sleep_lateness(0.002, 0.1)
+    assert r["ticks"] == 50
+    assert 0.0 <= r["sleep_late_p50_ms"] <= r["sleep_late_p99_ms"] <= r["sleep_late_max_ms"]
+
+
+def _children(marker):
+    me, pids = os.getpid(), []
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            with open(f"/proc/{d}/stat") as f:
+                ppid = int(f.read().rsplit(")", 1)[1].split()[1])
+            with open(f"/proc/{d}/cmdline", "rb") as f:
+                cmd = f.read().decode(errors="replace")
+        except OSError:
+            continue
+        if ppid == me and marker in cmd:
+            pids.append(int(d))
+    return pids
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("td", [0.002, 0.001])
+def test_floor_measures_and_reaps_its_processes(td):
+    from nnac_ros.bench import load_benchmarks
+    load_benchmarks()
+    from benchmarks.floor import floor_line, measure_floor
+    f = measure_floor(td, 1.0, sleep_s=0.2, priority="normal")
+    n = round(1.0 / td)
+    assert f["ticks"] == n and 0 <= f["answered"] <= n
+    assert f["answered_pct"] == pytest.approx(100.0 * f["answered"] / n)
+    assert f["td_ms"] == pytest.approx(td * 1e3)
+    assert f["handshake_s"] > 0
+    if f["answered"]:
+        assert 0 < f["rtt_p50_ms"] <= f["rtt_p99_ms"] <= f["rtt_max_ms"] < td * 1e3   # answered before the next tick
+    assert 0.0 <= f["sleep_late_p50_ms"] <= f["sleep_late_p99_ms"] <= f["sleep_late_max_ms"]
+    assert f"Td = {td * 1e3:g} ms" in floor_line(f)
+    assert _children("benchmarks.floor") == []
