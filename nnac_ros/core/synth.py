@@ -15,17 +15,22 @@ The steps, and the condition that drives each (equation numbers are the paper's)
    high bandwidth Section 5 asks of the filter; its roots at 10 and 20 for a loop at
    about 1 rad/s).
 4. ``T(s) = (s / (m w_b) + 1)^(r - 1)``: degree ``k + r - 1 - deg N_ad`` by (20) with
-   ``deg N_ad = k``; real roots, so the step response of ``T^-1`` has no overshoot; the
-   root multiple ``m`` is the candidate with the largest SPR margin below.
-5. ``N_ad`` (degree ``k``) by a linear programme (:func:`scipy.optimize.linprog`):
+   ``deg N_ad = k``; real roots, so the step response of ``T^-1`` has no overshoot; ``m``
+   is the first of :data:`T_CANDIDATES` (1 first: T then cancels r - 1 roots of ``P``)
+   whose programme below ends nearest the sliding polynomial.
+5. ``N_ad`` (degree ``k``) by linear programmes (:func:`scipy.optimize.linprog`):
    ``Re Gbar(jw) = Re[N_ad(jw) D_L(jw) T(jw) / (D_ad(jw) P(jw))]`` is linear in the
-   coefficients of ``N_ad``, so maximise the margin ``t`` with
-   ``Re Gbar(jw_i) >= t w_b^2 / (w_b^2 + w_i^2)`` on a log grid and
-   ``lim w^2 Re Gbar(jw) >= t w_b^2`` (22), every coefficient of ``N_ad`` positive
-   (for ``k <= 2`` that is exactly Hurwitz: minimum phase, ``G_ad(0) != 0`` (14)),
-   ``N_ad(w_b) = 1``; then scaled so that ``|G_ad(j w_b)| = 2`` (the scale of the
-   paper's filter, ``|G_ad(j 1)| = 1.9``, which the learning rates and eps = 0.9 of
-   Section 5 go with).
+   coefficients of ``N_ad``.  With the margin of ``N_ad`` the least of
+   ``Re Gbar(jw_i) (1 + w_i^2 / w_b^2)`` over a log grid and of ``lim w^2 Re Gbar(jw) / w_b^2``
+   (22), every coefficient of ``N_ad`` positive (for ``k <= 2`` exactly Hurwitz: minimum
+   phase, ``G_ad(0) != 0`` (14)) and ``N_ad`` normalised: first the largest margin ``t*``,
+   then the ``N_ad`` nearest (weighted L1) the sliding polynomial ``(s + w_b)^k`` with a
+   margin of at least ``min(t_target, t*/2)`` (``t_target`` that of the sliding
+   polynomial itself, so it is kept whenever it is SPR on the grid).  ``e~ = G_ad e`` is
+   then a sliding variable ``(d/dt + w_b)^k e`` below the poles of ``D_ad``.  Last,
+   ``N_ad`` is scaled to ``G_ad(0) = 4`` (``filter_gain``; Section 5: 1.5, the example
+   r = 3 design: 4): with a small ``G_ad(0)`` the weights learn a steady offset slowly.
+   Solved at ``w_b = 1`` and scaled ``s -> s / w_b``, which changes none of the conditions.
 6. The design as written (coefficients rounded to 7 significant digits) is checked
    exactly: :func:`~nnac_ros.core.design.check_design` and the polynomial certificate
    :func:`~nnac_ros.core.design.spr_certificate`.
