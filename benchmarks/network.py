@@ -20,7 +20,8 @@ def lockstep(record: bool, scenario: str = "robust", duration: float = 20.0) -> 
     ``stepping_s`` (the plant's wall time from step 0 to the last), ``wall_s`` (the
     launcher's, processes started to processes ended), ``overhead_s`` (their difference:
     start-up, discovery, readiness, flushes, the recorder's catch-up, shutdown) and, when
-    recording, ``messages`` and ``lost`` (per-step topics whose count is not the steps).
+    recording, ``messages`` and ``lost`` (per-step topics whose count is not the steps);
+    ``timing``: where the wall time went, per node and phase (:func:`nnac_ros.launch.run_timing`).
     """
     from nnac_ros.core import Scenario
     from nnac_ros.launch import Launcher
@@ -30,7 +31,7 @@ def lockstep(record: bool, scenario: str = "robust", duration: float = 20.0) -> 
         stepping = float(s.get("wall", float("nan")))
         out = {"record": record, "code": res.code, "reason": res.reason, "steps": int(s.get("steps", 0)),
                "steps_per_s": float(s.get("steps_per_s", 0.0)), "stepping_s": stepping, "wall_s": res.wall_s,
-               "overhead_s": res.wall_s - stepping}
+               "overhead_s": res.wall_s - stepping, "timing": res.timing}
         if record and res.code == 0:
             from nnac_ros.bag import bag_info
             info = bag_info(res.bag)

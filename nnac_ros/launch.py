@@ -149,6 +149,17 @@ class Child:
     proc: subprocess.Popen
     lines: list
     summary: dict = dataclasses.field(default_factory=dict)
+    #: wall-clock instants (``time.time()``) of the child's life: ``spawn``, the first line,
+    #: the lines of :data:`PHASE_LINES` (from the ROS log line's own stamp), ``summary``,
+    #: ``eof`` (its output closed: it exited)
+    events: dict = dataclasses.field(default_factory=dict)
+
+
+#: node log lines that mark a phase of a node's start: (phase, the line's text after the
+#: node name, compared with startswith)
+PHASE_LINES = (("rclpy_up", "rclpy up"), ("waiting", "waiting for a publisher"), ("ready", "ready"),
+               ("step0", "starting: "))
+_ROS_STAMP = re.compile(r"^\[\w+\] \[(\d+\.\d+)\] \[(\w+)\]: (.*)$")
 
 
 @dataclasses.dataclass
@@ -161,6 +172,8 @@ class LaunchResult:
     wall_s: float
     logs: dict = dataclasses.field(default_factory=dict)   # node -> its output lines
     priorities: dict = dataclasses.field(default_factory=dict)   # node -> the scheduling it ran with
+    timing: dict = dataclasses.field(default_factory=dict)       # where the wall time went: :func:`run_timing`
+    summaries: dict = dataclasses.field(default_factory=dict)    # node -> its SUMMARY fields
 
 
 class Launcher:
@@ -220,18 +233,21 @@ class Launcher:
         return cmd
 
     def _spawn(self, name: str, params_file: Path) -> Child:
+        t_spawn = time.time()
         proc = subprocess.Popen(self._cmd(name, params_file), env=self.env, stdout=subprocess.PIPE,
                                 stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True, bufsize=1,
                                 preexec_fn=_pre_exec(self.priority if name in NICED_NODES else "normal"))
         self.priorities[name] = priority_of(proc.pid)
-        child = Child(name, proc, [])
+        child = Child(name, proc, [], events={"spawn": t_spawn})
         threading.Thread(target=self._reader, args=(child,), daemon=True).start()
         self.children.append(child)
         return child
 
     def _reader(self, child: Child) -> None:
+        ev = child.events
         for line in child.proc.stdout:
             line = line.rstrip("\n")
+            ev.setdefault("first_line", time.time())
             kind, fields = I.parse_line(line) or (None, None)
             if kind == I.PROGRESS:
                 if self.progress:
@@ -243,10 +259,22 @@ class Launcher:
             summary = kind == I.SUMMARY
             if summary:
                 child.summary = fields
+                ev["summary"] = time.time()
+            else:
+                m = _ROS_STAMP.match(line)
+                if m:
+                    ev.setdefault("first_log", float(m.group(1)))
+                    text = m.group(3)
+                    for phase, start in PHASE_LINES:
+                        if text.startswith(start):
+                            ev.setdefault(phase, float(m.group(1)))
+                    if text.endswith(" is ready"):     # the plant's barrier: who it saw ready, when
+                        ev.setdefault("saw_ready", {}).setdefault(text[: -len(" is ready")], float(m.group(1)))
             child.lines.append(line)
             if os.environ.get("NNAC_LAUNCH_VERBOSE") or (not summary and (
                     "error" in line.lower() or "warn" in line.lower())):
                 print(f"[{child.name}] {line}", file=sys.stderr, flush=True)
+        ev["eof"] = time.time()
 
     def request_stop(self) -> None:
         """Stop the run as SIGINT would (for callers running :meth:`run` in a thread)."""
@@ -285,10 +313,14 @@ class Launcher:
                     pass
 
     def _last_words(self, child: Child) -> str:
-        for line in reversed(child.lines):
-            if line.strip() and I.parse_line(line) is None:
-                return re.sub(r"^\[\w+\] \[[\d.]+\] \[\w+\]: ", "", line.strip())
-        return ""
+        """The node's reason for ending: its last line that starts with its name (how a
+        node words the reason it stops: ``plant_node: diverged at ...``), else its last
+        line that is not a protocol line."""
+        lines = [ln.strip() for ln in child.lines if ln.strip() and I.parse_line(ln) is None]
+        for line in reversed(lines):
+            if line.startswith(f"{child.name}: "):
+                return line
+        return re.sub(r"^\[\w+\] \[[\d.]+\] \[\w+\]: ", "", lines[-1]) if lines else ""
 
     # -- run -------------------------------------------------------------------------
     def run(self) -> LaunchResult:
@@ -304,10 +336,19 @@ class Launcher:
 
         for s in old:       # (signals reach only the main thread; run() elsewhere is for tests)
             signal.signal(s, on_signal)
+        t_wall0 = time.time()
+        res = None
         try:
-            return self._run(self.scenario.write(self.workdir / "params.yaml"), t0)
+            res = self._run(self.scenario.write(self.workdir / "params.yaml"), t0)
+            return res
         finally:
             self.stop_all()
+            if res is not None:
+                for c in self.children:         # the reader threads see each output's end
+                    deadline = time.monotonic() + 1.0
+                    while "eof" not in c.events and time.monotonic() < deadline:
+                        time.sleep(0.01)
+                res.timing = run_timing(self.children, t_wall0, time.time())
             for s, h in old.items():
                 signal.signal(s, h)
             if own_dir:
@@ -323,7 +364,7 @@ class Launcher:
         def result(code, reason):
             return LaunchResult(code, reason, plant.summary if plant else {}, self.bag, self.domain_id,
                                 time.monotonic() - t0, {c.name: c.lines for c in self.children},
-                                dict(self.priorities))
+                                dict(self.priorities), summaries={c.name: c.summary for c in self.children})
 
         while True:
             if self._stop_requested is not None:
@@ -340,6 +381,10 @@ class Launcher:
                         self.stop_all(first=_BUT_PLANT, include_recorder=False)
                         self._wait_recorder(int(c.summary.get("steps", 0)))
                         return result(rc, self._last_words(c).replace("plant_node: ", "plant_node "))
+                if rc == EXIT_FOREIGN:      # a node refused a foreign publisher: its reason is the run's
+                    self.stop_all(first=_BUT_PLANT, include_recorder=False)
+                    self._wait_recorder(int(plant.summary.get("steps", 0)) if plant else 0)
+                    return result(rc, self._last_words(c).replace(f"{c.name}: ", f"{c.name} "))
                 return result(EXIT_PARAMS if rc == EXIT_PARAMS else EXIT_FAILED,
                               f"{c.name} exited with status {rc}: {self._last_words(c)}")
             if plant is None and all(c.proc.poll() is None for c in self.children) and not self.children:
@@ -386,6 +431,72 @@ class Launcher:
         return result(EXIT_OK, "ok")
 
 
+def run_timing(children, t0: float, t_end: float) -> dict:
+    """Where a run's wall time went, from each child's :attr:`Child.events` (seconds).
+
+    Per node: ``spawn`` (since the launcher started), ``first_log`` (process start to its
+    first log line: interpreter, imports, rclpy up and the node's construction; an upper
+    bound of ``rclpy_up``), ``rclpy_up`` (to a log line "rclpy up", where a node prints
+    one), ``waiting`` (to "waiting for a
+    publisher": constructed, discovery under way), ``ready`` (to its "ready": its inputs
+    matched), ``exit`` (to its output's end).  The plant: ``barrier_s`` (the last node it
+    saw ready to its step 0), ``step0`` (process start to step 0), ``stepping_s`` (its own
+    wall time of the steps).  The run: ``to_step0_s``, ``stepping_s``, ``stop_s`` (the
+    plant's end to the last loop node's exit), ``recorder_final_s`` (the plant's end to
+    the recorder's exit: its catch-up and the bag's finalisation), ``total_s``.  A phase a
+    node never reached (or reports no line for) is absent."""
+    out: dict = {"nodes": {}}
+    plant_end = None
+    for c in children:
+        ev = c.events
+        sp = ev.get("spawn", t0)
+        d = {"spawn": round(sp - t0, 3)}
+        for k in ("first_log", "rclpy_up", "waiting", "ready", "step0", "eof"):
+            if k in ev:
+                d["exit" if k == "eof" else k] = round(ev[k] - sp, 3)
+        if c.name == I.PLANT_NODE:
+            if "step0" in ev and ev.get("saw_ready"):
+                d["barrier_s"] = round(ev["step0"] - max(ev["saw_ready"].values()), 3)
+                d["saw_ready"] = {n: round(t - sp, 3) for n, t in ev["saw_ready"].items()}
+            if "wall" in c.summary:
+                d["stepping_s"] = round(float(c.summary["wall"]), 3)
+            plant_end = ev.get("eof")
+            if "step0" in ev:
+                out["to_step0_s"] = round(ev["step0"] - t0, 3)
+                out["stepping_s"] = d.get("stepping_s")
+        out["nodes"][c.name] = d
+    if plant_end is not None:
+        loop_ends = [c.events["eof"] for c in children if c.name in _BUT_PLANT and "eof" in c.events]
+        if loop_ends:
+            out["stop_s"] = round(max(loop_ends) - plant_end, 3)
+        rec = next((c for c in children if c.name == I.RECORDER_NODE and "eof" in c.events), None)
+        if rec is not None:
+            out["recorder_final_s"] = round(rec.events["eof"] - plant_end, 3)
+    out["total_s"] = round(t_end - t0, 3)
+    return out
+
+
+def timing_lines(t: dict) -> list[str]:
+    """``nnac launch --timing``: one line per node and one for the run."""
+    def f(d, k, label):
+        return f"{label} {d[k]:.2f} s" if d.get(k) is not None else None
+
+    out = []
+    for name, d in t.get("nodes", {}).items():
+        parts = [f(d, "spawn", "spawned at"), f(d, "first_log", "first log line"), f(d, "rclpy_up", "rclpy up"),
+                 f(d, "waiting", "waiting for inputs"), f(d, "ready", "ready"), f(d, "step0", "step 0"),
+                 f(d, "barrier_s", "barrier"), f(d, "stepping_s", "stepping"), f(d, "exit", "exit")]
+        out.append(f"timing {name}: " + ", ".join(p for p in parts if p) + " (since its process start)")
+    run = [f(t, "to_step0_s", "to step 0"), f(t, "stepping_s", "stepping"), f(t, "stop_s", "stop"),
+           f(t, "recorder_final_s", "recorder's finalisation"), f(t, "total_s", "total")]
+    out.append("timing run: " + ", ".join(p for p in run if p) + " (wall)")
+    return out
+
+
+#: the metrics a node's SUMMARY may carry for a run without a bag
+RESULT_KEYS = ("rms_e_last5", "max_abs_e_last5", "tv_u", "max_abs_u")
+
+
 def headline(res: LaunchResult, record: bool) -> list[str]:
     """What a finished run shows: the plant's figures, the realtime timing, the run's
     metrics from its bag, and how to look further."""
@@ -424,7 +535,27 @@ def headline(res: LaunchResult, record: bool) -> list[str]:
                            f"TV(u) {m.get('tv_u', float('nan')):.4g}, max |u| {m.get('max_abs_u', float('nan')):.4g}")
             out.append(f"analyse: nnac analyze {res.bag} --plots {res.bag}/plots"
                        + (f"   (exact offline replay: nnac analyze {res.bag} --replay)" if s else ""))
+    elif not record and s:
+        out.append(_result_without_bag(res))
     return out
+
+
+def _result_without_bag(res: LaunchResult) -> str:
+    """The result line of a run without a bag: the verdict from the plant's end, and the
+    metrics where a node's SUMMARY carries them (:data:`RESULT_KEYS`); else says so."""
+    s = res.summary
+    if res.code == EXIT_DIVERGED:
+        head = f"result: diverged ({res.reason})"
+    elif res.code != EXIT_OK:
+        head = f"result: the run ended early at t = {s.get('t', float('nan')):.3f} s: {res.reason}"
+    else:
+        head = f"result: ran to t = {s.get('t', float('nan')):.3f} s without diverging"
+    m = next((sm for sm in res.summaries.values() if all(k in sm for k in RESULT_KEYS)), None)
+    if m is None:
+        return head + "; no bag: RMS(e), max |e| and TV(u) need one (run without --no-bag)"
+    w = m.get("last5_scope", "last 5 s")
+    return (head + f"; RMS(e) {w} {m['rms_e_last5']:.4g}, max |e| {w} {m['max_abs_e_last5']:.4g}, "
+            f"TV(u) {m['tv_u']:.4g}, max |u| {m['max_abs_u']:.4g}")
 
 
 def launch_main(args) -> int:
@@ -460,6 +591,9 @@ def launch_main(args) -> int:
         print(file=sys.stderr)
     for line in headline(res, record):
         print(line)
+    if getattr(args, "timing", False):
+        for line in timing_lines(res.timing):
+            print(line)
     if res.code == 0:
         print("nnac launch: ok" + (f"; bag {bag}" if record else ""))
     else:
@@ -482,6 +616,10 @@ def register(sub) -> None:
                    help="start only these nodes (the others run elsewhere on the same ROS graph)")
     p.add_argument("--bag", default=None, metavar="DIR", help="bag directory (default: bags/<scenario>-<mode>-<time>)")
     p.add_argument("--no-bag", action="store_true", help="do not record")
+    p.add_argument("--timing", action="store_true",
+                   help="print where the wall time went: per node, process start to its first log line, to "
+                        "waiting for inputs, to ready, step 0, exit; the plant's barrier and stepping; the "
+                        "stop and the recorder's finalisation")
     p.add_argument("--priority", choices=PRIORITIES, default=None,
                    help="scheduling of the loop's nodes: nice = niceness -10 (needs root or CAP_SYS_NICE, else "
                         "normal), normal (default: nice in realtime, normal in lockstep)")
