@@ -271,8 +271,9 @@ are swept in bandwidth (G_ad(s/F): poles and zeros of (14) times F, G_ad(0) and 
 F times faster, T(0) = 1 kept), the integers and Td by value.  Regenerate one row with e.g. `nnac sweep --scenario
 robust --param controller_node.gamma_phi --values {factors} --seeds {seeds}` (`--param
 controller_node.nad_num+nad_den` for G_ad, `all.td --values 0.001,0.002,0.005,0.01,0.02` for Td); the whole study
-with `python -m nnac_ros.report_sensitivity` (also run by `nnac reproduce`; on a Dask cluster with `--scheduler
-tcp://HOST:PORT`, the same table).  A cell counts as *different* from the paper's value when it loses more than one
+with `python -m nnac_ros.report_sensitivity` (also run by `nnac reproduce`; `--scheduler tcp://HOST:PORT` runs it on a
+Dask cluster: every run is seeded by its index, so the rows are the same, as tests/test_sweep_param.py checks on a
+2-worker LocalCluster).  A cell counts as *different* from the paper's value when it loses more than one
 seed of {seeds} or its median RMS(e) over the last 5 s changes by more than a factor of {ratio:g} either way.
 """
 
@@ -530,6 +531,9 @@ def section(data: dict, figure: str = "figures/sensitivity.png") -> str:
     """The report's section: scope, figure, table, the two verdicts, the network runs."""
     L = [BEGIN, INTRO.format(last=data["seeds"] - 1, seeds=data["seeds"], runs=data["runs"], factors=FACTORS,
                              ratio=RMS_RATIO),
+         *([(f"The same study on a Dask cluster ({data['dask_check']['workers']} workers, `--scheduler`) gave "
+             f"{'the same rows, bit for bit' if data['dask_check']['equal'] else 'DIFFERENT rows'}.\n")]
+           if data.get("dask_check") else []),
          f"![sensitivity]({figure})\n",
          ("Per cell: success rate (no divergence), median RMS(e) over the last 5 s and median TV(u) over the runs "
          "that did not diverge; the paper's value in bold.  Conditions: the design check of the filter cells (the "
