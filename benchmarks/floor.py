@@ -5,8 +5,10 @@ Two bare processes on the same rclpy and DDS as the nodes, no nnac control code:
 ``ping``  first a plain absolute-deadline sleep loop (``time.sleep`` to the grid instant
           ``t0 + k td``, recomputed each tick, as the nodes' loops pace): its lateness
           after each grid instant, p50/p99/max.  Then a node that, on the same grid,
-          publishes a ``Float64`` (its tick number) and spins rclpy's
-          ``SingleThreadedExecutor`` until the answer or the next tick.
+          publishes a ``Float64`` (its tick number) and spins an executor until the
+          answer or the next tick: rclpy's public ``rclpy.experimental.EventsExecutor``
+          (the default: the leanest public loop, so the floor) or ``SingleThreadedExecutor``
+          (``loop="rclpy"``).
 ``echo``  a node that answers each ping with the same number.
 
 Both ends use the realtime loop's QoS (reliable writers, best-effort readers of depth
@@ -72,8 +74,11 @@ def sleep_lateness(td: float, seconds: float) -> dict:
     return {"ticks": n, **_stats_ms(late, "sleep_late")}
 
 
+LOOPS = ("rclpy", "events")
+
+
 class _Node:
-    def __init__(self, name: str, pub_topic: str, sub_topic: str, on_msg):
+    def __init__(self, name: str, pub_topic: str, sub_topic: str, on_msg, loop: str = "events"):
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from std_msgs.msg import Float64
@@ -82,7 +87,11 @@ class _Node:
         self.node = rclpy.create_node(name, start_parameter_services=False, enable_rosout=False)
         self.pub = self.node.create_publisher(Float64, pub_topic, DATA_QOS)
         self.sub = self.node.create_subscription(Float64, sub_topic, on_msg, LOOP_RT_QOS)
-        self.executor = SingleThreadedExecutor()
+        if loop == "events":
+            from rclpy.experimental import EventsExecutor
+            self.executor = EventsExecutor()
+        else:
+            self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
         self.msg = Float64()
 
@@ -97,7 +106,7 @@ class _Node:
             self.node.destroy_node()
 
 
-def run_ping(td: float, seconds: float, sleep_s: float, parent_pid: int = 0) -> int:
+def run_ping(td: float, seconds: float, sleep_s: float, parent_pid: int = 0, loop: str = "events") -> int:
     """Child: the sleep loop, then the paced ping-pong; one JSON line on stdout."""
     die_with_parent(parent_pid)
     from nnac_ros.ros.env import ensure_local_discovery
@@ -111,7 +120,7 @@ def run_ping(td: float, seconds: float, sleep_s: float, parent_pid: int = 0) -> 
     def on_pong(msg):
         got.setdefault(msg.data, mono())
 
-    end = _Node(f"nnac_floor_ping_{os.getpid()}", PING_TOPIC, PONG_TOPIC, on_pong)
+    end = _Node(f"nnac_floor_ping_{os.getpid()}", PING_TOPIC, PONG_TOPIC, on_pong, loop)
     spin = end.executor.spin_once
     try:
         t_start = mono()
@@ -162,7 +171,7 @@ def run_ping(td: float, seconds: float, sleep_s: float, parent_pid: int = 0) -> 
             rclpy.try_shutdown()
 
 
-def run_echo(parent_pid: int = 0) -> int:
+def run_echo(parent_pid: int = 0, loop: str = "events") -> int:
     """Child: answer each ping with its number until ``STOP``, a signal or the parent's end."""
     die_with_parent(parent_pid)
     from nnac_ros.ros.env import ensure_local_discovery
@@ -179,7 +188,7 @@ def run_echo(parent_pid: int = 0) -> int:
         else:
             end.publish(msg.data)
 
-    end = _Node(f"nnac_floor_echo_{os.getpid()}", PONG_TOPIC, PING_TOPIC, echo)
+    end = _Node(f"nnac_floor_echo_{os.getpid()}", PONG_TOPIC, PING_TOPIC, echo, loop)
     try:
         while not stop[0] and not (parent_pid and os.getppid() != parent_pid):
             end.executor.spin_once(timeout_sec=0.1)
@@ -193,17 +202,20 @@ def run_echo(parent_pid: int = 0) -> int:
 
 
 def measure_floor(td: float = 0.002, seconds: float = 10.0, sleep_s: float | None = None,
-                  priority: str = "nice", timeout: float | None = None) -> dict:
+                  priority: str = "nice", timeout: float | None = None, loop: str = "events") -> dict:
     """The floor at period ``td`` [s]: ``seconds`` of paced ping-pong after ``sleep_s``
     (default ``min(5, seconds / 2)``) of the plain sleep loop, both ends scheduled as
     ``nnac launch`` schedules the loop's nodes with ``priority`` ("nice" or "normal").
 
     Returns ``td_ms``, ``sleep_late_p50/p99/max_ms``, ``answered_pct``, ``answered``,
     ``ticks``, ``rtt_p50/p99/max_ms``, ``ping_late_*_ms``, ``handshake_s``,
-    ``priority`` (what the processes got).  ``RuntimeError`` when a process fails.
+    ``priority`` (what the processes got), ``loop``.  ``RuntimeError`` when a process fails.
+    ``loop``: the executor of both ends (:data:`LOOPS`).
     """
     from nnac_ros.launch import _pre_exec, priority_of
     from nnac_ros.ros.env import ensure_local_discovery, pick_domain_id, release_domain_id, ros_env  # noqa: I001
+    if loop not in LOOPS:
+        raise ValueError(f"loop must be one of {LOOPS}, got {loop!r}")
     if not 0.0001 <= td <= 1.0:
         raise ValueError(f"td = {td:g} s is out of range; allowed: 0.0001-1 s")
     sleep_s = min(5.0, seconds / 2) if sleep_s is None else sleep_s
@@ -215,12 +227,12 @@ def measure_floor(td: float = 0.002, seconds: float = 10.0, sleep_s: float | Non
     procs = []
     errs = [tempfile.TemporaryFile() for _ in range(2)]
     try:
-        echo = subprocess.Popen(base + ["echo", "--parent-pid", str(os.getpid())], env=env, cwd=tempfile.gettempdir(),
+        echo = subprocess.Popen(base + ["echo", "--loop", loop, "--parent-pid", str(os.getpid())], env=env, cwd=tempfile.gettempdir(),
                                 stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=errs[0],
                                 preexec_fn=_pre_exec(priority))
         procs.append(echo)
         ping = subprocess.Popen(base + ["ping", "--td", repr(td), "--seconds", repr(seconds), "--sleep-s",
-                                        repr(sleep_s), "--parent-pid", str(os.getpid())], env=env,
+                                        repr(sleep_s), "--loop", loop, "--parent-pid", str(os.getpid())], env=env,
                                 cwd=tempfile.gettempdir(), stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                                 stderr=errs[1], text=True, preexec_fn=_pre_exec(priority))
         procs.append(ping)
@@ -240,6 +252,7 @@ def measure_floor(td: float = 0.002, seconds: float = 10.0, sleep_s: float | Non
             raise RuntimeError(f"bench floor: {res['error']}")
         res["priority"] = got
         res["seconds"] = seconds
+        res["loop"] = loop
         return res
     finally:
         for p in reversed(procs):
@@ -251,7 +264,8 @@ def measure_floor(td: float = 0.002, seconds: float = 10.0, sleep_s: float | Non
 
 def floor_line(f: dict) -> str:
     """One line of the floor's figures."""
-    return (f"floor at Td = {f['td_ms']:g} ms ({f['seconds']:g} s, {f['priority']}): answered before the next "
+    loop = {"events": ", EventsExecutor", "rclpy": ", SingleThreadedExecutor"}.get(f.get("loop"), "")
+    return (f"floor at Td = {f['td_ms']:g} ms ({f['seconds']:g} s, {f['priority']}{loop}): answered before the next "
             f"tick {f['answered_pct']:.2f} %; round trip p50 {f['rtt_p50_ms']:.3f} ms, p99 {f['rtt_p99_ms']:.3f} "
             f"ms, max {f['rtt_max_ms']:.2f} ms; sleep loop late p50 {f['sleep_late_p50_ms']:.3f} ms, p99 "
             f"{f['sleep_late_p99_ms']:.3f} ms, max {f['sleep_late_max_ms']:.2f} ms")
@@ -287,17 +301,21 @@ def main(argv=None) -> int:
     p.add_argument("--seconds", type=float, required=True)
     p.add_argument("--sleep-s", type=float, required=True)
     p.add_argument("--parent-pid", type=int, default=0)
+    p.add_argument("--loop", choices=LOOPS, default="events")
     e = sub.add_parser("echo")
     e.add_argument("--parent-pid", type=int, default=0)
-    m = sub.add_parser("measure", help="print one floor measurement")
+    e.add_argument("--loop", choices=LOOPS, default="events")
+    m = sub.add_parser("measure", help="print one floor measurement per loop")
     m.add_argument("--td", type=float, default=0.002)
     m.add_argument("--seconds", type=float, default=10.0)
+    m.add_argument("--loop", choices=LOOPS, action="append")
     args = ap.parse_args(argv)
     if args.cmd == "ping":
-        return run_ping(args.td, args.seconds, args.sleep_s, args.parent_pid)
+        return run_ping(args.td, args.seconds, args.sleep_s, args.parent_pid, args.loop)
     if args.cmd == "echo":
-        return run_echo(args.parent_pid)
-    print(floor_line(measure_floor(args.td, args.seconds)))
+        return run_echo(args.parent_pid, args.loop)
+    for loop in args.loop or ["events"]:
+        print(floor_line(measure_floor(args.td, args.seconds, loop=loop)), flush=True)
     return 0
 
 

@@ -12,6 +12,9 @@ controller lockstep step.  Both ends use the network's data QoS
 ``fastloop``  the nodes' :class:`nnac_ros.ros.fastloop.FastLoop`, the loop that ships:
               a lean wait set over the data subscriptions, the ordinary executor given a
               turn every 100 ms.
+``events``    rclpy's public ``rclpy.experimental.EventsExecutor`` (C++, rclpy >= 7.1 on
+              Jazzy), callbacks chained as for ``rclpy``: the public candidate to
+              replace ``FastLoop``.
 
 Both processes run with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a private domain
 id (:func:`nnac_ros.ros.env.pick_domain_id`).  The child dies with its parent
@@ -33,7 +36,7 @@ from ._proc import die_with_parent, reap
 
 PING_TOPIC = "/nnac_pingpong/ping"
 PONG_TOPIC = "/nnac_pingpong/pong"
-LOOPS = ("rclpy", "fastloop")
+LOOPS = ("rclpy", "fastloop", "events")
 STOP = -1.0                      # ping payload that tells the echo child to exit
 _ROS_ARGS = ["--ros-args", "--disable-external-lib-logs"]   # no ~/.ros/log file per run
 _CHILD = ("import sys; from nnac_ros.bench import load_benchmarks; load_benchmarks(sys.argv.pop(1)); "
@@ -61,7 +64,11 @@ class _End:
         sub = self.node.create_subscription(Float64, sub_topic, lambda m: self.on_msg(m), DATA_QOS)
         self.node.fast_subscriptions = [sub] if loop == "fastloop" else []   # what FastLoop serves
         self.node.fast_timers = []
-        self.executor = SingleThreadedExecutor(context=context)
+        if loop == "events":
+            from rclpy.experimental import EventsExecutor
+            self.executor = EventsExecutor(context=context)
+        else:
+            self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
 
     def run_until(self, cond, timeout: float) -> None:

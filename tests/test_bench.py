@@ -89,7 +89,7 @@ def _children(marker: str) -> list[int]:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("loop", ["rclpy", "fastloop"])
+@pytest.mark.parametrize("loop", ["rclpy", "fastloop", "events"])
 def test_pingpong_measures_and_reaps_its_child(loop):
     from benchmarks.pingpong import measure_pingpong
     r = measure_pingpong(300, loop, warmup=20, timeout=60.0)

@@ -52,6 +52,8 @@ def test_measure_floor_refuses_a_bad_period():
     from benchmarks.floor import measure_floor
     with pytest.raises(ValueError, match="td"):
         measure_floor(0.0, 1.0)
+    with pytest.raises(ValueError, match="loop"):
+        measure_floor(0.002, 1.0, loop="fastloop")
 
 
 def test_sleep_lateness_is_measured():
@@ -81,12 +83,13 @@ def _children(marker):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("td", [0.002, 0.001])
-def test_floor_measures_and_reaps_its_processes(td):
+@pytest.mark.parametrize("td, loop", [(0.002, "events"), (0.001, "events"), (0.002, "rclpy")])
+def test_floor_measures_and_reaps_its_processes(td, loop):
     from nnac_ros.bench import load_benchmarks
     load_benchmarks()
     from benchmarks.floor import floor_line, measure_floor
-    f = measure_floor(td, 1.0, sleep_s=0.2, priority="normal")
+    f = measure_floor(td, 1.0, sleep_s=0.2, priority="normal", loop=loop)
+    assert f["loop"] == loop
     n = round(1.0 / td)
     assert f["ticks"] == n and 0 <= f["answered"] <= n
     assert f["answered_pct"] == pytest.approx(100.0 * f["answered"] / n)
