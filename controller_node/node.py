@@ -47,7 +47,7 @@ from dataclasses import fields
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
 from nnac_ros import interface
-from nnac_ros.interface import EXIT_PARAMS
+from nnac_ros.interface import EXIT_FOREIGN, EXIT_PARAMS
 from nnac_ros.core.controller import ControllerParams
 # scipy.signal (the design check, the LTI blocks) is imported here, before rclpy starts
 # DDS (see the two-host test)
@@ -55,6 +55,7 @@ import scipy.signal  # noqa: E402,F401
 from nnac_ros.core.sim import build_controller
 from nnac_ros.ros import diagnostics
 from nnac_ros.ros.base import NnacNode
+from nnac_ros.ros.pairing import Pairing, describe, resolve_names
 from nnac_ros.ros.qos import DATA_QOS, loop_reader_qos
 from nnac_ros.ros.runner import StopNode, run_node
 
@@ -142,6 +143,7 @@ class ControllerNode(NnacNode):
             self._ack = Float64MultiArray()
             self._ack_pad = [0.0] * interface.probe_pad_floats(self.r, to_plant=True)
             self.fast_subscription(Float64MultiArray, interface.PROBE, self._on_probe, qos)
+        self.pairing = Pairing(self, self.sub_y)      # whose y the law answers (foreign_y)
         self.pub_u = None
         self._record = Float64MultiArray()
         n = len(interface.CONTROLLER_RECORD_FIELDS)
@@ -214,6 +216,8 @@ class ControllerNode(NnacNode):
             self.pub_invalid = self.float_publisher(interface.CONTROLLER_INVALID)
             self.pub_sat = self.float_publisher(interface.CONTROLLER_SATURATED)
             self.wall_timer(1.0, self._publish_counters)
+            self.wall_timer(0.1, self._watch_publishers)
+            self.get_logger().info(f"paired with {self.pairing.pair()} on {self.sub_y.topic_name}")
             self.announce_ready()
         elif not self._wait_reported and time.monotonic() - self._t_created > WAIT_REPORT_S:
             self._wait_reported = True
@@ -234,6 +238,8 @@ class ControllerNode(NnacNode):
         return cb
 
     def _on_y_lockstep(self, msg):
+        if self.pairing.changed():
+            self._watch_publishers()        # (before this y is used: it may be the foreign one's)
         self.last_y_wall = time.monotonic()
         self.yq.append(msg.data)
         self._drain()
@@ -255,7 +261,27 @@ class ControllerNode(NnacNode):
         return cb
 
     def _on_y_realtime(self, msg, seq):
+        if self.pairing.changed():
+            self._watch_publishers()        # (before this y is used: it may be the foreign one's)
         self._pending.append((seq - 1, msg.data))
+
+    def _watch_publishers(self) -> None:
+        """The publishers on /y against the pairing (foreign_y: stop or warn)."""
+        if self.pub_u is None or not self.pairing.changed():
+            return
+        rejoined = self.pairing.rejoined
+        fresh = self.pairing.check()
+        if self.pairing.rejoined != rejoined:
+            self.get_logger().warning(f"the paired plant came back on {self.sub_y.topic_name}")
+        if not fresh:
+            return
+        fresh = resolve_names(self.pairing, fresh, 0.3 if self.params["foreign_y"] == "stop" else 0.0)
+        what = (f"a publisher on {self.sub_y.topic_name} that is not the paired plant "
+                f"({', '.join(sorted(set(self.pairing.paired.values())))}): {describe(fresh)}")
+        if self.params["foreign_y"] == "stop":
+            raise StopNode(EXIT_FOREIGN, f"controller_node: stopped after {self.steps} steps: {what} "
+                           "(foreign_y = stop; no y of it was used)")
+        self.get_logger().error(f"{what}; going on (foreign_y = warn)")
 
     def _on_probe(self, msg):
         a = self._ack
@@ -376,6 +402,10 @@ class ControllerNode(NnacNode):
             held = self.diag_since("ref_held", self.n_ref_held)
             if held:
                 r.add(diagnostics.WARN, f"{int(held)} steps with an earlier reference sample in the last period")
+        self.pairing.refresh()
+        if self.pairing.foreign:
+            r.add(diagnostics.ERROR, f"foreign publisher on {interface.Y}: {describe(self.pairing.foreign)}")
+            kv["foreign_y"] = ", ".join(sorted(set(self.pairing.foreign.values())))
         if self.timed_out:      # the inputs stopped: that says more than the rest
             return diagnostics.STALE, f"no y for more than y_timeout = {self.params['y_timeout']} s", kv
         return (*r.result(), kv)

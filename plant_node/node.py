@@ -44,12 +44,14 @@ from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
 
 from nnac_ros import interface as I
 from nnac_ros import topics as T
-from nnac_ros.interface import EXIT_DIVERGED, EXIT_LINK, EXIT_NO_INPUT, EXIT_OK
+from nnac_ros.interface import EXIT_DIVERGED, EXIT_FOREIGN, EXIT_LINK, EXIT_NO_INPUT, EXIT_OK
 from nnac_ros.core.sim import build_plant, steps_for
 from nnac_ros.core.timing import InputPolicy, TimingStats, group_ages
 from nnac_ros.ros import diagnostics as D
 from nnac_ros.ros import lines
 from nnac_ros.ros.base import NnacNode
+from nnac_ros.ros.fastloop import take_all
+from nnac_ros.ros.pairing import Pairing, describe, resolve_names
 from nnac_ros.ros.qos import DATA_QOS, READY_QOS, loop_reader_qos
 from nnac_ros.ros.runner import StopNode, run_node
 
@@ -64,6 +66,7 @@ PROBE_OK_S = 0.001
 PROBE_MIN_SHARE = 0.8
 PROBE_LIMIT_S = 5.0
 U_INDEX_RING = 4096    # u sequence number -> the y step it answers (from the controller's record)
+RECORD_WAIT_S = 0.0003     # at a tick, how long to wait for the record of the latest u
 
 
 class PlantNode(NnacNode):
@@ -106,8 +109,10 @@ class PlantNode(NnacNode):
             self._u_latest = None        # (u, seq, newest y index when it arrived) not yet matched
             self._u_seq_last = 0
             self.n_controller_restarts = 0
+            self.n_age_estimated = 0     # u applied without their record (age estimated)
         else:
             self.sub_u = self.fast_subscription(Float64, T.U, self._on_u, qos)
+        self.pairing = Pairing(self, self.sub_u)      # who may command the plant (foreign_u)
         self._probe = None      # the probe phase's state (see _probe_send)
         self.probe_report = ""
         self.ready = set()
@@ -229,6 +234,10 @@ class PlantNode(NnacNode):
         if self._probe is not None:
             self.fast_timers.remove(self._probe_timer)
         self.started = True
+        if self.sub_u.get_publisher_count() >= 1:
+            self.get_logger().info(f"paired with {self.pairing.pair(self._pair_names())} on {self.sub_u.topic_name}")
+            self._watch_publishers()        # any other publisher there now is foreign
+        self.wall_timer(0.1, self._watch_publishers)
         self.get_logger().info(f"starting: {self.params['timing']}, "
                                f"{self.K if self.K is not None else 'unbounded'} steps of {self.td * 1e3:g} ms")
         self._t_wall0 = time.perf_counter()
@@ -288,10 +297,8 @@ class PlantNode(NnacNode):
 
     def _on_u(self, msg):
         """lockstep: u_k answers y_k; integrate and emit y_(k+1)."""
-        if not self._multi_pub_warned and self.sub_u.get_publisher_count() > 1:
-            self._multi_pub_warned = True
-            self.get_logger().error(f"{self.sub_u.get_publisher_count()} publishers on {T.U}: only one "
-                                    "controller may command the plant")
+        if self.pairing.changed() or not self.pairing.is_paired:
+            self._watch_publishers()        # (before this u is used: it may be the foreign one's)
         u = self._safe_u(msg.data)
         if not self.awaiting_u:
             self.n_extra_u += 1      # a u with no y outstanding: not this loop's
@@ -317,11 +324,9 @@ class PlantNode(NnacNode):
             self._u_index[seq % U_INDEX_RING] = (seq, int(d[self._crec_cols[1]]))
 
     def _on_u_realtime(self, msg, seq):
-        if not self._multi_pub_warned and self.sub_u.get_publisher_count() > 1:
-            self._multi_pub_warned = True
-            self.get_logger().error(f"{self.sub_u.get_publisher_count()} publishers on {T.U}: only one "
-                                    "controller may command the plant")
-        if seq <= self._u_seq_last:          # the u stream restarted: a new controller
+        if self.pairing.changed() or not self.pairing.is_paired:
+            self._watch_publishers()        # (before this u is used: it may be the foreign one's)
+        if seq <= self._u_seq_last and not self.pairing.foreign:     # the u stream restarted: a new controller
             self.n_controller_restarts += 1
             self.get_logger().warning(f"the u stream restarted (sequence {seq} after {self._u_seq_last}): "
                                       "a new controller")
@@ -336,8 +341,15 @@ class PlantNode(NnacNode):
             return
         u, seq, k_at, t_arr = got
         s_, j = self._u_index[seq % U_INDEX_RING]
+        if s_ != seq and self._crec_cols:
+            # the controller publishes the record right after the u: it may be a few us behind
+            deadline = time.monotonic() + RECORD_WAIT_S
+            while s_ != seq and time.monotonic() < deadline:
+                take_all(self.sub_crec)
+                s_, j = self._u_index[seq % U_INDEX_RING]
         if s_ != seq:
             j = k_at                        # no record of it: the newest y published when it arrived
+            self.n_age_estimated += 1
         self._u_latest = None
         if self.hold.receive(u, j):
             if self.sim.k - j < self.RING and j >= 0:
@@ -379,6 +391,38 @@ class PlantNode(NnacNode):
             self._check_end()
         if (k + 1) % self._progress_every == 0:
             self._progress(k + 1)
+
+    def _pair_names(self):
+        """Whom to pair with on /u: the controller that said ready, when the plant waited
+        for it (else every publisher there at the first u)."""
+        ctrl = [n for n in self.params["wait_for"] if n == I.CONTROLLER_NODE and n in self.ready]
+        return ctrl or None
+
+    def _watch_publishers(self) -> None:
+        """The publishers on /u against the pairing (foreign_u: stop or warn)."""
+        if not self.pairing.is_paired:
+            if self.sub_u.get_publisher_count() >= 1:
+                self.get_logger().info(f"paired with {self.pairing.pair(self._pair_names())} on {self.sub_u.topic_name}")
+            if not self.pairing.is_paired:
+                return
+        if not self.pairing.changed():
+            return
+        rejoined = self.pairing.rejoined
+        fresh = self.pairing.check()
+        if self.pairing.rejoined != rejoined:
+            self.get_logger().warning(f"the paired controller came back on {self.sub_u.topic_name} (a new endpoint "
+                                      "of the same node, the old one gone)")
+        if not fresh:
+            return
+        fresh = resolve_names(self.pairing, fresh, 0.3 if self.params["foreign_u"] == "stop" else 0.0)
+        what = (f"a publisher on {self.sub_u.topic_name} that is not the paired controller "
+                f"({', '.join(sorted(set(self.pairing.paired.values())))}): {describe(fresh)}")
+        if self.params["foreign_u"] == "stop":
+            self._t_end = time.perf_counter()
+            self._publish_counters()
+            raise StopNode(EXIT_FOREIGN, f"plant_node: stopped at t = {self.sim.t:.3f} s (step {self.sim.k}): {what} "
+                           "(foreign_u = stop; no u of it was used)")
+        self.get_logger().error(f"{what}; going on (foreign_u = warn): its u cannot be told from the controller's")
 
     def _stop_no_input(self, k: int, age: int) -> None:
         self._t_end = time.perf_counter()
@@ -425,6 +469,10 @@ class PlantNode(NnacNode):
         extra = self.diag_since("extra_u", self.n_extra_u)
         if extra:
             r.add(D.WARN, f"{int(extra)} u that answer no new y in the last period (a second publisher on /u?)")
+        self.pairing.refresh()
+        if self.pairing.foreign:
+            r.add(D.ERROR, f"foreign publisher on {T.U}: {describe(self.pairing.foreign)}")
+            kv["foreign_u"] = ", ".join(sorted(set(self.pairing.foreign.values())))
         if not self.lockstep:
             t = self.timing
             n = self.diag_since("timing_steps", t.steps)
@@ -457,12 +505,13 @@ class PlantNode(NnacNode):
         wall = (self._t_end or time.perf_counter()) - self._t_wall0
         k = self.sim.k
         fields = {"steps": k, "t": round(k * self.td, 6), "wall": wall, "steps_per_s": k / wall if wall else 0.0,
-                  "invalid_u": self.n_invalid_u, "extra_u": self.n_extra_u}
+                  "invalid_u": self.n_invalid_u, "extra_u": self.n_extra_u, "foreign_u": self.pairing.ever_foreign}
         if not self.lockstep:
             st = self.timing.summary()
             fields.update({a: b for a, b in st.items() if a not in ("steps", "age_histogram")})
             fields["ages"] = group_ages(st["age_histogram"])
             fields["controller_restarts"] = self.n_controller_restarts
+            fields["ages_estimated"] = self.n_age_estimated
         lines.emit(I.SUMMARY, I.PLANT_NODE, **fields)
 
 

@@ -38,9 +38,10 @@ BAD = [math.nan, math.inf, -math.inf, 1e12]
 
 
 def _inject(peer, tmp_path, topic):
-    """A 6 s realtime run with NaN, +-inf and 1e12 published three times each on ``topic``."""
+    """A 6 s realtime run with NaN, +-inf and 1e12 published three times each on ``topic``
+    (by a second publisher: ``foreign_u = warn`` lets the run go on)."""
     pub = peer.node.create_publisher(Float64, topic, DATA_QOS)
-    run = Background("first-order-adaptive", tmp_path, duration=6.0)
+    run = Background("first-order-adaptive", tmp_path, duration=6.0, overrides=["plant_node.foreign_u=warn"])
     # matched to both readers of the topic, the node under test's and the recorder's:
     # a sample published before that would be lost for one of them
     peer.spin_until(lambda: pub.get_subscription_count() >= 2, 20, f"{topic} matched to its node and the recorder")
@@ -51,24 +52,12 @@ def _inject(peer, tmp_path, topic):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("topic,counter", [(T.Y, T.CONTROLLER_INVALID), (T.YD, T.CONTROLLER_INVALID)])
-def test_bad_input_to_controller_is_held_and_reported(peer, tmp_path, topic, counter):
-    res = _inject(peer, tmp_path, topic)
-    assert res.code == 0, res.reason
-    data = read_bag(res.bag)
-    assert np.all(np.isfinite(data[T.U].values))
-    assert data[counter].values[-1] >= 1
-    logs = "\n".join(res.logs["controller_node"])
-    assert "invalid input" in logs and "adaptation frozen" in logs
-
-
-@pytest.mark.slow
 def test_bad_u_is_replaced_by_the_safe_input_and_second_publisher_reported(peer, tmp_path):
     res = _inject(peer, tmp_path, T.U)
     assert res.code == 0, res.reason
     assert res.summary["invalid_u"] >= 8
     logs = "\n".join(res.logs["plant_node"])
-    assert "publishers on /u" in logs and "safe input u = 0" in logs
+    assert "not the paired controller" in logs and "safe input u = 0" in logs
     rec = read_bag(res.bag)[T.PLANT_RECORD]
     assert np.all(np.isfinite(rec.values))
     assert np.abs(rec.field("u_applied")).max() < 1e3     # no NaN, inf or 1e12 was ever integrated
@@ -137,7 +126,8 @@ def test_strict_design_refuses_the_papers_design(tmp_path):
 
 
 @pytest.mark.slow
-def test_plant_applies_safe_input_when_u_stops(peer, tmp_path):
+@pytest.mark.parametrize("policy", ["zero", "hold-then-stop"])
+def test_plant_applies_its_input_policy_when_u_stops(peer, tmp_path, policy):
     node = peer.node
     ready = node.create_publisher(String, T.READY, READY_QOS)
     pub_u = node.create_publisher(Float64, T.U, DATA_QOS)
@@ -145,7 +135,8 @@ def test_plant_applies_safe_input_when_u_stops(peer, tmp_path):
     node.create_subscription(Float64, T.Y, lambda m: ys.append(m.data), DATA_QOS)
     ready.publish(String(data="controller_node"))
     ready.publish(String(data="reference_node"))
-    la = Launcher(Scenario.load("first-order-adaptive"), "realtime", 2.0, only=["plant_node"], record=False,
+    sets = ["plant_node.u_timeout_action=zero", "plant_node.u_stop_periods=0"] if policy == "zero" else []
+    la = Launcher(Scenario.load("first-order-adaptive", sets), "realtime", 2.0, only=["plant_node"], record=False,
                   domain_id=int(os.environ["ROS_DOMAIN_ID"]))
     t = threading.Thread(target=lambda: setattr(la, "res", la.run()), daemon=True)
     t.start()
@@ -158,9 +149,16 @@ def test_plant_applies_safe_input_when_u_stops(peer, tmp_path):
     t.join(120)
     assert not t.is_alive(), "the launcher did not finish"
     res = la.res
-    assert res.code == 0, res.reason
-    assert res.summary["safe"] > 800 and res.summary["stale"] > 900
-    assert "applying the safe input u = 0" in "\n".join(res.logs["plant_node"])
+    logs = "\n".join(res.logs["plant_node"])
+    if policy == "zero":
+        assert res.code == 0, res.reason
+        assert res.summary["safe"] > 800 and res.summary["stale"] > 900
+        assert "applying the safe input u = 0" in logs
+    else:                           # the last u held, then the run stopped at u_stop_periods = 125
+        assert res.code == 4, res.reason
+        assert "no fresh u for 125 periods (u_stop_periods = 125)" in res.reason and "on record up to" in res.reason
+        assert "holding the last u" in logs
+        assert res.summary["safe"] == 0 and 125 <= res.summary["stale"] <= 300
 
 
 @pytest.mark.slow

@@ -1,5 +1,6 @@
 """Each node alone, against a test publisher and subscriber in a private rclpy context
 (the ``peer`` fixture)."""
+import math
 import subprocess
 import sys
 import time
@@ -76,6 +77,39 @@ def test_controller_node_alone(peer, start, run):
         pub_y.publish(_f(run.y[k]))
         peer.spin_until(lambda: len(got) > k, 20, f"u of step {k}")
     np.testing.assert_array_equal(np.array(got), run.u)
+
+
+def test_controller_in_realtime_holds_bad_inputs_and_reports_them(peer, start, run):
+    """Non-finite or out-of-bound y and reference samples (the peer is the plant and the
+    reference): every u stays finite, the u of a bad step is the last valid one, the node
+    counts and says it.  (In realtime the controller pairs by sequence number: the inputs
+    come from the one writer of each topic, as from a real plant and reference.)"""
+    node = peer.node
+    got = []
+    sub_u = node.create_subscription(Float64, T.U, lambda m: got.append(m.data), DATA_QOS)
+    pub_y = node.create_publisher(Float64, T.Y, DATA_QOS)
+    pub_r = [node.create_publisher(Float64, t, DATA_QOS) for t in T.reference_topics(2)]
+    ready = []
+    node.create_subscription(String, T.READY, lambda m: ready.append(m.data), READY_QOS)
+    proc = start("controller_node", "-p", "timing:=realtime")
+    peer.spin_until(lambda: "controller_node" in ready and sub_u.get_publisher_count() >= 1
+                    and all(p.get_subscription_count() >= 1 for p in [pub_y, *pub_r]), 20,
+                    "the controller's handshake and its topics matched")
+    bad_y, bad_yd = {20: math.nan, 40: math.inf, 41: 1e12}, {60: -math.inf, 80: math.nan}
+    for k in range(100):
+        for i, p in enumerate(pub_r):
+            p.publish(_f(bad_yd.get(k, run.ref[k, 0]) if i == 0 else run.ref[k, i]))
+        pub_y.publish(_f(bad_y.get(k, run.y[k])))
+        peer.spin_until(lambda: len(got) > k, 20, f"u of step {k}")
+    u = np.array(got)
+    assert np.all(np.isfinite(u))
+    np.testing.assert_array_equal(u[:20], run.u[:20])           # good inputs: the offline law exactly
+    for k in (*bad_y, *bad_yd):
+        assert u[k] == u[k - 1], k                              # a bad step holds the last valid u
+    proc.send_signal(2)
+    out, _ = proc.communicate(timeout=20)
+    assert "invalid input (non-finite or |value| > input_bound" in out and "adaptation frozen" in out
+    assert f"{len(bad_y) + len(bad_yd)} invalid inputs" in out, out[-2000:]
 
 
 def test_plant_node_alone(peer, start, run):

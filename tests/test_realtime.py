@@ -34,21 +34,30 @@ def test_realtime_robust_on_the_paper_plant_is_on_record_and_replays(tmp_path):
     assert s["steps"] == 2000 and 0.0 <= s["fresh_pct"] <= 100.0, s
     data = read_bag(res.bag)
     assert verify_bag(res.bag).ok
-    for topic in (T.Y, T.U, T.PLANT_RECORD, T.CONTROLLER_RECORD):
+    for topic in (T.Y, T.PLANT_RECORD):
         assert len(data[topic].values) == 2000, topic
     prec, crec = data[T.PLANT_RECORD], data[T.CONTROLLER_RECORD]
-    assert np.array_equal(crec.field("y_step"), np.arange(2000.0))    # u_j answers y_j
+    steps = crec.field("y_step")
+    # the law stepped once per step of the plant, in order, from the first y on; of a burst
+    # of waiting y only the newest was answered on /u (u_seq 0 for the others)
+    assert np.array_equal(steps, np.arange(steps[0], 2000.0)) and steps[0] <= 5, steps[:10]
+    u_seq = crec.field("u_seq")
+    sent = u_seq > 0
+    assert np.array_equal(u_seq[sent], np.arange(1.0, sent.sum() + 1)) and len(data[T.U].values) == sent.sum()
     ages = prec.field("u_age")
     assert ages.min() >= 0 and abs(age_summary(ages.astype(int))["fresh_pct"] - s["fresh_pct"]) < 1e-6
-    fresh = ages == 0                       # a fresh step applies the u that answers this step's y
-    assert fresh.any()                      # the loop answers (how often is a figure: nnac bench realtime)
-    assert np.array_equal(prec.field("u_applied")[fresh], data[T.U].values[fresh])
+    fresh = np.flatnonzero(ages == 0)       # a fresh step applies the u that answers this step's y
+    assert fresh.size                       # the loop answers (how often is a figure: nnac bench realtime)
+    u_of_step = dict(zip(steps[sent].astype(int).tolist(), data[T.U].values.tolist()))
+    unmatched = [k for k in fresh.tolist() if k not in u_of_step]     # ages the plant had to estimate
+    assert len(unmatched) <= s["ages_estimated"], (unmatched[:10], s["ages_estimated"])
+    assert all(prec.field("u_applied")[k] == u_of_step[k] for k in fresh.tolist() if k in u_of_step)
     timing = json.loads(_custom(res.bag)["nnac.timing"])
     assert timing["steps"] == 2000 and timing["stale"] == int((ages > 0).sum())
     assert timing["latency_median_ms"] > 0 and timing["sampling_error_median_ms"] >= 0   # measured, not bounded
     r = replay(res.bag)
     assert r.identical, r.message()
-    assert r.compared[T.U] == 2000 and r.compared[T.Y] == 2000
+    assert r.compared[T.U] == sent.sum() and r.compared[T.Y] == 2000
 
 
 def test_realtime_run_with_injected_stalls_replays_identically(tmp_path, peer):

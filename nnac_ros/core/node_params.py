@@ -31,6 +31,9 @@ PLANT = specs(
               "ends the run (exit status 4, the state on record) before the plant can diverge; 0 = never. 125 "
               "(0.25 s) by measurement on the paper's plant: during its step response (t = 3 s) an outage of 0.2 s, "
               "held or zero, loses every seed", 0, 100000000, read_only=True),
+    ParamSpec("foreign_u", "stop", "A publisher on /u other than the controller the plant paired with at start: "
+              "stop (end the run before another u is used, exit status 6, naming it) or warn (go on, /diagnostics "
+              "at ERROR while it publishes)", choices=("stop", "warn"), read_only=True),
     ParamSpec("start_barrier", "require", "realtime: require: refuse to start (exit status 5, what was measured) "
               "when the probes of the start barrier do not show a link that carries the loop; warn: start anyway",
               choices=("require", "warn"), read_only=True),
@@ -39,6 +42,9 @@ PLANT = specs(
 CONTROLLER = specs(
     ParamSpec("y_timeout", 0.5, "realtime: stop publishing u when no y came for this long [s]", 1e-4, 1e6),
     ParamSpec("strict_design", False, "Refuse to start when the design check fails"),
+    ParamSpec("foreign_y", "stop", "A publisher on /y other than the plant the controller paired with: stop "
+              "(exit status 6 before another y is used, naming it) or warn (go on, /diagnostics at ERROR while it "
+              "publishes)", choices=("stop", "warn"), read_only=True),
     ParamSpec("checkpoint", "", "File the law's state (NN weights, phi, filter states) is written to every "
               "checkpoint_period and at exit; empty: none", read_only=True),
     ParamSpec("checkpoint_period", 1.0, "How often the checkpoint is written [s]", 0.01, 1e6, read_only=True),

@@ -38,7 +38,7 @@ SLOW_PERIOD_S = 0.1
 POLL_PERIOD_S = 0.01
 
 
-def _take_all(sub) -> int:
+def take_all(sub) -> int:
     """Take and dispatch every message waiting on ``sub``; returns how many.  A
     subscription made with ``with_info=True`` (:meth:`NnacNode.fast_subscription`) gets
     the message and its publication sequence number (the writer's count of samples, from
@@ -101,7 +101,7 @@ class FastLoop:
             if subs and self.poll_period:
                 time.sleep(max(0.0, min(deadline - now, self.poll_period)))
                 for s in subs:
-                    _take_all(s)
+                    take_all(s)
                 after_take()
             elif subs:
                 ws = self._ws
@@ -112,12 +112,12 @@ class FastLoop:
                 timeout = max(0.0, deadline - now)
                 ws.wait(int(timeout * 1e9))
                 for s in passive:
-                    _take_all(s)
+                    take_all(s)
                 by_ptr = self._by_ptr
                 for p in ws.get_ready_entities("subscription"):
                     s = by_ptr[p]
                     if s not in passive:
-                        _take_all(s)
+                        take_all(s)
                 after_take()
             else:
                 time.sleep(max(0.0, min(deadline - now, self.slow_period)))
@@ -138,7 +138,7 @@ class FastLoop:
         last = time.monotonic()
         subs = self.node.fast_subscriptions
         while time.monotonic() < end and time.monotonic() - last < quiet_s:
-            got = sum(_take_all(s) for s in subs)
+            got = sum(take_all(s) for s in subs)
             if got:
                 n += got
                 last = time.monotonic()
