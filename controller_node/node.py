@@ -33,6 +33,9 @@ Every step of the law is on record (``/controller/record``: ``y_step``, ``y_sour
 ``ref_step``, ``u_seq``), so ``nnac analyze --replay`` re-runs the law offline on exactly
 what it used.
 
+With a run length (``duration`` > 0) the node ends once it has answered the run's last
+step (K - 1), as the plant ends after it; with ``duration:=0`` it runs until stopped.
+
 Checkpoints (``checkpoint``: a file; ``checkpoint_period`` [s]): the law's state (NN
 weights, phi, filter states) is written periodically and at exit; ``resume_from`` starts
 the law from such a file instead of its initial state (a controller restarted mid-run
@@ -47,7 +50,7 @@ from dataclasses import fields
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
 from nnac_ros import interface
-from nnac_ros.interface import EXIT_FOREIGN, EXIT_PARAMS
+from nnac_ros.interface import EXIT_FOREIGN, EXIT_OK, EXIT_PARAMS
 from nnac_ros.core.controller import ControllerParams
 # scipy.signal (the design check, the LTI blocks) is imported here, before rclpy starts
 # DDS (see the two-host test)
@@ -346,10 +349,12 @@ class ControllerNode(NnacNode):
         self.pub_record.publish(rec)
         self.steps += 1
         self.k_last = k
-        if self.steps == self.K:        # lockstep: the last step, publish the final counters
-            self._publish_counters()
         if not out.valid:
             self._warn_invalid()
+        if self.K is not None and k >= self.K - 1 and publish:     # the run's last step: answered
+            self._publish_counters()
+            raise StopNode(EXIT_OK, f"controller_node: done, the run's last step ({k}) answered; "
+                           f"{self.steps} steps, {self.n_u} u published")
 
     def _warn_invalid(self):
         self.get_logger().warning(

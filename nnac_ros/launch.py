@@ -381,14 +381,16 @@ class Launcher:
                         self.stop_all(first=_BUT_PLANT, include_recorder=False)
                         self._wait_recorder(int(c.summary.get("steps", 0)))
                         return result(rc, self._last_words(c).replace("plant_node: ", "plant_node "))
+                if rc == EXIT_OK and c.name in I.LOOP_NODES:
+                    continue                # the controller and the reference end with the run's last step
                 if rc == EXIT_FOREIGN:      # a node refused a foreign publisher: its reason is the run's
                     self.stop_all(first=_BUT_PLANT, include_recorder=False)
                     self._wait_recorder(int(plant.summary.get("steps", 0)) if plant else 0)
                     return result(rc, self._last_words(c).replace(f"{c.name}: ", f"{c.name} "))
                 return result(EXIT_PARAMS if rc == EXIT_PARAMS else EXIT_FAILED,
                               f"{c.name} exited with status {rc}: {self._last_words(c)}")
-            if plant is None and all(c.proc.poll() is None for c in self.children) and not self.children:
-                return result(EXIT_OK, "nothing to run")
+            if plant is None and all(c.proc.poll() is not None for c in self.children):
+                return result(EXIT_OK, "ok" if self.children else "nothing to run")
             if plant is not None and not plant.lines and time.monotonic() - started > START_TIMEOUT_S:
                 return result(EXIT_FAILED, f"{I.PLANT_NODE} did not start within {START_TIMEOUT_S:.0f} s")
             time.sleep(0.02)

@@ -99,7 +99,7 @@ def condition12(sc_name: str, cell_set: list, seed: int = 0, duration: float | N
     (db/du of the plant by central differences of its y^(r) = b(x, u)), over the steps
     before any divergence."""
     from .core import Scenario, simulate
-    from .core.plant import make_plant
+    from .core.plugins import make_plant
     sc = Scenario.load(sc_name, list(cell_set) + [f"controller_node.seed={seed}"])
     p = sc.params()["plant_node"]
     plant = make_plant(p["plant"], p["coefficients"] or None)

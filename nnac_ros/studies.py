@@ -32,7 +32,7 @@ import numpy as np
 from . import interface as I
 from . import topics as T
 from .core import Scenario, simulate
-from .core.plant import make_plant
+from .core.plugins import make_plant
 from .core.sim import steps_for
 from .core.timing import Outage, TimingModel, age_summary
 

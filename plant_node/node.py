@@ -67,6 +67,7 @@ PROBE_MIN_SHARE = 0.8
 PROBE_LIMIT_S = 5.0
 U_INDEX_RING = 4096    # u sequence number -> the y step it answers (from the controller's record)
 RECORD_WAIT_S = 0.0003     # at a tick, how long to wait for the record of the latest u
+WAIT_REPORT_S = 2.0        # still waiting for the others after this long: say what for, once
 
 
 class PlantNode(NnacNode):
@@ -130,6 +131,7 @@ class PlantNode(NnacNode):
         self._t_wall0 = None
         self._t_end = None
         self._progress_every = max(1, int(round(1.0 / self.td)))
+        self._t_created, self._wait_said = time.monotonic(), False
         self._start_timer = self.wall_timer(0.02, self._check_start)
 
     # -- start-up ---------------------------------------------------------------
@@ -143,6 +145,11 @@ class PlantNode(NnacNode):
             return
         waiting = [n for n in self.params["wait_for"] if n not in self.ready]
         if waiting or (self.params["wait_for"] and self.sub_u.get_publisher_count() < 1):
+            if not self._wait_said and time.monotonic() - self._t_created > WAIT_REPORT_S:
+                self._wait_said = True
+                self.get_logger().info("waiting for " + (", ".join(waiting) + " to say ready on " + T.READY
+                                                         if waiting else "a publisher on " + self.sub_u.topic_name)
+                                       + " before step 0")
             return
         # every output must be matched by the recorder (when recording) before step 0
         outs = [(self.pub_y, 1 if "controller_node" in self.params["wait_for"] else 0)] + [

@@ -10,7 +10,8 @@ realtime: driven by the plant's ``/y`` (best effort: the newest y, never a wait 
 lost one): y_k is the k-th y of the plant (its publication sequence number minus one,
 so it counts from the plant's first y whatever this node missed), and for it every
 sample up to k + RT_LEAD is published; samples 0 .. RT_LEAD go out once the controller
-listens, and whenever y come (also before the controller listens).  A reference that
+listens, and whenever y come (also before the controller listens).  With a run length
+(``duration`` > 0) the node ends once the plant has reached its last step.  A reference that
 starts after the plant (a plant that is not nnac's, already running) publishes every
 sample from 0 at its first y, so that sample k stays the (k+1)-th message; a controller
 that joins later answers from the first y whose sample it has received.  A run-time change of the reference parameters takes effect RT_LEAD
@@ -28,16 +29,17 @@ from std_msgs.msg import Float64, String
 
 from nnac_ros import topics as T
 from nnac_ros.core.sim import build_reference
-from nnac_ros.interface import CONTROLLER_NODE
+from nnac_ros.interface import CONTROLLER_NODE, EXIT_OK
 from nnac_ros.ros import diagnostics as D
 from nnac_ros.ros.base import NnacNode
 from nnac_ros.ros.fastloop import POLL_PERIOD_S
 from nnac_ros.ros.qos import READY_QOS, loop_reader_qos
-from nnac_ros.ros.runner import run_node
+from nnac_ros.ros.runner import StopNode, run_node
 
 LEAD = 2            # lockstep: samples ahead of /clock
 RT_LEAD = 100       # realtime: samples ahead of /y (0.2 s): a late reference never holds up the loop
 CONTROLLER_WAIT_S = 2.0     # realtime: how long the first lead waits for the controller's readiness
+WAIT_REPORT_S = 2.0         # a node still waiting after this long says what for, once
 
 
 class ReferenceNode(NnacNode):
@@ -52,6 +54,7 @@ class ReferenceNode(NnacNode):
         self.pubs = [self.float_publisher(t) for t in T.reference_topics(p["relative_degree"])]
         self.published = 0        # samples published so far (= index of the next one)
         self.k_newest = -1        # realtime: index of the newest y seen
+        self.K = round(p["duration"] / p["td"]) if p["duration"] > 0 else None
         qos = loop_reader_qos(p["timing"])
         if p["timing"] == "lockstep":
             self.fast_subscription(Clock, T.CLOCK_TOPIC, self._on_clock, qos)
@@ -59,6 +62,7 @@ class ReferenceNode(NnacNode):
             self.poll_period = POLL_PERIOD_S     # batch takes of /y (FastLoop)
             self.fast_subscription(Float64, T.Y, self._on_y, qos, with_info=True)
         self.peers_ready = set()
+        self._t_created, self._wait_said = time.monotonic(), False
         self._matched_at = None
         if p["timing"] == "realtime":
             self.create_subscription(String, T.READY, self._on_ready, READY_QOS)
@@ -73,12 +77,21 @@ class ReferenceNode(NnacNode):
             newp.validate()
             self.ref.p = newp
 
+    def _say_waiting(self, what: str) -> None:
+        """Say once, after WAIT_REPORT_S, what the node waits for."""
+        if not self._wait_said and time.monotonic() - self._t_created > WAIT_REPORT_S:
+            self._wait_said = True
+            self.get_logger().info(f"waiting for {what}")
+
     def _on_ready(self, msg):
         self.peers_ready.add(msg.data)
 
     def _check_ready(self):
         # inputs: none but /clock in lockstep; wait until the controller listens
         if not self.outputs_matched([(pub, 1) for pub in self.pubs]):
+            self._say_waiting("a subscriber on " + ", ".join(p.topic_name for p in self.pubs if
+                                                             p.get_subscription_count() < 1) + " (the controller)"
+                              + (" and the recorder" if self.params.get("recording") else ""))
             return
         if self.params["timing"] == "realtime":
             # the lead goes out once the controller's readers have matched this node's writers
@@ -109,6 +122,13 @@ class ReferenceNode(NnacNode):
     def _on_clock(self, msg: Clock):
         k = round((msg.clock.sec * 1_000_000_000 + msg.clock.nanosec) / (self.td * 1e9))
         self._publish_up_to(k + LEAD)
+        self._check_done(k)
+
+    def _check_done(self, k: int) -> None:
+        """With a run length, end once the plant has reached its last step (K - 1)."""
+        if self.K is not None and k >= self.K - 1:
+            raise StopNode(EXIT_OK, f"reference_node: done, the run's last step ({k}) reached; "
+                           f"{self.published} samples published")
 
     def _on_y(self, msg, seq):
         """realtime: y_k arrived (k = seq - 1)."""
@@ -121,6 +141,7 @@ class ReferenceNode(NnacNode):
         controller that joins later finds the samples ahead of the y it gets)."""
         if self.k_newest >= 0:
             self._publish_up_to(self.k_newest + RT_LEAD)
+            self._check_done(self.k_newest)
 
 
 def main(args=None) -> int:

@@ -131,8 +131,7 @@ def test_plant_and_controller_on_two_hosts(hosts, tmp_path, discovery):
         finally:
             if rig.poll() is None:
                 rig.kill()
-        # the controller's host runs until stopped, as a controller on a workstation would
-        ctrl.send_signal(signal.SIGINT)
+        # the controller's host ends with the run's last step (it has the run's length)
         ctrl_out, _ = ctrl.communicate(timeout=60)
     finally:
         if ctrl.poll() is None:
@@ -141,7 +140,7 @@ def test_plant_and_controller_on_two_hosts(hosts, tmp_path, discovery):
     after = _counters(ns["a"], dev["a"])
     assert rig.returncode == 0, rig_out[-3000:]
     assert "nnac launch: ok" in rig_out, rig_out[-3000:]
-    assert ctrl.returncode == 130 and "interrupted by SIGINT" in ctrl_out, ctrl_out[-3000:]
+    assert ctrl.returncode == 0 and "nnac launch: ok" in ctrl_out, ctrl_out[-3000:]
     steps = round(DURATION / 0.002)
     # every step crossed the link: y_k (and /clock, the reference) to the controller, u_k back
     sent, received = after["tx"] - before["tx"], after["rx"] - before["rx"]

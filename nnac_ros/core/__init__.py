@@ -14,7 +14,7 @@ __all__ = [
 _WHERE = {"ControllerParams": "controller", "ControlOutput": "controller", "LevantController": "controller",
           "RobustAdaptiveController": "controller", "make_controller": "controller", "DiscreteLTI": "lti",
           "ScalarFilter": "lti", "compute_metrics": "metrics", "PaperPlant": "plant", "PlantSim": "plant",
-          "make_plant": "plant", "Reference": "reference", "ReferenceParams": "reference", "Scenario": "scenario",
+          "make_plant": "plugins", "Reference": "reference", "ReferenceParams": "reference", "Scenario": "scenario",
           "list_scenarios": "scenario", "resolve_scenario": "scenario", "SimResult": "sim", "simulate": "sim"}
 
 

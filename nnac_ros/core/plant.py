@@ -226,14 +226,6 @@ PLANTS: dict[str, Callable[..., Plant]] = {
 }
 
 
-def make_plant(name: str, k=None) -> Plant:
-    """Build a plant by its spec: a built-in name (``paper``, ``paper_unmodelled``,
-    ``first_order``), an installed plug-in's name or ``module:Class``
-    (:func:`nnac_ros.core.plugins.make_plant`); ``k`` overrides its coefficients."""
-    from .plugins import make_plant as _make
-    return _make(name, k)
-
-
 def rk4_step(f, x: tuple, u: float, h: float) -> tuple:
     """One classic Runge-Kutta 4 step of ``x' = f(x, u)`` with ``u`` held."""
     k1 = f(x, u)
