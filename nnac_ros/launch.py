@@ -532,14 +532,20 @@ def headline(res: LaunchResult, record: bool) -> list[str]:
             else:
                 from .core.metrics import last5_scope
                 w = last5_scope(m)
-                out.append(f"result: tracked; RMS(e) {w} {m.get('rms_e_last5', float('nan')):.4g}, "
-                           f"max |e| {w} {m.get('max_abs_e_last5', float('nan')):.4g}, "
-                           f"TV(u) {m.get('tv_u', float('nan')):.4g}, max |u| {m.get('max_abs_u', float('nan')):.4g}")
+                out.append(f"result: tracked; RMS(e) {w} {_g(m.get('rms_e_last5'))}, "
+                           f"max |e| {w} {_g(m.get('max_abs_e_last5'))}, "
+                           f"TV(u) {_g(m.get('tv_u'))}, max |u| {_g(m.get('max_abs_u'))}")
             out.append(f"analyse: nnac analyze {res.bag} --plots {res.bag}/plots"
                        + (f"   (exact offline replay: nnac analyze {res.bag} --replay)" if s else ""))
     elif not record and s:
         out.append(_result_without_bag(res))
     return out
+
+
+def _g(v) -> str:
+    """A metric for the headline; ``n/a`` where the bag gave none (e.g. a recorder that
+    missed samples)."""
+    return "n/a" if v is None else f"{v:.4g}"
 
 
 def _result_without_bag(res: LaunchResult) -> str:
@@ -556,8 +562,8 @@ def _result_without_bag(res: LaunchResult) -> str:
     if m is None:
         return head + "; no bag: RMS(e), max |e| and TV(u) need one (run without --no-bag)"
     w = m.get("last5_scope", "last 5 s")
-    return (head + f"; RMS(e) {w} {m['rms_e_last5']:.4g}, max |e| {w} {m['max_abs_e_last5']:.4g}, "
-            f"TV(u) {m['tv_u']:.4g}, max |u| {m['max_abs_u']:.4g}")
+    return (head + f"; RMS(e) {w} {_g(m['rms_e_last5'])}, max |e| {w} {_g(m['max_abs_e_last5'])}, "
+            f"TV(u) {_g(m['tv_u'])}, max |u| {_g(m['max_abs_u'])}")
 
 
 def launch_main(args) -> int:

@@ -91,3 +91,17 @@ def test_launch_no_bag_timing_prints_result_and_phases():
         line = next(ln for ln in text.splitlines() if ln.startswith(f"timing {node}:"))
         got = [float(x) for x in re.findall(r"(?:first log line|ready|step 0|exit) ([\d.]+) s", line)]
         assert got and got[-1] == max(got), line      # it exits after every other phase
+
+
+def test_headline_of_a_bag_without_metrics_says_n_a(monkeypatch):
+    """A recorder that missed samples can leave analyze without RMS(e): the headline says
+    n/a instead of failing on None."""
+    import nnac_ros.analysis as A
+    from nnac_ros.launch import headline
+    monkeypatch.setattr(A, "analyze", lambda bag: {"rms_e_last5": None, "max_abs_e_last5": None, "tv_u": 1.5,
+                                                   "max_abs_u": None, "diverged": False})
+    res = _res(I.EXIT_OK)
+    res.bag = "/nonexistent/bag"
+    lines = headline(res, True)
+    tracked = next(ln for ln in lines if ln.startswith("result: tracked"))
+    assert "RMS(e)" in tracked and "n/a" in tracked and "TV(u) 1.5" in tracked
