@@ -183,9 +183,10 @@ def test_injected_faults_turn_the_level_warn_and_back(peer, tmp_path):
     warns about stale u, rightly); the run is stopped once both have been seen."""
     node = peer.node
     seen = Statuses(node)
-    pub_u = node.create_publisher(Float64, T.U, DATA_QOS)
     pub_yd = node.create_publisher(Float64, T.YD, DATA_QOS)
-    run = Background("first-order-adaptive", tmp_path, mode="lockstep", duration=600.0)
+    # the peer's /u is a second publisher: foreign_u = warn lets the run go on (ERROR while it is there)
+    run = Background("first-order-adaptive", tmp_path, mode="lockstep", duration=600.0,
+                     overrides=["plant_node.foreign_u=warn"])
 
     def stepping_ok(n):
         return any(lev == D.OK and int(kv.get("steps", "0")) > 0 for lev, _, _, kv in seen.by_node.get(n, []))
@@ -193,14 +194,19 @@ def test_injected_faults_turn_the_level_warn_and_back(peer, tmp_path):
     peer.spin_until(lambda: stepping_ok("plant_node") and stepping_ok("controller_node"), 30,
                     lambda: f"plant and controller stepping, level OK; seen: {seen.summary()}")
     before = {n: len(seen.by_node[n]) for n in ("plant_node", "controller_node")}
+    pub_u = node.create_publisher(Float64, T.U, DATA_QOS)
+    peer.spin_until(lambda: pub_u.get_subscription_count() >= 2, 20, "the peer's /u matched (plant, recorder)")
     for v in (math.nan, math.inf, 1e12) * 2:
         pub_u.publish(Float64(data=v))
         pub_yd.publish(Float64(data=v))
         peer.spin_once(0.02)
 
+    node.destroy_publisher(pub_u)       # the foreign publisher leaves: the plant's ERROR for it clears
+
     def warned_then_ok(n):
         lv = seen.levels(n)[before[n]:]
-        return D.WARN in lv and D.OK in lv[lv.index(D.WARN):]
+        bad = [i for i, v in enumerate(lv) if v in (D.WARN, D.ERROR)]
+        return bad and D.OK in lv[bad[0]:]
 
     peer.spin_until(lambda: warned_then_ok("plant_node") and warned_then_ok("controller_node"), 30,
                     lambda: f"WARN then OK from plant and controller; seen: {seen.summary()}")
@@ -208,8 +214,8 @@ def test_injected_faults_turn_the_level_warn_and_back(peer, tmp_path):
     res = run.join()
     assert res.code == 130, res.reason          # (stopped as by Ctrl-C)
     plant = seen.by_node["plant_node"][before["plant_node"]:]
-    warn = next(s for s in plant if s[0] == D.WARN)
-    assert "invalid u in the last period" in warn[2] and int(warn[3]["invalid_u"]) >= 1
+    warn = next(s for s in plant if s[0] in (D.WARN, D.ERROR) and "invalid u in the last period" in s[2])
+    assert int(warn[3]["invalid_u"]) >= 1
     after = plant[plant.index(warn) + 1:]
     assert any(s[0] == D.OK and s[3]["invalid_u"] == warn[3]["invalid_u"] for s in after)  # counter kept, level cleared
     ctrl = seen.by_node["controller_node"][before["controller_node"]:]
@@ -218,7 +224,8 @@ def test_injected_faults_turn_the_level_warn_and_back(peer, tmp_path):
     after = ctrl[ctrl.index(warn) + 1:]
     assert any(s[0] == D.OK and s[3]["invalid_inputs"] == warn[3]["invalid_inputs"] for s in after)
     worst = D.worst_levels(res.bag)
-    assert worst["plant_node"]["level"] == "WARN" and "invalid u" in worst["plant_node"]["message"]
+    pw = worst["plant_node"]        # invalid u (WARN), or the foreign publisher (ERROR) if a status saw it
+    assert pw["level"] in ("WARN", "ERROR") and ("invalid u" in pw["message"] or "foreign publisher" in pw["message"]), pw
     assert worst["controller_node"]["level"] == "WARN"
     assert worst["reference_node"]["level"] == "OK" and worst["recorder_node"]["level"] == "OK"
 
