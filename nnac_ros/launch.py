@@ -10,8 +10,9 @@ the launcher stop them the same way.  Exit status (:mod:`nnac_ros.interface`, ``
 fresh u), 5 the plant refused a link that cannot carry the loop, 6 a foreign publisher
 commands the plant, 2 bad arguments or a node refused its parameters, 1 any other failure,
 128 + the signal when interrupted; the last line names the node and what happened.  After
-the plant ends the launcher waits at most ``RECORDER_CATCHUP_S`` for the recorder, and
-says what it does meanwhile: it never sits silent.  The
+the plant ends the launcher waits for the recorder while it still records, saying so every
+``RECORDER_CATCHUP_S``, and at most ``RECORDER_CATCHUP_S`` once it records nothing more: it
+never sits silent.  The
 nodes talk to the launcher in protocol lines on stdout (``PROGRESS``, ``RECORDED``,
 ``SUMMARY``: :func:`nnac_ros.interface.parse_line`).
 
@@ -59,7 +60,8 @@ from .interface import EXIT_DIVERGED, EXIT_FAILED, EXIT_FOREIGN, EXIT_LINK, EXIT
 
 #: the plant's own ends of a run: its status is the launcher's, its last line the reason
 PLANT_ENDS = (EXIT_DIVERGED, EXIT_NO_INPUT, EXIT_LINK, EXIT_FOREIGN)
-#: after the plant ends, the longest the launcher waits for the recorder to catch up [s]
+#: after the plant ends, the longest the launcher waits for a recorder that records nothing
+#: more (and how often it says that it waits for one that still does) [s]
 RECORDER_CATCHUP_S = 4.0
 from .ros.env import DISCOVERY_RANGE_VAR, DOMAIN_ID_VAR, pick_domain_id, ros_env
 
@@ -395,30 +397,37 @@ class Launcher:
                 return result(EXIT_FAILED, f"{I.PLANT_NODE} did not start within {START_TIMEOUT_S:.0f} s")
             time.sleep(0.02)
 
-    def _wait_recorder(self, steps: int, timeout: float = RECORDER_CATCHUP_S) -> None:
+    def _wait_recorder(self, steps: int, timeout: float = RECORDER_CATCHUP_S, limit: float = 120.0) -> None:
         """Let the recorder catch up: until it has every y and every plant record of the
         run (exact: one each per step) and its count of data messages (all but the 1 Hz
         /diagnostics, its own included) has not grown for 0.25 s: the other nodes' last
-        counters, sent before they exited.  At most ``timeout`` seconds: then it says what
-        the recorder lacks and goes on (``nnac bag verify`` names the missing samples)."""
+        counters, sent before they exited.  While its count grows (a lockstep recording
+        behind its loop) it is waited for, saying so every ``timeout`` seconds; once it has
+        not grown for ``timeout`` seconds the launcher says what it lacks and goes on
+        (``nnac bag verify`` names the missing samples)."""
         rec = next((c for c in self.children if c.name == I.RECORDER_NODE), None)
         if rec is None:
             return
-        end = time.monotonic() + timeout
-        last, since = -1, time.monotonic()
-        while time.monotonic() < end and rec.proc.poll() is None:
+        t0 = time.monotonic()
+        last, since, said = -1, t0, t0
+        while rec.proc.poll() is None:
+            now = time.monotonic()
             s = rec.summary
             data = s.get("data", -1)
             if data != last:
-                last, since = data, time.monotonic()
-            if min(s.get("y", -1), s.get("plant_record", -1)) >= steps and time.monotonic() - since > 0.25:
+                last, since = data, now
+            if min(s.get("y", -1), s.get("plant_record", -1)) >= steps and now - since > 0.25:
                 return
+            if now - since > timeout or now - t0 > limit:
+                print(f"nnac launch: the recorder has {s.get('y', 0)} y and {s.get('plant_record', 0)} plant records "
+                      f"of {steps} steps and has recorded nothing for {now - since:.1f} s; stopping it (nnac bag "
+                      "verify names what is missing)", file=sys.stderr, flush=True)
+                return
+            if now - said > timeout:
+                said = now
+                print(f"nnac launch: waiting for the recorder to catch up: {s.get('y', 0)} of {steps} y",
+                      file=sys.stderr, flush=True)
             time.sleep(0.02)
-        if rec.proc.poll() is None:
-            s = rec.summary
-            print(f"nnac launch: the recorder has {s.get('y', 0)} y and {s.get('plant_record', 0)} plant records of "
-                  f"{steps} steps after {timeout:g} s; stopping it (nnac bag verify names what is missing)",
-                  file=sys.stderr, flush=True)
 
     def _finish(self, result) -> LaunchResult:
         """The plant ended the run: stop the nodes, let the recorder drain, stop it."""

@@ -25,12 +25,11 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, Float64MultiArray, String
 
-from . import interface as I
 from .interface import EXIT_PARAMS
-from . import topics as T
+from . import interface
 from .bag import BagWriter, TopicInfo, check_output_dir
 from .bag.metadata import NETWORK_QOS
-from .ros import diagnostics as D
+from .ros import diagnostics
 from .ros import lines
 from .ros.base import NnacNode
 from .ros.fastloop import POLL_PERIOD_S
@@ -38,8 +37,8 @@ from .ros.qos import RECORDER_QOS
 from .ros.runner import StopNode, run_node
 
 _CLOCK = struct.Struct("<iI")   # builtin_interfaces/Time after the 4-byte CDR header
-TYPES = {T.FLOAT64: Float64, T.CLOCK: Clock, T.STRING: String, T.DIAGNOSTIC_ARRAY: DiagnosticArray,
-         T.FLOAT64_ARRAY: Float64MultiArray}
+TYPES = {interface.FLOAT64: Float64, interface.CLOCK: Clock, interface.STRING: String, interface.DIAGNOSTIC_ARRAY: DiagnosticArray,
+         interface.FLOAT64_ARRAY: Float64MultiArray}
 
 
 class RecorderNode(NnacNode):
@@ -56,17 +55,17 @@ class RecorderNode(NnacNode):
             check_output_dir(p["output"])
         except ValueError as exc:
             raise StopNode(EXIT_PARAMS, str(exc)) from None
-        self.expected = T.network_topics(p["relative_degree"], p["timing"])
-        self.gating = {t for t, _ in self.expected} - set(T.STATUS_TOPICS)
-        custom = {I.BAG_TIMING_MODE: p["timing"], I.BAG_TD: repr(p["td"]),
-                  I.BAG_RELATIVE_DEGREE: str(p["relative_degree"]), I.BAG_PLANT: p["plant"],
-                  I.BAG_WRITTEN_BY: "nnac_ros recorder_node"}
+        self.expected = interface.network_topics(p["relative_degree"], p["timing"])
+        self.gating = {t for t, _ in self.expected} - set(interface.STATUS_TOPICS)
+        custom = {interface.BAG_TIMING_MODE: p["timing"], interface.BAG_TD: repr(p["td"]),
+                  interface.BAG_RELATIVE_DEGREE: str(p["relative_degree"]), interface.BAG_PLANT: p["plant"],
+                  interface.BAG_WRITTEN_BY: "nnac_ros recorder_node"}
         if p["duration"] > 0:
-            custom[I.BAG_DURATION] = repr(float(p["duration"]))
+            custom[interface.BAG_DURATION] = repr(float(p["duration"]))
         if p["params_file"]:
             try:
                 with open(p["params_file"]) as f:
-                    custom[I.BAG_PARAMS] = f.read()
+                    custom[interface.BAG_PARAMS] = f.read()
             except OSError as exc:
                 raise StopNode(EXIT_PARAMS, f"recorder_node: parameter 'params_file' = {p['params_file']!r}: "
                                f"{exc.strerror or exc}") from None
@@ -76,7 +75,7 @@ class RecorderNode(NnacNode):
         self.lockstep = p["timing"] == "lockstep"
         self._now_ns = 0
         #: the loop's streams, whose publication sequence numbers go into the bag (BAG_SEQUENCES)
-        self.sequenced = {T.Y, T.U, T.PLANT_RECORD, T.CONTROLLER_RECORD, *T.reference_topics(p["relative_degree"])}
+        self.sequenced = {interface.Y, interface.U, interface.PLANT_RECORD, interface.CONTROLLER_RECORD, *interface.reference_topics(p["relative_degree"])}
         self.sequences = {}
         for name, typ in self.expected:
             self._subscribe(name, typ)
@@ -90,28 +89,28 @@ class RecorderNode(NnacNode):
         """Progress for the launcher, which stops the recorder only once it has caught up."""
         c = self.bag.counts
         total = sum(c.values())
-        lines.emit(I.RECORDED, I.RECORDER_NODE, y=c.get(T.Y, 0), plant_record=c.get(T.PLANT_RECORD, 0), total=total,
-                   data=total - c.get(D.TOPIC, 0))     # data: without /diagnostics
+        lines.emit(interface.RECORDED, interface.RECORDER_NODE, y=c.get(interface.Y, 0), plant_record=c.get(interface.PLANT_RECORD, 0), total=total,
+                   data=total - c.get(diagnostics.TOPIC, 0))     # data: without /diagnostics
 
     def diagnostic_status(self):
         """/diagnostics: the messages recorded (the recorder has no fault state of its own)."""
         c = self.bag.counts
         total = sum(c.values())
-        kv = {"recorded": total, "topics": len(c), "y": c.get(T.Y, 0), "bag": str(self.bag.path)}
-        return D.OK, f"{total} messages recorded ({int(self.diag_since('total', total))} in the last period)", kv
+        kv = {"recorded": total, "topics": len(c), "y": c.get(interface.Y, 0), "bag": str(self.bag.path)}
+        return diagnostics.OK, f"{total} messages recorded ({int(self.diag_since('total', total))} in the last period)", kv
 
     def _subscribe(self, name: str, typ: str) -> None:
         self.bag.add_topic(TopicInfo(name, typ, NETWORK_QOS))
         write = self.bag.write
-        if name == T.CLOCK_TOPIC:
+        if name == interface.CLOCK_TOPIC:
             def cb(data):
                 # log time in lockstep = the simulated time carried by /clock itself
                 sec, nsec = _CLOCK.unpack_from(data, 4)
                 self._now_ns = sec * 1_000_000_000 + nsec
-                write(T.CLOCK_TOPIC, data, self._now_ns)
-        elif name == T.PLANT_TIMING:
+                write(interface.CLOCK_TOPIC, data, self._now_ns)
+        elif name == interface.PLANT_TIMING:
             def cb(data, now=time.time_ns):
-                write(T.PLANT_TIMING, data, now())
+                write(interface.PLANT_TIMING, data, now())
                 self._timing = data        # the last summary goes into custom_data (BAG_TIMING)
         elif self.lockstep:
             def cb(data, name=name):
@@ -137,7 +136,7 @@ class RecorderNode(NnacNode):
     def _discover(self):
         taken = set(self.subs) | {s.topic_name for s in self.subs.values()}     # (remapped names too)
         for name, types in self.get_topic_names_and_types():
-            if name not in taken and len(types) == 1 and types[0] in (T.FLOAT64, T.CLOCK, T.FLOAT64_ARRAY) \
+            if name not in taken and len(types) == 1 and types[0] in (interface.FLOAT64, interface.CLOCK, interface.FLOAT64_ARRAY) \
                     and not name.startswith("/nnac/"):      # the network's own handshakes
                 self._subscribe(name, types[0])
 
@@ -148,14 +147,14 @@ class RecorderNode(NnacNode):
 
     def on_exit(self, context_ok):
         import json
-        self.bag.custom_data[I.BAG_SEQUENCES] = json.dumps(
+        self.bag.custom_data[interface.BAG_SEQUENCES] = json.dumps(
             {t: [a, b, [list(g) for g in gaps]] for t, (a, b, gaps) in self.sequences.items() if a})
         if self._timing is not None:
             from .bag.messages import decode_string
-            self.bag.custom_data[I.BAG_TIMING] = decode_string(self._timing)
+            self.bag.custom_data[interface.BAG_TIMING] = decode_string(self._timing)
         self.bag.close()
         total = sum(self.bag.counts.values())
-        lines.emit(I.SUMMARY, I.RECORDER_NODE, recorded=total, bag=str(self.bag.path))
+        lines.emit(interface.SUMMARY, interface.RECORDER_NODE, recorded=total, bag=str(self.bag.path))
 
 
 def main(args=None) -> int:

@@ -42,12 +42,11 @@ from builtin_interfaces.msg import Time
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
 
-from nnac_ros import interface as I
-from nnac_ros import topics as T
+from nnac_ros import interface
 from nnac_ros.interface import EXIT_DIVERGED, EXIT_FOREIGN, EXIT_LINK, EXIT_NO_INPUT, EXIT_OK
 from nnac_ros.core.sim import build_plant, steps_for
 from nnac_ros.core.timing import InputPolicy, TimingStats, group_ages
-from nnac_ros.ros import diagnostics as D
+from nnac_ros.ros import diagnostics
 from nnac_ros.ros import lines
 from nnac_ros.ros.base import NnacNode
 from nnac_ros.ros.fastloop import take_all
@@ -83,27 +82,27 @@ class PlantNode(NnacNode):
         self.c = p["c"]
         self.K = steps_for(p["duration"], self.td) if p["duration"] > 0 else None
         self.lockstep = p["timing"] == "lockstep"
-        self.pub_clock = self.create_publisher(Clock, T.CLOCK_TOPIC, DATA_QOS)
-        self.pub_y = self.float_publisher(T.Y)
-        self.pub_record = self.create_publisher(Float64MultiArray, T.PLANT_RECORD, DATA_QOS)
-        fields = T.plant_record_fields(self.sim.plant.n_states)
+        self.pub_clock = self.create_publisher(Clock, interface.CLOCK_TOPIC, DATA_QOS)
+        self.pub_y = self.float_publisher(interface.Y)
+        self.pub_record = self.create_publisher(Float64MultiArray, interface.PLANT_RECORD, DATA_QOS)
+        fields = interface.plant_record_fields(self.sim.plant.n_states)
         self._record = Float64MultiArray()
-        self._record.layout.dim = [MultiArrayDimension(label=T.record_label(fields), size=len(fields),
+        self._record.layout.dim = [MultiArrayDimension(label=interface.record_label(fields), size=len(fields),
                                                        stride=len(fields))]
-        self.pub_stale = self.float_publisher(T.PLANT_STALE)
-        self.pub_invalid = self.float_publisher(T.PLANT_INVALID_U)
-        self.pub_p99 = self.float_publisher(T.PLANT_PERIOD_P99)
-        self.pub_diverged = self.float_publisher(T.PLANT_DIVERGED)
+        self.pub_stale = self.float_publisher(interface.PLANT_STALE)
+        self.pub_invalid = self.float_publisher(interface.PLANT_INVALID_U)
+        self.pub_p99 = self.float_publisher(interface.PLANT_PERIOD_P99)
+        self.pub_diverged = self.float_publisher(interface.PLANT_DIVERGED)
         qos = loop_reader_qos(p["timing"])
         if not self.lockstep:
-            self.pub_timing = self.create_publisher(String, T.PLANT_TIMING, DATA_QOS)
-            self.pub_probe = self.create_publisher(Float64MultiArray, T.PROBE, DATA_QOS)
+            self.pub_timing = self.create_publisher(String, interface.PLANT_TIMING, DATA_QOS)
+            self.pub_probe = self.create_publisher(Float64MultiArray, interface.PROBE, DATA_QOS)
             self._probe_msg = Float64MultiArray()
-            self._probe_pad = [0.0] * I.probe_pad_floats(p["relative_degree"], to_plant=False)
-            self.sub_ack = self.fast_subscription(Float64MultiArray, T.PROBE_ACK, self._on_probe_ack, qos)
-            self.sub_u = self.fast_subscription(Float64, T.U, self._on_u_realtime, qos, with_info=True)
+            self._probe_pad = [0.0] * interface.probe_pad_floats(p["relative_degree"], to_plant=False)
+            self.sub_ack = self.fast_subscription(Float64MultiArray, interface.PROBE_ACK, self._on_probe_ack, qos)
+            self.sub_u = self.fast_subscription(Float64, interface.U, self._on_u_realtime, qos, with_info=True)
             # the controller's record says which y each u answers; taken whenever the loop wakes
-            self.sub_crec = self.fast_subscription(Float64MultiArray, T.CONTROLLER_RECORD, self._on_crec, qos,
+            self.sub_crec = self.fast_subscription(Float64MultiArray, interface.CONTROLLER_RECORD, self._on_crec, qos,
                                                    wake=False)
             self._u_index = [(-1, -1)] * U_INDEX_RING     # (u_seq, y_step) at u_seq % ring
             self._crec_cols = None
@@ -112,12 +111,12 @@ class PlantNode(NnacNode):
             self.n_controller_restarts = 0
             self.n_age_estimated = 0     # u applied without their record (age estimated)
         else:
-            self.sub_u = self.fast_subscription(Float64, T.U, self._on_u, qos)
+            self.sub_u = self.fast_subscription(Float64, interface.U, self._on_u, qos)
         self.pairing = Pairing(self, self.sub_u)      # who may command the plant (foreign_u)
         self._probe = None      # the probe phase's state (see _probe_send)
         self.probe_report = ""
         self.ready = set()
-        self.create_subscription(String, T.READY, self._on_ready, READY_QOS)
+        self.create_subscription(String, interface.READY, self._on_ready, READY_QOS)
         self.started = False
         self.awaiting_u = False
         self.hold = InputPolicy(p["u_timeout_periods"], p["u_timeout_action"], p["u_stop_periods"])
@@ -147,7 +146,7 @@ class PlantNode(NnacNode):
         if waiting or (self.params["wait_for"] and self.sub_u.get_publisher_count() < 1):
             if not self._wait_said and time.monotonic() - self._t_created > WAIT_REPORT_S:
                 self._wait_said = True
-                self.get_logger().info("waiting for " + (", ".join(waiting) + " to say ready on " + T.READY
+                self.get_logger().info("waiting for " + (", ".join(waiting) + " to say ready on " + interface.READY
                                                          if waiting else "a publisher on " + self.sub_u.topic_name)
                                        + " before step 0")
             return
@@ -224,7 +223,7 @@ class PlantNode(NnacNode):
         pr = self._probe
         ok, rtt = pr["ok"], pr["rtt"]
         med = f"{statistics.median(rtt) * 1e3:.3g} ms" if rtt else "none came back"
-        need = I.loop_bits_per_s(self.params["relative_degree"], self.td)
+        need = interface.loop_bits_per_s(self.params["relative_degree"], self.td)
         what = (f"start barrier: in {PROBE_LIMIT_S:g} s the controller answered {sum(ok)} of the last {len(ok)} "
                 f"probes within {PROBE_OK_S * 1e3:g} ms (needed: {PROBE_MIN_SHARE:.0%} of {PROBE_N}); round trip "
                 f"median {med}; the loop needs about {need[0] / 1e6:.1f} Mbit/s to the controller and "
@@ -402,7 +401,7 @@ class PlantNode(NnacNode):
     def _pair_names(self):
         """Whom to pair with on /u: the controller that said ready, when the plant waited
         for it (else every publisher there at the first u)."""
-        ctrl = [n for n in self.params["wait_for"] if n == I.CONTROLLER_NODE and n in self.ready]
+        ctrl = [n for n in self.params["wait_for"] if n == interface.CONTROLLER_NODE and n in self.ready]
         return ctrl or None
 
     def _watch_publishers(self) -> None:
@@ -444,7 +443,7 @@ class PlantNode(NnacNode):
     # -- reporting -----------------------------------------------------------------
     def _progress(self, k: int) -> None:
         """The launcher's progress line (simulated time of step k, of the run's length)."""
-        lines.emit(I.PROGRESS, I.PLANT_NODE, t=round(k * self.td, 6), of=round(self.K * self.td, 6) if self.K else 0.0)
+        lines.emit(interface.PROGRESS, interface.PLANT_NODE, t=round(k * self.td, 6), of=round(self.K * self.td, 6) if self.K else 0.0)
 
     def _publish_counters(self):
         self.publish_float(self.pub_invalid, self.n_invalid_u)
@@ -466,19 +465,19 @@ class PlantNode(NnacNode):
               "invalid_u": self.n_invalid_u, "extra_u": self.n_extra_u}
         if not self.started:
             waiting = [n for n in self.params["wait_for"] if n not in self.ready]
-            return D.OK, "waiting for " + (", ".join(waiting) if waiting else "matches") + " before step 0", kv
-        r = D.Report(f"stepping: {int(self.diag_since('steps', k))} steps in the last period")
+            return diagnostics.OK, "waiting for " + (", ".join(waiting) if waiting else "matches") + " before step 0", kv
+        r = diagnostics.Report(f"stepping: {int(self.diag_since('steps', k))} steps in the last period")
         if self.sim.diverged:
-            r.add(D.ERROR, f"diverged at t = {self.sim.t:.3f} s")
+            r.add(diagnostics.ERROR, f"diverged at t = {self.sim.t:.3f} s")
         bad = self.diag_since("invalid_u", self.n_invalid_u)
         if bad:
-            r.add(D.WARN, f"{int(bad)} invalid u in the last period: safe input applied")
+            r.add(diagnostics.WARN, f"{int(bad)} invalid u in the last period: safe input applied")
         extra = self.diag_since("extra_u", self.n_extra_u)
         if extra:
-            r.add(D.WARN, f"{int(extra)} u that answer no new y in the last period (a second publisher on /u?)")
+            r.add(diagnostics.WARN, f"{int(extra)} u that answer no new y in the last period (a second publisher on /u?)")
         self.pairing.refresh()
         if self.pairing.foreign:
-            r.add(D.ERROR, f"foreign publisher on {T.U}: {describe(self.pairing.foreign)}")
+            r.add(diagnostics.ERROR, f"foreign publisher on {interface.U}: {describe(self.pairing.foreign)}")
             kv["foreign_u"] = ", ".join(sorted(set(self.pairing.foreign.values())))
         if not self.lockstep:
             t = self.timing
@@ -488,17 +487,17 @@ class PlantNode(NnacNode):
             if self._in_timeout:
                 what = {"hold": "holding the last u", "zero": "applying the safe input u = 0",
                         "stop": "stopping"}[self.hold.action]
-                r.add(D.ERROR, f"no fresh u for {self.hold.timeout}+ periods: {what}")
+                r.add(diagnostics.ERROR, f"no fresh u for {self.hold.timeout}+ periods: {what}")
             elif safe:
-                r.add(D.WARN, f"safe input u = 0 applied in {int(safe)} steps of the last period")
-            if n and stale > D.STALE_ERROR_SHARE * n:
-                r.add(D.ERROR, f"stale u in {100.0 * stale / n:.1f} % of the last period's steps: the link to the "
+                r.add(diagnostics.WARN, f"safe input u = 0 applied in {int(safe)} steps of the last period")
+            if n and stale > diagnostics.STALE_ERROR_SHARE * n:
+                r.add(diagnostics.ERROR, f"stale u in {100.0 * stale / n:.1f} % of the last period's steps: the link to the "
                       "controller does not carry the loop")
-            elif n and stale > D.STALE_WARN_SHARE * n:
-                r.add(D.WARN, f"stale u in {100.0 * stale / n:.1f} % of the last period's steps")
+            elif n and stale > diagnostics.STALE_WARN_SHARE * n:
+                r.add(diagnostics.WARN, f"stale u in {100.0 * stale / n:.1f} % of the last period's steps")
             restarts = self.diag_since("controller_restarts", self.n_controller_restarts)
             if restarts:
-                r.add(D.WARN, "the u stream restarted in the last period (a new controller)")
+                r.add(diagnostics.WARN, "the u stream restarted in the last period (a new controller)")
             st = getattr(self, "_timing_summary", None) or {}
             kv.update({key: st[key] for key in self.TIMING_KEYS if key in st})
             kv["in_timeout"] = self._in_timeout
@@ -519,7 +518,7 @@ class PlantNode(NnacNode):
             fields["ages"] = group_ages(st["age_histogram"])
             fields["controller_restarts"] = self.n_controller_restarts
             fields["ages_estimated"] = self.n_age_estimated
-        lines.emit(I.SUMMARY, I.PLANT_NODE, **fields)
+        lines.emit(interface.SUMMARY, interface.PLANT_NODE, **fields)
 
 
 def main(args=None) -> int:

@@ -27,10 +27,10 @@ import time
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, String
 
-from nnac_ros import topics as T
+from nnac_ros import interface
 from nnac_ros.core.sim import build_reference
 from nnac_ros.interface import CONTROLLER_NODE, EXIT_OK
-from nnac_ros.ros import diagnostics as D
+from nnac_ros.ros import diagnostics
 from nnac_ros.ros.base import NnacNode
 from nnac_ros.ros.fastloop import POLL_PERIOD_S
 from nnac_ros.ros.qos import READY_QOS, loop_reader_qos
@@ -51,21 +51,21 @@ class ReferenceNode(NnacNode):
         p = self.params
         self.ref = build_reference(p)
         self.td = p["td"]
-        self.pubs = [self.float_publisher(t) for t in T.reference_topics(p["relative_degree"])]
+        self.pubs = [self.float_publisher(t) for t in interface.reference_topics(p["relative_degree"])]
         self.published = 0        # samples published so far (= index of the next one)
         self.k_newest = -1        # realtime: index of the newest y seen
         self.K = round(p["duration"] / p["td"]) if p["duration"] > 0 else None
         qos = loop_reader_qos(p["timing"])
         if p["timing"] == "lockstep":
-            self.fast_subscription(Clock, T.CLOCK_TOPIC, self._on_clock, qos)
+            self.fast_subscription(Clock, interface.CLOCK_TOPIC, self._on_clock, qos)
         else:
             self.poll_period = POLL_PERIOD_S     # batch takes of /y (FastLoop)
-            self.fast_subscription(Float64, T.Y, self._on_y, qos, with_info=True)
+            self.fast_subscription(Float64, interface.Y, self._on_y, qos, with_info=True)
         self.peers_ready = set()
         self._t_created, self._wait_said = time.monotonic(), False
         self._matched_at = None
         if p["timing"] == "realtime":
-            self.create_subscription(String, T.READY, self._on_ready, READY_QOS)
+            self.create_subscription(String, interface.READY, self._on_ready, READY_QOS)
         self._ready_timer = self.wall_timer(0.02, self._check_ready)
 
     def _apply_params(self, changes):
@@ -107,7 +107,7 @@ class ReferenceNode(NnacNode):
     def diagnostic_status(self):
         """/diagnostics: the samples published (the reference has no fault state)."""
         kv = {"samples": self.published, "signal": self.ref.p.signal, "topics": len(self.pubs)}
-        return D.OK, f"{self.published} samples published", kv
+        return diagnostics.OK, f"{self.published} samples published", kv
 
     def _publish_next(self):
         for pub, v in zip(self.pubs, self.ref.output()):

@@ -9,7 +9,7 @@ import gc
 import os
 import sys
 
-from ..interface import EXIT_OK, EXIT_PARAMS
+from ..interface import EXIT_OK, EXIT_PARAMS, MACHINE_LINES_VAR
 from .env import ensure_local_discovery
 
 
@@ -73,6 +73,8 @@ def run_node(factory, args=None, *, drain_on_signal: bool = False) -> int:
     # the node's last samples are acknowledged (and the recorder drains) before exit.
     stop = {"signal": None}
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    if os.environ.get(MACHINE_LINES_VAR) == "1":     # a mark for `nnac launch --timing`
+        rclpy.logging.get_logger("nnac").info("rclpy up")
 
     def on_signal(signum, frame):
         if stop["signal"] is not None:      # a second signal: give up waiting
