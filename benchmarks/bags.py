@@ -15,8 +15,7 @@ def decode(n: int = 1_000_000, topics: int = 25, repeats: int = 3) -> dict:
     Returns ``messages``, ``topics``, ``bag_bytes``, ``write_s``, ``read_s`` (best of
     ``repeats``), ``read_msgs_per_s``, ``write_msgs_per_s``.
     """
-    from nnac_ros.bag import read_bag
-    from nnac_ros.bag import BagWriter, TopicInfo
+    from nnac_ros.bag import BagWriter, TopicInfo, read_bag
     from nnac_ros.bag.messages import encode_float64_array
     steps = max(1, n // topics)
     t = np.arange(steps, dtype=np.int64) * 1_000_000

@@ -67,7 +67,7 @@ def run_foreign(workdir: Path, duration: float = 20.0, scenario: str = "robust",
         lines = [ln for ln in plant_out.splitlines() if ln.startswith("{")]
         out.update(json.loads(lines[-1]) if lines else {"error": plant_err[-2000:]})
     finally:
-        for name, p in procs.items():
+        for p in procs.values():
             if p.poll() is None:
                 p.send_signal(signal.SIGINT)
         out["logs"] = {name: (p.communicate(timeout=30)[0] or "") for name, p in procs.items() if name != "plant"}

@@ -200,7 +200,7 @@ def measure_pingpong(n_round_trips: int = 5000, loop: str = "rclpy", *, warmup: 
             seq += 1.0
             ping.data = seq
             publish(ping)
-            end.run_until(lambda: last[0] == seq, timeout=0.2)
+            end.run_until(lambda seq=seq: last[0] == seq, timeout=0.2)
         startup_s = time.perf_counter() - t_start
 
         # 2. warm-up and measured round trips, each pong sending the next ping

@@ -16,8 +16,9 @@ import platform
 def run_suite(steps: int = 10000, quick: bool = False, mc_seeds: int = 40, say=print, progress=None) -> dict:
     """Run the benchmarks; ``say(line)`` gets each figure as text, ``progress(done,
     total)`` the count of benchmarks done.  Returns every figure."""
-    from . import bags, core, network, pingpong, studies
     from nnac_ros import __version__ as nnac_version
+
+    from . import bags, core, network, pingpong, studies
     plan = ["controller", "offline", "decode", "analyze", "montecarlo"]
     if not quick:
         plan += ["pingpong rclpy", "pingpong fastloop", "lockstep", "lockstep recorded", "realtime"]

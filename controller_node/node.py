@@ -47,21 +47,20 @@ import collections
 import time
 from dataclasses import fields
 
-from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
-
-from nnac_ros import interface
-from nnac_ros.interface import EXIT_FOREIGN, EXIT_OK, EXIT_PARAMS
-from nnac_ros.core.controller import ControllerParams
 # scipy.signal (the design check, the LTI blocks) is imported here, before rclpy starts
 # DDS (see the two-host test)
 import scipy.signal  # noqa: E402,F401
+from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
+
+from nnac_ros import interface
+from nnac_ros.core.controller import ControllerParams
 from nnac_ros.core.sim import build_controller
+from nnac_ros.interface import EXIT_FOREIGN, EXIT_OK, EXIT_PARAMS
 from nnac_ros.ros import diagnostics
 from nnac_ros.ros.base import NnacNode
 from nnac_ros.ros.pairing import Pairing, describe, resolve_names
 from nnac_ros.ros.qos import DATA_QOS, loop_reader_qos
 from nnac_ros.ros.runner import StopNode, run_node
-
 
 CONTROLLER_FIELDS = {f.name for f in fields(ControllerParams)}
 #: realtime: the most steps of lost y the law catches up at once (1 s at 2 ms)

@@ -36,8 +36,9 @@ def cmd_sim(args) -> int:
     sc = Scenario.load(args.scenario, args.overrides)
     res = simulate(sc, args.duration)
     if args.bag:
-        from .bag.sim_bag import write_sim_bag
         import yaml
+
+        from .bag.sim_bag import write_sim_bag
         write_sim_bag(args.bag, res, yaml.safe_dump(sc.raw, sort_keys=False))
     m = dict(res.metrics, scenario=sc.name, steps=res.steps)
     if args.json:
@@ -65,7 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also write the run as a rosbag2 MCAP bag")
     p.set_defaults(func=cmd_sim)
 
-    from .bench import register as register_bench    # the benchmarks live in the checkout's benchmarks/
+    from .bench import register as register_bench  # the benchmarks live in the checkout's benchmarks/
     register_bench(sub)
 
     for register in _EXTRA:
@@ -203,8 +204,8 @@ def _register_record(sub):
 
 
 def cmd_record(args) -> int:
-    from .core import Scenario
     from .bag import check_output_dir
+    from .core import Scenario
     from .recorder import main as recorder_main
     check_output_dir(args.output)
     p = Scenario.load(args.scenario).params()["plant_node"]

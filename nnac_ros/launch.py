@@ -57,13 +57,13 @@ from pathlib import Path
 from . import interface as I
 from .core.scenario import Scenario
 from .interface import EXIT_DIVERGED, EXIT_FAILED, EXIT_FOREIGN, EXIT_LINK, EXIT_NO_INPUT, EXIT_OK, EXIT_PARAMS
+from .ros.env import DISCOVERY_RANGE_VAR, DOMAIN_ID_VAR, pick_domain_id, ros_env
 
 #: the plant's own ends of a run: its status is the launcher's, its last line the reason
 PLANT_ENDS = (EXIT_DIVERGED, EXIT_NO_INPUT, EXIT_LINK, EXIT_FOREIGN)
 #: after the plant ends, the longest the launcher waits for a recorder that records nothing
 #: more (and how often it says that it waits for one that still does) [s]
 RECORDER_CATCHUP_S = 4.0
-from .ros.env import DISCOVERY_RANGE_VAR, DOMAIN_ID_VAR, pick_domain_id, ros_env
 
 NODES = I.LOOP_NODES
 _BUT_PLANT = tuple(n for n in I.LOOP_NODES if n != I.PLANT_NODE)   # stopped first when the plant ends the run

@@ -16,9 +16,22 @@ from __future__ import annotations
 import numpy as np
 
 from .core import Scenario
-from .studies import (Run, TimingSpec, check_perturb, check_scheduler, check_seeds, perturbation_overrides,
-                      print_study, progress_printer, run_many, run_one, scenario_ref, summarize, synthetic_timing,
-                      timing_from_bag)
+from .studies import (
+    Run,
+    TimingSpec,
+    check_perturb,
+    check_scheduler,
+    check_seeds,
+    perturbation_overrides,
+    print_study,
+    progress_printer,
+    run_many,
+    run_one,
+    scenario_ref,
+    summarize,
+    synthetic_timing,
+    timing_from_bag,
+)
 
 __all__ = ["montecarlo", "format_summary", "plot_summary", "run_one", "perturbation_overrides"]
 

@@ -25,12 +25,11 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, Float64MultiArray, String
 
-from .interface import EXIT_PARAMS
 from . import interface
 from .bag import BagWriter, TopicInfo, check_output_dir
 from .bag.metadata import NETWORK_QOS
-from .ros import diagnostics
-from .ros import lines
+from .interface import EXIT_PARAMS
+from .ros import diagnostics, lines
 from .ros.base import NnacNode
 from .ros.fastloop import POLL_PERIOD_S
 from .ros.qos import RECORDER_QOS

@@ -184,7 +184,7 @@ def confirm(data: dict, bags: Path, limit: int = MAX_CONFIRM) -> list[dict]:
     from .core import Scenario, simulate
     from .launch import Launcher
     out, seen = [], set()
-    for k, s in enumerate(surprising(data)):
+    for s in surprising(data):
         if len(out) >= limit:
             break
         if s["constant"] in seen:

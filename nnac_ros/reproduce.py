@@ -139,6 +139,7 @@ def _sig(run, name):
 
 def versions() -> str:
     import platform
+
     import scipy
     return f"Python {platform.python_version()}, numpy {np.__version__}, scipy {scipy.__version__}"
 
@@ -349,16 +350,16 @@ def run_all(out: Path, seeds: int = 100, jobs: int | None = None, bags: Path | N
         s["scenario"] = label
         mc.append(s)
     plot_summary(mc, figs / "montecarlo.png")
-    from .core.design import check_design       # scipy: imported when used, not by `nnac --help`
+    from .core.design import check_design  # scipy: imported when used, not by `nnac --help`
     designs = {s: check_design(Scenario.load(s).params()["controller_node"]) for s in ("robust", "first-order-robust")}
     _say("offline studies ...")
     offline = offline_studies(seeds, jobs, sweep_seeds=min(SWEEP_SEEDS, seeds), cache=cache)
     plot_envelopes(offline["envelopes"], figs / "envelope.png")
     plot_long(offline["long"], figs / "long_run.png")
-    from .report_sensitivity import run as sensitivity_study      # issue 22: sweeps, network confirmations, figure
+    from .report_sensitivity import run as sensitivity_study  # issue 22: sweeps, network confirmations, figure
     _say("sensitivity study ...")
     sensitivity = sensitivity_study(out, min(SWEEP_SEEDS, seeds), jobs, bags=bags)
-    from .report_design import study as design_study      # issue 20: the paper's design against a synthesized one
+    from .report_design import study as design_study  # issue 20: the paper's design against a synthesized one
     _say("design comparison ...")
     design_cmp = design_study(seeds, jobs, bags, cache=cache)
     return {"results": results, "figures": fig, "montecarlo": mc, "designs": designs, "offline": offline, "out": out,
@@ -395,8 +396,9 @@ def plot_long(long: dict, path) -> None:
 
 def write_samples(duration: float = SAMPLE_S) -> list[Path]:
     """Small sample bags for ``bags/samples`` (network, lockstep)."""
-    from .launch import Launcher
     import shutil
+
+    from .launch import Launcher
     outs = []
     for scen in ("robust", "smc", "linear", "robust-unmodelled"):
         bag = Path("bags") / "samples" / f"{scen}-lockstep-{duration:g}s"

@@ -169,6 +169,7 @@ def _timeout_from_metadata(custom: dict) -> int | None:
     of the scenario's parameters, either ``plant_node: {ros__parameters: ...}`` or
     ``plant_node: {...}``)."""
     import yaml
+
     from .core.params import NODE_SPECS
     text = (custom or {}).get(I.BAG_PARAMS)
     if not text:

@@ -41,8 +41,18 @@ import yaml
 from .core import Scenario
 from .core import node_params as knobs
 from .core.params import LOOP, NODE_SPECS
-from .studies import (Run, TimingSpec, check_perturb, check_seeds, parse_amplitudes, print_study, progress_printer,
-                      run_many, scenario_ref, summarize)
+from .studies import (
+    Run,
+    TimingSpec,
+    check_perturb,
+    check_seeds,
+    parse_amplitudes,
+    print_study,
+    progress_printer,
+    run_many,
+    scenario_ref,
+    summarize,
+)
 
 SWEPT_NODES = ("plant_node", "reference_node", "controller_node")
 ALL = "all"

@@ -43,11 +43,10 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
 
 from nnac_ros import interface
-from nnac_ros.interface import EXIT_DIVERGED, EXIT_FOREIGN, EXIT_LINK, EXIT_NO_INPUT, EXIT_OK
 from nnac_ros.core.sim import build_plant, steps_for
 from nnac_ros.core.timing import InputPolicy, TimingStats, group_ages
-from nnac_ros.ros import diagnostics
-from nnac_ros.ros import lines
+from nnac_ros.interface import EXIT_DIVERGED, EXIT_FOREIGN, EXIT_LINK, EXIT_NO_INPUT, EXIT_OK
+from nnac_ros.ros import diagnostics, lines
 from nnac_ros.ros.base import NnacNode
 from nnac_ros.ros.fastloop import take_all
 from nnac_ros.ros.pairing import Pairing, describe, resolve_names

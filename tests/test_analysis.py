@@ -8,12 +8,12 @@ import math
 import numpy as np
 import pytest
 
+from helpers import write_float64_table
 from nnac_ros import topics as T
 from nnac_ros.analysis import analyze, load_run, run_metrics
 from nnac_ros.bag import BagError, BagWriter, TopicInfo, read_bag, write_sim_bag
 from nnac_ros.cli import main
 from nnac_ros.core import Scenario, simulate
-from helpers import write_float64_table
 
 PNG = b"\x89PNG\r\n\x1a\n"
 

@@ -20,10 +20,26 @@ from mcap_ros2.decoder import DecoderFactory
 
 from helpers import write_float64_table
 from nnac_ros import topics as T
-from nnac_ros.bag import (CLOCK, CLOCK_QOS, DEFAULT_QOS, FLOAT64, BagError, BagWriter,
-                          TopicInfo, bag_info, check_bag_dir, check_output_dir, encode_clock,
-                          encode_float64, qos_profile_yaml, read_bag, read_serialized,
-                          recover_bag, verify_bag, write_sim_bag)
+from nnac_ros.bag import (
+    CLOCK,
+    CLOCK_QOS,
+    DEFAULT_QOS,
+    FLOAT64,
+    BagError,
+    BagWriter,
+    TopicInfo,
+    bag_info,
+    check_bag_dir,
+    check_output_dir,
+    encode_clock,
+    encode_float64,
+    qos_profile_yaml,
+    read_bag,
+    read_serialized,
+    recover_bag,
+    verify_bag,
+    write_sim_bag,
+)
 
 REPO = Path(__file__).resolve().parents[1]
 Y, U = T.Y, T.U

@@ -11,8 +11,8 @@ import zipfile
 
 import numpy as np
 import pytest
-from helpers import wait_until
 
+from helpers import wait_until
 from nnac_ros.core import checkpoint as ckpt
 from nnac_ros.core.controller import ControllerParams, RobustAdaptiveController
 from nnac_ros.core.scenario import Scenario, list_scenarios

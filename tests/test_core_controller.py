@@ -102,7 +102,7 @@ def test_adaptation_of_output_layer_shrinks_output_error():
 def test_adaptation_frozen_when_saturated():
     c = _ctrl(mode="robust", u_min=-1e-3, u_max=1e-3, phi0=0.5)
     th0, phi0 = c.theta.copy(), c.phi
-    for k in range(50):
+    for _ in range(50):
         out = c.step(0.0, (1.0, 0.0, 2.0))
         assert out.saturated and abs(out.u) <= 1e-3
     np.testing.assert_array_equal(c.theta, th0)

@@ -6,7 +6,7 @@ import pytest
 from scipy import signal
 
 from nnac_ros.core.lti import DiscreteLTI, ScalarFilter
-from nnac_ros.core.plant import PaperPlant, PlantSim, Plant, rk4_step
+from nnac_ros.core.plant import PaperPlant, Plant, PlantSim, rk4_step
 from nnac_ros.core.reference import Reference, ReferenceParams
 
 TD = 0.002

@@ -15,12 +15,11 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from std_msgs.msg import Float64
 
+from helpers import Background
 from nnac_ros import topics as T
 from nnac_ros.bag import DEFINITIONS, TYPE_HASHES
 from nnac_ros.ros import diagnostics as D
 from nnac_ros.ros.qos import DATA_QOS
-
-from helpers import Background
 
 ROOT = Path(__file__).resolve().parents[1]
 NODES = ("plant_node", "controller_node", "reference_node", "recorder_node")

@@ -16,14 +16,12 @@ from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from std_msgs.msg import Float64, String
 
+from helpers import Background, wait_until
 from nnac_ros import topics as T
 from nnac_ros.bag import BagError, read_bag, recover_bag, verify_bag
 from nnac_ros.core import Scenario
 from nnac_ros.launch import Launcher
-from nnac_ros.ros.qos import READY_QOS
-from nnac_ros.ros.qos import DATA_QOS
-
-from helpers import Background, wait_until
+from nnac_ros.ros.qos import DATA_QOS, READY_QOS
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -8,12 +8,11 @@ import numpy as np
 import pytest
 from std_msgs.msg import Float64
 
+from helpers import Background
 from nnac_ros import topics as T
 from nnac_ros.bag import read_bag, verify_bag
 from nnac_ros.replay import replay
 from nnac_ros.ros.qos import DATA_QOS
-
-from helpers import Background
 
 pytestmark = pytest.mark.slow
 SCENARIO = "first-order-adaptive"

@@ -2,20 +2,19 @@
 realtime runs, failures are reported, Ctrl-C / SIGTERM leave no process behind."""
 import os
 import signal
-import threading
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from helpers import wait_until
 from nnac_ros import topics as T
 from nnac_ros.bag import read_bag, verify_bag
 from nnac_ros.core import Scenario, simulate
 from nnac_ros.launch import Launcher
-
-from helpers import wait_until
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -108,7 +107,7 @@ def test_interrupting_the_launcher_leaves_no_process(sig, tmp_path):
     bag = tmp_path / "bag"
     env = dict(os.environ)
     p = subprocess.Popen([sys.executable, "-m", "nnac_ros.cli", "launch", "--scenario", "first-order-robust", "--mode", "realtime",
-                          "--duration", "60", "--bag", str(bag), "--set", f"plant_node.u_timeout_periods=25"],
+                          "--duration", "60", "--bag", str(bag), "--set", "plant_node.u_timeout_periods=25"],
                          cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     lines = []
 

@@ -75,12 +75,12 @@ def test_play_makes_clock_for_a_bag_whose_clock_topic_is_empty(tmp_path):
 @pytest.mark.slow
 def test_play_realtime_bag_into_a_use_sim_time_node(tmp_path):
     import rclpy
-    from helpers import wait_until
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
     from std_msgs.msg import Float64
 
+    from helpers import wait_until
     from nnac_ros.ros.env import ros_env
     from nnac_ros.ros.qos import DATA_QOS
 

@@ -14,9 +14,8 @@ from std_msgs.msg import Float64, String
 
 from nnac_ros import topics as T
 from nnac_ros.core import Scenario, simulate
-from nnac_ros.ros.qos import READY_QOS
 from nnac_ros.ros.env import ros_env
-from nnac_ros.ros.qos import DATA_QOS
+from nnac_ros.ros.qos import DATA_QOS, READY_QOS
 
 ROOT = Path(__file__).resolve().parents[1]
 N = 150
@@ -75,7 +74,7 @@ def test_controller_node_alone(peer, start, run):
         for i, p in enumerate(pub_r):      # reference first, as it runs ahead in the network
             p.publish(_f(run.ref[k, i]))
         pub_y.publish(_f(run.y[k]))
-        peer.spin_until(lambda: len(got) > k, 20, f"u of step {k}")
+        peer.spin_until(lambda k=k: len(got) > k, 20, f"u of step {k}")
     np.testing.assert_array_equal(np.array(got), run.u)
 
 
@@ -100,7 +99,7 @@ def test_controller_in_realtime_holds_bad_inputs_and_reports_them(peer, start, r
         for i, p in enumerate(pub_r):
             p.publish(_f(bad_yd.get(k, run.ref[k, 0]) if i == 0 else run.ref[k, i]))
         pub_y.publish(_f(bad_y.get(k, run.y[k])))
-        peer.spin_until(lambda: len(got) > k, 20, f"u of step {k}")
+        peer.spin_until(lambda k=k: len(got) > k, 20, f"u of step {k}")
     u = np.array(got)
     assert np.all(np.isfinite(u))
     np.testing.assert_array_equal(u[:20], run.u[:20])           # good inputs: the offline law exactly
@@ -123,7 +122,7 @@ def test_plant_node_alone(peer, start, run):
     ready.publish(String(data="reference_node"))
     start("plant_node", "-p", f"duration:={N * 0.002}")
     for k in range(N):
-        peer.spin_until(lambda: len(ys) > k, 20, f"y of step {k}")
+        peer.spin_until(lambda k=k: len(ys) > k, 20, f"y of step {k}")
         pub_u.publish(_f(run.u[k]))
     np.testing.assert_array_equal(np.array(ys), run.y)
 

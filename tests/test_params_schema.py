@@ -9,9 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from nnac_ros.core import ControllerParams, ReferenceParams, Scenario, simulate
+from nnac_ros.core import ControllerParams, ReferenceParams, Scenario, paramspec, simulate
 from nnac_ros.core import node_params as knobs
-from nnac_ros.core import paramspec
 from nnac_ros.core.controller import LevantController, RobustAdaptiveController
 from nnac_ros.core.params import CONTROLLER_LAW, NODE_SCHEMAS, NODE_SPECS, REFERENCE_SIGNAL
 from nnac_ros.core.scenario import list_scenarios, resolve_scenario

@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 from std_msgs.msg import Float64
 
+from helpers import Background, wait_until
 from nnac_ros import topics as T
 from nnac_ros.bag import read_bag, verify_bag
 from nnac_ros.bag.reader import resolve_bag
 from nnac_ros.core.timing import age_summary
 from nnac_ros.replay import replay
 from nnac_ros.ros.qos import DATA_QOS
-from helpers import Background, wait_until
 
 pytestmark = pytest.mark.slow      # every test here runs the node network
 
@@ -67,13 +67,13 @@ def test_realtime_run_with_injected_stalls_replays_identically(tmp_path, peer):
     ctrl = run.la.pid("controller_node")
     for _ in range(2):                      # two stalls of the controller, 15 plant steps each
         n0 = len(ys)
-        peer.spin_until(lambda: len(ys) >= n0 + 100, 20, "100 plant steps with the controller running")
+        peer.spin_until(lambda n0=n0: len(ys) >= n0 + 100, 20, "100 plant steps with the controller running")
         os.kill(ctrl, signal.SIGSTOP)
         try:
             n1, t1 = len(ys), time.monotonic()
             # 15 more y reach this peer and 50 ms (25 periods) passed: the ys this peer
             # counts may have been published before the stop, the clock bounds the stall
-            wait_until(lambda: len(ys) >= n1 + 15 and time.monotonic() - t1 >= 0.05, 20,
+            wait_until(lambda n1=n1, t1=t1: len(ys) >= n1 + 15 and time.monotonic() - t1 >= 0.05, 20,
                        "15 plant steps with the controller stopped", step=lambda: peer.spin_once(0.001))
         finally:
             os.kill(ctrl, signal.SIGCONT)

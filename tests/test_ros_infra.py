@@ -10,9 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from nnac_ros.ros import env as rosenv
-
 from helpers import wait_until
+from nnac_ros.ros import env as rosenv
 
 TEST_DOMAIN = int(os.environ[rosenv.DOMAIN_ID_VAR])
 

@@ -10,8 +10,16 @@ from nnac_ros import topics as T
 from nnac_ros.bag import write_sim_bag
 from nnac_ros.core import Scenario, simulate
 from nnac_ros.core.controller import robust_gain
-from nnac_ros.core.timing import (Histogram, InputPolicy, Outage, TimingModel, TimingStats, age_summary,
-                                  ages_from_misses, group_ages)
+from nnac_ros.core.timing import (
+    Histogram,
+    InputPolicy,
+    Outage,
+    TimingModel,
+    TimingStats,
+    age_summary,
+    ages_from_misses,
+    group_ages,
+)
 from nnac_ros.replay import replay
 
 

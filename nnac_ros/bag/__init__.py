@@ -8,8 +8,7 @@ the command line is :mod:`nnac_ros.bag_cli`. Each module imports only those befo
 from .errors import BagError
 from .messages import CLOCK, DEFINITIONS, FLOAT64, TYPE_HASHES, encode_clock, encode_float64
 from .metadata import CLOCK_QOS, DEFAULT_QOS, qos_profile_yaml
-from .reader import (BagInfo, SerializedMessages, Series, TopicStat, bag_info, read_bag,
-                     read_serialized, resolve_bag)
+from .reader import BagInfo, SerializedMessages, Series, TopicStat, bag_info, read_bag, read_serialized, resolve_bag
 from .recover import RecoverReport, recover_bag
 from .sim_bag import write_sim_bag
 from .verify import VerifyReport, verify_bag

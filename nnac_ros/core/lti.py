@@ -73,7 +73,7 @@ class DiscreteLTI:
         n = den.size - 1
         if n == 0:  # static gain
             return cls(np.zeros((0, 0)), np.zeros(0), np.zeros(0), float(num[0] / den[0]), td, num, den)
-        from scipy import signal     # here, not at import: see nnac_ros.core's docstring
+        from scipy import signal  # here, not at import: see nnac_ros.core's docstring
         a, b, c, d = signal.tf2ss(num, den)
         ad, bd, cd, dd, _ = signal.cont2discrete((a, b, c, d), td, method=method)
         return cls(np.ascontiguousarray(ad), np.ascontiguousarray(bd[:, 0]), np.ascontiguousarray(cd[0]),

@@ -23,8 +23,10 @@ from __future__ import annotations
 import os
 from collections.abc import Mapping
 
-from ..interface import DIAGNOSTIC_ARRAY as TYPE
+from ..interface import DIAGNOSTIC_ARRAY
 from ..interface import DIAGNOSTICS as TOPIC
+
+TYPE = DIAGNOSTIC_ARRAY     # the message type of TOPIC
 
 PERIOD_S = 1.0
 
