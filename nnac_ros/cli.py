@@ -130,10 +130,13 @@ def cmd_design(args) -> int:
         raise ValueError(f"{', '.join(given)}: only with --synthesize")
     from .core import Scenario
     from .core.design import check_design
-    rep = check_design(Scenario.load(args.scenario or "robust", args.overrides).params()["controller_node"])
+    sc = Scenario.load(args.scenario or "robust", args.overrides)
+    rep = check_design(sc.params()["controller_node"])
     if args.json:
-        print(json.dumps(rep.to_dict(), indent=2))
+        print(json.dumps({"scenario": sc.name, **rep.to_dict()}, indent=2))
     else:
+        print(f"design of scenario {sc.name!r} (controller_node)" + (" with " + ", ".join(args.overrides)
+                                                                     if args.overrides else "") + ":")
         print("\n".join(rep.lines()))
     return 1 if (args.strict and not rep.ok) else 0
 

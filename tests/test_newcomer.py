@@ -409,3 +409,14 @@ def test_readme_has_no_words_of_how_the_project_was_built():
     for doc in (README, (ROOT / "bags" / "README.md").read_text()):
         for words in ("closing note", "issue 9", "before these changes", "Before the per-step records"):
             assert words.lower() not in doc.lower(), words
+
+
+def test_design_names_the_scenario_it_checked():
+    import subprocess
+    import sys
+    out = subprocess.run([sys.executable, "-m", "nnac_ros.cli", "design"], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0 and out.stdout.splitlines()[0] == "design of scenario 'robust' (controller_node):"
+    out = subprocess.run([sys.executable, "-m", "nnac_ros.cli", "design", "--scenario", "robust-synth", "--json"],
+                         capture_output=True, text=True, timeout=60)
+    import json
+    assert json.loads(out.stdout)["scenario"] == "robust-synth"
