@@ -227,7 +227,8 @@ def measure_floor(td: float = 0.002, seconds: float = 10.0, sleep_s: float | Non
     procs = []
     errs = [tempfile.TemporaryFile() for _ in range(2)]
     try:
-        echo = subprocess.Popen(base + ["echo", "--loop", loop, "--parent-pid", str(os.getpid())], env=env, cwd=tempfile.gettempdir(),
+        echo = subprocess.Popen(base + ["echo", "--loop", loop, "--parent-pid", str(os.getpid())],
+                                env=env, cwd=tempfile.gettempdir(),
                                 stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=errs[0],
                                 preexec_fn=_pre_exec(priority))
         procs.append(echo)

@@ -101,11 +101,13 @@ def bench_foreign(runs: int = 10, duration: float = 20.0, scenario: str = "robus
         return float(np.median(v)) if v else float("nan")
 
     total = {"runs": runs, "duration": duration, "scenario": scenario, "recording": record,
-             "foreign_tracked": sum(r["foreign_tracked"] for r in rows), "own_survived": sum(r["own_survived"] for r in rows),
+             "foreign_tracked": sum(r["foreign_tracked"] for r in rows),
+             "own_survived": sum(r["own_survived"] for r in rows),
              "foreign_fresh_pct_median": med("foreign_fresh_pct"), "own_fresh_pct_median": med("own_fresh_pct"),
              "rows": rows}
     total["difference_points"] = total["own_fresh_pct_median"] - total["foreign_fresh_pct_median"]
-    out(f"foreign plant: tracked {total['foreign_tracked']}/{runs}, new u median {_f(total['foreign_fresh_pct_median'])} %; "
+    out(f"foreign plant: tracked {total['foreign_tracked']}/{runs}, "
+        f"new u median {_f(total['foreign_fresh_pct_median'])} %; "
         f"nnac's plant: survived {total['own_survived']}/{runs}, fresh u median {_f(total['own_fresh_pct_median'])} %; "
         f"difference {_f(total['difference_points'])} points")
     return total

@@ -99,7 +99,8 @@ class Rig:
         """Drop ``percent`` % of the UDP packets leaving each end of the link."""
         for k in ADDR:
             rules = (f"table inet nnac_loss {{\n chain out {{\n  type filter hook output priority 0; policy accept;\n"
-                     f'  oifname "{self.dev[k]}" meta l4proto udp numgen random mod 100 < {int(percent)} drop\n }}\n}}\n')
+                     f'  oifname "{self.dev[k]}" meta l4proto udp numgen random mod 100 < {int(percent)} drop\n'
+                     " }\n}\n")
             _run(IP, "netns", "exec", self.ns[k], NFT, "-f", "-", input=rules)
 
     def rate(self, kbit: int) -> None:

@@ -173,8 +173,8 @@ def measure_pingpong(n_round_trips: int = 5000, loop: str = "rclpy", *, warmup: 
     stopped = False
     errlog = tempfile.TemporaryFile()
     try:
-        proc = subprocess.Popen(cmd, env=env, cwd=tempfile.gettempdir(), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                stderr=errlog)
+        proc = subprocess.Popen(cmd, env=env, cwd=tempfile.gettempdir(), stdin=subprocess.DEVNULL,
+                                stdout=subprocess.DEVNULL, stderr=errlog)
         rclpy.init(args=_ROS_ARGS, context=ctx, domain_id=domain)
         end = _End(ctx, f"nnac_pingpong_{os.getpid()}", PING_TOPIC, PONG_TOPIC, loop)
         ping = Float64()

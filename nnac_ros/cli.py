@@ -220,7 +220,8 @@ def cmd_record(args) -> int:
     return recorder_main(ros_args)
 
 
-_EXTRA: list = [_register_record, _register_launch, _register_montecarlo, _register_sweep, _register_design, _register_reproduce, _register_soak]   # further subcommands register here (bag tools, ...)
+_EXTRA: list = [_register_record, _register_launch, _register_montecarlo, _register_sweep, _register_design,
+                _register_reproduce, _register_soak]   # further subcommands register here (bag tools, ...)
 
 
 def _register_bag_tools(sub):   # analyze, compare, bag, play

@@ -230,7 +230,8 @@ class Launcher:
         if extra:   # a node-specific file, after the scenario's: it wins over it (a plain -p would not)
             import yaml
             f = self.workdir / f"{name}.extra.yaml"
-            f.write_text(yaml.safe_dump({name: {"ros__parameters": {k: yaml.safe_load(str(v)) for k, v in extra.items()}}}))
+            params = {k: yaml.safe_load(str(v)) for k, v in extra.items()}
+            f.write_text(yaml.safe_dump({name: {"ros__parameters": params}}))
             cmd += ["--params-file", str(f)]
         return cmd
 
@@ -521,7 +522,8 @@ def headline(res: LaunchResult, record: bool) -> list[str]:
                    f"{int(s.get('longest_stale_run', 0))}, safe input {int(s.get('safe', 0))} steps; sampling error "
                    f"p99 {s.get('sampling_error_p99_ms', float('nan')):.3f} ms (max "
                    f"{s.get('sampling_error_max_ms', float('nan')):.3f}); y->u latency median "
-                   f"{s.get('latency_median_ms', float('nan')):.3f} ms, p99 {s.get('latency_p99_ms', float('nan')):.3f} ms")
+                   f"{s.get('latency_median_ms', float('nan')):.3f} ms, "
+                   f"p99 {s.get('latency_p99_ms', float('nan')):.3f} ms")
         if s.get("ages"):
             out[-1] += "; u ages (periods:steps) " + ",".join(f"{a}:{n}" for a, n in s["ages"].items())
         loop = sorted({p for n, p in res.priorities.items() if n in NICED_NODES})

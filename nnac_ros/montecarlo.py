@@ -116,7 +116,8 @@ def add_timing_args(p) -> None:
                    help="timing: from t = T [s], N steps without a fresh u, holding the last u or applying 0 "
                         "(repeatable)")
     p.add_argument("--timing-from", dest="timing_from", default=None, metavar="BAG",
-                   help="timing: the age pattern (u_age of /plant/record) of a realtime bag, with its u_timeout_periods")
+                   help="timing: the age pattern (u_age of /plant/record) of a realtime bag, "
+                        "with its u_timeout_periods")
 
 
 def _scheduler_type(s):

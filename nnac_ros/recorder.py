@@ -36,8 +36,8 @@ from .ros.qos import RECORDER_QOS
 from .ros.runner import StopNode, run_node
 
 _CLOCK = struct.Struct("<iI")   # builtin_interfaces/Time after the 4-byte CDR header
-TYPES = {interface.FLOAT64: Float64, interface.CLOCK: Clock, interface.STRING: String, interface.DIAGNOSTIC_ARRAY: DiagnosticArray,
-         interface.FLOAT64_ARRAY: Float64MultiArray}
+TYPES = {interface.FLOAT64: Float64, interface.CLOCK: Clock, interface.STRING: String,
+         interface.DIAGNOSTIC_ARRAY: DiagnosticArray, interface.FLOAT64_ARRAY: Float64MultiArray}
 
 
 class RecorderNode(NnacNode):
@@ -74,7 +74,8 @@ class RecorderNode(NnacNode):
         self.lockstep = p["timing"] == "lockstep"
         self._now_ns = 0
         #: the loop's streams, whose publication sequence numbers go into the bag (BAG_SEQUENCES)
-        self.sequenced = {interface.Y, interface.U, interface.PLANT_RECORD, interface.CONTROLLER_RECORD, *interface.reference_topics(p["relative_degree"])}
+        self.sequenced = {interface.Y, interface.U, interface.PLANT_RECORD, interface.CONTROLLER_RECORD,
+                          *interface.reference_topics(p["relative_degree"])}
         self.sequences = {}
         for name, typ in self.expected:
             self._subscribe(name, typ)
@@ -88,7 +89,8 @@ class RecorderNode(NnacNode):
         """Progress for the launcher, which stops the recorder only once it has caught up."""
         c = self.bag.counts
         total = sum(c.values())
-        lines.emit(interface.RECORDED, interface.RECORDER_NODE, y=c.get(interface.Y, 0), plant_record=c.get(interface.PLANT_RECORD, 0), total=total,
+        lines.emit(interface.RECORDED, interface.RECORDER_NODE, y=c.get(interface.Y, 0),
+                   plant_record=c.get(interface.PLANT_RECORD, 0), total=total,
                    data=total - c.get(diagnostics.TOPIC, 0))     # data: without /diagnostics
 
     def diagnostic_status(self):
@@ -96,7 +98,8 @@ class RecorderNode(NnacNode):
         c = self.bag.counts
         total = sum(c.values())
         kv = {"recorded": total, "topics": len(c), "y": c.get(interface.Y, 0), "bag": str(self.bag.path)}
-        return diagnostics.OK, f"{total} messages recorded ({int(self.diag_since('total', total))} in the last period)", kv
+        recent = int(self.diag_since("total", total))
+        return diagnostics.OK, f"{total} messages recorded ({recent} in the last period)", kv
 
     def _subscribe(self, name: str, typ: str) -> None:
         self.bag.add_topic(TopicInfo(name, typ, NETWORK_QOS))
@@ -135,7 +138,8 @@ class RecorderNode(NnacNode):
     def _discover(self):
         taken = set(self.subs) | {s.topic_name for s in self.subs.values()}     # (remapped names too)
         for name, types in self.get_topic_names_and_types():
-            if name not in taken and len(types) == 1 and types[0] in (interface.FLOAT64, interface.CLOCK, interface.FLOAT64_ARRAY) \
+            if name not in taken and len(types) == 1 \
+                    and types[0] in (interface.FLOAT64, interface.CLOCK, interface.FLOAT64_ARRAY) \
                     and not name.startswith("/nnac/"):      # the network's own handshakes
                 self._subscribe(name, types[0])
 

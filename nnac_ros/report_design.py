@@ -306,17 +306,19 @@ def section(data: dict) -> str:
     off = r3["offline"]
     rms = [m["rms_e_last5"] for m in off if m["rms_e_last5"] is not None]
     net = r3.get("lockstep")
+    check = "all conditions pass" if r3["check"]["ok"] else "FAILS " + "; ".join(r3["check"]["failed"])
     L += ["### Relative degree 3\n",
           (f"`nnac design --synthesize --relative-degree 3 --c {r3['c']:g} --bandwidth {r3['bandwidth']:g} --plant "
            f"{r3['plant']}` " + " ".join(f"`--set {s}`" for s in r3["sets"])
            + f": the lagged aeropendulum of `examples/nnac_example_plants` (y''' = b(x, u), db/du = 10 (1 + |u|)).  "
-           f"Design check: {'all conditions pass' if r3['check']['ok'] else 'FAILS ' + '; '.join(r3['check']['failed'])}.  "
+           f"Design check: {check}.  "
            "The choices:\n"),
           "```", *r3["choices"], "```\n",
           (f"Unit step (1 rad), 20 s, offline, seeds 0-{len(off) - 1}: "
            f"{sum(not m['diverged'] for m in off)}/{len(off)} track, RMS(e) last 5 s {_g(min(rms))}-{_g(max(rms))}"
            + (f"; through the network (lockstep, seed 0): RMS(e) last 5 s {_g(net.get('rms_e_last5'))}, TV(u) "
-              f"{_g(net.get('tv_u'))}, equal to `nnac sim`: {net.get('equal_to_simulator')}" if net and net["code"] in (0, 3)
+              f"{_g(net.get('tv_u'))}, equal to `nnac sim`: {net.get('equal_to_simulator')}"
+              if net and net["code"] in (0, 3)
               else (f"; the network run failed ({net['reason']})" if net else ""))
            + ".  The `--set` values are the example's tuning of the robust term (its scenario "
              "aeropendulum-lag-robust): with Section 5's gamma_phi = 0.1 and eps = 0.9 the same design diverges in "

@@ -166,7 +166,8 @@ def surprising(data: dict) -> list[dict]:
             if near:
                 c = min(near, key=lambda c: c["success_rate"])
                 lost = [i for i in c["diverged_runs"] if i not in b["diverged_runs"]]
-                out.append({"scenario": scen, "constant": key, "set": c["set"], "label": c["labels"][s["params"][0]["param"]],
+                out.append({"scenario": scen, "constant": key, "set": c["set"],
+                            "label": c["labels"][s["params"][0]["param"]],
                             "loss": b["success_rate"] - c["success_rate"], "seed": (lost or c["diverged_runs"])[0]})
     return sorted(out, key=lambda x: -x["loss"])
 
@@ -465,14 +466,14 @@ def verdict_abstract(data: dict) -> str:
         return "; ".join(_window(sw[scen][key]["cells"], law) for scen, law in laws)
     L = [("### The Abstract: \"no restrictive conditions on the design parameters for achieving the systems "
           "stability are required\"\n"),
-         ("**Does not hold.** The stability result (Lemma 3 and the Theorem, through Kalman-Yakubovich (24)-(25)) needs, "
-         "on the design parameters: (a) s^r D_L + N_L Hurwitz and the degree conditions (17)-(20); (b) G_ad = N_ad/D_ad "
-         "stable, minimum phase, G_ad(0) != 0 (14); (c) Gbar = G T strictly positive real (16), (22); (d) the step "
-         "response of T^-1(s) without overshoot; (e) condition (12) on b_hat = c u: sgn c = sgn db/du and |c| > "
-         "|db/du|/2 > 0 wherever the loop goes; (f) a robust gain phi \"sufficiently large\" (Remark 1), reached through "
-         "gamma_phi; and, implicitly, (g) sgn in uR (the proof's; the example uses tanh(e~/eps)) and (h) continuous time "
-         "(the example samples at Td).  The checks are `nnac design` (a-d) and, for (e), db/du of the plant by central "
-         "differences along the run of seed 0.\n"),
+         ("**Does not hold.** The stability result (Lemma 3 and the Theorem, through Kalman-Yakubovich (24)-(25)) "
+         "needs, on the design parameters: (a) s^r D_L + N_L Hurwitz and the degree conditions (17)-(20); (b) G_ad = "
+         "N_ad/D_ad stable, minimum phase, G_ad(0) != 0 (14); (c) Gbar = G T strictly positive real (16), (22); (d) "
+         "the step response of T^-1(s) without overshoot; (e) condition (12) on b_hat = c u: sgn c = sgn db/du and |c| "
+         "> |db/du|/2 > 0 wherever the loop goes; (f) a robust gain phi \"sufficiently large\" (Remark 1), reached "
+         "through gamma_phi; and, implicitly, (g) sgn in uR (the proof's; the example uses tanh(e~/eps)) and (h) "
+         "continuous time (the example samples at Td).  The checks are `nnac design` (a-d) and, for (e), db/du of the "
+         "plant by central differences along the run of seed 0.\n"),
          (f"What the example meets: (a), (b), (d){' except ' + ', '.join(other_fail) if other_fail else ''}; it fails "
          f"(c): min Re Gbar(jw) = {_g(base['min_re_gbar'])} at w = {_g(base['w_min_re_gbar'])} rad/s (see the design "
          "check above).  Condition (12) holds on "
@@ -497,8 +498,8 @@ def shows_text(data, spr_g, spr_t, pr, zero0, c12, win) -> str:
     t = [("What the sweeps show when they are not met: Gbar is SPR at G_ad bandwidth factors "
           f"{', '.join(spr_g) or 'none'} and T factors {', '.join(spr_t) or 'none'}")]
     if zero0:
-        t.append(": no filter can make it SPR, since D_L = s (s + 7) puts a zero of Gbar at s = 0 (Gbar(0) = 0 in every "
-                 "cell), a condition on N_L/D_L that the paper's compensator does not meet")
+        t.append(": no filter can make it SPR, since D_L = s (s + 7) puts a zero of Gbar at s = 0 (Gbar(0) = 0 in "
+                 "every cell), a condition on N_L/D_L that the paper's compensator does not meet")
     if pr:
         t.append(f"; Re Gbar(jw) >= 0 to 1e-6 (positive real, not strictly) at {', '.join(pr)}")
     t.append(".  The factors that lose no seed (beyond one) against the paper's value: G_ad "
@@ -509,8 +510,8 @@ def shows_text(data, spr_g, spr_t, pr, zero0, c12, win) -> str:
             k1, n1 = kept(scen, "g_ad", lambda c: c["design"]["min_re_gbar"] > -1e-6)
             k2, n2 = kept(scen, "t", lambda c: c["design"]["min_re_gbar"] > -1e-6)
             parts.append(f"{law} {k1 + k2} of {n1 + n2}")
-        t.append("Of the filter cells where Gbar is positive real (the closest to the condition), the ones that lose no "
-                 f"seed (beyond one) against the paper's filters: {', '.join(parts)}.  ")
+        t.append("Of the filter cells where Gbar is positive real (the closest to the condition), the ones that lose "
+                 f"no seed (beyond one) against the paper's filters: {', '.join(parts)}.  ")
     base12 = c12.get(1.0)
     more = [f for f, v in c12.items() if base12 is not None and v >= base12 and f > 1]
     lost_more = {law: [f"{f:g}x" for f in more if _loses(next(c for c in sw[scen]["c"]["cells"] if c["factor"] == f),
@@ -535,9 +536,9 @@ def section(data: dict, figure: str = "figures/sensitivity.png") -> str:
              f"{'the same rows, bit for bit' if data['dask_check']['equal'] else 'DIFFERENT rows'}.\n")]
            if data.get("dask_check") else []),
          f"![sensitivity]({figure})\n",
-         ("Per cell: success rate (no divergence), median RMS(e) over the last 5 s and median TV(u) over the runs "
-         "that did not diverge; the paper's value in bold.  Conditions: the design check of the filter cells (the "
-         "bounded and the printed law share the filters), condition (12) along the bounded law's run of seed 0 for c.\n"),
+         ("Per cell: success rate (no divergence), median RMS(e) over the last 5 s and median TV(u) over the runs that "
+         "did not diverge; the paper's value in bold.  Conditions: the design check of the filter cells (the bounded "
+         "and the printed law share the filters), condition (12) along the bounded law's run of seed 0 for c.\n"),
          *table(data), "",
          "### The Conclusions: \"not very sensitive to these constants and functions\"\n",
          verdict_conclusions(data),

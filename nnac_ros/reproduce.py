@@ -331,8 +331,9 @@ def run_all(out: Path, seeds: int = 100, jobs: int | None = None, bags: Path | N
     fig["3"] = plot_run(R["linear"], figs, "fig3_linear_")
     fig["4"] = plot_compare([R["adaptive"], R["robust"]], figs / "fig4", ["uL + u_ad", "uL + u_ad + uR"])
     fig["5-7"] = plot_run(R["robust"], figs, "fig5-7_robust_")
-    fig["8"] = plot_compare([R["adaptive-unmodelled"], R["robust-unmodelled"]], figs / "fig8",
-                            ["uL + u_ad", "uL + u_ad + uR"]) + plot_run(R["robust-unmodelled"], figs, "fig8_robust_unmodelled_")
+    fig["8"] = (plot_compare([R["adaptive-unmodelled"], R["robust-unmodelled"]], figs / "fig8",
+                             ["uL + u_ad", "uL + u_ad + uR"])
+                + plot_run(R["robust-unmodelled"], figs, "fig8_robust_unmodelled_"))
     fig["9"] = plot_compare([R["robust"], R["smc"], R["smc-alpha3"]], figs / "fig9",
                             ["robust adaptive", "2-SMC alpha = 1", "2-SMC alpha = 3"])
     fig["10"] = plot_compare([R["robust-unmodelled"], R["smc-unmodelled"], R["smc-alpha3-unmodelled"]], figs / "fig10",
@@ -562,8 +563,9 @@ def claim7_text(s1: dict, s1u: dict, s3: dict, s3u: dict, ro: dict, off: dict) -
         f"{{{', '.join(f'{a:g}' for a in alphas('smc', 'z0_dot', True))}}}; unmodelled, s' = z1: "
         f"{{{', '.join(f'{a:g}' for a in alphas('smc-unmodelled', 'z1', True))}}}, s' = z0': "
         f"{{{', '.join(f'{a:g}' for a in alphas('smc-unmodelled', 'z0_dot', True))}}} (of "
-        f"{', '.join(f'{a:g}' for a in sorted({x['alpha'] for x in lev}))}).  The verdict 'both track, the sliding-mode control "
-        "chatters' holds for those alpha (and for alpha = 1 below its amplitude edge), with either estimate.")))
+        f"{', '.join(f'{a:g}' for a in sorted({x['alpha'] for x in lev}))}).  The verdict 'both track, the "
+        "sliding-mode control chatters' holds for those alpha (and for alpha = 1 below its amplitude edge), with "
+        "either estimate.")))
     return "  \n".join(parts)
 
 
@@ -635,7 +637,8 @@ def envelope_summary(off: dict) -> str:
     t = "The paper's unit step sits near the edge of the robust controller's envelope: "
     t += (f"the law as printed loses seeds from amplitude {fp['amplitude']:g} up" if fp else
           "the law as printed tracks every amplitude tried")
-    t += (f", the bounded form from {fb['amplitude']:g} up" if fb else ", the bounded form tracks every amplitude tried")
+    t += (f", the bounded form from {fb['amplitude']:g} up" if fb else
+          ", the bounded form tracks every amplitude tried")
     dead = [x["amplitude"] for x in _env(off, "robust, g bounded")["amplitudes"] if x["success_rate"] == 0.0]
     if dead:
         t += f"; at {min(dead):g} and above no seed tracks with either form, and they diverge early in the transient"
@@ -673,8 +676,8 @@ def timing_section(off: dict) -> str:
     by = {(x["form"], x["timing"]): x for x in rows}
     zp, zb = by[("robust, g as printed", "outage 1.0:25:zero")], by[("robust, g bounded", "outage 1.0:25:zero")]
     L.append(f"\nThe law as printed survives a 50 ms outage with u = 0 in {_pct(zp['success_rate'])} of the runs, "
-             f"the bounded form in {_pct(zb['success_rate'])}: the bound on ||zeta|| in g alone removes (nearly) all of "
-             "these failures, so the outage is a large transient that drives the uR -> zeta -> g -> uR loop "
+             f"the bounded form in {_pct(zb['success_rate'])}: the bound on ||zeta|| in g alone removes (nearly) all "
+             "of these failures, so the outage is a large transient that drives the uR -> zeta -> g -> uR loop "
              "(Observations)."
              + ("  Stale steps at these rates change no form's success rate." if all(
                  by[(f, t)]["success_rate"] == by[(f, "none")]["success_rate"] for f in forms
@@ -699,19 +702,19 @@ def observations_text(off: dict) -> str:
          "of the law as printed do reach it (offline, `robust-paper`): ")
     if c["diverged_at"] is not None:
         t += (f"the nominal seed-{c['seed']} run diverges at t = {c['diverged_at']:.3f} s: ||zeta|| (about "
-              f"{c['zeta_steady']:.1f} in steady state) passes {c['zeta_max']:g} at t = {_fmt(c['zeta_over_at'], 3)} s, "
-              f"and |uR| (at most {_fmt(c['ur_max_before'], 2)} after 0.5 s until then) swings up to "
+              f"{c['zeta_steady']:.1f} in steady state) passes {c['zeta_max']:g} at t = {_fmt(c['zeta_over_at'], 3)} "
+              f"s, and |uR| (at most {_fmt(c['ur_max_before'], 2)} after 0.5 s until then) swings up to "
               f"{_fmt(c['ur_max_last_03'], 3)} in its last 0.3 s; the same seed with only ||zeta|| bounded in g "
               + ("tracks" if c["bounded_diverged_at"] is None else f"diverges at {c['bounded_diverged_at']:.3f} s")
               + (f" (RMS(e) last 5 s {_fmt(c['bounded_rms'], 3)})" if c["bounded_rms"] else "") + ".  ")
-    t += (f"Over {pp['seeds']} seeds (unit step, 20 s) the law as printed tracks in {_pct(n0['success_rate'])} of the nominal runs "
-          f"and {_pct(pp['success_rate'])} with ±20 % plant perturbations; with the bound, "
+    t += (f"Over {pp['seeds']} seeds (unit step, 20 s) the law as printed tracks in {_pct(n0['success_rate'])} "
+          f"of the nominal runs and {_pct(pp['success_rate'])} with ±20 % plant perturbations; with the bound, "
           f"{_pct(by[('robust, g bounded', 'none')]['success_rate'])} and {_pct(pb['success_rate'])}: of the "
           f"{len(P)} perturbed runs the printed law loses, {len(P - B)} track with the bound alone (same seeds, "
           f"same perturbed plants)"
           + (f", and the bound loses {len(B - P)} others" if B - P else "") + ".  "
-          + ("So those failures are that loop (the bound acts only where ||zeta|| > zeta_max); " if P and len(P - B) >= len(P) / 2
-             else "")
+          + ("So those failures are that loop (the bound acts only where ||zeta|| > zeta_max); "
+             if P and len(P - B) >= len(P) / 2 else "")
           + "the bounded form (`robust_form: bounded`, zeta_max = 5) is what the packaged `robust*` scenarios use.\n")
     t += ("- The same loop makes the law as printed sensitive to irregular samples: see the network timing table "
           "(a 50 ms outage) and, for realtime runs, the node-network issue for the measured fresh-u rates.\n")
@@ -738,8 +741,8 @@ def write_report(data: dict) -> Path:
       f"as printed.  Offline figures computed with {off['versions']}; chattering runs (Levant) differ by about "
       "2 % between numpy/scipy versions, so their RMS and TV are good to about 2 %.\n")
     w("## Runs\n")
-    w("| run | diverged at [s] | RMS(e) last 5 s | max abs e last 5 s | overshoot [%] | TV(u) | TV(u) t>5 s | max abs u "
-      "| network == simulator |")
+    w("| run | diverged at [s] | RMS(e) last 5 s | max abs e last 5 s | overshoot [%] | TV(u) | TV(u) t>5 s "
+      "| max abs u | network == simulator |")
     w("|---|---|---|---|---|---|---|---|---|")
     for k, v in res.items():
         m = v["metrics"]
@@ -768,8 +771,9 @@ def write_report(data: dict) -> Path:
     r = res["robust"]
     w("### 2. Fig. 4: uL + u_ad removes most oscillation but leaves a tracking error; adding uR gives asymptotic "
       "tracking\n")
-    w(verdict(False if ad["diverged"] else True,
-              f"uL + u_ad: {'diverges at t = ' + _fmt(ad['diverged_at']) + ' s' if ad['diverged'] else 'RMS(e) last 5 s = ' + _fmt(ad['rms_e_last5'])}. ") + " ")
+    ad_text = ("diverges at t = " + _fmt(ad["diverged_at"]) + " s" if ad["diverged"]
+               else "RMS(e) last 5 s = " + _fmt(ad["rms_e_last5"]))
+    w(verdict(False if ad["diverged"] else True, f"uL + u_ad: {ad_text}. ") + " ")
     w(claim2_text(ro, r, off) + "\n")
     w("![long_run](figures/long_run.png)\n")
     w(figs("4") + "\n")

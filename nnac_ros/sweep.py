@@ -375,7 +375,8 @@ def cmd_sweep(args) -> int:
                       bar, timing, scheduler=args.scheduler)
         return print_study(s, args, plot_envelopes, format_sweep)
     axes = list(zip(params, values))
-    plan(args.scenario, axes, args.seeds, args.perturb, args.overrides, args.duration, timing)  # bad input: before the bar
+    # bad input: before the bar
+    plan(args.scenario, axes, args.seeds, args.perturb, args.overrides, args.duration, timing)
     with progress_printer(f"sweep {args.scenario}") as bar:
         s = sweep_params(args.scenario, axes, args.seeds, args.perturb, args.jobs, args.overrides, args.duration,
                          bar, timing, scheduler=args.scheduler)

@@ -2,8 +2,8 @@
 
 lockstep (simulated time): the plant is the clock.  Step k: publish ``/clock`` = t_k and
 ``/y`` = y_k; wait for u_k on ``/u``; publish the step's record ``/plant/record`` =
-(x_k, Delta_k, u_k, age 0); integrate x_(k+1) = RK4(x_k, u_k, Td); go to step k+1.  It runs as fast as the loop allows and
-reproduces the offline simulator sample for sample.
+(x_k, Delta_k, u_k, age 0); integrate x_(k+1) = RK4(x_k, u_k, Td); go to step k+1.  It runs
+as fast as the loop allows and reproduces the offline simulator sample for sample.
 realtime: a Td wall-clock timer on a fixed grid t_0 + k Td; at the end of step k it
 integrates with the latest u (zero-order hold, :class:`~nnac_ros.core.timing.InputPolicy`).
 The loop's readers are best effort (:data:`nnac_ros.interface.LOOP_RT_QOS`): a u lost on
@@ -407,7 +407,8 @@ class PlantNode(NnacNode):
         """The publishers on /u against the pairing (foreign_u: stop or warn)."""
         if not self.pairing.is_paired:
             if self.sub_u.get_publisher_count() >= 1:
-                self.get_logger().info(f"paired with {self.pairing.pair(self._pair_names())} on {self.sub_u.topic_name}")
+                paired = self.pairing.pair(self._pair_names())
+                self.get_logger().info(f"paired with {paired} on {self.sub_u.topic_name}")
             if not self.pairing.is_paired:
                 return
         if not self.pairing.changed():
@@ -442,7 +443,8 @@ class PlantNode(NnacNode):
     # -- reporting -----------------------------------------------------------------
     def _progress(self, k: int) -> None:
         """The launcher's progress line (simulated time of step k, of the run's length)."""
-        lines.emit(interface.PROGRESS, interface.PLANT_NODE, t=round(k * self.td, 6), of=round(self.K * self.td, 6) if self.K else 0.0)
+        lines.emit(interface.PROGRESS, interface.PLANT_NODE, t=round(k * self.td, 6),
+                   of=round(self.K * self.td, 6) if self.K else 0.0)
 
     def _publish_counters(self):
         self.publish_float(self.pub_invalid, self.n_invalid_u)
@@ -464,7 +466,8 @@ class PlantNode(NnacNode):
               "invalid_u": self.n_invalid_u, "extra_u": self.n_extra_u}
         if not self.started:
             waiting = [n for n in self.params["wait_for"] if n not in self.ready]
-            return diagnostics.OK, "waiting for " + (", ".join(waiting) if waiting else "matches") + " before step 0", kv
+            what = ", ".join(waiting) if waiting else "matches"
+            return diagnostics.OK, "waiting for " + what + " before step 0", kv
         r = diagnostics.Report(f"stepping: {int(self.diag_since('steps', k))} steps in the last period")
         if self.sim.diverged:
             r.add(diagnostics.ERROR, f"diverged at t = {self.sim.t:.3f} s")
@@ -473,7 +476,8 @@ class PlantNode(NnacNode):
             r.add(diagnostics.WARN, f"{int(bad)} invalid u in the last period: safe input applied")
         extra = self.diag_since("extra_u", self.n_extra_u)
         if extra:
-            r.add(diagnostics.WARN, f"{int(extra)} u that answer no new y in the last period (a second publisher on /u?)")
+            r.add(diagnostics.WARN, f"{int(extra)} u that answer no new y in the last period "
+                  "(a second publisher on /u?)")
         self.pairing.refresh()
         if self.pairing.foreign:
             r.add(diagnostics.ERROR, f"foreign publisher on {interface.U}: {describe(self.pairing.foreign)}")
@@ -490,8 +494,8 @@ class PlantNode(NnacNode):
             elif safe:
                 r.add(diagnostics.WARN, f"safe input u = 0 applied in {int(safe)} steps of the last period")
             if n and stale > diagnostics.STALE_ERROR_SHARE * n:
-                r.add(diagnostics.ERROR, f"stale u in {100.0 * stale / n:.1f} % of the last period's steps: the link to the "
-                      "controller does not carry the loop")
+                r.add(diagnostics.ERROR, f"stale u in {100.0 * stale / n:.1f} % of the last period's steps: "
+                      "the link to the controller does not carry the loop")
             elif n and stale > diagnostics.STALE_WARN_SHARE * n:
                 r.add(diagnostics.WARN, f"stale u in {100.0 * stale / n:.1f} % of the last period's steps")
             restarts = self.diag_since("controller_restarts", self.n_controller_restarts)

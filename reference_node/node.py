@@ -14,11 +14,11 @@ listens, and whenever y come (also before the controller listens).  With a run l
 (``duration`` > 0) the node ends once the plant has reached its last step.  A reference that
 starts after the plant (a plant that is not nnac's, already running) publishes every
 sample from 0 at its first y, so that sample k stays the (k+1)-th message; a controller
-that joins later answers from the first y whose sample it has received.  A run-time change of the reference parameters takes effect RT_LEAD
-samples later.  The node takes ``/y`` in batches every ``POLL_PERIOD_S`` (10 ms, 5
-steps) instead of waking for each y, and so publishes its samples in bursts: the
-controller then wakes once per burst for its reference instead of once per sample and
-topic, which leaves the two cores to the loop.
+that joins later answers from the first y whose sample it has received.  A run-time
+change of the reference parameters takes effect RT_LEAD samples later.  The node takes
+``/y`` in batches every ``POLL_PERIOD_S`` (10 ms, 5 steps) instead of waking for each y,
+and so publishes its samples in bursts: the controller then wakes once per burst for its
+reference instead of once per sample and topic, which leaves the two cores to the loop.
 """
 from __future__ import annotations
 

@@ -326,5 +326,6 @@ def test_simulate_models_a_restart_from_a_checkpoint_or_the_initial_state():
 def test_simulate_restart_arguments_are_checked():
     sc = Scenario.load("robust")
     _one_line_error(lambda: simulate(sc, duration=0.1, restart_at=-1), "restart_at = -1", ">= 0")
-    _one_line_error(lambda: simulate(sc, duration=0.1, restart_at=5, resume_from=6), "resume_from = 6", "0 .. restart_at = 5")
+    _one_line_error(lambda: simulate(sc, duration=0.1, restart_at=5, resume_from=6),
+                    "resume_from = 6", "0 .. restart_at = 5")
     _one_line_error(lambda: simulate(sc, duration=0.1, resume_from=3), "resume_from = 3 needs restart_at")

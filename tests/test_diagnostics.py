@@ -224,7 +224,8 @@ def test_injected_faults_turn_the_level_warn_and_back(peer, tmp_path):
     assert any(s[0] == D.OK and s[3]["invalid_inputs"] == warn[3]["invalid_inputs"] for s in after)
     worst = D.worst_levels(res.bag)
     pw = worst["plant_node"]        # invalid u (WARN), or the foreign publisher (ERROR) if a status saw it
-    assert pw["level"] in ("WARN", "ERROR") and ("invalid u" in pw["message"] or "foreign publisher" in pw["message"]), pw
+    msg = pw["message"]
+    assert pw["level"] in ("WARN", "ERROR") and ("invalid u" in msg or "foreign publisher" in msg), pw
     assert worst["controller_node"]["level"] == "WARN"
     assert worst["reference_node"]["level"] == "OK" and worst["recorder_node"]["level"] == "OK"
 

@@ -106,8 +106,9 @@ def test_node_failing_to_start_is_named(tmp_path):
 def test_interrupting_the_launcher_leaves_no_process(sig, tmp_path):
     bag = tmp_path / "bag"
     env = dict(os.environ)
-    p = subprocess.Popen([sys.executable, "-m", "nnac_ros.cli", "launch", "--scenario", "first-order-robust", "--mode", "realtime",
-                          "--duration", "60", "--bag", str(bag), "--set", "plant_node.u_timeout_periods=25"],
+    p = subprocess.Popen([sys.executable, "-m", "nnac_ros.cli", "launch", "--scenario", "first-order-robust",
+                          "--mode", "realtime", "--duration", "60", "--bag", str(bag),
+                          "--set", "plant_node.u_timeout_periods=25"],
                          cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     lines = []
 

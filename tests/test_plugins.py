@@ -394,7 +394,8 @@ def test_the_readme_add_a_plant_example_runs(tmp_path, monkeypatch):
     text = (ROOT / "README.md").read_text()
     sec = text[text.index("## Add a plant"):]
     sec = sec[:sec.index("\n## ", 1)]
-    blocks = {lang: body for lang, body in reversed(re.findall(r"```(\w+)\n(.*?)```", sec, re.DOTALL))}   # the first of each
+    # the first of each
+    blocks = {lang: body for lang, body in reversed(re.findall(r"```(\w+)\n(.*?)```", sec, re.DOTALL))}
     (tmp_path / "my_plants.py").write_text(blocks["python"])
     (tmp_path / "pendulum.yaml").write_text(blocks["yaml"])
     monkeypatch.syspath_prepend(str(tmp_path))

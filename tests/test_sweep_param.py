@@ -83,7 +83,8 @@ def test_polynomial_factors_bandwidth_and_gain():
 
 
 def test_grid_of_two_parameters():
-    s = sweep_params("robust", [("controller_node.gamma_phi", "0.5x,2x"), ("controller_node.robust_fn", "sat,tanh,frac")],
+    s = sweep_params("robust", [("controller_node.gamma_phi", "0.5x,2x"),
+                                ("controller_node.robust_fn", "sat,tanh,frac")],
                      seeds=2, duration=1.0, jobs=2)
     assert len(s["cells"]) == 6
     assert [(c["labels"]["controller_node.gamma_phi"], c["labels"]["controller_node.robust_fn"]) for c in s["cells"]] \
@@ -204,8 +205,8 @@ def test_sensitivity_study_cells_are_sweep_cells_and_the_section_renders(tmp_pat
         for c in consts:
             one = sweep_params(scen, [(c.param, c.values)], seeds=2, duration=1.0, jobs=1)
             got = data["sweeps"][scen][c.key]
-            assert [{k: v for k, v in x.items() if k not in ("factor", "design", "condition12")} for x in got["cells"]] \
-                == one["cells"], (scen, c.key)
+            kept = [{k: v for k, v in x.items() if k not in ("factor", "design", "condition12")} for x in got["cells"]]
+            assert kept == one["cells"], (scen, c.key)
             assert [x["factor"] for x in got["cells"]] == (
                 [0.1, 0.25, 0.5, 1.0, 2.0, 4.0, 10.0] if c.key != "td" else [0.5, 1.0, 2.5, 5.0, 10.0])
     d = data["sweeps"]["robust"]["g_ad"]["cells"][3]["design"]

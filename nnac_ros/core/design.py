@@ -48,7 +48,8 @@ class DesignReport:
         return [c.name for c in self.conditions if not c.ok]
 
     def lines(self) -> list[str]:
-        return [c.line() for c in self.conditions] + [f"design {'PASSES' if self.ok else 'FAILS'} the paper's conditions"]
+        verdict = f"design {'PASSES' if self.ok else 'FAILS'} the paper's conditions"
+        return [c.line() for c in self.conditions] + [verdict]
 
     def to_dict(self) -> dict:
         """Plain JSON types only: ``bool``/``float``/``str``, and None where a number is

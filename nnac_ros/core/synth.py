@@ -261,10 +261,12 @@ def synthesize(r: int, c: float, bandwidth: float, order: int | None = None,
         Choice("D_ad", str(syn.nad_den), f"(18) deg D_ad = k; roots at {mult or 'none (k = 0)'}: stable (14), "
                "the high bandwidth of Section 5"),
         Choice("T", str(syn.t_num), f"(20) deg T = k + r - 1 - deg N_ad = {r - 1}; real roots (T^-1 step "
-               "response without overshoot)" + (f" at {m:g} w_b: the first of {', '.join(f'{v:g}' for v in T_CANDIDATES)} "
-                                                "w_b with the least LP distance below" if r > 1 else "")),
+               "response without overshoot)"
+               + (f" at {m:g} w_b: the first of {', '.join(f'{v:g}' for v in T_CANDIDATES)} "
+                  "w_b with the least LP distance below" if r > 1 else "")),
         Choice("N_ad", str(syn.nad_num), (f"the sliding polynomial (s + {wb:g})^{k}" if kept else
-               f"the nearest to the sliding polynomial (s + {wb:g})^{k} (weighted L1 distance {dist:.3g})") + f" that the SPR linear programme (22) accepts: margin {t:.3g} (Re Gbar(jw) >= "
+               f"the nearest to the sliding polynomial (s + {wb:g})^{k} (weighted L1 distance {dist:.3g})")
+               + f" that the SPR linear programme (22) accepts: margin {t:.3g} (Re Gbar(jw) >= "
                f"margin Re 1/(jw/w_b + 1) on the grid, times N_ad's scale); positive coefficients (Hurwitz for "
                f"k <= 2: (14)); scaled to G_ad(0) = {filter_gain:g}"),
         Choice("c", f"{c:g}", "as given: (12) needs sgn c = sgn(db/du) and |c| > |db/du|/2 of the plant"),
