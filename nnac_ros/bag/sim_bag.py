@@ -8,9 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from .. import interface as I
-from .. import topics as T
-from ..topics import CLOCK_TOPIC
+from .. import interface
 from .messages import RecordLayout, encode_clock_array, encode_float64_array
 from .metadata import NETWORK_QOS
 from .writer import BagWriter, TopicInfo
@@ -18,20 +16,19 @@ from .writer import BagWriter, TopicInfo
 
 def sim_topics(res: Any) -> tuple[dict[str, np.ndarray], dict[str, tuple[tuple, np.ndarray]]]:
     """The run's Float64 topics (topic -> values) and record topics (topic -> (fields,
-    rows)) as the nodes publish them: ``/y``, ``/u``, the reference, ``/plant/record``
-    (x_k, Delta_k, the applied u, its age) and ``/controller/record`` (the y step each u
-    answers, the diagnostics)."""
+    rows)) as the nodes publish them (``/plant/record``, ``/controller/record``: see
+    :mod:`nnac_ros.interface`)."""
     k = res.steps
-    floats = {T.Y: res.y, T.U: res.u}
-    for i, name in enumerate(T.reference_topics(res.r)):
+    floats = {interface.Y: res.y, interface.U: res.u}
+    for i, name in enumerate(interface.reference_topics(res.r)):
         floats[name] = res.ref[:, i]
     applied = res.u if getattr(res, "u_applied", None) is None else res.u_applied
     age = np.zeros(k) if getattr(res, "u_age", None) is None else res.u_age
     plant = np.column_stack([res.x.reshape(k, res.n_states), res.delta, applied, age])
     steps = np.arange(k, dtype=float)       # y_step, y_source, ref_step, u_seq: every step answered in time
-    ctrl = np.column_stack([steps, steps, steps, steps + 1.0] + [res.diag[name] for name in T.CONTROLLER_DIAG])
-    records = {T.PLANT_RECORD: (T.plant_record_fields(res.n_states), plant),
-               T.CONTROLLER_RECORD: (T.CONTROLLER_RECORD_FIELDS, ctrl)}
+    ctrl = np.column_stack([steps, steps, steps, steps + 1.0] + [res.diag[name] for name in interface.CONTROLLER_DIAG])
+    records = {interface.PLANT_RECORD: (interface.plant_record_fields(res.n_states), plant),
+               interface.CONTROLLER_RECORD: (interface.CONTROLLER_RECORD_FIELDS, ctrl)}
     return floats, records
 
 
@@ -59,18 +56,20 @@ def write_sim_bag(path: str | os.PathLike, res: Any, params_yaml: str | None = N
     """
     floats, records = sim_topics(res)
     t_ns = np.rint(np.asarray(res.t, dtype=np.float64) * 1e9).astype(np.int64)
-    custom = {I.BAG_TIMING_MODE: "lockstep", I.BAG_TD: repr(float(res.td)), I.BAG_RELATIVE_DEGREE: str(res.r),
-              I.BAG_DURATION: repr(float(res.duration)), I.BAG_WRITTEN_BY: "nnac_ros simulator",
-              I.BAG_SCENARIO: str(res.scenario), I.BAG_DIVERGED_AT: str(res.diverged_at)}
+    custom = {interface.BAG_TIMING_MODE: "lockstep", interface.BAG_TD: repr(float(res.td)),
+              interface.BAG_RELATIVE_DEGREE: str(res.r), interface.BAG_DURATION: repr(float(res.duration)),
+              interface.BAG_WRITTEN_BY: "nnac_ros simulator", interface.BAG_SCENARIO: str(res.scenario),
+              interface.BAG_DIVERGED_AT: str(res.diverged_at)}
     if params_yaml:
-        custom[I.BAG_PARAMS] = params_yaml
-    infos = ([TopicInfo(name, T.FLOAT64, NETWORK_QOS) for name in floats]
-             + [TopicInfo(name, T.FLOAT64_ARRAY, NETWORK_QOS) for name in records])
+        custom[interface.BAG_PARAMS] = params_yaml
+    infos = ([TopicInfo(name, interface.FLOAT64, NETWORK_QOS) for name in floats]
+             + [TopicInfo(name, interface.FLOAT64_ARRAY, NETWORK_QOS) for name in records])
     # step-major, as a live recording interleaves them (a bag cut short loses whole steps)
-    columns = [(CLOCK_TOPIC, encode_clock_array(t_ns).tolist())]
+    columns = [(interface.CLOCK_TOPIC, encode_clock_array(t_ns).tolist())]
     columns += [(topic, encode_float64_array(np.asarray(v, dtype=np.float64)).tolist()) for topic, v in floats.items()]
     columns += [(topic, RecordLayout(fields).encode_array(rows).tolist()) for topic, (fields, rows) in records.items()]
-    with BagWriter(path, [TopicInfo(CLOCK_TOPIC, T.CLOCK, NETWORK_QOS)] + infos, custom_data=custom) as bag:
+    clock = TopicInfo(interface.CLOCK_TOPIC, interface.CLOCK, NETWORK_QOS)
+    with BagWriter(path, [clock] + infos, custom_data=custom) as bag:
         write = bag.write
         for k, t in enumerate(t_ns.tolist()):
             for topic, payloads in columns:
