@@ -107,7 +107,9 @@ def impair_run(case: str, workdir: Path, duration: float = 20.0, scenario: str =
     if restart:
         scenario = RESTART_SCENARIO
         sets = list(sets) + ["plant_node.u_stop_periods=0"]
-    ctrl_sets = list(sets) + ([f"controller_node.checkpoint={ckpt}"] if restart else [])
+    # the controller's host records nothing itself, but the rig's recorder must see its first
+    # records (a restarted controller's too): recording=true makes it wait for that match
+    ctrl_sets = list(sets) + ["all.recording=true"] + ([f"controller_node.checkpoint={ckpt}"] if restart else [])
     rig_sets = list(sets)
     out: dict = {"case": case, "scenario": scenario, "duration": duration}
     events: dict = {}
@@ -135,6 +137,9 @@ def impair_run(case: str, workdir: Path, duration: float = 20.0, scenario: str =
                     else:
                         ctrl.proc.send_signal(signal.SIGINT)
                         ctrl.proc.wait(timeout=30)
+                        from nnac_ros.core.checkpoint import read_checkpoint
+                        if ckpt.exists():       # (the new controller overwrites it when it ends)
+                            out["w_norm_checkpoint"] = float(read_checkpoint(ckpt).state["last"][6])
                         resume = [f"controller_node.resume_from={ckpt}"] if case == "restart" else []
                         ctrl2 = _Stream(rig.launch("b", did, *_launch_args(scenario, duration, ctrl_sets + resume),
                                                    "--only", "controller_node", "--no-bag"))
@@ -191,15 +196,19 @@ def impair_run(case: str, workdir: Path, duration: float = 20.0, scenario: str =
             out["event_step"] = int(np.searchsorted(run.log_time_ns, int(t_event * 1e9)))
         if restart:
             from nnac_ros.bag import read_bag
+            from nnac_ros.core import Scenario
+            from nnac_ros.core.sim import build_controller
             crec = read_bag(bag).get("/controller/record")
             if crec is not None and len(crec.values):
-                u_seq, w = crec.field("u_seq"), crec.field("w_norm")
-                starts = np.flatnonzero(u_seq == 1)          # each controller's first u
-                if starts.size >= 2:
-                    i = int(starts[1])
+                steps, w = crec.field("y_step"), crec.field("w_norm")
+                # the new controller's first record: the first after a gap of the restart's length in the steps
+                gaps = np.flatnonzero(np.diff(steps) > 100)
+                if gaps.size:
+                    i = int(gaps[0]) + 1
                     out["w_norm_before_restart"] = float(w[i - 1])
                     out["w_norm_after_restart"] = float(w[i])
-                    out["w_norm_initial"] = float(w[0])
+            sc = Scenario.load(scenario, list(sets)).params()["controller_node"]
+            out["w_norm_initial"] = float(build_controller(sc).last.w_norm)
     return out
 
 

@@ -147,6 +147,7 @@ class ControllerNode(NnacNode):
             self.fast_subscription(Float64MultiArray, interface.PROBE, self._on_probe, qos)
         self.pairing = Pairing(self, self.sub_y)      # whose y the law answers (foreign_y)
         self.pub_u = None
+        self.answering = False      # outputs made and matched (see _check_outputs)
         self._record = Float64MultiArray()
         n = len(interface.CONTROLLER_RECORD_FIELDS)
         self._record.layout.dim = [MultiArrayDimension(label=interface.record_label(interface.CONTROLLER_RECORD_FIELDS),
@@ -220,12 +221,20 @@ class ControllerNode(NnacNode):
             self.wall_timer(1.0, self._publish_counters)
             self.wall_timer(0.1, self._watch_publishers)
             self.get_logger().info(f"paired with {self.pairing.pair()} on {self.sub_y.topic_name}")
-            self.announce_ready()
+            self._outputs_timer = self.wall_timer(0.01, self._check_outputs)
         elif not self._wait_reported and time.monotonic() - self._t_created > WAIT_REPORT_S:
             self._wait_reported = True
             missing = [s.topic_name for s in subs if s.get_publisher_count() < 1]
             self.get_logger().info("waiting for a publisher on " + ", ".join(missing)
                                    + " (the plant's y and the reference) before answering")
+
+    def _check_outputs(self):
+        """Answer once the outputs are matched: by the recorder too when the network records
+        (a restarted controller's first records would otherwise be lost for the bag)."""
+        if self.outputs_matched([(self.pub_u, 0), (self.pub_record, 0)]):
+            self._outputs_timer.cancel()
+            self.answering = True
+            self.announce_ready()
 
     # -- lockstep: FIFO pairing ------------------------------------------------------
     def passive_wanted(self) -> bool:
@@ -250,7 +259,7 @@ class ControllerNode(NnacNode):
         yq, refq = self.yq, self.refq
         while yq and all(refq):
             y, ref = yq.popleft(), tuple(q.popleft() for q in refq)
-            if self.pub_u is not None:      # inputs before the handshake are not this run's
+            if self.answering:              # inputs before the handshake are not this run's
                 k = self.steps
                 self._step(k, y, k, ref, k, publish=True)
 
@@ -296,7 +305,7 @@ class ControllerNode(NnacNode):
             return
         pending, self._pending = self._pending, []
         self.last_y_wall = time.monotonic()
-        if self.pub_u is None:
+        if not self.answering:
             return
         if len(pending) > 1:
             pending.sort()

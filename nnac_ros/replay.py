@@ -167,11 +167,19 @@ def replay(bag, params_file=None) -> ReplayResult:
         n_c = min(len(vals(T.U)), len(y_rec), n_ref)
         y_step = y_src = r_src = np.arange(n_c)
         u_seq = np.arange(1, n_c + 1)
+    # the u stream restarts (u_seq falls) where a new controller took over: its first step is
+    # the one after the old controller's last published u
+    restarts, last_pos, last_seq = set(), -1, 0
+    for i in range(n_c):
+        if u_seq[i] > 0:
+            if u_seq[i] <= last_seq:
+                restarts.add(last_pos + 1)
+            last_pos, last_seq = i, u_seq[i]
     ctrl = build_controller(cp)
     outs, us = [], []
     for i in range(n_c):
-        if u_seq[i] == 1 and us:
-            ctrl = build_controller(cp)     # the u stream restarted: a new controller, from its initial state
+        if i in restarts:
+            ctrl = build_controller(cp)     # a new controller, replayed from its initial state
         o = ctrl.step(float(y_rec[y_src[i]]), tuple(float(r[r_src[i]]) for r in refs_rec))
         outs.append(o)
         if u_seq[i] > 0:

@@ -23,8 +23,8 @@ def rig_ok():
         pytest.skip(why)
 
 
-def _run(case, tmp_path, **kw):
-    r = impair_run(case, tmp_path, DURATION, domain_id=int(os.environ["ROS_DOMAIN_ID"]), **kw)
+def _run(case, tmp_path, duration=DURATION, **kw):
+    r = impair_run(case, tmp_path, duration, domain_id=int(os.environ["ROS_DOMAIN_ID"]), **kw)
     ctx = f"{case}: {r['outcome']} {r['message']}\n{r.get('log', '')[-2500:]}"
     # whatever happened: the launcher ended within a few seconds of the plant, the bag verifies
     assert r["launcher_after_plant_s"] is not None and r["launcher_after_plant_s"] < 5.0, ctx
@@ -63,13 +63,13 @@ def test_a_link_too_slow_for_the_loop_is_refused_with_what_was_measured(rig_ok, 
 
 @pytest.mark.parametrize("case", ["restart", "restart-cold"])
 def test_a_restarted_controller_rejoins_from_its_checkpoint_or_its_initial_state(rig_ok, tmp_path, case):
-    r, ctx = _run(case, tmp_path)
+    r, ctx = _run(case, tmp_path, duration=14.0)        # (a new controller process takes 2-4 s to join)
     assert r["outcome"] == "survived", ctx
     assert r["resumed_after_periods"] is not None, ctx          # fresh u came back with the new controller
-    before, after, initial = r["w_norm_before_restart"], r["w_norm_after_restart"], r["w_norm_initial"]
-    gap = abs(before - initial)
-    assert gap > 1e-3, ctx          # the weights had moved: the two ways can be told apart
+    after, initial, saved = r["w_norm_after_restart"], r["w_norm_initial"], r["w_norm_checkpoint"]
+    gap = abs(saved - initial)
+    assert gap > 1e-3, ctx          # the weights had moved by the restart: the two ways can be told apart
     if case == "restart":           # resumed from the checkpoint written at exit: the weights go on
-        assert abs(after - before) < 0.1 * gap, (before, after, initial)
+        assert abs(after - saved) < 0.1 * gap, (saved, after, initial)
     else:                           # from the initial state
-        assert abs(after - initial) < 0.1 * gap, (before, after, initial)
+        assert abs(after - initial) < 0.1 * gap, (saved, after, initial)
