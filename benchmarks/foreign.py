@@ -46,6 +46,7 @@ def run_foreign(workdir: Path, duration: float = 20.0, scenario: str = "robust",
     it joins is a step with no pre-filter (yd = 1, yd' = yd'' = 0)."""
     from nnac_ros.core import Scenario
     workdir = Path(workdir)
+    workdir.mkdir(parents=True, exist_ok=True)
     sc = Scenario.load(scenario, ["all.timing=realtime", f"all.duration={duration}", "all.recording=false",
                                   f"reference_node.start_time={step_at}", *overrides])
     params = sc.write(workdir / "params.yaml")
