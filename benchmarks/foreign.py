@@ -8,8 +8,9 @@ runs.  The plant's own count says in which share of its periods a new u arrived 
 previous y (from the first u on).
 
 ``bench_foreign`` alternates foreign runs with runs of nnac's own plant
-(:class:`nnac_ros.launch.Launcher`, realtime, same scenario, same recording choice), so
-both are measured on the machine in the same state.  Its figure is the difference of the
+(:class:`nnac_ros.launch.Launcher`, realtime, same scenario, same recording choice, every
+process at normal priority as in the foreign runs), so both are measured on the machine in
+the same state.  Its figure is the difference of the
 two fresh shares: nnac's plant counts a step fresh when the u it applies answers this
 step's y, the foreign plant when a new u came in the period; both are 100 % for a loop
 that answers every y within its period.
@@ -85,7 +86,10 @@ def bench_foreign(runs: int = 10, duration: float = 20.0, scenario: str = "robus
         for i in range(runs):
             f = run_foreign(Path(tmp) / f"f{i}", duration, scenario, record=record)
             tracked = f.get("returncode") == 0 and not f.get("diverged", True)
-            res = Launcher(Scenario.load(scenario), "realtime", duration, bag=f"{tmp}/n{i}", record=record).run()
+            # at the foreign run's scheduling: every process at normal priority (the launcher would
+            # give the loop nodes nice -10 and a short slice, which the foreign plant does not have)
+            res = Launcher(Scenario.load(scenario), "realtime", duration, bag=f"{tmp}/n{i}", record=record,
+                           priority="normal").run()
             own = res.summary.get("fresh_pct")
             rows.append({"run": i, "foreign_tracked": tracked, "foreign_fresh_pct": f.get("fresh_pct"),
                          "foreign_longest_without_new_u": f.get("longest_without_new_u"),
