@@ -51,7 +51,9 @@ def run_foreign(workdir: Path, duration: float = 20.0, scenario: str = "robust",
     sc = Scenario.load(scenario, ["all.timing=realtime", f"all.duration={duration}", "all.recording=false",
                                   f"reference_node.start_time={step_at}", *overrides])
     params = sc.write(workdir / "params.yaml")
-    env = dict(os.environ)
+    from nnac_ros.ros.env import DOMAIN_ID_VAR, pick_domain_id, ros_env
+    # a domain of the run's own (a process of an earlier run still ending must not join it)
+    env = ros_env(domain_id=None if os.environ.get(DOMAIN_ID_VAR) else pick_domain_id())
     procs: dict[str, subprocess.Popen] = {}
     out = {"bag": str(workdir / "bag") if record else None}
     try:
@@ -72,7 +74,17 @@ def run_foreign(workdir: Path, duration: float = 20.0, scenario: str = "robust",
         for p in procs.values():
             if p.poll() is None:
                 p.send_signal(signal.SIGINT)
-        out["logs"] = {name: (p.communicate(timeout=30)[0] or "") for name, p in procs.items() if name != "plant"}
+        out["logs"] = {}
+        for name, p in procs.items():
+            if name == "plant" and p.returncode is not None:
+                continue                    # (its output was read above)
+            try:
+                text = p.communicate(timeout=30)[0] or ""
+            except subprocess.TimeoutExpired:
+                p.kill()
+                text = p.communicate()[0] or ""
+            if name != "plant":
+                out["logs"][name] = text
     return out
 
 
