@@ -74,38 +74,28 @@ def run_bench(args) -> int:
     if args.runs is None:
         args.runs = 1 if args.what == "floor" else 10
     text = sys.stderr if args.json else sys.stdout
+
+    def run(label: str, unit: str, bench, *pos, **kw) -> int:
+        """One benchmark under a progress bar, its lines as text, its figures as JSON."""
+        with Progress(label, unit=unit) as bar:
+            figures = bench(*pos, out=lambda line: bar.say(line, file=text), progress=bar, **kw)
+        if args.json:
+            print(json.dumps(figures, indent=2))
+        return 0
+
     if args.what == "foreign":
         from benchmarks.foreign import bench_foreign
-        with Progress("bench foreign", unit="pair") as bar:
-            t = bench_foreign(args.runs, args.duration, args.scenario, not args.no_bag,
-                              out=lambda line: bar.say(line, file=text), progress=bar)
-        if args.json:
-            print(json.dumps(t, indent=2))
-        return 0
+        return run("bench foreign", "pair", bench_foreign, args.runs, args.duration, args.scenario, not args.no_bag)
     if args.what == "impair":
         from benchmarks.impair import bench_impair
-        with Progress("bench impair", unit="run") as bar:
-            t = bench_impair(args.runs, args.duration, args.scenario, out=lambda line: bar.say(line, file=text),
-                             progress=bar)
-        if args.json:
-            print(json.dumps(t, indent=2))
-        return 0
+        return run("bench impair", "run", bench_impair, args.runs, args.duration, args.scenario)
     if args.what == "floor":
         from benchmarks.floor import bench_floor
-        with Progress("bench floor", unit="run") as bar:
-            t = bench_floor(args.runs, args.td or 0.002, args.duration, out=lambda line: bar.say(line, file=text),
-                            progress=bar)
-        if args.json:
-            print(json.dumps(t, indent=2))
-        return 0
+        return run("bench floor", "run", bench_floor, args.runs, args.td or 0.002, args.duration)
     if args.what == "realtime":
         from benchmarks.network import bench_realtime
-        with Progress("bench realtime", unit="run") as bar:
-            t = bench_realtime(args.runs, args.load, args.scenario, args.duration, not args.no_bag,
-                               out=lambda line: bar.say(line, file=text), progress=bar, td=args.td)
-        if args.json:
-            print(json.dumps(t, indent=2))
-        return 0
+        return run("bench realtime", "run", bench_realtime, args.runs, args.load, args.scenario, args.duration,
+                   not args.no_bag, td=args.td)
     from benchmarks.suite import run_suite
     with Progress("nnac bench", unit="benchmark") as bar:
         figures = run_suite(args.steps, args.quick, args.mc_seeds, say=lambda line: bar.say(line, file=text),
@@ -113,7 +103,6 @@ def run_bench(args) -> int:
     if args.json:
         print(json.dumps(figures, indent=2))
     return 0
-
 
 def register(sub) -> None:
     p = sub.add_parser("bench", help="benchmarks that print figures (from a source checkout; `nnac bench realtime` "

@@ -124,7 +124,6 @@ class PlantNode(NnacNode):
         self._in_timeout = False
         self.n_invalid_u = 0
         self.n_extra_u = 0
-        self._multi_pub_warned = False
         self._start_at = None
         self._t_wall0 = None
         self._t_end = None
