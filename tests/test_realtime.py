@@ -49,9 +49,12 @@ def test_realtime_robust_on_the_paper_plant_is_on_record_and_replays(tmp_path):
     fresh = np.flatnonzero(ages == 0)       # a fresh step applies the u that answers this step's y
     assert fresh.size                       # the loop answers (how often is a figure: nnac bench realtime)
     u_of_step = dict(zip(steps[sent].astype(int).tolist(), data[T.U].values.tolist()))
-    unmatched = [k for k in fresh.tolist() if k not in u_of_step]     # ages the plant had to estimate
-    assert len(unmatched) <= s["ages_estimated"], (unmatched[:10], s["ages_estimated"])
-    assert all(prec.field("u_applied")[k] == u_of_step[k] for k in fresh.tolist() if k in u_of_step)
+    # a fresh step applied the u the controller sent for it, except where the plant had to
+    # estimate the age (the u's record came too late): an estimated u can be called fresh at
+    # one step at most, its own arrival step, which may be one the controller answered later
+    applied = prec.field("u_applied")
+    wrong = [k for k in fresh.tolist() if k not in u_of_step or applied[k] != u_of_step[k]]
+    assert len(wrong) <= s["ages_estimated"], (wrong[:10], s["ages_estimated"])
     timing = json.loads(_custom(res.bag)["nnac.timing"])
     assert timing["steps"] == 2000 and timing["stale"] == int((ages > 0).sum())
     assert timing["latency_median_ms"] > 0 and timing["sampling_error_median_ms"] >= 0   # measured, not bounded
