@@ -41,8 +41,6 @@ LAWS = (("robust", "g bounded"), ("robust-paper", "g as printed"))
 #: factor either way before a cell counts as sensitive
 SUCCESS_TOL = 0.05
 RMS_RATIO = 2.0
-#: at most this many network confirmations
-MAX_CONFIRM = 3
 SPR = "Gbar = G T strictly positive real (16), (22)"      # the condition's name in nnac_ros.core.design
 BEGIN = "<!-- begin: sensitivity study (nnac_ros/report_sensitivity.py) -->"
 END = "<!-- end: sensitivity study -->"
@@ -175,22 +173,18 @@ def surprising(data: dict) -> list[dict]:
 # ---------------------------------------------------------------------------------------
 # network confirmation of the cells that reverse a verdict
 
-def confirm(data: dict, bags: Path, limit: int = MAX_CONFIRM) -> list[dict]:
+def confirm(data: dict, bags: Path, limit: int | None = None) -> list[dict]:
     """A lockstep run of the node network, recorded to ``bags/sensitivity-<n>``, for each
-    of the first ``limit`` :func:`surprising` cells (one per constant), at the seed the
-    cell lost; compared with :func:`~nnac_ros.core.sim.simulate` of the same scenario."""
+    :func:`surprising` cell (one per law and constant; the first ``limit`` of them when
+    given), at the seed the cell lost; compared with :func:`~nnac_ros.core.sim.simulate`
+    of the same scenario."""
     import shutil
 
     from .analysis import analyze, load_run
     from .core import Scenario, simulate
     from .launch import Launcher
-    out, seen = [], set()
-    for s in surprising(data):
-        if len(out) >= limit:
-            break
-        if s["constant"] in seen:
-            continue
-        seen.add(s["constant"])
+    out = []
+    for s in surprising(data)[:limit]:
         sets = list(s["set"]) + [f"controller_node.seed={s['seed']}"]
         bag = Path(bags) / f"sensitivity-{len(out) + 1}"
         if bag.exists():
@@ -595,12 +589,20 @@ def main(argv=None) -> int:
     ap.add_argument("--no-network", dest="network", action="store_false", help="skip the network confirmations")
     ap.add_argument("--from-json", dest="from_json", default=None, metavar="JSON",
                     help="render the section from a study already computed (no runs)")
+    ap.add_argument("--confirm", action="store_true",
+                    help="with --from-json: run the network confirmations of that study again and rewrite "
+                         "OUT/sensitivity.json")
     ap.add_argument("--json-only", dest="json_only", action="store_true",
                     help="print the study's table rows as JSON instead of writing the report")
     args = ap.parse_args(argv)
     out = Path(args.out)
+    if args.confirm and not args.from_json:
+        ap.error("--confirm needs --from-json JSON (the study whose cells to confirm)")
     if args.from_json:
         data = json.loads(Path(args.from_json).read_text())
+        if args.confirm:
+            data["confirm"] = confirm(data, Path(args.bags or Path("bags") / "reproduce"))
+            (out / "sensitivity.json").write_text(json.dumps(data, indent=1))
     else:
         from .progress import Progress
         with Progress("sensitivity", unit="run") as bar:

@@ -238,3 +238,22 @@ def test_sensitivity_verdict_ranges():
     assert R._contiguous(cells, R._loses) == (0.5, 2.0)          # one seed of 20 lost is within the tolerance
     assert R._contiguous(cells, lambda c, b: R._loses(c, b) or R._rms_moves(c, b)) == (0.5, 1.0)
     assert R._wide(cells, 0.5, 2.0) and not R._wide(cells, 0.5, 1.0)
+
+
+def test_every_reversing_cell_of_both_laws_is_confirmed_once():
+    from nnac_ros import report_sensitivity as R
+
+    def cell(f, ok, lost=()):
+        return {"factor": f, "success_rate": ok, "diverged_runs": list(lost), "set": [f"all.c={2 * f}"],
+                "labels": {"all.c": f"{f:g}x"}}
+
+    def sweep(*cells):
+        return {"params": [{"param": "all.c"}], "cells": list(cells)}
+    data = {"sweeps": {
+        "robust": {"c": sweep(cell(0.5, 0.5, (3, 4)), cell(1.0, 1.0), cell(2.0, 0.9, (7, 8))),
+                   "t": sweep(cell(0.25, 0.0, range(20)), cell(1.0, 1.0), cell(4.0, 0.0, range(20)))},
+        "robust-paper": {"c": sweep(cell(0.5, 0.95, (2,)), cell(1.0, 1.0), cell(2.0, 0.05, range(1, 20)))}}}
+    got = [(s["scenario"], s["constant"], s["label"], s["seed"]) for s in R.surprising(data)]
+    # one per law and constant, the biggest loss within [1/2, 2] first; t loses only beyond a factor of 2,
+    # the printed law's 0.5x loses one seed (within the tolerance)
+    assert got == [("robust-paper", "c", "2x", 1), ("robust", "c", "0.5x", 3)]
