@@ -30,17 +30,16 @@ from pathlib import Path
 
 import numpy as np
 
-from . import interface as I
-from . import topics as T
+from . import interface
 from .bag import BagError, read_bag, resolve_bag
 from .core.metrics import compute_metrics
 
 __all__ = ["Run", "load_run", "analyze", "run_metrics", "COUNTERS"]
 
 #: Counter topics (not per step): metric key -> topic; the last value is reported.
-COUNTERS = {"n_saturated": T.CONTROLLER_SATURATED, "invalid_inputs": T.CONTROLLER_INVALID,
-            "stale_steps": T.PLANT_STALE, "invalid_u": T.PLANT_INVALID_U,
-            "period_p99_ms": T.PLANT_PERIOD_P99}
+COUNTERS = {"n_saturated": interface.CONTROLLER_SATURATED, "invalid_inputs": interface.CONTROLLER_INVALID,
+            "stale_steps": interface.PLANT_STALE, "invalid_u": interface.PLANT_INVALID_U,
+            "period_p99_ms": interface.PLANT_PERIOD_P99}
 
 
 @dataclass
@@ -130,7 +129,7 @@ def _float_or_none(s) -> float | None:
 def _custom(path: Path) -> dict:
     """The bag's custom_data under the current keys (older bags' too: see :mod:`nnac_ros.interface`)."""
     _, _, info = resolve_bag(path)
-    return I.read_custom_data((info or {}).get("custom_data"))
+    return interface.read_custom_data((info or {}).get("custom_data"))
 
 
 def _align_starts(data: dict, seqs: dict) -> int:
@@ -140,7 +139,8 @@ def _align_starts(data: dict, seqs: dict) -> int:
     reference from its own first sample (custom_data ``nnac.sequences``); without that
     key every stream starts at step 0."""
     from .bag.reader import Series
-    streams = [t for t in data if t in seqs and (t in (T.Y, T.PLANT_RECORD) or t.startswith(T.YD))]
+    streams = [t for t in data
+               if t in seqs and (t in (interface.Y, interface.PLANT_RECORD) or t.startswith(interface.YD))]
     if not streams:
         return 0
     k0 = max(seqs[t][0] - 1 for t in streams)
@@ -173,38 +173,38 @@ def load_run(bag: str | os.PathLike) -> Run:
     path = Path(bag)
     custom = _custom(path)
     data = read_bag(path)
-    missing_req = [tp for tp in (T.Y, T.YD, T.U) if tp not in data or not len(data[tp].values)]
+    missing_req = [tp for tp in (interface.Y, interface.YD, interface.U) if tp not in data or not len(data[tp].values)]
     if missing_req:
         raise BagError(f"{path}: cannot analyse: no messages on {missing_req} "
                        f"(bag has {sorted(data)})")
-    k0 = _align_starts(data, I.read_sequences(custom))
-    ty = data[T.Y].log_time_ns
-    td = _float_or_none(custom.get(I.BAG_TD))
+    k0 = _align_starts(data, interface.read_sequences(custom))
+    ty = data[interface.Y].log_time_ns
+    td = _float_or_none(custom.get(interface.BAG_TD))
     if td is None or td <= 0:
         if len(ty) < 2:
             raise BagError(f"{path}: cannot tell the sample period: no td in custom_data "
                            f"and fewer than 2 /y messages")
         td = float(np.median(np.diff(ty))) * 1e-9
     td_ns = int(round(td * 1e9))
-    timing = custom.get(I.BAG_TIMING_MODE)
+    timing = custom.get(interface.BAG_TIMING_MODE)
     if timing is None:
         k = np.arange(len(ty), dtype=np.int64)
         timing = "lockstep" if np.array_equal(ty - ty[0], np.rint(k * td * 1e9).astype(np.int64)) \
             else "realtime"
     if timing not in ("lockstep", "realtime"):
-        raise BagError(f"{path}: custom_data {I.BAG_TIMING_MODE} is {timing!r}, expected lockstep or realtime")
+        raise BagError(f"{path}: custom_data {interface.BAG_TIMING_MODE} is {timing!r}, expected lockstep or realtime")
     warnings: list[str] = []
     r = 0
-    while T.YD_DERIV_FMT.format(r + 1) in data:
+    while interface.YD_DERIV_FMT.format(r + 1) in data:
         r += 1
-    prec = data.get(T.PLANT_RECORD)
-    crec = data.get(T.CONTROLLER_RECORD)
+    prec = data.get(interface.PLANT_RECORD)
+    crec = data.get(interface.CONTROLLER_RECORD)
     prec = prec if prec is not None and len(prec.values) else None
     crec = crec if crec is not None and len(crec.values) else None
-    n = min(len(data[tp].values) for tp in (T.Y, T.YD))
+    n = min(len(data[tp].values) for tp in (interface.Y, interface.YD))
     if timing == "lockstep":
-        n = min(n, len(data[T.U].values))
-        n_all = min([n] + [len(data[tp].values) for tp in T.reference_topics(r)[1:]]
+        n = min(n, len(data[interface.U].values))
+        n_all = min([n] + [len(data[tp].values) for tp in interface.reference_topics(r)[1:]]
                     + [len(rec.values) for rec in (prec, crec) if rec is not None])
         if n - n_all <= 2:          # a recording cut inside its last step(s): drop them whole
             n = n_all
@@ -221,28 +221,29 @@ def load_run(bag: str | os.PathLike) -> Run:
             v = np.concatenate([v, np.full(n - len(v), np.nan)])
         return v.copy()
 
-    y = by_index(data[T.Y].values, T.Y)
-    yd = by_index(data[T.YD].values, T.YD)       # r_k answers y_k, in both timings
-    derivs = [by_index(data[T.YD_DERIV_FMT.format(i)].values, T.YD_DERIV_FMT.format(i)) for i in range(1, r + 1)]
+    y = by_index(data[interface.Y].values, interface.Y)
+    yd = by_index(data[interface.YD].values, interface.YD)       # r_k answers y_k, in both timings
+    derivs = [by_index(data[interface.YD_DERIV_FMT.format(i)].values, interface.YD_DERIV_FMT.format(i))
+              for i in range(1, r + 1)]
     missing = []
     if prec is not None:        # step k: x_k, Delta_k, the u integrated over step k and its age
         fields = [f for f in prec.fields if f.startswith("x")]
-        x = np.column_stack([by_index(prec.field(f), f"{T.PLANT_RECORD}[{f}]") for f in fields]) \
+        x = np.column_stack([by_index(prec.field(f), f"{interface.PLANT_RECORD}[{f}]") for f in fields]) \
             if fields else np.zeros((n, 0))
-        delta = by_index(prec.field("delta"), f"{T.PLANT_RECORD}[delta]")
-        u = by_index(prec.field("u_applied"), f"{T.PLANT_RECORD}[u_applied]")
-        age = by_index(prec.field("u_age"), f"{T.PLANT_RECORD}[u_age]")
+        delta = by_index(prec.field("delta"), f"{interface.PLANT_RECORD}[delta]")
+        u = by_index(prec.field("u_applied"), f"{interface.PLANT_RECORD}[u_applied]")
+        age = by_index(prec.field("u_age"), f"{interface.PLANT_RECORD}[u_age]")
     else:
-        missing.append(T.PLANT_RECORD)
+        missing.append(interface.PLANT_RECORD)
         x, delta, age = np.zeros((n, 0)), None, None
         if timing == "lockstep":
-            u = by_index(data[T.U].values, T.U)
+            u = by_index(data[interface.U].values, interface.U)
         else:       # no record of what the plant held: the latest u before t_(k+1)
-            su = data[T.U]
+            su = data[interface.U]
             nxt = np.append(ty[1:n], ty[n - 1] + td_ns) if n else ty[:0]
             jj = np.searchsorted(su.log_time_ns, nxt, side="left") - 1
             u = np.where(jj >= 0, su.values[np.maximum(jj, 0)], 0.0)
-    diag = dict.fromkeys(T.CONTROLLER_DIAG)
+    diag = dict.fromkeys(interface.CONTROLLER_DIAG)
     if crec is not None:        # the record of the step j whose u was applied at step k: j = k - age_k
         j = k0 + np.arange(n) - (np.nan_to_num(age, nan=-1e9).astype(np.int64) if age is not None else 0)
         steps = crec.field("y_step").astype(np.int64)
@@ -252,11 +253,11 @@ def load_run(bag: str | os.PathLike) -> Run:
         ok = (j >= 0) & (j < row_of.size)
         rows = np.where(ok, row_of[np.clip(j, 0, row_of.size - 1)], -1)
         ok &= rows >= 0
-        for name in T.CONTROLLER_DIAG:
+        for name in interface.CONTROLLER_DIAG:
             v = crec.field(name)
             diag[name] = np.where(ok, v[np.clip(rows, 0, len(v) - 1)], np.nan)
     else:
-        missing.append(T.CONTROLLER_RECORD)
+        missing.append(interface.CONTROLLER_RECORD)
     e = yd - y
     for label, arr in (("/y", y), ("/yd", yd), ("/u", u)):
         if np.isnan(arr).any():
@@ -265,21 +266,21 @@ def load_run(bag: str | os.PathLike) -> Run:
     if timing == "lockstep" and ok.any():
         dev = float(np.abs(diag["e"][ok] - e[ok]).max())
         if dev > 1e-9 * max(1.0, float(np.abs(e[ok]).max())):
-            warnings.append(f"{T.CONTROLLER_RECORD}[e] differs from yd - y by up to {dev:.3g}: the controller "
+            warnings.append(f"{interface.CONTROLLER_RECORD}[e] differs from yd - y by up to {dev:.3g}: the controller "
                             f"diagnostics in this bag may be mislabelled")
 
     diverged_at = None
-    if T.PLANT_DIVERGED in data and len(data[T.PLANT_DIVERGED].values):
-        diverged_at = _float_or_none(data[T.PLANT_DIVERGED].values[0])
+    if interface.PLANT_DIVERGED in data and len(data[interface.PLANT_DIVERGED].values):
+        diverged_at = _float_or_none(data[interface.PLANT_DIVERGED].values[0])
     else:
-        diverged_at = _float_or_none(custom.get(I.BAG_DIVERGED_AT))
-    duration = _float_or_none(custom.get(I.BAG_DURATION))
+        diverged_at = _float_or_none(custom.get(interface.BAG_DIVERGED_AT))
+    duration = _float_or_none(custom.get(interface.BAG_DURATION))
     if duration is not None and diverged_at is None and k0 + n < int(round(duration / td)):
         warnings.append(f"the run ends after {k0 + n} of {int(round(duration / td))} planned steps "
                         f"without diverging: the recording is incomplete")
     counters = {key: float(data[tp].values[-1]) for key, tp in COUNTERS.items()
                 if tp in data and len(data[tp].values)}
-    name = custom.get(I.BAG_SCENARIO) or (path.name if path.is_dir() else path.stem)
+    name = custom.get(interface.BAG_SCENARIO) or (path.name if path.is_dir() else path.stem)
     return Run(name=name, path=path, timing=timing, td=td, t=(k0 + np.arange(n)) * td,
                log_time_ns=ty[:n].copy(), y=y, yd=yd, yd_derivs=derivs, u=u, e=e,
                u_l=diag["u_l"], u_ad=diag["u_ad"], u_r=diag["u_r"], e_tilde=diag["e_tilde"],
@@ -297,7 +298,7 @@ def run_timing(run: Run) -> dict:
 
     from .core.timing import age_summary
     out = {}
-    text = run.custom_data.get(I.BAG_TIMING)
+    text = run.custom_data.get(interface.BAG_TIMING)
     if text:
         try:
             out.update(json.loads(text))

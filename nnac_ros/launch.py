@@ -54,7 +54,7 @@ import threading
 import time
 from pathlib import Path
 
-from . import interface as I
+from . import interface
 from .core.scenario import Scenario
 from .interface import EXIT_DIVERGED, EXIT_FAILED, EXIT_FOREIGN, EXIT_LINK, EXIT_NO_INPUT, EXIT_OK, EXIT_PARAMS
 from .ros.env import DISCOVERY_RANGE_VAR, DOMAIN_ID_VAR, pick_domain_id, ros_env
@@ -65,14 +65,15 @@ PLANT_ENDS = (EXIT_DIVERGED, EXIT_NO_INPUT, EXIT_LINK, EXIT_FOREIGN)
 #: more (and how often it says that it waits for one that still does) [s]
 RECORDER_CATCHUP_S = 4.0
 
-NODES = I.LOOP_NODES
-_BUT_PLANT = tuple(n for n in I.LOOP_NODES if n != I.PLANT_NODE)   # stopped first when the plant ends the run
+NODES = interface.LOOP_NODES
+#: stopped first when the plant ends the run
+_BUT_PLANT = tuple(n for n in interface.LOOP_NODES if n != interface.PLANT_NODE)
 GRACE_S = 5.0
 LOOP_NICE = -10
 LOOP_SLICE_NS = int(os.environ.get("NNAC_LOOP_SLICE_NS", 100_000))  # requested EEVDF slice of the loop's nodes
 PRIORITIES = ("nice", "normal")
 #: the nodes niced in realtime: the reference runs 100 samples ahead, off the critical path
-NICED_NODES = (I.CONTROLLER_NODE, I.PLANT_NODE)
+NICED_NODES = (interface.CONTROLLER_NODE, interface.PLANT_NODE)
 START_TIMEOUT_S = 60.0
 
 
@@ -183,17 +184,18 @@ class Launcher:
                  only=None, bag: str | None = None, record: bool = True, domain_id: int | None = None,
                  progress=None, extra_args: dict | None = None, workdir: str | None = None,
                  priority: str | None = None):
-        self.only = list(only or NODES) + ([I.RECORDER_NODE] if record and not only else [])
+        self.only = list(only or NODES) + ([interface.RECORDER_NODE] if record and not only else [])
         for n in self.only:
-            if n not in I.NODES:
-                raise ValueError(f"--only: unknown node {n!r}; allowed: {', '.join(NODES)}, {I.RECORDER_NODE}")
+            if n not in interface.NODES:
+                raise ValueError(f"--only: unknown node {n!r}; allowed: {', '.join(NODES)}, {interface.RECORDER_NODE}")
         sc = scenario
         sc.set(f"all.timing={mode}")
         if duration is not None:
             sc.set(f"all.duration={float(duration)}")
-        self.record = record and I.RECORDER_NODE in self.only
+        self.record = record and interface.RECORDER_NODE in self.only
         if self.record:
-            sc.set(f"{I.PLANT_NODE}.wait_for=[{I.CONTROLLER_NODE}, {I.REFERENCE_NODE}, {I.RECORDER_NODE}]")
+            sc.set(f"{interface.PLANT_NODE}.wait_for=[{interface.CONTROLLER_NODE}, {interface.REFERENCE_NODE}, "
+                   f"{interface.RECORDER_NODE}]")
             sc.set("all.recording=true")
         sc.params()  # validate before anything starts
         self.scenario = sc
@@ -205,7 +207,7 @@ class Launcher:
             self.domain_id = pick_domain_id()
         if self.domain_id is not None:
             self.env[DOMAIN_ID_VAR] = str(self.domain_id)
-        self.env[I.MACHINE_LINES_VAR] = "1"     # the nodes print protocol lines for this launcher
+        self.env[interface.MACHINE_LINES_VAR] = "1"     # the nodes print protocol lines for this launcher
         self.progress = progress
         self.extra_args = extra_args or {}
         # the run's parameter files: in ``workdir`` if given, else in a temporary
@@ -220,12 +222,12 @@ class Launcher:
 
     # -- processes ---------------------------------------------------------------
     def _cmd(self, name: str, params_file: Path) -> list:
-        cmd = [sys.executable, "-m", I.NODE_MODULES[name], "--ros-args", "--params-file", str(params_file)]
-        if self.mode == "lockstep" and name != I.PLANT_NODE:
+        cmd = [sys.executable, "-m", interface.NODE_MODULES[name], "--ros-args", "--params-file", str(params_file)]
+        if self.mode == "lockstep" and name != interface.PLANT_NODE:
             cmd += ["-p", "use_sim_time:=true"]
-        if name == I.RECORDER_NODE:
-            cmd += ["-p", f"output:={self.bag}", "-p", f"plant:={self.scenario.params()[I.PLANT_NODE]['plant']}",
-                    "-p", f"params_file:={params_file}"]
+        if name == interface.RECORDER_NODE:
+            plant = self.scenario.params()[interface.PLANT_NODE]["plant"]
+            cmd += ["-p", f"output:={self.bag}", "-p", f"plant:={plant}", "-p", f"params_file:={params_file}"]
         extra = self.extra_args.get(name)
         if extra:   # a node-specific file, after the scenario's: it wins over it (a plain -p would not)
             import yaml
@@ -251,15 +253,15 @@ class Launcher:
         for line in child.proc.stdout:
             line = line.rstrip("\n")
             ev.setdefault("first_line", time.time())
-            kind, fields = I.parse_line(line) or (None, None)
-            if kind == I.PROGRESS:
+            kind, fields = interface.parse_line(line) or (None, None)
+            if kind == interface.PROGRESS:
                 if self.progress:
                     self.progress(float(fields.get("t", 0.0)), float(fields.get("of", 0.0)))
                 continue
-            if kind == I.RECORDED:
+            if kind == interface.RECORDED:
                 child.summary = dict(fields, at=time.monotonic())
                 continue
-            summary = kind == I.SUMMARY
+            summary = kind == interface.SUMMARY
             if summary:
                 child.summary = fields
                 ev["summary"] = time.time()
@@ -295,10 +297,10 @@ class Launcher:
                 except ProcessLookupError:
                     pass
 
-    def stop_all(self, first=I.LOOP_NODES, include_recorder=True) -> None:
+    def stop_all(self, first=interface.LOOP_NODES, include_recorder=True) -> None:
         """SIGINT, wait, SIGTERM, wait, SIGKILL: nodes first, the recorder last, so that
         it records every message the others sent."""
-        groups = (list(first), [I.RECORDER_NODE]) if include_recorder else (list(first),)
+        groups = (list(first), [interface.RECORDER_NODE]) if include_recorder else (list(first),)
         for group in groups:
             self._signal_all(signal.SIGINT, group)
             for sig, wait in ((signal.SIGTERM, GRACE_S), (signal.SIGKILL, 2.0)):
@@ -319,7 +321,7 @@ class Launcher:
         """The node's reason for ending: its last line that starts with its name (how a
         node words the reason it stops: ``plant_node: diverged at ...``), else its last
         line that is not a protocol line."""
-        lines = [ln.strip() for ln in child.lines if ln.strip() and I.parse_line(ln) is None]
+        lines = [ln.strip() for ln in child.lines if ln.strip() and interface.parse_line(ln) is None]
         for line in reversed(lines):
             if line.startswith(f"{child.name}: "):
                 return line
@@ -359,9 +361,9 @@ class Launcher:
                 self.workdir = None
 
     def _run(self, params_file, t0) -> LaunchResult:
-        for name in (n for n in I.NODES if n in self.only):      # the start order
+        for name in (n for n in interface.NODES if n in self.only):      # the start order
             self._spawn(name, params_file)
-        plant = next((c for c in self.children if c.name == I.PLANT_NODE), None)
+        plant = next((c for c in self.children if c.name == interface.PLANT_NODE), None)
         started = time.monotonic()
 
         def result(code, reason):
@@ -371,7 +373,7 @@ class Launcher:
 
         while True:
             if self._stop_requested is not None:
-                return result(I.exit_for_signal(self._stop_requested),
+                return result(interface.exit_for_signal(self._stop_requested),
                               f"interrupted by {signal.Signals(self._stop_requested).name}")
             for c in self.children:
                 rc = c.proc.poll()
@@ -384,7 +386,7 @@ class Launcher:
                         self.stop_all(first=_BUT_PLANT, include_recorder=False)
                         self._wait_recorder(int(c.summary.get("steps", 0)))
                         return result(rc, self._last_words(c).replace("plant_node: ", "plant_node "))
-                if rc == EXIT_OK and c.name in I.LOOP_NODES:
+                if rc == EXIT_OK and c.name in interface.LOOP_NODES:
                     continue                # the controller and the reference end with the run's last step
                 if rc == EXIT_FOREIGN:      # a node refused a foreign publisher: its reason is the run's
                     self.stop_all(first=_BUT_PLANT, include_recorder=False)
@@ -395,7 +397,7 @@ class Launcher:
             if plant is None and all(c.proc.poll() is not None for c in self.children):
                 return result(EXIT_OK, "ok" if self.children else "nothing to run")
             if plant is not None and not plant.lines and time.monotonic() - started > START_TIMEOUT_S:
-                return result(EXIT_FAILED, f"{I.PLANT_NODE} did not start within {START_TIMEOUT_S:.0f} s")
+                return result(EXIT_FAILED, f"{interface.PLANT_NODE} did not start within {START_TIMEOUT_S:.0f} s")
             time.sleep(0.02)
 
     def _wait_recorder(self, steps: int, timeout: float = RECORDER_CATCHUP_S, limit: float = 120.0) -> None:
@@ -406,7 +408,7 @@ class Launcher:
         behind its loop) it is waited for, saying so every ``timeout`` seconds; once it has
         not grown for ``timeout`` seconds the launcher says what it lacks and goes on
         (``nnac bag verify`` names the missing samples)."""
-        rec = next((c for c in self.children if c.name == I.RECORDER_NODE), None)
+        rec = next((c for c in self.children if c.name == interface.RECORDER_NODE), None)
         if rec is None:
             return
         t0 = time.monotonic()
@@ -432,13 +434,13 @@ class Launcher:
 
     def _finish(self, result) -> LaunchResult:
         """The plant ended the run: stop the nodes, let the recorder drain, stop it."""
-        plant = next(c for c in self.children if c.name == I.PLANT_NODE)
+        plant = next(c for c in self.children if c.name == interface.PLANT_NODE)
         self.stop_all(first=_BUT_PLANT, include_recorder=False)
         self._wait_recorder(int(plant.summary.get("steps", 0)))
         self.stop_all()
-        rec = next((c for c in self.children if c.name == I.RECORDER_NODE), None)
+        rec = next((c for c in self.children if c.name == interface.RECORDER_NODE), None)
         if rec is not None and rec.proc.returncode not in (EXIT_OK, None):
-            return result(EXIT_FAILED, f"{I.RECORDER_NODE} exited with status {rec.proc.returncode}: "
+            return result(EXIT_FAILED, f"{interface.RECORDER_NODE} exited with status {rec.proc.returncode}: "
                           f"{self._last_words(rec)}")
         return result(EXIT_OK, "ok")
 
@@ -466,7 +468,7 @@ def run_timing(children, t0: float, t_end: float) -> dict:
         for k in ("first_log", "rclpy_up", "waiting", "ready", "step0", "eof"):
             if k in ev:
                 d["exit" if k == "eof" else k] = round(ev[k] - sp, 3)
-        if c.name == I.PLANT_NODE:
+        if c.name == interface.PLANT_NODE:
             if "step0" in ev and ev.get("saw_ready"):
                 d["barrier_s"] = round(ev["step0"] - max(ev["saw_ready"].values()), 3)
                 d["saw_ready"] = {n: round(t - sp, 3) for n, t in ev["saw_ready"].items()}
@@ -481,7 +483,7 @@ def run_timing(children, t0: float, t_end: float) -> dict:
         loop_ends = [c.events["eof"] for c in children if c.name in _BUT_PLANT and "eof" in c.events]
         if loop_ends:
             out["stop_s"] = round(max(loop_ends) - plant_end, 3)
-        rec = next((c for c in children if c.name == I.RECORDER_NODE and "eof" in c.events), None)
+        rec = next((c for c in children if c.name == interface.RECORDER_NODE and "eof" in c.events), None)
         if rec is not None:
             out["recorder_final_s"] = round(rec.events["eof"] - plant_end, 3)
     out["total_s"] = round(t_end - t0, 3)

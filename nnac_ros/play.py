@@ -25,8 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import cliargs
-from . import topics as T
+from . import cliargs, interface
 
 ACK_TIMEOUT_S = 5.0
 
@@ -74,20 +73,20 @@ def load_playlist(bag: str | os.PathLike, topics=None, clock: bool = True) -> Pl
     wanted = set(topics or types)
     # a realtime recording lists /clock with no message in it (nothing published one):
     # such a bag has no clock of its own and gets one made from its log times
-    own_clock = stats[T.CLOCK_TOPIC].count > 0 if T.CLOCK_TOPIC in stats else False
+    own_clock = stats[interface.CLOCK_TOPIC].count > 0 if interface.CLOCK_TOPIC in stats else False
     if clock and own_clock:
-        wanted.add(T.CLOCK_TOPIC)
+        wanted.add(interface.CLOCK_TOPIC)
     if not clock or not own_clock:
-        wanted.discard(T.CLOCK_TOPIC)
+        wanted.discard(interface.CLOCK_TOPIC)
     msgs = read_serialized(bag, wanted)
     names, t, ix, payloads = list(msgs.names), msgs.log_time_ns, msgs.topic_index, msgs.payloads
     if clock and not own_clock and len(t):
-        names.append(T.CLOCK_TOPIC)
+        names.append(interface.CLOCK_TOPIC)
         uniq = np.unique(t)
         t = np.concatenate([uniq, t])               # stable sort below puts each clock first
         ix = np.concatenate([np.full(len(uniq), len(names) - 1), ix])
         payloads = [encode_clock(int(v)) for v in uniq] + payloads
-        types[T.CLOCK_TOPIC] = T.CLOCK
+        types[interface.CLOCK_TOPIC] = interface.CLOCK
     order = np.argsort(t, kind="stable")
     return Playlist({n: types[n] for n in names}, t[order], ix[order], names,
                     [payloads[i] for i in order.tolist()])

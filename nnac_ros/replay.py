@@ -28,8 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 import yaml
 
-from . import interface as I
-from . import topics as T
+from . import interface
 from .core.controller import DIAG_FIELDS
 from .core.scenario import Scenario
 from .core.sim import build_controller, build_plant, build_reference
@@ -44,10 +43,10 @@ class ReplayResult:
     def message(self) -> str:
         if self.identical:
             n = sum(self.compared.values())
-            plant = (f"plant {self.compared[T.Y]:,} steps" if T.Y in self.compared
-                     else f"no {T.PLANT_RECORD}: the plant is not nnac's, not replayed")
+            plant = (f"plant {self.compared[interface.Y]:,} steps" if interface.Y in self.compared
+                     else f"no {interface.PLANT_RECORD}: the plant is not nnac's, not replayed")
             return (f"replay identical: {len(self.compared)} signals, {n:,} samples bit for bit "
-                    f"({plant}, controller {self.compared.get(T.U, 0):,} steps)")
+                    f"({plant}, controller {self.compared.get(interface.U, 0):,} steps)")
         topic, k, rec, rep = self.first_difference
         return f"replay differs: {topic} at step {k}: recorded {rec!r}, replayed {rep!r}"
 
@@ -59,13 +58,13 @@ def bag_scenario(bag, params_file: str | os.PathLike | None = None) -> Scenario:
     if params_file is not None:
         return Scenario.load(str(params_file))
     _, _, info = resolve_bag(bag)
-    custom = I.read_custom_data((info or {}).get("custom_data"))
-    text = custom.get(I.BAG_PARAMS)
+    custom = interface.read_custom_data((info or {}).get("custom_data"))
+    text = custom.get(interface.BAG_PARAMS)
     if not text:
         raise ValueError(f"{bag}: the bag holds no parameters (custom_data nnac.params); pass --params FILE, "
                          "the parameters file of the run")
     doc = yaml.safe_load(text)
-    return Scenario(custom.get(I.BAG_SCENARIO, "bag"), None, doc)
+    return Scenario(custom.get(interface.BAG_SCENARIO, "bag"), None, doc)
 
 
 def _bits(a) -> np.ndarray:
@@ -99,10 +98,10 @@ def _replay_plant(pp: dict, prec, y_rec, compared: dict, diffs: list) -> None:
     if not plant.diverged:
         ys.append(plant.output())        # y_K after the last step (a realtime plant emits it)
     xs = np.array(xs, dtype=float).reshape(len(xs), n_x)
-    diffs.append(_compare(compared, T.Y, y_rec, ys))
-    for i, f in enumerate(T.plant_record_fields(n_x)[:n_x]):
-        diffs.append(_compare(compared, f"{T.PLANT_RECORD}[{f}]", prec.field(f), xs[:, i]))
-    diffs.append(_compare(compared, f"{T.PLANT_RECORD}[delta]", prec.field("delta"), deltas))
+    diffs.append(_compare(compared, interface.Y, y_rec, ys))
+    for i, f in enumerate(interface.plant_record_fields(n_x)[:n_x]):
+        diffs.append(_compare(compared, f"{interface.PLANT_RECORD}[{f}]", prec.field(f), xs[:, i]))
+    diffs.append(_compare(compared, f"{interface.PLANT_RECORD}[delta]", prec.field("delta"), deltas))
 
 
 def replay(bag, params_file=None) -> ReplayResult:
@@ -120,18 +119,18 @@ def replay(bag, params_file=None) -> ReplayResult:
 
     compared: dict[str, int] = {}
     diffs = []
-    prec, crec = data.get(T.PLANT_RECORD), data.get(T.CONTROLLER_RECORD)
+    prec, crec = data.get(interface.PLANT_RECORD), data.get(interface.CONTROLLER_RECORD)
     has_plant = prec is not None and bool(prec.fields)
     if has_plant:
-        _replay_plant(pp, prec, vals(T.Y), compared, diffs)
+        _replay_plant(pp, prec, vals(interface.Y), compared, diffs)
     elif crec is None or not crec.fields:
-        raise ValueError(f"{bag}: the bag has neither {T.PLANT_RECORD} (the u the plant integrated) nor "
-                         f"{T.CONTROLLER_RECORD}: nothing to replay")
+        raise ValueError(f"{bag}: the bag has neither {interface.PLANT_RECORD} (the u the plant integrated) nor "
+                         f"{interface.CONTROLLER_RECORD}: nothing to replay")
     # -- reference: sample j is the (j+1)-th of its stream; a recorder that started late holds
     # them from sample ``first`` on (custom_data nnac.sequences)
-    seqs = I.read_sequences(I.read_custom_data((resolve_bag(bag)[2] or {}).get("custom_data")))
+    seqs = interface.read_sequences(interface.read_custom_data((resolve_bag(bag)[2] or {}).get("custom_data")))
     ref = build_reference(rp)
-    ref_topics = T.reference_topics(rp["relative_degree"])
+    ref_topics = interface.reference_topics(rp["relative_degree"])
     r_off = {t: (seqs[t][0] - 1 if t in seqs else 0) for t in ref_topics}
     if len(set(r_off.values())) > 1:      # start every reference topic at the same sample
         top = max(r_off.values())
@@ -150,8 +149,8 @@ def replay(bag, params_file=None) -> ReplayResult:
     for i, topic in enumerate(ref_topics):
         diffs.append(_compare(compared, topic, refs_cut[topic], rs[:, i]))
     # -- controller: each step of its record, with the y and the reference sample it used
-    y_rec = vals(T.Y)
-    off_y = seqs[T.Y][0] - 1 if T.Y in seqs else 0
+    y_rec = vals(interface.Y)
+    off_y = seqs[interface.Y][0] - 1 if interface.Y in seqs else 0
     refs_rec = [refs_cut[t] for t in ref_topics]
     if crec is not None and crec.fields:
         n_c = len(crec.values)
@@ -164,7 +163,7 @@ def replay(bag, params_file=None) -> ReplayResult:
         if beyond.size:         # steps whose inputs the bag does not hold (a recording cut short)
             n_c = int(beyond[0])
     else:       # a bag without the controller's record: the j-th y with the j-th reference sample
-        n_c = min(len(vals(T.U)), len(y_rec), n_ref)
+        n_c = min(len(vals(interface.U)), len(y_rec), n_ref)
         y_step = y_src = r_src = np.arange(n_c)
         u_seq = np.arange(1, n_c + 1)
     # the u stream restarts (u_seq falls) where a new controller took over: its first step is
@@ -184,12 +183,13 @@ def replay(bag, params_file=None) -> ReplayResult:
         outs.append(o)
         if u_seq[i] > 0:
             us.append(o.u)
-    diffs.append(_compare(compared, T.U, vals(T.U), us))
+    diffs.append(_compare(compared, interface.U, vals(interface.U), us))
     if crec is not None and crec.fields:
         for i, name in enumerate(DIAG_FIELDS):
-            diffs.append(_compare(compared, f"{T.CONTROLLER_RECORD}[{name}]", crec.field(name)[:n_c],
+            diffs.append(_compare(compared, f"{interface.CONTROLLER_RECORD}[{name}]", crec.field(name)[:n_c],
                                   [o[1 + i] for o in outs]))
     first = next((d for d in diffs if d is not None), None)
-    if first is None and has_plant and compared.get(T.Y, 0) < len(vals(T.Y)):
-        first = (T.Y, compared[T.Y], float(vals(T.Y)[compared[T.Y]]), None)     # recorded beyond the replay
+    if first is None and has_plant and compared.get(interface.Y, 0) < len(vals(interface.Y)):
+        # recorded beyond the replay
+        first = (interface.Y, compared[interface.Y], float(vals(interface.Y)[compared[interface.Y]]), None)
     return ReplayResult(first is None, compared, first)

@@ -29,8 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import interface as I
-from . import topics as T
+from . import interface
 from .core import Scenario, simulate
 from .core.plugins import make_plant
 from .core.sim import steps_for
@@ -38,7 +37,7 @@ from .core.timing import Outage, TimingModel, age_summary
 
 PERTURB_SEED_BASE = 10_000
 STALE_SEED_BASE = 20_000
-U_AGE_TOPIC = T.PLANT_RECORD     # its u_age field: the age of the u applied per step
+U_AGE_TOPIC = interface.PLANT_RECORD     # its u_age field: the age of the u applied per step
 
 
 # ---------------------------------------------------------------------------------------
@@ -171,7 +170,7 @@ def _timeout_from_metadata(custom: dict) -> int | None:
     import yaml
 
     from .core.params import NODE_SPECS
-    text = (custom or {}).get(I.BAG_PARAMS)
+    text = (custom or {}).get(interface.BAG_PARAMS)
     if not text:
         return None
     try:
@@ -205,8 +204,8 @@ def timing_from_bag(path) -> TimingSpec:
     except (BagError, OSError, ValueError) as exc:
         why = " ".join(str(exc).split())
         raise ValueError(f"--timing-from {path}: expected {want}: {why}") from None
-    custom = I.read_custom_data((info or {}).get("custom_data"))
-    if custom.get(I.BAG_TIMING_MODE) != "realtime":
+    custom = interface.read_custom_data((info or {}).get("custom_data"))
+    if custom.get(interface.BAG_TIMING_MODE) != "realtime":
         raise ValueError(f"--timing-from {path}: expected {want} from a realtime run: this bag is not one "
                          "(custom_data timing is not 'realtime'; a lockstep or simulator run has every age 0)")
     rec = data[U_AGE_TOPIC]

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from helpers import write_float64_table
-from nnac_ros import topics as T
+from nnac_ros import interface
 from nnac_ros.analysis import analyze, load_run, run_metrics
 from nnac_ros.bag import BagError, BagWriter, TopicInfo, read_bag, write_sim_bag
 from nnac_ros.cli import main
@@ -59,7 +59,7 @@ def recorder_bag(path, res, timing: str, diverged_topic: bool = False, ref_extra
     n, td_ns = res.steps, int(round(res.td * 1e9))
     rng = np.random.default_rng(7)
     msgs = []                                    # (log time, order, topic, payload)
-    ref_topics = T.reference_topics(res.r)
+    ref_topics = interface.reference_topics(res.r)
     if timing == "lockstep":                     # log times are a lagging sim clock, not k Td
         base = np.arange(n) * td_ns - rng.integers(0, td_ns, n)
         base = np.maximum.accumulate(np.maximum(base, 0)) + 10_000_000
@@ -68,30 +68,33 @@ def recorder_bag(path, res, timing: str, diverged_topic: bool = False, ref_extra
     payload = {tp: RecordLayout(fields).encode_array(rows).tolist() for tp, (fields, rows) in records.items()}
     for k in range(n):
         t = int(base[k])
-        msgs.append((t, 0, T.Y, encode_float64(floats[T.Y][k])))
-        msgs.append((t + 300_000, 10, T.U, encode_float64(floats[T.U][k])))   # the reply to y_k within 0.3 ms
-        msgs.append((t + int(rng.integers(300_000, 2_800_000)), 11, T.CONTROLLER_RECORD,   # trailing, up to > Td
-                     payload[T.CONTROLLER_RECORD][k]))
+        msgs.append((t, 0, interface.Y, encode_float64(floats[interface.Y][k])))
+        # the reply to y_k within 0.3 ms
+        msgs.append((t + 300_000, 10, interface.U, encode_float64(floats[interface.U][k])))
+        # trailing, up to > Td
+        msgs.append((t + int(rng.integers(300_000, 2_800_000)), 11, interface.CONTROLLER_RECORD,
+                     payload[interface.CONTROLLER_RECORD][k]))
         nxt = int(base[k + 1]) if k + 1 < n else t + td_ns            # record k with (lockstep: before) y_(k+1)
-        msgs.append((nxt + int(rng.integers(-5_000, 5_000)), 30, T.PLANT_RECORD, payload[T.PLANT_RECORD][k]))
+        msgs.append((nxt + int(rng.integers(-5_000, 5_000)), 30, interface.PLANT_RECORD,
+                     payload[interface.PLANT_RECORD][k]))
     ref_vals = {tp: np.concatenate([floats[tp], floats[tp][-1:].repeat(ref_extra)]) for tp in ref_topics}
     for j in range(n + ref_extra):               # the reference runs ahead
         t = int(base[max(0, j - 2)]) if timing == "lockstep" else int(base[0]) - 500_000 + max(0, j - 100) * td_ns
         for i, tp in enumerate(ref_topics):
             msgs.append((t, 40 + i, tp, encode_float64(ref_vals[tp][j])))
     end = int(base[-1]) + 2 * td_ns
-    msgs.append((end, 50, T.CONTROLLER_SATURATED, encode_float64(float(res.n_saturated))))
+    msgs.append((end, 50, interface.CONTROLLER_SATURATED, encode_float64(float(res.n_saturated))))
     if diverged_topic:
-        msgs.append((end, 51, T.PLANT_DIVERGED, encode_float64(float(res.diverged_at))))
+        msgs.append((end, 51, interface.PLANT_DIVERGED, encode_float64(float(res.diverged_at))))
     last: dict[str, int] = {}                    # one topic arrives in order (reliable FIFO)
     for i, (t, o, tp, v) in enumerate(msgs):
         last[tp] = max(t, last.get(tp, t))
         msgs[i] = (last[tp], o, tp, v)
     msgs.sort(key=lambda m: (m[0], m[1]))
     custom = {"timing": timing, "td": repr(res.td), "relative_degree": str(res.r), "plant": "paper"}
-    infos = ([TopicInfo.float64(tp) for tp in [*floats, T.CONTROLLER_SATURATED]]
-             + ([TopicInfo.float64(T.PLANT_DIVERGED)] if diverged_topic else [])
-             + [TopicInfo(tp, T.FLOAT64_ARRAY) for tp in records])
+    infos = ([TopicInfo.float64(tp) for tp in [*floats, interface.CONTROLLER_SATURATED]]
+             + ([TopicInfo.float64(interface.PLANT_DIVERGED)] if diverged_topic else [])
+             + [TopicInfo(tp, interface.FLOAT64_ARRAY) for tp in records])
     with BagWriter(path, infos, custom_data=custom) as w:
         for t, _, tp, v in msgs:
             w.write(tp, v, t)
@@ -121,7 +124,7 @@ def test_analyze_sim_bag_equals_simulate(robust, robust_bag):
 
 def test_controller_e_field_is_tracking_error(robust_bag):
     run = load_run(robust_bag)
-    rec = read_bag(robust_bag, [T.CONTROLLER_RECORD])[T.CONTROLLER_RECORD]
+    rec = read_bag(robust_bag, [interface.CONTROLLER_RECORD])[interface.CONTROLLER_RECORD]
     np.testing.assert_allclose(rec.field("e"), run.e, atol=1e-12)
     assert run.warnings == []
 
@@ -157,19 +160,20 @@ def test_realtime_late_reply_is_held(tmp_path):
     from nnac_ros.bag.messages import RecordLayout
     bag = tmp_path / "rt"
     ms, t0 = 1_000_000, 10_000_000
-    plant, ctrl = RecordLayout(T.plant_record_fields(2)), RecordLayout(T.CONTROLLER_RECORD_FIELDS)
+    plant, ctrl = RecordLayout(interface.plant_record_fields(2)), RecordLayout(interface.CONTROLLER_RECORD_FIELDS)
     applied, ages = (0.0, 100.0, 101.0, 102.0), (1, 1, 1, 1)     # u_0 came after t_0 + Td: every u a period late
-    with BagWriter(bag, [TopicInfo.float64(tp) for tp in (T.Y, T.YD, T.U)]
-                   + [TopicInfo(tp, T.FLOAT64_ARRAY) for tp in (T.PLANT_RECORD, T.CONTROLLER_RECORD)],
+    with BagWriter(bag, [TopicInfo.float64(tp) for tp in (interface.Y, interface.YD, interface.U)]
+                   + [TopicInfo(tp, interface.FLOAT64_ARRAY)
+                      for tp in (interface.PLANT_RECORD, interface.CONTROLLER_RECORD)],
                    custom_data={"timing": "realtime", "td": "0.002"}) as w:
         for k in range(6):
-            w.write_float64(T.YD, 10.0 + k, t0 - ms)
+            w.write_float64(interface.YD, 10.0 + k, t0 - ms)
         for k in range(4):
-            w.write_float64(T.Y, float(k), t0 + 2 * k * ms)
-            w.write(T.U, encode(100.0 + k), t0 + 2 * k * ms + 3 * ms)
-            w.write(T.CONTROLLER_RECORD, ctrl.encode([k, k, k, k + 1, 0, 0, 0, 0, 0, 0, 0, 200.0 + k]),
+            w.write_float64(interface.Y, float(k), t0 + 2 * k * ms)
+            w.write(interface.U, encode(100.0 + k), t0 + 2 * k * ms + 3 * ms)
+            w.write(interface.CONTROLLER_RECORD, ctrl.encode([k, k, k, k + 1, 0, 0, 0, 0, 0, 0, 0, 200.0 + k]),
                     t0 + 2 * k * ms + 3 * ms)
-            w.write(T.PLANT_RECORD, plant.encode([0.0, 0.0, 0.0, applied[k], ages[k]]), t0 + 2 * (k + 1) * ms)
+            w.write(interface.PLANT_RECORD, plant.encode([0.0, 0.0, 0.0, applied[k], ages[k]]), t0 + 2 * (k + 1) * ms)
     run = load_run(bag)
     assert run.timing == "realtime" and run.steps == 4
     assert list(run.yd) == [10.0, 11.0, 12.0, 13.0]          # r_k with y_k, by index
@@ -189,12 +193,12 @@ def test_missing_diagnostics_and_smc(tmp_path, robust):
     bag = tmp_path / "bare"
     n = robust.steps
     t = np.arange(n, dtype=np.int64) * 2_000_000
-    with BagWriter(bag, [TopicInfo.float64(tp) for tp in (T.Y, T.YD, T.U)],
+    with BagWriter(bag, [TopicInfo.float64(tp) for tp in (interface.Y, interface.YD, interface.U)],
                    custom_data={"timing": "lockstep", "td": "0.002"}) as w:
-        write_float64_table(w, t, {T.Y: robust.y, T.YD: robust.ref[:, 0], T.U: robust.u})
+        write_float64_table(w, t, {interface.Y: robust.y, interface.YD: robust.ref[:, 0], interface.U: robust.u})
     run = load_run(bag)
     assert run.u_l is None and run.w_norm is None and run.delta is None and run.x.shape == (n, 0)
-    assert run.missing == [T.PLANT_RECORD, T.CONTROLLER_RECORD]
+    assert run.missing == [interface.PLANT_RECORD, interface.CONTROLLER_RECORD]
     m = analyze(bag)
     assert "w_norm_final" not in m and m["iae"] == robust.metrics["iae"]
     from nnac_ros.plots import plot_run
@@ -209,8 +213,8 @@ def test_missing_diagnostics_and_smc(tmp_path, robust):
 
 def test_unanalysable_bag(tmp_path):
     bag = tmp_path / "noy"
-    with BagWriter(bag, [TopicInfo.float64(T.U)]) as w:
-        w.write_float64(T.U, 1.0, 0)
+    with BagWriter(bag, [TopicInfo.float64(interface.U)]) as w:
+        w.write_float64(interface.U, 1.0, 0)
     with pytest.raises(BagError, match=r"noy.*/y"):
         load_run(bag)
     assert main(["analyze", str(bag)]) == 2
@@ -299,11 +303,11 @@ def test_rosbags_reads_the_sim_bag(robust_bag):
         counts = {c.topic: c.msgcount for c in r.connections}
         for conn, t, raw in r.messages():
             msg = store.deserialize_cdr(raw, conn.msgtype)
-            if conn.msgtype == T.FLOAT64_ARRAY:
+            if conn.msgtype == interface.FLOAT64_ARRAY:
                 (dim,) = msg.layout.dim
                 v = (dim.label, dim.size, list(msg.data))
             else:
-                v = msg.data if conn.msgtype == T.FLOAT64 else msg.clock.sec + msg.clock.nanosec / 1e9
+                v = msg.data if conn.msgtype == interface.FLOAT64 else msg.clock.sec + msg.clock.nanosec / 1e9
             ts, vs = seen.setdefault(conn.topic, ([], []))
             ts.append(t)
             vs.append(v)
@@ -311,14 +315,14 @@ def test_rosbags_reads_the_sim_bag(robust_bag):
         from rosbags.typesys import get_types_from_msg
         for c in r.connections:
             assert c.msgtype in get_types_from_msg(c.msgdef.data, c.msgtype), c.msgtype
-    assert set(types) == set(ours) and types[T.CLOCK_TOPIC] == T.CLOCK
-    assert {types[tp] for tp in ours if tp != T.CLOCK_TOPIC} == {T.FLOAT64, T.FLOAT64_ARRAY}
+    assert set(types) == set(ours) and types[interface.CLOCK_TOPIC] == interface.CLOCK
+    assert {types[tp] for tp in ours if tp != interface.CLOCK_TOPIC} == {interface.FLOAT64, interface.FLOAT64_ARRAY}
     for tp, s in ours.items():
         assert counts[tp] == len(s.values) == 3000, tp
         np.testing.assert_array_equal(np.array(seen[tp][0]), s.log_time_ns)
-        if types[tp] == T.FLOAT64_ARRAY:
-            assert {v[:2] for v in seen[tp][1]} == {(T.record_label(s.fields), len(s.fields))}, tp
+        if types[tp] == interface.FLOAT64_ARRAY:
+            assert {v[:2] for v in seen[tp][1]} == {(interface.record_label(s.fields), len(s.fields))}, tp
             np.testing.assert_array_equal(np.array([v[2] for v in seen[tp][1]]), s.values)
         else:
             np.testing.assert_array_equal(np.array(seen[tp][1]), s.values)
-    assert math.isclose(ours[T.CLOCK_TOPIC].values[-1], 5.998)
+    assert math.isclose(ours[interface.CLOCK_TOPIC].values[-1], 5.998)

@@ -19,7 +19,7 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap_ros2.decoder import DecoderFactory
 
 from helpers import write_float64_table
-from nnac_ros import topics as T
+from nnac_ros import interface
 from nnac_ros.bag import (
     CLOCK,
     CLOCK_QOS,
@@ -42,11 +42,11 @@ from nnac_ros.bag import (
 )
 
 REPO = Path(__file__).resolve().parents[1]
-Y, U = T.Y, T.U
+Y, U = interface.Y, interface.U
 #: the network's Float64 topics (the loop signals, the reference and the status counters)
-FLOATS = [Y, U, *T.reference_topics(3), T.PLANT_STALE, T.PLANT_INVALID_U, T.CONTROLLER_INVALID,
-          T.CONTROLLER_SATURATED]
-LATE = T.PLANT_DIVERGED         # a topic first published mid-run
+FLOATS = [Y, U, *interface.reference_topics(3), interface.PLANT_STALE, interface.PLANT_INVALID_U,
+          interface.CONTROLLER_INVALID, interface.CONTROLLER_SATURATED]
+LATE = interface.PLANT_DIVERGED         # a topic first published mid-run
 
 
 # --------------------------------------------------------------------------- fixtures
@@ -619,7 +619,7 @@ def test_no_rclpy_and_no_upward_import():
             importlib.import_module(f"nnac_ros.bag.{m.name}")
         assert "rclpy" not in sys.modules
         above = sorted(n for n in sys.modules if n.startswith("nnac_ros.")
-                       and not n.startswith("nnac_ros.bag") and n not in ("nnac_ros.topics", "nnac_ros.interface"))
+                       and not n.startswith("nnac_ros.bag") and n != "nnac_ros.interface")
         assert not above, above
     """)
     subprocess.run([sys.executable, "-c", code], check=True, cwd=REPO)

@@ -215,10 +215,10 @@ def test_core_imports_no_rclpy():
 
 
 def test_diagnostic_names_follow_the_output_record():
-    from nnac_ros import topics
+    from nnac_ros import interface
     from nnac_ros.core.controller import DIAG_FIELDS, ControlOutput
     out = ControlOutput(*range(9))
-    assert tuple(topics.CONTROLLER_DIAG) == tuple(DIAG_FIELDS)
+    assert tuple(interface.CONTROLLER_DIAG) == tuple(DIAG_FIELDS)
     assert [getattr(out, n) for n in DIAG_FIELDS] == list(out[1:9])
 
 

@@ -16,7 +16,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from std_msgs.msg import Float64
 
 from helpers import Background
-from nnac_ros import topics as T
+from nnac_ros import interface
 from nnac_ros.bag import DEFINITIONS, TYPE_HASHES
 from nnac_ros.ros import diagnostics as D
 from nnac_ros.ros.qos import DATA_QOS
@@ -182,7 +182,7 @@ def test_injected_faults_turn_the_level_warn_and_back(peer, tmp_path):
     warns about stale u, rightly); the run is stopped once both have been seen."""
     node = peer.node
     seen = Statuses(node)
-    pub_yd = node.create_publisher(Float64, T.YD, DATA_QOS)
+    pub_yd = node.create_publisher(Float64, interface.YD, DATA_QOS)
     # the peer's /u is a second publisher: foreign_u = warn lets the run go on (ERROR while it is there)
     run = Background("first-order-adaptive", tmp_path, mode="lockstep", duration=600.0,
                      overrides=["plant_node.foreign_u=warn"])
@@ -193,7 +193,7 @@ def test_injected_faults_turn_the_level_warn_and_back(peer, tmp_path):
     peer.spin_until(lambda: stepping_ok("plant_node") and stepping_ok("controller_node"), 30,
                     lambda: f"plant and controller stepping, level OK; seen: {seen.summary()}")
     before = {n: len(seen.by_node[n]) for n in ("plant_node", "controller_node")}
-    pub_u = node.create_publisher(Float64, T.U, DATA_QOS)
+    pub_u = node.create_publisher(Float64, interface.U, DATA_QOS)
     peer.spin_until(lambda: pub_u.get_subscription_count() >= 2, 20, "the peer's /u matched (plant, recorder)")
     for v in (math.nan, math.inf, 1e12) * 2:
         pub_u.publish(Float64(data=v))

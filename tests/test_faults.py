@@ -17,7 +17,7 @@ from rcl_interfaces.srv import SetParameters
 from std_msgs.msg import Float64, String
 
 from helpers import Background, wait_until
-from nnac_ros import topics as T
+from nnac_ros import interface
 from nnac_ros.bag import BagError, read_bag, recover_bag, verify_bag
 from nnac_ros.core import Scenario
 from nnac_ros.launch import Launcher
@@ -51,17 +51,17 @@ def _inject(peer, tmp_path, topic):
 
 @pytest.mark.slow
 def test_bad_u_is_replaced_by_the_safe_input_and_second_publisher_reported(peer, tmp_path):
-    res = _inject(peer, tmp_path, T.U)
+    res = _inject(peer, tmp_path, interface.U)
     assert res.code == 0, res.reason
     assert res.summary["invalid_u"] >= 8
     logs = "\n".join(res.logs["plant_node"])
     assert "not the paired controller" in logs and "safe input u = 0" in logs
-    rec = read_bag(res.bag)[T.PLANT_RECORD]
+    rec = read_bag(res.bag)[interface.PLANT_RECORD]
     assert np.all(np.isfinite(rec.values))
     assert np.abs(rec.field("u_applied")).max() < 1e3     # no NaN, inf or 1e12 was ever integrated
     from nnac_ros.replay import replay
     r = replay(res.bag)         # the plant and the reference replay exactly; /u holds this peer's bad samples too
-    assert r.first_difference is not None and r.first_difference[0] == T.U, r.message()
+    assert r.first_difference is not None and r.first_difference[0] == interface.U, r.message()
 
 
 @pytest.mark.slow
@@ -72,9 +72,9 @@ def test_saturation_clamps_and_counts(tmp_path):
                    "lockstep", 3.0, bag=str(tmp_path / "bag"), domain_id=int(os.environ["ROS_DOMAIN_ID"])).run()
     assert res.code == 0, res.reason
     data = read_bag(res.bag)
-    u = data[T.U].values
+    u = data[interface.U].values
     assert np.all(np.abs(u) <= lim) and np.sum(np.abs(u) == lim) > 0
-    assert data[T.CONTROLLER_SATURATED].values[-1] == np.sum(np.abs(u) == lim)
+    assert data[interface.CONTROLLER_SATURATED].values[-1] == np.sum(np.abs(u) == lim)
 
 
 def _set(peer, name, value, ptype=ParameterType.PARAMETER_DOUBLE, target="controller_node"):
@@ -127,10 +127,10 @@ def test_strict_design_refuses_the_papers_design(tmp_path):
 @pytest.mark.parametrize("policy", ["zero", "hold-then-stop"])
 def test_plant_applies_its_input_policy_when_u_stops(peer, tmp_path, policy):
     node = peer.node
-    ready = node.create_publisher(String, T.READY, READY_QOS)
-    pub_u = node.create_publisher(Float64, T.U, DATA_QOS)
+    ready = node.create_publisher(String, interface.READY, READY_QOS)
+    pub_u = node.create_publisher(Float64, interface.U, DATA_QOS)
     ys = []
-    node.create_subscription(Float64, T.Y, lambda m: ys.append(m.data), DATA_QOS)
+    node.create_subscription(Float64, interface.Y, lambda m: ys.append(m.data), DATA_QOS)
     ready.publish(String(data="controller_node"))
     ready.publish(String(data="reference_node"))
     sets = ["plant_node.u_timeout_action=zero", "plant_node.u_stop_periods=0"] if policy == "zero" else []
@@ -162,7 +162,7 @@ def test_plant_applies_its_input_policy_when_u_stops(peer, tmp_path, policy):
 @pytest.mark.slow
 def test_dead_node_stops_the_run_and_the_bag_is_finalised(peer, tmp_path):
     us = []
-    peer.node.create_subscription(Float64, T.U, lambda m: us.append(m.data), DATA_QOS)
+    peer.node.create_subscription(Float64, interface.U, lambda m: us.append(m.data), DATA_QOS)
     run = Background("first-order-adaptive", tmp_path, duration=30.0)
     # killed mid-run: once the controller is in the loop (its answers reach this peer)
     peer.spin_until(lambda: len(us) >= 100, 30, lambda: f"100 u from the controller ({len(us)} seen)")
@@ -181,8 +181,8 @@ def test_divergence_is_reported_and_the_bag_is_whole(tmp_path):
     assert "diverged at t = 1.340 s" in res.reason
     assert verify_bag(res.bag).ok
     data = read_bag(res.bag)
-    assert data[T.PLANT_DIVERGED].values.tolist() == [pytest.approx(1.34)]
-    assert data[T.Y].values.size == 670
+    assert data[interface.PLANT_DIVERGED].values.tolist() == [pytest.approx(1.34)]
+    assert data[interface.Y].values.size == 670
 
 
 def _recoverable_now(bag, probes: Path):

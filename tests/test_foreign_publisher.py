@@ -9,7 +9,7 @@ import pytest
 from std_msgs.msg import Float64
 
 from helpers import Background
-from nnac_ros import topics as T
+from nnac_ros import interface
 from nnac_ros.bag import read_bag, verify_bag
 from nnac_ros.replay import replay
 from nnac_ros.ros.qos import DATA_QOS
@@ -61,23 +61,23 @@ def _join_midway(peer, tmp_path, topic, value, overrides=()):
 
 
 def test_a_foreign_u_publisher_stops_the_run_naming_it(peer, tmp_path):
-    res, t_matched, sent = _join_midway(peer, tmp_path, T.U, 0.5)
+    res, t_matched, sent = _join_midway(peer, tmp_path, interface.U, 0.5)
     assert res.code == 6, res.reason
     assert "not the paired controller" in res.reason and "nnac_test_peer" in res.reason and "no u of it" in res.reason
     assert t_matched is not None and sent > 0
     bag = res.bag
     assert verify_bag(bag).ok
-    prec = read_bag(bag)[T.PLANT_RECORD]
+    prec = read_bag(bag)[interface.PLANT_RECORD]
     t_last = prec.log_time_ns[-1] * 1e-9
     assert t_last - t_matched < 1.0, (t_last - t_matched)    # the run ended within 1 s of the discovery
     assert not np.any(prec.field("u_applied") == 0.5)        # no u of it was integrated
     r = replay(bag)
     # the plant, the reference and the law replay exactly; /u holds the peer's samples too
-    assert r.identical or (r.first_difference[0] == T.U and r.first_difference[2] == 0.5), r.message()
+    assert r.identical or (r.first_difference[0] == interface.U and r.first_difference[2] == 0.5), r.message()
 
 
 def test_a_foreign_u_publisher_with_warn_is_an_error_while_it_publishes(peer, tmp_path):
-    res, t_matched, sent = _join_midway(peer, tmp_path, T.U, 0.5, ["plant_node.foreign_u=warn"])
+    res, t_matched, sent = _join_midway(peer, tmp_path, interface.U, 0.5, ["plant_node.foreign_u=warn"])
     assert res.code == 0, res.reason
     assert t_matched is not None
     st = _statuses(res.bag, "plant_node")
@@ -86,14 +86,14 @@ def test_a_foreign_u_publisher_with_warn_is_an_error_while_it_publishes(peer, tm
 
 
 def test_a_foreign_y_publisher_stops_the_controller_naming_it(peer, tmp_path):
-    res, t_matched, sent = _join_midway(peer, tmp_path, T.Y, 0.0)
+    res, t_matched, sent = _join_midway(peer, tmp_path, interface.Y, 0.0)
     assert res.code == 6, res.reason
     assert "controller_node" in res.reason and "not the paired plant" in res.reason and "nnac_test_peer" in res.reason
     assert verify_bag(res.bag).ok
 
 
 def test_a_foreign_y_publisher_with_warn_is_an_error_while_it_publishes(peer, tmp_path):
-    res, t_matched, sent = _join_midway(peer, tmp_path, T.Y, 0.0, ["controller_node.foreign_y=warn"])
+    res, t_matched, sent = _join_midway(peer, tmp_path, interface.Y, 0.0, ["controller_node.foreign_y=warn"])
     assert res.code == 0, res.reason
     st = _statuses(res.bag, "controller_node")
     assert any(lev == "ERROR" and "foreign publisher on /y" in msg and "nnac_test_peer" in msg for lev, msg in st), st

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from helpers import wait_until
-from nnac_ros import topics as T
+from nnac_ros import interface
 from nnac_ros.bag import read_bag, verify_bag
 from nnac_ros.core import Scenario, simulate
 from nnac_ros.launch import Launcher
@@ -32,13 +32,14 @@ def _launch(scenario, tmp_path, mode="lockstep", duration=None, overrides=(), re
 def _assert_bag_equals_sim(bag, res):
     data = read_bag(bag)
     n = res.steps
-    prec, crec = data[T.PLANT_RECORD], data[T.CONTROLLER_RECORD]
-    assert prec.fields == T.plant_record_fields(res.n_states) and crec.fields == T.CONTROLLER_RECORD_FIELDS
-    pairs = {T.Y: data[T.Y].values, T.U: data[T.U].values, "delta": prec.field("delta"),
+    prec, crec = data[interface.PLANT_RECORD], data[interface.CONTROLLER_RECORD]
+    assert prec.fields == interface.plant_record_fields(res.n_states)
+    assert crec.fields == interface.CONTROLLER_RECORD_FIELDS
+    pairs = {interface.Y: data[interface.Y].values, interface.U: data[interface.U].values, "delta": prec.field("delta"),
              "u_applied": prec.field("u_applied"), "u_age": prec.field("u_age"), "y_step": crec.field("y_step")}
-    want = {T.Y: res.y, T.U: res.u, "delta": res.delta, "u_applied": res.u, "u_age": np.zeros(n),
+    want = {interface.Y: res.y, interface.U: res.u, "delta": res.delta, "u_applied": res.u, "u_age": np.zeros(n),
             "y_step": np.arange(n, dtype=float)}
-    for i, name in enumerate(T.reference_topics(res.r)):
+    for i, name in enumerate(interface.reference_topics(res.r)):
         pairs[name], want[name] = data[name].values, res.ref[:, i]
     for i in range(res.n_states):
         pairs[f"x{i + 1}"], want[f"x{i + 1}"] = prec.field(f"x{i + 1}"), res.x[:, i]
@@ -49,7 +50,7 @@ def _assert_bag_equals_sim(bag, res):
         assert got.size == n, f"{topic}: {got.size} samples in the bag, {n} in the simulator"
         bad = np.flatnonzero(np.abs(got - ref) > 1e-12)
         assert bad.size == 0, f"{topic} differs first at step {bad[0]}: {got[bad[0]]!r} vs {ref[bad[0]]!r}"
-    t = data[T.CLOCK_TOPIC].values
+    t = data[interface.CLOCK_TOPIC].values
     np.testing.assert_allclose(t[:n], np.arange(n) * res.td, rtol=0, atol=1e-9)
 
 
@@ -73,10 +74,10 @@ def test_lockstep_bag_counts_match_the_plant(tmp_path):
     data = read_bag(bag)
     k = int(out.summary["steps"])
     assert k == 1000
-    for topic in [T.Y, T.U, T.CLOCK_TOPIC, T.PLANT_RECORD, T.CONTROLLER_RECORD]:
+    for topic in [interface.Y, interface.U, interface.CLOCK_TOPIC, interface.PLANT_RECORD, interface.CONTROLLER_RECORD]:
         assert len(data[topic].values) == k, topic
-    assert data[T.PLANT_RECORD].fields == T.plant_record_fields(3)
-    for topic in T.reference_topics(2):     # the reference runs two samples ahead
+    assert data[interface.PLANT_RECORD].fields == interface.plant_record_fields(3)
+    for topic in interface.reference_topics(2):     # the reference runs two samples ahead
         assert data[topic].values.size == k + 2, topic
 
 
@@ -91,8 +92,8 @@ def test_realtime_network_runs_with_fresh_inputs(tmp_path):
     assert s["fresh_pct"] >= 80.0, s
     assert 1.9 <= s["period_median_ms"] <= 2.1, s
     data = read_bag(bag)
-    assert data[T.Y].values.size == 2000 and verify_bag(bag).ok
-    assert np.all(np.isfinite(data[T.U].values))
+    assert data[interface.Y].values.size == 2000 and verify_bag(bag).ok
+    assert np.all(np.isfinite(data[interface.U].values))
 
 
 def test_node_failing_to_start_is_named(tmp_path):

@@ -14,9 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from nnac_ros import cli
-from nnac_ros import interface as I
-from nnac_ros import topics as T
+from nnac_ros import cli, interface
 from nnac_ros.bag import CLOCK_QOS, BagWriter, TopicInfo, bag_info
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -50,9 +48,10 @@ def test_ci_and_readme_name_the_tested_versions():
 def _realtime_bag(path: Path, n: int = 50, t0: int = 1_765_000_000_000_000_000) -> tuple[Path, list[int]]:
     """A bag as a realtime recording is: /clock listed with no message, system log times."""
     times = [t0 + k * 2_000_000 for k in range(n)]
-    with BagWriter(path, [TopicInfo(T.CLOCK_TOPIC, T.CLOCK, CLOCK_QOS), TopicInfo.float64(T.Y)]) as w:
+    topics = [TopicInfo(interface.CLOCK_TOPIC, interface.CLOCK, CLOCK_QOS), TopicInfo.float64(interface.Y)]
+    with BagWriter(path, topics) as w:
         for k, t in enumerate(times):
-            w.write_float64(T.Y, float(k), t)
+            w.write_float64(interface.Y, float(k), t)
     return path, times
 
 
@@ -60,16 +59,16 @@ def test_play_makes_clock_for_a_bag_whose_clock_topic_is_empty(tmp_path):
     from nnac_ros.bag import encode_clock
     from nnac_ros.play import load_playlist
     bag, times = _realtime_bag(tmp_path / "rt")
-    assert bag_info(bag).topics[T.CLOCK_TOPIC].count == 0
+    assert bag_info(bag).topics[interface.CLOCK_TOPIC].count == 0
     pl = load_playlist(bag)
     kinds = [pl.names[j] for j in pl.topic_index]
-    assert kinds == [T.CLOCK_TOPIC, T.Y] * len(times)
-    clocks = [p for p, j in zip(pl.payloads, pl.topic_index) if pl.names[j] == T.CLOCK_TOPIC]
+    assert kinds == [interface.CLOCK_TOPIC, interface.Y] * len(times)
+    clocks = [p for p, j in zip(pl.payloads, pl.topic_index) if pl.names[j] == interface.CLOCK_TOPIC]
     assert clocks == [encode_clock(t) for t in times]           # the bag's own time base
     # a bag with clock messages of its own plays those, not made ones
-    own = load_playlist(SAMPLE, [T.Y])
-    n_clock = sum(1 for j in own.topic_index if own.names[j] == T.CLOCK_TOPIC)
-    assert n_clock == bag_info(SAMPLE).topics[T.CLOCK_TOPIC].count
+    own = load_playlist(SAMPLE, [interface.Y])
+    n_clock = sum(1 for j in own.topic_index if own.names[j] == interface.CLOCK_TOPIC)
+    assert n_clock == bag_info(SAMPLE).topics[interface.CLOCK_TOPIC].count
 
 
 @pytest.mark.slow
@@ -92,8 +91,8 @@ def test_play_realtime_bag_into_a_use_sim_time_node(tmp_path):
     try:
         node = rclpy.create_node("nnac_test_sim_time", context=ctx, start_parameter_services=False,
                                  parameter_overrides=[Parameter("use_sim_time", value=True)])
-        node.create_subscription(Float64, T.Y, lambda m: seen.append((m.data, node.get_clock().now().nanoseconds)),
-                                 DATA_QOS)
+        node.create_subscription(Float64, interface.Y,
+                                 lambda m: seen.append((m.data, node.get_clock().now().nanoseconds)), DATA_QOS)
         executor = SingleThreadedExecutor(context=ctx)
         executor.add_node(node)
         proc = subprocess.Popen([sys.executable, "-m", "nnac_ros.play", str(bag), "--wait-subscribers", "2",
@@ -167,18 +166,20 @@ def test_soak_duration_10_runs_and_ends_with_a_summary_line(tmp_path):
 # -- 3. machine lines only for the launcher ----------------------------------------------
 def test_nodes_print_machine_lines_only_when_asked(capsys, monkeypatch):
     from nnac_ros.ros import lines
-    monkeypatch.setenv(I.MACHINE_LINES_VAR, "1")
-    lines.emit(I.SUMMARY, I.PLANT_NODE, steps=10, t=0.02, wall=0.5, steps_per_s=20.0, invalid_u=0, extra_u=0)
-    assert I.parse_line(capsys.readouterr().out)[0] == I.SUMMARY
-    monkeypatch.delenv(I.MACHINE_LINES_VAR)
-    lines.emit(I.SUMMARY, I.PLANT_NODE, steps=10, t=0.02, wall=0.5, steps_per_s=20.0, invalid_u=0, extra_u=0)
+    monkeypatch.setenv(interface.MACHINE_LINES_VAR, "1")
+    lines.emit(interface.SUMMARY, interface.PLANT_NODE, steps=10, t=0.02, wall=0.5, steps_per_s=20.0, invalid_u=0,
+               extra_u=0)
+    assert interface.parse_line(capsys.readouterr().out)[0] == interface.SUMMARY
+    monkeypatch.delenv(interface.MACHINE_LINES_VAR)
+    lines.emit(interface.SUMMARY, interface.PLANT_NODE, steps=10, t=0.02, wall=0.5, steps_per_s=20.0, invalid_u=0,
+               extra_u=0)
     out = capsys.readouterr().out
-    assert I.parse_line(out) is None and out.startswith("plant_node: done, 10 steps, t = 0.020 s")
-    lines.emit(I.SUMMARY, I.RECORDER_NODE, recorded=7, bag="bags/x")
+    assert interface.parse_line(out) is None and out.startswith("plant_node: done, 10 steps, t = 0.020 s")
+    lines.emit(interface.SUMMARY, interface.RECORDER_NODE, recorded=7, bag="bags/x")
     out = capsys.readouterr().out
     assert "7 messages recorded in bags/x" in out and "nnac analyze bags/x" in out
     for t in (1.0, 2.0, 5.0, 6.0, 10.0):            # by hand: progress every 5 s of simulated time
-        lines.emit(I.PROGRESS, I.PLANT_NODE, t=t, of=20.0)
+        lines.emit(interface.PROGRESS, interface.PLANT_NODE, t=t, of=20.0)
     shown = [ln for ln in capsys.readouterr().out.splitlines() if ln]
     assert all(ln.startswith("plant_node: t = ") for ln in shown) and 1 <= len(shown) <= 3, shown
     assert not any("PROGRESS" in ln for ln in shown)
@@ -188,8 +189,8 @@ def test_launcher_asks_its_nodes_for_machine_lines():
     from nnac_ros.core import Scenario
     from nnac_ros.launch import Launcher
     la = Launcher(Scenario.load("robust"), "lockstep", 0.1, record=False, domain_id=0)
-    assert la.env[I.MACHINE_LINES_VAR] == "1"
-    assert I.MACHINE_LINES_VAR not in os.environ or os.environ[I.MACHINE_LINES_VAR] != "1"
+    assert la.env[interface.MACHINE_LINES_VAR] == "1"
+    assert interface.MACHINE_LINES_VAR not in os.environ or os.environ[interface.MACHINE_LINES_VAR] != "1"
 
 
 @pytest.mark.slow
@@ -202,17 +203,17 @@ def test_nodes_started_by_hand_print_lines_for_a_person():
     from nnac_ros.ros.env import ros_env
     params = str(resolve_scenario("robust"))
     env = ros_env()
-    env.pop(I.MACHINE_LINES_VAR, None)
+    env.pop(interface.MACHINE_LINES_VAR, None)
     others = {}
     try:
-        for name in (I.REFERENCE_NODE, I.CONTROLLER_NODE):
+        for name in (interface.REFERENCE_NODE, interface.CONTROLLER_NODE):
             others[name] = subprocess.Popen(
-                [sys.executable, "-m", I.NODE_MODULES[name], "--ros-args", "--params-file", params,
+                [sys.executable, "-m", interface.NODE_MODULES[name], "--ros-args", "--params-file", params,
                  "-p", "use_sim_time:=true"], cwd=ROOT, env=env, stdout=subprocess.PIPE,
                 stderr=subprocess.DEVNULL, text=True)
-        plant = subprocess.run([sys.executable, "-m", I.NODE_MODULES[I.PLANT_NODE], "--ros-args", "--params-file",
-                                params, "-p", "duration:=0.5"], cwd=ROOT, env=env, capture_output=True, text=True,
-                               timeout=120, check=False)
+        plant = subprocess.run([sys.executable, "-m", interface.NODE_MODULES[interface.PLANT_NODE], "--ros-args",
+                                "--params-file", params, "-p", "duration:=0.5"], cwd=ROOT, env=env, capture_output=True,
+                               text=True, timeout=120, check=False)
     finally:
         for p in others.values():          # (they may end with the plant, or keep running)
             if p.poll() is None:
@@ -227,7 +228,7 @@ def test_nodes_started_by_hand_print_lines_for_a_person():
     assert plant.returncode == 0, plant.stdout + plant.stderr
     assert "plant_node: done, 250 steps, t = 0.500 s" in plant.stdout, plant.stdout
     for name, out in dict(outs, plant_node=plant.stdout).items():
-        assert not [ln for ln in out.splitlines() if I.parse_line(ln)], (name, out)
+        assert not [ln for ln in out.splitlines() if interface.parse_line(ln)], (name, out)
 
 
 # -- 4. nothing left in /tmp ---------------------------------------------------------------

@@ -12,7 +12,7 @@ from builtin_interfaces.msg import Time
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, String
 
-from nnac_ros import topics as T
+from nnac_ros import interface
 from nnac_ros.core import Scenario, simulate
 from nnac_ros.ros.env import ros_env
 from nnac_ros.ros.qos import DATA_QOS, READY_QOS
@@ -59,11 +59,11 @@ def _f(v):
 def test_controller_node_alone(peer, start, run):
     node = peer.node
     got = []
-    sub_u = node.create_subscription(Float64, T.U, lambda m: got.append(m.data), DATA_QOS)
-    pub_y = node.create_publisher(Float64, T.Y, DATA_QOS)
-    pub_r = [node.create_publisher(Float64, t, DATA_QOS) for t in T.reference_topics(2)]
+    sub_u = node.create_subscription(Float64, interface.U, lambda m: got.append(m.data), DATA_QOS)
+    pub_y = node.create_publisher(Float64, interface.Y, DATA_QOS)
+    pub_r = [node.create_publisher(Float64, t, DATA_QOS) for t in interface.reference_topics(2)]
     ready = []
-    node.create_subscription(String, T.READY, lambda m: ready.append(m.data), READY_QOS)
+    node.create_subscription(String, interface.READY, lambda m: ready.append(m.data), READY_QOS)
     start("controller_node", "-p", "use_sim_time:=true")
     # the node takes inputs from its handshake on (/nnac/ready) and every topic is matched
     # both ways (a sample sent before its reader matched would be lost for good)
@@ -85,11 +85,11 @@ def test_controller_in_realtime_holds_bad_inputs_and_reports_them(peer, start, r
     come from the one writer of each topic, as from a real plant and reference.)"""
     node = peer.node
     got = []
-    sub_u = node.create_subscription(Float64, T.U, lambda m: got.append(m.data), DATA_QOS)
-    pub_y = node.create_publisher(Float64, T.Y, DATA_QOS)
-    pub_r = [node.create_publisher(Float64, t, DATA_QOS) for t in T.reference_topics(2)]
+    sub_u = node.create_subscription(Float64, interface.U, lambda m: got.append(m.data), DATA_QOS)
+    pub_y = node.create_publisher(Float64, interface.Y, DATA_QOS)
+    pub_r = [node.create_publisher(Float64, t, DATA_QOS) for t in interface.reference_topics(2)]
     ready = []
-    node.create_subscription(String, T.READY, lambda m: ready.append(m.data), READY_QOS)
+    node.create_subscription(String, interface.READY, lambda m: ready.append(m.data), READY_QOS)
     proc = start("controller_node", "-p", "timing:=realtime")
     peer.spin_until(lambda: "controller_node" in ready and sub_u.get_publisher_count() >= 1
                     and all(p.get_subscription_count() >= 1 for p in [pub_y, *pub_r]), 20,
@@ -114,10 +114,10 @@ def test_controller_in_realtime_holds_bad_inputs_and_reports_them(peer, start, r
 def test_plant_node_alone(peer, start, run):
     node = peer.node
     ys = []
-    node.create_subscription(Float64, T.Y, lambda m: ys.append(m.data), DATA_QOS)
-    node.create_subscription(Clock, T.CLOCK_TOPIC, lambda m: None, DATA_QOS)   # as the reference would
-    ready = node.create_publisher(String, T.READY, READY_QOS)
-    pub_u = node.create_publisher(Float64, T.U, DATA_QOS)
+    node.create_subscription(Float64, interface.Y, lambda m: ys.append(m.data), DATA_QOS)
+    node.create_subscription(Clock, interface.CLOCK_TOPIC, lambda m: None, DATA_QOS)   # as the reference would
+    ready = node.create_publisher(String, interface.READY, READY_QOS)
+    pub_u = node.create_publisher(Float64, interface.U, DATA_QOS)
     ready.publish(String(data="controller_node"))
     ready.publish(String(data="reference_node"))
     start("plant_node", "-p", f"duration:={N * 0.002}")
@@ -129,16 +129,16 @@ def test_plant_node_alone(peer, start, run):
 
 def test_reference_node_alone(peer, start, run):
     node = peer.node
-    got = {t: [] for t in T.reference_topics(2)}
+    got = {t: [] for t in interface.reference_topics(2)}
     subs = [node.create_subscription(Float64, t, lambda m, t=t: got[t].append(m.data), DATA_QOS) for t in got]
-    pub_c = node.create_publisher(Clock, T.CLOCK_TOPIC, DATA_QOS)
+    pub_c = node.create_publisher(Clock, interface.CLOCK_TOPIC, DATA_QOS)
     start("reference_node", "-p", "use_sim_time:=true")
     # matched, not merely discovered: every reference topic reaches this peer (a sample sent
     # before its reader matched would be lost for good), and both /clock readers of the node
     # (rclpy's time source and the reference's own) are matched to this publisher
     # and the node itself says its outputs are matched (/nnac/ready, writer side)
     ready = []
-    node.create_subscription(String, T.READY, lambda m: ready.append(m.data), READY_QOS)
+    node.create_subscription(String, interface.READY, lambda m: ready.append(m.data), READY_QOS)
     peer.spin_until(lambda: all(sub.get_publisher_count() >= 1 for sub in subs) and pub_c.get_subscription_count() >= 2
                     and "reference_node" in ready, 20, "the reference's handshake and its topics matched")
     for k in range(N):
@@ -156,7 +156,7 @@ def test_reference_node_alone(peer, start, run):
                 sent[0] = time.monotonic()
             return all(len(v) >= min(N, k + 3) for v in got.values())
         peer.spin_until(answered, 20, f"the reference's samples up to step {k + 2}")
-    for i, t in enumerate(T.reference_topics(2)):
+    for i, t in enumerate(interface.reference_topics(2)):
         np.testing.assert_array_equal(np.array(got[t][:N]), run.ref[:, i])
 
 

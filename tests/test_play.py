@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from nnac_ros import topics as T
+from nnac_ros import interface
 from nnac_ros.bag import BagWriter, TopicInfo, read_bag, write_sim_bag
 from nnac_ros.core import Scenario, simulate
 from nnac_ros.ros.env import ros_env
@@ -30,14 +30,14 @@ def test_playlist_order_and_synthesised_clock(tmp_path):
     from nnac_ros.play import load_playlist
 
     bag = tmp_path / "noclock"
-    with BagWriter(bag, [TopicInfo.float64(T.Y), TopicInfo.float64(T.U)]) as w:
+    with BagWriter(bag, [TopicInfo.float64(interface.Y), TopicInfo.float64(interface.U)]) as w:
         for k in range(5):
-            w.write_float64(T.Y, float(k), 1000 + 10 * k)
-            w.write_float64(T.U, -float(k), 1000 + 10 * k + 3)
-    pl = load_playlist(bag, [T.Y])
-    assert pl.names == [T.Y, T.CLOCK_TOPIC] and pl.topics[T.CLOCK_TOPIC] == T.CLOCK
+            w.write_float64(interface.Y, float(k), 1000 + 10 * k)
+            w.write_float64(interface.U, -float(k), 1000 + 10 * k + 3)
+    pl = load_playlist(bag, [interface.Y])
+    assert pl.names == [interface.Y, interface.CLOCK_TOPIC] and pl.topics[interface.CLOCK_TOPIC] == interface.CLOCK
     kinds = [pl.names[j] for j in pl.topic_index]
-    assert kinds == [T.CLOCK_TOPIC, T.Y] * 5               # a clock just before each time
+    assert kinds == [interface.CLOCK_TOPIC, interface.Y] * 5               # a clock just before each time
     assert list(pl.log_time_ns) == [t for k in range(5) for t in (1000 + 10 * k,) * 2]
     assert pl.payloads[0] == encode_clock(1000)
     assert len(load_playlist(bag, clock=False)) == 10
@@ -54,7 +54,7 @@ def test_play_subprocess_delivers_every_message(tmp_path):
     from std_msgs.msg import Float64
 
     bag = _sim_bag(tmp_path)
-    want = read_bag(bag, [T.Y])[T.Y].values
+    want = read_bag(bag, [interface.Y])[interface.Y].values
     assert len(want) == 200
     domain = int(os.environ["ROS_DOMAIN_ID"])
     env = ros_env(domain_id=domain)
@@ -70,11 +70,11 @@ def test_play_subprocess_delivers_every_message(tmp_path):
                                  enable_rosout=False)
         qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
                          history=HistoryPolicy.KEEP_LAST, depth=1000)
-        node.create_subscription(Float64, T.Y, lambda m: got.append(m.data), qos)
+        node.create_subscription(Float64, interface.Y, lambda m: got.append(m.data), qos)
         executor = SingleThreadedExecutor(context=ctx)
         executor.add_node(node)
         proc = subprocess.Popen(
-            [sys.executable, "-m", "nnac_ros.play", str(bag), "--rate", "10", "--topics", T.Y,
+            [sys.executable, "-m", "nnac_ros.play", str(bag), "--rate", "10", "--topics", interface.Y,
              "--wait-subscribers", "1", "--wait-timeout", "30"],
             env=env, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         deadline = time.monotonic() + 45.0

@@ -16,8 +16,7 @@ import numpy as np
 import pytest
 import yaml
 
-from nnac_ros import cli
-from nnac_ros import topics as T
+from nnac_ros import cli, interface
 from nnac_ros.core import Scenario, simulate
 from nnac_ros.core.plant import FirstOrderPlant, PaperPlant, Plant
 from nnac_ros.core.plugins import (
@@ -328,14 +327,14 @@ def _assert_bag_is_sim_bit_for_bit(bag, res):
     from nnac_ros.bag import read_bag
     data = read_bag(bag)
     n = res.steps
-    prec, crec = data[T.PLANT_RECORD], data[T.CONTROLLER_RECORD]
-    assert prec.fields == T.plant_record_fields(res.n_states)
-    got = {T.Y: data[T.Y].values, T.U: data[T.U].values, "delta": prec.field("delta"),
+    prec, crec = data[interface.PLANT_RECORD], data[interface.CONTROLLER_RECORD]
+    assert prec.fields == interface.plant_record_fields(res.n_states)
+    got = {interface.Y: data[interface.Y].values, interface.U: data[interface.U].values, "delta": prec.field("delta"),
            "u_applied": prec.field("u_applied")}
-    want = {T.Y: res.y, T.U: res.u, "delta": res.delta, "u_applied": res.u}
+    want = {interface.Y: res.y, interface.U: res.u, "delta": res.delta, "u_applied": res.u}
     for i in range(res.n_states):
         got[f"x{i + 1}"], want[f"x{i + 1}"] = prec.field(f"x{i + 1}"), res.x[:, i]
-    for i, name in enumerate(T.reference_topics(res.r)):
+    for i, name in enumerate(interface.reference_topics(res.r)):
         got[name], want[name] = data[name].values, res.ref[:, i]
     for name in ("u_l", "u_ad", "u_r", "e_tilde", "w_norm", "v_norm", "phi"):
         got[name], want[name] = crec.field(name), res.diag[name]

@@ -11,7 +11,7 @@ import pytest
 from std_msgs.msg import Float64
 
 from helpers import Background, wait_until
-from nnac_ros import topics as T
+from nnac_ros import interface
 from nnac_ros.bag import read_bag, verify_bag
 from nnac_ros.bag.reader import resolve_bag
 from nnac_ros.core.timing import age_summary
@@ -34,21 +34,21 @@ def test_realtime_robust_on_the_paper_plant_is_on_record_and_replays(tmp_path):
     assert s["steps"] == 2000 and 0.0 <= s["fresh_pct"] <= 100.0, s
     data = read_bag(res.bag)
     assert verify_bag(res.bag).ok
-    for topic in (T.Y, T.PLANT_RECORD):
+    for topic in (interface.Y, interface.PLANT_RECORD):
         assert len(data[topic].values) == 2000, topic
-    prec, crec = data[T.PLANT_RECORD], data[T.CONTROLLER_RECORD]
+    prec, crec = data[interface.PLANT_RECORD], data[interface.CONTROLLER_RECORD]
     steps = crec.field("y_step")
     # the law stepped once per step of the plant, in order, from the first y on; of a burst
     # of waiting y only the newest was answered on /u (u_seq 0 for the others)
     assert np.array_equal(steps, np.arange(steps[0], 2000.0)) and steps[0] <= 5, steps[:10]
     u_seq = crec.field("u_seq")
     sent = u_seq > 0
-    assert np.array_equal(u_seq[sent], np.arange(1.0, sent.sum() + 1)) and len(data[T.U].values) == sent.sum()
+    assert np.array_equal(u_seq[sent], np.arange(1.0, sent.sum() + 1)) and len(data[interface.U].values) == sent.sum()
     ages = prec.field("u_age")
     assert ages.min() >= 0 and abs(age_summary(ages.astype(int))["fresh_pct"] - s["fresh_pct"]) < 1e-6
     fresh = np.flatnonzero(ages == 0)       # a fresh step applies the u that answers this step's y
     assert fresh.size                       # the loop answers (how often is a figure: nnac bench realtime)
-    u_of_step = dict(zip(steps[sent].astype(int).tolist(), data[T.U].values.tolist()))
+    u_of_step = dict(zip(steps[sent].astype(int).tolist(), data[interface.U].values.tolist()))
     # a fresh step applied the u the controller sent for it, except where the plant had to
     # estimate the age (the u's record came too late): an estimated u can be called fresh at
     # one step at most, its own arrival step, which may be one the controller answered later
@@ -60,12 +60,12 @@ def test_realtime_robust_on_the_paper_plant_is_on_record_and_replays(tmp_path):
     assert timing["latency_median_ms"] > 0 and timing["sampling_error_median_ms"] >= 0   # measured, not bounded
     r = replay(res.bag)
     assert r.identical, r.message()
-    assert r.compared[T.U] == sent.sum() and r.compared[T.Y] == 2000
+    assert r.compared[interface.U] == sent.sum() and r.compared[interface.Y] == 2000
 
 
 def test_realtime_run_with_injected_stalls_replays_identically(tmp_path, peer):
     ys = []
-    peer.node.create_subscription(Float64, T.Y, lambda m: ys.append(m.data), DATA_QOS)
+    peer.node.create_subscription(Float64, interface.Y, lambda m: ys.append(m.data), DATA_QOS)
     run = Background("robust", tmp_path, duration=5.0)
     ctrl = run.la.pid("controller_node")
     for _ in range(2):                      # two stalls of the controller, 15 plant steps each
@@ -82,7 +82,7 @@ def test_realtime_run_with_injected_stalls_replays_identically(tmp_path, peer):
             os.kill(ctrl, signal.SIGCONT)
     res = run.join()
     assert res.code in (0, 3), res.reason       # diverged or not, the bag must replay
-    ages = read_bag(res.bag)[T.PLANT_RECORD].field("u_age")
+    ages = read_bag(res.bag)[interface.PLANT_RECORD].field("u_age")
     assert age_summary(ages.astype(int))["longest_stale_run"] >= 10
     r = replay(res.bag)
     assert r.identical, r.message()

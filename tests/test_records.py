@@ -8,20 +8,20 @@ import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from nnac_ros import topics as T
+from nnac_ros import interface
 from nnac_ros.bag import BagError, BagWriter, TopicInfo, read_bag
 from nnac_ros.bag.messages import RecordLayout, decode_records, record_fields
 
 
 def _rclpy(fields, values) -> bytes:
     m = Float64MultiArray()
-    m.layout.dim = [MultiArrayDimension(label=T.record_label(fields), size=len(fields), stride=len(fields))]
+    m.layout.dim = [MultiArrayDimension(label=interface.record_label(fields), size=len(fields), stride=len(fields))]
     m.data = [float(v) for v in values]
     return serialize_message(m)
 
 
-@pytest.mark.parametrize("fields", [T.plant_record_fields(2), T.plant_record_fields(3), T.CONTROLLER_RECORD_FIELDS,
-                                    ("a",), ("ab", "c")])
+@pytest.mark.parametrize("fields", [interface.plant_record_fields(2), interface.plant_record_fields(3),
+                                    interface.CONTROLLER_RECORD_FIELDS, ("a",), ("ab", "c")])
 def test_encoding_is_rclpys(fields):
     lay = RecordLayout(fields)
     vals = np.linspace(-1.5, 2.5, len(fields))
@@ -32,7 +32,7 @@ def test_encoding_is_rclpys(fields):
     mask = np.concatenate([lay.mask, np.ones(8 * len(fields), bool)])
     assert np.array_equal(a[mask], b[mask])
     back = deserialize_message(ours, Float64MultiArray)
-    assert back.layout.dim[0].label == T.record_label(fields) and list(back.data) == list(vals)
+    assert back.layout.dim[0].label == interface.record_label(fields) and list(back.data) == list(vals)
     assert record_fields(theirs) == tuple(fields)
 
 
@@ -55,20 +55,20 @@ def test_decode_tolerates_any_padding_and_rejects_another_layout():
 
 
 def test_read_bag_decodes_rclpy_records_and_refuses_mixed_fields(tmp_path):
-    fields = T.CONTROLLER_RECORD_FIELDS
+    fields = interface.CONTROLLER_RECORD_FIELDS
     bag = tmp_path / "rec"
-    with BagWriter(bag, [TopicInfo(T.CONTROLLER_RECORD, T.FLOAT64_ARRAY)]) as w:
+    with BagWriter(bag, [TopicInfo(interface.CONTROLLER_RECORD, interface.FLOAT64_ARRAY)]) as w:
         for k in range(50):
-            w.write(T.CONTROLLER_RECORD, _rclpy(fields, np.arange(len(fields)) + k), 1000 + k)
-    s = read_bag(bag)[T.CONTROLLER_RECORD]
+            w.write(interface.CONTROLLER_RECORD, _rclpy(fields, np.arange(len(fields)) + k), 1000 + k)
+    s = read_bag(bag)[interface.CONTROLLER_RECORD]
     assert s.fields == fields and s.values.shape == (50, len(fields))
     assert np.array_equal(s.field("y_step"), np.arange(50.0))
     assert np.array_equal(s.field("phi"), np.arange(50.0) + fields.index("phi"))
     with pytest.raises(KeyError, match="no field"):
         s.field("zeta")
     mixed = tmp_path / "mixed"
-    with BagWriter(mixed, [TopicInfo(T.PLANT_RECORD, T.FLOAT64_ARRAY)]) as w:
-        w.write(T.PLANT_RECORD, _rclpy(T.plant_record_fields(2), range(5)), 1)
-        w.write(T.PLANT_RECORD, _rclpy(T.plant_record_fields(3), range(6)), 2)
+    with BagWriter(mixed, [TopicInfo(interface.PLANT_RECORD, interface.FLOAT64_ARRAY)]) as w:
+        w.write(interface.PLANT_RECORD, _rclpy(interface.plant_record_fields(2), range(5)), 1)
+        w.write(interface.PLANT_RECORD, _rclpy(interface.plant_record_fields(3), range(6)), 2)
     with pytest.raises(BagError, match="record"):
         read_bag(mixed)

@@ -93,14 +93,14 @@ def _age_bag(path, ages, params: dict | None):
     if params is not None:
         custom["nnac.params"] = yaml.safe_dump(params)
     t_ns = (np.arange(len(ages)) * 2_000_000).astype(np.int64) + 10**18      # realtime: system time
-    from nnac_ros import topics as T
+    from nnac_ros import interface
     from nnac_ros.bag.messages import RecordLayout
-    lay = RecordLayout(T.plant_record_fields(2))
-    with BagWriter(path, [TopicInfo(T.PLANT_RECORD, T.FLOAT64_ARRAY), TopicInfo.float64("/y")],
+    lay = RecordLayout(interface.plant_record_fields(2))
+    with BagWriter(path, [TopicInfo(interface.PLANT_RECORD, interface.FLOAT64_ARRAY), TopicInfo.float64("/y")],
                    custom_data=custom) as bag:
         for t, a in zip(t_ns.tolist(), ages):
             bag.write_float64("/y", 0.0, t)
-            bag.write(T.PLANT_RECORD, lay.encode([0.0, 0.0, 0.0, 0.0, float(a)]), t)
+            bag.write(interface.PLANT_RECORD, lay.encode([0.0, 0.0, 0.0, 0.0, float(a)]), t)
     return path
 
 

@@ -227,13 +227,13 @@ def _bits(a):
 
 
 def _assert_bag_is_sim_bit_for_bit(bag, res):
-    from nnac_ros import topics as T
+    from nnac_ros import interface
     from nnac_ros.bag import read_bag
     data = read_bag(bag)
     n = res.steps
-    crec = data[T.CONTROLLER_RECORD]
-    got = {"y": data[T.Y].values, "u": data[T.U].values, "e_tilde": crec.field("e_tilde"), "u_r": crec.field("u_r"),
-           "u_ad": crec.field("u_ad"), "phi": crec.field("phi")}
+    crec = data[interface.CONTROLLER_RECORD]
+    got = {"y": data[interface.Y].values, "u": data[interface.U].values, "e_tilde": crec.field("e_tilde"),
+           "u_r": crec.field("u_r"), "u_ad": crec.field("u_ad"), "phi": crec.field("phi")}
     want = {"y": res.y, "u": res.u, "e_tilde": res.diag["e_tilde"], "u_r": res.diag["u_r"],
             "u_ad": res.diag["u_ad"], "phi": res.diag["phi"]}
     for key, ref in want.items():

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from nnac_ros import topics as T
+from nnac_ros import interface
 from nnac_ros.bag import write_sim_bag
 from nnac_ros.core import Scenario, simulate
 from nnac_ros.core.controller import robust_gain
@@ -141,7 +141,7 @@ def test_simulator_bags_replay_identically(tmp_path, scenario):
     write_sim_bag(tmp_path / "b", res, yaml.safe_dump(sc.raw))
     r = replay(tmp_path / "b")
     assert r.identical, r.message()
-    assert r.compared[T.U] == res.steps and r.compared[T.Y] == res.steps
+    assert r.compared[interface.U] == res.steps and r.compared[interface.Y] == res.steps
 
 
 def test_replay_names_the_first_differing_topic_and_step(tmp_path):
@@ -151,7 +151,7 @@ def test_replay_names_the_first_differing_topic_and_step(tmp_path):
     res.u[123] = np.nextafter(res.u[123], np.inf)      # one ulp
     write_sim_bag(tmp_path / "b", res, yaml.safe_dump(sc.raw))
     r = replay(tmp_path / "b")
-    assert not r.identical and r.first_difference[:2] == (T.U, 123)
+    assert not r.identical and r.first_difference[:2] == (interface.U, 123)
     assert "/u at step 123" in r.message()
 
 

@@ -11,10 +11,10 @@ import struct
 
 import numpy as np
 
-from .. import interface as I
+from .. import interface
 
-FLOAT64, CLOCK, STRING, FLOAT64_ARRAY = I.FLOAT64, I.CLOCK, I.STRING, I.FLOAT64_ARRAY
-DIAGNOSTIC_ARRAY = I.DIAGNOSTIC_ARRAY
+FLOAT64, CLOCK, STRING, FLOAT64_ARRAY = interface.FLOAT64, interface.CLOCK, interface.STRING, interface.FLOAT64_ARRAY
+DIAGNOSTIC_ARRAY = interface.DIAGNOSTIC_ARRAY
 
 _SEP = "=" * 80
 

@@ -22,7 +22,7 @@ from typing import Any
 
 import yaml
 
-from .. import interface as I
+from .. import interface
 from .errors import BagError
 
 METADATA_FILE = "metadata.yaml"
@@ -61,7 +61,7 @@ def qos_profile_yaml(reliability: str = "reliable", durability: str = "volatile"
 DEFAULT_QOS = qos_profile_yaml()
 #: what every publisher of the node network offers (:data:`nnac_ros.interface.DATA_QOS`):
 #: the QoS of every topic of a recorded bag and of a simulated one alike.
-NETWORK_QOS = qos_profile_yaml(*I.DATA_QOS)
+NETWORK_QOS = qos_profile_yaml(*interface.DATA_QOS)
 #: QoS of /clock as rclcpp::ClockQoS / rosbag2 play offer it: best effort, keep_last(1).
 CLOCK_QOS = qos_profile_yaml("best_effort", "volatile", "keep_last", 1)
 

@@ -18,7 +18,7 @@ from mcap.reader import make_reader
 from mcap.records import Channel, Message
 from mcap.stream_reader import StreamReader
 
-from . import messages as m
+from . import messages
 from ._fast import MESSAGE_PREFIX
 from ._scan import PARSE_ERRORS, Scan, read_bytes, read_footer, scan
 from .errors import BagError
@@ -27,7 +27,7 @@ from .metadata import METADATA_FILE, load_metadata
 __all__ = ["Series", "TopicStat", "BagInfo", "SerializedMessages", "read_bag", "bag_info",
            "read_serialized", "resolve_bag"]
 
-_SUPPORTED = (m.FLOAT64, m.CLOCK, m.FLOAT64_ARRAY)
+_SUPPORTED = (messages.FLOAT64, messages.CLOCK, messages.FLOAT64_ARRAY)
 
 
 class Series(NamedTuple):
@@ -116,9 +116,9 @@ def _decode_generic(sch, payloads: list[bytes], msgtype: str):
 
     dec = DecoderFactory().decoder_for("cdr", sch)
     msgs = [dec(p) for p in payloads]
-    if msgtype == m.FLOAT64:
+    if msgtype == messages.FLOAT64:
         return (), np.array([msg.data for msg in msgs], np.float64)
-    if msgtype == m.CLOCK:
+    if msgtype == messages.CLOCK:
         return (), np.array([msg.clock.sec + msg.clock.nanosec / 1e9 for msg in msgs], np.float64)
     layouts = {(tuple(d.label for d in msg.layout.dim), len(msg.data)) for msg in msgs}
     (labels, size), = layouts if len(layouts) == 1 else [((), -1)]
@@ -137,15 +137,15 @@ def _decode(s: Scan, cid: int, typ: str, block) -> tuple:
     u8 = np.frombuffer(block.buf, np.uint8)
     topic = s.channels[cid].topic
     try:
-        if typ != m.FLOAT64_ARRAY and (lens == 12).all():
-            valid, vals = m.decode_fixed(u8, offs, typ)
+        if typ != messages.FLOAT64_ARRAY and (lens == 12).all():
+            valid, vals = messages.decode_fixed(u8, offs, typ)
             if not valid.all():
                 raise ValueError("payload is not plain CDR (encapsulation header not 00 00 / 00 01)"
                                  " or a Clock nanosec >= 1e9")
             return block.log_time[sel], vals, ()
-        if typ == m.FLOAT64_ARRAY:
+        if typ == messages.FLOAT64_ARRAY:
             try:
-                fields, vals = m.decode_records(u8, offs, lens)
+                fields, vals = messages.decode_records(u8, offs, lens)
                 return block.log_time[sel], vals, fields
             except ValueError:   # not one layout: message by message
                 pass
@@ -211,7 +211,7 @@ def read_bag(path: str | os.PathLike, topics: Iterable[str] | None = None
                 t, v = t[order], v[order]
         else:
             t = np.zeros(0, np.int64)
-            v = np.zeros((0, 0) if seen[topic] == m.FLOAT64_ARRAY else 0, np.float64)
+            v = np.zeros((0, 0) if seen[topic] == messages.FLOAT64_ARRAY else 0, np.float64)
         out[topic] = Series(t, v, fields)
     return out
 

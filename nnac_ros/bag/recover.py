@@ -11,7 +11,7 @@ from typing import Any, Literal
 import numpy as np
 import yaml
 
-from . import messages as m
+from . import messages
 from ._scan import Scan, scan
 from .errors import BagError
 from .metadata import DEFAULT_QOS, metadata_topic_counts
@@ -107,7 +107,7 @@ def recover_bag(path: str | os.PathLike, out: str | os.PathLike | None = None
     for t in (info or {}).get("topics_with_message_count") or []:   # channel records lost
         tm = t.get("topic_metadata") or {}
         name = tm.get("name")
-        if name is not None and name not in topics and tm.get("type") in m.DEFINITIONS:
+        if name is not None and name not in topics and tm.get("type") in messages.DEFINITIONS:
             topics[name] = TopicInfo(name, tm["type"], _qos_string(tm.get(
                 "offered_qos_profiles")) or DEFAULT_QOS, None, tm.get("type_description_hash"))
     custom = dict((info or {}).get("custom_data") or {})

@@ -19,7 +19,7 @@ from mcap.records import Channel, ChunkIndex, DataEnd, Statistics
 from mcap.stream_reader import CRCValidationError, StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
-from . import messages as m
+from . import messages
 from ._fast import MESSAGE_PREFIX
 from ._scan import FOOTER_SIZE, PARSE_ERRORS, Scan, read_bytes, read_footer, scan
 from .errors import BagError
@@ -64,9 +64,9 @@ def _check_decodable(s: Scan, name: str) -> list[str]:
         for b in s.blocks:
             sel = b.channel == cid
             offs, lens = b.offsets[sel] + MESSAGE_PREFIX, b.length[sel]
-            if sch.name in (m.FLOAT64, m.CLOCK):
+            if sch.name in (messages.FLOAT64, messages.CLOCK):
                 fixed = lens == 12
-                valid = m.decode_fixed(np.frombuffer(b.buf, np.uint8), offs[fixed], sch.name)[0]
+                valid = messages.decode_fixed(np.frombuffer(b.buf, np.uint8), offs[fixed], sch.name)[0]
                 if not valid.all():
                     bad += int((~valid).sum())
                     first = first or "bad CDR encapsulation header or Clock nanosec >= 1e9"

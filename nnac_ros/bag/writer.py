@@ -24,7 +24,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import messages as m
+from . import messages
 from ._mcap_writer import McapFileWriter
 from .errors import BagError
 from .metadata import DEFAULT_QOS, build_metadata, dump_metadata, qos_list, write_metadata
@@ -49,7 +49,7 @@ class TopicInfo(NamedTuple):
     @classmethod
     def float64(cls, name: str, qos: str = DEFAULT_QOS) -> "TopicInfo":
         """A ``std_msgs/msg/Float64`` topic."""
-        return cls(name, m.FLOAT64, qos)
+        return cls(name, messages.FLOAT64, qos)
 
 
 def check_bag_dir(path: str | os.PathLike) -> None:
@@ -166,7 +166,7 @@ class BagWriter:
                     raise BagError(f"{self.file_path}: topic {info.name} already registered "
                                    f"as {old[0].type}, not {info.type}")
                 return
-            definition = m.DEFINITIONS.get(info.type) if info.definition is None else info.definition
+            definition = messages.DEFINITIONS.get(info.type) if info.definition is None else info.definition
             if definition is None:
                 raise BagError(f"{self.file_path}: no message definition known for type "
                                f"{info.type} (topic {info.name}); pass TopicInfo(definition=...)")
@@ -174,7 +174,7 @@ class BagWriter:
                 qos_list(info.qos)
             except ValueError as exc:
                 raise BagError(f"{self.file_path}: topic {info.name}: {exc}") from None
-            type_hash = m.TYPE_HASHES.get(info.type, "") if info.type_hash is None else info.type_hash
+            type_hash = messages.TYPE_HASHES.get(info.type, "") if info.type_hash is None else info.type_hash
             info = info._replace(definition=definition, type_hash=type_hash)
             sid = self._schemas.get(info.type)
             if sid is None:
@@ -220,7 +220,7 @@ class BagWriter:
 
     def write_float64(self, topic: str, value: float, log_time_ns: int) -> None:
         """Write one ``std_msgs/msg/Float64`` message (publish time = log time)."""
-        self.write(topic, m.encode_float64(value), log_time_ns, msgtype=m.FLOAT64)
+        self.write(topic, messages.encode_float64(value), log_time_ns, msgtype=messages.FLOAT64)
 
     def write_many(self, topics: Sequence[str], index: np.ndarray, log_time_ns: np.ndarray,
                    publish_time_ns: np.ndarray, payloads: np.ndarray) -> None:

@@ -9,8 +9,8 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Float64, String
 
-from .. import topics as T
-from . import diagnostics as D
+from .. import interface
+from . import diagnostics
 from .paramdecl import declare_all, install_runtime_validation
 from .qos import DATA_QOS, READY_QOS
 
@@ -31,10 +31,10 @@ class NnacNode(Node):
         self.passive_subscriptions = []   # of these, the ones FastLoop does not wake for (see fastloop)
         self.fast_timers = []          # hot periodic callbacks (the realtime step)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._diag_deltas = D.Deltas()
+        self._diag_deltas = diagnostics.Deltas()
         self._diag_hw = socket.gethostname()
-        self._diag_pub = self.create_publisher(DiagnosticArray, D.TOPIC, DATA_QOS)
-        self._diag_timer = self.wall_timer(D.PERIOD_S, self.publish_diagnostics)
+        self._diag_pub = self.create_publisher(DiagnosticArray, diagnostics.TOPIC, DATA_QOS)
+        self._diag_timer = self.wall_timer(diagnostics.PERIOD_S, self.publish_diagnostics)
 
     def _apply_params(self, changes: dict) -> None:
         """Apply run-time parameter changes (already range-checked); raise
@@ -97,7 +97,7 @@ class NnacNode(Node):
     def announce_ready(self) -> None:
         """Tell the plant that this node's inputs are matched (``/nnac/ready``)."""
         if self._ready_pub is None:
-            self._ready_pub = self.create_publisher(String, T.READY, READY_QOS)
+            self._ready_pub = self.create_publisher(String, interface.READY, READY_QOS)
         self._ready_pub.publish(String(data=self.get_name()))
         self.get_logger().info("ready")
 
@@ -111,7 +111,7 @@ class NnacNode(Node):
         """(level, message, key/values) of this node now; nodes override it.  It runs
         once per second in the node's thread, between steps of the loop: use the counters
         the node keeps, and :meth:`diag_since` for "in the last period" (no large numpy work)."""
-        return D.OK, "running", {}
+        return diagnostics.OK, "running", {}
 
     def diag_since(self, name: str, value) -> float:
         """How much counter ``name`` grew since the previous /diagnostics publication."""
@@ -123,11 +123,11 @@ class NnacNode(Node):
         try:
             level, message, values = self.diagnostic_status()
         except Exception as exc:  # noqa: BLE001  (a report must not end the node)
-            level, message, values = D.ERROR, f"diagnostics failed: {exc!r}", {}
+            level, message, values = diagnostics.ERROR, f"diagnostics failed: {exc!r}", {}
         self._diag_deltas.commit()
         st = DiagnosticStatus(level=bytes([int(level)]), name=f"{self.get_name()}: {self.diagnostic_function}",
                               message=message, hardware_id=self._diag_hw,
-                              values=[KeyValue(key=str(k), value=D.fmt(v)) for k, v in values.items()])
+                              values=[KeyValue(key=str(k), value=diagnostics.fmt(v)) for k, v in values.items()])
         arr = DiagnosticArray(status=[st])
         arr.header.stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(arr)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import os
 import time
 
-from .. import interface as I
+from .. import interface
 
 #: a node started by hand reports its progress this often (simulated seconds)
 PROGRESS_EVERY_S = 5.0
@@ -27,7 +27,7 @@ _last: dict[str, float] = {}
 
 def machine_lines(environ=None) -> bool:
     """True when the launcher asked for protocol lines (``NNAC_MACHINE_LINES=1``)."""
-    return (os.environ if environ is None else environ).get(I.MACHINE_LINES_VAR, "") == "1"
+    return (os.environ if environ is None else environ).get(interface.MACHINE_LINES_VAR, "") == "1"
 
 
 def _ms(fields: dict, key: str) -> str:
@@ -38,21 +38,21 @@ def _ms(fields: dict, key: str) -> str:
 def human_line(kind: str, who: str, fields: dict) -> str | None:
     """The sentence a person sees for protocol line ``kind`` of node ``who`` (None: say
     nothing now, e.g. progress between two reports)."""
-    if kind == I.PROGRESS:
+    if kind == interface.PROGRESS:
         t, of = float(fields.get("t", 0.0)), float(fields.get("of", 0.0))
         due = (t + 1e-9) // PROGRESS_EVERY_S           # at each multiple of PROGRESS_EVERY_S
         if due <= _last.get(kind, 0.0):
             return None
         _last[kind] = due
         return f"{who}: t = {t:.3f} s" + (f" of {of:.3f} s" if of else " (runs until stopped)")
-    if kind == I.RECORDED:
+    if kind == interface.RECORDED:
         now = time.monotonic()
         if now - _last.get(kind, -1e300) < RECORDED_EVERY_S:
             return None
         _last[kind] = now
         return f"{who}: {int(fields.get('total', 0)):,} messages recorded ({int(fields.get('y', 0)):,} of /y)"
-    if kind != I.SUMMARY:
-        raise ValueError(f"protocol line kind {kind!r}; allowed: {', '.join(I.LINE_KINDS)}")
+    if kind != interface.SUMMARY:
+        raise ValueError(f"protocol line kind {kind!r}; allowed: {', '.join(interface.LINE_KINDS)}")
     if "bag" in fields:           # the recorder's
         bag = fields["bag"]
         return (f"{who}: {int(fields.get('recorded', 0)):,} messages recorded in {bag}; "
@@ -74,7 +74,7 @@ def emit(kind: str, who: str, /, **fields) -> None:
     them (:func:`machine_lines`), else the sentence of :func:`human_line` (if any now),
     prefixed by the node's name ``who``."""
     if machine_lines():
-        line = I.format_line(kind, **fields)
+        line = interface.format_line(kind, **fields)
     else:
         line = human_line(kind, who, fields)
         if line is None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .. import interface as I
+from .. import interface
 
 _RELIABILITY = {"reliable": ReliabilityPolicy.RELIABLE, "best_effort": ReliabilityPolicy.BEST_EFFORT,
                 "system_default": ReliabilityPolicy.SYSTEM_DEFAULT}
@@ -15,16 +15,16 @@ _HISTORY = {"keep_last": HistoryPolicy.KEEP_LAST, "keep_all": HistoryPolicy.KEEP
             "system_default": HistoryPolicy.SYSTEM_DEFAULT}
 
 
-def profile(q: I.Qos) -> QoSProfile:
+def profile(q: interface.Qos) -> QoSProfile:
     """The rclpy profile of an :class:`nnac_ros.interface.Qos`."""
     return QoSProfile(reliability=_RELIABILITY[q.reliability], durability=_DURABILITY[q.durability],
                       history=_HISTORY[q.history], depth=q.depth)
 
 
-DATA_QOS = profile(I.DATA_QOS)
-LOOP_RT_QOS = profile(I.LOOP_RT_QOS)
-RECORDER_QOS = profile(I.RECORDER_QOS)
-READY_QOS = profile(I.READY_QOS)
+DATA_QOS = profile(interface.DATA_QOS)
+LOOP_RT_QOS = profile(interface.LOOP_RT_QOS)
+RECORDER_QOS = profile(interface.RECORDER_QOS)
+READY_QOS = profile(interface.READY_QOS)
 
 
 def loop_reader_qos(timing: str) -> QoSProfile:
