@@ -75,7 +75,7 @@ class ControlOutput(NamedTuple):
 DIAG_FIELDS = ControlOutput._fields[1:9]
 
 
-_d = CONTROLLER_LAW.default
+_default = CONTROLLER_LAW.default
 
 
 @dataclass(frozen=True)
@@ -102,34 +102,34 @@ class ControllerParams(SchemaFields):
 
     SCHEMA = CONTROLLER_LAW
 
-    mode: str = _d("mode")
-    td: float = _d("td")
-    c: float = _d("c")
-    relative_degree: int = _d("relative_degree")
-    nl_num: tuple = _d("nl_num")
-    nl_den: tuple = _d("nl_den")
-    nad_num: tuple = _d("nad_num")
-    nad_den: tuple = _d("nad_den")
-    t_num: tuple = _d("t_num")
-    hidden: int = _d("hidden")
-    n1: int = _d("n1")
-    gamma_w: float = _d("gamma_w")
-    gamma_v: float = _d("gamma_v")
-    gamma_phi: float = _d("gamma_phi")
-    robust_fn: str = _d("robust_fn")
-    robust_form: str = _d("robust_form")
-    zeta_max: float = _d("zeta_max")
-    epsilon: float = _d("epsilon")
-    delta: float = _d("delta")
-    weight_scale: float = _d("weight_scale")
-    seed: int = _d("seed")
-    phi0: float = _d("phi0")
-    smc_alpha: float = _d("smc_alpha")
-    smc_l: float = _d("smc_l")
-    smc_derivative: str = _d("smc_derivative")
-    u_min: float = _d("u_min")
-    u_max: float = _d("u_max")
-    input_bound: float = _d("input_bound")
+    mode: str = _default("mode")
+    td: float = _default("td")
+    c: float = _default("c")
+    relative_degree: int = _default("relative_degree")
+    nl_num: tuple = _default("nl_num")
+    nl_den: tuple = _default("nl_den")
+    nad_num: tuple = _default("nad_num")
+    nad_den: tuple = _default("nad_den")
+    t_num: tuple = _default("t_num")
+    hidden: int = _default("hidden")
+    n1: int = _default("n1")
+    gamma_w: float = _default("gamma_w")
+    gamma_v: float = _default("gamma_v")
+    gamma_phi: float = _default("gamma_phi")
+    robust_fn: str = _default("robust_fn")
+    robust_form: str = _default("robust_form")
+    zeta_max: float = _default("zeta_max")
+    epsilon: float = _default("epsilon")
+    delta: float = _default("delta")
+    weight_scale: float = _default("weight_scale")
+    seed: int = _default("seed")
+    phi0: float = _default("phi0")
+    smc_alpha: float = _default("smc_alpha")
+    smc_l: float = _default("smc_l")
+    smc_derivative: str = _default("smc_derivative")
+    u_min: float = _default("u_min")
+    u_max: float = _default("u_max")
+    input_bound: float = _default("input_bound")
 
     def retuned(self, **changes) -> "ControllerParams":
         """A copy with ``changes``; the structural (read-only) parameters of the schema
@@ -239,28 +239,30 @@ class RobustAdaptiveController:
         # k_k = Td gamma e~_k c_T b_T (47), so (44) and (47) cost one matrix product.
         # Buffers S (scratch row for s, then Theta) are double-buffered; the views into
         # both are made once here (a view costs ~0.1 us, about as much as a small ufunc).
-        self._S = [np.zeros((2, N + 2, m)), np.zeros((2, N + 2, m))]
-        self._S[0][0, 1] = w0
-        self._S[0][0, 2:] = V0
-        self._viewsets = [self._views(S) for S in self._S]
-        self._cur = 0
+        self._buffers = [np.zeros((2, N + 2, m)), np.zeros((2, N + 2, m))]
+        self._buffers[0][0, 1] = w0
+        self._buffers[0][0, 2:] = V0
+        self._buffer_views = [self._views(S) for S in self._buffers]
+        self._current = 0
         self._bind()
         self.R = np.zeros((N + 1, m))
-        self._psi, self._Psi = self.R[0], self.R[1:]
-        self._Q = np.zeros((2, m))
-        self._Q0, self._Q1, self._Q1row = self._Q[0], self._Q[1], self._Q[1:]
-        self._sig = np.zeros(m)
-        self._dsig = np.zeros(m)
+        self._regressor_w, self._regressor_v = self.R[0], self.R[1:]
+        self._dsigma_terms = np.zeros((2, m))
+        # [s o sigma'; w o sigma'], the row w o sigma' also as a 1 x m matrix
+        self._s_dsigma, self._w_dsigma = self._dsigma_terms[0], self._dsigma_terms[1]
+        self._w_dsigma_row = self._dsigma_terms[1:]
+        self._sigma = np.zeros(m)
+        self._dsigma = np.zeros(m)
         self._ones = np.ones(m)
-        self._z = np.zeros(N)                  # zeta as an array, filled in place each step
-        self._zcol = self._z[:, None]
+        self._zeta_buf = np.zeros(N)           # zeta as an array, filled in place each step
+        self._zeta_col = self._zeta_buf[:, None]
         self.phi = float(p.phi0)
         self.zeta = [1.0] + [0.0] * (N - 1)
         T = self.lti_tinv
-        self._fast_t = self._allow_fused and T.order == 1 and T.D == 0.0 and T.B[0] != 0.0
-        if self._fast_t:
+        self._fused = self._allow_fused and T.order == 1 and T.D == 0.0 and T.B[0] != 0.0
+        if self._fused:
             # scaled state Xh = X / b_T: Xh_{k+1} = a Xh_k + R_k, (T^-1 R)_k = c_T b_T Xh_k
-            self._M = np.array([[1.0, 0.0], [0.0, float(T.A[0, 0])]])
+            self._fused_map = np.array([[1.0, 0.0], [0.0, float(T.A[0, 0])]])
         else:
             self.X = np.zeros((T.order, N + 1, m))
         self._derive()
@@ -269,14 +271,14 @@ class RobustAdaptiveController:
         self.n_invalid = 0
         self.k = 0
         n1, r = p.n1, self.r
-        self._n_ua = n1 - r
-        self._n_uad = n1 - r - 1
-        self.last = ControlOutput(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, self._wn(), self._vn(), self.phi)
+        self._n_u_alpha = n1 - r
+        self._n_u_ad = n1 - r - 1
+        self.last = ControlOutput(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, self._w_norm(), self._v_norm(), self.phi)
 
     @property
     def fused(self) -> bool:
         """True when (44) and (47) run as the fused order-1 update (see :meth:`reset`)."""
-        return self._fast_t
+        return self._fused
 
     def state(self) -> dict:
         """A copy of everything a later :meth:`step` reads: the weights ``theta = [w^T; V]``
@@ -318,19 +320,19 @@ class RobustAdaptiveController:
         (left in ``R``), the T^-1 bank (44) and the laws (47); ``frozen`` skips the weight
         update as a saturated step does.  :meth:`step` runs the same update on its own zeta."""
         z = np.asarray(z, dtype=float)
-        s = np.dot(z, self.V, out=self._s)
-        self._adapt_step(z, s, np.tanh(s, out=self._sig), g, e_tilde, frozen)
+        s = np.dot(z, self.V, out=self._hidden_in)
+        self._adapt_step(z, s, np.tanh(s, out=self._sigma), g, e_tilde, frozen)
 
     def _derive(self) -> None:
         """Constants derived from the parameters (again after :meth:`retune`)."""
         p = self.p
-        self._sgn = _smooth_sign(p.robust_fn, p.epsilon, p.delta)
+        self._robust_sign = _smooth_sign(p.robust_fn, p.epsilon, p.delta)
         self._zeta_max = p.zeta_max if p.robust_form == "bounded" else math.inf
-        self._kphi = p.td * p.gamma_phi                 # the leading product of the phi law (47)
-        if self._fast_t:
+        self._rate_phi = p.td * p.gamma_phi             # the leading product of the phi law (47)
+        if self._fused:
             cb = float(self.lti_tinv.C[0] * self.lti_tinv.B[0])
-            self._kw = p.td * p.gamma_w * cb
-            self._kv = p.td * p.gamma_v * cb
+            self._rate_w = p.td * p.gamma_w * cb
+            self._rate_v = p.td * p.gamma_v * cb
 
     def retune(self, **changes) -> None:
         """Change tunable parameters at run time (learning rates, robust term, limits);
@@ -341,8 +343,8 @@ class RobustAdaptiveController:
 
     @staticmethod
     def _views(S):
-        return (S.reshape(2, -1),  # _Sflat: [Theta block; X block], what the fused map acts on
-                S[0, 0],           # _s: scratch row for s = V^T zeta
+        return (S.reshape(2, -1),  # _stacked: [Theta block; X block], what the fused map acts on
+                S[0, 0],           # _hidden_in: scratch row for s = V^T zeta
                 S[0, 1:],          # theta = [w^T; V]
                 S[0, 1:].reshape(-1),
                 S[0, 1],           # w
@@ -351,12 +353,13 @@ class RobustAdaptiveController:
 
     def _bind(self) -> None:
         """Point the named views at the current buffer of the double-buffered state."""
-        self._Sflat, self._s, self.theta, self._thflat, self.w, self.V, self.X = self._viewsets[self._cur]
+        (self._stacked, self._hidden_in, self.theta, self._theta_flat, self.w, self.V,
+         self.X) = self._buffer_views[self._current]
 
-    def _wn(self) -> float:
+    def _w_norm(self) -> float:
         return math.sqrt(float(self.w @ self.w))
 
-    def _vn(self) -> float:
+    def _v_norm(self) -> float:
         return math.sqrt(float(np.einsum("ij,ij->", self.V, self.V)))
 
     def _inputs_valid(self, y, ref) -> bool:
@@ -374,7 +377,7 @@ class RobustAdaptiveController:
     def _shift_in(self, y: float, u_alpha: float) -> list:
         """Tapped delay lines (26): zeta = [1, y_k..y_(k-n1+1), u_alpha_k..., u_ad_(k-1)...]."""
         z = self.zeta
-        n1, na = self.p.n1, self._n_ua
+        n1, na = self.p.n1, self._n_u_alpha
         self.zeta = z = [1.0, y, *z[1:n1], u_alpha, *z[1 + n1:n1 + na], *z[1 + n1 + na:]]
         return z
 
@@ -398,19 +401,19 @@ class RobustAdaptiveController:
         u_ad = u_r = w_norm = v_norm = 0.0
         if self._adapt:
             zl = self._shift_in(y, yd_r + u_l - self.u_r_prev)   # u_alpha_k with uR_(k-1)
-            z = self._z
+            z = self._zeta_buf
             z[:] = zl
             w = self.w
-            s = z.dot(self.V, self._s)                           # s = V^T zeta
-            sigma = np.tanh(s, self._sig)
+            s = z.dot(self.V, self._hidden_in)                   # s = V^T zeta
+            sigma = np.tanh(s, self._sigma)
             u_ad = float(w.dot(sigma))                           # Lemma 1
             w2 = float(w.dot(w))
             w_norm = math.sqrt(w2)
-            th = self._thflat
+            th = self._theta_flat
             v_norm = math.sqrt(max(float(th.dot(th)) - w2, 0.0))
             g = robust_gain(w_norm, v_norm, math.sqrt(sum([x * x for x in zl])), self.phi, self._zeta_max)
             if self._robust:
-                u_r = -g * self.phi * self._sgn(e_t)             # (39) with (56)
+                u_r = -g * self.phi * self._robust_sign(e_t)     # (39) with (56)
         v = yd_r + u_l + u_ad - u_r                              # (7)
         u = v / p.c                                              # b_hat(y, u) = c u inverted
         sat = False
@@ -425,7 +428,7 @@ class RobustAdaptiveController:
             self.n_saturated += 1
         if self._adapt:
             self._adapt_step(z, s, sigma, g, e_t, sat)
-            nd = self._n_uad
+            nd = self._n_u_ad
             if nd:
                 zl[-nd:] = [u_ad, *zl[-nd:-1]]
         self.f_l.update(e)
@@ -441,34 +444,34 @@ class RobustAdaptiveController:
         """Regressors (35) through the T^-1 bank (44) and the adaptation laws (47),
         forward Euler over Td; ``frozen`` (saturated step) skips the weight update."""
         R = self.R
-        if s is not self._s:       # callers other than step() (tests) pass their own s
-            self._s[:] = s
-        dsig = np.multiply(sigma, sigma, self._dsig)
-        np.subtract(self._ones, dsig, dsig)                    # sigma' = 1 - sigma^2
-        np.multiply(self._s, dsig, self._Q0)                   # Q = [s o sigma'; w o sigma']
-        np.multiply(self.w, dsig, self._Q1)
-        np.subtract(sigma, self._Q0, self._psi)                # psi = sigma - sigma' s
+        if s is not self._hidden_in:   # callers other than step() (tests) pass their own s
+            self._hidden_in[:] = s
+        dsigma = np.multiply(sigma, sigma, self._dsigma)
+        np.subtract(self._ones, dsigma, dsigma)                # sigma' = 1 - sigma^2
+        np.multiply(self._hidden_in, dsigma, self._s_dsigma)   # [s o sigma'; w o sigma']
+        np.multiply(self.w, dsigma, self._w_dsigma)
+        np.subtract(sigma, self._s_dsigma, self._regressor_w)  # psi = sigma - sigma' s
         p = self.p
         g_f = self.f_g.output(g)
         self.f_g.update(g)
-        if self._fast_t:
+        if self._fused:
             # Psi = zeta (w o sigma')^T as a (N x 1)(1 x m) product: one rounding per
             # entry as in the elementwise outer product (zeros may differ in sign, which
             # X = a X + Psi, never -0, cannot see); ~1 us less than the broadcast ufunc
-            zc = self._zcol if z is self._z else np.asarray(z)[:, None]
-            zc.dot(self._Q1row, self._Psi)
-            M = self._M
-            k = 0.0 if frozen else e_t
-            M[0, 1] = self._kw * k
-            cur = self._cur
-            nxt = self._cur = 1 - cur
-            M.dot(self._Sflat, self._viewsets[nxt][0])
+            zeta_col = self._zeta_col if z is self._zeta_buf else np.asarray(z)[:, None]
+            zeta_col.dot(self._w_dsigma_row, self._regressor_v)
+            fused_map = self._fused_map
+            gain = 0.0 if frozen else e_t
+            fused_map[0, 1] = self._rate_w * gain
+            cur = self._current
+            nxt = self._current = 1 - cur
+            fused_map.dot(self._stacked, self._buffer_views[nxt][0])
             self._bind()
-            if self._kv != self._kw and k:       # gamma_V != gamma_w: correct the V rows
-                self.V += ((self._kv - self._kw) * k) * self._viewsets[cur][6][1:]
+            if self._rate_v != self._rate_w and gain:    # gamma_V != gamma_w: correct the V rows
+                self.V += ((self._rate_v - self._rate_w) * gain) * self._buffer_views[cur][6][1:]
             np.add(self.X, R, self.X)
         else:
-            np.multiply.outer(z, self._Q1, out=self._Psi)      # Psi = zeta (w o sigma')^T
+            np.multiply.outer(z, self._w_dsigma, out=self._regressor_v)   # Psi = zeta (w o sigma')^T
             T = self.lti_tinv
             R_f = T.output(self.X, R)
             if not frozen:
@@ -476,7 +479,7 @@ class RobustAdaptiveController:
                 self.V += (p.td * e_t * p.gamma_v) * R_f[1:]
             self.X = T.update(self.X, R)
         if self._robust and not frozen:
-            self.phi += self._kphi * abs(e_t) * g_f
+            self.phi += self._rate_phi * abs(e_t) * g_f
 
 
 class LevantController:
