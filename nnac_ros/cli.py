@@ -71,7 +71,6 @@ def build_parser() -> argparse.ArgumentParser:
 
     for register in _EXTRA:
         register(sub)
-    cliargs.constrain(ap)
     return ap
 
 
@@ -103,16 +102,18 @@ def _register_design(sub):
     s = p.add_argument_group("synthesis (--synthesize: N_L/D_L, N_ad/D_ad and T that pass --strict, as a "
                              "scenario file; nnac_ros/core/synth.py)")
     s.add_argument("--synthesize", action="store_true", help="synthesize a design instead of checking one")
-    s.add_argument("--relative-degree", dest="syn_r", type=int, default=None, metavar="R",
-                   help="relative degree r of the plant (1..5)")
-    s.add_argument("--c", dest="syn_c", type=float, default=None, metavar="C",
+    # synth's checks are the types of its options: the same words from the CLI and from Python
+    from .core import synth
+    s.add_argument("--relative-degree", dest="syn_r", type=cliargs.checked(synth.check_r, int), default=None,
+                   metavar="R", help="relative degree r of the plant (1..5)")
+    s.add_argument("--c", dest="syn_c", type=cliargs.checked(synth.check_c), default=None, metavar="C",
                    help="gain c of the model b_hat = c u: the sign and rough size of db/du (12); nonzero")
-    s.add_argument("--bandwidth", dest="syn_bw", type=float, default=None, metavar="W",
-                   help="bandwidth w_b [rad/s] of the linear loop, (s + w_b)^(k + r) (0.01..10)")
-    s.add_argument("--order", dest="syn_k", type=int, default=None, metavar="K",
+    s.add_argument("--bandwidth", dest="syn_bw", type=cliargs.checked(synth.check_bandwidth), default=None,
+                   metavar="W", help="bandwidth w_b [rad/s] of the linear loop, (s + w_b)^(k + r) (0.01..10)")
+    s.add_argument("--order", dest="syn_k", type=int, default=None, metavar="K",    # its range depends on r
                    help="k = deg D_L (default r - 1, the least (17) allows; r - 1..r + 1)")
-    s.add_argument("--filter-gain", dest="syn_gain", type=float, default=None, metavar="G",
-                   help="DC gain G_ad(0) of the error filter (default 4)")
+    s.add_argument("--filter-gain", dest="syn_gain", type=cliargs.checked(synth.check_gain), default=None,
+                   metavar="G", help="DC gain G_ad(0) of the error filter (default 4)")
     s.add_argument("--plant", dest="syn_plant", default=None, metavar="NAME",
                    help="plant of the scenario written (default: the built-in plant of relative degree r)")
     s.add_argument("--out", dest="syn_out", default=None, metavar="FILE",
@@ -154,15 +155,11 @@ def cmd_synthesize(args) -> int:
                if v is None]
     if missing:
         raise ValueError(f"--synthesize needs {', '.join(missing)}")
-    for opt, check in (("--relative-degree", lambda: synth.check_r(args.syn_r)),
-                       ("--c", lambda: synth.check_c(args.syn_c)),
-                       ("--bandwidth", lambda: synth.check_bandwidth(args.syn_bw)),
-                       ("--order", lambda: args.syn_k is None or synth.check_order(args.syn_k, args.syn_r)),
-                       ("--filter-gain", lambda: args.syn_gain is None or synth.check_gain(args.syn_gain))):
+    if args.syn_k is not None:     # the one option whose range depends on another (r)
         try:
-            check()
+            synth.check_order(args.syn_k, args.syn_r)
         except ValueError as exc:
-            raise ValueError(f"{opt} {exc}") from None
+            raise ValueError(f"--order {exc}") from None
     try:
         plant = args.syn_plant or synth.default_plant(args.syn_r)
     except ValueError as exc:
@@ -191,6 +188,22 @@ def cmd_synthesize(args) -> int:
 def _register_reproduce(sub):
     from .reproduce import register
     register(sub)
+
+
+#: reproduce.py's register declares these options with a plain type=int / no type;
+#: until it declares cliargs' validators at the options, main() checks them after parsing
+_REPRODUCE_PENDING = (("--seeds", "seeds", cliargs.count), ("--jobs", "jobs", cliargs.count),
+                      ("--out", "out", cliargs.output_dir))
+
+
+def _check_reproduce_args(parser, args) -> None:
+    for option, dest, check in _REPRODUCE_PENDING:
+        value = getattr(args, dest, None)
+        if value is not None:
+            try:
+                check(str(value))
+            except argparse.ArgumentTypeError as exc:
+                parser.error(f"argument {option}: {exc}")
 
 
 def _register_soak(sub):
@@ -258,9 +271,11 @@ def _stdout_gone() -> int:
 def main(argv=None) -> int:
     ap = build_parser()
     args, extra = ap.parse_known_args(argv)
+    parser = ap.subcommands().get(cliargs.command_name(args), ap)
     if extra:                        # name the subcommand, as every other usage error does
-        cliargs.subparsers(ap).get(cliargs.command_name(args), ap).error(
-            f"unrecognized arguments: {' '.join(extra)}")
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
+    if args.cmd == "reproduce":
+        _check_reproduce_args(parser, args)
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:

@@ -3,10 +3,10 @@ bad input, never a traceback.
 
 * :class:`Parser` -- an ``ArgumentParser`` whose usage errors are one line
   (``nnac <cmd>: error: <what>``) instead of the usage block plus the message.
-* Validators for ``type=`` (ranges, output paths): they raise
-  ``argparse.ArgumentTypeError``, so argparse names the option.
-* :func:`constrain` attaches validators, by subcommand and destination, to options
-  registered in modules that declare them with a plain ``type=int`` / ``type=float``.
+* Validators for ``type=`` (ranges, output paths), given where each option is
+  declared: they raise ``argparse.ArgumentTypeError``, so argparse names the option.
+  :func:`checked` makes one from a library check that raises ``ValueError``, so that
+  the CLI and a caller from Python reject the same values with the same words.
 * :func:`error_line` turns an exception caused by bad input (``ValueError``,
   ``OSError``, ``BagError``, YAML errors) into that one line.
 """
@@ -22,10 +22,27 @@ IMAGE_SUFFIXES = (".png", ".pdf", ".svg", ".svgz", ".eps", ".ps", ".jpg", ".jpeg
 
 
 class Parser(argparse.ArgumentParser):
-    """Usage errors in one line on stderr, exit status 2 (argparse's status)."""
+    """Usage errors in one line on stderr, exit status 2 (argparse's status); knows its
+    subcommand parsers (:meth:`subcommands`), so an error found after parsing can be
+    reported by the parser of the subcommand it belongs to."""
+
+    commands = None     # the action add_subparsers returned, if it was called
 
     def error(self, message: str):
         self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see {self.prog} --help)\n")
+
+    def add_subparsers(self, **kwargs):
+        self.commands = super().add_subparsers(**kwargs)
+        return self.commands
+
+    def subcommands(self) -> dict[str, argparse.ArgumentParser]:
+        """Every subcommand parser by its command name (``bag verify`` for a nested one)."""
+        out = {}
+        for name, sp in (self.commands.choices if self.commands is not None else {}).items():
+            out[name] = sp
+            if isinstance(sp, Parser):
+                out.update({f"{name} {k}": v for k, v in sp.subcommands().items()})
+        return out
 
 
 def _bad(value, allowed: str):
@@ -61,6 +78,26 @@ non_negative = number(float, 0.0)
 fraction = number(float, 0.0, 1.0, hi_open=True)
 count = number(int, 1)
 non_negative_int = number(int, 0)
+
+
+def checked(check, convert=float):
+    """A ``type=`` callable: ``convert(s)``, then ``check(value)`` (a library check that
+    raises ``ValueError`` saying what is allowed; what it returns, if not None, is the
+    value).  Both errors become argparse's, which names the option."""
+    name = {int: "integer", float: "number"}.get(convert, getattr(convert, "__name__", "value"))
+
+    def conv(s):
+        try:
+            v = convert(s)
+        except (TypeError, ValueError):
+            raise _bad(s, name) from None
+        try:
+            out = check(v)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+        return v if out is None else out
+    conv.__name__ = name
+    return conv
 
 
 def domain_id(s):
@@ -105,47 +142,6 @@ def image_file(s):
     if not parent.is_dir():
         raise _bad(s, allowed + f" ({parent} is not a directory)")
     return s
-
-
-#: Validators for options declared elsewhere with a plain type: (subcommand, dest) -> type.
-CHECKS = {
-    ("montecarlo", "seeds"): count,
-    ("montecarlo", "perturb"): fraction,
-    ("montecarlo", "jobs"): count,
-    ("montecarlo", "duration"): positive,
-    ("montecarlo", "plot"): image_file,
-    ("sweep", "seeds"): count,
-    ("sweep", "perturb"): fraction,
-    ("sweep", "jobs"): count,
-    ("sweep", "duration"): positive,
-    ("sweep", "plot"): image_file,
-    ("reproduce", "seeds"): count,
-    ("reproduce", "jobs"): count,
-    ("reproduce", "out"): output_dir,
-}
-
-
-def subparsers(ap: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
-    """Every subcommand parser of ``ap`` by its command name (``bag verify`` nested)."""
-    out = {}
-    for a in ap._actions:
-        if isinstance(a, argparse._SubParsersAction):
-            for name, sp in a.choices.items():
-                out[name] = sp
-                out.update({f"{name} {k}": v for k, v in subparsers(sp).items()})
-    return out
-
-
-def constrain(ap: argparse.ArgumentParser, checks: dict = CHECKS) -> None:
-    """Replace the ``type`` of the options named in ``checks``."""
-    subs = subparsers(ap)
-    for (cmd, dest), check in checks.items():
-        sp = subs.get(cmd)
-        if sp is None:
-            continue
-        for a in sp._actions:
-            if a.dest == dest and a.option_strings:
-                a.type = check
 
 
 def error_line(exc: BaseException) -> str:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import cliargs
 from .core import Scenario
 from .studies import (
     Run,
@@ -100,8 +101,6 @@ def timing_from_args(args) -> TimingSpec:
 
 
 def cmd_montecarlo(args) -> int:
-    check_seeds(args.seeds)
-    check_perturb(args.perturb)
     timing = timing_from_args(args)
     with progress_printer(f"montecarlo {args.scenario}") as bar:
         s = montecarlo(args.scenario, args.seeds, args.perturb, args.jobs, args.overrides, args.duration,
@@ -110,14 +109,14 @@ def cmd_montecarlo(args) -> int:
 
 
 def add_timing_args(p) -> None:
-    p.add_argument("--stale", type=float, default=0.0, metavar="P",
+    p.add_argument("--stale", type=cliargs.fraction, default=0.0, metavar="P",
                    help="timing: miss each step's fresh u with probability P in [0, 1) (seeded per run)")
     p.add_argument("--outage", dest="outages", action="append", default=[], metavar="T:N:hold|zero",
                    help="timing: from t = T [s], N steps without a fresh u, holding the last u or applying 0 "
                         "(repeatable)")
     p.add_argument("--timing-from", dest="timing_from", default=None, metavar="BAG",
                    help="timing: the age pattern (u_age of /plant/record) of a realtime bag, "
-                        "with its u_timeout_periods")
+                        "with its plant's u_timeout_periods and u_timeout_action")
 
 
 def _scheduler_type(s):
@@ -134,17 +133,24 @@ def add_scheduler_arg(p) -> None:
                         "extra; results are the same)")
 
 
+def add_study_args(p) -> None:
+    """The options ``nnac montecarlo`` and ``nnac sweep`` share, each with its check."""
+    p.add_argument("--perturb", type=cliargs.fraction, default=0.0, metavar="P",
+                   help="scale each plant coefficient by U[1-P, 1+P], P in [0, 1)")
+    add_timing_args(p)
+    p.add_argument("--jobs", type=cliargs.count, default=None, help="worker processes (default: all cores)")
+    add_scheduler_arg(p)
+    p.add_argument("--duration", type=cliargs.positive, default=None, metavar="S",
+                   help="run length [s] (default: the scenario's)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="NODE.PARAM=VALUE")
+
+
 def register(sub) -> None:
     p = sub.add_parser("montecarlo", help="many offline closed loops over seeds, plant perturbations and "
                                           "network timing")
     p.add_argument("--scenario", default="robust")
-    p.add_argument("--seeds", type=int, default=100)
-    p.add_argument("--perturb", type=float, default=0.0, help="scale each plant coefficient by U[1-P, 1+P]")
-    add_timing_args(p)
-    p.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
-    add_scheduler_arg(p)
-    p.add_argument("--duration", type=float, default=None)
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="NODE.PARAM=VALUE")
-    p.add_argument("--plot", default=None, metavar="PNG")
+    p.add_argument("--seeds", type=cliargs.count, default=100, help="runs (weight seeds 0..N-1)")
+    add_study_args(p)
+    p.add_argument("--plot", type=cliargs.image_file, default=None, metavar="PNG")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_montecarlo)

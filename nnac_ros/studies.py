@@ -31,6 +31,7 @@ import numpy as np
 
 from . import interface
 from .core import Scenario, simulate
+from .core.params import NODE_SPECS
 from .core.plugins import make_plant
 from .core.sim import steps_for
 from .core.timing import Outage, TimingModel, age_summary
@@ -41,23 +42,25 @@ U_AGE_TOPIC = interface.PLANT_RECORD     # its u_age field: the age of the u app
 
 
 # ---------------------------------------------------------------------------------------
-# input checks: ValueError naming the option and the allowed range (the CLI exits 2)
+# checks of the library API (a study called from Python): ValueError naming the argument
+# and the allowed range.  The CLI checks the same options where it declares them
+# (nnac_ros.cliargs types), so these see only values that passed there.
 
 def check_seeds(seeds) -> int:
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
-        raise ValueError(f"--seeds must be a whole number >= 1, got {seeds}")
+        raise ValueError(f"seeds {seeds!r} is invalid; allowed: a whole number >= 1 (the number of runs)")
     return seeds
 
 
 def check_perturb(perturb) -> float:
     if not (isinstance(perturb, (int, float)) and math.isfinite(perturb) and 0.0 <= perturb < 1.0):
-        raise ValueError(f"--perturb must be in [0, 1), got {perturb}")
+        raise ValueError(f"perturb {perturb!r} is invalid; allowed: a number in [0, 1)")
     return float(perturb)
 
 
 def check_stale(stale) -> float:
     if not (isinstance(stale, (int, float)) and math.isfinite(stale) and 0.0 <= stale < 1.0):
-        raise ValueError(f"--stale must be in [0, 1), got {stale}")
+        raise ValueError(f"stale {stale!r} is invalid; allowed: a probability in [0, 1)")
     return float(stale)
 
 
@@ -77,14 +80,13 @@ def check_scheduler(address) -> str:
     return address
 
 
-AMPLITUDE_RANGE = (-1e6, 1e6)        # reference_node.amplitude
-
-
 def parse_amplitudes(text: str) -> list[float]:
-    """``"0.5,1,1.2"`` -> ``[0.5, 1.0, 1.2]``."""
-    lo, hi = AMPLITUDE_RANGE
-    msg = (f"--amplitudes {text!r}: expected a comma-separated list of finite numbers in [{lo:g}, {hi:g}], "
-           "e.g. 0.5,1,1.2")
+    """``"0.5,1,1.2"`` -> ``[0.5, 1.0, 1.2]``, each in the schema's range of
+    ``reference_node.amplitude``."""
+    spec = NODE_SPECS["reference_node"]["amplitude"]
+    lo, hi = spec.lo, spec.hi
+    msg = (f"amplitudes {text!r}: expected a comma-separated list of finite numbers in [{lo:g}, {hi:g}] "
+           "(reference_node.amplitude), e.g. 0.5,1,1.2")
     parts = [p.strip() for p in str(text).split(",")]
     try:
         vals = [float(p) for p in parts]
@@ -104,17 +106,19 @@ class TimingSpec:
 
     Synthetic: ``stale`` (probability of a missed fresh u per step, drawn per run with
     ``default_rng(20_000 + i)``) and ``outages``.  Recorded: ``ages`` (one realtime
-    run's age pattern, the same for every run) with ``timeout_periods``.
+    run's age pattern, the same for every run) with the plant's ``timeout_periods`` and
+    ``timeout_action`` of that run (``u_timeout_periods``, ``u_timeout_action``).
     """
 
     stale: float = 0.0
     outages: tuple = ()
     ages: tuple | None = None
-    timeout_periods: int = 25
+    timeout_periods: int = NODE_SPECS["plant_node"]["u_timeout_periods"].default
+    timeout_action: str = NODE_SPECS["plant_node"]["u_timeout_action"].default
     source: str | None = None
 
     def __post_init__(self):
-        check_stale(self.stale)
+        object.__setattr__(self, "stale", check_stale(self.stale))
         if self.ages is not None and (self.stale or self.outages):
             raise ValueError("--timing-from cannot be combined with --stale or --outage")
 
@@ -124,7 +128,7 @@ class TimingSpec:
 
     def model(self, i: int, steps: int, td: float) -> TimingModel | None:
         if self.ages is not None:
-            return TimingModel.recorded(np.asarray(self.ages, np.int64), self.timeout_periods)
+            return TimingModel.recorded(np.asarray(self.ages, np.int64), self.timeout_periods, self.timeout_action)
         if not (self.stale or self.outages):
             return None
         return TimingModel.synthetic(steps, td, self.stale, self.outages, seed=STALE_SEED_BASE + i,
@@ -134,7 +138,7 @@ class TimingSpec:
         if self.ages is not None:
             s = age_summary(self.ages)
             return (f"recorded ({self.source or 'bag'}: {s['steps']} steps, {s['fresh_pct']:.2f} % fresh, "
-                    f"timeout {self.timeout_periods})")
+                    f"timeout {self.timeout_periods}, {self.timeout_action})")
         parts = []
         if self.stale:
             parts.append(f"stale {100 * self.stale:g} %")
@@ -144,6 +148,7 @@ class TimingSpec:
     def to_dict(self) -> dict:
         if self.ages is not None:
             return {"kind": "recorded", "source": self.source, "timeout_periods": self.timeout_periods,
+                    "timeout_action": self.timeout_action,
                     **{k: v for k, v in age_summary(self.ages).items() if k != "age_histogram"}}
         return {"kind": "synthetic" if self.active else "none", "stale": self.stale,
                 "outages": [f"{o.start:g}:{o.steps}:{o.mode}" for o in self.outages]}
@@ -160,43 +165,50 @@ def synthetic_timing(stale: float = 0.0, outages=()) -> TimingSpec:
             parsed.append(Outage.parse(o))
         except ValueError as exc:
             raise ValueError(f"{exc}; allowed: T:N:hold or T:N:zero with start T >= 0 [s], N >= 1 [steps]") from None
-    return TimingSpec(check_stale(stale), tuple(parsed))
+    return TimingSpec(stale, tuple(parsed))
 
 
-def _timeout_from_metadata(custom: dict) -> int | None:
-    """``u_timeout_periods`` from the ``nnac.params`` custom_data entry (a YAML text
-    of the scenario's parameters, either ``plant_node: {ros__parameters: ...}`` or
-    ``plant_node: {...}``)."""
+#: the plant parameters a recorded age pattern is modelled with (TimingSpec fields)
+RECORDED_PLANT_PARAMS = {"u_timeout_periods": "timeout_periods", "u_timeout_action": "timeout_action"}
+
+
+def _recorded_plant_params(custom: dict) -> dict:
+    """The plant's ``u_timeout_periods`` and ``u_timeout_action`` of the run, as the
+    :class:`TimingSpec` fields they set, from the ``nnac.params`` custom_data entry (a
+    YAML text of the scenario's parameters, either ``plant_node: {ros__parameters:
+    ...}`` or ``plant_node: {...}``); each one absent is left out."""
     import yaml
 
-    from .core.params import NODE_SPECS
     text = (custom or {}).get(interface.BAG_PARAMS)
     if not text:
-        return None
+        return {}
     try:
         doc = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise ValueError(f"--timing-from: custom_data nnac.params is not YAML ({exc})".replace("\n", " ")) from None
     if not isinstance(doc, dict):
-        return None
+        return {}
+    found: dict = {}
     for sec in (doc.get("plant_node"), doc.get("/**"), doc):
         if isinstance(sec, dict) and isinstance(sec.get("ros__parameters"), dict):
             sec = sec["ros__parameters"]
-        if isinstance(sec, dict) and "u_timeout_periods" in sec:
-            spec = NODE_SPECS["plant_node"]["u_timeout_periods"]
-            try:
-                return spec.check(sec["u_timeout_periods"], "plant_node")
-            except ValueError as exc:
-                raise ValueError(f"--timing-from: nnac.params: {exc}") from None
-    return None
+        if not isinstance(sec, dict):
+            continue
+        for name, field_name in RECORDED_PLANT_PARAMS.items():
+            if name in sec and field_name not in found:
+                try:
+                    found[field_name] = NODE_SPECS["plant_node"][name].check(sec[name], "plant_node")
+                except ValueError as exc:
+                    raise ValueError(f"--timing-from: nnac.params: {exc}") from None
+    return found
 
 
 def timing_from_bag(path) -> TimingSpec:
     """The age pattern of a realtime bag: the ``u_age`` of ``/plant/record`` (one per
-    step, in log-time order) and the plant's ``u_timeout_periods`` from the metadata's
-    ``nnac.params`` (else the schema default)."""
+    step, in log-time order) and the plant's ``u_timeout_periods`` and
+    ``u_timeout_action`` from the metadata's ``nnac.params`` (each absent one: the
+    schema default)."""
     from .bag import BagError, read_bag, resolve_bag
-    from .core.params import NODE_SPECS
     want = f"a rosbag2 bag (directory or .mcap) with a {U_AGE_TOPIC} topic (one record per step, field u_age)"
     try:
         _, _, info = resolve_bag(path)
@@ -216,10 +228,7 @@ def timing_from_bag(path) -> TimingSpec:
         raise ValueError(f"--timing-from {path}: expected {want}: {U_AGE_TOPIC} has no messages")
     if not (np.isfinite(a).all() and (a >= 0).all()):
         raise ValueError(f"--timing-from {path}: {U_AGE_TOPIC} must hold finite ages >= 0 (periods)")
-    timeout = _timeout_from_metadata(custom)
-    if timeout is None:
-        timeout = NODE_SPECS["plant_node"]["u_timeout_periods"].default
-    return TimingSpec(ages=tuple(int(v) for v in np.rint(a)), timeout_periods=int(timeout), source=str(path))
+    return TimingSpec(ages=tuple(int(v) for v in np.rint(a)), source=str(path), **_recorded_plant_params(custom))
 
 
 # ---------------------------------------------------------------------------------------
@@ -267,7 +276,7 @@ def run_scenario(run: Run) -> Scenario:
 
 
 def simulate_run(run: Run):
-    """The :class:`~nnac_ros.core.sim.SimResult` of one run."""
+    """The :class:`~nnac_ros.core.run.Run` of one run."""
     sc = run_scenario(run)
     pp = sc.params()["plant_node"]
     duration = pp["duration"] if run.duration is None else run.duration

@@ -365,14 +365,11 @@ def cmd_sweep(args) -> int:
     if len(values) != len(params):
         raise ValueError(f"--values: expected one --values per --param, in order; got {len(params)} --param and "
                          f"{len(values)} --values")
-    check_seeds(args.seeds)
-    check_perturb(args.perturb)
     timing = timing_from_args(args)
     if args.amplitudes is not None:
-        amps = parse_amplitudes(args.amplitudes)
         with progress_printer(f"sweep {args.scenario}") as bar:
-            s = sweep(args.scenario, amps, args.seeds, args.perturb, args.jobs, args.overrides, args.duration,
-                      bar, timing, scheduler=args.scheduler)
+            s = sweep(args.scenario, args.amplitudes, args.seeds, args.perturb, args.jobs, args.overrides,
+                      args.duration, bar, timing, scheduler=args.scheduler)
         return print_study(s, args, plot_envelopes, format_sweep)
     axes = list(zip(params, values))
     # bad input: before the bar
@@ -386,7 +383,8 @@ def cmd_sweep(args) -> int:
 def register(sub) -> None:
     import argparse
 
-    from .montecarlo import add_scheduler_arg, add_timing_args
+    from . import cliargs
+    from .montecarlo import add_study_args
     p = sub.add_parser("sweep", help="success rate and medians over the values of parameters (a grid) or of the "
                                      "reference step amplitude, x seeds (offline)",
                        formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -405,15 +403,10 @@ def register(sub) -> None:
     p.add_argument("--values", dest="values", action="append", default=None, metavar="V1,V2,...",
                    help="its values, one --values per --param: absolute or factors Fx (bandwidth for a "
                         "polynomial), Fg (gain of a polynomial), e.g. 0.25x,0.5x,2x")
-    p.add_argument("--amplitudes", default=None, metavar="A,B,...",
-                   help="comma-separated reference step amplitudes, e.g. 0.5,1,1.2 (the envelope)")
-    p.add_argument("--seeds", type=int, default=10, help="runs per cell (weight seeds 0..N-1)")
-    p.add_argument("--perturb", type=float, default=0.0, help="scale each plant coefficient by U[1-P, 1+P]")
-    add_timing_args(p)
-    p.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
-    add_scheduler_arg(p)
-    p.add_argument("--duration", type=float, default=None)
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="NODE.PARAM=VALUE")
-    p.add_argument("--plot", default=None, metavar="PNG", help="draw the envelope / the sweep")
+    p.add_argument("--amplitudes", type=cliargs.checked(parse_amplitudes, str), default=None,
+                   metavar="A,B,...", help="comma-separated reference step amplitudes, e.g. 0.5,1,1.2 (the envelope)")
+    p.add_argument("--seeds", type=cliargs.count, default=10, help="runs per cell (weight seeds 0..N-1)")
+    add_study_args(p)
+    p.add_argument("--plot", type=cliargs.image_file, default=None, metavar="PNG", help="draw the envelope / the sweep")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_sweep)

@@ -99,6 +99,13 @@ CASES = [
     (["sweep", "--amplitudes", "1", "--plot", "{d}/emptydir"], "--plot"),
     (["sweep", "--amplitudes", "1", "--perturb", "2"], "--perturb"),
     (["sweep", "--amplitudes", "1", "--duration", "0"], "--duration"),
+    (["sweep", "--amplitudes", "1", "--seeds", "0"], "--seeds"),
+    (["sweep", "--amplitudes", "1", "--seeds", "1.5"], "--seeds"),
+    (["sweep", "--amplitudes", "1", "--stale", "1"], "--stale"),
+    (["sweep", "--amplitudes", "1", "--plot", "{d}/out.txt"], "--plot"),
+    (["sweep", "--amplitudes", "2e6"], "1e+06"),            # the schema's range of reference_node.amplitude
+    (["montecarlo", "--stale", "nan"], "--stale"),
+    (["montecarlo", "--duration", "inf"], "--duration"),
     (["reproduce", "--out", "{d}/text.txt"], "--out"),
     (["reproduce", "--seeds", "0"], "--seeds"),
     (["reproduce", "--jobs", "-2"], "--jobs"),
@@ -162,6 +169,23 @@ CASES = [
     (["bench", "nosuch"], "nosuch"),
     (["analyze", "{s}", "--replay", "--params", "{d}/bad.yaml"], "bad.yaml"),
 ]
+
+
+@pytest.mark.parametrize("call, name", [
+    (lambda: __import__("nnac_ros.montecarlo").montecarlo.montecarlo("robust", 0), "seeds 0"),
+    (lambda: __import__("nnac_ros.montecarlo").montecarlo.montecarlo("robust", True), "seeds True"),
+    (lambda: __import__("nnac_ros.montecarlo").montecarlo.montecarlo("robust", 2, perturb=1.0), "perturb 1.0"),
+    (lambda: __import__("nnac_ros.sweep").sweep.sweep("robust", [1.0], seeds=0), "seeds 0"),
+    (lambda: __import__("nnac_ros.sweep").sweep.sweep("robust", "1,x", seeds=1), "amplitudes '1,x'"),
+    (lambda: __import__("nnac_ros.studies").studies.TimingSpec(stale=1.0), "stale 1.0"),
+], ids=["montecarlo seeds", "montecarlo seeds bool", "montecarlo perturb", "sweep seeds", "sweep amplitudes",
+        "stale"])
+def test_library_api_rejects_what_the_cli_rejects(call, name):
+    """Called from Python (no argparse in front), a study still refuses bad values:
+    a ValueError naming the argument and what is allowed, before anything runs."""
+    with pytest.raises(ValueError, match="allowed|expected") as exc:
+        call()
+    assert name in str(exc.value)
 
 
 def run_cli(argv):

@@ -357,8 +357,7 @@ def test_readme_commands_agree_with_help():
         m = re.match(r"\| `nnac ([a-z]+)", ln)
         if m:                      # the command column only
             rows.setdefault(m.group(1), []).append(ln.split(" | ")[0])
-    from nnac_ros import cliargs
-    subs = cliargs.subparsers(cli.build_parser())
+    subs = cli.build_parser().subcommands()
     assert set(rows) <= set(subs)
     opts: dict[str, set] = {}          # row -> the options of its subcommands ("bag info" is in `nnac bag`'s)
     for name, sp in subs.items():

@@ -104,21 +104,29 @@ def _age_bag(path, ages, params: dict | None):
     return path
 
 
+def _plant_params(**values):
+    return {"plant_node": {"ros__parameters": values}}
+
+
+def _recorded_rows(ages, timeout, action):
+    """The rows of the two runs simulated directly with the recorded pattern."""
+    return [simulate(Scenario.load("robust-paper", [f"controller_node.seed={i}"]), 1.0,
+                     timing=TimingModel.recorded(ages, timeout, action)).metrics for i in range(2)]
+
+
 def test_timing_from_bag_replays_the_recorded_ages(tmp_path, capsys):
     ages = np.zeros(500, np.int64)
     ages[200:206] = np.arange(1, 7)          # 6 periods without a fresh u: past a timeout of 3, not of 25
     ages[300] = 1
-    bag = _age_bag(tmp_path / "rt", ages, {"plant_node": {"ros__parameters": {"u_timeout_periods": 3}}})
+    bag = _age_bag(tmp_path / "rt", ages, _plant_params(u_timeout_periods=3, u_timeout_action="zero"))
     spec = timing_from_bag(bag)
-    assert spec.timeout_periods == 3 and list(spec.ages) == list(ages)
+    assert (spec.timeout_periods, spec.timeout_action) == (3, "zero") and list(spec.ages) == list(ages)
     s = montecarlo("robust-paper", 2, jobs=1, duration=1.0, timing=spec)
-    for row in s["runs"]:
-        m = simulate(Scenario.load("robust-paper", [f"controller_node.seed={row['run']}"]), 1.0,
-                     timing=TimingModel.recorded(ages, 3)).metrics
+    for row, m in zip(s["runs"], _recorded_rows(ages, 3, "zero")):
         assert row["tv_u"] == m["tv_u"] and row["rms_e_last5"] == m["rms_e_last5"]
-    # without nnac.params: the schema default 25, so no step applies the safe input
+    # without nnac.params: the schema defaults 25 and hold, so no step applies the safe input
     spec25 = timing_from_bag(_age_bag(tmp_path / "rt25", ages, None))
-    assert spec25.timeout_periods == 25
+    assert (spec25.timeout_periods, spec25.timeout_action) == (25, "hold")
     s25 = montecarlo("robust-paper", 2, jobs=1, duration=1.0, timing=spec25)
     assert [r["tv_u"] for r in s25["runs"]] != [r["tv_u"] for r in s["runs"]]
     # and through the CLI
@@ -126,7 +134,24 @@ def test_timing_from_bag_replays_the_recorded_ages(tmp_path, capsys):
                  "--timing-from", str(bag), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["timing_model"]["kind"] == "recorded" and out["timing_model"]["timeout_periods"] == 3
+    assert out["timing_model"]["timeout_action"] == "zero"
     assert [r["tv_u"] for r in out["runs"]] == [r["tv_u"] for r in s["runs"]]
+
+
+@pytest.mark.parametrize("params", [_plant_params(u_timeout_periods=3, u_timeout_action="hold"),
+                                    _plant_params(u_timeout_periods=3)], ids=["hold", "default"])
+def test_timing_from_a_bag_recorded_with_hold_models_hold(tmp_path, params):
+    """A plant that held the last u past u_timeout_periods (hold, also the default when
+    the bag's parameters do not name the action): no step of the model applies 0."""
+    ages = np.zeros(500, np.int64)
+    ages[200:206] = np.arange(1, 7)
+    spec = timing_from_bag(_age_bag(tmp_path / "rt", ages, params))
+    assert (spec.timeout_periods, spec.timeout_action) == (3, "hold")
+    model = spec.model(0, len(ages), 0.002)
+    assert not model.zero.any() and list(model.ages) == list(ages)
+    s = montecarlo("robust-paper", 2, jobs=1, duration=1.0, timing=spec)
+    hold, zero = _recorded_rows(ages, 3, "hold"), _recorded_rows(ages, 3, "zero")
+    assert [r["tv_u"] for r in s["runs"]] == [m["tv_u"] for m in hold] != [m["tv_u"] for m in zero]
 
 
 def test_timing_spec_rejects_recorded_with_synthetic():

@@ -99,10 +99,13 @@ class TimingModel:
         return cls(ages, zero)
 
     @classmethod
-    def recorded(cls, ages, timeout_periods: int, action: str = "zero") -> "TimingModel":
-        """A realtime bag's age pattern; with the plant's ``u_timeout_action`` zero, 0 was
-        applied where the age reached its ``u_timeout_periods`` (with hold, the last u
-        was held: nothing replaced)."""
+    def recorded(cls, ages, timeout_periods: int, action: str) -> "TimingModel":
+        """A realtime bag's age pattern under the plant's ``u_timeout_action`` of that
+        run: with zero, 0 was applied where the age reached ``u_timeout_periods``; with
+        hold, the last u was held (nothing replaced); with stop, the run ended there, so
+        the recorded pattern ends there too (nothing replaced)."""
+        if action not in TIMEOUT_ACTIONS:
+            raise ValueError(f"u_timeout_action {action!r}; allowed: {', '.join(TIMEOUT_ACTIONS)}")
         a = np.asarray(ages, dtype=np.int64)
         return cls(a, a >= timeout_periods if action == "zero" else np.zeros(a.shape, bool))
 
