@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +32,7 @@ import numpy as np
 from . import interface
 from .bag import BagError, read_bag, resolve_bag
 from .core.metrics import compute_metrics
+from .core.run import Run, no_diagnostics
 
 __all__ = ["Run", "load_run", "analyze", "run_metrics", "COUNTERS"]
 
@@ -40,82 +40,6 @@ __all__ = ["Run", "load_run", "analyze", "run_metrics", "COUNTERS"]
 COUNTERS = {"n_saturated": interface.CONTROLLER_SATURATED, "invalid_inputs": interface.CONTROLLER_INVALID,
             "stale_steps": interface.PLANT_STALE, "invalid_u": interface.PLANT_INVALID_U,
             "period_p99_ms": interface.PLANT_PERIOD_P99}
-
-
-@dataclass
-class Run:
-    """One run of a bag as per-step arrays (step k at ``t[k] = k td``).
-
-    Attributes
-    ----------
-    name : str
-        Scenario name (simulator bags) or the bag directory's name.
-    path : Path
-    timing : {'lockstep', 'realtime'}
-    td : float
-        Sample period [s].
-    t : ndarray
-        ``k td`` [s].
-    log_time_ns : ndarray of int64
-        Log times of the ``/y`` messages.
-    y, yd, u : ndarray
-    yd_derivs : list of ndarray
-        ``yd', ..., yd^(r)`` (as many as the bag has ``/yd_d{i}`` topics).
-    e : ndarray
-        Tracking error ``yd - y`` (the metrics' definition).
-    u_l, u_ad, u_r, e_tilde, w_norm, v_norm, phi, delta : ndarray or None
-        Controller diagnostics (of the u applied at each step) and the plant's true
-        ``Delta``; None when the bag lacks the record (NaN where a shorter one ends).
-    x : ndarray, shape (n, n_states)
-        Plant state (zero columns if the bag has none).
-    u_age : ndarray or None
-        Age in periods of the u applied at each step (``/plant/record``; 0 = fresh), None
-        for a bag without records.
-    diverged_at : float or None
-        From ``/plant/diverged_at`` (first value), else the simulator's
-        ``custom_data`` ``nnac.diverged_at``.
-    duration : float or None
-        Planned run length if the bag says (simulator bags), else None.
-    counters : dict of str -> float
-        Last value of each fault counter topic present (see :data:`COUNTERS`).
-    custom_data : dict
-    missing : list of str
-        Record topics the bag lacks.
-    warnings : list of str
-        Anything odd found while aligning (short topics, inconsistent diagnostics).
-    """
-
-    name: str
-    path: Path
-    timing: str
-    td: float
-    t: np.ndarray
-    log_time_ns: np.ndarray
-    y: np.ndarray
-    yd: np.ndarray
-    yd_derivs: list
-    u: np.ndarray
-    e: np.ndarray
-    u_l: np.ndarray | None
-    u_ad: np.ndarray | None
-    u_r: np.ndarray | None
-    e_tilde: np.ndarray | None
-    w_norm: np.ndarray | None
-    v_norm: np.ndarray | None
-    phi: np.ndarray | None
-    delta: np.ndarray | None
-    x: np.ndarray
-    u_age: np.ndarray | None = None
-    diverged_at: float | None = None
-    duration: float | None = None
-    counters: dict = field(default_factory=dict)
-    custom_data: dict = field(default_factory=dict)
-    missing: list = field(default_factory=list)
-    warnings: list = field(default_factory=list)
-
-    @property
-    def steps(self) -> int:
-        return int(self.t.size)
 
 
 def _float_or_none(s) -> float | None:
@@ -243,7 +167,7 @@ def load_run(bag: str | os.PathLike) -> Run:
             nxt = np.append(ty[1:n], ty[n - 1] + td_ns) if n else ty[:0]
             jj = np.searchsorted(su.log_time_ns, nxt, side="left") - 1
             u = np.where(jj >= 0, su.values[np.maximum(jj, 0)], 0.0)
-    diag = dict.fromkeys(interface.CONTROLLER_DIAG)
+    diag = no_diagnostics()
     if crec is not None:        # the record of the step j whose u was applied at step k: j = k - age_k
         j = k0 + np.arange(n) - (np.nan_to_num(age, nan=-1e9).astype(np.int64) if age is not None else 0)
         steps = crec.field("y_step").astype(np.int64)
@@ -281,12 +205,10 @@ def load_run(bag: str | os.PathLike) -> Run:
     counters = {key: float(data[tp].values[-1]) for key, tp in COUNTERS.items()
                 if tp in data and len(data[tp].values)}
     name = custom.get(interface.BAG_SCENARIO) or (path.name if path.is_dir() else path.stem)
-    return Run(name=name, path=path, timing=timing, td=td, t=(k0 + np.arange(n)) * td,
-               log_time_ns=ty[:n].copy(), y=y, yd=yd, yd_derivs=derivs, u=u, e=e,
-               u_l=diag["u_l"], u_ad=diag["u_ad"], u_r=diag["u_r"], e_tilde=diag["e_tilde"],
-               w_norm=diag["w_norm"], v_norm=diag["v_norm"], phi=diag["phi"], delta=delta, x=x, u_age=age,
-               diverged_at=diverged_at, duration=duration,
-               counters=counters, custom_data=custom, missing=missing, warnings=warnings)
+    return Run(name=name, td=td, t=(k0 + np.arange(n)) * td, y=y, ref=np.column_stack([yd] + derivs), u=u,
+               diag=diag, x=x, delta=delta, timing=timing, duration=duration, diverged_at=diverged_at, u_age=age,
+               counters=counters, path=path, log_time_ns=ty[:n].copy(), custom_data=custom, missing=missing,
+               warnings=warnings)
 
 
 def run_timing(run: Run) -> dict:
@@ -322,8 +244,8 @@ def run_diagnostics(run: Run) -> dict:
 
 def run_metrics(run: Run) -> dict:
     """:func:`~nnac_ros.core.metrics.compute_metrics` of a :class:`Run`, plus its counters."""
-    m = compute_metrics(run.t, run.y, run.yd, run.u, run.td, w_norm=run.w_norm,
-                        v_norm=run.v_norm, phi=run.phi, diverged_at=run.diverged_at,
+    m = compute_metrics(run.t, run.y, run.yd, run.u, run.td, w_norm=run.diag["w_norm"],
+                        v_norm=run.diag["v_norm"], phi=run.diag["phi"], diverged_at=run.diverged_at,
                         duration=run.duration)
     m.update(run.counters)
     return m

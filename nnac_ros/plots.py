@@ -118,8 +118,9 @@ def plot_run(run, out_dir: str | os.PathLike, prefix: str = "") -> list[Path]:
     fig, ax = plt.subplots(figsize=(8, 4))
     ax.plot(t, run.u, "k", lw=1.2, label="$u$ (plant input)")
     unused = []
-    for arr, lab, c in ((run.u_l, "$u_L$ (linear)", "C0"), (run.u_ad, "$u_{ad}$ (neural)", "C1"),
-                        (run.u_r, "$u_R$ (robust)", "C2")):
+    d = run.diag
+    for arr, lab, c in ((d["u_l"], "$u_L$ (linear)", "C0"), (d["u_ad"], "$u_{ad}$ (neural)", "C1"),
+                        (d["u_r"], "$u_R$ (robust)", "C2")):
         if _used(arr):
             ax.plot(t, arr, c, lw=0.9, label=lab)
         elif arr is not None:
@@ -130,11 +131,11 @@ def plot_run(run, out_dir: str | os.PathLike, prefix: str = "") -> list[Path]:
     ax.set(title=_title("Control signal and its components", run), ylabel="control [-]")
     files.append(_finish(fig, [ax], out / f"{prefix}control.png"))
 
-    if run.u_ad is not None and run.delta is not None:
+    if d["u_ad"] is not None and run.delta is not None:
         fig, ax = plt.subplots(figsize=(8, 4))
         ax.plot(t, run.delta, "k--", lw=1.2, label=r"true modelling error $\Delta$")
-        if _used(run.u_ad):
-            ax.plot(t, run.u_ad, "C1", lw=1, label="NN output $u_{ad}$")
+        if _used(d["u_ad"]):
+            ax.plot(t, d["u_ad"], "C1", lw=1, label="NN output $u_{ad}$")
         else:
             ax.plot([], [], " ", label=f"NN output $u_{{ad}}$: {_not_used(run)}")
         _mark_divergence(ax, run)
@@ -142,8 +143,8 @@ def plot_run(run, out_dir: str | os.PathLike, prefix: str = "") -> list[Path]:
                ylabel=r"$u_{ad}$, $\Delta$ [-]")
         files.append(_finish(fig, [ax], out / f"{prefix}adaptive_vs_delta.png"))
 
-    rows = [(a, lab) for a, lab in ((run.w_norm, r"$\|w\|$"), (run.v_norm, r"$\|V\|_F$"),
-                                    (run.phi, r"$\phi$")) if a is not None]
+    rows = [(a, lab) for a, lab in ((d["w_norm"], r"$\|w\|$"), (d["v_norm"], r"$\|V\|_F$"),
+                                    (d["phi"], r"$\phi$")) if a is not None]
     if rows and not any(_used(a) for a, _ in rows):      # linear, smc: nothing adapts
         fig, ax = plt.subplots(figsize=(8, 2.4))
         ax.text(0.5, 0.5, f"{', '.join(lab for _, lab in rows)}: {_not_used(run)}", transform=ax.transAxes,

@@ -83,7 +83,7 @@ def recorder_bag(path, res, timing: str, diverged_topic: bool = False, ref_extra
         for i, tp in enumerate(ref_topics):
             msgs.append((t, 40 + i, tp, encode_float64(ref_vals[tp][j])))
     end = int(base[-1]) + 2 * td_ns
-    msgs.append((end, 50, interface.CONTROLLER_SATURATED, encode_float64(float(res.n_saturated))))
+    msgs.append((end, 50, interface.CONTROLLER_SATURATED, encode_float64(float(res.counters["n_saturated"]))))
     if diverged_topic:
         msgs.append((end, 51, interface.PLANT_DIVERGED, encode_float64(float(res.diverged_at))))
     last: dict[str, int] = {}                    # one topic arrives in order (reliable FIFO)
@@ -118,7 +118,7 @@ def test_analyze_sim_bag_equals_simulate(robust, robust_bag):
     np.testing.assert_array_equal(run.x, robust.x)
     np.testing.assert_array_equal(run.e, robust.ref[:, 0] - robust.y)
     for name in ("u_l", "u_ad", "u_r", "e_tilde", "w_norm", "v_norm", "phi"):
-        np.testing.assert_array_equal(getattr(run, name), robust.diag[name])
+        np.testing.assert_array_equal(run.diag[name], robust.diag[name])
     assert run.diverged_at is None and run.duration == 6.0 and run.missing == []
 
 
@@ -147,7 +147,7 @@ def test_recorder_style_bags_align_to_the_simulator(tmp_path, robust, timing):
     np.testing.assert_array_equal(run.u, robust.u)
     np.testing.assert_array_equal(run.delta, robust.delta)
     np.testing.assert_array_equal(run.x, robust.x)
-    np.testing.assert_array_equal(run.w_norm, robust.diag["w_norm"])
+    np.testing.assert_array_equal(run.diag["w_norm"], robust.diag["w_norm"])
     m = analyze(bag)
     assert m["n_saturated"] == robust.metrics["n_saturated"]
     shared = {k: v for k, v in robust.metrics.items() if k != "duration"}   # not in a recorded bag
@@ -178,7 +178,7 @@ def test_realtime_late_reply_is_held(tmp_path):
     assert run.timing == "realtime" and run.steps == 4
     assert list(run.yd) == [10.0, 11.0, 12.0, 13.0]          # r_k with y_k, by index
     assert list(run.u) == list(applied)
-    assert np.isnan(run.phi[0]) and list(run.phi[1:]) == [200.0, 201.0, 202.0]   # the record of u_(k-1)
+    assert np.isnan(run.diag["phi"][0]) and list(run.diag["phi"][1:]) == [200.0, 201.0, 202.0]   # the record of u_(k-1)
     assert run.warnings == []
 
 
@@ -197,7 +197,7 @@ def test_missing_diagnostics_and_smc(tmp_path, robust):
                    custom_data={"timing": "lockstep", "td": "0.002"}) as w:
         write_float64_table(w, t, {interface.Y: robust.y, interface.YD: robust.ref[:, 0], interface.U: robust.u})
     run = load_run(bag)
-    assert run.u_l is None and run.w_norm is None and run.delta is None and run.x.shape == (n, 0)
+    assert all(v is None for v in run.diag.values()) and run.delta is None and run.x.shape == (n, 0)
     assert run.missing == [interface.PLANT_RECORD, interface.CONTROLLER_RECORD]
     m = analyze(bag)
     assert "w_norm_final" not in m and m["iae"] == robust.metrics["iae"]
@@ -283,7 +283,7 @@ def test_cli_bag_verify_recover_info(tmp_path, robust_bag, capsys):
     capsys.readouterr()
     run = load_run(tmp_path / "rec")                    # analysable, cut at a whole step
     assert 0 < run.steps < 3000 and run.diverged_at is None
-    assert all(np.isfinite(a).all() for a in (run.yd_derivs[-1], run.phi, run.x, run.delta))
+    assert all(np.isfinite(a).all() for a in (run.yd_derivs[-1], run.diag["phi"], run.x, run.delta))
     assert any("incomplete" in w for w in run.warnings)
     assert main(["bag", "verify", str(tmp_path / "nothing")]) == 2
     assert "nnac bag verify: error" in capsys.readouterr().err

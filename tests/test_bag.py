@@ -607,7 +607,7 @@ def test_write_sim_bag(tmp_path):
         np.testing.assert_array_equal(got[topic].values, want)
         np.testing.assert_array_equal(got[topic].log_time_ns, t_ns)
     np.testing.assert_allclose(got["/clock"].values, res.t, rtol=0, atol=1e-9)
-    assert meta(bag)["custom_data"]["nnac.scenario"] == res.scenario
+    assert meta(bag)["custom_data"]["nnac.scenario"] == res.name
 
 
 def test_no_rclpy_and_no_upward_import():

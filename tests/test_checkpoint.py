@@ -314,7 +314,7 @@ def test_simulate_models_a_restart_from_a_checkpoint_or_the_initial_state():
     full = simulate(sc, duration=3.0)
     resumed = simulate(sc, duration=3.0, restart_at=K1, resume_from=K1)
     _assert_bits_equal(_signals(resumed), _signals(full), "simulate resumed vs uninterrupted")
-    assert resumed.n_saturated == full.n_saturated and resumed.metrics == full.metrics
+    assert resumed.counters == full.counters and resumed.metrics == full.metrics
     for kw in ({"restart_at": K1}, {"restart_at": K1, "resume_from": K1 - 100}):
         other = simulate(sc, duration=3.0, **kw)
         n = min(other.steps, full.steps)

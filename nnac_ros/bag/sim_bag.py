@@ -1,5 +1,5 @@
 """Write an offline simulation run as a bag (``nnac sim --bag DIR``), with the topics and
-messages the node network publishes (:mod:`nnac_ros.topics`)."""
+messages the node network publishes (:mod:`nnac_ros.interface`)."""
 from __future__ import annotations
 
 import os
@@ -22,9 +22,8 @@ def sim_topics(res: Any) -> tuple[dict[str, np.ndarray], dict[str, tuple[tuple, 
     floats = {interface.Y: res.y, interface.U: res.u}
     for i, name in enumerate(interface.reference_topics(res.r)):
         floats[name] = res.ref[:, i]
-    applied = res.u if getattr(res, "u_applied", None) is None else res.u_applied
-    age = np.zeros(k) if getattr(res, "u_age", None) is None else res.u_age
-    plant = np.column_stack([res.x.reshape(k, res.n_states), res.delta, applied, age])
+    applied = res.u if res.u_applied is None else res.u_applied
+    plant = np.column_stack([res.x.reshape(k, res.n_states), res.delta, applied, res.u_age])
     steps = np.arange(k, dtype=float)       # y_step, y_source, ref_step, u_seq: every step answered in time
     ctrl = np.column_stack([steps, steps, steps, steps + 1.0] + [res.diag[name] for name in interface.CONTROLLER_DIAG])
     records = {interface.PLANT_RECORD: (interface.plant_record_fields(res.n_states), plant),
@@ -39,7 +38,7 @@ def write_sim_bag(path: str | os.PathLike, res: Any, params_yaml: str | None = N
     ----------
     path : str or Path
         Bag directory to create (must not exist, or be empty).
-    res : SimResult
+    res : nnac_ros.core.run.Run
         A run of :func:`nnac_ros.core.sim.simulate`; its scenario, td, relative degree,
         duration and ``diverged_at`` are stored in ``custom_data`` under the keys the
         recorder uses (:mod:`nnac_ros.interface`, ``BAG_*``), and every topic with the
@@ -58,7 +57,7 @@ def write_sim_bag(path: str | os.PathLike, res: Any, params_yaml: str | None = N
     t_ns = np.rint(np.asarray(res.t, dtype=np.float64) * 1e9).astype(np.int64)
     custom = {interface.BAG_TIMING_MODE: "lockstep", interface.BAG_TD: repr(float(res.td)),
               interface.BAG_RELATIVE_DEGREE: str(res.r), interface.BAG_DURATION: repr(float(res.duration)),
-              interface.BAG_WRITTEN_BY: "nnac_ros simulator", interface.BAG_SCENARIO: str(res.scenario),
+              interface.BAG_WRITTEN_BY: "nnac_ros simulator", interface.BAG_SCENARIO: str(res.name),
               interface.BAG_DIVERGED_AT: str(res.diverged_at)}
     if params_yaml:
         custom[interface.BAG_PARAMS] = params_yaml

@@ -5,7 +5,7 @@ simulator.  Imports numpy, scipy, yaml (scenario files) and, of the project, onl
 __all__ = [
     "ControllerParams", "ControlOutput", "LevantController", "RobustAdaptiveController", "make_controller",
     "DiscreteLTI", "ScalarFilter", "compute_metrics", "PaperPlant", "PlantSim", "make_plant", "Reference",
-    "ReferenceParams", "Scenario", "list_scenarios", "resolve_scenario", "SimResult", "simulate",
+    "ReferenceParams", "Scenario", "list_scenarios", "resolve_scenario", "Run", "simulate",
 ]
 
 # Lazy (PEP 562): ``import nnac_ros.core.params`` (every node and the launcher) must not
@@ -15,7 +15,7 @@ _WHERE = {"ControllerParams": "controller", "ControlOutput": "controller", "Leva
           "RobustAdaptiveController": "controller", "make_controller": "controller", "DiscreteLTI": "lti",
           "ScalarFilter": "lti", "compute_metrics": "metrics", "PaperPlant": "plant", "PlantSim": "plant",
           "make_plant": "plugins", "Reference": "reference", "ReferenceParams": "reference", "Scenario": "scenario",
-          "list_scenarios": "scenario", "resolve_scenario": "scenario", "SimResult": "sim", "simulate": "sim"}
+          "list_scenarios": "scenario", "resolve_scenario": "scenario", "Run": "run", "simulate": "sim"}
 
 
 def __getattr__(name: str):

@@ -20,7 +20,6 @@ checked on ``x_k`` before it is emitted: a run that diverges at step k records s
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -29,6 +28,7 @@ from .metrics import compute_metrics
 from .plant import PlantSim
 from .plugins import make_plant
 from .reference import Reference, ReferenceParams
+from .run import Run
 from .scenario import Scenario
 
 
@@ -60,40 +60,12 @@ def build_controller(p: dict):
     return make_controller(ControllerParams.from_dict(p))
 
 
-@dataclass
-class SimResult:
-    """Samples of one run, one array per signal, at ``t = k Td``."""
-
-    scenario: str
-    td: float
-    duration: float
-    r: int
-    n_states: int
-    t: np.ndarray
-    y: np.ndarray
-    ref: np.ndarray          # (K, r+1): yd, yd', ..., yd^(r)
-    u: np.ndarray
-    diag: dict               # name -> array, DIAG_FIELDS of the controller
-    x: np.ndarray            # (K, n) plant state x_k
-    delta: np.ndarray
-    diverged_at: float | None = None
-    n_saturated: int = 0
-    n_invalid: int = 0
-    metrics: dict = field(default_factory=dict)
-    u_applied: np.ndarray | None = None     # with a timing model: the u the plant integrated
-    u_age: np.ndarray | None = None         # with a timing model: its age in periods (k - j)
-
-    @property
-    def steps(self) -> int:
-        return self.t.size
-
-
 def simulate(scenario: Scenario, duration: float | None = None, timing=None,
-             restart_at: int | None = None, resume_from: int | None = None) -> SimResult:
+             restart_at: int | None = None, resume_from: int | None = None) -> Run:
     """Run a scenario offline.  ``duration`` overrides the scenario's; ``timing`` (a
     :class:`~nnac_ros.core.timing.TimingModel`) gives the u the plant applies per step
-    (default: every u on time, as in lockstep).  ``SimResult.u`` is the controller's
-    u; with a timing model ``SimResult.u_applied`` is what the plant integrated.
+    (default: every u on time, as in lockstep).  ``Run.u`` is the controller's
+    u; with a timing model ``Run.u_applied`` is what the plant integrated.
     ``restart_at = k``: the controller restarts before step k, from its initial state or
     from the checkpoint taken before step ``resume_from`` (<= k)
     (:class:`~nnac_ros.core.checkpoint.RestartedController`)."""
@@ -144,11 +116,12 @@ def simulate(scenario: Scenario, duration: float | None = None, timing=None,
         ref_step()
     a = np.array(rows, dtype=float).reshape(len(rows), 3 + (r + 1) + n + len(DIAG_FIELDS))
     i_ref, i_x, i_d = 3, 3 + r + 1, 3 + r + 1 + n
-    res = SimResult(scenario.name, td, duration, r, n, np.arange(len(rows)) * td, a[:, 0].copy(),
-                    a[:, i_ref:i_x].copy(), a[:, 1].copy(),
-                    {name: a[:, i_d + i].copy() for i, name in enumerate(DIAG_FIELDS)}, a[:, i_x:i_d].copy(),
-                    a[:, 2].copy(), diverged_at, ctrl.n_saturated, ctrl.n_invalid)
-    res.metrics = compute_metrics(res.t, res.y, res.ref[:, 0], res.u, td,
+    res = Run(name=scenario.name, td=td, t=np.arange(len(rows)) * td, y=a[:, 0].copy(), ref=a[:, i_ref:i_x].copy(),
+              u=a[:, 1].copy(), diag={name: a[:, i_d + i].copy() for i, name in enumerate(DIAG_FIELDS)},
+              x=a[:, i_x:i_d].copy(), delta=a[:, 2].copy(), timing="lockstep" if timing is None else "realtime",
+              duration=duration, diverged_at=diverged_at, u_age=np.zeros(len(rows)),
+              counters={"n_saturated": ctrl.n_saturated, "invalid_inputs": ctrl.n_invalid})
+    res.metrics = compute_metrics(res.t, res.y, res.yd, res.u, td,
                                   w_norm=res.diag["w_norm"], v_norm=res.diag["v_norm"], phi=res.diag["phi"],
                                   diverged_at=diverged_at, duration=duration)
     res.metrics["n_saturated"] = ctrl.n_saturated
