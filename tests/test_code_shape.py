@@ -1,0 +1,76 @@
+"""The shape of the code: no function or method in the package and the node programs
+longer than MAX_LINES unless its docstring says why (a line starting "Long because").
+
+A long function is allowed, but it has to be a choice that is written down: a reader
+meeting 120 lines should learn from the docstring whether they are one state machine that
+reads best in one piece, or a function that grew."""
+import ast
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("nnac_ros", "plant_node", "controller_node", "reference_node")
+MAX_LINES = 80
+REASON = "Long because"
+
+#: (file, qualified name) of long functions without a stated reason, tolerated for now:
+#: their files are being rewritten (or are not this check's author's to change); an entry
+#: goes when its function is split or states its reason (the test says so)
+LONG_FUNCTIONS_ALLOWED = {
+    ("nnac_ros/analysis.py", "load_run"),            # being rewritten
+    ("nnac_ros/report_design.py", "section"),        # being rewritten
+    ("nnac_ros/plots.py", "plot_run"),               # not this change's file: its owner splits it
+    ("nnac_ros/replay.py", "replay"),                # not this change's file: its owner splits it
+}
+
+
+def _functions(tree):
+    """(qualified name, node) of every function and method, nested ones included."""
+    def walk(node, prefix):
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                yield prefix + child.name, child
+                yield from walk(child, f"{prefix}{child.name}.")
+            elif isinstance(child, ast.ClassDef):
+                yield from walk(child, f"{prefix}{child.name}.")
+            else:
+                yield from walk(child, prefix)
+    return walk(tree, "")
+
+
+def _states_reason(fn) -> bool:
+    doc = ast.get_docstring(fn) or ""
+    return any(line.strip().startswith(REASON) for line in doc.splitlines())
+
+
+def long_functions() -> dict:
+    """(file, qualified name) -> lines, for every function over MAX_LINES without a reason."""
+    out = {}
+    for pkg in PACKAGES:
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            rel = path.relative_to(ROOT).as_posix()
+            for name, fn in _functions(ast.parse(path.read_text(), rel)):
+                lines = fn.end_lineno - fn.lineno + 1
+                if lines > MAX_LINES and not _states_reason(fn):
+                    out[(rel, name)] = lines
+    return out
+
+
+def test_no_function_is_long_without_a_stated_reason():
+    found = long_functions()
+    new = {k: v for k, v in found.items() if k not in LONG_FUNCTIONS_ALLOWED}
+    assert not new, (f"functions over {MAX_LINES} lines whose docstring does not say why (a line starting "
+                     f"{REASON!r}); split them or say why: {new}")
+
+
+def test_the_allowlist_names_only_functions_still_long():
+    stale = LONG_FUNCTIONS_ALLOWED - set(long_functions())
+    assert not stale, f"no longer long (or stating why): remove from LONG_FUNCTIONS_ALLOWED: {sorted(stale)}"
+
+
+def test_the_checker_sees_long_functions_and_reasons():
+    src = ("def f():\n" + "    x = 1\n" * MAX_LINES
+           + "\nclass C:\n    def g(self):\n        '''Long because: a test.'''\n" + "        y = 2\n" * MAX_LINES)
+    found = dict(_functions(ast.parse(src)))
+    assert set(found) == {"f", "C.g"}
+    assert found["f"].end_lineno - found["f"].lineno + 1 > MAX_LINES and not _states_reason(found["f"])
+    assert _states_reason(found["C.g"])
