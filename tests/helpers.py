@@ -118,3 +118,83 @@ def write_float64_table(bag, t_ns, columns, clock: bool = False) -> None:
     times = np.repeat(t, len(names))
     bag.write_many(names, np.tile(np.arange(len(names)), len(t)), times, times,
                    np.stack(payloads, axis=1).reshape(-1))
+
+
+def run_cli(argv) -> tuple:
+    """``nnac argv`` in this process: (exit status, stdout, stderr); a usage error that
+    argparse ends with ``SystemExit`` gives its status."""
+    import io
+    from contextlib import redirect_stderr, redirect_stdout
+
+    from nnac_ros import cli
+    out, err = io.StringIO(), io.StringIO()
+    with redirect_stdout(out), redirect_stderr(err):
+        try:
+            code = cli.main(argv)
+        except SystemExit as exc:
+            code = exc.code
+    return code, out.getvalue(), err.getvalue()
+
+
+def child_pids(marker: str) -> list:
+    """The pids of this process's children whose command line contains ``marker`` (from
+    /proc): a benchmark that reaps its processes leaves none."""
+    me, pids = os.getpid(), []
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            with open(f"/proc/{d}/stat") as f:
+                ppid = int(f.read().rsplit(")", 1)[1].split()[1])
+            with open(f"/proc/{d}/cmdline", "rb") as f:
+                cmd = f.read().decode(errors="replace")
+        except OSError:
+            continue
+        if ppid == me and marker in cmd:
+            pids.append(int(d))
+    return pids
+
+
+def float_bits(a):
+    """The IEEE-754 bits of ``a`` as uint64: equal arrays of these are equal bit for bit
+    (NaN payloads and signed zeros included)."""
+    import numpy as np
+    return np.ascontiguousarray(np.asarray(a, dtype=float)).view(np.uint64)
+
+
+def assert_bag_is_sim_bit_for_bit(bag, res) -> None:
+    """Every series a lockstep recording shares with the simulator's run ``res`` -- y, u,
+    the plant record (x, Delta, the u applied), the reference topics and the controller's
+    diagnostics -- equal bit for bit over the run's steps."""
+    import numpy as np
+
+    from nnac_ros import interface
+    from nnac_ros.bag import read_bag
+    data = read_bag(bag)
+    n = res.steps
+    prec, crec = data[interface.PLANT_RECORD], data[interface.CONTROLLER_RECORD]
+    assert prec.fields == interface.plant_record_fields(res.n_states)
+    got = {interface.Y: data[interface.Y].values, interface.U: data[interface.U].values, "delta": prec.field("delta"),
+           "u_applied": prec.field("u_applied")}
+    want = {interface.Y: res.y, interface.U: res.u, "delta": res.delta, "u_applied": res.u}
+    for i in range(res.n_states):
+        got[f"x{i + 1}"], want[f"x{i + 1}"] = prec.field(f"x{i + 1}"), res.x[:, i]
+    for i, name in enumerate(interface.reference_topics(res.r)):
+        got[name], want[name] = data[name].values, res.ref[:, i]
+    for name in ("u_l", "u_ad", "u_r", "e_tilde", "w_norm", "v_norm", "phi"):
+        got[name], want[name] = crec.field(name), res.diag[name]
+    for key, ref in want.items():
+        g = np.asarray(got[key])[:n]
+        assert g.size == n, f"{key}: {g.size} samples in the bag, {n} in the simulator"
+        bad = np.flatnonzero(float_bits(g) != float_bits(ref))
+        assert bad.size == 0, f"{key} differs first at step {bad[0]}: {g[bad[0]]!r} vs {ref[bad[0]]!r}"
+
+
+def assert_lockstep_network_is_sim(scenario, duration: float, bag, res) -> None:
+    """Run ``scenario`` (a loaded Scenario) through the node network in lockstep for
+    ``duration`` s, recorded to ``bag``: it ends normally and records ``res`` (the
+    simulator's run of the same scenario) bit for bit."""
+    from nnac_ros.launch import Launcher
+    out = Launcher(scenario, "lockstep", duration, bag=str(bag), domain_id=int(os.environ["ROS_DOMAIN_ID"])).run()
+    assert out.code == 0, out.reason
+    assert_bag_is_sim_bit_for_bit(bag, res)

@@ -1,28 +1,15 @@
 """``nnac bench`` and the checkout's ``benchmarks/`` package: found from the checkout,
 refused (exit 2, one line) outside one; each benchmark returns its figures (no speed is
 asserted); the ping-pong children are reaped."""
-import io
 import json
-import os
-from contextlib import redirect_stderr, redirect_stdout
 from pathlib import Path
 
 import pytest
 
+from helpers import child_pids, run_cli
 from nnac_ros import bench
-from nnac_ros.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def run_cli(argv):
-    out, err = io.StringIO(), io.StringIO()
-    with redirect_stdout(out), redirect_stderr(err):
-        try:
-            code = main(argv)
-        except SystemExit as exc:
-            code = exc.code
-    return code, out.getvalue(), err.getvalue()
 
 
 def test_benchmarks_are_found_in_the_checkout(monkeypatch):
@@ -71,23 +58,6 @@ def test_montecarlo_benchmark_local_and_cluster():
     assert r["identical"] is True
 
 
-def _children(marker: str) -> list[int]:
-    me, pids = os.getpid(), []
-    for d in os.listdir("/proc"):
-        if not d.isdigit():
-            continue
-        try:
-            with open(f"/proc/{d}/stat") as f:
-                ppid = int(f.read().rsplit(")", 1)[1].split()[1])
-            with open(f"/proc/{d}/cmdline", "rb") as f:
-                cmd = f.read().decode(errors="replace")
-        except OSError:
-            continue
-        if ppid == me and marker in cmd:
-            pids.append(int(d))
-    return pids
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("loop", ["rclpy", "fastloop", "events"])
 def test_pingpong_measures_and_reaps_its_child(loop):
@@ -95,7 +65,7 @@ def test_pingpong_measures_and_reaps_its_child(loop):
     r = measure_pingpong(300, loop, warmup=20, timeout=60.0)
     assert r["loop"] == loop and r["n"] == 300 and r["rate_hz"] > 0
     assert 0 < r["median_us"] <= r["p99_us"] <= r["max_us"]
-    assert _children("benchmarks.pingpong") == []
+    assert child_pids("benchmarks.pingpong") == []
 
 
 @pytest.mark.slow

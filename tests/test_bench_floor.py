@@ -1,24 +1,10 @@
 """``nnac bench floor`` and the floor beside ``nnac bench realtime``: bad inputs exit 2
 with one line before anything starts; the measurement returns consistent figures (no
 speed is asserted: a shared machine) and reaps both of its processes."""
-import io
-import os
-from contextlib import redirect_stderr, redirect_stdout
 
 import pytest
 
-from nnac_ros.cli import main
-
-
-def run_cli(argv):
-    out, err = io.StringIO(), io.StringIO()
-    with redirect_stdout(out), redirect_stderr(err):
-        try:
-            code = main(argv)
-        except SystemExit as exc:
-            code = exc.code
-    return code, out.getvalue(), err.getvalue()
-
+from helpers import child_pids, run_cli
 
 BAD = [
     (["bench", "floor", "--td", "0"], "--td"),
@@ -65,23 +51,6 @@ def test_sleep_lateness_is_measured():
     assert 0.0 <= r["sleep_late_p50_ms"] <= r["sleep_late_p99_ms"] <= r["sleep_late_max_ms"]
 
 
-def _children(marker):
-    me, pids = os.getpid(), []
-    for d in os.listdir("/proc"):
-        if not d.isdigit():
-            continue
-        try:
-            with open(f"/proc/{d}/stat") as f:
-                ppid = int(f.read().rsplit(")", 1)[1].split()[1])
-            with open(f"/proc/{d}/cmdline", "rb") as f:
-                cmd = f.read().decode(errors="replace")
-        except OSError:
-            continue
-        if ppid == me and marker in cmd:
-            pids.append(int(d))
-    return pids
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("td, loop", [(0.002, "events"), (0.001, "events"), (0.002, "rclpy")])
 def test_floor_measures_and_reaps_its_processes(td, loop):
@@ -99,4 +68,4 @@ def test_floor_measures_and_reaps_its_processes(td, loop):
         assert 0 < f["rtt_p50_ms"] <= f["rtt_p99_ms"] <= f["rtt_max_ms"] < td * 1e3   # answered before the next tick
     assert 0.0 <= f["sleep_late_p50_ms"] <= f["sleep_late_p99_ms"] <= f["sleep_late_max_ms"]
     assert f"Td = {td * 1e3:g} ms" in floor_line(f)
-    assert _children("benchmarks.floor") == []
+    assert child_pids("benchmarks.floor") == []

@@ -3,17 +3,15 @@ names the offending thing, never a traceback.  Plus the bugs of the 'new user' i
 ``design --json`` of a failing design, bags that are not MCAP, ``play --rate 0``, the
 hint for a truncated bag.  No ROS network: ``play`` and ``record`` fail before any
 context exists."""
-import io
 import json
 import math
 import subprocess
 import sys
-from contextlib import redirect_stderr, redirect_stdout
 from pathlib import Path
 
 import pytest
 
-from nnac_ros import cli
+from helpers import run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = str(ROOT / "bags" / "samples" / "robust-lockstep-4s")
@@ -186,17 +184,6 @@ def test_library_api_rejects_what_the_cli_rejects(call, name):
     with pytest.raises(ValueError, match="allowed|expected") as exc:
         call()
     assert name in str(exc.value)
-
-
-def run_cli(argv):
-    """``nnac argv`` in this process: (exit status, stdout, stderr)."""
-    out, err = io.StringIO(), io.StringIO()
-    with redirect_stdout(out), redirect_stderr(err):
-        try:
-            code = cli.main(argv)
-        except SystemExit as exc:       # argparse's usage errors
-            code = exc.code
-    return code, out.getvalue(), err.getvalue()
 
 
 def _lines(text):

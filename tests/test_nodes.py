@@ -56,7 +56,12 @@ def _f(v):
     return m
 
 
-def test_controller_node_alone(peer, start, run):
+def _controller_with_peer_as_plant_and_reference(peer, start, *ros_args):
+    """Start controller_node with the peer as its plant (publishing /y, collecting /u)
+    and its reference; return (the u received, the /y publisher, the reference
+    publishers, the process) once the node has made its handshake (/nnac/ready, from when
+    it takes inputs) and every topic is matched both ways (a sample sent before its reader
+    matched would be lost for good)."""
     node = peer.node
     got = []
     sub_u = node.create_subscription(Float64, interface.U, lambda m: got.append(m.data), DATA_QOS)
@@ -64,12 +69,15 @@ def test_controller_node_alone(peer, start, run):
     pub_r = [node.create_publisher(Float64, t, DATA_QOS) for t in interface.reference_topics(2)]
     ready = []
     node.create_subscription(String, interface.READY, lambda m: ready.append(m.data), READY_QOS)
-    start("controller_node", "-p", "use_sim_time:=true")
-    # the node takes inputs from its handshake on (/nnac/ready) and every topic is matched
-    # both ways (a sample sent before its reader matched would be lost for good)
+    proc = start("controller_node", *ros_args)
     peer.spin_until(lambda: "controller_node" in ready and sub_u.get_publisher_count() >= 1
                     and all(p.get_subscription_count() >= 1 for p in [pub_y, *pub_r]), 20,
                     "the controller's handshake and its topics matched")
+    return got, pub_y, pub_r, proc
+
+
+def test_controller_node_alone(peer, start, run):
+    got, pub_y, pub_r, _ = _controller_with_peer_as_plant_and_reference(peer, start, "-p", "use_sim_time:=true")
     for k in range(N):
         for i, p in enumerate(pub_r):      # reference first, as it runs ahead in the network
             p.publish(_f(run.ref[k, i]))
@@ -83,17 +91,7 @@ def test_controller_in_realtime_holds_bad_inputs_and_reports_them(peer, start, r
     reference): every u stays finite, the u of a bad step is the last valid one, the node
     counts and says it.  (In realtime the controller pairs by sequence number: the inputs
     come from the one writer of each topic, as from a real plant and reference.)"""
-    node = peer.node
-    got = []
-    sub_u = node.create_subscription(Float64, interface.U, lambda m: got.append(m.data), DATA_QOS)
-    pub_y = node.create_publisher(Float64, interface.Y, DATA_QOS)
-    pub_r = [node.create_publisher(Float64, t, DATA_QOS) for t in interface.reference_topics(2)]
-    ready = []
-    node.create_subscription(String, interface.READY, lambda m: ready.append(m.data), READY_QOS)
-    proc = start("controller_node", "-p", "timing:=realtime")
-    peer.spin_until(lambda: "controller_node" in ready and sub_u.get_publisher_count() >= 1
-                    and all(p.get_subscription_count() >= 1 for p in [pub_y, *pub_r]), 20,
-                    "the controller's handshake and its topics matched")
+    got, pub_y, pub_r, proc = _controller_with_peer_as_plant_and_reference(peer, start, "-p", "timing:=realtime")
     bad_y, bad_yd = {20: math.nan, 40: math.inf, 41: 1e12}, {60: -math.inf, 80: math.nan}
     for k in range(100):
         for i, p in enumerate(pub_r):

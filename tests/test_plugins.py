@@ -4,19 +4,17 @@ example package under examples/, pip-installed into a directory of this session)
 bad ones end ``nnac sim``, ``nnac launch`` and ``plant_node`` with exit status 2 and one
 line naming the plant; a lockstep network run of a plug-in equals ``nnac sim`` bit for
 bit; a plant without ``y_r`` records Delta as NaN and the analysis copes."""
-import io
 import os
 import shutil
 import subprocess
 import sys
-from contextlib import redirect_stderr, redirect_stdout
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
-from nnac_ros import cli, interface
+from helpers import assert_bag_is_sim_bit_for_bit, assert_lockstep_network_is_sim, float_bits, run_cli
 from nnac_ros.core import Scenario, simulate
 from nnac_ros.core.plant import FirstOrderPlant, PaperPlant, Plant
 from nnac_ros.core.plugins import (
@@ -182,20 +180,6 @@ def _scenario_file(tmp_path, plant, name="plug", extra=None) -> Path:
     return f
 
 
-def run_cli(argv):
-    out, err = io.StringIO(), io.StringIO()
-    with redirect_stdout(out), redirect_stderr(err):
-        try:
-            code = cli.main(argv)
-        except SystemExit as exc:
-            code = exc.code
-    return code, out.getvalue(), err.getvalue()
-
-
-def _bits(a) -> np.ndarray:
-    return np.ascontiguousarray(np.asarray(a, dtype=float)).view(np.uint64)
-
-
 # -- resolution ------------------------------------------------------------------------
 
 def test_builtin_names_resolve_to_the_builtin_plants():
@@ -214,7 +198,7 @@ def test_module_class_plant_runs_in_the_simulator(plugdir, tmp_path):
     assert res.diverged_at is None and res.steps == 1000
     plant = make_plant("nnac_test_plugs:Oscillator", (2.0, 0.7))
     want = [2.0 * u - plant.y_r(tuple(x), u) for x, u in zip(res.x, res.u)]
-    assert np.array_equal(_bits(res.delta), _bits(want)), "Delta = c u - b(x, u) of the plug-in, bit for bit"
+    assert np.array_equal(float_bits(res.delta), float_bits(want)), "Delta = c u - b(x, u) of the plug-in, bit for bit"
 
 
 def test_a_plant_without_y_r_records_nan_delta_and_the_analysis_copes(plugdir, tmp_path):
@@ -323,28 +307,6 @@ def test_plant_node_exits_2_naming_a_bad_plugin(plugdir, tmp_path, spec, sets, w
 
 # -- through the network: lockstep equals the simulator bit for bit ----------------------
 
-def _assert_bag_is_sim_bit_for_bit(bag, res):
-    from nnac_ros.bag import read_bag
-    data = read_bag(bag)
-    n = res.steps
-    prec, crec = data[interface.PLANT_RECORD], data[interface.CONTROLLER_RECORD]
-    assert prec.fields == interface.plant_record_fields(res.n_states)
-    got = {interface.Y: data[interface.Y].values, interface.U: data[interface.U].values, "delta": prec.field("delta"),
-           "u_applied": prec.field("u_applied")}
-    want = {interface.Y: res.y, interface.U: res.u, "delta": res.delta, "u_applied": res.u}
-    for i in range(res.n_states):
-        got[f"x{i + 1}"], want[f"x{i + 1}"] = prec.field(f"x{i + 1}"), res.x[:, i]
-    for i, name in enumerate(interface.reference_topics(res.r)):
-        got[name], want[name] = data[name].values, res.ref[:, i]
-    for name in ("u_l", "u_ad", "u_r", "e_tilde", "w_norm", "v_norm", "phi"):
-        got[name], want[name] = crec.field(name), res.diag[name]
-    for key, ref in want.items():
-        g = np.asarray(got[key])[:n]
-        assert g.size == n, f"{key}: {g.size} samples in the bag, {n} in the simulator"
-        bad = np.flatnonzero(_bits(g) != _bits(ref))
-        assert bad.size == 0, f"{key} differs first at step {bad[0]}: {g[bad[0]]!r} vs {ref[bad[0]]!r}"
-
-
 @pytest.mark.slow
 def test_nnac_launch_of_the_example_equals_nnac_sim(example, tmp_path):
     """The commands of the README: ``nnac launch`` and ``nnac sim --bag`` of the example's
@@ -356,7 +318,7 @@ def test_nnac_launch_of_the_example_equals_nnac_sim(example, tmp_path):
     assert p.returncode == 0, p.stdout + p.stderr
     res = simulate(Scenario.load(str(SCEN_R2)), 2.0)
     assert res.steps == 1000
-    _assert_bag_is_sim_bit_for_bit(bag, res)
+    assert_bag_is_sim_bit_for_bit(bag, res)
 
 
 @pytest.mark.slow
@@ -366,14 +328,9 @@ def test_nnac_launch_of_the_example_equals_nnac_sim(example, tmp_path):
 def test_lockstep_network_equals_the_simulator_for_plugins(example, plugdir, tmp_path, spec, sets):
     """Entry point (r = 3), module:Class without y_r (Delta NaN), and coefficients that
     reach plant_node from the parameters file."""
-    from nnac_ros.launch import Launcher
     scen = SCEN_R3 if spec == "aeropendulum_lag" else _scenario_file(tmp_path, spec)
     res = simulate(Scenario.load(str(scen), sets), 1.0)
-    bag = tmp_path / "bag"
-    out = Launcher(Scenario.load(str(scen), sets), "lockstep", 1.0, bag=str(bag),
-                   domain_id=int(os.environ["ROS_DOMAIN_ID"])).run()
-    assert out.code == 0, out.reason
-    _assert_bag_is_sim_bit_for_bit(bag, res)
+    assert_lockstep_network_is_sim(Scenario.load(str(scen), sets), 1.0, tmp_path / "bag", res)
 
 
 def test_plugin_loading_keeps_the_core_ros_free(example):

@@ -4,17 +4,15 @@ grid-free SPR certificate), the linear loop is the closed form asked for, the pa
 design still fails, impossible requests end with exit status 2 and one line, and the
 scenario file written round-trips through ``nnac design --strict`` and tracks in
 ``nnac sim`` (and, slow, through the node network bit for bit as ``nnac sim``)."""
-import io
 import json
 import os
 import sys
-from contextlib import redirect_stderr, redirect_stdout
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from nnac_ros import cli
+from helpers import assert_lockstep_network_is_sim, run_cli
 from nnac_ros.core import Scenario, resolve_scenario, simulate
 from nnac_ros.core.design import check_design, spr_certificate
 from nnac_ros.core.synth import scenario_text, synthesize
@@ -28,16 +26,6 @@ R3_PLANT = "nnac_example_plants.plants:LaggedAeroPendulum"
 R3_SETS = ["controller_node.gamma_phi=0.001", "controller_node.epsilon=5.0"]
 
 CONDITIONS = ("closed loop s^r D_L + N_L Hurwitz", "(17)", "(18)", "(19)", "(20)", "(14)", "(22)", "T^-1(s)")
-
-
-def run_cli(argv):
-    out, err = io.StringIO(), io.StringIO()
-    with redirect_stdout(out), redirect_stderr(err):
-        try:
-            code = cli.main(argv)
-        except SystemExit as exc:
-            code = exc.code
-    return code, out.getvalue(), err.getvalue()
 
 
 @pytest.fixture(scope="module")
@@ -222,33 +210,11 @@ def test_written_scenario_round_trips_and_tracks(r, c, wb, plant_key, tmp_path, 
 
 # -- through the network (slow) ---------------------------------------------------------
 
-def _bits(a):
-    return np.ascontiguousarray(np.asarray(a, dtype=float)).view(np.uint64)
-
-
-def _assert_bag_is_sim_bit_for_bit(bag, res):
-    from nnac_ros import interface
-    from nnac_ros.bag import read_bag
-    data = read_bag(bag)
-    n = res.steps
-    crec = data[interface.CONTROLLER_RECORD]
-    got = {"y": data[interface.Y].values, "u": data[interface.U].values, "e_tilde": crec.field("e_tilde"),
-           "u_r": crec.field("u_r"), "u_ad": crec.field("u_ad"), "phi": crec.field("phi")}
-    want = {"y": res.y, "u": res.u, "e_tilde": res.diag["e_tilde"], "u_r": res.diag["u_r"],
-            "u_ad": res.diag["u_ad"], "phi": res.diag["phi"]}
-    for key, ref in want.items():
-        g = np.asarray(got[key])[:n]
-        assert g.size == n, f"{key}: {g.size} samples in the bag, {n} in the simulator"
-        bad = np.flatnonzero(_bits(g) != _bits(ref))
-        assert bad.size == 0, f"{key} differs first at step {bad[0]}: {g[bad[0]]!r} vs {ref[bad[0]]!r}"
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("which", ["robust-synth", "r3"])
 def test_lockstep_network_runs_the_synthesized_design_as_nnac_sim(which, tmp_path, request):
     """robust-synth (the paper's plant) and a synthesized r = 3 design of the lagged
     aeropendulum, 3 s through the node network in lockstep: bit for bit ``nnac sim``."""
-    from nnac_ros.launch import Launcher
     if which == "r3":
         plant = request.getfixturevalue("r3_plant")
         scen = tmp_path / "synth-r3.yaml"
@@ -258,10 +224,7 @@ def test_lockstep_network_runs_the_synthesized_design_as_nnac_sim(which, tmp_pat
         scen = which
     res = simulate(Scenario.load(scen), 3.0)
     assert res.diverged_at is None and res.steps == 1500
-    bag = tmp_path / "bag"
-    out = Launcher(Scenario.load(scen), "lockstep", 3.0, bag=str(bag), domain_id=int(os.environ["ROS_DOMAIN_ID"])).run()
-    assert out.code == 0, out.reason
-    _assert_bag_is_sim_bit_for_bit(bag, res)
+    assert_lockstep_network_is_sim(Scenario.load(scen), 3.0, tmp_path / "bag", res)
 
 
 # -- the report's section ---------------------------------------------------------------
