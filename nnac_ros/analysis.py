@@ -95,8 +95,15 @@ def load_run(bag: str | os.PathLike) -> Run:
         If the bag cannot be read, or lacks ``/y``, ``/yd`` or ``/u``.
     """
     path = Path(bag)
-    custom = _custom(path)
-    data = read_bag(path)
+    return align_run(read_bag(path), _custom(path), path)
+
+
+def align_run(data: dict, custom: dict, path: Path) -> Run:
+    """The :class:`Run` of a bag's streams (see the module doc): ``data`` is topic ->
+    :class:`~nnac_ros.bag.reader.Series` as :func:`~nnac_ros.bag.read_bag` gives it (its
+    entries are trimmed in place), ``custom`` the bag's custom_data under the current
+    keys, ``path`` the bag.  :func:`load_run` aligns what a bag recorded, the replay
+    (:attr:`nnac_ros.replay.ReplayResult.run`) what it re-ran."""
     missing_req = [tp for tp in (interface.Y, interface.YD, interface.U) if tp not in data or not len(data[tp].values)]
     if missing_req:
         raise BagError(f"{path}: cannot analyse: no messages on {missing_req} "

@@ -19,17 +19,22 @@ The parameters come from the bag (``custom_data`` ``nnac.params``, written by th
 recorder from the launcher's parameters file, and by ``nnac sim --bag``) or from
 ``--params FILE``.  Parameters changed at run time (``ros2 param set``) are not in the
 bag: a run retuned live does not replay, and the first differing step says where.
+
+The replayed signals, aligned into steps as :func:`nnac_ros.analysis.load_run` aligns the
+recorded ones, are :attr:`ReplayResult.run`: the same :class:`~nnac_ros.core.run.Run`.
 """
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import yaml
 
 from . import interface
 from .core.controller import DIAG_FIELDS
+from .core.run import Run
 from .core.scenario import Scenario
 from .core.sim import build_controller, build_plant, build_reference
 
@@ -39,6 +44,18 @@ class ReplayResult:
     identical: bool
     compared: dict            # signal (a topic, or topic[field] of a record) -> samples compared
     first_difference: tuple | None = None    # (signal, step, recorded, replayed)
+    replayed: dict = field(default_factory=dict, repr=False)    # topic -> Series: the bag, replayed
+    custom_data: dict = field(default_factory=dict, repr=False)
+    bag: Path | None = None
+
+    @property
+    def run(self) -> Run:
+        """The replayed run, aligned as :func:`~nnac_ros.analysis.load_run` aligns the
+        recorded one: the bag's streams with every replayed signal in place of the
+        recorded one (those not replayed, e.g. ``/y`` of a plant that is not nnac's, as
+        recorded), each cut where its replay ends.  ``BagError`` as ``load_run``'s."""
+        from .analysis import align_run
+        return align_run(dict(self.replayed), self.custom_data, self.bag)
 
     def message(self) -> str:
         if self.identical:
@@ -82,8 +99,24 @@ def _compare(out: dict, topic: str, recorded, replayed) -> tuple | None:
     return None
 
 
-def _replay_plant(pp: dict, prec, y_rec, compared: dict, diffs: list) -> None:
-    """The plant from x(0) on the u it integrated: its /y and record must come out."""
+def _in_place(s, replayed, start: int = 0):
+    """The recorded Series ``s`` with replayed samples in place of its own from index
+    ``start``, cut where they end; ``replayed``: the samples, or (a record) field -> samples."""
+    from .bag.reader import Series
+    cols = list(replayed.items()) if isinstance(replayed, dict) else [(None, replayed)]
+    n = max(0, min([len(s.values) - start] + [len(c) for _, c in cols]))
+    v = s.values[:start + n].copy()
+    for f, c in cols:
+        if f is None:
+            v[start:start + n] = np.asarray(c, dtype=float)[:n]
+        else:
+            v[start:start + n, s.fields.index(f)] = np.asarray(c, dtype=float)[:n]
+    return Series(s.log_time_ns[:start + n], v, s.fields)
+
+
+def _replay_plant(pp: dict, prec, y_rec, compared: dict, diffs: list) -> tuple:
+    """The plant from x(0) on the u it integrated: its /y and record must come out.
+    Returns the replayed /y, x and Delta."""
     plant = build_plant(pp)
     u_applied = prec.field("u_applied")
     n_x = plant.plant.n_states
@@ -102,6 +135,7 @@ def _replay_plant(pp: dict, prec, y_rec, compared: dict, diffs: list) -> None:
     for i, f in enumerate(interface.plant_record_fields(n_x)[:n_x]):
         diffs.append(_compare(compared, f"{interface.PLANT_RECORD}[{f}]", prec.field(f), xs[:, i]))
     diffs.append(_compare(compared, f"{interface.PLANT_RECORD}[delta]", prec.field("delta"), deltas))
+    return ys, xs, deltas
 
 
 def replay(bag, params_file=None) -> ReplayResult:
@@ -121,23 +155,30 @@ def replay(bag, params_file=None) -> ReplayResult:
     diffs = []
     prec, crec = data.get(interface.PLANT_RECORD), data.get(interface.CONTROLLER_RECORD)
     has_plant = prec is not None and bool(prec.fields)
+    replayed = dict(data)       # the bag's streams, each replayed signal in place of the recorded one
     if has_plant:
-        _replay_plant(pp, prec, vals(interface.Y), compared, diffs)
+        ys, xs, deltas = _replay_plant(pp, prec, vals(interface.Y), compared, diffs)
+        if interface.Y in data:
+            replayed[interface.Y] = _in_place(data[interface.Y], ys)
+        names = interface.plant_record_fields(xs.shape[1])[:xs.shape[1]]
+        replayed[interface.PLANT_RECORD] = _in_place(prec, {**{f: xs[:, i] for i, f in enumerate(names)},
+                                                            "delta": deltas})
     elif crec is None or not crec.fields:
         raise ValueError(f"{bag}: the bag has neither {interface.PLANT_RECORD} (the u the plant integrated) nor "
                          f"{interface.CONTROLLER_RECORD}: nothing to replay")
     # -- reference: sample j is the (j+1)-th of its stream; a recorder that started late holds
     # them from sample ``first`` on (custom_data nnac.sequences)
-    seqs = interface.read_sequences(interface.read_custom_data((resolve_bag(bag)[2] or {}).get("custom_data")))
+    custom = interface.read_custom_data((resolve_bag(bag)[2] or {}).get("custom_data"))
+    seqs = interface.read_sequences(custom)
     ref = build_reference(rp)
     ref_topics = interface.reference_topics(rp["relative_degree"])
     r_off = {t: (seqs[t][0] - 1 if t in seqs else 0) for t in ref_topics}
+    cut = dict.fromkeys(ref_topics, 0)
     if len(set(r_off.values())) > 1:      # start every reference topic at the same sample
         top = max(r_off.values())
-        refs_cut = {t: vals(t)[top - r_off[t]:] for t in ref_topics}
+        cut = {t: top - r_off[t] for t in ref_topics}
         r_off = dict.fromkeys(ref_topics, top)
-    else:
-        refs_cut = {t: vals(t) for t in ref_topics}
+    refs_cut = {t: vals(t)[cut[t]:] for t in ref_topics}
     off_r = r_off[ref_topics[0]]
     n_ref = min(len(refs_cut[t]) for t in ref_topics)
     rs = []
@@ -148,6 +189,8 @@ def replay(bag, params_file=None) -> ReplayResult:
     rs = np.array(rs, dtype=float).reshape(n_ref, len(ref_topics))
     for i, topic in enumerate(ref_topics):
         diffs.append(_compare(compared, topic, refs_cut[topic], rs[:, i]))
+        if topic in data:
+            replayed[topic] = _in_place(data[topic], rs[:, i], cut[topic])
     # -- controller: each step of its record, with the y and the reference sample it used
     y_rec = vals(interface.Y)
     off_y = seqs[interface.Y][0] - 1 if interface.Y in seqs else 0
@@ -184,12 +227,15 @@ def replay(bag, params_file=None) -> ReplayResult:
         if u_seq[i] > 0:
             us.append(o.u)
     diffs.append(_compare(compared, interface.U, vals(interface.U), us))
+    if interface.U in data:
+        replayed[interface.U] = _in_place(data[interface.U], us)
     if crec is not None and crec.fields:
-        for i, name in enumerate(DIAG_FIELDS):
-            diffs.append(_compare(compared, f"{interface.CONTROLLER_RECORD}[{name}]", crec.field(name)[:n_c],
-                                  [o[1 + i] for o in outs]))
+        diag = {name: [o[1 + i] for o in outs] for i, name in enumerate(DIAG_FIELDS)}
+        for name, v in diag.items():
+            diffs.append(_compare(compared, f"{interface.CONTROLLER_RECORD}[{name}]", crec.field(name)[:n_c], v))
+        replayed[interface.CONTROLLER_RECORD] = _in_place(crec, diag)
     first = next((d for d in diffs if d is not None), None)
     if first is None and has_plant and compared.get(interface.Y, 0) < len(vals(interface.Y)):
         # recorded beyond the replay
         first = (interface.Y, compared[interface.Y], float(vals(interface.Y)[compared[interface.Y]]), None)
-    return ReplayResult(first is None, compared, first)
+    return ReplayResult(first is None, compared, first, replayed, custom, Path(bag))
