@@ -16,10 +16,10 @@ never sits silent.  The
 nodes talk to the launcher in protocol lines on stdout (``PROGRESS``, ``RECORDED``,
 ``SUMMARY``: :func:`nnac_ros.interface.parse_line`).
 
-Why ~460 lines: process management (spawn, priorities set before exec, process groups,
-the stop sequence, reaping), the run's state machine (start, divergence, the
-recorder's catch-up) and the command line with its one-line errors belong to one
-object, :class:`Launcher`, whose whole life is one run.
+One object, :class:`Launcher`, whose whole life is one run, holds the process
+management (spawn, priorities set before exec, process groups, the stop sequence,
+reaping) and the run's state machine (start, divergence, the recorder's catch-up): each
+step of the run needs both.  The command line with its one-line errors is beside it.
 
 Scheduling (realtime, ``--priority nice``, the default): the loop's nodes (plant and
 controller; the reference runs ahead of the loop) run at niceness ``LOOP_NICE`` = -10
@@ -34,8 +34,8 @@ has them.  A negative niceness needs root or CAP_SYS_NICE; where it is refused t
 nodes run at nice 0 (with the short slice where the kernel takes it) and the launcher
 says what they got.  Lockstep runs keep every node at normal priority: there the
 recorder must keep up with a loop that runs as fast as it can.  ``SCHED_FIFO`` for the
-loop's processes was tried and is not offered: the FIFO processes livelocked at 95 %
-CPU during start-up (Fast DDS's shared-memory transport apparently waits on peers that
+loop's processes is not offered: under it the FIFO processes livelock at 95 % CPU
+during start-up (Fast DDS's shared-memory transport apparently waits on peers that
 the FIFO processes starve), so a real-time policy needs a DDS set-up of its own (no SHM
 transport), which this package does not make.
 """

@@ -1,8 +1,8 @@
 """The robust adaptive output-feedback controller of the paper, and its reduced modes.
 
-(~500 lines, on purpose: one sample of the law, equations (13)-(56) in the paper's order,
-reads in one place; Levant's comparison controller and the parameter record are the
-rest.  The hot path's formulation is measured: see ``RobustAdaptiveController.step``.)
+(One module on purpose: one sample of the law, equations (13)-(56) in the paper's
+order, reads in one place, with Levant's comparison controller and the parameter
+record beside it.  Why the hot path is written as it is: ``RobustAdaptiveController.step``.)
 
 One sample of the controller at step k, given ``y_k`` and ``(yd_k, ..., yd_k^(r))``
 (all equation numbers are the paper's):

@@ -2,9 +2,9 @@
 
 rclpy's ``SingleThreadedExecutor`` rebuilds its wait set from every entity of the node
 (subscriptions, timers, the six parameter services, guard conditions) and dispatches
-through tasks on each wake-up: measured here that caps a two-process Float64 ping-pong
-at about 2,100 round trips/s, against about 4,200/s for a loop on one ``WaitSet`` that
-holds only the data subscriptions (``nnac bench`` measures rclpy's executor against
+through tasks on each wake-up, which caps a two-process Float64 ping-pong at about 2,100
+round trips/s, against about 4,200/s for a loop on one ``WaitSet`` that holds only the
+data subscriptions (``nnac bench`` measures rclpy's executor against
 this loop: ``benchmarks/pingpong.py`` of the source checkout).
 
 :class:`FastLoop` runs that lean loop for the node's data subscriptions and its
@@ -22,8 +22,8 @@ Subscriptions made with ``wake=False`` (the controller's reference: it runs ahea
 needed only when a y comes) are not in the wait set: every waiting message of theirs
 is taken first, on each wake-up, before the ready ones.  While the node's
 ``passive_wanted()`` says True (a y waits for its reference) they are waited on too.
-Measured in a realtime run: the controller woke ~3 times per step (y, then the
-reference's three topics) and now ~once.
+So in a realtime run the controller wakes about once per step, not about 3 times (for
+the y, then for the reference's three topics).
 
 With ``poll_period`` (the recorder: ``POLL_PERIOD_S``) the loop does not wake on each
 message: it takes every waiting message in a batch every ``poll_period``.  The DDS

@@ -27,8 +27,8 @@ def _flush_publishers(node, timeout_s: float = 0.1) -> None:
     their readers: wait until every one is acknowledged, at most ``timeout_s`` in all.
     The bound is short on purpose: Fast DDS sends the acknowledgement in answer to the
     writer's heartbeat (every 3 s by default), not on receipt, so waiting for it only
-    waited out the timeout (measured: ``wait_for_all_acked`` of a sample the reader had
-    at once returned after 2.8-3.0 s; the old 1 s bound cost every node 1 s at exit).
+    waits out the timeout (``wait_for_all_acked`` of a sample the reader has at once
+    returns after 2.8-3.0 s; a bound of 1 s would cost every node 1 s at exit).
     On this host's shared-memory transport a sample is in the reader's queue when
     ``publish`` returns; the launcher then checks the recorder's counts."""
     import time
