@@ -302,7 +302,7 @@ def run_many(runs: list[Run], jobs: int | None = None, progress=None, scheduler:
     that Dask cluster (``jobs`` is then ignored: the cluster's workers decide).
     ``progress(done, total)`` is called as runs finish."""
     if scheduler is not None:
-        return _run_on_cluster(runs, check_scheduler(scheduler), progress)
+        return _run_on_cluster(runs, scheduler, progress)      # connect() checks the address
     jobs = jobs or os.cpu_count() or 1
     if jobs < 1:
         raise ValueError(f"--jobs must be >= 1, got {jobs}")

@@ -1,5 +1,5 @@
 """Every bad input to an ``nnac`` command: exit status 2, exactly one line on stderr that
-names the offending thing, never a traceback.  Plus the bugs of the 'new user' issue:
+names the offending thing, never a traceback.  Plus what a new user meets first:
 ``design --json`` of a failing design, bags that are not MCAP, ``play --rate 0``, the
 hint for a truncated bag.  No ROS network: ``play`` and ``record`` fail before any
 context exists."""
@@ -214,7 +214,7 @@ def test_entry_point_prints_no_traceback(d):
         assert p.returncode == 2 and len(_lines(p.stderr)) == 1 and "Traceback" not in p.stderr, p.stderr
 
 
-# -- the bugs of the issue, one test each ------------------------------------------------
+# -- what a new user met first, one test each ---------------------------------------------
 
 @pytest.mark.parametrize("argv", [["--scenario", "robust"], ["--scenario", "linear"],
                                   ["--scenario", "robust-unmodelled"], ["--scenario", "smc"],
