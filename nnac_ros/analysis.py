@@ -76,6 +76,76 @@ def _align_starts(data: dict, seqs: dict) -> int:
     return k0
 
 
+def _period_and_timing(ty: np.ndarray, custom: dict, path: Path) -> tuple[float, str]:
+    """The sample period (custom_data, else the median /y interval) and the timing mode
+    (custom_data, else lockstep where /y is logged at exactly t0 + k Td)."""
+    td = _float_or_none(custom.get(interface.BAG_TD))
+    if td is None or td <= 0:
+        if len(ty) < 2:
+            raise BagError(f"{path}: cannot tell the sample period: no td in custom_data "
+                           f"and fewer than 2 /y messages")
+        td = float(np.median(np.diff(ty))) * 1e-9
+    timing = custom.get(interface.BAG_TIMING_MODE)
+    if timing is None:
+        k = np.arange(len(ty), dtype=np.int64)
+        timing = "lockstep" if np.array_equal(ty - ty[0], np.rint(k * td * 1e9).astype(np.int64)) \
+            else "realtime"
+    if timing not in ("lockstep", "realtime"):
+        raise BagError(f"{path}: custom_data {interface.BAG_TIMING_MODE} is {timing!r}, expected lockstep or realtime")
+    return td, timing
+
+
+def _steps(data: dict, timing: str, r: int, prec, crec) -> int:
+    """How many steps the run has: those of /y and /yd; in lockstep of /u too, and a
+    recording cut inside its last step(s) loses them whole; a realtime run the plant
+    stopped has no record of its last y."""
+    n = min(len(data[tp].values) for tp in (interface.Y, interface.YD))
+    if timing == "lockstep":
+        n = min(n, len(data[interface.U].values))
+        n_all = min([n] + [len(data[tp].values) for tp in interface.reference_topics(r)[1:]]
+                    + [len(rec.values) for rec in (prec, crec) if rec is not None])
+        if n - n_all <= 2:          # a recording cut inside its last step(s): drop them whole
+            n = n_all
+    elif prec is not None and len(prec.values) == n - 1:
+        n -= 1                      # a realtime run the plant stopped: its last y has no record
+    return n
+
+
+def _applied_diagnostics(crec, age, k0: int, n: int) -> dict:
+    """The controller's diagnostics of the u applied at each of the n steps from k0:
+    those of the record of step j = k - age_k (its last, if several; NaN where there is
+    none)."""
+    j = k0 + np.arange(n) - (np.nan_to_num(age, nan=-1e9).astype(np.int64) if age is not None else 0)
+    steps = crec.field("y_step").astype(np.int64)
+    row_of = np.full(max(int(steps.max()) + 1 if steps.size else 0, n), -1, dtype=np.int64)
+    ok_steps = steps >= 0
+    row_of[steps[ok_steps]] = np.flatnonzero(ok_steps)      # the record of each step (its last, if several)
+    ok = (j >= 0) & (j < row_of.size)
+    rows = np.where(ok, row_of[np.clip(j, 0, row_of.size - 1)], -1)
+    ok &= rows >= 0
+    diag = {}
+    for name in interface.CONTROLLER_DIAG:
+        v = crec.field(name)
+        diag[name] = np.where(ok, v[np.clip(rows, 0, len(v) - 1)], np.nan)
+    return diag
+
+
+def _signal_warnings(y, yd, u, diag_e, timing: str) -> list[str]:
+    """Steps where y, yd or u is undefined; in lockstep, a controller record whose e is
+    not yd - y (mislabelled diagnostics)."""
+    out, e = [], yd - y
+    for label, arr in (("/y", y), ("/yd", yd), ("/u", u)):
+        if np.isnan(arr).any():
+            out.append(f"{label} is undefined (NaN) at {int(np.isnan(arr).sum())} of {y.size} steps")
+    ok = np.isfinite(e) & np.isfinite(diag_e) if diag_e is not None else np.zeros(0, bool)
+    if timing == "lockstep" and ok.any():
+        dev = float(np.abs(diag_e[ok] - e[ok]).max())
+        if dev > 1e-9 * max(1.0, float(np.abs(e[ok]).max())):
+            out.append(f"{interface.CONTROLLER_RECORD}[e] differs from yd - y by up to {dev:.3g}: the controller "
+                       f"diagnostics in this bag may be mislabelled")
+    return out
+
+
 def load_run(bag: str | os.PathLike) -> Run:
     """Read a bag and align its signals into per-step arrays (see the module doc).
 
@@ -110,20 +180,8 @@ def align_run(data: dict, custom: dict, path: Path) -> Run:
                        f"(bag has {sorted(data)})")
     k0 = _align_starts(data, interface.read_sequences(custom))
     ty = data[interface.Y].log_time_ns
-    td = _float_or_none(custom.get(interface.BAG_TD))
-    if td is None or td <= 0:
-        if len(ty) < 2:
-            raise BagError(f"{path}: cannot tell the sample period: no td in custom_data "
-                           f"and fewer than 2 /y messages")
-        td = float(np.median(np.diff(ty))) * 1e-9
+    td, timing = _period_and_timing(ty, custom, path)
     td_ns = int(round(td * 1e9))
-    timing = custom.get(interface.BAG_TIMING_MODE)
-    if timing is None:
-        k = np.arange(len(ty), dtype=np.int64)
-        timing = "lockstep" if np.array_equal(ty - ty[0], np.rint(k * td * 1e9).astype(np.int64)) \
-            else "realtime"
-    if timing not in ("lockstep", "realtime"):
-        raise BagError(f"{path}: custom_data {interface.BAG_TIMING_MODE} is {timing!r}, expected lockstep or realtime")
     warnings: list[str] = []
     r = 0
     while interface.YD_DERIV_FMT.format(r + 1) in data:
@@ -132,15 +190,7 @@ def align_run(data: dict, custom: dict, path: Path) -> Run:
     crec = data.get(interface.CONTROLLER_RECORD)
     prec = prec if prec is not None and len(prec.values) else None
     crec = crec if crec is not None and len(crec.values) else None
-    n = min(len(data[tp].values) for tp in (interface.Y, interface.YD))
-    if timing == "lockstep":
-        n = min(n, len(data[interface.U].values))
-        n_all = min([n] + [len(data[tp].values) for tp in interface.reference_topics(r)[1:]]
-                    + [len(rec.values) for rec in (prec, crec) if rec is not None])
-        if n - n_all <= 2:          # a recording cut inside its last step(s): drop them whole
-            n = n_all
-    elif prec is not None and len(prec.values) == n - 1:
-        n -= 1                      # a realtime run the plant stopped: its last y has no record
+    n = _steps(data, timing, r, prec, crec)
     if n < len(ty):
         warnings.append(f"the last {len(ty) - n} of {len(ty)} steps are incomplete (some topics "
                         f"end earlier) and were dropped")
@@ -174,32 +224,10 @@ def align_run(data: dict, custom: dict, path: Path) -> Run:
             nxt = np.append(ty[1:n], ty[n - 1] + td_ns) if n else ty[:0]
             jj = np.searchsorted(su.log_time_ns, nxt, side="left") - 1
             u = np.where(jj >= 0, su.values[np.maximum(jj, 0)], 0.0)
-    diag = no_diagnostics()
-    if crec is not None:        # the record of the step j whose u was applied at step k: j = k - age_k
-        j = k0 + np.arange(n) - (np.nan_to_num(age, nan=-1e9).astype(np.int64) if age is not None else 0)
-        steps = crec.field("y_step").astype(np.int64)
-        row_of = np.full(max(int(steps.max()) + 1 if steps.size else 0, n), -1, dtype=np.int64)
-        ok_steps = steps >= 0
-        row_of[steps[ok_steps]] = np.flatnonzero(ok_steps)      # the record of each step (its last, if several)
-        ok = (j >= 0) & (j < row_of.size)
-        rows = np.where(ok, row_of[np.clip(j, 0, row_of.size - 1)], -1)
-        ok &= rows >= 0
-        for name in interface.CONTROLLER_DIAG:
-            v = crec.field(name)
-            diag[name] = np.where(ok, v[np.clip(rows, 0, len(v) - 1)], np.nan)
-    else:
+    diag = no_diagnostics() if crec is None else _applied_diagnostics(crec, age, k0, n)
+    if crec is None:
         missing.append(interface.CONTROLLER_RECORD)
-    e = yd - y
-    for label, arr in (("/y", y), ("/yd", yd), ("/u", u)):
-        if np.isnan(arr).any():
-            warnings.append(f"{label} is undefined (NaN) at {int(np.isnan(arr).sum())} of {n} steps")
-    ok = np.isfinite(e) & np.isfinite(diag["e"]) if diag["e"] is not None else np.zeros(0, bool)
-    if timing == "lockstep" and ok.any():
-        dev = float(np.abs(diag["e"][ok] - e[ok]).max())
-        if dev > 1e-9 * max(1.0, float(np.abs(e[ok]).max())):
-            warnings.append(f"{interface.CONTROLLER_RECORD}[e] differs from yd - y by up to {dev:.3g}: the controller "
-                            f"diagnostics in this bag may be mislabelled")
-
+    warnings += _signal_warnings(y, yd, u, diag["e"], timing)
     diverged_at = None
     if interface.PLANT_DIVERGED in data and len(data[interface.PLANT_DIVERGED].values):
         diverged_at = _float_or_none(data[interface.PLANT_DIVERGED].values[0])
