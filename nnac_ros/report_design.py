@@ -176,21 +176,7 @@ def r3_case(bags: Path, network: bool = True) -> dict:
             "lockstep": net}
 
 
-# -- Markdown ---------------------------------------------------------------------------
-
-def _g(v, nd=3) -> str:
-    return "-" if v is None else f"{v:.{nd}g}"
-
-
-def _pct(x) -> str:
-    return f"{100 * x:.0f} %"
-
-
-def _poly(d: dict, which: str) -> str:
-    des = d["check"]["design"]
-    num, den = (des["nl_num"], des["nl_den"]) if which == "nl" else (des["nad_num"], des["nad_den"])
-    return f"{[round(v, 4) for v in num]}/{[round(v, 4) for v in den]}"
-
+# -- Markdown (templates/design.md.j2 of nnac_ros.report) -------------------------------
 
 def _edge(env: list) -> tuple:
     """(largest amplitude below the first with a divergence at which every run tracked,
@@ -201,146 +187,45 @@ def _edge(env: list) -> tuple:
     return (ok[-1] if ok else None), fail
 
 
-def _n_div(ms: list) -> int:
-    return sum(bool(m["diverged"]) for m in ms)
+def _ratio(a: dict, b: dict, key: str) -> float | None:
+    """Median ``key`` of Monte Carlo summary a over b's."""
+    return (a[key]["median"] / b[key]["median"]) if a[key].get("n") and b[key].get("n") else None
 
 
-def verdict(data: dict) -> str:
-    """Does satisfying the conditions change what the controller does?  Read from the figures."""
+def conditions_alone_change_nothing(data: dict) -> bool:
+    """The verdict: satisfying the conditions by itself (the paper's design with its
+    integrator moved) leaves the median RMS(e) within 10 % of the paper's design's."""
+    paper, fixed, _ = data["designs"]
+    r = _ratio(fixed["mc"]["0.0"], paper["mc"]["0.0"], "rms_e_last5")
+    return r is not None and 0.9 <= r <= 1.1
+
+
+def context(data: dict) -> dict:
+    """Everything templates/design.md.j2 states, from the study's data."""
     paper, fixed, synth = data["designs"]
-
-    def mc(d, p):
-        return d["mc"][str(p)]
-
-    def ratio(a, b, k):
-        return (a[k]["median"] / b[k]["median"]) if a[k].get("n") and b[k].get("n") else None
-
-    r_fix = ratio(mc(fixed, 0.0), mc(paper, 0.0), "rms_e_last5")
-    r_syn = ratio(mc(synth, 0.0), mc(paper, 0.0), "rms_e_last5")
-    tv_syn = ratio(mc(synth, 0.0), mc(paper, 0.0), "tv_u")
-    e_p, e_s = _edge(paper["envelope"]), _edge(synth["envelope"])
-    ok = f"success {{}} / {{}} (nominal / ±{100 * PERTURB:.0f} %)"
-    if r_fix is not None and 0.9 <= r_fix <= 1.1:
-        t = ("**Verdict.** Satisfying the conditions by itself does not change what the controller does: moving the "
-             "integrator of D_L off the origin (s^2 + 7 s + 0.5) makes the paper's design pass every condition, and "
-             f"its median RMS(e) is {_g(r_fix)} times the paper's, ")
-    else:
-        t = ("**Verdict.** Moving the integrator of D_L off the origin (s^2 + 7 s + 0.5) makes the paper's design "
-             f"pass every condition and changes its median RMS(e) by a factor {_g(r_fix)}; ")
-    t += (ok.format(_pct(mc(fixed, 0.0)["success_rate"]), _pct(mc(fixed, PERTURB)["success_rate"]))
-          + f" against {_pct(mc(paper, 0.0)['success_rate'])} / {_pct(mc(paper, PERTURB)['success_rate'])}.  ")
-    t += (f"The synthesized design is a different controller (N_L/D_L = {_poly(synth, 'nl')}, G_ad = "
-          f"{_poly(synth, 'nad')} against the paper's {_poly(paper, 'nl')} and {_poly(paper, 'nad')}): its median "
-          f"RMS(e) is {_g(r_syn)} times the paper's and its median TV(u) {_g(tv_syn)} times, "
-          + ok.format(_pct(mc(synth, 0.0)["success_rate"]), _pct(mc(synth, PERTURB)["success_rate"]))
-          + f"; every run tracks up to a step of {_g(e_s[0])} (first divergence at {_g(e_s[1])}) against "
-          f"{_g(e_p[0])} ({_g(e_p[1])}) for the paper's.  ")
-    t += ("What the conditions buy is the proof: with Gbar SPR the Kalman-Yakubovich lemma (24)-(25) and the "
-          "stability theorem apply to the design that runs; for the paper's design they do not.\n")
-    return t
+    nominal = {d["label"]: d["mc"]["0.0"] for d in data["designs"]}
+    r3 = data["r3"]
+    return {"data": data, "begin": BEGIN, "end": END, "realtime_s": REALTIME_S, "perturb": PERTURB,
+            "edges": [_edge(d["envelope"]) for d in data["designs"]],
+            "r_fix": _ratio(nominal[fixed["label"]], nominal[paper["label"]], "rms_e_last5"),
+            "r_syn": _ratio(nominal[synth["label"]], nominal[paper["label"]], "rms_e_last5"),
+            "tv_syn": _ratio(nominal[synth["label"]], nominal[paper["label"]], "tv_u"),
+            "same": conditions_alone_change_nothing(data),
+            "r3_rms": [m["rms_e_last5"] for m in r3["offline"] if m["rms_e_last5"] is not None],
+            "r3_diverged": {k: sum(bool(m["diverged"]) for m in ms) for k, ms in [("offline", r3["offline"]),
+                                                                                   *r3["section5"].items()]}}
 
 
 def section(data: dict) -> str:
     """The report's section (Markdown)."""
-    D = data["designs"]
-    L = [BEGIN, "## The paper's design and one that satisfies its conditions\n",
-         ("The paper's example fails its own SPR condition (22): G of (16) has D_L in its numerator and "
-          "D_L = s (s + 7), so Gbar(0) = 0 and no N_ad or T can make Gbar SPR while D_L keeps the integrator.  "
-          "`nnac design --synthesize --relative-degree 2 --c 2 --bandwidth 3` (nnac_ros/core/synth.py) gives a design "
-          "that passes every condition `nnac design --strict` checks and the grid-free SPR certificate; it is "
-          "packaged as `robust-synth`, each choice's reason in the file.  A third column moves only the paper's "
-          "integrator, D_L = s^2 + 7 s + 0.5.  Scope: the paper's plant without x3, unit step through "
-          f"2/(s^2 + 1.6 s + 2), 20 s; Monte Carlo {data['seeds']} weight seeds (0..{data['seeds'] - 1}), nominal and "
-          f"with every plant coefficient scaled by U[{1 - data['perturb']:g}, {1 + data['perturb']:g}]; envelope "
-          f"{data['envelope_seeds']} seeds per amplitude; network runs lockstep, 20 s, seed 0.\n"),
-         "| | " + " | ".join(d["label"] for d in D) + " |",
-         "|---|" + "---|" * len(D)]
-
-    def row(name, f):
-        L.append(f"| {name} | " + " | ".join(f(d) for d in D) + " |")
-    row("N_L / D_L", lambda d: f"{d['check']['design']['nl_num']} / {d['check']['design']['nl_den']}")
-    row("N_ad / D_ad", lambda d: f"{d['check']['design']['nad_num']} / {d['check']['design']['nad_den']}")
-    row("T", lambda d: str(d["check"]["design"]["t_num"]))
-    row("conditions", lambda d: "all pass" if d["check"]["ok"] else "fails: " + "; ".join(d["check"]["failed"]))
-    row("min Re Gbar(jw) (at w)", lambda d: f"{_g(d['check']['min_re_gbar'], 4)} ({_g(d['check']['w_min_re_gbar'])} "
-                                            "rad/s)")
-    row("Gbar(0)", lambda d: _g(d["check"]["gbar0"], 4))
-    if all("lockstep" in d for d in D):
-        row("network, lockstep: RMS(e) last 5 s", lambda d: _g(d["lockstep"].get("rms_e_last5")))
-        row("network, lockstep: TV(u)", lambda d: _g(d["lockstep"].get("tv_u")))
-        row("network == nnac sim (y, u bit for bit)", lambda d: str(d["lockstep"].get("equal_to_simulator")))
-    for p in ("0.0", str(data["perturb"])):
-        tag = "nominal" if p == "0.0" else f"±{100 * float(p):.0f} %"
-        row(f"Monte Carlo {tag}: success", lambda d, p=p: _pct(d["mc"][p]["success_rate"])
-            + (f" (diverged: seed {', '.join(map(str, d['mc'][p]['diverged_runs'][:6]))})"
-               if 0 < len(d["mc"][p]["diverged_runs"]) <= 6 else ""))
-        row(f"Monte Carlo {tag}: RMS(e) last 5 s median [p5, p95]",
-            lambda d, p=p: (f"{_g(d['mc'][p]['rms_e_last5']['median'])} [{_g(d['mc'][p]['rms_e_last5']['p5'])}, "
-                       f"{_g(d['mc'][p]['rms_e_last5']['p95'])}]") if d["mc"][p]["rms_e_last5"].get("n") else "-")
-        row(f"Monte Carlo {tag}: TV(u) median", lambda d, p=p: _g(d["mc"][p]["tv_u"].get("median")))
-    row("envelope: every run tracks up to (first divergence at)",
-        lambda d: f"{_g(_edge(d['envelope'])[0])} ({_g(_edge(d['envelope'])[1])})")
-    L.append("")
-    amps = data["amplitudes"]
-    L += ["Amplitude envelope (offline, success rate / median RMS(e) last 5 s):\n",
-          "| step amplitude | " + " | ".join(d["label"] for d in D) + " |", "|---|" + "---|" * len(D)]
-    for a in amps:
-        cells = []
-        for d in D:
-            c = next(x for x in d["envelope"] if abs(x["amplitude"] - a) < 1e-12)
-            cells.append(f"{_pct(c['success_rate'])} / {_g(c['rms_e_last5_median'])}")
-        L.append(f"| {a:g} | " + " | ".join(cells) + " |")
-    L.append("")
-    rt = data.get("realtime")
-    if rt:
-        tm = rt.get("timing", {})
-        L.append(f"Realtime, `robust-synth`, {REALTIME_S:g} s, one run: "
-                 + (f"RMS(e) last 5 s {_g(rt.get('rms_e_last5'))} (t = {REALTIME_S - 5:g}-{REALTIME_S:g} s, not the "
-                    f"15-20 s of the rows above), TV(u) {_g(rt.get('tv_u'))}, "
-                    f"{'diverged' if rt.get('diverged') else 'no divergence'}; fresh u {_g(tm.get('fresh_pct'), 4)} % "
-                    f"of steps, longest stale run {tm.get('longest_stale_run')}, sampling error p99 "
-                    f"{_g(tm.get('sampling_error_p99_ms'))} ms" if rt["code"] in (0, 3) else
-                    f"the run failed ({rt['reason']})")
-                 + ".  One run on a machine shared with other work: the timing figures are noisy.\n")
-    r3 = data["r3"]
-    off = r3["offline"]
-    rms = [m["rms_e_last5"] for m in off if m["rms_e_last5"] is not None]
-    net = r3.get("lockstep")
-    check = "all conditions pass" if r3["check"]["ok"] else "FAILS " + "; ".join(r3["check"]["failed"])
-    L += ["### Relative degree 3\n",
-          (f"`nnac design --synthesize --relative-degree 3 --c {r3['c']:g} --bandwidth {r3['bandwidth']:g} --plant "
-           f"{r3['plant']}` " + " ".join(f"`--set {s}`" for s in r3["sets"])
-           + f": the lagged aeropendulum of `examples/nnac_example_plants` (y''' = b(x, u), db/du = 10 (1 + |u|)).  "
-           f"Design check: {check}.  "
-           "The choices:\n"),
-          "```", *r3["choices"], "```\n",
-          (f"Unit step (1 rad), 20 s, offline, seeds 0-{len(off) - 1}: "
-           f"{sum(not m['diverged'] for m in off)}/{len(off)} track, RMS(e) last 5 s {_g(min(rms))}-{_g(max(rms))}"
-           + (f"; through the network (lockstep, seed 0): RMS(e) last 5 s {_g(net.get('rms_e_last5'))}, TV(u) "
-              f"{_g(net.get('tv_u'))}, equal to `nnac sim`: {net.get('equal_to_simulator')}"
-              if net and net["code"] in (0, 3)
-              else (f"; the network run failed ({net['reason']})" if net else ""))
-           + ".  The `--set` values are the example's tuning of the robust term (its scenario "
-             "aeropendulum-lag-robust): with Section 5's gamma_phi = 0.1 and eps = 0.9 the same design diverges in "
-             f"{_n_div(r3['section5']['robust'])} of {len(r3['section5']['robust'])} seeds offline (robust law) and "
-             f"in {_n_div(r3['section5']['adaptive'])} of {len(r3['section5']['adaptive'])} with the adaptive law "
-             "alone (uL + u_ad, no uR): the design conditions do not cover the robust term's learning rate.\n"),
-          verdict(data), END]
-    return "\n".join(L) + "\n"
+    from .report import render
+    return render("design.md.j2", **context(data))
 
 
 def insert_section(report: Path, text: str, before: str = "## Observations beyond the paper") -> None:
     """Put ``text`` into ``report``: in place of an earlier version, else before ``before``."""
-    doc = report.read_text()
-    if BEGIN in doc and END in doc:
-        a, b = doc.index(BEGIN), doc.index(END) + len(END)
-        doc = doc[:a] + text.rstrip("\n") + doc[b:]
-    elif before in doc:
-        i = doc.index(before)
-        doc = doc[:i] + text + "\n" + doc[i:]
-    else:
-        doc = doc.rstrip("\n") + "\n\n" + text
-    report.write_text(doc)
+    from .report import insert_section as insert
+    insert(report, text, BEGIN, END, before)
 
 
 def main(argv=None) -> int:

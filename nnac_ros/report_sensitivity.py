@@ -253,61 +253,7 @@ def plot(data: dict, path) -> None:
 
 
 # ---------------------------------------------------------------------------------------
-# Markdown
-
-INTRO = """## Sensitivity to the design constants and the sample time (offline, `nnac sweep --param`)
-
-The Conclusions: "the proposed method is not very sensitive to these constants and functions".  Each constant of
-Section 5 swept alone, the others at the paper's values, for the packaged `robust` scenario (g of (39) bounded) and
-`robust-paper` (the law as printed).  Scope: the paper's plant (nominal coefficients, no unmodelled state), unit step
-through 2/(s^2 + 1.6 s + 2), 20 s, weight seeds 0..{last} ({seeds} runs per cell), offline (`nnac_ros.core.sim`,
-bit-identical to lockstep network runs); {runs} runs in all.  Numbers are factors of the paper's value; the filters
-are swept in bandwidth (G_ad(s/F): poles and zeros of (14) times F, G_ad(0) and G_ad(inf) kept; T(s/F): 1/T of (44)
-F times faster, T(0) = 1 kept), the integers and Td by value.  Regenerate one row with e.g. `nnac sweep --scenario
-robust --param controller_node.gamma_phi --values {factors} --seeds {seeds}` (`--param
-controller_node.nad_num+nad_den` for G_ad, `all.td --values 0.001,0.002,0.005,0.01,0.02` for Td); the whole study
-with `python -m nnac_ros.report_sensitivity` (also run by `nnac reproduce`; `--scheduler tcp://HOST:PORT` runs it on a
-Dask cluster: every run is seeded by its index, so the rows are the same, as tests/test_sweep_param.py checks on a
-2-worker LocalCluster).  A cell counts as *different* from the paper's value when it loses more than one
-seed of {seeds} or its median RMS(e) over the last 5 s changes by more than a factor of {ratio:g} either way.
-"""
-
-
-def _pct(x) -> str:
-    return f"{100 * x:.0f} %"
-
-
-def _g(v, nd=3) -> str:
-    return "-" if v is None else f"{v:.{nd}g}"
-
-
-def table(data: dict) -> list[str]:
-    laws = data["laws"]
-    head = "| constant | value | " + " | ".join(f"{law}: success, RMS(e), TV(u)" for _, law in laws) + " | conditions |"
-    L = [head, "|---|---|" + "---|" * len(laws) + "---|"]
-    for c in data["constants"]:
-        sweeps = [data["sweeps"][scen][c["key"]] for scen, _ in laws]
-        param = sweeps[0]["params"][0]["param"]
-        for k, cell in enumerate(sweeps[0]["cells"]):
-            lab = cell["labels"][param]
-            v = cell["values"][param]
-            val = lab if not lab.endswith("x") else (f"{lab} = {v:.4g}" if isinstance(v, float) else lab)
-            cols = []
-            for s in sweeps:
-                x = s["cells"][k]
-                cols.append(f"{_pct(x['success_rate'])}, {_g(x['rms_e_last5_median'])}, {_g(x['tv_u_median'])}")
-            cond = ""
-            if "design" in cell:
-                d = cell["design"]
-                other = [f for f in d["failed"] if f != SPR]
-                cond = (f"{'SPR' if d['spr'] else 'not SPR'}: min Re Gbar(jw) = {_g(d['min_re_gbar'])}, "
-                        f"Gbar(0) = {_g(d['gbar0'])}" + (f"; fails: {', '.join(other)}" if other else ""))
-            elif "condition12" in cell:
-                cond = f"(12) holds on {cell['condition12']['holds_pct']:.0f} % of the steps of seed 0"
-            L.append(f"| {c['label'] if k == 0 else ''} | {'**' + val + '**' if cell['factor'] == 1 else val} | "
-                     + " | ".join(cols) + f" | {cond} |")
-    return L
-
+# verdicts of the Markdown (templates/sensitivity.md.j2 of nnac_ros.report)
 
 def _contiguous(cells, bad) -> tuple:
     """(lowest, highest) factor of the run of cells around the paper's value with not bad(cell, baseline)."""
@@ -363,48 +309,20 @@ def verdicts(data: dict) -> list[dict]:
     return out
 
 
-def verdict_conclusions(data: dict) -> str:
+def conclusions(data: dict) -> dict:
+    """The Conclusions' "not very sensitive to these constants": partly when some constant
+    keeps every seed over a factor of 2 either way for both laws, does not hold when none
+    does.  The constants by class (insensitive; seeds kept, RMS moves; sensitive, with the
+    laws that lose seeds) and the verdict word."""
     V = verdicts(data)
-    L = [("| constant | law | tested | no seed lost over | and RMS(e) within a factor of "
-          f"{RMS_RATIO:g} over | insensitive |"), "|---|---|---|---|---|---|"]
-    for v in V:
-        L.append(f"| {v['label']} | {v['law']} | {_span(*v['tested'])} | {_span(*v['tracks'])} | {_span(*v['rms'])} | "
-                 f"{'yes' if v['insensitive'] else 'seeds kept, RMS moves' if v['keeps_seeds'] else '**no**'} |")
     keys = list(dict.fromkeys(v["constant"] for v in V))
     lab = {v["constant"]: v["label"] for v in V}
     ins = [lab[k] for k in keys if all(v["insensitive"] for v in V if v["constant"] == k)]
-    kept = [lab[k] for k in keys if k not in [x for x in keys if lab[x] in ins]
-            and all(v["keeps_seeds"] for v in V if v["constant"] == k)]
-    lost = [lab[k] for k in keys if lab[k] not in ins + kept]
-    lost_by = {k: [v["law"] for v in V if v["constant"] == k and not v["keeps_seeds"]] for k in keys}
-    verdict = "Partly" if ins or kept else "Does not hold"
-    txt = (f"**{verdict}.** Insensitive (both laws keep every seed, RMS(e) within a factor of {RMS_RATIO:g}, over at "
-           f"least a factor of 2 either way of the paper's value, or both neighbouring values): "
-           f"{'; '.join(ins) or 'none'}.  Seeds kept over that range but RMS(e) moves by more: "
-           f"{'; '.join(kept) or 'none'}.  Sensitive (a factor of 2, or the neighbouring value, loses seeds): "
-           + ("; ".join(f"{lab[k]} ({', '.join(lost_by[k])})" for k in keys if lab[k] in lost) or "none")
-           + f".  Scope: the paper's plant, unit step, 20 s, {data['seeds']} weight seeds per cell, offline; one "
-           "constant at a time (no interactions).\n")
-    return "\n".join(L) + "\n\n" + txt
-
-
-def td_text(data: dict) -> str:
-    def ms(c):
-        return f"{1000 * c['values']['all.td']:g} ms"
-    parts = []
-    for scen, law in data["laws"]:
-        cells = sorted(data["sweeps"][scen]["td"]["cells"], key=lambda c: c["factor"])
-        b = baseline(cells)
-        ok = [c for c in cells if not _loses(c, b)]
-        bad = [c for c in cells if _loses(c, b)]
-        parts.append(f"{law}: no seed lost (beyond one) at Td = "
-                     + ", ".join(ms(c) for c in ok)
-                     + f" (TV(u) {', '.join(_g(c['tv_u_median']) for c in ok)})"
-                     + (f", not at {', '.join(ms(c) for c in bad)}" if bad else ""))
-    return ("### Which sample time the controller needs\n\n" + ";  ".join(parts)
-            + ".  The design and the proof are continuous-time; the controller runs them at the sample time Td, and "
-            f"TV(u) grows with Td.  Scope: unit step, 20 s, {data['seeds']} weight seeds, offline, "
-            "lockstep timing (every u on time; a realtime run adds the timing faults of the section above).\n")
+    kept = [lab[k] for k in keys if lab[k] not in ins and all(v["keeps_seeds"] for v in V if v["constant"] == k)]
+    lost = [(lab[k], [v["law"] for v in V if v["constant"] == k and not v["keeps_seeds"]])
+            for k in keys if lab[k] not in ins + kept]
+    return {"rows": V, "insensitive": ins, "kept": kept, "lost": lost,
+            "verdict": "Partly" if ins or kept else "Does not hold"}
 
 
 def _shown(path: str) -> str:
@@ -416,23 +334,6 @@ def _shown(path: str) -> str:
         return str(path)
 
 
-def confirm_text(conf: list[dict]) -> list[str]:
-    if not conf:
-        return ["No cell within a factor of 2 of the paper's value lost seeds: no network run needed.\n"]
-    L = [("Network confirmation of the cells that reverse a verdict (a factor within [1/2, 2] that loses seeds): "
-          "lockstep runs of the node network (`nnac launch`), recorded like the runs above, at the seed the cell "
-          "lost.\n"),
-         ("| law | constant | cell | seed | tracks at the paper's value (offline) | network: diverged at [s] | "
-          "offline: diverged at [s] | network == simulator |"), "|---|---|---|---|---|---|---|---|"]
-    for c in conf:
-        L.append(f"| {c['scenario']} | {c['constant']} | {c['label']} (`{' '.join(c['set'])}`) | {c['seed']} | "
-                 f"{'yes' if c['baseline_tracks'] else 'no'} | {_g(c['diverged_at'], 4) if c['diverged'] else 'no'} | "
-                 f"{_g(c['sim_diverged_at'], 4)} | {'bit-identical' if c['equal_to_simulator'] else 'NO'} |")
-    bags = ", ".join(f"`{_shown(c['bag'])}`" for c in conf)
-    L.append(f"\nBags: {bags}.\n")
-    return L
-
-
 def _window(cells, law_name) -> str:
     """The factors that lose no seed (beyond one) against the paper's value."""
     b = baseline(cells)
@@ -440,120 +341,90 @@ def _window(cells, law_name) -> str:
     return f"{law_name}: " + (", ".join(f"{f:g}x" for f in ok) if ok else "none")
 
 
-def verdict_abstract(data: dict) -> str:
-    laws = data["laws"]
+def table_rows(data: dict) -> list[dict]:
+    """The sensitivity table: per constant and cell, its value, each law's cell and the
+    conditions (the design check of a filter cell, condition (12) of a c cell)."""
+    laws, rows = data["laws"], []
+    for c in data["constants"]:
+        sweeps = [data["sweeps"][scen][c["key"]] for scen, _ in laws]
+        param = sweeps[0]["params"][0]["param"]
+        for k, cell in enumerate(sweeps[0]["cells"]):
+            lab, v = cell["labels"][param], cell["values"][param]
+            d = cell.get("design")
+            rows.append({"label": c["label"] if k == 0 else "", "baseline": cell["factor"] == 1,
+                         "value": f"{lab} = {v:.4g}" if lab.endswith("x") and isinstance(v, float) else lab,
+                         "laws": [s["cells"][k] for s in sweeps], "design": d,
+                         "other_failed": [f for f in d["failed"] if f != SPR] if d else [],
+                         "condition12": cell.get("condition12")})
+    return rows
+
+
+def td_rows(data: dict) -> list[dict]:
+    """Per law: the sample times that lose no seed (beyond one) against 2 ms, and those that do."""
+    out = []
+    for scen, law in data["laws"]:
+        cells = sorted(data["sweeps"][scen]["td"]["cells"], key=lambda c: c["factor"])
+        b = baseline(cells)
+        out.append({"law": law, "ok": [c for c in cells if not _loses(c, b)],
+                    "bad": [c for c in cells if _loses(c, b)]})
+    return out
+
+
+def abstract(data: dict) -> dict:
+    """The Abstract's "no restrictive conditions on the design parameters": what the
+    example meets of the conditions, where Gbar is (strictly) positive real, how often (12)
+    holds per c, which factors keep the seeds, and the larger c that meet (12) yet lose seeds."""
+    laws, sw = data["laws"], data["sweeps"]
     first = laws[0][0]
-    sw = data["sweeps"]
-    gad = sorted(sw[first]["g_ad"]["cells"], key=lambda c: c["factor"])
-    tt = sorted(sw[first]["t"]["cells"], key=lambda c: c["factor"])
-    cc = sorted(sw[first]["c"]["cells"], key=lambda c: c["factor"])
+    gad, tt, cc = (sorted(sw[first][k]["cells"], key=lambda c: c["factor"]) for k in ("g_ad", "t", "c"))
     base = baseline(gad)["design"]
-    other_fail = [f for f in base["failed"] if f != SPR]
-    spr_g = [f"{c['factor']:g}x" for c in gad if c["design"]["spr"]]
-    spr_t = [f"{c['factor']:g}x" for c in tt if c["design"]["spr"]]
-    pr = [f"G_ad {c['factor']:g}x" for c in gad if c["design"]["min_re_gbar"] > -1e-6] + \
-        [f"T {c['factor']:g}x" for c in tt if c["design"]["min_re_gbar"] > -1e-6]
-    zero0 = all(c["design"]["gbar0"] == 0 for c in gad + tt)
+    pr_g = [c for c in gad if c["design"]["min_re_gbar"] > -1e-6]
+    pr_t = [c for c in tt if c["design"]["min_re_gbar"] > -1e-6]
     c12 = {c["factor"]: c["condition12"]["holds_pct"] for c in cc if "condition12" in c}
 
-    def win(key):
-        return "; ".join(_window(sw[scen][key]["cells"], law) for scen, law in laws)
-    L = [("### The Abstract: \"no restrictive conditions on the design parameters for achieving the systems "
-          "stability are required\"\n"),
-         ("**Does not hold.** The stability result (Lemma 3 and the Theorem, through Kalman-Yakubovich (24)-(25)) "
-         "needs, on the design parameters: (a) s^r D_L + N_L Hurwitz and the degree conditions (17)-(20); (b) G_ad = "
-         "N_ad/D_ad stable, minimum phase, G_ad(0) != 0 (14); (c) Gbar = G T strictly positive real (16), (22); (d) "
-         "the step response of T^-1(s) without overshoot; (e) condition (12) on b_hat = c u: sgn c = sgn db/du and |c| "
-         "> |db/du|/2 > 0 wherever the loop goes; (f) a robust gain phi \"sufficiently large\" (Remark 1), reached "
-         "through gamma_phi; and, implicitly, (g) sgn in uR (the proof's; the example uses tanh(e~/eps)) and (h) "
-         "continuous time (the example samples at Td).  The checks are `nnac design` (a-d) and, for (e), db/du of the "
-         "plant by central differences along the run of seed 0.\n"),
-         (f"What the example meets: (a), (b), (d){' except ' + ', '.join(other_fail) if other_fail else ''}; it fails "
-         f"(c): min Re Gbar(jw) = {_g(base['min_re_gbar'])} at w = {_g(base['w_min_re_gbar'])} rad/s (see the design "
-         "check above).  Condition (12) holds on "
-         f"{_g(c12.get(1.0), 3)} % of the steps of the paper's run (c = 2).  For this plant db/du = 3 (2 x1 x2 + u)^2: "
-         "it vanishes on the surface u = -2 x1 x2, where the > 0 of (12) (and Assumption 2) fails, and |c| > |db/du|/2 "
-         "fails wherever |2 x1 x2 + u| >= sqrt(2 |c| / 3) (1.15 for c = 2), so no constant c meets (12) on the whole "
-         "domain; the steps counted as failing are those of the second kind.  (f)-(h) are not conditions one can "
-         "check before a run.\n"),
-         shows_text(data, spr_g, spr_t, pr, zero0, c12, win)]
-    return "\n".join(L)
-
-
-def shows_text(data, spr_g, spr_t, pr, zero0, c12, win) -> str:
-    """What the sweeps show where the conditions are not met (every claim from the data)."""
-    sw, laws = data["sweeps"], data["laws"]
-
-    def kept(scen, key, pick):
-        cells = sw[scen][key]["cells"]
-        b = baseline(cells)
-        sel = [c for c in cells if pick(c)]
-        return sum(not _loses(c, b) for c in sel), len(sel)
-    t = [("What the sweeps show when they are not met: Gbar is SPR at G_ad bandwidth factors "
-          f"{', '.join(spr_g) or 'none'} and T factors {', '.join(spr_t) or 'none'}")]
-    if zero0:
-        t.append(": no filter can make it SPR, since D_L = s (s + 7) puts a zero of Gbar at s = 0 (Gbar(0) = 0 in "
-                 "every cell), a condition on N_L/D_L that the paper's compensator does not meet")
-    if pr:
-        t.append(f"; Re Gbar(jw) >= 0 to 1e-6 (positive real, not strictly) at {', '.join(pr)}")
-    t.append(".  The factors that lose no seed (beyond one) against the paper's value: G_ad "
-             f"({win('g_ad')}), T ({win('t')}); the paper's own filters track without SPR.  ")
-    if pr:
-        parts = []
-        for scen, law in laws:
-            k1, n1 = kept(scen, "g_ad", lambda c: c["design"]["min_re_gbar"] > -1e-6)
-            k2, n2 = kept(scen, "t", lambda c: c["design"]["min_re_gbar"] > -1e-6)
-            parts.append(f"{law} {k1 + k2} of {n1 + n2}")
-        t.append("Of the filter cells where Gbar is positive real (the closest to the condition), the ones that lose "
-                 f"no seed (beyond one) against the paper's filters: {', '.join(parts)}.  ")
-    base12 = c12.get(1.0)
-    more = [f for f, v in c12.items() if base12 is not None and v >= base12 and f > 1]
+    def kept(scen):
+        """(cells that keep the seeds, cells) among the filter cells where Gbar is positive real."""
+        k = n = 0
+        for key in ("g_ad", "t"):
+            cells = sw[scen][key]["cells"]
+            b = baseline(cells)
+            sel = [c for c in cells if c["design"]["min_re_gbar"] > -1e-6]
+            k, n = k + sum(not _loses(c, b) for c in sel), n + len(sel)
+        return k, n
+    more = [f for f, v in c12.items() if c12.get(1.0) is not None and v >= c12[1.0] and f > 1]
     lost_more = {law: [f"{f:g}x" for f in more if _loses(next(c for c in sw[scen]["c"]["cells"] if c["factor"] == f),
                                                          baseline(sw[scen]["c"]["cells"]))] for scen, law in laws}
-    t.append(f"Condition (12) along seed 0: {', '.join(f'c {f:g}x: {v:.0f} %' for f, v in sorted(c12.items()))} of the "
-             f"steps; c factors that lose no seed (beyond one): ({win('c')})")
-    if any(lost_more.values()):
-        t.append("; the larger c that meet (12) on as many steps or more lose seeds ("
-                 + "; ".join(f"{law}: {', '.join(v)}" for law, v in lost_more.items() if v) + ")")
-    t.append(f".  gamma_phi (the route to (f)), the same: ({win('gamma_phi')}); Td (h): ({win('td')}).  "
-             "Stability in the example rests on ranges of these constants found by trial (the table above), not on "
-             "conditions the design parameters could be checked against beforehand.  Scope: the paper's plant, unit "
-             f"step, 20 s, {data['seeds']} weight seeds, offline; (a)-(d) from `nnac_ros.core.design`.\n")
-    return "".join(t)
+    return {"base": base, "other_fail": [f for f in base["failed"] if f != SPR],
+            "spr_g": [f"{c['factor']:g}x" for c in gad if c["design"]["spr"]],
+            "spr_t": [f"{c['factor']:g}x" for c in tt if c["design"]["spr"]],
+            "pr": [f"G_ad {c['factor']:g}x" for c in pr_g] + [f"T {c['factor']:g}x" for c in pr_t],
+            "zero0": all(c["design"]["gbar0"] == 0 for c in gad + tt),
+            "c12": sorted(c12.items()), "c12_base": c12.get(1.0),
+            "pr_kept": [(law, *kept(scen)) for scen, law in laws],
+            "windows": {k: "; ".join(_window(sw[scen][k]["cells"], law) for scen, law in laws)
+                        for k in ("g_ad", "t", "c", "gamma_phi", "td")},
+            "lost_more": {law: v for law, v in lost_more.items() if v}}
+
+
+def context(data: dict, figure: str = "figures/sensitivity.png") -> dict:
+    """Everything templates/sensitivity.md.j2 states, from the study's data."""
+    return {"data": data, "figure": figure, "begin": BEGIN, "end": END, "factors": FACTORS, "ratio": RMS_RATIO,
+            "table": table_rows(data), "conclusions": conclusions(data), "td": td_rows(data),
+            "confirm": [{**c, "shown": _shown(c["bag"])} for c in data.get("confirm", [])],
+            "abstract": abstract(data), "spr": SPR}
 
 
 def section(data: dict, figure: str = "figures/sensitivity.png") -> str:
     """The report's section: scope, figure, table, the two verdicts, the network runs."""
-    L = [BEGIN, INTRO.format(last=data["seeds"] - 1, seeds=data["seeds"], runs=data["runs"], factors=FACTORS,
-                             ratio=RMS_RATIO),
-         *([(f"The same study on a Dask cluster ({data['dask_check']['workers']} workers, `--scheduler`) gave "
-             f"{'the same rows, bit for bit' if data['dask_check']['equal'] else 'DIFFERENT rows'}.\n")]
-           if data.get("dask_check") else []),
-         f"![sensitivity]({figure})\n",
-         ("Per cell: success rate (no divergence), median RMS(e) over the last 5 s and median TV(u) over the runs that "
-         "did not diverge; the paper's value in bold.  Conditions: the design check of the filter cells (the bounded "
-         "and the printed law share the filters), condition (12) along the bounded law's run of seed 0 for c.\n"),
-         *table(data), "",
-         "### The Conclusions: \"not very sensitive to these constants and functions\"\n",
-         verdict_conclusions(data),
-         *confirm_text(data.get("confirm", [])),
-         td_text(data), verdict_abstract(data), END]
-    return "\n".join(L) + "\n"
+    from .report import render
+    return render("sensitivity.md.j2", **context(data, figure))
 
 
 def insert_section(report: Path, text: str, before: str = "## Observations beyond the paper") -> None:
     """Put ``text`` into ``report``: in place of an earlier version (between BEGIN and
     END), else before the heading ``before`` (else at the end)."""
-    doc = report.read_text()
-    if BEGIN in doc and END in doc:
-        a, b = doc.index(BEGIN), doc.index(END) + len(END)
-        doc = doc[:a] + text.rstrip("\n") + doc[b:]
-    elif before in doc:
-        i = doc.index(before)
-        doc = doc[:i] + text + "\n" + doc[i:]
-    else:
-        doc = doc.rstrip("\n") + "\n\n" + text
-    report.write_text(doc)
+    from .report import insert_section as insert
+    insert(report, text, BEGIN, END, before)
 
 
 def run(out: Path, seeds: int = SEEDS, jobs: int | None = None, scheduler: str | None = None,

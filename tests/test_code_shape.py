@@ -16,7 +16,6 @@ REASON = "Long because"
 #: their files are being rewritten (or are not this check's author's to change); an entry
 #: goes when its function is split or states its reason (the test says so)
 LONG_FUNCTIONS_ALLOWED = {
-    ("nnac_ros/report_design.py", "section"),        # being rewritten
     ("nnac_ros/plots.py", "plot_run"),               # not this change's file: its owner splits it
     ("nnac_ros/replay.py", "replay"),                # not this change's file: its owner splits it
 }
