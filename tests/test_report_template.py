@@ -55,8 +55,8 @@ def data() -> dict:
                     "rms_e_last5": 0.0006, "tv_u": 1.5e4}
                    for s in ("smc", "smc-unmodelled") for d in ("z1", "z0_dot") for a in (1.0, 3.0)],
         "ur_loop": {"scenario": "robust-paper", "seed": 10, "diverged_at": 1.296, "zeta_max": 5.0,
-                    "zeta_over_at": 0.998, "zeta_steady": 2.3, "ur_max_last_03": 18.9, "ur_max_before": 2.3, "bounded_diverged_at": None,
-                    "bounded_rms": 0.0059},
+                    "zeta_over_at": 0.998, "zeta_steady": 2.3, "ur_max_last_03": 18.9, "ur_max_before": 2.3,
+                    "bounded_diverged_at": None, "bounded_rms": 0.0059},
         "carriers": {"robust": _carriers(), "robust-paper": _carriers(0.189)},
         "versions": "Python 3, numpy 2, scipy 1", "seeds": 4, "sweep_seeds": 2}
     mc = [{"scenario": lab, "seeds": 4, "perturb": p, "success_rate": 0.75, "diverged_runs": [2],
