@@ -278,10 +278,6 @@ def _rms_moves(c, b) -> bool:
     return not (1 / RMS_RATIO <= x / y <= RMS_RATIO)
 
 
-def _span(lo, hi) -> str:
-    return f"{lo:g}x" if lo == hi else f"{lo:g}x-{hi:g}x"
-
-
 def _wide(cells, lo, hi) -> bool:
     """Does [lo, hi] reach a factor of 2 either way (or the neighbours of the paper's
     value, for values that are not factors of 2 apart)?"""
