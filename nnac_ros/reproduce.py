@@ -268,10 +268,11 @@ def cmd_reproduce(args) -> int:
 
 
 def register(sub) -> None:
+    from .cliargs import count, output_dir
     p = sub.add_parser("reproduce", help="run Section 5 through the node network and write the report")
-    p.add_argument("--out", default="report", help="report directory (default: report/)")
-    p.add_argument("--seeds", type=int, default=100, help="Monte Carlo runs per study")
-    p.add_argument("--jobs", type=int, default=None)
+    p.add_argument("--out", type=output_dir, default="report", help="report directory (default: report/)")
+    p.add_argument("--seeds", type=count, default=100, help="Monte Carlo runs per study")
+    p.add_argument("--jobs", type=count, default=None)
     p.add_argument("--samples", action="store_true", help="also rewrite the sample bags in bags/samples/")
     p.add_argument("--bags", default=None, metavar="DIR",
                    help="where the runs' bags go (default: bags/reproduce/; replaced run by run)")
