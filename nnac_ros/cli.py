@@ -190,22 +190,6 @@ def _register_reproduce(sub):
     register(sub)
 
 
-#: reproduce.py's register declares these options with a plain type=int / no type;
-#: until it declares cliargs' validators at the options, main() checks them after parsing
-_REPRODUCE_PENDING = (("--seeds", "seeds", cliargs.count), ("--jobs", "jobs", cliargs.count),
-                      ("--out", "out", cliargs.output_dir))
-
-
-def _check_reproduce_args(parser, args) -> None:
-    for option, dest, check in _REPRODUCE_PENDING:
-        value = getattr(args, dest, None)
-        if value is not None:
-            try:
-                check(str(value))
-            except argparse.ArgumentTypeError as exc:
-                parser.error(f"argument {option}: {exc}")
-
-
 def _register_soak(sub):
     from .soak import register
     register(sub)
@@ -271,11 +255,8 @@ def _stdout_gone() -> int:
 def main(argv=None) -> int:
     ap = build_parser()
     args, extra = ap.parse_known_args(argv)
-    parser = ap.subcommands().get(cliargs.command_name(args), ap)
     if extra:                        # name the subcommand, as every other usage error does
-        parser.error(f"unrecognized arguments: {' '.join(extra)}")
-    if args.cmd == "reproduce":
-        _check_reproduce_args(parser, args)
+        ap.subcommands().get(cliargs.command_name(args), ap).error(f"unrecognized arguments: {' '.join(extra)}")
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
