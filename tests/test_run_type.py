@@ -38,3 +38,22 @@ def test_simulator_bag_and_replay_give_one_run_type_with_equal_arrays(sample):
     _assert_same_arrays(sim, rec)
     _assert_same_arrays(rep, rec)
     np.testing.assert_array_equal(_bits(sim.e), _bits(rec.e))
+
+
+def test_a_late_u_is_the_same_run_from_the_simulator_the_bag_and_the_replay(tmp_path):
+    """With a timing model the bag's u is the one the plant held (the simulator's
+    u_applied), and the diagnostics are those of that u's step, in the replay too."""
+    import yaml
+
+    from nnac_ros.bag.sim_bag import write_sim_bag
+    from nnac_ros.core.scenario import Scenario
+    from nnac_ros.core.timing import Outage, TimingModel
+    sc = Scenario.load("robust")
+    sim = simulate(sc, 1.0, timing=TimingModel.synthetic(500, 0.002, stale=0.05, outages=[Outage(0.5, 20, "hold")]))
+    rec = load_run(write_sim_bag(tmp_path / "b", sim, yaml.safe_dump(sc.raw)))
+    rep = replay(tmp_path / "b")
+    assert rep.identical, rep.message()
+    _assert_same_arrays(rep.run, rec)
+    np.testing.assert_array_equal(_bits(rec.u), _bits(sim.u_applied))
+    np.testing.assert_array_equal(_bits(rec.u_age), _bits(sim.u_age))
+    assert sim.u_age.max() == 20 and rec.u_applied is None
