@@ -133,8 +133,3 @@ class Run:
     def e(self) -> np.ndarray:
         """The tracking error ``yd - y`` (the metrics' definition)."""
         return self.ref[:, 0] - self.y
-
-    @property
-    def u_r(self) -> np.ndarray | None:
-        """``diag["u_r"]``, for ``nnac_ros.reproduce`` only until it reads the diag."""
-        return self.diag["u_r"]
