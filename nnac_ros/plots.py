@@ -97,75 +97,93 @@ def plot_run(run, out_dir: str | os.PathLike, prefix: str = "") -> list[Path]:
     list of Path
         The PNG files written; figures whose signals the bag lacks are skipped.
     """
-    plt = _plt()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    t, files = run.t, []
+    figures = (_tracking_figure, _error_figure, _control_figure, _adaptive_figure, _weights_figure)
+    written = (draw(_plt(), run, out, prefix) for draw in figures)
+    return [f for f in written if f is not None]
 
+
+def _tracking_figure(plt, run, out: Path, prefix: str) -> Path:
     fig, ax = plt.subplots(figsize=(8, 4))
-    ax.plot(t, run.yd, "k--", lw=1.2, label="reference $y_d$")
-    ax.plot(t, run.y, "C0", lw=1.2, label="output $y$")
+    ax.plot(run.t, run.yd, "k--", lw=1.2, label="reference $y_d$")
+    ax.plot(run.t, run.y, "C0", lw=1.2, label="output $y$")
     _mark_divergence(ax, run)
     ax.set(title=_title("Output tracking", run), ylabel="$y$, $y_d$ [-]")
-    files.append(_finish(fig, [ax], out / f"{prefix}tracking.png"))
+    return _finish(fig, [ax], out / f"{prefix}tracking.png")
 
+
+def _error_figure(plt, run, out: Path, prefix: str) -> Path:
     fig, ax = plt.subplots(figsize=(8, 3.5))
-    ax.plot(t, run.e, "C3", lw=1, label="$e = y_d - y$")
+    ax.plot(run.t, run.e, "C3", lw=1, label="$e = y_d - y$")
     _mark_divergence(ax, run)
     ax.set(title=_title("Tracking error", run), ylabel="$e$ [-]")
-    files.append(_finish(fig, [ax], out / f"{prefix}error.png"))
+    return _finish(fig, [ax], out / f"{prefix}error.png")
 
+
+def _control_figure(plt, run, out: Path, prefix: str) -> Path:
+    """u and its components uL, u_ad, uR (the ones the law does not use named in the legend)."""
     fig, ax = plt.subplots(figsize=(8, 4))
-    ax.plot(t, run.u, "k", lw=1.2, label="$u$ (plant input)")
+    ax.plot(run.t, run.u, "k", lw=1.2, label="$u$ (plant input)")
     unused = []
     d = run.diag
     for arr, lab, c in ((d["u_l"], "$u_L$ (linear)", "C0"), (d["u_ad"], "$u_{ad}$ (neural)", "C1"),
                         (d["u_r"], "$u_R$ (robust)", "C2")):
         if _used(arr):
-            ax.plot(t, arr, c, lw=0.9, label=lab)
+            ax.plot(run.t, arr, c, lw=0.9, label=lab)
         elif arr is not None:
             unused.append(lab.split(" ")[0])
     if unused:
         ax.plot([], [], " ", label=f"{', '.join(unused)}: {_not_used(run)}")
     _mark_divergence(ax, run)
     ax.set(title=_title("Control signal and its components", run), ylabel="control [-]")
-    files.append(_finish(fig, [ax], out / f"{prefix}control.png"))
+    return _finish(fig, [ax], out / f"{prefix}control.png")
 
-    if d["u_ad"] is not None and run.delta is not None:
-        fig, ax = plt.subplots(figsize=(8, 4))
-        ax.plot(t, run.delta, "k--", lw=1.2, label=r"true modelling error $\Delta$")
-        if _used(d["u_ad"]):
-            ax.plot(t, d["u_ad"], "C1", lw=1, label="NN output $u_{ad}$")
-        else:
-            ax.plot([], [], " ", label=f"NN output $u_{{ad}}$: {_not_used(run)}")
-        _mark_divergence(ax, run)
-        ax.set(title=_title("Adaptive term against the modelling error", run),
-               ylabel=r"$u_{ad}$, $\Delta$ [-]")
-        files.append(_finish(fig, [ax], out / f"{prefix}adaptive_vs_delta.png"))
 
+def _adaptive_figure(plt, run, out: Path, prefix: str) -> Path | None:
+    """u_ad against the true Delta; None (no figure) without both."""
+    u_ad = run.diag["u_ad"]
+    if u_ad is None or run.delta is None:
+        return None
+    fig, ax = plt.subplots(figsize=(8, 4))
+    ax.plot(run.t, run.delta, "k--", lw=1.2, label=r"true modelling error $\Delta$")
+    if _used(u_ad):
+        ax.plot(run.t, u_ad, "C1", lw=1, label="NN output $u_{ad}$")
+    else:
+        ax.plot([], [], " ", label=f"NN output $u_{{ad}}$: {_not_used(run)}")
+    _mark_divergence(ax, run)
+    ax.set(title=_title("Adaptive term against the modelling error", run),
+           ylabel=r"$u_{ad}$, $\Delta$ [-]")
+    return _finish(fig, [ax], out / f"{prefix}adaptive_vs_delta.png")
+
+
+def _weights_figure(plt, run, out: Path, prefix: str) -> Path | None:
+    """||w||, ||V||_F and phi, one panel each; one line of text where nothing adapts
+    (linear, smc); None without any of them."""
+    d, t = run.diag, run.t
+    path = out / f"{prefix}weights.png"
     rows = [(a, lab) for a, lab in ((d["w_norm"], r"$\|w\|$"), (d["v_norm"], r"$\|V\|_F$"),
                                     (d["phi"], r"$\phi$")) if a is not None]
-    if rows and not any(_used(a) for a, _ in rows):      # linear, smc: nothing adapts
+    if not rows:
+        return None
+    if not any(_used(a) for a, _ in rows):
         fig, ax = plt.subplots(figsize=(8, 2.4))
         ax.text(0.5, 0.5, f"{', '.join(lab for _, lab in rows)}: {_not_used(run)}", transform=ax.transAxes,
                 ha="center", va="center", fontsize="large", color="0.35")
         ax.set(yticks=[], xlim=(float(t[0]), float(t[-1])) if len(t) > 1 else None,
                title=_title("Adaptive parameters", run))
-        files.append(_finish(fig, [ax], out / f"{prefix}weights.png"))
-    elif rows:
-        fig, axs = plt.subplots(len(rows), 1, figsize=(8, 2.2 * len(rows) + 0.8), sharex=True,
-                                squeeze=False)
-        axs = list(axs[:, 0])
-        for ax, (a, lab), c in zip(axs, rows, ("C0", "C1", "C2")):
-            if _used(a):
-                ax.plot(t, a, c, lw=1.2, label=lab)
-            else:
-                ax.text(0.5, 0.5, f"{lab}: {_not_used(run)}", transform=ax.transAxes, ha="center",
-                        va="center", color="0.35")
-            ax.set_ylabel(f"{lab} [-]")
-        axs[0].set_title(_title("Adaptive parameters", run))
-        files.append(_finish(fig, axs, out / f"{prefix}weights.png"))
-    return files
+        return _finish(fig, [ax], path)
+    fig, axs = plt.subplots(len(rows), 1, figsize=(8, 2.2 * len(rows) + 0.8), sharex=True, squeeze=False)
+    axs = list(axs[:, 0])
+    for ax, (a, lab), c in zip(axs, rows, ("C0", "C1", "C2")):
+        if _used(a):
+            ax.plot(t, a, c, lw=1.2, label=lab)
+        else:
+            ax.text(0.5, 0.5, f"{lab}: {_not_used(run)}", transform=ax.transAxes, ha="center",
+                    va="center", color="0.35")
+        ax.set_ylabel(f"{lab} [-]")
+    axs[0].set_title(_title("Adaptive parameters", run))
+    return _finish(fig, axs, path)
 
 
 def plot_compare(runs, out_dir: str | os.PathLike, labels=None) -> list[Path]:

@@ -138,26 +138,24 @@ def _replay_plant(pp: dict, prec, y_rec, compared: dict, diffs: list) -> tuple:
     return ys, xs, deltas
 
 
+def _values(data: dict, topic: str) -> np.ndarray:
+    s = data.get(topic)
+    return s.values if s is not None else np.zeros(0)
+
+
 def replay(bag, params_file=None) -> ReplayResult:
     """Replay the plant, the controller and the reference of ``bag`` offline."""
     from .bag import read_bag
     from .bag.reader import resolve_bag
-    sc = bag_scenario(bag, params_file)
-    p = sc.params()
-    pp, rp, cp = p["plant_node"], p["reference_node"], p["controller_node"]
+    p = bag_scenario(bag, params_file).params()
     data = read_bag(bag)
-
-    def vals(topic):
-        s = data.get(topic)
-        return s.values if s is not None else np.zeros(0)
-
     compared: dict[str, int] = {}
     diffs = []
     prec, crec = data.get(interface.PLANT_RECORD), data.get(interface.CONTROLLER_RECORD)
     has_plant = prec is not None and bool(prec.fields)
     replayed = dict(data)       # the bag's streams, each replayed signal in place of the recorded one
     if has_plant:
-        ys, xs, deltas = _replay_plant(pp, prec, vals(interface.Y), compared, diffs)
+        ys, xs, deltas = _replay_plant(p["plant_node"], prec, _values(data, interface.Y), compared, diffs)
         if interface.Y in data:
             replayed[interface.Y] = _in_place(data[interface.Y], ys)
         names = interface.plant_record_fields(xs.shape[1])[:xs.shape[1]]
@@ -166,10 +164,21 @@ def replay(bag, params_file=None) -> ReplayResult:
     elif crec is None or not crec.fields:
         raise ValueError(f"{bag}: the bag has neither {interface.PLANT_RECORD} (the u the plant integrated) nor "
                          f"{interface.CONTROLLER_RECORD}: nothing to replay")
-    # -- reference: sample j is the (j+1)-th of its stream; a recorder that started late holds
-    # them from sample ``first`` on (custom_data nnac.sequences)
     custom = interface.read_custom_data((resolve_bag(bag)[2] or {}).get("custom_data"))
     seqs = interface.read_sequences(custom)
+    refs, off_r = _replay_reference(data, p["reference_node"], seqs, compared, diffs, replayed)
+    _replay_controller(data, p["controller_node"], seqs, refs, off_r, compared, diffs, replayed)
+    first = next((d for d in diffs if d is not None), None)
+    y_rec = _values(data, interface.Y)
+    if first is None and has_plant and compared.get(interface.Y, 0) < len(y_rec):
+        first = (interface.Y, compared[interface.Y], float(y_rec[compared[interface.Y]]), None)   # recorded beyond
+    return ReplayResult(first is None, compared, first, replayed, custom, Path(bag))
+
+
+def _replay_reference(data, rp, seqs, compared, diffs, replayed) -> tuple[list, int]:
+    """The reference re-generated and compared.  Sample j is the (j+1)-th of its stream; a
+    recorder that started late holds them from sample ``first`` on (``nnac.sequences``).
+    Returns the recorded streams, cut to start at the same sample, and that sample's index."""
     ref = build_reference(rp)
     ref_topics = interface.reference_topics(rp["relative_degree"])
     r_off = {t: (seqs[t][0] - 1 if t in seqs else 0) for t in ref_topics}
@@ -178,7 +187,7 @@ def replay(bag, params_file=None) -> ReplayResult:
         top = max(r_off.values())
         cut = {t: top - r_off[t] for t in ref_topics}
         r_off = dict.fromkeys(ref_topics, top)
-    refs_cut = {t: vals(t)[cut[t]:] for t in ref_topics}
+    refs_cut = {t: _values(data, t)[cut[t]:] for t in ref_topics}
     off_r = r_off[ref_topics[0]]
     n_ref = min(len(refs_cut[t]) for t in ref_topics)
     rs = []
@@ -191,42 +200,60 @@ def replay(bag, params_file=None) -> ReplayResult:
         diffs.append(_compare(compared, topic, refs_cut[topic], rs[:, i]))
         if topic in data:
             replayed[topic] = _in_place(data[topic], rs[:, i], cut[topic])
-    # -- controller: each step of its record, with the y and the reference sample it used
-    y_rec = vals(interface.Y)
-    off_y = seqs[interface.Y][0] - 1 if interface.Y in seqs else 0
-    refs_rec = [refs_cut[t] for t in ref_topics]
-    if crec is not None and crec.fields:
-        n_c = len(crec.values)
-        y_step = crec.field("y_step").astype(np.int64)
-        y_src = crec.field("y_source").astype(np.int64) if "y_source" in crec.fields else y_step
-        r_src = crec.field("ref_step").astype(np.int64) if "ref_step" in crec.fields else y_step
-        u_seq = crec.field("u_seq").astype(np.int64) if "u_seq" in crec.fields else np.arange(1, n_c + 1)
-        y_src, r_src = y_src - off_y, r_src - off_r       # indices into the bag's streams
-        beyond = np.flatnonzero((y_src < 0) | (y_src >= len(y_rec)) | (r_src < 0) | (r_src >= n_ref))
-        if beyond.size:         # steps whose inputs the bag does not hold (a recording cut short)
-            n_c = int(beyond[0])
-    else:       # a bag without the controller's record: the j-th y with the j-th reference sample
-        n_c = min(len(vals(interface.U)), len(y_rec), n_ref)
-        y_step = y_src = r_src = np.arange(n_c)
-        u_seq = np.arange(1, n_c + 1)
-    # the u stream restarts (u_seq falls) where a new controller took over: its first step is
-    # the one after the old controller's last published u
+    return [refs_cut[t][:n_ref] for t in ref_topics], off_r
+
+
+def _controller_schedule(crec, n_y: int, off_y: int, off_r: int, n_ref: int, n_u: int):
+    """Per replayed step: the indices of the y and reference sample it used (into the bag's
+    streams) and its u's sequence number (0: not published); the count of steps the bag
+    holds the inputs of.  Without the controller's record: the j-th y with the j-th sample."""
+    if crec is None or not crec.fields:
+        n_c = min(n_u, n_y, n_ref)
+        steps = np.arange(n_c)
+        return n_c, steps, steps, np.arange(1, n_c + 1)
+    n_c = len(crec.values)
+    y_step = crec.field("y_step").astype(np.int64)
+    y_src = crec.field("y_source").astype(np.int64) if "y_source" in crec.fields else y_step
+    r_src = crec.field("ref_step").astype(np.int64) if "ref_step" in crec.fields else y_step
+    u_seq = crec.field("u_seq").astype(np.int64) if "u_seq" in crec.fields else np.arange(1, n_c + 1)
+    y_src, r_src = y_src - off_y, r_src - off_r
+    beyond = np.flatnonzero((y_src < 0) | (y_src >= n_y) | (r_src < 0) | (r_src >= n_ref))
+    if beyond.size:         # steps whose inputs the bag does not hold (a recording cut short)
+        n_c = int(beyond[0])
+    return n_c, y_src, r_src, u_seq
+
+
+def _restarts(u_seq, n_c: int) -> set:
+    """Steps where a new controller took over (the u stream's sequence falls): the one
+    after the old controller's last published u."""
     restarts, last_pos, last_seq = set(), -1, 0
     for i in range(n_c):
         if u_seq[i] > 0:
             if u_seq[i] <= last_seq:
                 restarts.add(last_pos + 1)
             last_pos, last_seq = i, u_seq[i]
+    return restarts
+
+
+def _replay_controller(data, cp, seqs, refs, off_r, compared, diffs, replayed) -> None:
+    """The controller re-run on the y and the reference sample each step of its record used."""
+    crec = data.get(interface.CONTROLLER_RECORD)
+    y_rec = _values(data, interface.Y)
+    off_y = seqs[interface.Y][0] - 1 if interface.Y in seqs else 0
+    n_ref = min((len(r) for r in refs), default=0)
+    n_c, y_src, r_src, u_seq = _controller_schedule(crec, len(y_rec), off_y, off_r, n_ref,
+                                                    len(_values(data, interface.U)))
+    restarts = _restarts(u_seq, n_c)
     ctrl = build_controller(cp)
     outs, us = [], []
     for i in range(n_c):
         if i in restarts:
             ctrl = build_controller(cp)     # a new controller, replayed from its initial state
-        o = ctrl.step(float(y_rec[y_src[i]]), tuple(float(r[r_src[i]]) for r in refs_rec))
+        o = ctrl.step(float(y_rec[y_src[i]]), tuple(float(r[r_src[i]]) for r in refs))
         outs.append(o)
         if u_seq[i] > 0:
             us.append(o.u)
-    diffs.append(_compare(compared, interface.U, vals(interface.U), us))
+    diffs.append(_compare(compared, interface.U, _values(data, interface.U), us))
     if interface.U in data:
         replayed[interface.U] = _in_place(data[interface.U], us)
     if crec is not None and crec.fields:
@@ -234,8 +261,3 @@ def replay(bag, params_file=None) -> ReplayResult:
         for name, v in diag.items():
             diffs.append(_compare(compared, f"{interface.CONTROLLER_RECORD}[{name}]", crec.field(name)[:n_c], v))
         replayed[interface.CONTROLLER_RECORD] = _in_place(crec, diag)
-    first = next((d for d in diffs if d is not None), None)
-    if first is None and has_plant and compared.get(interface.Y, 0) < len(vals(interface.Y)):
-        # recorded beyond the replay
-        first = (interface.Y, compared[interface.Y], float(vals(interface.Y)[compared[interface.Y]]), None)
-    return ReplayResult(first is None, compared, first, replayed, custom, Path(bag))

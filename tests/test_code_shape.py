@@ -12,13 +12,9 @@ PACKAGES = ("nnac_ros", "plant_node", "controller_node", "reference_node")
 MAX_LINES = 80
 REASON = "Long because"
 
-#: (file, qualified name) of long functions without a stated reason, tolerated for now:
-#: their files are being rewritten (or are not this check's author's to change); an entry
-#: goes when its function is split or states its reason (the test says so)
-LONG_FUNCTIONS_ALLOWED = {
-    ("nnac_ros/plots.py", "plot_run"),               # not this change's file: its owner splits it
-    ("nnac_ros/replay.py", "replay"),                # not this change's file: its owner splits it
-}
+#: (file, qualified name) of long functions tolerated without a stated reason (none now);
+#: an entry must go once its function is split or states its reason (the test says so)
+LONG_FUNCTIONS_ALLOWED: set[tuple[str, str]] = set()
 
 
 def _functions(tree):
