@@ -8,10 +8,16 @@ rclpy and the launcher are imported on first use, so that the fast subset
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 import threading
 import time
+from contextlib import contextmanager
+from pathlib import Path
 
 import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def wait_until(pred, timeout: float, what, step=None, poll: float = 0.01):
@@ -198,3 +204,48 @@ def assert_lockstep_network_is_sim(scenario, duration: float, bag, res) -> None:
     out = Launcher(scenario, "lockstep", duration, bag=str(bag), domain_id=int(os.environ["ROS_DOMAIN_ID"])).run()
     assert out.code == 0, out.reason
     assert_bag_is_sim_bit_for_bit(bag, res)
+
+
+@contextmanager
+def on_python_path(directory):
+    """``directory`` first on sys.path and on PYTHONPATH (for the node processes a test
+    starts) while the block runs; then both as they were."""
+    saved = os.environ.get("PYTHONPATH")
+    sys.path.insert(0, str(directory))
+    os.environ["PYTHONPATH"] = os.pathsep.join([str(directory)] + ([saved] if saved else []))
+    try:
+        yield directory
+    finally:
+        sys.path.remove(str(directory))
+        if saved is None:
+            os.environ.pop("PYTHONPATH", None)
+        else:
+            os.environ["PYTHONPATH"] = saved
+
+
+def run_node_with_params(node: str, tmp_path, extra: str, env=None, name: str = "extra.yaml"):
+    """``python -m node`` on the robust scenario's parameters file and then ``extra`` (YAML
+    text, written to ``tmp_path / name``) as a second one, in ``env`` (default
+    ``ros_env()``): the finished process, its output as text."""
+    from nnac_ros.core import Scenario
+    from nnac_ros.ros.env import ros_env
+    scen = Scenario.load("robust").write(tmp_path / "p.yaml")
+    f = tmp_path / name
+    f.write_text(extra)
+    return subprocess.run([sys.executable, "-m", node, "--ros-args", "--params-file", str(scen), "--params-file",
+                           str(f)], cwd=ROOT, env=ros_env() if env is None else env, capture_output=True, text=True,
+                          timeout=60)
+
+
+def end_ros_test(proc, executor, node, context) -> None:
+    """The end of a test that ran ``proc`` against its own rclpy ``node``: kill the process
+    if it still runs, then shut down the executor, the node and the context (each of the
+    first three may be None: the test failed before it was made)."""
+    if proc is not None and proc.poll() is None:
+        proc.kill()
+        proc.wait(timeout=10)
+    if executor is not None:
+        executor.shutdown(timeout_sec=1.0)
+    if node is not None:
+        node.destroy_node()
+    context.try_shutdown()

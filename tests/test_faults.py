@@ -16,7 +16,7 @@ from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from std_msgs.msg import Float64, String
 
-from helpers import Background, wait_until
+from helpers import Background, run_node_with_params, wait_until
 from nnac_ros import interface
 from nnac_ros.bag import BagError, read_bag, recover_bag, verify_bag
 from nnac_ros.core import Scenario
@@ -113,12 +113,9 @@ def test_runtime_parameters_validated(peer, tmp_path):
 
 @pytest.mark.slow
 def test_strict_design_refuses_the_papers_design(tmp_path):
-    f = Scenario.load("robust").write(tmp_path / "p.yaml")
-    extra = tmp_path / "strict.yaml"
-    extra.write_text("controller_node:\n  ros__parameters:\n    strict_design: true\n")
-    p = subprocess.run([sys.executable, "-m", "controller_node", "--ros-args", "--params-file", str(f),
-                        "--params-file", str(extra)], cwd=ROOT, capture_output=True, text=True, timeout=60,
-                       env=dict(os.environ))
+    p = run_node_with_params("controller_node", tmp_path,
+                             "controller_node:\n  ros__parameters:\n    strict_design: true\n", env=dict(os.environ),
+                             name="strict.yaml")
     assert p.returncode == 2
     assert "strict_design" in p.stderr and "strictly positive real" in p.stderr
 

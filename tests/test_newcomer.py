@@ -79,7 +79,7 @@ def test_play_realtime_bag_into_a_use_sim_time_node(tmp_path):
     from rclpy.parameter import Parameter
     from std_msgs.msg import Float64
 
-    from helpers import wait_until
+    from helpers import end_ros_test, wait_until
     from nnac_ros.ros.env import ros_env
     from nnac_ros.ros.qos import DATA_QOS
 
@@ -103,14 +103,7 @@ def test_play_realtime_bag_into_a_use_sim_time_node(tmp_path):
         _, err = proc.communicate(timeout=30)
         assert proc.returncode == 0, err
     finally:
-        if proc is not None and proc.poll() is None:
-            proc.kill()
-            proc.wait(timeout=10)
-        if executor is not None:
-            executor.shutdown(timeout_sec=1.0)
-        if node is not None:
-            node.destroy_node()
-        ctx.try_shutdown()
+        end_ros_test(proc, executor, node, ctx)
     assert [y for y, _ in seen] == [float(k) for k in range(len(times))]
     now = [t for _, t in seen]
     # the node's time is the bag's: each y arrives after the clock of its own log time

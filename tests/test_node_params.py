@@ -1,17 +1,11 @@
 """Unknown keys in a parameters file end a node at start-up (exit 2, one message naming
 the key and the known ones), as ``nnac sim`` rejects them; under ``/**`` a parameter of
 another node's schema stays allowed (rclpy gives every node the whole ``/**`` section)."""
-import subprocess
-import sys
-from pathlib import Path
-
 import pytest
 
+from helpers import run_node_with_params
 from nnac_ros.core import Scenario
-from nnac_ros.ros.env import ros_env
 from nnac_ros.ros.paramdecl import ParameterError, check_unknown_overrides, ros_arg_sources
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 class FakeNode:
@@ -68,12 +62,7 @@ def test_sources_of_overrides(tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("section, key", [("plant_node", "typo_x"), ("/**", "typo_y")])
 def test_node_exits_2_naming_the_unknown_key(tmp_path, section, key):
-    scen = Scenario.load("robust").write(tmp_path / "p.yaml")
-    extra = tmp_path / "extra.yaml"
-    extra.write_text(f"{section}:\n  ros__parameters:\n    {key}: 1\n")
-    p = subprocess.run([sys.executable, "-m", "plant_node", "--ros-args", "--params-file", str(scen),
-                        "--params-file", str(extra)], cwd=ROOT, env=ros_env(), capture_output=True, text=True,
-                       timeout=60)
+    p = run_node_with_params("plant_node", tmp_path, f"{section}:\n  ros__parameters:\n    {key}: 1\n")
     assert p.returncode == 2, p.stderr
     lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and key in lines[0] and "known:" in lines[0] and "substeps" in lines[0], p.stderr
@@ -81,10 +70,5 @@ def test_node_exits_2_naming_the_unknown_key(tmp_path, section, key):
 
 @pytest.mark.slow
 def test_node_exits_2_naming_an_all_zero_polynomial(tmp_path):
-    scen = Scenario.load("robust").write(tmp_path / "p.yaml")
-    extra = tmp_path / "extra.yaml"
-    extra.write_text("controller_node:\n  ros__parameters:\n    nl_den: [0.0]\n")
-    p = subprocess.run([sys.executable, "-m", "controller_node", "--ros-args", "--params-file", str(scen),
-                        "--params-file", str(extra)], cwd=ROOT, env=ros_env(), capture_output=True, text=True,
-                       timeout=60)
+    p = run_node_with_params("controller_node", tmp_path, "controller_node:\n  ros__parameters:\n    nl_den: [0.0]\n")
     assert p.returncode == 2 and "nl_den" in p.stderr and "Traceback" not in p.stderr, p.stderr

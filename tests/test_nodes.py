@@ -12,6 +12,7 @@ from builtin_interfaces.msg import Time
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, String
 
+from helpers import run_node_with_params
 from nnac_ros import interface
 from nnac_ros.core import Scenario, simulate
 from nnac_ros.ros.env import ros_env
@@ -159,11 +160,7 @@ def test_reference_node_alone(peer, start, run):
 
 
 def test_node_refuses_invalid_parameter_at_start(tmp_path):
-    f = Scenario.load("robust").write(tmp_path / "p.yaml")
-    bad = tmp_path / "bad.yaml"
-    bad.write_text("controller_node:\n  ros__parameters:\n    gamma_phi: -0.5\n")
-    p = subprocess.run([sys.executable, "-m", "controller_node", "--ros-args", "--params-file", str(f),
-                        "--params-file", str(bad)], cwd=ROOT, env=ros_env(), capture_output=True, text=True,
-                       timeout=60)
+    p = run_node_with_params("controller_node", tmp_path, "controller_node:\n  ros__parameters:\n    gamma_phi: -0.5\n",
+                             name="bad.yaml")
     assert p.returncode == 2
     assert "gamma_phi" in p.stderr and "-0.5" in p.stderr and "0.0" in p.stderr

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers import end_ros_test
 from nnac_ros import interface
 from nnac_ros.bag import BagWriter, TopicInfo, read_bag, write_sim_bag
 from nnac_ros.core import Scenario, simulate
@@ -88,14 +89,7 @@ def test_play_subprocess_delivers_every_message(tmp_path):
         while time.monotonic() < end:
             executor.spin_once(timeout_sec=0.05)
     finally:
-        if proc is not None and proc.poll() is None:
-            proc.kill()
-            proc.wait(timeout=10)
-        if executor is not None:
-            executor.shutdown(timeout_sec=1.0)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
+        end_ros_test(proc, executor, node, ctx)
     assert "ROS_DOMAIN_ID=%d" % domain in out
     assert f"published={2 * len(want)}" in out          # /y and the bag's /clock
     np.testing.assert_array_equal(np.array(got), want)   # every message, in order, exact values

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import yaml
 
-from helpers import assert_bag_is_sim_bit_for_bit, assert_lockstep_network_is_sim, float_bits, run_cli
+from helpers import assert_bag_is_sim_bit_for_bit, assert_lockstep_network_is_sim, float_bits, on_python_path, run_cli
 from nnac_ros.core import Scenario, simulate
 from nnac_ros.core.plant import FirstOrderPlant, PaperPlant, Plant
 from nnac_ros.core.plugins import (
@@ -128,25 +128,14 @@ NOT_A_CLASS = 3
 '''
 
 
-def _prepend_path(var_dir: Path) -> None:
-    sys.path.insert(0, str(var_dir))
-    os.environ["PYTHONPATH"] = os.pathsep.join([str(var_dir)] + [p for p in [os.environ.get("PYTHONPATH")] if p])
-
-
 @pytest.fixture(scope="session")
 def plugdir(tmp_path_factory):
     """Test plug-in modules on sys.path (and on PYTHONPATH for the node processes)."""
     d = tmp_path_factory.mktemp("plugs")
     (d / "nnac_test_plugs.py").write_text(PLUGS)
     (d / "nnac_test_broken.py").write_text("def f(:\n")
-    saved = os.environ.get("PYTHONPATH")
-    _prepend_path(d)
-    yield d
-    sys.path.remove(str(d))
-    if saved is None:
-        os.environ.pop("PYTHONPATH", None)
-    else:
-        os.environ["PYTHONPATH"] = saved
+    with on_python_path(d):
+        yield d
 
 
 @pytest.fixture(scope="session")
@@ -160,14 +149,8 @@ def example(tmp_path_factory):
     p = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "--quiet", "--target", str(site),
                         str(src)], check=False, capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stdout + p.stderr
-    saved = os.environ.get("PYTHONPATH")
-    _prepend_path(site)
-    yield site
-    sys.path.remove(str(site))
-    if saved is None:
-        os.environ.pop("PYTHONPATH", None)
-    else:
-        os.environ["PYTHONPATH"] = saved
+    with on_python_path(site):
+        yield site
 
 
 def _scenario_file(tmp_path, plant, name="plug", extra=None) -> Path:

@@ -5,14 +5,12 @@ design still fails, impossible requests end with exit status 2 and one line, and
 scenario file written round-trips through ``nnac design --strict`` and tracks in
 ``nnac sim`` (and, slow, through the node network bit for bit as ``nnac sim``)."""
 import json
-import os
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from helpers import assert_lockstep_network_is_sim, run_cli
+from helpers import assert_lockstep_network_is_sim, on_python_path, run_cli
 from nnac_ros.core import Scenario, resolve_scenario, simulate
 from nnac_ros.core.design import check_design, spr_certificate
 from nnac_ros.core.synth import scenario_text, synthesize
@@ -31,15 +29,8 @@ CONDITIONS = ("closed loop s^r D_L + N_L Hurwitz", "(17)", "(18)", "(19)", "(20)
 @pytest.fixture(scope="module")
 def r3_plant():
     """The example package's source on sys.path and on PYTHONPATH (for node processes)."""
-    saved = os.environ.get("PYTHONPATH")
-    sys.path.insert(0, str(EXAMPLE_SRC))
-    os.environ["PYTHONPATH"] = os.pathsep.join([str(EXAMPLE_SRC)] + ([saved] if saved else []))
-    yield R3_PLANT
-    sys.path.remove(str(EXAMPLE_SRC))
-    if saved is None:
-        os.environ.pop("PYTHONPATH", None)
-    else:
-        os.environ["PYTHONPATH"] = saved
+    with on_python_path(EXAMPLE_SRC):
+        yield R3_PLANT
 
 
 # -- the designs ------------------------------------------------------------------------
