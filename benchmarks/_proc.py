@@ -22,6 +22,24 @@ def die_with_parent(parent_pid: int = 0) -> None:
         os._exit(0)
 
 
+def serve_until(end, turn, stopped, parent_pid: int = 0) -> int:
+    """A child's loop: ``turn()`` until ``stopped()`` or the parent ``parent_pid`` is gone
+    (a signal or rclpy's shutdown end it quietly); then ``end.close()`` and rclpy shut
+    down.  Returns 0, the child's exit status."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    try:
+        while not stopped() and not (parent_pid and os.getppid() != parent_pid):
+            turn()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        end.close()
+        with contextlib.suppress(Exception):
+            rclpy.try_shutdown()
+    return 0
+
+
 def _pdeathsig_kill() -> None:
     _LIBC.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
 

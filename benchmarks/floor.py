@@ -33,7 +33,7 @@ import tempfile
 import time
 
 from . import ROOT
-from ._proc import die_with_parent, reap
+from ._proc import die_with_parent, reap, serve_until
 
 PING_TOPIC = "/nnac_floor/ping"
 PONG_TOPIC = "/nnac_floor/pong"
@@ -177,7 +177,6 @@ def run_echo(parent_pid: int = 0, loop: str = "events") -> int:
     from nnac_ros.ros.env import ensure_local_discovery
     ensure_local_discovery()
     import rclpy
-    from rclpy.executors import ExternalShutdownException
     rclpy.init(args=_ROS_ARGS)
     stop = [False]
     end = None
@@ -189,16 +188,7 @@ def run_echo(parent_pid: int = 0, loop: str = "events") -> int:
             end.publish(msg.data)
 
     end = _Node(f"nnac_floor_echo_{os.getpid()}", PONG_TOPIC, PING_TOPIC, echo, loop)
-    try:
-        while not stop[0] and not (parent_pid and os.getppid() != parent_pid):
-            end.executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        end.close()
-        with contextlib.suppress(Exception):
-            rclpy.try_shutdown()
-    return 0
+    return serve_until(end, lambda: end.executor.spin_once(timeout_sec=0.1), lambda: stop[0], parent_pid)
 
 
 def measure_floor(td: float = 0.002, seconds: float = 10.0, sleep_s: float | None = None,

@@ -32,7 +32,7 @@ import tempfile
 import time
 
 from . import ROOT
-from ._proc import die_with_parent, reap
+from ._proc import die_with_parent, reap, serve_until
 
 PING_TOPIC = "/nnac_pingpong/ping"
 PONG_TOPIC = "/nnac_pingpong/pong"
@@ -108,7 +108,6 @@ def run_echo(loop: str, parent_pid: int = 0) -> int:
     from nnac_ros.ros.env import ensure_local_discovery
     ensure_local_discovery()
     import rclpy
-    from rclpy.executors import ExternalShutdownException
 
     rclpy.init(args=_ROS_ARGS)
     ctx = rclpy.get_default_context()
@@ -123,16 +122,8 @@ def run_echo(loop: str, parent_pid: int = 0) -> int:
             publish(msg)
 
     end.on_msg = echo
-    try:
-        while not stop[0] and ctx.ok() and not (parent_pid and os.getppid() != parent_pid):
-            end.run_until(lambda: stop[0], timeout=1.0)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        end.close()
-        with contextlib.suppress(Exception):
-            rclpy.try_shutdown()
-    return 0
+    return serve_until(end, lambda: end.run_until(lambda: stop[0], timeout=1.0), lambda: stop[0] or not ctx.ok(),
+                       parent_pid)
 
 
 # ---------------------------------------------------------------------------- parent
