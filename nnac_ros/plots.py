@@ -104,21 +104,26 @@ def plot_run(run, out_dir: str | os.PathLike, prefix: str = "") -> list[Path]:
     return [f for f in written if f is not None]
 
 
-def _tracking_figure(plt, run, out: Path, prefix: str) -> Path:
-    fig, ax = plt.subplots(figsize=(8, 4))
-    ax.plot(run.t, run.yd, "k--", lw=1.2, label="reference $y_d$")
-    ax.plot(run.t, run.y, "C0", lw=1.2, label="output $y$")
+def _series_figure(plt, run, path: Path, height: float, series, heading: str, ylabel: str) -> Path:
+    """One panel of signals against time: ``series`` is (values, format, line width, label)
+    each, drawn in that order."""
+    fig, ax = plt.subplots(figsize=(8, height))
+    for values, fmt, lw, label in series:
+        ax.plot(run.t, values, fmt, lw=lw, label=label)
     _mark_divergence(ax, run)
-    ax.set(title=_title("Output tracking", run), ylabel="$y$, $y_d$ [-]")
-    return _finish(fig, [ax], out / f"{prefix}tracking.png")
+    ax.set(title=_title(heading, run), ylabel=ylabel)
+    return _finish(fig, [ax], path)
+
+
+def _tracking_figure(plt, run, out: Path, prefix: str) -> Path:
+    return _series_figure(plt, run, out / f"{prefix}tracking.png", 4,
+                          [(run.yd, "k--", 1.2, "reference $y_d$"), (run.y, "C0", 1.2, "output $y$")],
+                          "Output tracking", "$y$, $y_d$ [-]")
 
 
 def _error_figure(plt, run, out: Path, prefix: str) -> Path:
-    fig, ax = plt.subplots(figsize=(8, 3.5))
-    ax.plot(run.t, run.e, "C3", lw=1, label="$e = y_d - y$")
-    _mark_divergence(ax, run)
-    ax.set(title=_title("Tracking error", run), ylabel="$e$ [-]")
-    return _finish(fig, [ax], out / f"{prefix}error.png")
+    return _series_figure(plt, run, out / f"{prefix}error.png", 3.5, [(run.e, "C3", 1, "$e = y_d - y$")],
+                          "Tracking error", "$e$ [-]")
 
 
 def _control_figure(plt, run, out: Path, prefix: str) -> Path:
