@@ -47,9 +47,6 @@ import collections
 import time
 from dataclasses import fields
 
-# scipy.signal (the design check, the LTI blocks) is imported here, before rclpy starts
-# DDS (see the two-host test)
-import scipy.signal  # noqa: E402,F401
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
 from nnac_ros import interface

@@ -150,6 +150,8 @@ def play(pl: Playlist, rate: float = 1.0, loop: bool = False, wait_subscribers: 
 
     if not rate > 0:
         raise ValueError(f"--rate must be > 0, got {rate}")
+    from .ros.netwait import wait_for_network
+    wait_for_network()          # Fast DDS takes the host's interfaces once, at rclpy.init
     ctx = Context()
     rclpy.init(context=ctx, signal_handler_options=SignalHandlerOptions.NO)  # Ctrl-C: KeyboardInterrupt
     node = None

@@ -11,6 +11,7 @@ import sys
 
 from ..interface import EXIT_OK, EXIT_PARAMS, MACHINE_LINES_VAR
 from .env import ensure_local_discovery
+from .netwait import wait_for_network
 
 
 class StopNode(Exception):
@@ -61,6 +62,7 @@ def run_node(factory, args=None, *, drain_on_signal: bool = False) -> int:
     once; the loop first takes every message already delivered to the node, then returns,
     so that the node can finish (close its bag) with nothing lost."""
     ensure_local_discovery()
+    wait_for_network()      # Fast DDS takes the host's interfaces once, at rclpy.init (netwait)
     import signal
 
     import rclpy
