@@ -399,19 +399,12 @@ class ControllerNode(NnacNode):
         r = diagnostics.Report(f"{int(self.diag_since('steps', self.steps))} steps in the last period")
         if self.design_failed:
             r.add(diagnostics.WARN, "design fails the paper's conditions: " + "; ".join(self.design_failed))
-        sat = self.diag_since("saturated", c.n_saturated)
-        if sat:
-            r.add(diagnostics.WARN, f"u saturated in {int(sat)} steps of the last period")
-        bad = self.diag_since("invalid", c.n_invalid)
-        if bad:
-            r.add(diagnostics.WARN, f"{int(bad)} invalid inputs in the last period: u held, adaptation frozen")
+        self._warn_if_grew(r, "saturated", c.n_saturated, "u saturated in {} steps of the last period")
+        self._warn_if_grew(r, "invalid", c.n_invalid, "{} invalid inputs in the last period: u held, adaptation frozen")
         if not self.lockstep:
-            lost = self.diag_since("caught_up", self.n_caught_up)
-            if lost:
-                r.add(diagnostics.WARN, f"{int(lost)} y lost in the last period (caught up with y held)")
-            held = self.diag_since("ref_held", self.n_ref_held)
-            if held:
-                r.add(diagnostics.WARN, f"{int(held)} steps with an earlier reference sample in the last period")
+            self._warn_if_grew(r, "caught_up", self.n_caught_up, "{} y lost in the last period (caught up with y held)")
+            self._warn_if_grew(r, "ref_held", self.n_ref_held,
+                               "{} steps with an earlier reference sample in the last period")
         self.pairing.refresh()
         if self.pairing.foreign:
             r.add(diagnostics.ERROR, f"foreign publisher on {interface.Y}: {describe(self.pairing.foreign)}")
@@ -419,6 +412,13 @@ class ControllerNode(NnacNode):
         if self.timed_out:      # the inputs stopped: that says more than the rest
             return diagnostics.STALE, f"no y for more than y_timeout = {self.params['y_timeout']} s", kv
         return (*r.result(), kv)
+
+    def _warn_if_grew(self, r, name: str, value, text: str) -> None:
+        """WARN in the report ``r`` when counter ``name`` grew in the last period: ``text``
+        with the increase in place of ``{}``."""
+        grew = self.diag_since(name, value)
+        if grew:
+            r.add(diagnostics.WARN, text.format(int(grew)))
 
     def on_exit(self, context_ok):
         if self.pub_u is not None and context_ok:
