@@ -16,7 +16,6 @@ a study already computed).
 from __future__ import annotations
 
 import json
-import os
 import sys
 import time
 from contextlib import contextmanager
@@ -56,17 +55,9 @@ def _example_on_path():
         return
     except ImportError:
         pass
-    saved = os.environ.get("PYTHONPATH")
-    sys.path.insert(0, str(EXAMPLE_SRC))
-    os.environ["PYTHONPATH"] = os.pathsep.join([str(EXAMPLE_SRC)] + ([saved] if saved else []))
-    try:
+    from .core.plugins import on_python_path
+    with on_python_path(EXAMPLE_SRC):
         yield
-    finally:
-        sys.path.remove(str(EXAMPLE_SRC))
-        if saved is None:
-            os.environ.pop("PYTHONPATH", None)
-        else:
-            os.environ["PYTHONPATH"] = saved
 
 
 def _network(scen, overrides, bag: Path, mode: str = "lockstep", duration: float | None = None) -> dict:

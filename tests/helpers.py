@@ -12,7 +12,6 @@ import subprocess
 import sys
 import threading
 import time
-from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -204,23 +203,6 @@ def assert_lockstep_network_is_sim(scenario, duration: float, bag, res) -> None:
     out = Launcher(scenario, "lockstep", duration, bag=str(bag), domain_id=int(os.environ["ROS_DOMAIN_ID"])).run()
     assert out.code == 0, out.reason
     assert_bag_is_sim_bit_for_bit(bag, res)
-
-
-@contextmanager
-def on_python_path(directory):
-    """``directory`` first on sys.path and on PYTHONPATH (for the node processes a test
-    starts) while the block runs; then both as they were."""
-    saved = os.environ.get("PYTHONPATH")
-    sys.path.insert(0, str(directory))
-    os.environ["PYTHONPATH"] = os.pathsep.join([str(directory)] + ([saved] if saved else []))
-    try:
-        yield directory
-    finally:
-        sys.path.remove(str(directory))
-        if saved is None:
-            os.environ.pop("PYTHONPATH", None)
-        else:
-            os.environ["PYTHONPATH"] = saved
 
 
 def run_node_with_params(node: str, tmp_path, extra: str, env=None, name: str = "extra.yaml"):

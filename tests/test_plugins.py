@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import yaml
 
-from helpers import assert_bag_is_sim_bit_for_bit, assert_lockstep_network_is_sim, float_bits, on_python_path, run_cli
+from helpers import assert_bag_is_sim_bit_for_bit, assert_lockstep_network_is_sim, float_bits, run_cli
 from nnac_ros.core import Scenario, simulate
 from nnac_ros.core.plant import FirstOrderPlant, PaperPlant, Plant
 from nnac_ros.core.plugins import (
@@ -23,6 +23,7 @@ from nnac_ros.core.plugins import (
     entry_point_plants,
     load_plant_factory,
     make_plant,
+    on_python_path,
 )
 from nnac_ros.ros.env import ros_env
 

@@ -10,9 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import assert_lockstep_network_is_sim, on_python_path, run_cli
+from helpers import assert_lockstep_network_is_sim, run_cli
 from nnac_ros.core import Scenario, resolve_scenario, simulate
 from nnac_ros.core.design import check_design, spr_certificate
+from nnac_ros.core.plugins import on_python_path
 from nnac_ros.core.synth import scenario_text, synthesize
 
 ROOT = Path(__file__).resolve().parents[1]

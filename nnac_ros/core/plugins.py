@@ -24,7 +24,10 @@ from __future__ import annotations
 import functools
 import importlib
 import math
+import os
+import sys
 from collections.abc import Callable, Sequence
+from contextlib import contextmanager
 from importlib import metadata
 
 from .plant import PLANTS, Plant
@@ -220,3 +223,21 @@ def plant_problem(spec: str, k, relative_degree: int, x0) -> str | None:
     if not all(math.isfinite(v) for v in (x0 or ())):
         return "is invalid: initial_state is not finite"
     return None
+
+
+@contextmanager
+def on_python_path(directory):
+    """``directory`` first on ``sys.path`` and on ``PYTHONPATH`` (for node processes started
+    meanwhile) while the block runs, then both as they were: a plug-in package's source
+    used without installing it."""
+    saved = os.environ.get("PYTHONPATH")
+    sys.path.insert(0, str(directory))
+    os.environ["PYTHONPATH"] = os.pathsep.join([str(directory)] + ([saved] if saved else []))
+    try:
+        yield directory
+    finally:
+        sys.path.remove(str(directory))
+        if saved is None:
+            os.environ.pop("PYTHONPATH", None)
+        else:
+            os.environ["PYTHONPATH"] = saved
