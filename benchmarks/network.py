@@ -21,17 +21,32 @@ def lockstep(record: bool, scenario: str = "robust", duration: float = 20.0) -> 
     launcher's, processes started to processes ended), ``overhead_s`` (their difference:
     start-up, discovery, readiness, flushes, the recorder's catch-up, shutdown) and, when
     recording, ``messages`` and ``lost`` (per-step topics whose count is not the steps);
-    ``timing``: where the wall time went, per node and phase (:func:`nnac_ros.launch.run_timing`).
+    ``timing``: where the wall time went, per node and phase (:func:`nnac_ros.launch.run_timing`);
+    ``step_cost``: where a step's time went, segment by segment of the loop's critical path
+    (:func:`nnac_ros.ros.stepstamps.segments`; the stamps cost about 1 us a step).
     """
+    import os
+
     from nnac_ros.core import Scenario
     from nnac_ros.launch import Launcher
+    from nnac_ros.ros import stepstamps
     with tempfile.TemporaryDirectory(prefix="nnac_bench_lock_") as tmp:
-        res = Launcher(Scenario.load(scenario), "lockstep", duration, bag=f"{tmp}/run", record=record).run()
+        saved = os.environ.get(stepstamps.STAMPS_VAR)
+        os.environ[stepstamps.STAMPS_VAR] = f"{tmp}/stamps"
+        try:
+            res = Launcher(Scenario.load(scenario), "lockstep", duration, bag=f"{tmp}/run", record=record).run()
+        finally:
+            if saved is None:
+                os.environ.pop(stepstamps.STAMPS_VAR, None)
+            else:
+                os.environ[stepstamps.STAMPS_VAR] = saved
         s = res.summary
         stepping = float(s.get("wall", float("nan")))
         out = {"record": record, "code": res.code, "reason": res.reason, "steps": int(s.get("steps", 0)),
                "steps_per_s": float(s.get("steps_per_s", 0.0)), "stepping_s": stepping, "wall_s": res.wall_s,
                "overhead_s": res.wall_s - stepping, "timing": res.timing}
+        if res.code == 0:
+            out["step_cost"] = stepstamps.segments(stepstamps.load(f"{tmp}/stamps"))
         if record and res.code == 0:
             from nnac_ros.bag import bag_info
             info = bag_info(res.bag)

@@ -92,6 +92,13 @@ def run_suite(steps: int = 10000, quick: bool = False, mc_seeds: int = 40, say=p
             f"= {r['ratio_to_pingpong']:.2f} x the rclpy ping-pong ({r['ratio_to_fastloop_pingpong']:.2f} x "
             f"FastLoop's); launcher {r['wall_s']:.2f} s wall for {r['stepping_s']:.2f} s of stepping "
             f"(overhead {r['overhead_s']:.2f} s)" + ("" if r["code"] == 0 else f"  [{r['reason']}]"))
+        if "step_cost" in r:
+            sc = r["step_cost"]
+            say(f"  a step, {sc['period_mean_us']:.0f} us on average (median {sc['period_median_us']:.0f}); "
+                f"FastLoop's round trip {1e6 / fast:.0f} us:")
+            for seg in sc["segments"]:
+                say(f"    {seg['segment']:<55} mean {seg['mean_us']:6.1f}  median {seg['median_us']:6.1f}  "
+                    f"p90 {seg['p90_us']:6.1f} us" + ("" if seg["critical"] else "  (off the critical path)"))
         if record and r["code"] == 0:
             say(f"  recorder: {r['messages']:,} messages; per-step topics ({', '.join(r['per_step_topics'])}) "
                 f"hold every step: {'yes' if not r['lost'] else 'NO: ' + ', '.join(r['lost'])}")

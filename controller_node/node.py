@@ -53,7 +53,7 @@ from nnac_ros import interface
 from nnac_ros.core.controller import ControllerParams
 from nnac_ros.core.sim import build_controller
 from nnac_ros.interface import EXIT_FOREIGN, EXIT_OK, EXIT_PARAMS
-from nnac_ros.ros import diagnostics
+from nnac_ros.ros import diagnostics, stepstamps
 from nnac_ros.ros.base import NnacNode
 from nnac_ros.ros.pairing import Pairing, describe, resolve_names
 from nnac_ros.ros.qos import DATA_QOS, loop_reader_qos
@@ -120,6 +120,9 @@ class ControllerNode(NnacNode):
         self.r = p["relative_degree"]
         self.lockstep = p["timing"] == "lockstep"
         self.K = round(p["duration"] / p["td"]) if p["duration"] > 0 else None
+        # NNAC_STEP_STAMPS: where a lockstep step's time goes (nnac bench stepcost)
+        self._stamps = (stepstamps.from_env(self.node_name, stepstamps.CONTROLLER_POINTS, self.K)
+                        if self.lockstep else None)
         self.ref_topics = interface.reference_topics(self.r)
         qos = loop_reader_qos(p["timing"])
         if self.lockstep:
@@ -249,6 +252,8 @@ class ControllerNode(NnacNode):
         if self.pairing.changed():
             self._watch_publishers()        # (before this y is used: it may be the foreign one's)
         self.last_y_wall = time.monotonic()
+        if self._stamps is not None:
+            self._stamps.mark(self.steps + len(self.yq), "y_wake")
         self.yq.append(msg.data)
         self._drain()
 
@@ -340,18 +345,27 @@ class ControllerNode(NnacNode):
 
     # -- one step of the law -----------------------------------------------------------
     def _step(self, k: int, y: float, y_source: int, ref, ref_step: int, publish: bool) -> None:
+        st = self._stamps
+        if st is not None:
+            st.mark(k, "step_start")
         out = self.ctrl.step(y, ref)
+        if st is not None:
+            st.mark(k, "law_done")
         if publish:
             m = Float64()
             m.data = out.u
             self.pub_u.publish(m)           # u first: it is on the loop's critical path
             self.n_u += 1
+            if st is not None:
+                st.mark(k, "u_out")
         if ref_step != k:
             self.n_ref_held += 1
         rec = self._record
         rec.data = [float(k), float(y_source), float(ref_step), float(self.n_u if publish else 0),
                     *out[1:9]]       # CONTROLLER_RECORD_FIELDS
         self.pub_record.publish(rec)
+        if st is not None:
+            st.mark(k, "record_out")
         self.steps += 1
         self.k_last = k
         if not out.valid:
@@ -421,6 +435,8 @@ class ControllerNode(NnacNode):
             r.add(diagnostics.WARN, text.format(int(grew)))
 
     def on_exit(self, context_ok):
+        if self._stamps is not None:
+            self._stamps.save()
         if self.pub_u is not None and context_ok:
             self._publish_counters()
         if self.params["checkpoint"] and self.steps:

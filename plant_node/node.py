@@ -46,7 +46,7 @@ from nnac_ros import interface
 from nnac_ros.core.sim import build_plant, steps_for
 from nnac_ros.core.timing import InputPolicy, TimingStats, group_ages
 from nnac_ros.interface import EXIT_DIVERGED, EXIT_FOREIGN, EXIT_LINK, EXIT_NO_INPUT, EXIT_OK
-from nnac_ros.ros import diagnostics, lines
+from nnac_ros.ros import diagnostics, lines, stepstamps
 from nnac_ros.ros.base import NnacNode
 from nnac_ros.ros.fastloop import take_all
 from nnac_ros.ros.pairing import Pairing, describe, resolve_names
@@ -81,6 +81,8 @@ class PlantNode(NnacNode):
         self.c = p["c"]
         self.K = steps_for(p["duration"], self.td) if p["duration"] > 0 else None
         self.lockstep = p["timing"] == "lockstep"
+        # NNAC_STEP_STAMPS: where a lockstep step's time goes (nnac bench stepcost)
+        self._stamps = stepstamps.from_env(self.node_name, stepstamps.PLANT_POINTS, self.K) if self.lockstep else None
         self.pub_clock = self.create_publisher(Clock, interface.CLOCK_TOPIC, DATA_QOS)
         self.pub_y = self.float_publisher(interface.Y)
         self.pub_record = self.create_publisher(Float64MultiArray, interface.PLANT_RECORD, DATA_QOS)
@@ -257,9 +259,13 @@ class PlantNode(NnacNode):
         if self.lockstep:
             ns = int(round(k * self.td * 1e9))
             self.pub_clock.publish(Clock(clock=Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)))
+            if self._stamps is not None:
+                self._stamps.mark(k, "clock_out")
         m = Float64()
         m.data = self.sim.output()
         self.pub_y.publish(m)
+        if self._stamps is not None:
+            self._stamps.mark(k, "y_out")
         self._t_pub[k % self.RING] = time.monotonic()
         self.awaiting_u = True
         if k and k % self._progress_every == 0:
@@ -283,7 +289,12 @@ class PlantNode(NnacNode):
     def _advance(self, u: float):
         """lockstep: publish the record of step k, integrate to k+1, check the guard and the end."""
         self._publish_record(self.sim.x, self.sim.modelling_error(u, self.c), u, 0)
+        st = self._stamps
+        if st is not None:
+            st.mark(self.sim.k, "record_out")
         self.sim.step(u)
+        if st is not None:
+            st.mark(self.sim.k - 1, "integrated")
         self._check_end()
 
     def _check_end(self):
@@ -301,6 +312,8 @@ class PlantNode(NnacNode):
 
     def _on_u(self, msg):
         """lockstep: u_k answers y_k; integrate and emit y_(k+1)."""
+        if self._stamps is not None:
+            self._stamps.mark(self.sim.k, "u_wake")
         if self.pairing.changed() or not self.pairing.is_paired:
             self._watch_publishers()        # (before this u is used: it may be the foreign one's)
         u = self._safe_u(msg.data)
@@ -506,6 +519,8 @@ class PlantNode(NnacNode):
         return (*r.result(), kv)
 
     def on_exit(self, context_ok):
+        if self._stamps is not None:
+            self._stamps.save()
         if not self.started:
             return
         if context_ok:

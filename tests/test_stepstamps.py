@@ -1,0 +1,75 @@
+"""Where a lockstep step's time goes: the nodes' step stamps (NNAC_STEP_STAMPS) and the
+segments of the loop's critical path that ``nnac bench`` prints from them."""
+import numpy as np
+import pytest
+
+from nnac_ros.ros import stepstamps
+
+
+def _synthetic(n=400, seed=0):
+    """Stamps of a loop whose segments are known: each critical segment i lasts 10 (i + 1)
+    us plus noise; the controller's record comes 5 us after its u."""
+    rng = np.random.default_rng(seed)
+    crit = stepstamps.CRITICAL_PATH
+    t = 1_000_000_000
+    plant = {p: np.zeros(n + 1, np.int64) for p in stepstamps.PLANT_POINTS}
+    ctrl = {p: np.zeros(n + 1, np.int64) for p in stepstamps.CONTROLLER_POINTS}
+    nodes = {"plant": plant, "controller": ctrl}
+    node, point, off = crit[0][1]
+    nodes[node][point][0] = t
+    for k in range(n):
+        for i, (_, _, (node, point, off)) in enumerate(crit):
+            t += int(1000 * (10 * (i + 1) + rng.uniform(0, 1)))
+            if k + off <= n:
+                nodes[node][point][k + off] = t
+        ctrl["record_out"][k] = ctrl["u_out"][k] + 5000
+    return nodes
+
+
+def test_critical_segments_add_up_to_the_period():
+    seg = stepstamps.segments(_synthetic(), skip=10)
+    crit = [s for s in seg["segments"] if s["critical"]]
+    assert [s["segment"] for s in crit] == [c[0] for c in stepstamps.CRITICAL_PATH]
+    for i, s in enumerate(crit):
+        assert 10 * (i + 1) <= s["median_us"] <= 10 * (i + 1) + 1, s
+    assert sum(s["mean_us"] for s in crit) == pytest.approx(seg["period_mean_us"], abs=1e-6)
+    side = [s for s in seg["segments"] if not s["critical"]]
+    assert side[0]["median_us"] == pytest.approx(5.0)
+
+
+def test_steps_not_stamped_are_left_out():
+    st = _synthetic()
+    st["controller"]["law_done"][200:] = 0          # a run that ended early on the controller's side
+    seg = stepstamps.segments(st, skip=10)
+    law = next(s for s in seg["segments"] if s["segment"].startswith("controller: the law"))
+    assert law["steps"] == 190 and seg["steps"] == 380
+
+
+def test_stamps_only_when_asked(tmp_path):
+    assert stepstamps.from_env("plant_node", stepstamps.PLANT_POINTS, 100, environ={}) is None
+    env = {stepstamps.STAMPS_VAR: str(tmp_path / "st")}
+    assert stepstamps.from_env("plant_node", stepstamps.PLANT_POINTS, None, environ=env) is None   # no run length
+    st = stepstamps.from_env("plant_node", stepstamps.PLANT_POINTS, 3, environ=env)
+    st.mark(1, "y_out")
+    st.mark(99, "y_out")                             # beyond the run: not stamped, no error
+    st.save()
+    a = np.load(tmp_path / "st" / "plant_node.npy")
+    assert a.shape == (4, len(stepstamps.PLANT_POINTS)) and a[1, -1] > 0 and a[0].sum() == 0
+
+
+@pytest.mark.slow
+def test_a_lockstep_run_stamps_every_step_of_both_nodes(tmp_path, monkeypatch):
+    from nnac_ros.core import Scenario
+    from nnac_ros.launch import Launcher
+    monkeypatch.setenv(stepstamps.STAMPS_VAR, str(tmp_path / "st"))
+    res = Launcher(Scenario.load("robust"), "lockstep", 1.0, bag=str(tmp_path / "bag"), record=False).run()
+    assert res.code == 0, res.reason
+    st = stepstamps.load(tmp_path / "st")
+    for node, points in st.items():
+        for p, a in points.items():
+            assert (a[:500] > 0).all(), (node, p)            # 500 steps: every one stamped at every point
+    seg = stepstamps.segments(st, skip=50)
+    crit = [s for s in seg["segments"] if s["critical"]]
+    assert seg["steps"] == 400 and all(s["steps"] == 400 for s in crit)
+    assert sum(s["mean_us"] for s in crit) == pytest.approx(seg["period_mean_us"], rel=1e-9)
+    assert all(np.isfinite(s["median_us"]) for s in seg["segments"])
