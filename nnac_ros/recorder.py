@@ -9,9 +9,13 @@ announces readiness on ``/nnac/ready`` once every expected topic is matched, so 
 plant starts only when nothing can be missed.  SIGINT/SIGTERM finalise the bag
 (summary, statistics, metadata.yaml); the file is flushed every ``flush_period`` so a
 SIGKILL loses at most the open chunk (``nnac bag recover`` restores the rest).
-Log times: in lockstep, the simulated time of the latest ``/clock`` message received (the
-k-th message of a topic belongs to step k; analysis aligns lockstep bags by index); in
-realtime, the system time at receipt.
+Log times: in lockstep, the simulated time of the step a message belongs to for the
+streams of the plant and the reference (``/y``, ``/plant/record``, the reference: the
+(k+1)-th message of the writer, by its publication sequence number, is step k's, at
+t_k = k Td), of the ``/clock`` message itself for ``/clock``, and for every other topic
+the simulated time of the latest ``/clock`` received (the recorder takes in batches, so
+that one may be a few steps late; analysis aligns lockstep bags by index); in realtime,
+the system time at receipt.
 
 ``ros2 run nnac_ros recorder_node --ros-args -p output:=bags/run1`` or ``nnac record``.
 """
@@ -58,7 +62,8 @@ class RecorderNode(NnacNode):
         self.gating = {t for t, _ in self.expected} - set(interface.STATUS_TOPICS)
         custom = {interface.BAG_TIMING_MODE: p["timing"], interface.BAG_TD: repr(p["td"]),
                   interface.BAG_RELATIVE_DEGREE: str(p["relative_degree"]), interface.BAG_PLANT: p["plant"],
-                  interface.BAG_WRITTEN_BY: "nnac_ros recorder_node"}
+                  interface.BAG_WRITTEN_BY: "nnac_ros recorder_node",
+                  interface.BAG_ENVIRONMENT: interface.environment()}
         if p["duration"] > 0:
             custom[interface.BAG_DURATION] = repr(float(p["duration"]))
         if p["params_file"]:
@@ -77,6 +82,10 @@ class RecorderNode(NnacNode):
         self.sequenced = {interface.Y, interface.U, interface.PLANT_RECORD, interface.CONTROLLER_RECORD,
                           *interface.reference_topics(p["relative_degree"])}
         self.sequences = {}
+        #: lockstep: stamped at their step's simulated time (the writers count steps from 0)
+        self.step_stamped = ({interface.Y, interface.PLANT_RECORD, *interface.reference_topics(p["relative_degree"])}
+                             if self.lockstep else set())
+        self._td = p["td"]
         for name, typ in self.expected:
             self._subscribe(name, typ)
         self._ready = False
@@ -123,13 +132,20 @@ class RecorderNode(NnacNode):
         if name in self.sequenced:          # the loop's streams: which samples the bag holds
             seqs = self.sequences[name] = [0, 0, []]
 
-            def with_seq(data, seq, _cb=cb, seqs=seqs):
+            if name in self.step_stamped:
+                def cb(data, seq, name=name, td=self._td):
+                    write(name, data, int(round((seq - 1) * td * 1e9)))     # as the plant's /clock of step k
+
+            def with_seq(data, seq, _cb=cb, seqs=seqs, by_seq=name in self.step_stamped):
                 if seqs[0] == 0:
                     seqs[0] = seq
                 elif seq != seqs[1] + 1 and seq > seqs[1]:
                     seqs[2].append((seqs[1] + 1, seq - 1))      # never delivered to the recorder
                 seqs[1] = max(seqs[1], seq)
-                _cb(data)
+                if by_seq:
+                    _cb(data, seq)
+                else:
+                    _cb(data)
             self.subs[name] = self.fast_subscription(TYPES[typ], name, with_seq, RECORDER_QOS, raw=True,
                                                      with_info=True)
             return

@@ -287,14 +287,19 @@ class PlantNode(NnacNode):
         self.pub_record.publish(m)
 
     def _advance(self, u: float):
-        """lockstep: publish the record of step k, integrate to k+1, check the guard and the end."""
-        self._publish_record(self.sim.x, self.sim.modelling_error(u, self.c), u, 0)
-        st = self._stamps
-        if st is not None:
-            st.mark(self.sim.k, "record_out")
+        """lockstep: integrate to k+1 and emit y_(k+1), then publish the record of step k
+        (off the loop's critical path: the controller is already computing u_(k+1)); check
+        the guard and the end."""
+        k, st = self.sim.k, self._stamps
+        x, delta = tuple(self.sim.x), self.sim.modelling_error(u, self.c)
         self.sim.step(u)
         if st is not None:
-            st.mark(self.sim.k - 1, "integrated")
+            st.mark(k, "integrated")
+        if not self.sim.diverged and (self.K is None or self.sim.k < self.K):
+            self._emit()
+        self._publish_record(x, delta, u, 0)
+        if st is not None:
+            st.mark(k, "record_out")
         self._check_end()
 
     def _check_end(self):
@@ -322,7 +327,6 @@ class PlantNode(NnacNode):
             return
         self.awaiting_u = False
         self._advance(u)
-        self._emit()
 
     def _on_crec(self, msg):
         """realtime: the controller's record: which y step the u of sequence ``u_seq`` answers."""

@@ -52,6 +52,12 @@ def _assert_bag_equals_sim(bag, res):
         assert bad.size == 0, f"{topic} differs first at step {bad[0]}: {got[bad[0]]!r} vs {ref[bad[0]]!r}"
     t = data[interface.CLOCK_TOPIC].values
     np.testing.assert_allclose(t[:n], np.arange(n) * res.td, rtol=0, atol=1e-9)
+    # the plant's and the reference's streams are stamped at their step's simulated time,
+    # to the nanosecond of the plant's /clock of that step
+    step_ns = np.array([int(round(k * res.td * 1e9)) for k in range(n)], dtype=np.int64)
+    for topic in (interface.Y, interface.PLANT_RECORD, *interface.reference_topics(res.r)):
+        got = np.asarray(data[topic].log_time_ns[:n], dtype=np.int64)
+        assert np.array_equal(got, step_ns), (topic, np.flatnonzero(got != step_ns)[:5])
 
 
 @pytest.mark.parametrize("scenario", ["robust", "smc"])

@@ -1,5 +1,6 @@
 """One run type: the simulator, the bag loader and the replay give the same
 :class:`~nnac_ros.core.run.Run`, and for a lockstep network run the same arrays."""
+import json
 from pathlib import Path
 
 import numpy as np
@@ -7,6 +8,7 @@ import pytest
 
 from nnac_ros import interface
 from nnac_ros.analysis import load_run
+from nnac_ros.bag.reader import resolve_bag
 from nnac_ros.core.run import Run
 from nnac_ros.core.sim import simulate
 from nnac_ros.replay import bag_scenario, replay
@@ -19,25 +21,42 @@ def _bits(a):
     return np.ascontiguousarray(a, dtype=np.float64).view(np.int64)
 
 
-def _assert_same_arrays(a: Run, b: Run):
+def _assert_same_arrays(a: Run, b: Run, exact: bool = True):
+    """Bit for bit; or, for runs computed with other versions of Python, numpy or scipy
+    (the last bits may differ: ``interface.BAG_ENVIRONMENT``), equal to 1e-9 relative."""
+    def same(x, y, what):
+        if exact:
+            np.testing.assert_array_equal(_bits(x), _bits(y), err_msg=what)
+        else:
+            np.testing.assert_allclose(x, y, rtol=1e-9, atol=1e-12, err_msg=what)
     for name in ARRAYS:
-        np.testing.assert_array_equal(_bits(getattr(a, name)), _bits(getattr(b, name)), err_msg=name)
+        same(getattr(a, name), getattr(b, name), name)
     assert list(a.diag) == list(b.diag) == list(interface.CONTROLLER_DIAG)
     for name in interface.CONTROLLER_DIAG:
         assert a.diag[name] is not None and b.diag[name] is not None, name
-        np.testing.assert_array_equal(_bits(a.diag[name]), _bits(b.diag[name]), err_msg=f"diag[{name}]")
+        same(a.diag[name], b.diag[name], f"diag[{name}]")
+
+
+def _recorded_here(bag) -> bool:
+    """The bag was computed with this process's Python, numpy and scipy versions."""
+    custom = interface.read_custom_data((resolve_bag(bag)[2] or {}).get("custom_data"))
+    recorded = custom.get(interface.BAG_ENVIRONMENT)
+    assert recorded, f"{bag}: no {interface.BAG_ENVIRONMENT} in its custom data"
+    return json.loads(recorded) == json.loads(interface.environment())
 
 
 @pytest.mark.parametrize("sample", ["robust-lockstep-4s", "smc-lockstep-4s"])
 def test_simulator_bag_and_replay_give_one_run_type_with_equal_arrays(sample):
     bag = SAMPLES / sample
-    sim, rec, rep = simulate(bag_scenario(bag)), load_run(bag), replay(bag).run
+    replayed = replay(bag)
+    sim, rec, rep = simulate(bag_scenario(bag)), load_run(bag), replayed.run
     assert type(sim) is type(rec) is type(rep) is Run
     assert (sim.r, sim.timing, sim.td, sim.steps) == (rec.r, rec.timing, rec.td, rec.steps) == \
         (rep.r, rep.timing, rep.td, rep.steps)
-    _assert_same_arrays(sim, rec)
-    _assert_same_arrays(rep, rec)
-    np.testing.assert_array_equal(_bits(sim.e), _bits(rec.e))
+    here = _recorded_here(bag)       # bit for bit with the versions that recorded it
+    _assert_same_arrays(sim, rec, exact=here)
+    _assert_same_arrays(rep, rec, exact=here)
+    assert replayed.identical or not here, replayed.message()
 
 
 def test_a_late_u_is_the_same_run_from_the_simulator_the_bag_and_the_replay(tmp_path):

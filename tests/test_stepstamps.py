@@ -23,6 +23,7 @@ def _synthetic(n=400, seed=0):
             if k + off <= n:
                 nodes[node][point][k + off] = t
         ctrl["record_out"][k] = ctrl["u_out"][k] + 5000
+        plant["record_out"][k] = plant["y_out"][k + 1] + 3000 if k < n else 0
     return nodes
 
 
@@ -34,7 +35,7 @@ def test_critical_segments_add_up_to_the_period():
         assert 10 * (i + 1) <= s["median_us"] <= 10 * (i + 1) + 1, s
     assert sum(s["mean_us"] for s in crit) == pytest.approx(seg["period_mean_us"], abs=1e-6)
     side = [s for s in seg["segments"] if not s["critical"]]
-    assert side[0]["median_us"] == pytest.approx(5.0)
+    assert [s["median_us"] for s in side] == [pytest.approx(5.0), pytest.approx(3.0)]
 
 
 def test_steps_not_stamped_are_left_out():
@@ -54,7 +55,9 @@ def test_stamps_only_when_asked(tmp_path):
     st.mark(99, "y_out")                             # beyond the run: not stamped, no error
     st.save()
     a = np.load(tmp_path / "st" / "plant_node.npy")
-    assert a.shape == (4, len(stepstamps.PLANT_POINTS)) and a[1, -1] > 0 and a[0].sum() == 0
+    y_out = stepstamps.PLANT_POINTS.index("y_out")
+    assert a.shape == (4, len(stepstamps.PLANT_POINTS)) and a[0].sum() == 0
+    assert a[1, y_out] > 0 and a[1].sum() == a[1, y_out]
 
 
 @pytest.mark.slow

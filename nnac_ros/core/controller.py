@@ -51,6 +51,7 @@ import numpy as np
 
 from .lti import DiscreteLTI, ScalarFilter
 from .nn import initial_weights, nn_input_size
+from .numerics import dot
 from .params import CONTROLLER_LAW
 from .paramspec import SchemaFields
 
@@ -411,7 +412,7 @@ class RobustAdaptiveController:
             w_norm = math.sqrt(w2)
             th = self._theta_flat
             v_norm = math.sqrt(max(float(th.dot(th)) - w2, 0.0))
-            g = robust_gain(w_norm, v_norm, math.sqrt(sum([x * x for x in zl])), self.phi, self._zeta_max)
+            g = robust_gain(w_norm, v_norm, math.sqrt(dot(zl, zl)), self.phi, self._zeta_max)
             if self._robust:
                 u_r = -g * self.phi * self._robust_sign(e_t)     # (39) with (56)
         v = yd_r + u_l + u_ad - u_r                              # (7)

@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .numerics import dot
+
 
 def _as_poly(coeffs, name: str) -> np.ndarray:
     p = np.atleast_1d(np.asarray(coeffs, dtype=float))
@@ -156,7 +158,7 @@ class ScalarFilter:
         return c[0] * x[0] + c[1] * x[1] + self.D * u
 
     def _outn(self, u):
-        return sum(c * xi for c, xi in zip(self.C, self.x)) + self.D * u
+        return dot(self.C, self.x) + self.D * u
 
     # x_{k+1} = A x_k + B u_k
     def _upd0(self, u):
@@ -172,4 +174,4 @@ class ScalarFilter:
 
     def _updn(self, u):
         x = self.x
-        self.x = [sum(a * xi for a, xi in zip(row, x)) + b * u for row, b in zip(self.A, self.B)]
+        self.x = [dot(row, x) + b * u for row, b in zip(self.A, self.B)]

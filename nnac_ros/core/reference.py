@@ -12,10 +12,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from operator import mul
 
 import numpy as np
 
+from .numerics import dot
 from .params import REFERENCE_SIGNAL
 from .paramspec import SchemaFields
 
@@ -105,7 +105,7 @@ class Reference:
         if self.r < self.n:
             return tuple(z[: self.r + 1])
         cmd = self.command(self.k * self.p.td)
-        return (*z, sum(map(mul, self._a_rev, z)) + self._b0 * cmd)
+        return (*z, dot(self._a_rev, z) + self._b0 * cmd)
 
     def step(self) -> None:
         """``z_(k+1) = Ad z_k + Bd r_k``.  Order 2 (the Section 5 pre-filter) is written
@@ -119,5 +119,5 @@ class Reference:
             z0, z1 = z
             self.z = [0.0 + a00 * z0 + a01 * z1 + b0 * cmd, 0.0 + a10 * z0 + a11 * z1 + b1 * cmd]
         else:
-            self.z = [sum(map(mul, row, z)) + b * cmd for row, b in zip(self._Ad, self._Bd)]
+            self.z = [dot(row, z) + b * cmd for row, b in zip(self._Ad, self._Bd)]
         self.k += 1
