@@ -254,18 +254,20 @@ class PlantNode(NnacNode):
 
     # -- one step ----------------------------------------------------------------
     def _emit(self):
-        """Publish step k: /clock (lockstep), y_k."""
+        """Publish step k: y_k, then /clock (lockstep): y is on the loop's critical path, the
+        clock (the reference runs ahead of it, the recorder stamps the plant's streams by
+        their sequence numbers) is not."""
         k = self.sim.k
-        if self.lockstep:
-            ns = int(round(k * self.td * 1e9))
-            self.pub_clock.publish(Clock(clock=Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)))
-            if self._stamps is not None:
-                self._stamps.mark(k, "clock_out")
         m = Float64()
         m.data = self.sim.output()
         self.pub_y.publish(m)
         if self._stamps is not None:
             self._stamps.mark(k, "y_out")
+        if self.lockstep:
+            ns = int(round(k * self.td * 1e9))
+            self.pub_clock.publish(Clock(clock=Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)))
+            if self._stamps is not None:
+                self._stamps.mark(k, "clock_out")
         self._t_pub[k % self.RING] = time.monotonic()
         self.awaiting_u = True
         if k and k % self._progress_every == 0:

@@ -8,7 +8,8 @@ from nnac_ros.ros import stepstamps
 
 def _synthetic(n=400, seed=0):
     """Stamps of a loop whose segments are known: each critical segment i lasts 10 (i + 1)
-    us plus noise; the controller's record comes 5 us after its u."""
+    us plus noise; the controller's record comes 5 us after its u, the plant's /clock 2 us
+    after its y and its record 3 us after that."""
     rng = np.random.default_rng(seed)
     crit = stepstamps.CRITICAL_PATH
     t = 1_000_000_000
@@ -23,7 +24,9 @@ def _synthetic(n=400, seed=0):
             if k + off <= n:
                 nodes[node][point][k + off] = t
         ctrl["record_out"][k] = ctrl["u_out"][k] + 5000
-        plant["record_out"][k] = plant["y_out"][k + 1] + 3000 if k < n else 0
+        if k < n:
+            plant["clock_out"][k + 1] = plant["y_out"][k + 1] + 2000
+            plant["record_out"][k] = plant["clock_out"][k + 1] + 3000
     return nodes
 
 
@@ -35,7 +38,7 @@ def test_critical_segments_add_up_to_the_period():
         assert 10 * (i + 1) <= s["median_us"] <= 10 * (i + 1) + 1, s
     assert sum(s["mean_us"] for s in crit) == pytest.approx(seg["period_mean_us"], abs=1e-6)
     side = [s for s in seg["segments"] if not s["critical"]]
-    assert [s["median_us"] for s in side] == [pytest.approx(5.0), pytest.approx(3.0)]
+    assert [s["median_us"] for s in side] == [pytest.approx(5.0), pytest.approx(2.0), pytest.approx(3.0)]
 
 
 def test_steps_not_stamped_are_left_out():

@@ -18,7 +18,7 @@ import numpy as np
 STAMPS_VAR = "NNAC_STEP_STAMPS"
 
 #: the points each node stamps, in the order a step passes them
-PLANT_POINTS = ("u_wake", "integrated", "clock_out", "y_out", "record_out")
+PLANT_POINTS = ("u_wake", "integrated", "y_out", "clock_out", "record_out")
 CONTROLLER_POINTS = ("y_wake", "step_start", "law_done", "u_out", "record_out")
 
 #: the step's critical path, y_k published to y_(k+1) published: (label, (node, point, step
@@ -30,12 +30,12 @@ CRITICAL_PATH = (
     ("controller: u publish", ("controller", "law_done", 0), ("controller", "u_out", 0)),
     ("u delivery: controller publish -> plant callback", ("controller", "u_out", 0), ("plant", "u_wake", 0)),
     ("plant: take u, integrate (RK4)", ("plant", "u_wake", 0), ("plant", "integrated", 0)),
-    ("plant: /clock publish", ("plant", "integrated", 0), ("plant", "clock_out", 1)),
-    ("plant: y publish", ("plant", "clock_out", 1), ("plant", "y_out", 1)),
+    ("plant: y publish", ("plant", "integrated", 0), ("plant", "y_out", 1)),
 )
 #: off the critical path, measured too
 SIDE = (("controller: record publish (after u)", ("controller", "u_out", 0), ("controller", "record_out", 0)),
-        ("plant: record publish (after y)", ("plant", "y_out", 1), ("plant", "record_out", 0)))
+        ("plant: /clock publish (after y)", ("plant", "y_out", 1), ("plant", "clock_out", 1)),
+        ("plant: record publish (after /clock)", ("plant", "clock_out", 1), ("plant", "record_out", 0)))
 
 
 class StepStamps:
