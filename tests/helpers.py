@@ -102,8 +102,16 @@ class Background:
 
     def join(self, timeout=120):
         self.thread.join(timeout)
-        assert self.result is not None, "the launcher did not finish"
+        assert self.result is not None, "the launcher did not finish: " + self.state()
         return self.result
+
+    def state(self) -> str:
+        """Each node's status and last lines (what a run that did not finish was doing)."""
+        out = []
+        for c in self.la.children:
+            lines = " | ".join(str(x) for x in list(c.lines)[-4:])
+            out.append(f"{c.name} (exit {c.proc.poll()}): {lines}")
+        return "; ".join(out)
 
 
 def write_float64_table(bag, t_ns, columns, clock: bool = False) -> None:

@@ -140,7 +140,9 @@ def _decode_bag(bag):
 @pytest.mark.slow
 def test_launch_publishes_a_status_per_node_and_records_it(peer, tmp_path):
     seen = Statuses(peer.node)
-    run = Background("first-order-adaptive", tmp_path, mode="lockstep", duration=4.0)
+    # 12 s: the lockstep run steps for about 3 s, longer than this peer may take to discover
+    # a new node (its periodic announcement), so statuses published during the run reach it
+    run = Background("first-order-adaptive", tmp_path, mode="lockstep", duration=12.0)
     # `ros2 topic echo /diagnostics --once` during the launch: a status from every node
     peer.spin_until(lambda: all(seen.by_node.get(n) for n in NODES), 30,
                     lambda: f"a status from every node; seen: {seen.summary()}")
@@ -148,8 +150,8 @@ def test_launch_publishes_a_status_per_node_and_records_it(peer, tmp_path):
     assert res.code == 0, res.reason
     # the last status is the run's final state: every step counted (taken now: the
     # subscriber's queue held it while the test waited for the launcher)
-    peer.spin_until(lambda: all(seen.by_node[n][-1][3]["steps"] == "2000" for n in ("plant_node", "controller_node")),
-                    10, lambda: f"the final statuses (steps = 2000); seen: {seen.summary()}")
+    peer.spin_until(lambda: all(seen.by_node[n][-1][3]["steps"] == "6000" for n in ("plant_node", "controller_node")),
+                    10, lambda: f"the final statuses (steps = 6000); seen: {seen.summary()}")
     names = {n: seen.by_node[n][-1][1] for n in NODES}
     assert names == {"plant_node": "plant_node: plant simulation",
                      "controller_node": "controller_node: adaptive controller",
@@ -165,7 +167,7 @@ def test_launch_publishes_a_status_per_node_and_records_it(peer, tmp_path):
     # recorded, in the layout both readers decode, with the same content
     a, b = _decode_bag(res.bag)
     assert a == b and {D.node_of(name) for name, _, _ in a} == set(NODES)
-    assert [s for s in a if s[0].startswith("plant_node")][-1][2]["steps"] == "2000"
+    assert [s for s in a if s[0].startswith("plant_node")][-1][2]["steps"] == "6000"
     p = subprocess.run([sys.executable, "-m", "nnac_ros.cli", "analyze", res.bag, "--json"], cwd=ROOT,
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
