@@ -120,7 +120,7 @@ class ControllerNode(NnacNode):
         self.r = p["relative_degree"]
         self.lockstep = p["timing"] == "lockstep"
         self.K = round(p["duration"] / p["td"]) if p["duration"] > 0 else None
-        # NNAC_STEP_STAMPS: where a lockstep step's time goes (nnac bench stepcost)
+        # NNAC_STEP_STAMPS: where a lockstep step's time goes (printed by nnac bench)
         self._stamps = (stepstamps.from_env(self.node_name, stepstamps.CONTROLLER_POINTS, self.K)
                         if self.lockstep else None)
         self.ref_topics = interface.reference_topics(self.r)

@@ -81,7 +81,7 @@ class PlantNode(NnacNode):
         self.c = p["c"]
         self.K = steps_for(p["duration"], self.td) if p["duration"] > 0 else None
         self.lockstep = p["timing"] == "lockstep"
-        # NNAC_STEP_STAMPS: where a lockstep step's time goes (nnac bench stepcost)
+        # NNAC_STEP_STAMPS: where a lockstep step's time goes (printed by nnac bench)
         self._stamps = stepstamps.from_env(self.node_name, stepstamps.PLANT_POINTS, self.K) if self.lockstep else None
         self.pub_clock = self.create_publisher(Clock, interface.CLOCK_TOPIC, DATA_QOS)
         self.pub_y = self.float_publisher(interface.Y)

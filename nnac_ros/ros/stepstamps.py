@@ -5,7 +5,7 @@ points of each lockstep step (``time.perf_counter_ns``: ``CLOCK_MONOTONIC``, one
 every process of the host, so stamps of two processes subtract) into a preallocated array,
 and write ``DIR/<node>.npy`` at exit.  Without it nothing is stamped (one ``None`` check per
 point).  :func:`segments` turns the two files into the step's segments, which add up to
-the step period; ``nnac bench stepcost`` prints them beside a ping-pong of the same run.
+the step period; ``nnac bench`` prints them beside a ping-pong of the same run.
 """
 from __future__ import annotations
 
