@@ -10,13 +10,15 @@ from nnac_ros.ros import env as rosenv
 
 def test_our_pick_is_reserved_for_domain_coordinator_users():
     a = rosenv.pick_domain_id()
+    lo, hi = rosenv.DEFAULT_DOMAIN_RANGE
+    b = next(d for d in range(lo, hi) if d != a and not rosenv.domain_in_use(d))   # (the run's own id is in use)
     try:
-        # a domain_coordinator user in another process offered our id first gets the next one
+        # a domain_coordinator user in another process offered our id first gets the next one it is offered
         code = (f"import domain_coordinator\n"
-                f"with domain_coordinator.domain_id(selector=iter([{a}, {a + 1}]).__next__) as d: print(d)\n")
+                f"with domain_coordinator.domain_id(selector=iter([{a}, {b}]).__next__) as d: print(d)\n")
         p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
         assert p.returncode == 0, p.stderr
-        assert int(p.stdout) == a + 1
+        assert int(p.stdout) == b
     finally:
         rosenv.release_domain_id(a)
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
