@@ -240,7 +240,6 @@ class PlantNode(NnacNode):
         if self._probe is not None:
             self.fast_timers.remove(self._probe_timer)
         self.started = True
-        self.hot = True
         if self.sub_u.get_publisher_count() >= 1:
             self.get_logger().info(f"paired with {self.pairing.pair(self._pair_names())} on {self.sub_u.topic_name}")
             self._watch_publishers()        # any other publisher there now is foreign

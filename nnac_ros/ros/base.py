@@ -27,10 +27,6 @@ class NnacNode(Node):
         self.params = declare_all(self, self.node_name)
         install_runtime_validation(self, self.node_name, self._apply_params)
         self._ready_pub = None
-        #: False while the node starts up: FastLoop serves its ordinary callbacks (timers,
-        #: readiness, parameters) every START_SLOW_PERIOD_S instead of SLOW_PERIOD_S; True
-        #: once it said ready (the plant: once it starts stepping)
-        self.hot = False
         self.fast_subscriptions = []   # data subscriptions, served by FastLoop's lean wait set
         self.passive_subscriptions = []   # of these, the ones FastLoop does not wake for (see fastloop)
         self.fast_timers = []          # hot periodic callbacks (the realtime step)
@@ -104,7 +100,6 @@ class NnacNode(Node):
             self._ready_pub = self.create_publisher(String, interface.READY, READY_QOS)
         self._ready_pub.publish(String(data=self.get_name()))
         self.get_logger().info("ready")
-        self.hot = True
 
     def on_exit(self, context_ok: bool) -> None:
         """Called once by the runner before the node is destroyed; ``context_ok`` is
