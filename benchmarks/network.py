@@ -25,21 +25,13 @@ def lockstep(record: bool, scenario: str = "robust", duration: float = 20.0) -> 
     ``step_cost``: where a step's time went, segment by segment of the loop's critical path
     (:func:`nnac_ros.ros.stepstamps.segments`; the stamps cost about 1 us a step).
     """
-    import os
-
     from nnac_ros.core import Scenario
     from nnac_ros.launch import Launcher
     from nnac_ros.ros import stepstamps
     with tempfile.TemporaryDirectory(prefix="nnac_bench_lock_") as tmp:
-        saved = os.environ.get(stepstamps.STAMPS_VAR)
-        os.environ[stepstamps.STAMPS_VAR] = f"{tmp}/stamps"
-        try:
-            res = Launcher(Scenario.load(scenario), "lockstep", duration, bag=f"{tmp}/run", record=record).run()
-        finally:
-            if saved is None:
-                os.environ.pop(stepstamps.STAMPS_VAR, None)
-            else:
-                os.environ[stepstamps.STAMPS_VAR] = saved
+        la = Launcher(Scenario.load(scenario), "lockstep", duration, bag=f"{tmp}/run", record=record)
+        la.env[stepstamps.STAMPS_VAR] = f"{tmp}/stamps"        # the nodes' environment only
+        res = la.run()
         s = res.summary
         stepping = float(s.get("wall", float("nan")))
         out = {"record": record, "code": res.code, "reason": res.reason, "steps": int(s.get("steps", 0)),

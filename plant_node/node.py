@@ -297,12 +297,16 @@ class PlantNode(NnacNode):
         self.sim.step(u)
         if st is not None:
             st.mark(k, "integrated")
-        if not self.sim.diverged and (self.K is None or self.sim.k < self.K):
+        if self._going():
             self._emit()
         self._publish_record(x, delta, u, 0)
         if st is not None:
             st.mark(k, "record_out")
         self._check_end()
+
+    def _going(self) -> bool:
+        """The run goes on after this step: not diverged and not at its last step."""
+        return not self.sim.diverged and (self.K is None or self.sim.k < self.K)
 
     def _check_end(self):
         if self.sim.diverged:
@@ -403,7 +407,7 @@ class PlantNode(NnacNode):
         delta = self.sim.modelling_error(u, self.c)
         x = self.sim.x
         self.sim.step(u)
-        going = not self.sim.diverged and (self.K is None or self.sim.k < self.K)
+        going = self._going()
         if going:                       # y_(k+1) first: it is on the loop's critical path
             m = Float64()
             m.data = self.sim.output()

@@ -93,7 +93,7 @@ def segments(stamps: dict, skip: int = 100) -> dict:
                      "mean_us": float(np.mean(d)) if d.size else None,
                      "median_us": float(np.median(d)) if d.size else None,
                      "p90_us": float(np.percentile(d, 90)) if d.size else None, "steps": int(d.size)})
-    period = (at(("plant", "y_out", 1)) - at(("plant", "y_out", 0)))
-    period = period[(at(("plant", "y_out", 1)) > 0) & (at(("plant", "y_out", 0)) > 0)] / 1e3
+    y0, y1 = at(("plant", "y_out", 0)), at(("plant", "y_out", 1))
+    period = (y1 - y0)[(y0 > 0) & (y1 > 0)] / 1e3
     return {"segments": rows, "period_median_us": float(np.median(period)) if period.size else None,
             "period_mean_us": float(np.mean(period)) if period.size else None, "steps": int(period.size)}
