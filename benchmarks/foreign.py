@@ -48,7 +48,10 @@ def run_foreign(workdir: Path, duration: float = 20.0, scenario: str = "robust",
     from nnac_ros.core import Scenario
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
-    sc = Scenario.load(scenario, ["all.timing=realtime", f"all.duration={duration}", "all.recording=false",
+    # recording: the reference and the controller wait for the recorder's readers before they
+    # publish (their first samples would otherwise be lost for the bag: all start together)
+    sc = Scenario.load(scenario, ["all.timing=realtime", f"all.duration={duration}",
+                                  f"all.recording={'true' if record else 'false'}",
                                   f"reference_node.start_time={step_at}", *overrides])
     params = sc.write(workdir / "params.yaml")
     from nnac_ros.ros.env import DOMAIN_ID_VAR, pick_domain_id, ros_env

@@ -115,7 +115,7 @@ class ControllerNode(NnacNode):
         super().__init__()
         p = self.params
         self.ctrl = build_controller(p)
-        self._design_check()
+        self._design_check_start()
         self._resume()
         self.r = p["relative_degree"]
         self.lockstep = p["timing"] == "lockstep"
@@ -170,16 +170,48 @@ class ControllerNode(NnacNode):
             self.wall_timer(p["checkpoint_period"], self._save_checkpoint)
 
     # -- start-up ----------------------------------------------------------------
-    def _design_check(self):
-        """The checks of ``nnac design``, logged at start-up; fatal with strict_design."""
-        from nnac_ros.core.design import check_design
-        report = check_design(self.params)
+    def _design_check_start(self):
+        """The checks of ``nnac design``, in a thread while the node starts up: they need
+        ``scipy.optimize`` (0.1-0.3 s to import here; ``scipy.signal``, 0.5-0.7 s, stays off
+        this path: :func:`nnac_ros.core.design.step_response`), and the node discovers its
+        peers meanwhile.  :meth:`_design_check_done` logs the report and,
+        with strict_design, ends the node on a failing design; the node says ready, and so
+        answers, only after it (:meth:`_check_outputs`): a thread importing while the loop
+        runs would hold the GIL against it (measured: 2 s lockstep runs stepped 0.6-1 s
+        longer)."""
+        import threading
+        self.design_failed = None       # None: not checked yet; then the names of the failed conditions
+        self._design_result = []
+        params = dict(self.params)
+
+        def work():
+            try:
+                from nnac_ros.core.design import check_design
+                self._design_result.append(check_design(params))
+            except Exception as exc:  # noqa: BLE001  (reported by _design_check_done)
+                self._design_result.append(exc)
+        self._design_thread = threading.Thread(target=work, name="nnac-design-check", daemon=True)
+        self._design_thread.start()
+        self._design_timer = self.wall_timer(0.01, self._design_check_done)
+
+    def _design_check_done(self) -> bool:
+        """True once the design check has finished and been logged; a failing design is
+        fatal with strict_design (exit status EXIT_PARAMS, one line)."""
+        if self.design_failed is not None:
+            return True
+        if not self._design_result:
+            return False
+        self._design_timer.cancel()
+        report = self._design_result[0]
+        if isinstance(report, Exception):
+            raise StopNode(EXIT_PARAMS, f"controller_node: the design check failed: {report!r}")
         self.design_failed = [] if report.ok else list(report.failed())
         for line in report.lines():
             self.get_logger().info(line)
         if self.params["strict_design"] and not report.ok:
             raise StopNode(EXIT_PARAMS, "controller_node: strict_design: the design fails "
                            + "; ".join(report.failed()))
+        return True
 
     def _resume(self):
         """Start the law from ``resume_from`` (a checkpoint file) when it is set."""
@@ -229,9 +261,14 @@ class ControllerNode(NnacNode):
                                    + " (the plant's y and the reference) before answering")
 
     def _check_outputs(self):
-        """Answer once the outputs are matched: by the recorder too when the network records
-        (a restarted controller's first records would otherwise be lost for the bag)."""
-        if self.outputs_matched([(self.pub_u, 0), (self.pub_record, 0)]):
+        """Answer once the design check is done and the outputs are matched: by the recorder
+        too when the network records (a restarted controller's first records would otherwise
+        be lost for the bag) and, in lockstep, /u by the plant (its reliable u_0 must not go
+        out before the plant's reader is matched: the plant then starts without a settling
+        pause, see plant_node's ``_check_start``)."""
+        if not self._design_check_done():
+            return          # (the check in its thread, the loop not yet running: no contention)
+        if self.outputs_matched([(self.pub_u, 1 if self.lockstep else 0), (self.pub_record, 0)]):
             self._outputs_timer.cancel()
             self.answering = True
             self.announce_ready()
@@ -404,7 +441,8 @@ class ControllerNode(NnacNode):
         c = self.ctrl
         kv = {"steps": self.steps, "u_published": self.n_u, "invalid_inputs": c.n_invalid,
               "saturated": c.n_saturated, "y_timeout": self.timed_out,
-              "design": "fails: " + "; ".join(self.design_failed) if self.design_failed else "passes"}
+              "design": ("being checked" if self.design_failed is None else
+                         "fails: " + "; ".join(self.design_failed) if self.design_failed else "passes")}
         if not self.lockstep:
             kv.update({"caught_up": self.n_caught_up, "ref_held": self.n_ref_held, "skipped": self.n_skipped,
                        "old_y": self.n_old})

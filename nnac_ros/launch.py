@@ -64,6 +64,7 @@ PLANT_ENDS = (EXIT_DIVERGED, EXIT_NO_INPUT, EXIT_LINK, EXIT_FOREIGN)
 #: after the plant ends, the longest the launcher waits for a recorder that records nothing
 #: more (and how often it says that it waits for one that still does) [s]
 RECORDER_CATCHUP_S = 4.0
+RECORDER_QUIET_S = 0.25     # nodes elsewhere (--only): the recorder's count still for this long = caught up
 
 NODES = interface.LOOP_NODES
 #: stopped first when the plant ends the run
@@ -402,15 +403,21 @@ class Launcher:
 
     def _wait_recorder(self, steps: int, timeout: float = RECORDER_CATCHUP_S, limit: float = 120.0) -> None:
         """Let the recorder catch up: until it has every y and every plant record of the
-        run (exact: one each per step) and its count of data messages (all but the 1 Hz
-        /diagnostics, its own included) has not grown for 0.25 s: the other nodes' last
-        counters, sent before they exited.  While its count grows (a lockstep recording
-        behind its loop) it is waited for, saying so every ``timeout`` seconds; once it has
+        run (exact: one each per step) and, unless every loop node is the launcher's and
+        has ended, its count of data messages (all but the 1 Hz /diagnostics, its own
+        included) has not grown for ``RECORDER_QUIET_S``: the other nodes' last counters.
+        While its count grows (a lockstep recording behind its loop) it is waited for,
+        saying so every ``timeout`` seconds; once it has
         not grown for ``timeout`` seconds the launcher says what it lacks and goes on
         (``nnac bag verify`` names the missing samples)."""
         rec = next((c for c in self.children if c.name == interface.RECORDER_NODE), None)
         if rec is None:
             return
+        # every loop node ours and ended: all they sent is at the recorder, whose drain at
+        # SIGINT takes it (FastLoop.drain: until nothing came for 0.15 s); otherwise (--only:
+        # nodes elsewhere still sending) wait until its count stops growing
+        ours = {c.name for c in self.children if c.proc.poll() is not None}
+        quiet = 0.0 if set(interface.LOOP_NODES) <= ours else RECORDER_QUIET_S
         t0 = time.monotonic()
         last, since, said = -1, t0, t0
         while rec.proc.poll() is None:
@@ -419,7 +426,7 @@ class Launcher:
             data = s.get("data", -1)
             if data != last:
                 last, since = data, now
-            if min(s.get("y", -1), s.get("plant_record", -1)) >= steps and now - since > 0.25:
+            if min(s.get("y", -1), s.get("plant_record", -1)) >= steps and now - since >= quiet:
                 return
             if now - since > timeout or now - t0 > limit:
                 print(f"nnac launch: the recorder has {s.get('y', 0)} y and {s.get('plant_record', 0)} plant records "

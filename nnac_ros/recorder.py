@@ -39,6 +39,7 @@ from .ros.fastloop import POLL_PERIOD_S
 from .ros.qos import RECORDER_QOS
 from .ros.runner import StopNode, run_node
 
+REPORT_MIN_S = 0.02     # the launcher's progress line at most this often
 _CLOCK = struct.Struct("<iI")   # builtin_interfaces/Time after the 4-byte CDR header
 TYPES = {interface.FLOAT64: Float64, interface.CLOCK: Clock, interface.STRING: String,
          interface.DIAGNOSTIC_ARRAY: DiagnosticArray, interface.FLOAT64_ARRAY: Float64MultiArray}
@@ -89,15 +90,26 @@ class RecorderNode(NnacNode):
         for name, typ in self.expected:
             self._subscribe(name, typ)
         self._ready = False
+        self._reported_total, self._reported_at = -1, 0.0
         self._ready_timer = self.wall_timer(0.02, self._check_ready)
         self.wall_timer(0.5, self._discover)
         self.wall_timer(p["flush_period"], self.bag.flush)
         self.wall_timer(0.1, self._report)
 
+    def after_take(self):
+        """After each batch (every ``POLL_PERIOD_S``): progress for the launcher, at most
+        every ``REPORT_MIN_S`` and only when the count grew, so that it sees the recorder
+        catch up with the run's end within a batch or two, not a slow turn (0.1 s) later."""
+        total = sum(self.bag.counts.values())
+        now = time.monotonic()
+        if total != self._reported_total and now - self._reported_at >= REPORT_MIN_S:
+            self._report()
+
     def _report(self):
         """Progress for the launcher, which stops the recorder only once it has caught up."""
         c = self.bag.counts
         total = sum(c.values())
+        self._reported_total, self._reported_at = total, time.monotonic()
         lines.emit(interface.RECORDED, interface.RECORDER_NODE, y=c.get(interface.Y, 0),
                    plant_record=c.get(interface.PLANT_RECORD, 0), total=total,
                    data=total - c.get(diagnostics.TOPIC, 0))     # data: without /diagnostics

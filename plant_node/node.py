@@ -165,11 +165,24 @@ class PlantNode(NnacNode):
             self._probe_tick(now)
             return
         if self._start_at is None:
-            self._start_at = now + SETTLE_S
+            self._start_at = now + self._settle_s()
             return
         if now < self._start_at:
             return
         self._start()
+
+    def _settle_s(self) -> float:
+        """The pause between "everything matched" and step 0.  None in lockstep when the
+        plant waits for nnac's controller and reference: each of them says ready only once
+        both ends of its loop topics are matched (the controller: its readers of /y and the
+        reference have their writers, its /u writer has the plant's reader; the reference:
+        its writers have the controller's readers, its /clock reader has the plant's writer),
+        and the plant has checked its own, so no first sample can meet an end not yet
+        matched (a reliable sample that does waits for the writer's next heartbeat, 3 s).
+        Otherwise (a peer that is not nnac's, or realtime without the probe barrier)
+        ``SETTLE_S``."""
+        nnac_peers = {interface.CONTROLLER_NODE, interface.REFERENCE_NODE} <= set(self.params["wait_for"])
+        return 0.0 if self.lockstep and nnac_peers else SETTLE_S
 
     def _probe_tick(self, now: float) -> None:
         """Start the probe phase: one probe per period, on the loop's own timer."""
@@ -240,6 +253,7 @@ class PlantNode(NnacNode):
         if self._probe is not None:
             self.fast_timers.remove(self._probe_timer)
         self.started = True
+        self.hot = True
         if self.sub_u.get_publisher_count() >= 1:
             self.get_logger().info(f"paired with {self.pairing.pair(self._pair_names())} on {self.sub_u.topic_name}")
             self._watch_publishers()        # any other publisher there now is foreign

@@ -87,11 +87,15 @@ class ReferenceNode(NnacNode):
         self.peers_ready.add(msg.data)
 
     def _check_ready(self):
-        # inputs: none but /clock in lockstep; wait until the controller listens
+        # wait until the controller (and the recorder) listen; in lockstep until /clock is
+        # matched too: the plant starts at once when this node is ready (plant_node._settle_s)
         if not self.outputs_matched([(pub, 1) for pub in self.pubs]):
             self._say_waiting("a subscriber on " + ", ".join(p.topic_name for p in self.pubs if
                                                              p.get_subscription_count() < 1) + " (the controller)"
                               + (" and the recorder" if self.params.get("recording") else ""))
+            return
+        if self.params["timing"] == "lockstep" and self.fast_subscriptions[0].get_publisher_count() < 1:
+            self._say_waiting("the plant's " + interface.CLOCK_TOPIC)   # (the plant starts once this node is ready)
             return
         if self.params["timing"] == "realtime":
             # the lead goes out once the controller's readers have matched this node's writers

@@ -28,6 +28,53 @@ def test_discrete_lti_matches_scipy_dlsim(num, den):
     np.testing.assert_allclose(lti.simulate(u), yref[:, 0], rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.parametrize("order", [1, 2, 3, 4, 6])
+def test_realisation_bit_identical_to_scipy(order):
+    """DiscreteLTI's own tf2ss + zoh give the bits of scipy.signal.tf2ss + cont2discrete
+    (the paper's transfer functions, random ones of every numerator degree, a leading
+    numerator coefficient below 1e-14, a denominator not monic)."""
+    import warnings
+    rng = np.random.default_rng(order)
+    cases = [tf for tf in PAPER_TFS if len(tf[1]) - 1 == order]
+    for _ in range(30):
+        den = np.poly(-rng.uniform(0.1, 40.0, order)) * rng.uniform(0.2, 5.0)
+        num = rng.normal(size=rng.integers(1, order + 2)) * 10 ** rng.uniform(-2, 2)
+        cases.append((num, den))
+    cases.append(([1e-15, 2.0, 3.0][-order - 1:] if order >= 2 else [1e-15, 2.0], [2.0] + [1.0] * order))
+    for num, den in cases:
+        td = 10 ** rng.uniform(-4, -1)
+        lti = DiscreteLTI.from_tf(num, den, td)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", signal.BadCoefficients)
+            a, b, c, d, _ = signal.cont2discrete(signal.tf2ss(num, den), td, method="zoh")
+        for ours, theirs in ((lti.A, a), (lti.B, b[:, 0]), (lti.C, c[0]), (lti.D, d[0, 0])):
+            assert np.array_equal(ours, theirs), (num, den, td)
+
+
+def test_building_a_controller_does_not_import_scipy_signal():
+    """scipy.signal (0.5-0.7 s to import) stays off the controller node's start path: its
+    law and its design check."""
+    import subprocess
+    import sys
+    code = ("import sys; from nnac_ros.core.sim import build_controller; from nnac_ros.core import Scenario; "
+            "from nnac_ros.core.design import check_design; p = Scenario.load('robust').params()['controller_node']; "
+            "c = build_controller(p); c.step(0.1, (0.0, 0.0, 0.0)); check_design(p); "
+            "print('scipy.signal' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
+    assert out.stdout.strip() == "False"
+
+
+@pytest.mark.parametrize("den", [[0.5, 1.0], [1.0, 1.6, 2.0], [1.0, 0.4, 4.0], [1.0, 6.0, 11.0, 6.0], [2.0, 3.0]])
+def test_design_step_response_equals_scipy_step(den):
+    """The design check's step response of 1/den (T^-1 of (44)) is scipy.signal.step's:
+    the same time grid, the same samples to 1e-12."""
+    from nnac_ros.core.design import step_response
+    t, y = step_response(den, 4000)
+    t2, y2 = signal.step(signal.lti([1.0], den), N=4000)
+    np.testing.assert_allclose(t, t2, rtol=1e-12)
+    np.testing.assert_allclose(y, y2, rtol=1e-12, atol=1e-12)
+
+
 @pytest.mark.parametrize("num,den", PAPER_TFS)
 def test_zoh_step_response_is_exact_at_samples(num, den):
     """For a step input, ZOH is exact: samples equal the continuous response (lsim)."""

@@ -18,7 +18,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import optimize, signal
+from scipy import optimize
 
 
 @dataclass
@@ -75,6 +75,19 @@ def _hurwitz(p) -> tuple[bool, float]:
     r = np.roots(_trim(p))
     m = float(np.max(r.real)) if r.size else -math.inf
     return m < 0, m
+
+
+def step_response(den, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The unit-step response of ``1/den(s)`` on :func:`scipy.signal.step`'s default grid
+    (``n`` points over 7 time constants of the slowest pole), by the exact zero-order hold
+    of :class:`~nnac_ros.core.lti.DiscreteLTI`: the step is constant over every sample, so
+    its samples are the continuous response's, as ``lsim``'s are.  ``scipy.signal`` (0.5 s
+    to import) stays off the controller node's start path, where this check runs."""
+    from .lti import DiscreteLTI
+    poles = np.roots(_trim(den))
+    slowest = float(np.min(np.abs(poles.real))) if poles.size else 0.0
+    t = np.linspace(0.0, 7.0 / (slowest or 1.0), n)
+    return t, DiscreteLTI.from_tf([1.0], den, float(t[1] - t[0])).simulate(np.ones(n))
 
 
 def check_design(params: dict) -> DesignReport:
@@ -137,9 +150,8 @@ def _check_design(params: dict) -> DesignReport:
         spr = False
         detail += " (an SPR function has relative degree 0 or 1)"
     add(Condition("Gbar = G T strictly positive real (16), (22)", spr, detail))
-    tinv = signal.lti([1.0], tp)
     if _hurwitz(tp)[0]:
-        t, y = signal.step(tinv, N=4000)
+        t, y = step_response(tp, 4000)
         final = 1.0 / float(np.polyval(tp, 0.0))
         over = max(0.0, (float(np.max(y)) - final) / abs(final)) * 100.0
         add(Condition("T^-1(s) step response without overshoot", over <= 1e-6, f"overshoot {over:.3g} %"))

@@ -4,10 +4,13 @@ discretised at the sample time ``Td``.
 Every transfer function of the paper that the controller runs -- the compensator
 ``N_L/D_L`` (13), the error filter ``G_ad = N_ad/D_ad`` (14), the filter ``T^-1(s)``
 of (44), the reference pre-filter of Section 5 -- is a proper (or biproper) rational
-function.  :class:`DiscreteLTI` realises it with :func:`scipy.signal.tf2ss` and
-discretises it with :func:`scipy.signal.cont2discrete` (exact zero-order hold by
-default: the input is held constant over each sample, which is exactly what the node
-network does between two messages).
+function.  :class:`DiscreteLTI` realises it in controller canonical form and
+discretises it with the exact zero-order hold (the input is held constant over each
+sample, which is exactly what the node network does between two messages): the
+arithmetic of :func:`scipy.signal.tf2ss` and :func:`scipy.signal.cont2discrete`, bit for
+bit (``tests/test_core_lti_plant.py`` checks it against them), with ``scipy.linalg.expm``
+only.  ``scipy.signal`` costs 0.5-0.7 s to import on these machines, on the start path of
+every node that builds a controller; other discretisation methods still use it.
 
 Discrete-time semantics, the same everywhere in nnac_ros::
 
@@ -37,6 +40,40 @@ def _as_poly(coeffs, name: str) -> np.ndarray:
     if nz.size == 0:
         raise ValueError(f"{name}: polynomial is identically zero")
     return p[nz[0]:]
+
+
+def tf2ss(num: np.ndarray, den: np.ndarray):
+    """``(A, B, C, D)`` of the SISO ``num/den`` (1-D, leading zeros trimmed, proper) in
+    controller canonical form: :func:`scipy.signal.tf2ss`'s arithmetic (its
+    ``normalize``: both divided by ``den[0]``, leading numerator coefficients within 1e-14
+    of zero dropped, as it does with a ``BadCoefficients`` warning)."""
+    num, den = num / den[0], den / den[0]
+    lead = 0
+    while lead < num.size - 1 and abs(num[lead]) <= 1e-14:
+        lead += 1
+    num = num[lead:]
+    k = den.size
+    num = np.hstack((np.zeros(k - num.size), num))
+    a = np.vstack((-den[1:][np.newaxis, :], np.eye(k - 2, k - 1)))
+    b = np.eye(k - 1, 1)
+    c = (num[1:] - num[0] * den[1:])[np.newaxis, :]
+    d = np.array([[num[0]]])
+    return a, b, c, d
+
+
+def zoh(A: np.ndarray, B: np.ndarray, td: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretisation ``Ad = e^(A td)``, ``Bd = int_0^td e^(A s) ds B``
+    from one matrix exponential, ``expm([[A, B], [0, 0]] td) = [[Ad, Bd], [0, I]]``.
+
+    The same arithmetic as ``scipy.signal.cont2discrete(..., method="zoh")`` (bit for
+    bit), with ``scipy.linalg`` only: ``scipy.signal`` costs ~0.5 s more to import, on
+    the nodes' start path.
+    """
+    from scipy.linalg import expm  # here, not at import (see nnac_ros.core)
+    n, m = A.shape[0], B.shape[1]
+    em = np.vstack((np.hstack((A, B)), np.zeros((m, n + m))))
+    ms = expm(td * em)[:n, :]
+    return ms[:, :n], ms[:, n:]
 
 
 @dataclass(frozen=True)
@@ -75,9 +112,13 @@ class DiscreteLTI:
         n = den.size - 1
         if n == 0:  # static gain
             return cls(np.zeros((0, 0)), np.zeros(0), np.zeros(0), float(num[0] / den[0]), td, num, den)
-        from scipy import signal  # here, not at import: see nnac_ros.core's docstring
-        a, b, c, d = signal.tf2ss(num, den)
-        ad, bd, cd, dd, _ = signal.cont2discrete((a, b, c, d), td, method=method)
+        a, b, c, d = tf2ss(num, den)
+        if method == "zoh":
+            ad, bd = zoh(a, b, td)
+            cd, dd = c, d
+        else:
+            from scipy import signal  # here, not at import: see nnac_ros.core's docstring
+            ad, bd, cd, dd, _ = signal.cont2discrete((a, b, c, d), td, method=method)
         return cls(np.ascontiguousarray(ad), np.ascontiguousarray(bd[:, 0]), np.ascontiguousarray(cd[0]),
                    float(dd[0, 0]), td, num, den)
 

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .lti import zoh  # (the pre-filter's discretisation: scipy.linalg only)
 from .numerics import dot
 from .params import REFERENCE_SIGNAL
 from .paramspec import SchemaFields
@@ -40,21 +41,6 @@ class ReferenceParams(SchemaFields):
     filter_den: tuple = _d("filter_den")
     relative_degree: int = _d("relative_degree")
     td: float = _d("td")
-
-
-def zoh(A: np.ndarray, B: np.ndarray, td: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation ``Ad = e^(A td)``, ``Bd = int_0^td e^(A s) ds B``
-    from one matrix exponential, ``expm([[A, B], [0, 0]] td) = [[Ad, Bd], [0, I]]``.
-
-    The same arithmetic as ``scipy.signal.cont2discrete(..., method="zoh")`` (bit for
-    bit), with ``scipy.linalg`` only: ``scipy.signal`` costs ~0.5 s more to import, on
-    the reference node's start path.
-    """
-    from scipy.linalg import expm  # here, not at import (see nnac_ros.core)
-    n, m = A.shape[0], B.shape[1]
-    em = np.vstack((np.hstack((A, B)), np.zeros((m, n + m))))
-    ms = expm(td * em)[:n, :]
-    return ms[:, :n], ms[:, n:]
 
 
 class Reference:

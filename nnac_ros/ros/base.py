@@ -27,6 +27,10 @@ class NnacNode(Node):
         self.params = declare_all(self, self.node_name)
         install_runtime_validation(self, self.node_name, self._apply_params)
         self._ready_pub = None
+        #: False while the node starts up: FastLoop serves its ordinary callbacks (timers,
+        #: readiness, parameters) every START_SLOW_PERIOD_S instead of SLOW_PERIOD_S; True
+        #: once it said ready (the plant: once it starts stepping)
+        self.hot = False
         self.fast_subscriptions = []   # data subscriptions, served by FastLoop's lean wait set
         self.passive_subscriptions = []   # of these, the ones FastLoop does not wake for (see fastloop)
         self.fast_timers = []          # hot periodic callbacks (the realtime step)
@@ -100,6 +104,7 @@ class NnacNode(Node):
             self._ready_pub = self.create_publisher(String, interface.READY, READY_QOS)
         self._ready_pub.publish(String(data=self.get_name()))
         self.get_logger().info("ready")
+        self.hot = True
 
     def on_exit(self, context_ok: bool) -> None:
         """Called once by the runner before the node is destroyed; ``context_ok`` is
@@ -132,15 +137,28 @@ class NnacNode(Node):
         arr.header.stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(arr)
 
-    def destroy_node(self):
-        """A last /diagnostics status (the run's final state) before the node goes."""
+    def final_diagnostics(self) -> None:
+        """The last /diagnostics status (the run's final state), once: the runner publishes
+        it before it gives the node's last samples their moment to reach their readers
+        (``runner._flush_publishers``), :meth:`destroy_node` if nobody did."""
         import rclpy
-        from rclpy.duration import Duration
-        if rclpy.ok(context=self.context) and self._diag_pub is not None:
+        if self._diag_pub is None or not rclpy.ok(context=self.context):
+            return
+        try:
+            self.publish_diagnostics()
+        except Exception:  # noqa: BLE001  (best effort at shutdown)
+            pass
+        self._diag_pub = None
+
+    def destroy_node(self):
+        """A last /diagnostics status (when :meth:`final_diagnostics` was not called)
+        before the node goes."""
+        pub = self._diag_pub
+        if pub is not None:
+            from rclpy.duration import Duration
+            self.final_diagnostics()
             try:
-                self.publish_diagnostics()
-                self._diag_pub.wait_for_all_acked(Duration(seconds=0.1))   # see runner._flush_publishers
+                pub.wait_for_all_acked(Duration(seconds=0.1))   # see runner._flush_publishers
             except Exception:  # noqa: BLE001  (best effort at shutdown)
                 pass
-            self._diag_pub = None
         return super().destroy_node()

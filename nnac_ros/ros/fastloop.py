@@ -10,8 +10,9 @@ this loop: ``benchmarks/pingpong.py`` of the source checkout).
 :class:`FastLoop` runs that lean loop for the node's data subscriptions and its
 periodic hot callbacks (the realtime plant's 2 ms step, on steady-clock deadlines that
 do not drift), and gives the node's ordinary executor a non-blocking turn every
-``slow_period`` seconds for everything else: start-up timers, parameter services,
-the ``use_sim_time`` clock.  Callbacks are the node's own; exceptions raised in them
+``slow_period`` seconds for everything else (every ``START_SLOW_PERIOD_S`` while the
+node starts up, ``node.hot`` False): start-up timers, parameter services, the
+``use_sim_time`` clock.  Callbacks are the node's own; exceptions raised in them
 (``StopNode``) end :meth:`spin` as with rclpy's executors.
 
 After the messages of one wake-up are taken the loop calls the node's ``after_take()``:
@@ -35,6 +36,9 @@ from __future__ import annotations
 import time
 
 SLOW_PERIOD_S = 0.1
+#: the slow turn's period while the node starts up (``node.hot`` False: no hot loop yet to
+#: keep clear), so that readiness, matching and the start check are not served 0.1 s apart
+START_SLOW_PERIOD_S = 0.005
 POLL_PERIOD_S = 0.01
 
 
@@ -127,7 +131,7 @@ class FastLoop:
                     t.fire(now)
             if now >= next_slow:
                 ex.spin_once(timeout_sec=0.0)
-                next_slow = mono() + self.slow_period
+                next_slow = mono() + (self.slow_period if getattr(node, "hot", True) else START_SLOW_PERIOD_S)
 
 
     def drain(self, quiet_s: float = 0.15, limit_s: float = 30.0) -> int:

@@ -122,12 +122,14 @@ def run_node(factory, args=None, *, drain_on_signal: bool = False) -> int:
     finally:
         if node is not None:
             ok = rclpy.ok(context=node.context)
-            if ok:
-                _flush_publishers(node)
             try:
-                node.on_exit(ok)
+                node.on_exit(ok)        # (its last counters, its SUMMARY line)
             except Exception as exc:  # noqa: BLE001  (report, still shut down)
                 print(f"error while finishing: {exc}", file=sys.stderr, flush=True)
+            if ok:
+                if hasattr(node, "final_diagnostics"):
+                    node.final_diagnostics()
+                _flush_publishers(node)     # one moment for every last sample, on_exit's included
             node.destroy_node()
         rclpy.try_shutdown()
     return code
