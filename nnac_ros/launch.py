@@ -550,11 +550,7 @@ def headline(res: LaunchResult, record: bool) -> list[str]:
             elif res.code != EXIT_OK:
                 out.append(f"result: the run ended early at t = {s.get('t', float('nan')):.3f} s: {res.reason}")
             else:
-                from .core.metrics import last5_scope
-                w = last5_scope(m)
-                out.append(f"result: tracked; RMS(e) {w} {_g(m.get('rms_e_last5'))}, "
-                           f"max |e| {w} {_g(m.get('max_abs_e_last5'))}, "
-                           f"TV(u) {_g(m.get('tv_u'))}, max |u| {_g(m.get('max_abs_u'))}")
+                out.append(_tracked_line(m))
             out.append(f"analyse: nnac analyze {res.bag} --plots {res.bag}/plots"
                        + (f"   (exact offline replay: nnac analyze {res.bag} --replay)" if s else ""))
     elif not record and s:
@@ -568,17 +564,30 @@ def _g(v) -> str:
     return "n/a" if v is None else f"{v:.4g}"
 
 
+def _tracked_line(m: dict) -> str:
+    """``result: tracked; RMS(e) ...``: the headline of a run that ended well, from the bag's
+    metrics or, without a bag, the plant's SUMMARY (the same definitions and samples)."""
+    from .core.metrics import last5_scope
+    w = m.get("last5_scope") or last5_scope(m)
+    return (f"result: tracked; RMS(e) {w} {_g(m.get('rms_e_last5'))}, max |e| {w} {_g(m.get('max_abs_e_last5'))}, "
+            f"TV(u) {_g(m.get('tv_u'))}, max |u| {_g(m.get('max_abs_u'))}")
+
+
 def _result_without_bag(res: LaunchResult) -> str:
     """The result line of a run without a bag: the verdict from the plant's end, and the
-    metrics where a node's SUMMARY carries them (:data:`RESULT_KEYS`); else says so."""
+    metrics where a node's SUMMARY carries them (:data:`RESULT_KEYS`: the plant's, when
+    no recorder runs, :class:`~nnac_ros.core.metrics.RunningMetrics`), the line of a
+    recorded run; else says what it cannot compute."""
     s = res.summary
+    m = next((sm for sm in res.summaries.values() if all(k in sm for k in RESULT_KEYS)), None)
+    if res.code == EXIT_OK and m is not None:
+        return _tracked_line(m)
     if res.code == EXIT_DIVERGED:
         head = f"result: diverged ({res.reason})"
     elif res.code != EXIT_OK:
         head = f"result: the run ended early at t = {s.get('t', float('nan')):.3f} s: {res.reason}"
     else:
         head = f"result: ran to t = {s.get('t', float('nan')):.3f} s without diverging"
-    m = next((sm for sm in res.summaries.values() if all(k in sm for k in RESULT_KEYS)), None)
     if m is None:
         return head + "; no bag: RMS(e), max |e| and TV(u) need one (run without --no-bag)"
     w = m.get("last5_scope", "last 5 s")

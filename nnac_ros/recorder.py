@@ -10,12 +10,13 @@ plant starts only when nothing can be missed.  SIGINT/SIGTERM finalise the bag
 (summary, statistics, metadata.yaml); the file is flushed every ``flush_period`` so a
 SIGKILL loses at most the open chunk (``nnac bag recover`` restores the rest).
 Log times: in lockstep, the simulated time of the step a message belongs to for the
-streams of the plant and the reference (``/y``, ``/plant/record``, the reference: the
-(k+1)-th message of the writer, by its publication sequence number, is step k's, at
-t_k = k Td), of the ``/clock`` message itself for ``/clock``, and for every other topic
-the simulated time of the latest ``/clock`` received (the recorder takes in batches, so
-that one may be a few steps late; analysis aligns lockstep bags by index); in realtime,
-the system time at receipt.
+loop's streams (``/y``, ``/plant/record``, ``/u``, ``/controller/record``, the reference:
+the (k+1)-th message of the writer, by its publication sequence number, is step k's, at
+t_k = k Td: in lockstep every writer of these publishes one sample per step from step 0),
+of the ``/clock`` message itself for ``/clock``, and for every other topic the simulated
+time of the latest ``/clock`` received (the plant publishes it every ``clock_every`` steps
+and the recorder takes in batches, so that one may be some steps late; analysis aligns
+lockstep bags by index); in realtime, the system time at receipt.
 
 ``ros2 run nnac_ros recorder_node --ros-args -p output:=bags/run1`` or ``nnac record``.
 """
@@ -84,8 +85,8 @@ class RecorderNode(NnacNode):
                           *interface.reference_topics(p["relative_degree"])}
         self.sequences = {}
         #: lockstep: stamped at their step's simulated time (the writers count steps from 0)
-        self.step_stamped = ({interface.Y, interface.PLANT_RECORD, *interface.reference_topics(p["relative_degree"])}
-                             if self.lockstep else set())
+        self.step_stamped = ({interface.Y, interface.PLANT_RECORD, interface.U, interface.CONTROLLER_RECORD,
+                              *interface.reference_topics(p["relative_degree"])} if self.lockstep else set())
         self._td = p["td"]
         for name, typ in self.expected:
             self._subscribe(name, typ)

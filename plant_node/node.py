@@ -1,9 +1,10 @@
 """plant_node: integrates the plant at Td and publishes y and, per step, its record.
 
-lockstep (simulated time): the plant is the clock.  Step k: publish ``/clock`` = t_k and
-``/y`` = y_k; wait for u_k on ``/u``; publish the step's record ``/plant/record`` =
-(x_k, Delta_k, u_k, age 0); integrate x_(k+1) = RK4(x_k, u_k, Td); go to step k+1.  It runs
-as fast as the loop allows and reproduces the offline simulator sample for sample.
+lockstep (simulated time): the plant is the clock.  Step k: publish ``/y`` = y_k and, at
+every ``clock_every``-th step and the last, ``/clock`` = t_k; wait for u_k on ``/u``;
+publish the step's record ``/plant/record`` = (x_k, Delta_k, u_k, age 0); integrate
+x_(k+1) = RK4(x_k, u_k, Td); go to step k+1.  It runs as fast as the loop allows and
+reproduces the offline simulator sample for sample.
 realtime: a Td wall-clock timer on a fixed grid t_0 + k Td; at the end of step k it
 integrates with the latest u (zero-order hold, :class:`~nnac_ros.core.timing.InputPolicy`).
 The loop's readers are best effort (:data:`nnac_ros.interface.LOOP_RT_QOS`): a u lost on
@@ -43,6 +44,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
 
 from nnac_ros import interface
+from nnac_ros.core.metrics import RunningMetrics, last5_scope
 from nnac_ros.core.sim import build_plant, steps_for
 from nnac_ros.core.timing import InputPolicy, TimingStats, group_ages
 from nnac_ros.interface import EXIT_DIVERGED, EXIT_FOREIGN, EXIT_LINK, EXIT_NO_INPUT, EXIT_OK
@@ -81,6 +83,8 @@ class PlantNode(NnacNode):
         self.c = p["c"]
         self.K = steps_for(p["duration"], self.td) if p["duration"] > 0 else None
         self.lockstep = p["timing"] == "lockstep"
+        self.clock_every = p["clock_every"]
+        self._k_last = self.K - 1 if self.K is not None else -1     # /clock of the last step: the reference ends on it
         # NNAC_STEP_STAMPS: where a lockstep step's time goes (printed by nnac bench)
         self._stamps = stepstamps.from_env(self.node_name, stepstamps.PLANT_POINTS, self.K) if self.lockstep else None
         self.pub_clock = self.create_publisher(Clock, interface.CLOCK_TOPIC, DATA_QOS)
@@ -113,6 +117,13 @@ class PlantNode(NnacNode):
             self.n_age_estimated = 0     # u applied without their record (age estimated)
         else:
             self.sub_u = self.fast_subscription(Float64, interface.U, self._on_u, qos)
+        # no recorder: the run's headline metrics from the plant's own samples and the
+        # reference's yd (SUMMARY; `nnac launch --no-bag` prints the result line of a bag)
+        self.metrics = None if p["recording"] else RunningMetrics(self.td)
+        if self.metrics is not None:
+            put = self.metrics.reference
+            self.fast_subscription(Float64, interface.YD, lambda msg, seq: put(seq - 1, msg.data), qos,
+                                   with_info=True)
         self.pairing = Pairing(self, self.sub_u)      # who may command the plant (foreign_u)
         self._probe = None      # the probe phase's state (see _probe_send)
         self.probe_report = ""
@@ -268,20 +279,24 @@ class PlantNode(NnacNode):
 
     # -- one step ----------------------------------------------------------------
     def _emit(self):
-        """Publish step k: y_k, then /clock (lockstep): y is on the loop's critical path, the
-        clock (the reference runs ahead of it, the recorder stamps the plant's streams by
-        their sequence numbers) is not."""
+        """Publish step k: y_k, then /clock (lockstep, every ``clock_every``-th step and the
+        last): y is on the loop's critical path, the clock is not (the reference runs
+        2 clock_every + 2 samples ahead of it, the recorder stamps the loop's streams by
+        their sequence numbers)."""
         k = self.sim.k
         m = Float64()
         m.data = self.sim.output()
         self.pub_y.publish(m)
         if self._stamps is not None:
             self._stamps.mark(k, "y_out")
+        if self.metrics is not None:
+            self.metrics.output(k, m.data)
         if self.lockstep:
-            ns = int(round(k * self.td * 1e9))
-            self.pub_clock.publish(Clock(clock=Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)))
+            if k % self.clock_every == 0 or k == self._k_last:
+                ns = int(round(k * self.td * 1e9))
+                self.pub_clock.publish(Clock(clock=Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)))
             if self._stamps is not None:
-                self._stamps.mark(k, "clock_out")
+                self._stamps.mark(k, "clock_out")      # (every step: the /clock segment is its cost per step)
         self._t_pub[k % self.RING] = time.monotonic()
         self.awaiting_u = True
         if k and k % self._progress_every == 0:
@@ -309,6 +324,8 @@ class PlantNode(NnacNode):
         k, st = self.sim.k, self._stamps
         x, delta = tuple(self.sim.x), self.sim.modelling_error(u, self.c)
         self.sim.step(u)
+        if self.metrics is not None:
+            self.metrics.applied(k, u)
         if st is not None:
             st.mark(k, "integrated")
         if self._going():
@@ -427,6 +444,10 @@ class PlantNode(NnacNode):
             m.data = self.sim.output()
             self.pub_y.publish(m)
             self._t_pub[(k + 1) % self.RING] = time.monotonic()
+            if self.metrics is not None:
+                self.metrics.output(k + 1, m.data)
+        if self.metrics is not None:
+            self.metrics.applied(k, u)
         self._publish_record(x, delta, u, age)
         if not going:
             self._check_end()
@@ -559,6 +580,10 @@ class PlantNode(NnacNode):
             fields["ages"] = group_ages(st["age_histogram"])
             fields["controller_restarts"] = self.n_controller_restarts
             fields["ages_estimated"] = self.n_age_estimated
+        if self.metrics is not None:
+            m = self.metrics.result()
+            if m:
+                fields.update(m, last5_scope=last5_scope(m))
         lines.emit(interface.SUMMARY, interface.PLANT_NODE, **fields)
 
 

@@ -3,9 +3,11 @@
 Sample k is the reference at t_k = k Td, published as the (k+1)-th message of every
 topic, from k = 0, in both timings.
 
-lockstep: driven by ``/clock``; on the clock of step k it publishes the reference of
-every step up to k + LEAD (LEAD = 2), so that r_k is waiting at the controller when
-y_k arrives and the reference is off the critical path of the loop.
+lockstep: driven by ``/clock``, which the plant publishes every ``clock_every`` steps; on
+the clock of step k it publishes the reference of every step up to k + 2 clock_every +
+LEAD (LEAD = 2), so that r_k is waiting at the controller when y_k arrives (the next
+clock comes clock_every steps later) and the reference is off the critical path of the
+loop: one burst of samples every clock_every steps, not three messages per step.
 realtime: driven by the plant's ``/y`` (best effort: the newest y, never a wait for a
 lost one): y_k is the k-th y of the plant (its publication sequence number minus one,
 so it counts from the plant's first y whatever this node missed), and for it every
@@ -36,7 +38,7 @@ from nnac_ros.ros.fastloop import POLL_PERIOD_S
 from nnac_ros.ros.qos import READY_QOS, loop_reader_qos
 from nnac_ros.ros.runner import StopNode, run_node
 
-LEAD = 2            # lockstep: samples ahead of /clock
+LEAD = 2            # lockstep: samples ahead of /clock beyond 2 clock_every
 RT_LEAD = 100       # realtime: samples ahead of /y (0.2 s): a late reference never holds up the loop
 CONTROLLER_WAIT_S = 2.0     # realtime: how long the first lead waits for the controller's readiness
 WAIT_REPORT_S = 2.0         # a node still waiting after this long says what for, once
@@ -55,6 +57,7 @@ class ReferenceNode(NnacNode):
         self.published = 0        # samples published so far (= index of the next one)
         self.k_newest = -1        # realtime: index of the newest y seen
         self.K = round(p["duration"] / p["td"]) if p["duration"] > 0 else None
+        self.lead = 2 * p["clock_every"] + LEAD     # lockstep: ahead of /clock, which comes every clock_every steps
         qos = loop_reader_qos(p["timing"])
         if p["timing"] == "lockstep":
             self.fast_subscription(Clock, interface.CLOCK_TOPIC, self._on_clock, qos)
@@ -125,7 +128,7 @@ class ReferenceNode(NnacNode):
 
     def _on_clock(self, msg: Clock):
         k = round((msg.clock.sec * 1_000_000_000 + msg.clock.nanosec) / (self.td * 1e9))
-        self._publish_up_to(k + LEAD)
+        self._publish_up_to(k + self.lead)
         self._check_done(k)
 
     def _check_done(self, k: int) -> None:

@@ -71,9 +71,26 @@ def test_result_without_bag_diverged_and_stopped():
 
 
 def test_result_without_bag_uses_a_summary_that_carries_the_metrics():
-    m = {"rms_e_last5": 0.0081, "max_abs_e_last5": 0.02, "tv_u": 8.7, "max_abs_u": 3.2}
-    line = _result_without_bag(_res(I.EXIT_OK, summaries={I.CONTROLLER_NODE: m}))
-    assert "RMS(e) last 5 s 0.0081" in line and "TV(u) 8.7" in line and "no bag" not in line
+    m = {"rms_e_last5": 0.0081, "max_abs_e_last5": 0.02, "tv_u": 8.7, "max_abs_u": 3.2, "last5_scope": "last 5 s"}
+    line = _result_without_bag(_res(I.EXIT_OK, summaries={I.PLANT_NODE: m}))
+    assert line == "result: tracked; RMS(e) last 5 s 0.0081, max |e| last 5 s 0.02, TV(u) 8.7, max |u| 3.2"
+    stopped = _result_without_bag(_res(I.EXIT_NO_INPUT, "no fresh u", summaries={I.PLANT_NODE: m}))
+    assert stopped.startswith("result: the run ended early") and "RMS(e) last 5 s 0.0081" in stopped
+
+
+@pytest.mark.slow
+def test_launch_without_a_bag_ends_with_the_result_line_of_a_recorded_run(tmp_path):
+    """The plant's own metrics (no recorder) give the very line the bag's analysis gives."""
+    from nnac_ros.cli import main
+    lines = {}
+    for name, extra in (("bag", ["--bag", str(tmp_path / "bag")]), ("no-bag", ["--no-bag"])):
+        out, err = io.StringIO(), io.StringIO()
+        with redirect_stdout(out), redirect_stderr(err):
+            code = main(["launch", "--duration", "6", *extra])
+        assert code == 0, out.getvalue() + err.getvalue()
+        lines[name] = [ln for ln in out.getvalue().splitlines() if ln.startswith("result:")]
+    assert len(lines["bag"]) == 1 and lines["bag"][0].startswith("result: tracked; RMS(e) last 5 s ")
+    assert lines["no-bag"] == lines["bag"]
 
 
 @pytest.mark.slow
@@ -84,7 +101,7 @@ def test_launch_no_bag_timing_prints_result_and_phases():
         code = main(["launch", "--duration", "0.2", "--no-bag", "--timing"])
     text = out.getvalue()
     assert code == 0, text + err.getvalue()
-    assert re.search(r"^result: ran to t = 0\.200 s without diverging; no bag", text, re.MULTILINE), text
+    assert re.search(r"^result: tracked; RMS\(e\) t = 0-0\.2 s, the whole run ", text, re.MULTILINE), text
     run = [ln for ln in text.splitlines() if ln.startswith("timing run:")]
     assert len(run) == 1 and "to step 0" in run[0] and "stepping" in run[0], text
     for node in I.LOOP_NODES:

@@ -50,12 +50,17 @@ def _assert_bag_equals_sim(bag, res):
         assert got.size == n, f"{topic}: {got.size} samples in the bag, {n} in the simulator"
         bad = np.flatnonzero(np.abs(got - ref) > 1e-12)
         assert bad.size == 0, f"{topic} differs first at step {bad[0]}: {got[bad[0]]!r} vs {ref[bad[0]]!r}"
+    # /clock: every clock_every-th step (default 10) and the last, each at its step's time
+    every = Scenario.load("robust").params()["plant_node"]["clock_every"]
+    clock_steps = sorted(set(range(0, n, every)) | ({n - 1} if res.diverged_at is None else set()))
     t = data[interface.CLOCK_TOPIC].values
-    np.testing.assert_allclose(t[:n], np.arange(n) * res.td, rtol=0, atol=1e-9)
-    # the plant's and the reference's streams are stamped at their step's simulated time,
-    # to the nanosecond of the plant's /clock of that step
+    np.testing.assert_allclose(t, np.array(clock_steps) * res.td, rtol=0, atol=1e-9)
+    # the loop's streams are stamped at their step's simulated time, to the nanosecond of
+    # the plant's /clock of that step
     step_ns = np.array([int(round(k * res.td * 1e9)) for k in range(n)], dtype=np.int64)
-    for topic in (interface.Y, interface.PLANT_RECORD, *interface.reference_topics(res.r)):
+    np.testing.assert_array_equal(data[interface.CLOCK_TOPIC].log_time_ns, step_ns[clock_steps])
+    for topic in (interface.Y, interface.PLANT_RECORD, interface.U, interface.CONTROLLER_RECORD,
+                  *interface.reference_topics(res.r)):
         got = np.asarray(data[topic].log_time_ns[:n], dtype=np.int64)
         assert np.array_equal(got, step_ns), (topic, np.flatnonzero(got != step_ns)[:5])
 
@@ -80,11 +85,13 @@ def test_lockstep_bag_counts_match_the_plant(tmp_path):
     data = read_bag(bag)
     k = int(out.summary["steps"])
     assert k == 1000
-    for topic in [interface.Y, interface.U, interface.CLOCK_TOPIC, interface.PLANT_RECORD, interface.CONTROLLER_RECORD]:
+    for topic in [interface.Y, interface.U, interface.PLANT_RECORD, interface.CONTROLLER_RECORD]:
         assert len(data[topic].values) == k, topic
+    every = Scenario.load("robust-unmodelled").params()["plant_node"]["clock_every"]
+    assert len(data[interface.CLOCK_TOPIC].values) == len(range(0, k, every)) + 1      # and the last step
     assert data[interface.PLANT_RECORD].fields == interface.plant_record_fields(3)
-    for topic in interface.reference_topics(2):     # the reference runs two samples ahead
-        assert data[topic].values.size == k + 2, topic
+    for topic in interface.reference_topics(2):     # the reference runs 2 clock_every + 2 samples ahead
+        assert data[topic].values.size == k + 2 * every + 2, topic
 
 
 def test_realtime_network_runs_with_fresh_inputs(tmp_path):

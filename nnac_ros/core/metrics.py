@@ -136,3 +136,55 @@ def format_table(rows: dict[str, dict], keys=None) -> str:
         lines.append(METRIC_LABELS.get(k, k).ljust(w0)
                      + "".join(cells[n][i].rjust(c) for n, c in zip(names, cols)))
     return "\n".join(lines)
+
+
+class RunningMetrics:
+    """The launcher's headline metrics of a run that has no bag, gathered by the plant as
+    the run goes, in constant memory, with :func:`compute_metrics`' definitions:
+    ``rms_e_last5``, ``max_abs_e_last5`` and ``last5_window`` from the last
+    ``LAST_WINDOW_S`` of y_k and u_k (rings indexed by step) and yd_k (the k-th sample of
+    the reference, as in a bag; kept by step, as it runs ahead of the loop), ``tv_u`` and
+    ``max_abs_u`` running over the whole run.  The same samples as the bag of the run
+    (y_k, yd_k, u_applied of step k), so the same figures (``tv_u`` summed as it goes:
+    equal to the bag's to ~1e-13 relative)."""
+
+    def __init__(self, td: float):
+        self.td = td
+        self.size = int(LAST_WINDOW_S / td + 1e-6) + 3
+        self.y = [math.nan] * self.size
+        self.yd = {}                        # step -> yd (the reference runs ahead: not a ring)
+        self.u = [math.nan] * self.size
+        self.n = 0                          # steps with their u applied: 0 .. n-1
+        self.tv_u = 0.0
+        self.max_abs_u = 0.0
+
+    def output(self, k: int, y: float) -> None:
+        """y_k was published."""
+        self.y[k % self.size] = y
+
+    def reference(self, k: int, yd: float) -> None:
+        """The k-th sample of the reference (yd_k) arrived."""
+        if k >= self.n - self.size:
+            self.yd[k] = yd
+
+    def applied(self, k: int, u: float) -> None:
+        """u was integrated over step k (steps come in order)."""
+        if self.n:
+            self.tv_u += abs(u - self.u[(k - 1) % self.size])
+        self.u[k % self.size] = u
+        self.max_abs_u = max(self.max_abs_u, abs(u))
+        self.n = k + 1
+        self.yd.pop(k + 1 - self.size, None)        # out of every window from now on
+
+    def result(self) -> dict:
+        """``rms_e_last5``, ``max_abs_e_last5``, ``last5_window`` (None where a yd_k of the
+        window never came), ``tv_u``, ``max_abs_u``; ``{}`` before the first step."""
+        n = self.n
+        if not n:
+            return {}
+        ks = np.arange(max(0, n - self.size + 1), n)
+        slots = ks % self.size
+        yd = np.array([self.yd.get(int(k), math.nan) for k in ks])
+        m = compute_metrics(ks * self.td, np.array(self.y)[slots], yd, np.array(self.u)[slots], self.td)
+        return {"rms_e_last5": m["rms_e_last5"], "max_abs_e_last5": m["max_abs_e_last5"],
+                "last5_window": m["last5_window"], "tv_u": _f(self.tv_u), "max_abs_u": _f(self.max_abs_u)}

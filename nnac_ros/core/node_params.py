@@ -14,6 +14,11 @@ SHARED = specs(
               "matched by the recorder before the run starts, so that no message is missed", read_only=True),
     ParamSpec("timing", "lockstep", "lockstep: simulated time, the plant waits for each u; "
               "realtime: 2 ms wall-clock timer, zero-order hold", choices=("lockstep", "realtime"), read_only=True),
+    ParamSpec("clock_every", 10, "lockstep: the plant publishes /clock at every clock_every-th step and at the "
+              "run's last (as a simulator's clock publish rate): nodes on use_sim_time see the time advance in "
+              "steps of clock_every Td, and the reference runs 2 clock_every + 2 samples ahead of it. 1: every "
+              "step (each /clock costs the loop its fan-out to every node's time source)", 1, 100000,
+              read_only=True),
 )
 
 PLANT = specs(

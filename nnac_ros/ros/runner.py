@@ -46,11 +46,23 @@ def _flush_publishers(node, timeout_s: float = 0.1) -> None:
             pass
 
 
+EXECUTOR_VAR = "NNAC_EXECUTOR"
+
+
 def make_executor():
     """The node's ordinary executor.  The data subscriptions and hot timers run in
     :class:`~nnac_ros.ros.fastloop.FastLoop`, which gives this executor a non-blocking
-    turn every 100 ms; with ``NNAC_EXECUTOR=single`` only this executor spins (rclpy's
-    plain path, for comparison: slower)."""
+    turn every 100 ms.  For comparison (``nnac bench``), ``NNAC_EXECUTOR=single`` spins only
+    rclpy's ``SingleThreadedExecutor`` and ``NNAC_EXECUTOR=events`` only rclpy's
+    ``rclpy.experimental.EventsExecutor``, every callback dispatched by it: lockstep only
+    (the realtime plant's step is a FastLoop timer, the realtime controller answers once
+    per batch of y in FastLoop's ``after_take``); a node that takes in batches (the
+    recorder, ``poll_period``) keeps FastLoop under ``events`` (its raw sequenced
+    subscriptions fail there: ``SystemError: null argument to internal routine``, rclpy
+    7.1)."""
+    if os.environ.get(EXECUTOR_VAR) == "events":
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
     from rclpy.executors import SingleThreadedExecutor
     return SingleThreadedExecutor()
 
@@ -101,7 +113,10 @@ def run_node(factory, args=None, *, drain_on_signal: bool = False) -> int:
         executor = make_executor()
         executor.add_node(node)
         try:
-            if getattr(node, "fast_subscriptions", None) is not None and os.environ.get("NNAC_EXECUTOR") != "single":
+            choice = os.environ.get(EXECUTOR_VAR)
+            batched = getattr(node, "poll_period", 0.0) > 0     # (the recorder: FastLoop's batch takes in every case)
+            if getattr(node, "fast_subscriptions", None) is not None and (
+                    choice not in ("single", "events") or (choice == "events" and batched)):
                 from .fastloop import FastLoop
                 FastLoop(node, executor, stop=lambda: stop["signal"] is not None,
                          drain=drain_on_signal, poll_period=getattr(node, "poll_period", 0.0)).spin()
