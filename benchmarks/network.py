@@ -13,8 +13,9 @@ from ._proc import busy_loops
 PER_STEP_TOPICS = ("/y", "/u", "/plant/record", "/plant/delta")
 
 
-def lockstep(record: bool, scenario: str = "robust", duration: float = 20.0) -> dict:
-    """One lockstep run through :class:`nnac_ros.launch.Launcher`.
+def lockstep(record: bool, scenario: str = "robust", duration: float = 20.0, executor: str | None = None) -> dict:
+    """One lockstep run through :class:`nnac_ros.launch.Launcher`; ``executor="events"``:
+    the loop nodes on rclpy's ``EventsExecutor`` (``NNAC_EXECUTOR``), for comparison.
 
     Returns ``code``, ``reason``, ``steps``, ``steps_per_s`` (the plant's stepping rate),
     ``stepping_s`` (the plant's wall time from step 0 to the last), ``wall_s`` (the
@@ -31,11 +32,14 @@ def lockstep(record: bool, scenario: str = "robust", duration: float = 20.0) -> 
     with tempfile.TemporaryDirectory(prefix="nnac_bench_lock_") as tmp:
         la = Launcher(Scenario.load(scenario), "lockstep", duration, bag=f"{tmp}/run", record=record)
         la.env[stepstamps.STAMPS_VAR] = f"{tmp}/stamps"        # the nodes' environment only
+        if executor:
+            from nnac_ros.ros.runner import EXECUTOR_VAR
+            la.env[EXECUTOR_VAR] = executor
         res = la.run()
         s = res.summary
         stepping = float(s.get("wall", float("nan")))
-        out = {"record": record, "code": res.code, "reason": res.reason, "steps": int(s.get("steps", 0)),
-               "steps_per_s": float(s.get("steps_per_s", 0.0)), "stepping_s": stepping, "wall_s": res.wall_s,
+        out = {"record": record, "executor": executor or "fastloop", "code": res.code, "reason": res.reason,
+               "steps": int(s.get("steps", 0)), "steps_per_s": float(s.get("steps_per_s", 0.0)), "stepping_s": stepping, "wall_s": res.wall_s,
                "overhead_s": res.wall_s - stepping, "timing": res.timing}
         if res.code == 0:
             out["step_cost"] = stepstamps.segments(stepstamps.load(f"{tmp}/stamps"))

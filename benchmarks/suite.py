@@ -21,7 +21,8 @@ def run_suite(steps: int = 10000, quick: bool = False, mc_seeds: int = 40, say=p
     from . import bags, core, network, pingpong, studies
     plan = ["controller", "offline", "decode", "analyze", "montecarlo"]
     if not quick:
-        plan += ["pingpong rclpy", "pingpong fastloop", "lockstep", "lockstep recorded", "realtime"]
+        plan += ["pingpong rclpy", "pingpong fastloop", "pingpong events", "lockstep", "lockstep recorded",
+                 "lockstep events", "lockstep events recorded", "realtime"]
     done = [0]
 
     def tick():
@@ -75,7 +76,8 @@ def run_suite(steps: int = 10000, quick: bool = False, mc_seeds: int = 40, say=p
 
     say("== ROS 2 network ==")
     pp = {}
-    for loop, label in (("rclpy", "rclpy SingleThreadedExecutor"), ("fastloop", "nnac FastLoop")):
+    for loop, label in (("rclpy", "rclpy SingleThreadedExecutor"), ("fastloop", "nnac FastLoop"),
+                        ("events", "rclpy EventsExecutor")):
         pp[loop] = pingpong.measure_pingpong(5000, loop)
         say(f"Float64 ping-pong, 2 processes, {label}: {pp[loop]['rate_hz']:,.0f} round trips/s "
             f"(median {pp[loop]['median_us']:.0f} us)")
@@ -104,6 +106,19 @@ def run_suite(steps: int = 10000, quick: bool = False, mc_seeds: int = 40, say=p
                 f"hold every step: {'yes' if not r['lost'] else 'NO: ' + ', '.join(r['lost'])}")
         tick()
     out["launch_overhead_s"] = out["lockstep"]["with_recording"]["overhead_s"]
+    # the same two runs with the loop nodes on rclpy's public EventsExecutor (NNAC_EXECUTOR=events)
+    out["lockstep_events"] = {}
+    for record in (False, True):
+        r = network.lockstep(record, executor="events")
+        r.pop("step_cost", None)
+        r["ratio_to_fastloop_pingpong"] = r["steps_per_s"] / fast
+        key = "with_recording" if record else "without_recording"
+        out["lockstep_events"][key] = r
+        ours = out["lockstep"][key]["steps_per_s"]
+        say(f"lockstep robust 20 s, {'with' if record else 'without'} recording, loop nodes on EventsExecutor: "
+            f"{r['steps_per_s']:,.0f} steps/s against FastLoop's {ours:,.0f} ({r['steps_per_s'] / ours:.2f} x)"
+            + ("" if r["code"] == 0 else f"  [{r['reason']}]"))
+        tick()
     out["realtime"] = network.bench_realtime(1, out=say)
     tick()
     return out

@@ -53,7 +53,7 @@ from nnac_ros.ros.base import NnacNode
 from nnac_ros.ros.fastloop import take_all
 from nnac_ros.ros.pairing import Pairing, describe, resolve_names
 from nnac_ros.ros.qos import DATA_QOS, READY_QOS, loop_reader_qos
-from nnac_ros.ros.runner import StopNode, run_node
+from nnac_ros.ros.runner import StopNode, events_executor, run_node
 
 SETTLE_S = 0.3     # after every awaited node is ready, let the remaining matches settle
 # realtime start barrier: probe round trips plant -> controller -> plant, one per period,
@@ -119,7 +119,7 @@ class PlantNode(NnacNode):
             self.sub_u = self.fast_subscription(Float64, interface.U, self._on_u, qos)
         # no recorder: the run's headline metrics from the plant's own samples and the
         # reference's yd (SUMMARY; `nnac launch --no-bag` prints the result line of a bag)
-        self.metrics = None if p["recording"] else RunningMetrics(self.td)
+        self.metrics = None if p["recording"] or events_executor() else RunningMetrics(self.td)
         if self.metrics is not None:
             put = self.metrics.reference
             self.fast_subscription(Float64, interface.YD, lambda msg, seq: put(seq - 1, msg.data), qos,

@@ -49,7 +49,16 @@ def _flush_publishers(node, timeout_s: float = 0.1) -> None:
 EXECUTOR_VAR = "NNAC_EXECUTOR"
 
 
-def make_executor():
+def events_executor() -> bool:
+    """``NNAC_EXECUTOR=events``: the loop nodes spin rclpy's ``EventsExecutor``.  It cannot
+    serve a callback that takes the message info (rclpy 7.1.6: ``SystemError: null
+    argument to internal routine``), so those subscriptions (the recorder's and the
+    realtime loop's sequence numbers, the plant's /yd for the run's metrics without a
+    bag) stay FastLoop's or are left out there."""
+    return os.environ.get(EXECUTOR_VAR) == "events"
+
+
+def make_executor(batched: bool = False):
     """The node's ordinary executor.  The data subscriptions and hot timers run in
     :class:`~nnac_ros.ros.fastloop.FastLoop`, which gives this executor a non-blocking
     turn every 100 ms.  For comparison (``nnac bench``), ``NNAC_EXECUTOR=single`` spins only
@@ -57,10 +66,9 @@ def make_executor():
     ``rclpy.experimental.EventsExecutor``, every callback dispatched by it: lockstep only
     (the realtime plant's step is a FastLoop timer, the realtime controller answers once
     per batch of y in FastLoop's ``after_take``); a node that takes in batches (the
-    recorder, ``poll_period``) keeps FastLoop under ``events`` (its raw sequenced
-    subscriptions fail there: ``SystemError: null argument to internal routine``, rclpy
-    7.1)."""
-    if os.environ.get(EXECUTOR_VAR) == "events":
+    recorder, ``poll_period``, ``batched``) keeps FastLoop and this executor under
+    ``events`` (see :func:`events_executor`)."""
+    if events_executor() and not batched:
         from rclpy.experimental import EventsExecutor
         return EventsExecutor()
     from rclpy.executors import SingleThreadedExecutor
@@ -110,11 +118,11 @@ def run_node(factory, args=None, *, drain_on_signal: bool = False) -> int:
         # and rclpy takes ~30 ms on these machines, 15 periods of the loop).
         gc.collect()
         gc.freeze()
-        executor = make_executor()
+        batched = getattr(node, "poll_period", 0.0) > 0     # (the recorder: FastLoop's batch takes in every case)
+        executor = make_executor(batched)
         executor.add_node(node)
         try:
             choice = os.environ.get(EXECUTOR_VAR)
-            batched = getattr(node, "poll_period", 0.0) > 0     # (the recorder: FastLoop's batch takes in every case)
             if getattr(node, "fast_subscriptions", None) is not None and (
                     choice not in ("single", "events") or (choice == "events" and batched)):
                 from .fastloop import FastLoop
