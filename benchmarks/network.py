@@ -39,7 +39,8 @@ def lockstep(record: bool, scenario: str = "robust", duration: float = 20.0, exe
         s = res.summary
         stepping = float(s.get("wall", float("nan")))
         out = {"record": record, "executor": executor or "fastloop", "code": res.code, "reason": res.reason,
-               "steps": int(s.get("steps", 0)), "steps_per_s": float(s.get("steps_per_s", 0.0)), "stepping_s": stepping, "wall_s": res.wall_s,
+               "steps": int(s.get("steps", 0)), "steps_per_s": float(s.get("steps_per_s", 0.0)),
+               "stepping_s": stepping, "wall_s": res.wall_s,
                "overhead_s": res.wall_s - stepping, "timing": res.timing}
         if res.code == 0:
             out["step_cost"] = stepstamps.segments(stepstamps.load(f"{tmp}/stamps"))
