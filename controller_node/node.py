@@ -47,7 +47,7 @@ import collections
 import time
 from dataclasses import fields
 
-from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
 
 from nnac_ros import interface
 from nnac_ros.core.controller import ControllerParams
@@ -56,7 +56,7 @@ from nnac_ros.interface import EXIT_FOREIGN, EXIT_OK, EXIT_PARAMS
 from nnac_ros.ros import diagnostics, stepstamps
 from nnac_ros.ros.base import NnacNode
 from nnac_ros.ros.pairing import Pairing, describe, resolve_names
-from nnac_ros.ros.qos import DATA_QOS, loop_reader_qos
+from nnac_ros.ros.qos import DATA_QOS, READY_QOS, loop_reader_qos
 from nnac_ros.ros.runner import StopNode, run_node
 
 CONTROLLER_FIELDS = {f.name for f in fields(ControllerParams)}
@@ -68,6 +68,9 @@ REF_RING = 4096
 REF_HOLD_MAX = 1000
 #: a node that is still waiting after this long says what for, once [s]
 WAIT_REPORT_S = 2.0
+#: recording: how long the controller waits for the recorder's readiness before it answers
+#: (a recorder that is not nnac's never says ready: then it goes on, saying so) [s]
+RECORDER_WAIT_S = 5.0
 
 
 class ReferenceStore:
@@ -164,6 +167,9 @@ class ControllerNode(NnacNode):
         self.timed_out = False
         self._t_created = time.monotonic()
         self._wait_reported = False
+        self._recorder_ready = not p["recording"]
+        if p["recording"]:
+            self.create_subscription(String, interface.READY, self._on_ready, READY_QOS)
         self._ready_timer = self.wall_timer(0.02, self._check_ready)
         self.wall_timer(0.1, self._watchdog)
         if p["checkpoint"] and p["checkpoint_period"] > 0:
@@ -261,17 +267,33 @@ class ControllerNode(NnacNode):
                                    + " (the plant's y and the reference) before answering")
 
     def _check_outputs(self):
-        """Answer once the design check is done and the outputs are matched: by the recorder
-        too when the network records (a restarted controller's first records would otherwise
-        be lost for the bag) and, in lockstep, /u by the plant (its reliable u_0 must not go
-        out before the plant's reader is matched: the plant then starts without a settling
-        pause, see plant_node's ``_check_start``)."""
+        """Answer once the design check is done, the recorder has said ready (when the network
+        records: :meth:`_on_ready`, at most ``RECORDER_WAIT_S``) and the outputs are
+        matched: by the recorder too when the network records (a restarted controller's
+        first records would otherwise be lost for the bag) and, in lockstep, /u by the
+        plant (its reliable u_0 must not go out before the plant's reader is matched: the
+        plant then starts without a settling pause, see plant_node's ``_settle_s``)."""
         if not self._design_check_done():
             return          # (the check in its thread, the loop not yet running: no contention)
+        if not self._recorder_ready:
+            waited = time.monotonic() - self._t_created
+            if waited < RECORDER_WAIT_S:
+                return
+            self._recorder_ready = True
+            self.get_logger().warning(f"no {interface.RECORDER_NODE} said ready on {interface.READY} within "
+                                      f"{RECORDER_WAIT_S:g} s (recording = true): answering anyway")
         if self.outputs_matched([(self.pub_u, 1 if self.lockstep else 0), (self.pub_record, 0)]):
             self._outputs_timer.cancel()
             self.answering = True
             self.announce_ready()
+
+    def _on_ready(self, msg):
+        """recording: the recorder's readiness (its readers have every topic's publisher,
+        this node's input /y among them): only then are the inputs of the first step this
+        node answers in the bag, so that the run replays from it (a plant that is not
+        nnac's does not wait for the recorder)."""
+        if msg.data == interface.RECORDER_NODE:
+            self._recorder_ready = True
 
     # -- lockstep: FIFO pairing ------------------------------------------------------
     def passive_wanted(self) -> bool:

@@ -75,6 +75,27 @@ def make_executor(batched: bool = False):
     return SingleThreadedExecutor()
 
 
+def _spin(node, stopped, drain_on_signal: bool) -> None:
+    """Spin ``node`` until ``stopped()`` or the context ends: on :class:`FastLoop`, or on
+    the executor alone that ``NNAC_EXECUTOR`` names (see :func:`make_executor`)."""
+    import rclpy
+    batched = getattr(node, "poll_period", 0.0) > 0     # (the recorder: FastLoop's batch takes in every case)
+    executor = make_executor(batched)
+    executor.add_node(node)
+    try:
+        choice = os.environ.get(EXECUTOR_VAR)
+        if getattr(node, "fast_subscriptions", None) is not None and (
+                choice not in ("single", "events") or (choice == "events" and batched)):
+            from .fastloop import FastLoop
+            FastLoop(node, executor, stop=stopped, drain=drain_on_signal,
+                     poll_period=getattr(node, "poll_period", 0.0)).spin()
+        else:
+            while not stopped() and rclpy.ok(context=node.context):
+                executor.spin_once(timeout_sec=0.05)
+    finally:
+        executor.shutdown(timeout_sec=0.5)
+
+
 def run_node(factory, args=None, *, drain_on_signal: bool = False) -> int:
     """Create the node with ``factory()`` inside an initialised rclpy and spin it.
 
@@ -118,21 +139,7 @@ def run_node(factory, args=None, *, drain_on_signal: bool = False) -> int:
         # and rclpy takes ~30 ms on these machines, 15 periods of the loop).
         gc.collect()
         gc.freeze()
-        batched = getattr(node, "poll_period", 0.0) > 0     # (the recorder: FastLoop's batch takes in every case)
-        executor = make_executor(batched)
-        executor.add_node(node)
-        try:
-            choice = os.environ.get(EXECUTOR_VAR)
-            if getattr(node, "fast_subscriptions", None) is not None and (
-                    choice not in ("single", "events") or (choice == "events" and batched)):
-                from .fastloop import FastLoop
-                FastLoop(node, executor, stop=lambda: stop["signal"] is not None,
-                         drain=drain_on_signal, poll_period=getattr(node, "poll_period", 0.0)).spin()
-            else:
-                while stop["signal"] is None and rclpy.ok(context=node.context):
-                    executor.spin_once(timeout_sec=0.05)
-        finally:
-            executor.shutdown(timeout_sec=0.5)
+        _spin(node, lambda: stop["signal"] is not None, drain_on_signal)
     except StopNode as end:
         code = end.code
         if end.reason:
