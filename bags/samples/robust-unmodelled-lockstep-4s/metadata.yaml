@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 4002000000
+    nanoseconds: 4042000000
   starting_time:
     nanoseconds_since_epoch: 0
-  message_count: 16031
+  message_count: 14279
   topics_with_message_count:
   - topic_metadata:
       name: /clock
@@ -28,7 +28,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
-    message_count: 2000
+    message_count: 201
   - topic_metadata:
       name: /y
       type: std_msgs/msg/Float64
@@ -94,7 +94,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-    message_count: 2002
+    message_count: 2022
   - topic_metadata:
       name: /yd_d1
       type: std_msgs/msg/Float64
@@ -116,7 +116,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-    message_count: 2002
+    message_count: 2022
   - topic_metadata:
       name: /yd_d2
       type: std_msgs/msg/Float64
@@ -138,7 +138,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-    message_count: 2002
+    message_count: 2022
   - topic_metadata:
       name: /plant/stale_steps
       type: std_msgs/msg/Float64
@@ -248,7 +248,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-    message_count: 4
+    message_count: 2
   - topic_metadata:
       name: /controller/saturated
       type: std_msgs/msg/Float64
@@ -270,7 +270,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-    message_count: 4
+    message_count: 2
   - topic_metadata:
       name: /plant/record
       type: std_msgs/msg/Float64MultiArray
@@ -336,7 +336,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-    message_count: 15
+    message_count: 6
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -346,8 +346,8 @@ rosbag2_bagfile_information:
     starting_time:
       nanoseconds_since_epoch: 0
     duration:
-      nanoseconds: 4002000000
-    message_count: 16031
+      nanoseconds: 4042000000
+    message_count: 14279
   custom_data:
     nnac.timing_mode: lockstep
     nnac.td: '0.002'
@@ -357,5 +357,5 @@ rosbag2_bagfile_information:
     nnac.environment: '{"numpy": "2.4.6", "python": "3.11.7", "scipy": "1.17.1"}'
     nnac.duration: '4.0'
     nnac.params: "plant_node:\n  ros__parameters:\n    plant: paper_unmodelled\n    wait_for:\n    - controller_node\n    - reference_node\n    - recorder_node\ncontroller_node:\n  ros__parameters:\n    mode: robust\n/**:\n  ros__parameters:\n    timing: lockstep\n    duration: 4.0\n    recording: true\n"
-    nnac.sequences: '{"/y": [1, 2000, []], "/u": [1, 2000, []], "/yd": [1, 2002, []], "/yd_d1": [1, 2002, []], "/yd_d2": [1, 2002, []], "/plant/record": [1, 2000, []], "/controller/record": [1, 2000, []]}'
+    nnac.sequences: '{"/y": [1, 2000, []], "/u": [1, 2000, []], "/yd": [1, 2022, []], "/yd_d1": [1, 2022, []], "/yd_d2": [1, 2022, []], "/plant/record": [1, 2000, []], "/controller/record": [1, 2000, []]}'
   ros_distro: jazzy
