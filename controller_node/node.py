@@ -109,6 +109,7 @@ class ReferenceStore:
 
 class ControllerNode(NnacNode):
     node_name = "controller_node"
+    leave_after = (interface.REFERENCE_NODE,)      # (it ends with the run too; see NnacNode.await_peers_gone)
 
     @property
     def diagnostic_function(self):

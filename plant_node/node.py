@@ -73,6 +73,7 @@ WAIT_REPORT_S = 2.0        # still waiting for the others after this long: say w
 class PlantNode(NnacNode):
     node_name = "plant_node"
     diagnostic_function = "plant simulation"
+    leave_after = (interface.CONTROLLER_NODE, interface.REFERENCE_NODE)     # (they end with the run too)
     RING = 4096     # y publish times kept for the latency of late answers (8 s at 2 ms)
 
     def __init__(self):

@@ -203,3 +203,36 @@ def test_ament_layout_install_and_wrapper(tmp_path, monkeypatch):
     monkeypatch.setenv("AMENT_PREFIX_PATH", f"/nonexistent:{prefix}")
     assert Path(get_package_prefix("nnac_ros")).resolve() == prefix.resolve()
     assert ament.check_ament_layout(prefix) == []
+
+
+def test_a_node_lets_its_peers_leave_before_its_own_teardown(monkeypatch):
+    """At the run's end a node waits, bounded, until the peers of ``leave_after`` have left
+    the graph (Fast DDS 2.14.5 can deadlock deleting a participant while a remote writer's
+    removal is processed): it returns at once when none is there, after they left, or at
+    the limit."""
+    import time
+
+    from nnac_ros.ros import base
+
+    class Fake:
+        leave_after = ("controller_node", "reference_node")
+
+        def __init__(self, gone_after):
+            self.calls, self.gone_after = 0, gone_after
+
+        def get_node_names(self):
+            self.calls += 1
+            return ["recorder_node"] + (["controller_node"] if self.calls <= self.gone_after else [])
+
+    monkeypatch.setattr(base, "DISPOSE_GRACE_S", 0.0)
+    f = Fake(gone_after=0)
+    base.NnacNode.await_peers_gone(f, limit_s=5.0)
+    assert f.calls == 1                                   # nobody to wait for
+    f = Fake(gone_after=3)
+    t0 = time.monotonic()
+    base.NnacNode.await_peers_gone(f, limit_s=5.0)
+    assert f.calls == 4 and time.monotonic() - t0 < 1.0   # waited until the controller left
+    f = Fake(gone_after=10 ** 9)
+    t0 = time.monotonic()
+    base.NnacNode.await_peers_gone(f, limit_s=0.2)
+    assert 0.2 <= time.monotonic() - t0 < 1.0             # bounded

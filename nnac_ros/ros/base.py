@@ -14,6 +14,11 @@ from . import diagnostics
 from .paramdecl import declare_all, install_runtime_validation
 from .qos import DATA_QOS, READY_QOS
 
+#: at the run's end, the longest a node waits for its peers to leave the graph [s]
+PEERS_GONE_S = 1.0
+#: and then for their participants' removal to be processed [s]
+DISPOSE_GRACE_S = 0.05
+
 
 class NnacNode(Node):
     """A node whose parameters come from :mod:`nnac_ros.core.params`."""
@@ -105,6 +110,32 @@ class NnacNode(Node):
         self._ready_pub.publish(String(data=self.get_name()))
         self.get_logger().info("ready")
         self.hot = True
+
+    #: nodes this one lets leave the graph before it destroys its own DDS participant at the
+    #: run's end (see :meth:`await_peers_gone`)
+    leave_after: tuple = ()
+
+    def await_peers_gone(self, limit_s: float = PEERS_GONE_S) -> None:
+        """Before the node is destroyed at the run's end: wait (at most ``limit_s``) until
+        the nodes of :attr:`leave_after` that are in the graph have left it, then
+        ``DISPOSE_GRACE_S`` for their participants' removal.  Fast DDS 2.14.5 can deadlock
+        deleting a participant while it processes a remote writer's removal (the deleting
+        thread spins in ``DomainParticipant::set_listener`` holding the lock that the
+        discovery thread's ``onWriterDiscovery`` waits for: seen twice, a plant at 100 % CPU
+        for minutes, gdb backtraces in issue 21's note); the loop's nodes all end at the
+        run's last step, so their teardowns are put one after the other instead."""
+        import time
+        names = set(self.leave_after)
+        if not names:
+            return
+        end = time.monotonic() + limit_s
+        present = names & set(self.get_node_names())
+        if not present:
+            return
+        while present and time.monotonic() < end:
+            time.sleep(0.01)
+            present = names & set(self.get_node_names())
+        time.sleep(DISPOSE_GRACE_S)
 
     def on_exit(self, context_ok: bool) -> None:
         """Called once by the runner before the node is destroyed; ``context_ok`` is

@@ -128,6 +128,7 @@ def run_node(factory, args=None, *, drain_on_signal: bool = False) -> int:
         signal.signal(sig, on_signal)
     node = None
     code = EXIT_OK
+    run_ended = False
     try:
         try:
             node = factory()
@@ -142,6 +143,7 @@ def run_node(factory, args=None, *, drain_on_signal: bool = False) -> int:
         _spin(node, lambda: stop["signal"] is not None, drain_on_signal)
     except StopNode as end:
         code = end.code
+        run_ended = code == EXIT_OK         # the run's end (not a signal): the peers end with it
         if end.reason:
             print(end.reason, file=sys.stderr if code else sys.stdout, flush=True)
     except ParameterError as exc:
@@ -160,6 +162,8 @@ def run_node(factory, args=None, *, drain_on_signal: bool = False) -> int:
                 if hasattr(node, "final_diagnostics"):
                     node.final_diagnostics()
                 _flush_publishers(node)     # one moment for every last sample, on_exit's included
+                if run_ended and hasattr(node, "await_peers_gone"):
+                    node.await_peers_gone()     # teardowns one after the other (Fast DDS deadlock)
             node.destroy_node()
         rclpy.try_shutdown()
     return code
