@@ -276,6 +276,8 @@ class ControllerNode(NnacNode):
         plant then starts without a settling pause, see plant_node's ``_settle_s``)."""
         if not self._design_check_done():
             return          # (the check in its thread, the loop not yet running: no contention)
+        if not self._recorder_ready and self._recorder_reads_inputs():
+            self._recorder_ready = True
         if not self._recorder_ready:
             waited = time.monotonic() - self._t_created
             if waited < RECORDER_WAIT_S:
@@ -288,9 +290,16 @@ class ControllerNode(NnacNode):
             self.answering = True
             self.announce_ready()
 
+    def _recorder_reads_inputs(self) -> bool:
+        """recording: every input topic (y and the reference) has a reader besides this
+        node's in the graph, the recorder's (a recorder beside a plant that is not nnac's
+        never says ready: it waits for the plant's records)."""
+        return all(self.count_subscribers(s.topic_name) >= 2 for s in [self.sub_y] + self.sub_ref)
+
     def _on_ready(self, msg):
         """recording: the recorder's readiness (its readers have every topic's publisher,
-        this node's input /y among them): only then are the inputs of the first step this
+        this node's input /y among them), or its readers on the inputs in the graph
+        (:meth:`_recorder_reads_inputs`): only then are the inputs of the first step this
         node answers in the bag, so that the run replays from it (a plant that is not
         nnac's does not wait for the recorder)."""
         if msg.data == interface.RECORDER_NODE:

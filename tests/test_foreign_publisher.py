@@ -52,7 +52,9 @@ def _join_midway(peer, tmp_path, topic, value, overrides=()):
     pub = peer.node.create_publisher(Float64, topic, DATA_QOS)
     t_matched, sent = None, 0
     while run.thread.is_alive():
-        if t_matched is None and pub.get_subscription_count() >= 2:     # the node under test and the recorder
+        # the first reader matched (the node under test or the recorder: discovered together;
+        # a plant that stops at once can end the run before the second one matches the peer)
+        if t_matched is None and pub.get_subscription_count() >= 1:
             t_matched = time.time()
         pub.publish(_f(value))
         sent += 1
