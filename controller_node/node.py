@@ -197,8 +197,7 @@ class ControllerNode(NnacNode):
                 self._design_result.append(check_design(params))
             except Exception as exc:  # noqa: BLE001  (reported by _design_check_done)
                 self._design_result.append(exc)
-        self._design_thread = threading.Thread(target=work, name="nnac-design-check", daemon=True)
-        self._design_thread.start()
+        threading.Thread(target=work, name="nnac-design-check", daemon=True).start()
         self._design_timer = self.wall_timer(0.01, self._design_check_done)
 
     def _design_check_done(self) -> bool:
@@ -276,19 +275,25 @@ class ControllerNode(NnacNode):
         plant then starts without a settling pause, see plant_node's ``_settle_s``)."""
         if not self._design_check_done():
             return          # (the check in its thread, the loop not yet running: no contention)
-        if not self._recorder_ready and self._recorder_reads_inputs():
-            self._recorder_ready = True
-        if not self._recorder_ready:
-            waited = time.monotonic() - self._t_created
-            if waited < RECORDER_WAIT_S:
-                return
-            self._recorder_ready = True
-            self.get_logger().warning(f"no {interface.RECORDER_NODE} said ready on {interface.READY} within "
-                                      f"{RECORDER_WAIT_S:g} s (recording = true): answering anyway")
+        if not self._recorder_go_ahead():
+            return
         if self.outputs_matched([(self.pub_u, 1 if self.lockstep else 0), (self.pub_record, 0)]):
             self._outputs_timer.cancel()
             self.answering = True
             self.announce_ready()
+
+    def _recorder_go_ahead(self) -> bool:
+        """recording: the recorder said ready (:meth:`_on_ready`), its readers on the
+        inputs are in the graph (:meth:`_recorder_reads_inputs`), or ``RECORDER_WAIT_S``
+        passed (then it says so); always True without recording."""
+        if not self._recorder_ready:
+            if self._recorder_reads_inputs():
+                self._recorder_ready = True
+            elif time.monotonic() - self._t_created >= RECORDER_WAIT_S:
+                self._recorder_ready = True
+                self.get_logger().warning(f"no {interface.RECORDER_NODE} said ready on {interface.READY} within "
+                                          f"{RECORDER_WAIT_S:g} s (recording = true): answering anyway")
+        return self._recorder_ready
 
     def _recorder_reads_inputs(self) -> bool:
         """recording: every input topic (y and the reference) has a reader besides this

@@ -184,7 +184,7 @@ class PlantNode(NnacNode):
         self._start()
 
     def _settle_s(self) -> float:
-        """The pause between "everything matched" and step 0.  None in lockstep when the
+        """The pause between "everything matched" and step 0.  No pause in lockstep when the
         plant waits for nnac's controller and reference: each of them says ready only once
         both ends of its loop topics are matched (the controller: its readers of /y and the
         reference have their writers, its /u writer has the plant's reader; the reference:

@@ -60,7 +60,7 @@ class ReferenceNode(NnacNode):
         self.lead = 2 * p["clock_every"] + LEAD     # lockstep: ahead of /clock, which comes every clock_every steps
         qos = loop_reader_qos(p["timing"])
         if p["timing"] == "lockstep":
-            self.fast_subscription(Clock, interface.CLOCK_TOPIC, self._on_clock, qos)
+            self.sub_clock = self.fast_subscription(Clock, interface.CLOCK_TOPIC, self._on_clock, qos)
         else:
             self.poll_period = POLL_PERIOD_S     # batch takes of /y (FastLoop)
             self.fast_subscription(Float64, interface.Y, self._on_y, qos, with_info=True)
@@ -97,7 +97,7 @@ class ReferenceNode(NnacNode):
                                                              p.get_subscription_count() < 1) + " (the controller)"
                               + (" and the recorder" if self.params.get("recording") else ""))
             return
-        if self.params["timing"] == "lockstep" and self.fast_subscriptions[0].get_publisher_count() < 1:
+        if self.params["timing"] == "lockstep" and self.sub_clock.get_publisher_count() < 1:
             self._say_waiting("the plant's " + interface.CLOCK_TOPIC)   # (the plant starts once this node is ready)
             return
         if self.params["timing"] == "realtime":

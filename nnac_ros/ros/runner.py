@@ -58,17 +58,12 @@ def events_executor() -> bool:
     return os.environ.get(EXECUTOR_VAR) == "events"
 
 
-def make_executor(batched: bool = False):
-    """The node's ordinary executor.  The data subscriptions and hot timers run in
-    :class:`~nnac_ros.ros.fastloop.FastLoop`, which gives this executor a non-blocking
-    turn every 100 ms.  For comparison (``nnac bench``), ``NNAC_EXECUTOR=single`` spins only
-    rclpy's ``SingleThreadedExecutor`` and ``NNAC_EXECUTOR=events`` only rclpy's
-    ``rclpy.experimental.EventsExecutor``, every callback dispatched by it: lockstep only
-    (the realtime plant's step is a FastLoop timer, the realtime controller answers once
-    per batch of y in FastLoop's ``after_take``); a node that takes in batches (the
-    recorder, ``poll_period``, ``batched``) keeps FastLoop and this executor under
-    ``events`` (see :func:`events_executor`)."""
-    if events_executor() and not batched:
+def make_executor(events: bool = False):
+    """The node's ordinary executor: rclpy's ``SingleThreadedExecutor``, or with ``events``
+    its ``rclpy.experimental.EventsExecutor``.  The data subscriptions and hot timers run
+    in :class:`~nnac_ros.ros.fastloop.FastLoop`, which gives this executor a non-blocking
+    turn every 100 ms; see :func:`_spin` for ``NNAC_EXECUTOR``."""
+    if events:
         from rclpy.experimental import EventsExecutor
         return EventsExecutor()
     from rclpy.executors import SingleThreadedExecutor
@@ -76,16 +71,22 @@ def make_executor(batched: bool = False):
 
 
 def _spin(node, stopped, drain_on_signal: bool) -> None:
-    """Spin ``node`` until ``stopped()`` or the context ends: on :class:`FastLoop`, or on
-    the executor alone that ``NNAC_EXECUTOR`` names (see :func:`make_executor`)."""
+    """Spin ``node`` until ``stopped()`` or the context ends, on :class:`FastLoop`.  For
+    comparison (``nnac bench``), ``NNAC_EXECUTOR=single`` spins only rclpy's
+    ``SingleThreadedExecutor`` and ``NNAC_EXECUTOR=events`` only its ``EventsExecutor``,
+    every callback dispatched by it: lockstep only (the realtime plant's step is a FastLoop
+    timer, the realtime controller answers once per batch of y in FastLoop's
+    ``after_take``); a node that takes in batches (the recorder, ``poll_period``) keeps
+    FastLoop and the plain executor under ``events`` (see :func:`events_executor`)."""
     import rclpy
-    batched = getattr(node, "poll_period", 0.0) > 0     # (the recorder: FastLoop's batch takes in every case)
-    executor = make_executor(batched)
+    batched = getattr(node, "poll_period", 0.0) > 0
+    events = events_executor() and not batched
+    executor = make_executor(events)
     executor.add_node(node)
+    lean = getattr(node, "fast_subscriptions", None) is not None and not events \
+        and os.environ.get(EXECUTOR_VAR) != "single"
     try:
-        choice = os.environ.get(EXECUTOR_VAR)
-        if getattr(node, "fast_subscriptions", None) is not None and (
-                choice not in ("single", "events") or (choice == "events" and batched)):
+        if lean:
             from .fastloop import FastLoop
             FastLoop(node, executor, stop=stopped, drain=drain_on_signal,
                      poll_period=getattr(node, "poll_period", 0.0)).spin()
