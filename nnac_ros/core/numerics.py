@@ -1,21 +1,387 @@
-"""Sums that give the same bits on every Python version.
+"""Arithmetic that gives the same bits on every CPU, C library and Python version.
 
-``sum()`` of floats adds with Neumaier compensation since Python 3.12, and plainly left to
-right before: the same law would give other last bits on 3.12 than on 3.11, and a bag
-recorded on one would not replay bit for bit on the other.  These add left to right, as
-``sum()`` did before 3.12 (``0.0 + x0 + x1 + ...``, the same bits), on every version, in C
-(``functools.reduce`` over ``map``)."""
+A bag replays bit for bit only if every value the loop computes is the same on the
+machine that replays it.  Three kinds of library kernel break that, each measured by
+``tests/unit/test_dispatch.py``'s runs under emulated CPUs:
+
+* **BLAS** (``np.dot``, ``@``, ``tensordot``, ``einsum``, scipy's ``expm``): OpenBLAS
+  chooses its kernels per CPU at run time, and they differ in summation order and in
+  the use of fused multiply-add;
+* **numpy's SIMD dispatch** of transcendental ufuncs (``np.tanh``, ``np.exp``): one
+  implementation per instruction-set level, each with its own last bits;
+* **the C library's libm** (``math.tanh``, ``math.sin``): glibc picks FMA variants of
+  ``sin``, ``exp``, ``expm1`` per CPU, and its versions differ.
+
+What stays is IEEE 754 arithmetic: ``+ - * /`` and ``sqrt`` are correctly rounded on
+every conforming machine, in Python's floats and in numpy's elementwise ufuncs alike
+(each ufunc call rounds once per element; numpy fuses nothing across calls).  So the
+functions here are written with those alone, in an order the code fixes:
+
+* sums add left to right (:func:`total`, :func:`dot`; ``sum()`` of floats is compensated
+  since Python 3.12, plainly left to right before), numpy's by ``add.accumulate``, whose
+  order is its definition (``r[i] = r[i-1] + a[i]``);
+* :class:`VecMat` is ``z^T V`` with each column summed top to bottom;
+* :func:`tanh` and :class:`Tanh` evaluate a table of Taylor polynomials made with
+  :mod:`decimal` (software arithmetic, correctly rounded), :func:`sin` is fdlibm's
+  kernel (Sun Microsystems, 1993, freely distributable) with Cody-Waite reduction;
+* :func:`expm` is the Taylor series with scaling and squaring, in Python floats.
+
+None of these is correctly rounded; each is within a few units in the last place of
+the true value (``tests/unit/test_numerics.py`` checks them against :mod:`decimal`).
+"""
 from __future__ import annotations
 
+import math
+from decimal import Decimal, localcontext
+from fractions import Fraction
 from functools import reduce
 from operator import add, mul
 
+import numpy as np
+
+__all__ = ["total", "dot", "vdot", "sin", "tanh", "Tanh", "VecMat", "expm", "backend", "set_backend"]
+
+try:    # the same kernels in C (_fixed.c), built by pip where a C compiler is found
+    from . import _fixed
+except ImportError:     # pragma: no cover - exercised by set_backend("numpy")
+    _fixed = None
+_use_c = _fixed is not None
+
+
+def backend() -> str:
+    """``"c"`` where the compiled kernels are used, else ``"numpy"``: the same bits."""
+    return "c" if _use_c else "numpy"
+
+
+def set_backend(name: str) -> None:
+    """Choose the kernels of the :class:`Tanh`, :class:`VecMat` and :func:`vdot` made from
+    now on: ``"c"`` (the compiled ones, where built) or ``"numpy"``."""
+    global _use_c
+    if name not in ("c", "numpy"):
+        raise ValueError(f"numerics backend: expected 'c' or 'numpy', got {name!r}")
+    if name == "c" and _fixed is None:
+        raise ValueError("numerics backend 'c': nnac_ros.core._fixed was not built (no C compiler at install)")
+    _use_c = name == "c"
+
 
 def total(xs) -> float:
-    """x0 + x1 + ..., left to right."""
+    """x0 + x1 + ..., left to right (``0.0 + x0 + x1 + ...``, as ``sum()`` before 3.12)."""
     return reduce(add, xs, 0.0)
 
 
 def dot(a, b) -> float:
     """a0 b0 + a1 b1 + ..., left to right."""
     return reduce(add, map(mul, a, b), 0.0)
+
+
+def vdot(a: np.ndarray, b: np.ndarray) -> float:
+    """``a_0 b_0 + a_1 b_1 + ...`` of two contiguous float64 arrays of one size (any
+    shape, read in C order), left to right from the first product; ``np.dot`` goes
+    through BLAS."""
+    if _use_c:
+        return _fixed.vdot(a, b)
+    return float(np.add.accumulate(np.multiply(a, b).reshape(-1))[-1])
+
+
+class VecMat:
+    """``s = z^T V`` for ``z`` of length N and ``V`` (contiguous) of shape (N, m), each
+    column summed from row 0 down: ``s_j = (...((z_0 V_0j + z_1 V_1j) + z_2 V_2j) + ...)``.
+    The returned array is the instance's, overwritten by the next call."""
+
+    def __init__(self, n: int, m: int):
+        self._out = np.zeros(m)
+        self._c = _fixed.vecmat if _use_c else None
+        self._prod = np.zeros((n, m))
+        self._acc = np.zeros((n, m))
+
+    def __call__(self, z: np.ndarray, V: np.ndarray) -> np.ndarray:
+        out = self._out
+        if self._c is not None:
+            self._c(z, V, out)
+            return out
+        np.multiply(V, z[:, None], self._prod)
+        np.add.accumulate(self._prod, 0, None, self._acc)
+        out[:] = self._acc[-1]
+        return out
+
+
+# ---------------------------------------------------------------------------------
+# tanh: Taylor polynomials about the centres c_j = j / 64, |j| <= 1280 (|c| <= 20)
+# ---------------------------------------------------------------------------------
+#  tanh(c_j + u / 64) = sum_k b_jk u^k,  |u| <= 1/2,  k = 0..7.
+#  The nearest singularity of tanh is i pi/2 away, so in u the series converges within
+#  64 pi / 2 ~ 100: the terms fall by at least 200x each, and the first one left out is
+#  below 4e-19 (below 1/4 ulp of tanh(c) for every centre but 0, where tanh is odd and
+#  the error is 1e-20 relative).  Past |x| = 20.01 the nearest centre is 20, where the
+#  polynomial is 1.0 (tanh(x) is within 1e-17 of 1 there).
+_H = 64                   # centres per unit of x
+_J = 1280                 # centres on each side of 0
+_K = 8                    # coefficients per centre (degree 7)
+_MAGIC = 6755399441055744.0      # 1.5 2^52: q + _MAGIC rounds q to an integer in its low bits
+_MAGIC_BITS = int(np.array(_MAGIC).view(np.int64))
+_Q_LIMIT = float(_H * (_J + 10))  # |q| beyond this is clamped (tanh is +-1 there)
+_table = None
+_table_rows = None
+
+
+def _tanh_table() -> np.ndarray:
+    """The coefficients ``b_jk`` as an array of shape (K, 2 J + 1), column ``j + J`` for
+    centre ``j / H``, made with :mod:`decimal` (40 digits) on first use (~50 ms)."""
+    global _table, _table_rows
+    if _table is not None:
+        return _table
+    # d^k tanh / dx^k = P_k(T), T = tanh x: P_0 = T, P_(k+1) = P_k'(T) (1 - T^2)
+    polys = [[0, 1]]
+    for _ in range(1, _K):
+        dp = [i * c for i, c in enumerate(polys[-1])][1:]
+        q = [0] * (len(dp) + 2)
+        for i, c in enumerate(dp):
+            q[i] += c
+            q[i + 2] -= c
+        while q[-1] == 0:
+            q.pop()
+        polys.append(q)
+    rows = [[0.0] * _K for _ in range(2 * _J + 1)]
+    with localcontext() as ctx:
+        ctx.prec = 40
+        step = (Decimal(2) / _H).exp()          # e^(2 c) advances by this per centre
+        e2c = Decimal(1)
+        scale = [Decimal(math.factorial(k)) * Decimal(_H) ** k for k in range(_K)]
+        for j in range(_J + 1):
+            T = (e2c - 1) / (e2c + 1)
+            for k, p in enumerate(polys):
+                v = Decimal(0)
+                for c in reversed(p):
+                    v = v * T + c
+                b = float(v / scale[k])
+                rows[_J + j][k] = b
+                rows[_J - j][k] = b if k % 2 else -b     # tanh is odd: b_(-j)k = (-1)^(k+1) b_jk
+            e2c *= step
+    rows[_J] = [0.0 if k % 2 == 0 else b for k, b in enumerate(rows[_J])]   # exactly odd at 0
+    _table_rows = rows
+    _table = np.ascontiguousarray(np.array(rows).T)
+    return _table
+
+
+def _estrin(b, u: float) -> float:
+    """``sum_k b_k u^k`` (8 coefficients) in Estrin's order, as :class:`Tanh` does."""
+    u2 = u * u
+    e0 = (b[0] + b[1] * u) + (b[2] + b[3] * u) * u2
+    e1 = (b[4] + b[5] * u) + (b[6] + b[7] * u) * u2
+    return e0 + e1 * (u2 * u2)
+
+
+def tanh(x: float) -> float:
+    """tanh of a float: the same bits as :class:`Tanh` gives for it."""
+    q = x * _H
+    if q != q:
+        return q
+    q = min(max(q, -_Q_LIMIT), _Q_LIMIT)
+    j = round(q)                                 # half to even, as q + 1.5 2^52 rounds
+    u = q - j                                    # exact
+    if _table_rows is None:
+        _tanh_table()
+    return _estrin(_table_rows[min(max(j, -_J), _J) + _J], u)
+
+
+class Tanh:
+    """Elementwise tanh of a vector of length ``m`` in 16 numpy calls, each an exact
+    elementwise operation or a gather:
+
+    1. ``q = 64 s`` (exact), clamped to +-82560;
+    2. ``j = round(q)`` and its column of the table from the bits of ``q + 1.5 2^52``;
+    3. ``u = q - j`` (exact), in [-1/2, 1/2];
+    4. the columns ``b_.j`` gathered and ``sum_k b_jk u^k`` in Estrin's order:
+       ``((b0 + b1 u) + (b2 + b3 u) u^2) + ((b4 + b5 u) + (b6 + b7 u) u^2) u^4``.
+
+    NaN stays NaN (``u`` is NaN); +-inf gives +-1."""
+
+    def __init__(self, m: int):
+        self._table = _tanh_table()
+        self._c = _fixed.tanh if _use_c else None
+        self._h = np.full(m, float(_H))
+        self._hi = np.full(m, _Q_LIMIT)
+        self._lo = np.full(m, -_Q_LIMIT)
+        self._magic = np.full(m, _MAGIC)
+        self._offset = np.full(m, _MAGIC_BITS - _J, dtype=np.int64)
+        self._q = np.zeros(m)
+        self._r = np.zeros(m)
+        self._r_bits = self._r.view(np.int64)
+        self._idx = np.zeros(m, dtype=np.int64)
+        self._u = np.zeros(m)
+        self._u2 = np.zeros(m)
+        self._coef = np.zeros((_K, m))
+        self._c_even, self._c_odd = self._coef[0::2], self._coef[1::2]
+        self._t4 = np.zeros((_K // 2, m))
+        self._e1 = np.zeros((_K // 2, m))
+        self._e1_even, self._e1_odd = self._e1[0::2], self._e1[1::2]
+        self._t2 = np.zeros((_K // 4, m))
+        self._e2 = np.zeros((_K // 4, m))
+        self._e2_0, self._e2_1 = self._e2[0], self._e2[1]
+        self._t1 = np.zeros(m)
+        self._out = np.zeros(m)
+
+    def __call__(self, s: np.ndarray) -> np.ndarray:
+        """tanh(s); the returned array is the instance's, overwritten by the next call."""
+        if self._c is not None:
+            self._c(self._table, s, self._out)
+            return self._out
+        q, r, u, u2, t1 = self._q, self._r, self._u, self._u2, self._t1
+        mul, add, sub = np.multiply, np.add, np.subtract
+        mul(s, self._h, q)
+        np.minimum(q, self._hi, out=q)
+        np.maximum(q, self._lo, out=q)
+        add(q, self._magic, r)                      # round(q) + 1.5 2^52, exactly
+        sub(self._r_bits, self._offset, self._idx)
+        sub(r, self._magic, r)                      # round(q)
+        sub(q, r, u)                                # u, exact
+        self._table.take(self._idx, 1, self._coef, "clip")
+        mul(self._c_odd, u, self._t4)
+        add(self._c_even, self._t4, self._e1)       # b0 + b1 u, b2 + b3 u, ...
+        mul(u, u, u2)
+        mul(self._e1_odd, u2, self._t2)
+        add(self._e1_even, self._t2, self._e2)
+        mul(u2, u2, u2)                             # u^4
+        mul(self._e2_1, u2, t1)
+        return add(self._e2_0, t1, self._out)
+
+
+# ---------------------------------------------------------------------------------
+# sin: fdlibm's kernels (k_sin.c, k_cos.c) after a three-part Cody-Waite reduction
+# ---------------------------------------------------------------------------------
+_S1, _S2, _S3 = -1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04
+_S4, _S5, _S6 = 2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10
+_C1, _C2, _C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05
+_C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
+_INV_PIO2 = float.fromhex("0x1.45f306dc9c883p-1")    # 2/pi
+# pi/2 as three 33-bit parts with their tails (fdlibm e_rem_pio2.c): n * part is exact
+_PIO2 = ((float.fromhex("0x1.921fb544p+0"), float.fromhex("0x1.0b4611a626331p-34")),
+         (float.fromhex("0x1.0b4611a6p-34"), float.fromhex("0x1.3198a2e037073p-69")),
+         (float.fromhex("0x1.3198a2ep-69"), float.fromhex("0x1.b839a252049c1p-104")))
+_REDUCE_LIMIT = 823549.6      # 2^19 pi/2: beyond, the reduction is exact in rationals
+_pio2_exact = None
+
+
+def _sin_kernel(x: float, y: float) -> float:
+    z = x * x
+    v = z * x
+    r = _S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))
+    return x - ((z * (0.5 * y - v * r) - y) - v * _S1)
+
+
+def _cos_kernel(x: float, y: float) -> float:
+    z = x * x
+    w = z * z
+    r = z * (_C1 + z * (_C2 + z * _C3)) + w * w * (_C4 + z * (_C5 + z * _C6))
+    hz = 0.5 * z
+    w = 1.0 - hz
+    return w + (((1.0 - w) - hz) + (z * r - x * y))
+
+
+def _pio2_fraction() -> Fraction:
+    """pi/2 to 1200 bits (Machin's formula in integers), for the reduction of huge x."""
+    global _pio2_exact
+    if _pio2_exact is None:
+        one = 1 << 1230
+
+        def arctan_inv(n: int) -> int:
+            term = total_ = one // n
+            k, n2, sign = 1, n * n, -1
+            while term:
+                term //= n2
+                total_ += sign * (term // (2 * k + 1))
+                k, sign = k + 1, -sign
+            return total_
+
+        _pio2_exact = Fraction(2 * (4 * arctan_inv(5) - arctan_inv(239)), one)
+    return _pio2_exact
+
+
+def _reduce(x: float) -> tuple[int, float, float]:
+    """``x = n pi/2 + (y0 + y1)``, ``|y0| <~ pi/4``: fdlibm's e_rem_pio2.c, its second and
+    third rounds where the first cancelled more than 16 and 49 bits; beyond
+    :data:`_REDUCE_LIMIT`, exactly in rationals."""
+    if abs(x) < _REDUCE_LIMIT:
+        fn = float(round(x * _INV_PIO2))
+        (p1, p1t), (p2, p2t), (p3, p3t) = _PIO2
+        r = x - fn * p1
+        w = fn * p1t
+        y0 = r - w
+        ex = math.frexp(x)[1]
+        if ex - math.frexp(y0)[1] > 16:
+            t = r
+            w = fn * p2
+            r = t - w
+            w = fn * p2t - ((t - r) - w)
+            y0 = r - w
+            if ex - math.frexp(y0)[1] > 49:
+                t = r
+                w = fn * p3
+                r = t - w
+                w = fn * p3t - ((t - r) - w)
+                y0 = r - w
+        return int(fn), y0, (r - y0) - w
+    pio2 = _pio2_fraction()
+    xf = Fraction(x)
+    n = round(xf / pio2)
+    rest = xf - n * pio2
+    y0 = float(rest)
+    return n, y0, float(rest - Fraction(y0))
+
+
+def sin(x: float) -> float:
+    """sin of a float (fdlibm's algorithm); ValueError for +-inf, as :func:`math.sin`."""
+    if abs(x) < 0.7853981633974483:            # pi/4: no reduction
+        if abs(x) < 7.450580596923828e-09:     # 2^-27: sin x = x in double
+            return x
+        z = x * x
+        return x + (z * x) * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
+    if x != x:
+        return x
+    if math.isinf(x):
+        raise ValueError("math domain error")
+    n, y0, y1 = _reduce(x)
+    n &= 3
+    if n == 0:
+        return _sin_kernel(y0, y1)
+    if n == 1:
+        return _cos_kernel(y0, y1)
+    if n == 2:
+        return -_sin_kernel(y0, y1)
+    return -_cos_kernel(y0, y1)
+
+
+# ---------------------------------------------------------------------------------
+# expm: Taylor series with scaling and squaring, in Python floats
+# ---------------------------------------------------------------------------------
+def _matmul(a: list, b: list) -> list:
+    cols = list(zip(*b))
+    return [[dot(row, col) for col in cols] for row in a]
+
+
+def expm(a) -> np.ndarray:
+    """``e^A`` of a small square matrix.  ``A`` is scaled by ``2^-s`` until its 1-norm is
+    at most 1/4, ``e^(A 2^-s)`` summed from its 20-term Taylor series (remainder below
+    1e-30 relative), smallest terms first, then squared ``s`` times.  Within a few 1e-16
+    of :func:`scipy.linalg.expm` relative to ``||e^A||`` for the filters here."""
+    a = np.asarray(a, dtype=float)
+    n = a.shape[0]
+    if a.ndim != 2 or a.shape[1] != n:
+        raise ValueError(f"expm: expected a square matrix, got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError("expm: the matrix has non-finite entries")
+    rows = a.tolist()
+    norm = max((total(abs(rows[i][j]) for i in range(n)) for j in range(n)), default=0.0)
+    s = max(0, math.frexp(norm)[1] + 2) if norm > 0.0 else 0      # norm 2^-s < 1/4
+    b = [[math.ldexp(v, -s) for v in row] for row in rows]
+    eye = [[1.0 if i == j else 0.0 for j in range(n)] for i in range(n)]
+    terms = [eye]
+    for k in range(1, 21):
+        t = _matmul(terms[-1], b)
+        terms.append([[v / k for v in row] for row in t])
+    e = terms[-1]
+    for t in reversed(terms[:-1]):
+        e = [[x + y for x, y in zip(r1, r2)] for r1, r2 in zip(e, t)]
+    for _ in range(s):
+        e = _matmul(e, e)
+    return np.array(e, dtype=float).reshape(n, n)
