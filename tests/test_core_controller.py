@@ -238,7 +238,8 @@ def test_controller_regressors_are_those_of_lemma2(fused):
 
 def test_controller_step_network_output_is_that_of_lemma1():
     """Along a closed-loop run, each step's u_ad and ||w|| are exactly mlp_forward's
-    w^T tanh(V^T zeta) and numpy's norm, at the weights the step started from."""
+    w^T tanh(V^T zeta) and the root of the squares added left to right (within 1e-15 of
+    numpy's norm), at the weights the step started from."""
     res = simulate(Scenario.load("robust"), duration=1.0)
     c = _ctrl()
     nd = c.p.n1 - c.r - 1                 # the u_ad taps of zeta (26)
@@ -248,4 +249,7 @@ def test_controller_step_network_output_is_that_of_lemma1():
         zeta = np.array(c.zeta[:-nd] + tail)   # this step's zeta, before u_ad_k is shifted in
         assert zeta[0] == 1.0 and zeta[1] == res.y[k]
         assert out.u_ad == mlp_forward(w0, V0, zeta)[2] == res.diag["u_ad"][k]
-        assert out.w_norm == float(np.linalg.norm(w0))
+        sq = w0[0] * w0[0]
+        for v in w0[1:]:
+            sq = sq + v * v
+        assert out.w_norm == math.sqrt(sq) == pytest.approx(float(np.linalg.norm(w0)), rel=1e-15)

@@ -29,11 +29,15 @@ def test_discrete_lti_matches_scipy_dlsim(num, den):
 
 
 @pytest.mark.parametrize("order", [1, 2, 3, 4, 6])
-def test_realisation_bit_identical_to_scipy(order):
-    """DiscreteLTI's own tf2ss + zoh give the bits of scipy.signal.tf2ss + cont2discrete
-    (the paper's transfer functions, random ones of every numerator degree, a leading
-    numerator coefficient below 1e-14, a denominator not monic)."""
+def test_realisation_matches_scipy(order):
+    """DiscreteLTI's own tf2ss gives the bits of scipy.signal.tf2ss, and its zoh
+    (numerics.expm, not scipy's BLAS-bound expm) is no further than 4x scipy's
+    cont2discrete from the exact one (50-digit decimal): the paper's transfer functions, random
+    ones of every numerator degree, a leading numerator coefficient below 1e-14, a
+    denominator not monic."""
     import warnings
+
+    from nnac_ros.core.lti import _as_poly, tf2ss
     rng = np.random.default_rng(order)
     cases = [tf for tf in PAPER_TFS if len(tf[1]) - 1 == order]
     for _ in range(30):
@@ -46,9 +50,41 @@ def test_realisation_bit_identical_to_scipy(order):
         lti = DiscreteLTI.from_tf(num, den, td)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", signal.BadCoefficients)
-            a, b, c, d, _ = signal.cont2discrete(signal.tf2ss(num, den), td, method="zoh")
-        for ours, theirs in ((lti.A, a), (lti.B, b[:, 0]), (lti.C, c[0]), (lti.D, d[0, 0])):
-            assert np.array_equal(ours, theirs), (num, den, td)
+            cont = signal.tf2ss(num, den)
+            a, b, c, d, _ = signal.cont2discrete(cont, td, method="zoh")
+        for ours, theirs in zip(tf2ss(_as_poly(num, "num"), _as_poly(den, "den")), cont):
+            assert np.array_equal(ours, theirs), (num, den)
+        assert np.array_equal(lti.C, c[0]) and lti.D == d[0, 0]
+        # the discretisation: no further from the exact zoh (50 digits) than scipy's
+        n = order
+        em = np.zeros((n + 1, n + 1))
+        em[:n, :n], em[:n, n] = cont[0], cont[1][:, 0]
+        exact = _expm_decimal(em * td)[:n]
+        for ours, theirs, ex in ((lti.A, a, exact[:, :n]), (lti.B, b[:, 0], exact[:, n])):
+            err, err_scipy = np.max(np.abs(ours - ex)), np.max(np.abs(theirs - ex))
+            assert err <= 4 * err_scipy + 1e-15 * max(1.0, float(np.max(np.abs(ex)))), (num, den, td, err, err_scipy)
+
+
+def _expm_decimal(a: np.ndarray) -> np.ndarray:
+    """e^A in 50-digit decimal arithmetic (Taylor series of A 2^-s, squared s times)."""
+    from decimal import Decimal, localcontext
+    with localcontext() as ctx:
+        ctx.prec = 50
+        n = a.shape[0]
+        norm = max(sum(abs(v) for v in a[:, j]) for j in range(n))
+        s = max(0, int(np.ceil(np.log2(max(norm, 1e-300)))) + 4)
+        A = [[Decimal(float(v)) / 2 ** s for v in row] for row in a]
+
+        def mm(x, y):
+            return [[sum(x[i][k] * y[k][j] for k in range(n)) for j in range(n)] for i in range(n)]
+        term = [[Decimal(int(i == j)) for j in range(n)] for i in range(n)]
+        e = [row[:] for row in term]
+        for k in range(1, 40):
+            term = [[v / k for v in row] for row in mm(term, A)]
+            e = [[x + y for x, y in zip(r1, r2)] for r1, r2 in zip(e, term)]
+        for _ in range(s):
+            e = mm(e, e)
+        return np.array([[float(v) for v in row] for row in e])
 
 
 def test_building_a_controller_does_not_import_scipy_signal():

@@ -6,14 +6,20 @@
  * are SSE2 (no x87 excess precision); on aarch64 IEEE double likewise.  No libm call.
  *
  *   tanh(table, s, out)   out = tanh(s): numerics.Tanh's table and Estrin's order
+ *   tanh1(table, x)       the same for one float (numerics.tanh)
+ *   sin(x)                numerics.sin (|x| >= 2^19 pi/2: the Python function given to
+ *                         set_sin_fallback, which reduces exactly in rationals)
  *   vecmat(z, V, out)     out_j = (z_0 V_0j + z_1 V_1j) + ...  (numerics.VecMat)
  *   vdot(a, b) -> float   (a_0 b_0 + a_1 b_1) + ...            (numerics.vdot)
+ *   outer(a, b, out)      out_ij = a_i b_j                     (numerics.outer)
+ *   axpy2(k, a, x, t, out_t, out_x)   out_t = t + k x, out_x = a x  (numerics.axpy2)
  *
  * Every argument is a C-contiguous float64 buffer; shapes are checked.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <stdint.h>
+#include <math.h>
 #include <string.h>
 
 #if defined(__FAST_MATH__)
@@ -37,6 +43,37 @@ static int get(PyObject *o, Py_buffer *v, int writable, const char *name)
         return -1;
     }
     return 0;
+}
+
+static double tanh_one(const double *t, double x)
+{
+    const Py_ssize_t cols = 2 * J + 1;
+    int64_t magic_bits;
+    const double magic = MAGIC;
+    memcpy(&magic_bits, &magic, 8);
+    double q = x * H;
+    if (q > Q_LIMIT)           /* NaN compares false and stays NaN */
+        q = Q_LIMIT;
+    if (q < -Q_LIMIT)
+        q = -Q_LIMIT;
+    double rr = q + MAGIC;     /* round(q) + 1.5 2^52 */
+    int64_t bits;
+    memcpy(&bits, &rr, 8);
+    int64_t idx = bits - (magic_bits - J);
+    if (idx < 0)
+        idx = 0;
+    if (idx > 2 * J)
+        idx = 2 * J;
+    double j = rr - MAGIC;
+    double u = q - j;
+    const double *b = t + idx;
+    double c0 = b[0], c1 = b[cols], c2 = b[2 * cols], c3 = b[3 * cols];
+    double c4 = b[4 * cols], c5 = b[5 * cols], c6 = b[6 * cols], c7 = b[7 * cols];
+    double e0 = c0 + c1 * u, e1 = c2 + c3 * u, e2 = c4 + c5 * u, e3 = c6 + c7 * u;
+    double u2 = u * u;
+    double f0 = e0 + e1 * u2, f1 = e2 + e3 * u2;
+    double u4 = u2 * u2;
+    return f0 + f1 * u4;
 }
 
 static PyObject *fixed_tanh(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
@@ -67,34 +104,8 @@ static PyObject *fixed_tanh(PyObject *self, PyObject *const *args, Py_ssize_t na
     }
     const double *t = (const double *)tb.buf, *s = (const double *)sb.buf;
     double *out = (double *)ob.buf;
-    int64_t magic_bits;
-    const double magic = MAGIC;
-    memcpy(&magic_bits, &magic, 8);
-    for (Py_ssize_t i = 0; i < m; i++) {
-        double q = s[i] * H;
-        if (q > Q_LIMIT)           /* NaN compares false and stays NaN */
-            q = Q_LIMIT;
-        if (q < -Q_LIMIT)
-            q = -Q_LIMIT;
-        double rr = q + MAGIC;           /* round(q) + 1.5 2^52 */
-        int64_t bits;
-        memcpy(&bits, &rr, 8);
-        int64_t idx = bits - (magic_bits - J);
-        if (idx < 0)
-            idx = 0;
-        if (idx > 2 * J)
-            idx = 2 * J;
-        double j = rr - MAGIC;
-        double u = q - j;
-        const double *b = t + idx;
-        double c0 = b[0], c1 = b[cols], c2 = b[2 * cols], c3 = b[3 * cols];
-        double c4 = b[4 * cols], c5 = b[5 * cols], c6 = b[6 * cols], c7 = b[7 * cols];
-        double e0 = c0 + c1 * u, e1 = c2 + c3 * u, e2 = c4 + c5 * u, e3 = c6 + c7 * u;
-        double u2 = u * u;
-        double f0 = e0 + e1 * u2, f1 = e2 + e3 * u2;
-        double u4 = u2 * u2;
-        out[i] = f0 + f1 * u4;
-    }
+    for (Py_ssize_t i = 0; i < m; i++)
+        out[i] = tanh_one(t, s[i]);
     PyBuffer_Release(&tb);
     PyBuffer_Release(&sb);
     PyBuffer_Release(&ob);
@@ -171,10 +182,213 @@ static PyObject *fixed_vdot(PyObject *self, PyObject *const *args, Py_ssize_t na
     return PyFloat_FromDouble(acc);
 }
 
+
+static PyObject *fixed_tanh1(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Py_buffer tb;
+    if (nargs != 2) {
+        PyErr_SetString(PyExc_TypeError, "tanh1(table, x)");
+        return NULL;
+    }
+    double x = PyFloat_AsDouble(args[1]);
+    if (x == -1.0 && PyErr_Occurred())
+        return NULL;
+    if (get(args[0], &tb, 0, "table") < 0)
+        return NULL;
+    if (tb.len != (Py_ssize_t)8 * K * (2 * J + 1)) {
+        PyErr_SetString(PyExc_ValueError, "tanh1: table of shape (8, 2561) expected");
+        PyBuffer_Release(&tb);
+        return NULL;
+    }
+    double y = tanh_one((const double *)tb.buf, x);
+    PyBuffer_Release(&tb);
+    return PyFloat_FromDouble(y);
+}
+
+/* fdlibm's k_sin.c, k_cos.c (Sun Microsystems 1993, freely distributable) */
+static const double S1 = -1.66666666666666324348e-01, S2 = 8.33333333332248946124e-03,
+                    S3 = -1.98412698298579493134e-04, S4 = 2.75573137070700676789e-06,
+                    S5 = -2.50507602534068634195e-08, S6 = 1.58969099521155010221e-10;
+static const double C1 = 4.16666666666666019037e-02, C2 = -1.38888888888741095749e-03,
+                    C3 = 2.48015872894767294178e-05, C4 = -2.75573143513906633035e-07,
+                    C5 = 2.08757232129817482790e-09, C6 = -1.13596475577881948265e-11;
+static const double INV_PIO2 = 0x1.45f306dc9c883p-1;
+static const double P1 = 0x1.921fb544p+0, P1T = 0x1.0b4611a626331p-34;
+static const double P2 = 0x1.0b4611a6p-34, P2T = 0x1.3198a2e037073p-69;
+static const double P3 = 0x1.3198a2ep-69, P3T = 0x1.b839a252049c1p-104;
+#define REDUCE_LIMIT 823549.6
+
+static double ksin(double x, double y)
+{
+    double z = x * x, v = z * x;
+    double r = S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)));
+    return x - ((z * (0.5 * y - v * r) - y) - v * S1);
+}
+
+static double kcos(double x, double y)
+{
+    double z = x * x, w = z * z;
+    double r = z * (C1 + z * (C2 + z * C3)) + w * w * (C4 + z * (C5 + z * C6));
+    double hz = 0.5 * z;
+    w = 1.0 - hz;
+    return w + (((1.0 - w) - hz) + (z * r - x * y));
+}
+
+static int exponent(double x)
+{
+    int e;
+    if (x == 0.0)
+        return 0;
+    frexp(x, &e);      /* exact: not a rounding libm function */
+    return e;
+}
+
+static PyObject *sin_fallback = NULL;
+
+static PyObject *fixed_set_sin_fallback(PyObject *self, PyObject *f)
+{
+    Py_XINCREF(f);
+    Py_XSETREF(sin_fallback, f);
+    Py_RETURN_NONE;
+}
+
+static PyObject *fixed_sin(PyObject *self, PyObject *arg)
+{
+    double x = PyFloat_AsDouble(arg);
+    if (x == -1.0 && PyErr_Occurred())
+        return NULL;
+    double ax = x < 0 ? -x : x;
+    if (ax < 0.7853981633974483) {
+        if (ax < 7.450580596923828e-09)
+            return PyFloat_FromDouble(x);
+        double z = x * x;
+        return PyFloat_FromDouble(x + (z * x) * (S1 + z * (S2 + z * (S3 + z * (S4 + z * (S5 + z * S6))))));
+    }
+    if (x != x)
+        return PyFloat_FromDouble(x);
+    if (!(ax < REDUCE_LIMIT)) {     /* +-inf too: the Python code raises as math.sin does */
+        if (sin_fallback == NULL) {
+            PyErr_SetString(PyExc_ValueError, "sin: no fallback for |x| >= 2^19 pi/2");
+            return NULL;
+        }
+        return PyObject_CallOneArg(sin_fallback, arg);
+    }
+    double fn = nearbyint(x * INV_PIO2);   /* rounding mode: to nearest, ties to even */
+    double r = x - fn * P1, w = fn * P1T, y0 = r - w, t;
+    int ex = exponent(x);
+    if (ex - exponent(y0) > 16) {
+        t = r;
+        w = fn * P2;
+        r = t - w;
+        w = fn * P2T - ((t - r) - w);
+        y0 = r - w;
+        if (ex - exponent(y0) > 49) {
+            t = r;
+            w = fn * P3;
+            r = t - w;
+            w = fn * P3T - ((t - r) - w);
+            y0 = r - w;
+        }
+    }
+    double y1 = (r - y0) - w;
+    long n = (long)fn & 3;
+    double v = n == 0 ? ksin(y0, y1) : n == 1 ? kcos(y0, y1) : n == 2 ? -ksin(y0, y1) : -kcos(y0, y1);
+    return PyFloat_FromDouble(v);
+}
+
+static PyObject *fixed_outer(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Py_buffer ab, bb, ob;
+    if (nargs != 3) {
+        PyErr_SetString(PyExc_TypeError, "outer(a, b, out)");
+        return NULL;
+    }
+    if (get(args[0], &ab, 0, "a") < 0)
+        return NULL;
+    if (get(args[1], &bb, 0, "b") < 0) {
+        PyBuffer_Release(&ab);
+        return NULL;
+    }
+    if (get(args[2], &ob, 1, "out") < 0) {
+        PyBuffer_Release(&ab);
+        PyBuffer_Release(&bb);
+        return NULL;
+    }
+    Py_ssize_t n = ab.len / 8, m = bb.len / 8;
+    if (ob.len != (Py_ssize_t)8 * n * m) {
+        PyErr_SetString(PyExc_ValueError, "outer: out of shape (len(a), len(b)) expected");
+    } else {
+        const double *a = (const double *)ab.buf, *b = (const double *)bb.buf;
+        double *out = (double *)ob.buf;
+        for (Py_ssize_t i = 0; i < n; i++)
+            for (Py_ssize_t j = 0; j < m; j++)
+                out[i * m + j] = a[i] * b[j];
+    }
+    PyBuffer_Release(&ab);
+    PyBuffer_Release(&bb);
+    PyBuffer_Release(&ob);
+    if (PyErr_Occurred())
+        return NULL;
+    Py_RETURN_NONE;
+}
+
+static PyObject *fixed_axpy2(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Py_buffer xb, tb, otb, oxb;
+    if (nargs != 6) {
+        PyErr_SetString(PyExc_TypeError, "axpy2(k, a, x, t, out_t, out_x)");
+        return NULL;
+    }
+    double k = PyFloat_AsDouble(args[0]), a = PyFloat_AsDouble(args[1]);
+    if (PyErr_Occurred())
+        return NULL;
+    if (get(args[2], &xb, 0, "x") < 0)
+        return NULL;
+    if (get(args[3], &tb, 0, "t") < 0) {
+        PyBuffer_Release(&xb);
+        return NULL;
+    }
+    if (get(args[4], &otb, 1, "out_t") < 0) {
+        PyBuffer_Release(&xb);
+        PyBuffer_Release(&tb);
+        return NULL;
+    }
+    if (get(args[5], &oxb, 1, "out_x") < 0) {
+        PyBuffer_Release(&xb);
+        PyBuffer_Release(&tb);
+        PyBuffer_Release(&otb);
+        return NULL;
+    }
+    Py_ssize_t n = xb.len / 8;
+    if (tb.len != xb.len || otb.len != xb.len || oxb.len != xb.len) {
+        PyErr_SetString(PyExc_ValueError, "axpy2: four arrays of one size expected");
+    } else {
+        const double *x = (const double *)xb.buf, *t = (const double *)tb.buf;
+        double *ot = (double *)otb.buf, *ox = (double *)oxb.buf;
+        for (Py_ssize_t i = 0; i < n; i++) {
+            double xi = x[i];
+            ot[i] = k * xi + t[i];
+            ox[i] = a * xi;
+        }
+    }
+    PyBuffer_Release(&xb);
+    PyBuffer_Release(&tb);
+    PyBuffer_Release(&otb);
+    PyBuffer_Release(&oxb);
+    if (PyErr_Occurred())
+        return NULL;
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
     {"tanh", (PyCFunction)(void (*)(void))fixed_tanh, METH_FASTCALL, "out = tanh(s) (numerics.Tanh)"},
     {"vecmat", (PyCFunction)(void (*)(void))fixed_vecmat, METH_FASTCALL, "out = z^T V, rows in order"},
     {"vdot", (PyCFunction)(void (*)(void))fixed_vdot, METH_FASTCALL, "a . b, left to right"},
+    {"tanh1", (PyCFunction)(void (*)(void))fixed_tanh1, METH_FASTCALL, "tanh of one float (numerics.tanh)"},
+    {"sin", (PyCFunction)fixed_sin, METH_O, "sin of one float (numerics.sin)"},
+    {"set_sin_fallback", (PyCFunction)fixed_set_sin_fallback, METH_O, "the sin for |x| >= 2^19 pi/2"},
+    {"outer", (PyCFunction)(void (*)(void))fixed_outer, METH_FASTCALL, "out_ij = a_i b_j"},
+    {"axpy2", (PyCFunction)(void (*)(void))fixed_axpy2, METH_FASTCALL, "out_t = t + k x, out_x = a x"},
     {NULL, NULL, 0, NULL},
 };
 

@@ -49,9 +49,10 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import numerics
 from .lti import DiscreteLTI, ScalarFilter
 from .nn import initial_weights, nn_input_size
-from .numerics import dot
+from .numerics import Tanh, VecMat, dot
 from .params import CONTROLLER_LAW
 from .paramspec import SchemaFields
 
@@ -162,14 +163,15 @@ def robust_gain(w_norm: float, v_norm: float, zeta_norm: float, phi: float, zeta
     return (2.0 + v_norm + w_norm) * (1.0 + zn) + abs(phi)
 
 
-def _smooth_sign(fn: str, eps: float, delta: float):
-    """The choice of ``sgn`` in (39) and its smooth approximations (56) and Remark 2."""
+def _smooth_sign(fn: str, eps: float, delta: float, tanh):
+    """The choice of ``sgn`` in (39) and its smooth approximations (56) and Remark 2
+    (``tanh``: :mod:`~nnac_ros.core.numerics`', not libm's, whose bits depend on the CPU)."""
     if fn == "sgn":
         return lambda e: (e > 0) - (e < 0)
     if fn == "sat":
         return lambda e: max(-1.0, min(1.0, e / eps))
     if fn == "tanh":
-        return lambda e: math.tanh(e / eps)
+        return lambda e: tanh(e / eps)
     return lambda e: e / (abs(e) + delta)
 
 
@@ -253,17 +255,19 @@ class RobustAdaptiveController:
         self._s_dsigma, self._w_dsigma = self._dsigma_terms[0], self._dsigma_terms[1]
         self._w_dsigma_row = self._dsigma_terms[1:]
         self._sigma = np.zeros(m)
+        self._kernels = numerics.kernels()     # the same bits on every CPU (numerics)
+        self._tanh = Tanh(m)
+        self._vecmat = VecMat(N, m)
         self._dsigma = np.zeros(m)
         self._ones = np.ones(m)
         self._zeta_buf = np.zeros(N)           # zeta as an array, filled in place each step
-        self._zeta_col = self._zeta_buf[:, None]
         self.phi = float(p.phi0)
         self.zeta = [1.0] + [0.0] * (N - 1)
         T = self.lti_tinv
         self._fused = self._allow_fused and T.order == 1 and T.D == 0.0 and T.B[0] != 0.0
         if self._fused:
             # scaled state Xh = X / b_T: Xh_{k+1} = a Xh_k + R_k, (T^-1 R)_k = c_T b_T Xh_k
-            self._fused_map = np.array([[1.0, 0.0], [0.0, float(T.A[0, 0])]])
+            self._tinv_a = float(T.A[0, 0])
         else:
             self.X = np.zeros((T.order, N + 1, m))
         self._derive()
@@ -320,14 +324,14 @@ class RobustAdaptiveController:
         ``e_tilde`` and robust gain ``g``: the regressors (35) of the current weights
         (left in ``R``), the T^-1 bank (44) and the laws (47); ``frozen`` skips the weight
         update as a saturated step does.  :meth:`step` runs the same update on its own zeta."""
-        z = np.asarray(z, dtype=float)
-        s = np.dot(z, self.V, out=self._hidden_in)
-        self._adapt_step(z, s, np.tanh(s, out=self._sigma), g, e_tilde, frozen)
+        z = np.ascontiguousarray(z, dtype=float)
+        s = self._vecmat(z, self.V, self._hidden_in)
+        self._adapt_step(z, s, self._tanh(s, self._sigma), g, e_tilde, frozen)
 
     def _derive(self) -> None:
         """Constants derived from the parameters (again after :meth:`retune`)."""
         p = self.p
-        self._robust_sign = _smooth_sign(p.robust_fn, p.epsilon, p.delta)
+        self._robust_sign = _smooth_sign(p.robust_fn, p.epsilon, p.delta, self._kernels.tanh)
         self._zeta_max = p.zeta_max if p.robust_form == "bounded" else math.inf
         self._rate_phi = p.td * p.gamma_phi             # the leading product of the phi law (47)
         if self._fused:
@@ -344,24 +348,26 @@ class RobustAdaptiveController:
 
     @staticmethod
     def _views(S):
-        return (S.reshape(2, -1),  # _stacked: [Theta block; X block], what the fused map acts on
+        stacked = S.reshape(2, -1)
+        return (stacked,           # _stacked: [Theta block; X block], what the fused map acts on
+                stacked[0],        # _stacked_theta
+                stacked[1],        # _stacked_x
                 S[0, 0],           # _hidden_in: scratch row for s = V^T zeta
                 S[0, 1:],          # theta = [w^T; V]
-                S[0, 1:].reshape(-1),
                 S[0, 1],           # w
                 S[0, 2:],          # V
                 S[1, 1:])          # X: T^-1 bank state (scaled), same shape as theta
 
     def _bind(self) -> None:
         """Point the named views at the current buffer of the double-buffered state."""
-        (self._stacked, self._hidden_in, self.theta, self._theta_flat, self.w, self.V,
+        (self._stacked, self._stacked_theta, self._stacked_x, self._hidden_in, self.theta, self.w, self.V,
          self.X) = self._buffer_views[self._current]
 
     def _w_norm(self) -> float:
-        return math.sqrt(float(self.w @ self.w))
+        return math.sqrt(self._kernels.vdot(self.w, self.w))
 
     def _v_norm(self) -> float:
-        return math.sqrt(float(np.einsum("ij,ij->", self.V, self.V)))
+        return math.sqrt(self._kernels.vdot(self.V, self.V))
 
     def _inputs_valid(self, y, ref) -> bool:
         """``y`` and every entry of ``ref`` finite with magnitude <= ``input_bound``, and
@@ -387,10 +393,10 @@ class RobustAdaptiveController:
 
         Written for speed at the sizes of Section 5 (zeta of 8, 20 neurons), where
         numpy's cost is per call (~0.3-0.5 us), not per element: preallocated buffers
-        and ``out=`` everywhere, ``ndarray.dot`` rather than ``@`` (the same BLAS ddot,
-        ~0.4 us less per call), scalars as Python floats.  Every operation is the one
-        the plain formulas of the docstring call for, in the same order (bit-identical
-        to the straightforward code)."""
+        and ``out=`` everywhere, scalars as Python floats.  The products, sums and tanh
+        are :mod:`~nnac_ros.core.numerics`' (no BLAS, no libm, no SIMD dispatch: the same
+        bits on every CPU); every operation is the one the plain formulas of the
+        docstring call for."""
         if not self._inputs_valid(y, ref):
             self.n_invalid += 1
             return self.last._replace(valid=False)
@@ -405,13 +411,12 @@ class RobustAdaptiveController:
             z = self._zeta_buf
             z[:] = zl
             w = self.w
-            s = z.dot(self.V, self._hidden_in)                   # s = V^T zeta
-            sigma = np.tanh(s, self._sigma)
-            u_ad = float(w.dot(sigma))                           # Lemma 1
-            w2 = float(w.dot(w))
-            w_norm = math.sqrt(w2)
-            th = self._theta_flat
-            v_norm = math.sqrt(max(float(th.dot(th)) - w2, 0.0))
+            vdot = self._kernels.vdot
+            s = self._vecmat(z, self.V, self._hidden_in)         # s = V^T zeta
+            sigma = self._tanh(s, self._sigma)
+            u_ad = vdot(w, sigma)                                # Lemma 1
+            w_norm = math.sqrt(vdot(w, w))
+            v_norm = math.sqrt(vdot(self.V, self.V))
             g = robust_gain(w_norm, v_norm, math.sqrt(dot(zl, zl)), self.phi, self._zeta_max)
             if self._robust:
                 u_r = -g * self.phi * self._robust_sign(e_t)     # (39) with (56)
@@ -456,20 +461,18 @@ class RobustAdaptiveController:
         g_f = self.f_g.output(g)
         self.f_g.update(g)
         if self._fused:
-            # Psi = zeta (w o sigma')^T as a (N x 1)(1 x m) product: one rounding per
-            # entry as in the elementwise outer product (zeros may differ in sign, which
-            # X = a X + Psi, never -0, cannot see); ~1 us less than the broadcast ufunc
-            zeta_col = self._zeta_col if z is self._zeta_buf else np.asarray(z)[:, None]
-            zeta_col.dot(self._w_dsigma_row, self._regressor_v)
-            fused_map = self._fused_map
+            kern = self._kernels
+            kern.outer(z, self._w_dsigma, self._regressor_v)   # Psi = zeta (w o sigma')^T
             gain = 0.0 if frozen else e_t
-            fused_map[0, 1] = self._rate_w * gain
             cur = self._current
             nxt = self._current = 1 - cur
-            fused_map.dot(self._stacked, self._buffer_views[nxt][0])
+            # [Theta; X] <- [Theta + k X; a X], k = Td gamma e~ c_T b_T (47), elementwise
+            nxt_views = self._buffer_views[nxt]
+            kern.axpy2(self._rate_w * gain, self._tinv_a, self._stacked_x, self._stacked_theta,
+                       nxt_views[1], nxt_views[2])
             self._bind()
             if self._rate_v != self._rate_w and gain:    # gamma_V != gamma_w: correct the V rows
-                self.V += ((self._rate_v - self._rate_w) * gain) * self._buffer_views[cur][6][1:]
+                self.V += ((self._rate_v - self._rate_w) * gain) * self._buffer_views[cur][7][1:]
             np.add(self.X, R, self.X)
         else:
             np.multiply.outer(z, self._w_dsigma, out=self._regressor_v)   # Psi = zeta (w o sigma')^T

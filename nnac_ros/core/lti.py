@@ -6,11 +6,12 @@ Every transfer function of the paper that the controller runs -- the compensator
 of (44), the reference pre-filter of Section 5 -- is a proper (or biproper) rational
 function.  :class:`DiscreteLTI` realises it in controller canonical form and
 discretises it with the exact zero-order hold (the input is held constant over each
-sample, which is exactly what the node network does between two messages): the
-arithmetic of :func:`scipy.signal.tf2ss` and :func:`scipy.signal.cont2discrete`, bit for
-bit (``tests/test_core_lti_plant.py`` checks it against them), with ``scipy.linalg.expm``
-only.  ``scipy.signal`` costs 0.5-0.7 s to import on these machines, on the start path of
-every node that builds a controller; other discretisation methods still use it.
+sample, which is exactly what the node network does between two messages):
+:func:`scipy.signal.tf2ss`'s realisation, bit for bit, and the matrix exponential of
+:func:`nnac_ros.core.numerics.expm` (not scipy's, whose BLAS products give other last
+bits on other CPUs; ``tests/test_core_lti_plant.py`` checks both against scipy).
+``scipy.signal`` costs 0.5-0.7 s to import, on the start path of every node that builds
+a controller; other discretisation methods still use it.
 
 Discrete-time semantics, the same everywhere in nnac_ros::
 
@@ -27,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .numerics import dot
+from .numerics import dot, expm
 
 
 def _as_poly(coeffs, name: str) -> np.ndarray:
@@ -65,15 +66,22 @@ def zoh(A: np.ndarray, B: np.ndarray, td: float) -> tuple[np.ndarray, np.ndarray
     """Exact zero-order-hold discretisation ``Ad = e^(A td)``, ``Bd = int_0^td e^(A s) ds B``
     from one matrix exponential, ``expm([[A, B], [0, 0]] td) = [[Ad, Bd], [0, I]]``.
 
-    The same arithmetic as ``scipy.signal.cont2discrete(..., method="zoh")`` (bit for
-    bit), with ``scipy.linalg`` only: ``scipy.signal`` costs ~0.5 s more to import, on
-    the nodes' start path.
+    ``scipy.signal.cont2discrete(..., method="zoh")``'s construction, with the matrix
+    exponential of :func:`~nnac_ros.core.numerics.expm`: the same bits on every CPU
+    (scipy's ``expm`` multiplies through BLAS), within ~1e-15 of scipy's.
     """
-    from scipy.linalg import expm  # here, not at import (see nnac_ros.core)
     n, m = A.shape[0], B.shape[1]
     em = np.vstack((np.hstack((A, B)), np.zeros((m, n + m))))
     ms = expm(td * em)[:n, :]
     return ms[:, :n], ms[:, n:]
+
+
+def _rows_times(c: np.ndarray, x: np.ndarray):
+    """``c_0 x_0 + c_1 x_1 + ...`` over the first axis of ``x``, left to right."""
+    acc = c[0] * x[0]
+    for ci, xi in zip(c[1:], x[1:]):
+        acc = acc + ci * xi
+    return acc
 
 
 @dataclass(frozen=True)
@@ -135,16 +143,17 @@ class DiscreteLTI:
         return np.zeros((self.order,) + tuple(shape))
 
     def output(self, x: np.ndarray, u):
-        """``y_k = C x_k + D u_k`` (elementwise over the trailing axes of ``x``)."""
+        """``y_k = C x_k + D u_k`` (elementwise over the trailing axes of ``x``), summed
+        left to right (not through BLAS: the same bits on every CPU)."""
         if self.order == 0:
             return self.D * u
-        return np.tensordot(self.C, x, axes=1) + self.D * u
+        return _rows_times(self.C, x) + self.D * u
 
     def update(self, x: np.ndarray, u) -> np.ndarray:
-        """``x_{k+1} = A x_k + B u_k``; returns the new state."""
+        """``x_{k+1} = A x_k + B u_k``; returns the new state (sums as :meth:`output`)."""
         if self.order == 0:
             return x
-        return np.tensordot(self.A, x, axes=1) + np.multiply.outer(self.B, u)
+        return np.stack([_rows_times(row, x) + b * np.asarray(u) for row, b in zip(self.A, self.B)])
 
     def simulate(self, u: np.ndarray, x0=None) -> np.ndarray:
         """Run the filter over a sequence ``u`` (first axis is time); for tests and

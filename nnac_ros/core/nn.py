@@ -13,13 +13,20 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import numerics
+from .numerics import Tanh, VecMat
+
 
 def mlp_forward(w: np.ndarray, V: np.ndarray, zeta: np.ndarray):
     """Return ``(s, sigma, u_ad)`` for input ``zeta``: ``s = V^T zeta``,
-    ``sigma = tanh(s)``, ``u_ad = w^T sigma`` (Lemma 1)."""
-    s = zeta @ V
-    sigma = np.tanh(s)
-    return s, sigma, float(w @ sigma)
+    ``sigma = tanh(s)``, ``u_ad = w^T sigma`` (Lemma 1), with the kernels of
+    :mod:`~nnac_ros.core.numerics` (the controller's bits)."""
+    zeta = np.ascontiguousarray(zeta, dtype=float)
+    V = np.ascontiguousarray(V, dtype=float)
+    n, m = V.shape
+    s = VecMat(n, m)(zeta, V, np.zeros(m))
+    sigma = Tanh(m)(s, np.zeros(m))
+    return s, sigma, numerics.vdot(np.ascontiguousarray(w, dtype=float), sigma)
 
 
 def regressors(w: np.ndarray, zeta: np.ndarray, s: np.ndarray, sigma: np.ndarray):

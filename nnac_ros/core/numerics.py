@@ -24,7 +24,8 @@ functions here are written with those alone, in an order the code fixes:
 * :func:`tanh` and :class:`Tanh` evaluate a table of Taylor polynomials made with
   :mod:`decimal` (software arithmetic, correctly rounded), :func:`sin` is fdlibm's
   kernel (Sun Microsystems, 1993, freely distributable) with Cody-Waite reduction;
-* :func:`expm` is the Taylor series with scaling and squaring, in Python floats.
+* :func:`expm` is scaling and squaring with the [13/13] Pade approximant (as scipy's),
+  in Python floats.
 
 None of these is correctly rounded; each is within a few units in the last place of
 the true value (``tests/unit/test_numerics.py`` checks them against :mod:`decimal`).
@@ -34,12 +35,14 @@ from __future__ import annotations
 import math
 from decimal import Decimal, localcontext
 from fractions import Fraction
-from functools import reduce
+from functools import partial, reduce
 from operator import add, mul
+from typing import Callable, NamedTuple
 
 import numpy as np
 
-__all__ = ["total", "dot", "vdot", "sin", "tanh", "Tanh", "VecMat", "expm", "backend", "set_backend"]
+__all__ = ["total", "dot", "vdot", "outer", "axpy2", "sin", "tanh", "Tanh", "VecMat", "expm", "kernels",
+           "backend", "set_backend"]
 
 try:    # the same kernels in C (_fixed.c), built by pip where a C compiler is found
     from . import _fixed
@@ -54,14 +57,43 @@ def backend() -> str:
 
 
 def set_backend(name: str) -> None:
-    """Choose the kernels of the :class:`Tanh`, :class:`VecMat` and :func:`vdot` made from
-    now on: ``"c"`` (the compiled ones, where built) or ``"numpy"``."""
-    global _use_c
+    """Choose the kernels: ``"c"`` (the compiled ones, where built) or ``"numpy"`` (numpy
+    and Python floats).  Both give the same bits.  :class:`Tanh` and :class:`VecMat` take
+    the backend when they are made; call the functions as ``numerics.sin(x)`` (not a name
+    imported from here) to follow a change."""
+    global _use_c, sin, vdot, outer, axpy2
     if name not in ("c", "numpy"):
         raise ValueError(f"numerics backend: expected 'c' or 'numpy', got {name!r}")
     if name == "c" and _fixed is None:
         raise ValueError("numerics backend 'c': nnac_ros.core._fixed was not built (no C compiler at install)")
     _use_c = name == "c"
+    if _use_c:
+        _fixed.set_sin_fallback(_sin_py)
+        sin, vdot, outer, axpy2 = _fixed.sin, _fixed.vdot, _fixed.outer, _fixed.axpy2
+    else:
+        sin, vdot, outer, axpy2 = _sin_py, _vdot_py, _outer_py, _axpy2_py
+
+
+class Kernels(NamedTuple):
+    """The kernels of the current backend, bound once (:func:`kernels`) for a hot loop."""
+
+    tanh: Callable[[float], float]
+    vdot: Callable
+    outer: Callable
+    axpy2: Callable
+
+
+def kernels() -> Kernels:
+    """The kernels of the backend in force (builds the tanh table on first use)."""
+    if _use_c:
+        return Kernels(partial(_fixed.tanh1, _tanh_table()), _fixed.vdot, _fixed.outer, _fixed.axpy2)
+    return Kernels(_tanh_py, _vdot_py, _outer_py, _axpy2_py)
+
+
+def tanh(x: float) -> float:
+    """tanh of a float: the same bits as :class:`Tanh` gives for it (for a hot loop, bind
+    :func:`kernels`' ``tanh`` instead: this one looks the backend up on every call)."""
+    return _fixed.tanh1(_tanh_table(), x) if _use_c else _tanh_py(x)
 
 
 def total(xs) -> float:
@@ -74,34 +106,43 @@ def dot(a, b) -> float:
     return reduce(add, map(mul, a, b), 0.0)
 
 
-def vdot(a: np.ndarray, b: np.ndarray) -> float:
-    """``a_0 b_0 + a_1 b_1 + ...`` of two contiguous float64 arrays of one size (any
-    shape, read in C order), left to right from the first product; ``np.dot`` goes
-    through BLAS."""
-    if _use_c:
-        return _fixed.vdot(a, b)
+def _vdot_py(a: np.ndarray, b: np.ndarray) -> float:
+    """``vdot(a, b)``: ``a_0 b_0 + a_1 b_1 + ...`` of two contiguous float64 arrays of one
+    size (any shape, read in C order), left to right from the first product (``np.dot``
+    goes through BLAS)."""
     return float(np.add.accumulate(np.multiply(a, b).reshape(-1))[-1])
 
 
+def _outer_py(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """``outer(a, b, out)``: ``out_ij = a_i b_j`` (a rank-1 product, not through BLAS)."""
+    np.multiply(a.reshape(-1, 1), b.reshape(1, -1), out.reshape(a.size, b.size))
+
+
+def _axpy2_py(k: float, a: float, x: np.ndarray, t: np.ndarray, out_t: np.ndarray, out_x: np.ndarray) -> None:
+    """``axpy2(k, a, x, t, out_t, out_x)``: ``out_t = k x + t`` and ``out_x = a x``
+    elementwise, the two products rounded apart from the sum (no fused multiply-add)."""
+    np.multiply(x, k, out_x)
+    np.add(out_x, t, out_t)
+    np.multiply(x, a, out_x)
+
+
 class VecMat:
-    """``s = z^T V`` for ``z`` of length N and ``V`` (contiguous) of shape (N, m), each
-    column summed from row 0 down: ``s_j = (...((z_0 V_0j + z_1 V_1j) + z_2 V_2j) + ...)``.
-    The returned array is the instance's, overwritten by the next call."""
+    """``out = z^T V`` for ``z`` of length N and ``V`` of shape (N, m), all contiguous,
+    each column summed from row 0 down: ``s_j = (...((z_0 V_0j + z_1 V_1j) + z_2 V_2j) ...)``."""
 
     def __init__(self, n: int, m: int):
-        self._out = np.zeros(m)
         self._c = _fixed.vecmat if _use_c else None
         self._prod = np.zeros((n, m))
         self._acc = np.zeros((n, m))
+        self._last = self._acc[-1]
 
-    def __call__(self, z: np.ndarray, V: np.ndarray) -> np.ndarray:
-        out = self._out
+    def __call__(self, z: np.ndarray, V: np.ndarray, out: np.ndarray) -> np.ndarray:
         if self._c is not None:
             self._c(z, V, out)
             return out
         np.multiply(V, z[:, None], self._prod)
         np.add.accumulate(self._prod, 0, None, self._acc)
-        out[:] = self._acc[-1]
+        np.copyto(out, self._last)
         return out
 
 
@@ -171,8 +212,8 @@ def _estrin(b, u: float) -> float:
     return e0 + e1 * (u2 * u2)
 
 
-def tanh(x: float) -> float:
-    """tanh of a float: the same bits as :class:`Tanh` gives for it."""
+def _tanh_py(x: float) -> float:
+    """``tanh(x)`` of a float: the same bits as :class:`Tanh` gives for it."""
     q = x * _H
     if q != q:
         return q
@@ -219,13 +260,12 @@ class Tanh:
         self._e2 = np.zeros((_K // 4, m))
         self._e2_0, self._e2_1 = self._e2[0], self._e2[1]
         self._t1 = np.zeros(m)
-        self._out = np.zeros(m)
 
-    def __call__(self, s: np.ndarray) -> np.ndarray:
-        """tanh(s); the returned array is the instance's, overwritten by the next call."""
+    def __call__(self, s: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """``out = tanh(s)`` (contiguous float64 arrays of length m)."""
         if self._c is not None:
-            self._c(self._table, s, self._out)
-            return self._out
+            self._c(self._table, s, out)
+            return out
         q, r, u, u2, t1 = self._q, self._r, self._u, self._u2, self._t1
         mul, add, sub = np.multiply, np.add, np.subtract
         mul(s, self._h, q)
@@ -243,7 +283,7 @@ class Tanh:
         add(self._e1_even, self._t2, self._e2)
         mul(u2, u2, u2)                             # u^4
         mul(self._e2_1, u2, t1)
-        return add(self._e2_0, t1, self._out)
+        return add(self._e2_0, t1, out)
 
 
 # ---------------------------------------------------------------------------------
@@ -329,8 +369,8 @@ def _reduce(x: float) -> tuple[int, float, float]:
     return n, y0, float(rest - Fraction(y0))
 
 
-def sin(x: float) -> float:
-    """sin of a float (fdlibm's algorithm); ValueError for +-inf, as :func:`math.sin`."""
+def _sin_py(x: float) -> float:
+    """``sin(x)`` of a float (fdlibm's algorithm); ValueError for +-inf, as :func:`math.sin`."""
     if abs(x) < 0.7853981633974483:            # pi/4: no reduction
         if abs(x) < 7.450580596923828e-09:     # 2^-27: sin x = x in double
             return x
@@ -352,36 +392,112 @@ def sin(x: float) -> float:
 
 
 # ---------------------------------------------------------------------------------
-# expm: Taylor series with scaling and squaring, in Python floats
+# expm: Higham's scaling and squaring with the [13/13] Pade approximant, in Python floats
 # ---------------------------------------------------------------------------------
+_PADE13 = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353796428800.0,
+           129060195264000.0, 10559470521600.0, 670442572800.0, 33522128640.0, 1323241920.0,
+           40840800.0, 960960.0, 16380.0, 182.0, 1.0)
+_THETA13 = 5.371920351148152
+
+
 def _matmul(a: list, b: list) -> list:
     cols = list(zip(*b))
     return [[dot(row, col) for col in cols] for row in a]
 
 
+def _lincomb(terms, n: int) -> list:
+    """sum_i c_i M_i (M None: the identity), left to right."""
+    out = [[0.0] * n for _ in range(n)]
+    for c, m in terms:
+        for i in range(n):
+            row = out[i]
+            if m is None:
+                row[i] = row[i] + c
+            else:
+                mi = m[i]
+                for j in range(n):
+                    row[j] = row[j] + c * mi[j]
+    return out
+
+
+def _solve(a: list, b: list) -> list:
+    """X with A X = B: Gaussian elimination with partial pivoting (the first largest)."""
+    n = len(a)
+    m = [ra[:] + rb[:] for ra, rb in zip(a, b)]
+    for k in range(n):
+        p = max(range(k, n), key=lambda i: abs(m[i][k]))
+        if m[p][k] == 0.0:
+            raise ValueError("expm: singular Pade denominator")
+        m[k], m[p] = m[p], m[k]
+        pivot = m[k]
+        for i in range(k + 1, n):
+            f = m[i][k] / pivot[k]
+            if f != 0.0:
+                row = m[i]
+                for j in range(k, len(row)):
+                    row[j] = row[j] - f * pivot[j]
+    x = [[0.0] * len(b[0]) for _ in range(n)]
+    for i in range(n - 1, -1, -1):
+        row = m[i]
+        for j in range(len(b[0])):
+            acc = row[n + j]
+            for k in range(i + 1, n):
+                acc = acc - row[k] * x[k][j]
+            x[i][j] = acc / row[i]
+    return x
+
+
+def _norm1(m: list) -> float:
+    return max((total(abs(row[j]) for row in m) for j in range(len(m))), default=0.0)
+
+
+def _squarings(A: list) -> int:
+    """The least s >= 0 with ``min(max(d6, d8), max(d8, d10)) <= theta_13 2^s``,
+    ``d_k = ||A^k||_1^(1/k)`` (Al-Mohy and Higham 2009, as scipy's expm): the powers'
+    norms, not ``||A||``, decide, so a companion matrix with large coefficients and
+    small eigenvalues is not over-scaled.  Compared as ``||A^k|| <= t^k`` (no pow())."""
+    A2 = _matmul(A, A)
+    A4 = _matmul(A2, A2)
+    A6 = _matmul(A4, A2)
+    n6, n8, n10 = _norm1(A6), _norm1(_matmul(A4, A4)), _norm1(_matmul(A4, A6))
+    s = 0
+    while True:
+        t = math.ldexp(_THETA13, s)
+        t2 = t * t
+        t6 = t2 * t2 * t2
+        t8 = t6 * t2
+        if n8 <= t8 and (n6 <= t6 or n10 <= t8 * t2):
+            return s
+        s += 1
+
+
 def expm(a) -> np.ndarray:
-    """``e^A`` of a small square matrix.  ``A`` is scaled by ``2^-s`` until its 1-norm is
-    at most 1/4, ``e^(A 2^-s)`` summed from its 20-term Taylor series (remainder below
-    1e-30 relative), smallest terms first, then squared ``s`` times.  Within a few 1e-16
-    of :func:`scipy.linalg.expm` relative to ``||e^A||`` for the filters here."""
+    """``e^A`` of a small square matrix: scaling and squaring with the [13/13] Pade
+    approximant and the scaling of Al-Mohy and Higham (2009), as
+    :func:`scipy.linalg.expm` does (without its lower-order approximants), in Python
+    floats and a fixed order of operations."""
     a = np.asarray(a, dtype=float)
-    n = a.shape[0]
-    if a.ndim != 2 or a.shape[1] != n:
+    if a.ndim != 2 or a.shape[0] != a.shape[1]:
         raise ValueError(f"expm: expected a square matrix, got shape {a.shape}")
     if not np.all(np.isfinite(a)):
         raise ValueError("expm: the matrix has non-finite entries")
+    n = a.shape[0]
     rows = a.tolist()
-    norm = max((total(abs(rows[i][j]) for i in range(n)) for j in range(n)), default=0.0)
-    s = max(0, math.frexp(norm)[1] + 2) if norm > 0.0 else 0      # norm 2^-s < 1/4
-    b = [[math.ldexp(v, -s) for v in row] for row in rows]
-    eye = [[1.0 if i == j else 0.0 for j in range(n)] for i in range(n)]
-    terms = [eye]
-    for k in range(1, 21):
-        t = _matmul(terms[-1], b)
-        terms.append([[v / k for v in row] for row in t])
-    e = terms[-1]
-    for t in reversed(terms[:-1]):
-        e = [[x + y for x, y in zip(r1, r2)] for r1, r2 in zip(e, t)]
+    s = _squarings(rows)
+    A = [[math.ldexp(v, -s) for v in row] for row in rows]
+    b = _PADE13
+    A2 = _matmul(A, A)
+    A4 = _matmul(A2, A2)
+    A6 = _matmul(A4, A2)
+    u = _matmul(A6, _lincomb(((b[13], A6), (b[11], A4), (b[9], A2)), n))
+    u = _matmul(A, _lincomb(((1.0, u), (b[7], A6), (b[5], A4), (b[3], A2), (b[1], None)), n))
+    v = _matmul(A6, _lincomb(((b[12], A6), (b[10], A4), (b[8], A2)), n))
+    v = _lincomb(((1.0, v), (b[6], A6), (b[4], A4), (b[2], A2), (b[0], None)), n)
+    e = _solve(_lincomb(((1.0, v), (-1.0, u)), n), _lincomb(((1.0, v), (1.0, u)), n))
     for _ in range(s):
         e = _matmul(e, e)
     return np.array(e, dtype=float).reshape(n, n)
+
+
+sin = vdot = outer = axpy2 = None          # bound by set_backend
+set_backend("c" if _fixed is not None else "numpy")

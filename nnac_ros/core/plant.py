@@ -20,6 +20,8 @@ import sys
 from dataclasses import dataclass, field
 from typing import Callable, ClassVar, Sequence
 
+from . import numerics  # its sin, not libm's: glibc picks an FMA variant of sin per CPU
+
 _FLOAT_MAX = sys.float_info.max
 
 
@@ -208,7 +210,7 @@ class FirstOrderPlant(Plant):
     def dynamics(self, x, u):
         k1, k2, k3, k4, k5, k6 = self.k
         x1, x2 = x
-        return (-k1 * x1 + k2 * math.sin(x1) + k3 * u + k4 * u * u * u + k5 * x2, -k6 * x2 + x1)
+        return (-k1 * x1 + k2 * numerics.sin(x1) + k3 * u + k4 * u * u * u + k5 * x2, -k6 * x2 + x1)
 
     def output(self, x):
         return x[0]

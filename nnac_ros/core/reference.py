@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import numerics
 from .lti import zoh  # (the pre-filter's discretisation: scipy.linalg only)
 from .numerics import dot
 from .params import REFERENCE_SIGNAL
@@ -80,10 +81,11 @@ class Reference:
             return p.offset + (p.amplitude if t >= p.start_time - 1e-12 else 0.0)
         if t < p.start_time - 1e-12:
             return p.offset
-        ph = 2.0 * math.pi * p.frequency * (t - p.start_time)
+        cycles = p.frequency * (t - p.start_time)
+        ph = 2.0 * math.pi * (cycles - math.floor(cycles))    # the phase in [0, 2 pi): exact to the period
         if p.signal == "sine":
-            return p.offset + p.amplitude * math.sin(ph)
-        return p.offset + (p.amplitude if math.sin(ph) >= 0.0 else -p.amplitude)
+            return p.offset + p.amplitude * numerics.sin(ph)   # not libm's sin (CPU-dependent)
+        return p.offset + (p.amplitude if numerics.sin(ph) >= 0.0 else -p.amplitude)
 
     def output(self) -> tuple:
         """``(yd, yd', ..., yd^(r))`` at the current step."""
