@@ -62,7 +62,8 @@ def cmd_analyze(args) -> int:
         except BagError as exc:
             return _err("analyze", exc)
         print(json.dumps({"identical": res.identical, "compared": res.compared,
-                          "first_difference": res.first_difference}) if args.json else res.message())
+                          "first_difference": res.first_difference, "largest_difference": res.largest_difference,
+                          "environment_difference": res.environment_difference}) if args.json else res.message())
         return 0 if res.identical else 1
     try:
         run = load_run(args.bag)

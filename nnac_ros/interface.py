@@ -263,25 +263,16 @@ BAG_TIMING = "nnac.timing"               # realtime: the plant's last /plant/tim
 #: the k-th y of the plant is known even when the recorder started after the plant
 BAG_SEQUENCES = "nnac.sequences"
 
-#: the versions that computed the run (JSON: python, numpy, scipy): a replay is bit for bit
-#: with the same versions; Python 3.12's float sum() or another numpy or scipy (scipy.linalg
-#: in the filters' discretisation) may change the last bits
+#: what computed the run (JSON, :func:`nnac_ros.core.environment.environment`): the versions
+#: that decide the bits (python, numpy, scipy, nnac_ros) and the machine (cpu, simd, blas,
+#: numerics), which does not: a replay says which field differs
 BAG_ENVIRONMENT = "nnac.environment"
 
 
 def environment() -> str:
-    """``BAG_ENVIRONMENT``'s value for this process (versions from the installed metadata:
-    no import of numpy or scipy)."""
-    import platform
-    from importlib import metadata
-
-    def version(dist):
-        try:
-            return metadata.version(dist)
-        except metadata.PackageNotFoundError:
-            return None
-    return json.dumps({"python": platform.python_version(), "numpy": version("numpy"), "scipy": version("scipy")},
-                      sort_keys=True)
+    """``BAG_ENVIRONMENT``'s value for this process."""
+    from .core.environment import environment as env
+    return json.dumps(env(), sort_keys=True)
 
 
 #: the keys older bags used: recorder bags before the keys were shared

@@ -47,6 +47,14 @@ class ReplayResult:
     replayed: dict = field(default_factory=dict, repr=False)    # topic -> Series: the bag, replayed
     custom_data: dict = field(default_factory=dict, repr=False)
     bag: Path | None = None
+    #: (signal, its largest difference in units in the last place: None for a NaN or a
+    #: sample one side lacks) over every signal compared; None: no difference
+    largest_difference: tuple | None = None
+    #: (field, recorded, here): the first field of the recording's nnac.environment that
+    #: differs from this process's (core.environment: the versions first, then the
+    #: machine); None: the same environment, or a bag that does not record it
+    environment_difference: tuple | None = None
+    recorded_environment: dict | None = field(default=None, repr=False)
 
     @property
     def run(self) -> Run:
@@ -65,7 +73,28 @@ class ReplayResult:
             return (f"replay identical: {len(self.compared)} signals, {n:,} samples bit for bit "
                     f"({plant}, controller {self.compared.get(interface.U, 0):,} steps)")
         topic, k, rec, rep = self.first_difference
-        return f"replay differs: {topic} at step {k}: recorded {rec!r}, replayed {rep!r}"
+        text = f"replay differs: {topic} at step {k}: recorded {rec!r}, replayed {rep!r}"
+        if self.largest_difference is not None:
+            sig, ulp = self.largest_difference
+            text += (f"; largest difference {ulp:,} ulp ({sig})" if ulp is not None
+                     else f"; {sig} differs beyond a last-place difference (NaN, or a sample missing)")
+        return text + "; " + self.environment_note()
+
+    def environment_note(self) -> str:
+        """Whether the recording's environment is this process's, naming the first field
+        that differs."""
+        if self.recorded_environment is None:
+            return "the bag does not record its environment (nnac.environment)"
+        if self.environment_difference is None:
+            from .core.environment import MACHINE
+            if not all(k in self.recorded_environment for k in MACHINE):
+                return "recorded with the same versions; the bag does not record the machine it was made on"
+            return "recorded in this environment (the same versions and machine)"
+        key, rec, here = self.environment_difference
+        from .core.environment import BITS
+        why = ("these versions decide the bits" if key in BITS
+               else "the machine: nnac's arithmetic gives the same bits on any")
+        return f"recorded with another environment: {key} {rec} there, {here} here ({why})"
 
 
 def bag_scenario(bag, params_file: str | os.PathLike | None = None) -> Scenario:
@@ -88,14 +117,36 @@ def _bits(a) -> np.ndarray:
     return np.ascontiguousarray(np.asarray(a, dtype=np.float64)).view(np.int64)
 
 
+def _ordered(bits: np.ndarray) -> np.ndarray:
+    """Float bits as integers in the floats' order: neighbours differ by 1 (-0 and +0 equal)."""
+    return np.where(bits < 0, np.int64(-2 ** 63) - bits, bits)
+
+
+def ulp_distance(recorded, replayed) -> int | None:
+    """The largest difference of two equally long float arrays in units in the last
+    place (floats between them, +1); None where one side is NaN and the other not."""
+    a, b = np.asarray(recorded, dtype=np.float64), np.asarray(replayed, dtype=np.float64)
+    nan_a, nan_b = np.isnan(a), np.isnan(b)
+    if np.any(nan_a != nan_b):
+        return None
+    keep = ~nan_a
+    if not np.any(keep):
+        return 0
+    d = np.abs(_ordered(_bits(a[keep])).astype(object) - _ordered(_bits(b[keep])).astype(object))
+    return int(d.max())
+
+
 def _compare(out: dict, topic: str, recorded, replayed) -> tuple | None:
+    """None, or ``(topic, step, recorded, replayed, largest difference in ulp)`` of the
+    first sample whose bits differ."""
     n = min(len(recorded), len(replayed))
     a, b = _bits(recorded[:n]), _bits(replayed[:n])
     out[topic] = n
     bad = np.flatnonzero(a != b)
     if bad.size:
         k = int(bad[0])
-        return topic, k, float(recorded[k]), float(replayed[k])
+        ulp = ulp_distance(np.asarray(recorded[:n], dtype=float)[bad], np.asarray(replayed[:n], dtype=float)[bad])
+        return topic, k, float(recorded[k]), float(replayed[k]), ulp
     return None
 
 
@@ -168,11 +219,34 @@ def replay(bag, params_file=None) -> ReplayResult:
     seqs = interface.read_sequences(custom)
     refs, off_r = _replay_reference(data, p["reference_node"], seqs, compared, diffs, replayed)
     _replay_controller(data, p["controller_node"], seqs, refs, off_r, compared, diffs, replayed)
-    first = next((d for d in diffs if d is not None), None)
+    found = [d for d in diffs if d is not None]
+    first = min(found, key=lambda d: d[1])[:4] if found else None     # the earliest step (ties: plant first)
+    largest = None
+    if found:
+        unbounded = next((d for d in found if d[4] is None), None)
+        largest = (unbounded[0], None) if unbounded else max(((d[0], d[4]) for d in found), key=lambda t: t[1])
     y_rec = _values(data, interface.Y)
     if first is None and has_plant and compared.get(interface.Y, 0) < len(y_rec):
         first = (interface.Y, compared[interface.Y], float(y_rec[compared[interface.Y]]), None)   # recorded beyond
-    return ReplayResult(first is None, compared, first, replayed, custom, Path(bag))
+        largest = (interface.Y, None)
+    recorded_env, env_diff = _environments(custom)
+    return ReplayResult(first is None, compared, first, replayed, custom, Path(bag), largest, env_diff, recorded_env)
+
+
+def _environments(custom: dict) -> tuple:
+    """The recording's ``nnac.environment`` (None: the bag has none) and its first field
+    that differs from this process's."""
+    import json
+
+    from .core.environment import environment, first_difference
+    text = custom.get(interface.BAG_ENVIRONMENT)
+    try:
+        recorded = json.loads(text) if text else None
+    except ValueError:
+        recorded = None
+    if not isinstance(recorded, dict):
+        return None, None
+    return recorded, first_difference(recorded, environment())
 
 
 def _replay_reference(data, rp, seqs, compared, diffs, replayed) -> tuple[list, int]:

@@ -22,8 +22,8 @@ def _bits(a):
 
 
 def _assert_same_arrays(a: Run, b: Run, exact: bool = True):
-    """Bit for bit; or, for runs computed with other versions of Python, numpy or scipy
-    (the last bits may differ: ``interface.BAG_ENVIRONMENT``), equal to 1e-9 relative."""
+    """Bit for bit; or, for runs computed with other versions of Python, numpy, scipy or
+    nnac_ros (the last bits may differ: ``interface.BAG_ENVIRONMENT``), equal to 1e-9 relative."""
     def same(x, y, what):
         if exact:
             np.testing.assert_array_equal(_bits(x), _bits(y), err_msg=what)
@@ -38,11 +38,13 @@ def _assert_same_arrays(a: Run, b: Run, exact: bool = True):
 
 
 def _recorded_here(bag) -> bool:
-    """The bag was computed with this process's Python, numpy and scipy versions."""
+    """The bag was computed with this process's Python, numpy, scipy and nnac_ros versions
+    (core.environment.BITS; the CPU does not decide the bits: tests/unit/test_dispatch.py)."""
+    from nnac_ros.core.environment import environment, same_bits
     custom = interface.read_custom_data((resolve_bag(bag)[2] or {}).get("custom_data"))
     recorded = custom.get(interface.BAG_ENVIRONMENT)
     assert recorded, f"{bag}: no {interface.BAG_ENVIRONMENT} in its custom data"
-    return json.loads(recorded) == json.loads(interface.environment())
+    return same_bits(json.loads(recorded), environment())
 
 
 @pytest.mark.parametrize("sample", ["robust-lockstep-4s", "smc-lockstep-4s"])

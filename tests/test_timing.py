@@ -151,8 +151,12 @@ def test_replay_names_the_first_differing_topic_and_step(tmp_path):
     res.u[123] = np.nextafter(res.u[123], np.inf)      # one ulp
     write_sim_bag(tmp_path / "b", res, yaml.safe_dump(sc.raw))
     r = replay(tmp_path / "b")
-    assert not r.identical and r.first_difference[:2] == (interface.U, 123)
-    assert "/u at step 123" in r.message()
+    # the recorded u differs from the law's at step 123; so may the plant's Delta there,
+    # which the plant computed from the u it held (c u - y^(r)), one ulp off
+    assert not r.identical and r.first_difference[1] == 123
+    assert r.first_difference[0] in (interface.U, f"{interface.PLANT_RECORD}[delta]")
+    assert f"{r.first_difference[0]} at step 123" in r.message()
+    assert r.largest_difference[1] is not None and r.largest_difference[1] >= 1
 
 
 def test_replay_without_parameters_asks_for_them(tmp_path):

@@ -354,7 +354,7 @@ rosbag2_bagfile_information:
     nnac.relative_degree: '2'
     nnac.plant: paper
     nnac.written_by: nnac_ros recorder_node
-    nnac.environment: '{"numpy": "2.4.6", "python": "3.11.7", "scipy": "1.17.1"}'
+    nnac.environment: '{"blas": "openblas 0.3.31.188.0 Haswell", "cpu": "AMD EPYC", "machine": "x86_64", "nnac_ros": "0.1.0", "numerics": "c", "numpy": "2.4.6", "python": "3.11.7", "scipy": "1.17.1", "simd": ["X86_V3"]}'
     nnac.duration: '4.0'
     nnac.params: "plant_node:\n  ros__parameters:\n    plant: paper\n    wait_for:\n    - controller_node\n    - reference_node\n    - recorder_node\ncontroller_node:\n  ros__parameters:\n    mode: linear\n/**:\n  ros__parameters:\n    timing: lockstep\n    duration: 4.0\n    recording: true\n"
     nnac.sequences: '{"/y": [1, 670, []], "/u": [1, 670, []], "/yd": [1, 683, []], "/yd_d1": [1, 683, []], "/yd_d2": [1, 683, []], "/plant/record": [1, 670, []], "/controller/record": [1, 670, []]}'
