@@ -239,3 +239,28 @@ def end_ros_test(proc, executor, node, context) -> None:
     if node is not None:
         node.destroy_node()
     context.try_shutdown()
+
+
+def expm_decimal(a):
+    """e^A in 50-digit decimal arithmetic (Taylor series of A 2^-s, squared s times): the
+    exact value to compare a float matrix exponential with."""
+    from decimal import Decimal, localcontext
+
+    import numpy as np
+    with localcontext() as ctx:
+        ctx.prec = 50
+        n = a.shape[0]
+        norm = max(sum(abs(v) for v in a[:, j]) for j in range(n))
+        s = max(0, int(np.ceil(np.log2(max(norm, 1e-300)))) + 4)
+        A = [[Decimal(float(v)) / 2 ** s for v in row] for row in a]
+
+        def mm(x, y):
+            return [[sum(x[i][k] * y[k][j] for k in range(n)) for j in range(n)] for i in range(n)]
+        term = [[Decimal(int(i == j)) for j in range(n)] for i in range(n)]
+        e = [row[:] for row in term]
+        for k in range(1, 40):
+            term = [[v / k for v in row] for row in mm(term, A)]
+            e = [[x + y for x, y in zip(r1, r2)] for r1, r2 in zip(e, term)]
+        for _ in range(s):
+            e = mm(e, e)
+        return np.array([[float(v) for v in row] for row in e])

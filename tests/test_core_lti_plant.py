@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
+from helpers import expm_decimal
 from nnac_ros.core.lti import DiscreteLTI, ScalarFilter
 from nnac_ros.core.plant import PaperPlant, Plant, PlantSim, rk4_step
 from nnac_ros.core.reference import Reference, ReferenceParams
@@ -59,32 +60,10 @@ def test_realisation_matches_scipy(order):
         n = order
         em = np.zeros((n + 1, n + 1))
         em[:n, :n], em[:n, n] = cont[0], cont[1][:, 0]
-        exact = _expm_decimal(em * td)[:n]
+        exact = expm_decimal(em * td)[:n]
         for ours, theirs, ex in ((lti.A, a, exact[:, :n]), (lti.B, b[:, 0], exact[:, n])):
             err, err_scipy = np.max(np.abs(ours - ex)), np.max(np.abs(theirs - ex))
             assert err <= 4 * err_scipy + 1e-15 * max(1.0, float(np.max(np.abs(ex)))), (num, den, td, err, err_scipy)
-
-
-def _expm_decimal(a: np.ndarray) -> np.ndarray:
-    """e^A in 50-digit decimal arithmetic (Taylor series of A 2^-s, squared s times)."""
-    from decimal import Decimal, localcontext
-    with localcontext() as ctx:
-        ctx.prec = 50
-        n = a.shape[0]
-        norm = max(sum(abs(v) for v in a[:, j]) for j in range(n))
-        s = max(0, int(np.ceil(np.log2(max(norm, 1e-300)))) + 4)
-        A = [[Decimal(float(v)) / 2 ** s for v in row] for row in a]
-
-        def mm(x, y):
-            return [[sum(x[i][k] * y[k][j] for k in range(n)) for j in range(n)] for i in range(n)]
-        term = [[Decimal(int(i == j)) for j in range(n)] for i in range(n)]
-        e = [row[:] for row in term]
-        for k in range(1, 40):
-            term = [[v / k for v in row] for row in mm(term, A)]
-            e = [[x + y for x, y in zip(r1, r2)] for r1, r2 in zip(e, term)]
-        for _ in range(s):
-            e = mm(e, e)
-        return np.array([[float(v) for v in row] for row in e])
 
 
 def test_building_a_controller_does_not_import_scipy_signal():

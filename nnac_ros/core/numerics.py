@@ -467,8 +467,34 @@ def _squarings(A: list) -> int:
         t6 = t2 * t2 * t2
         t8 = t6 * t2
         if n8 <= t8 and (n6 <= t6 or n10 <= t8 * t2):
-            return s
+            break
         s += 1
+    return s + _ell([[math.ldexp(v, -s) for v in row] for row in A])
+
+
+_C27 = float(Fraction(math.factorial(13) ** 2, math.factorial(26) * math.factorial(27)))
+
+
+def _ell(A: list) -> int:
+    """Al-Mohy and Higham's correction ``ell(A, 13)``: the further squarings that keep the
+    Pade approximant's backward error below the unit roundoff where ``A`` is far from
+    normal: the least k >= 0 with ``c_27 || |A|^27 ||_1 / ||A||_1 <= 2^-53 2^(26 k)``."""
+    norm = _norm1(A)
+    if norm == 0.0:
+        return 0
+    absA = [[abs(v) for v in row] for row in A]
+    p, power, e = None, absA, 27            # |A|^27 by squaring
+    while e:
+        if e & 1:
+            p = power if p is None else _matmul(p, power)
+        e >>= 1
+        if e:
+            power = _matmul(power, power)
+    alpha = _C27 * _norm1(p) / norm
+    k = 0
+    while alpha > math.ldexp(1.0, 26 * k - 53):
+        k += 1
+    return k
 
 
 def expm(a) -> np.ndarray:
