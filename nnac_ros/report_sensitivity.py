@@ -34,6 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .core import numerics
+
 FACTORS = "0.1x,0.25x,0.5x,1x,2x,4x,10x"
 SEEDS = 20
 LAWS = (("robust", "g bounded"), ("robust-paper", "g as printed"))
@@ -149,7 +151,7 @@ def study(seeds: int = SEEDS, jobs: int | None = None, scheduler: str | None = N
 # verdicts
 
 def baseline(cells: list[dict]) -> dict:
-    return min(cells, key=lambda c: abs(math.log(c["factor"])))
+    return min(cells, key=lambda c: abs(numerics.log(c["factor"])))     # numerics: not libm's
 
 
 def surprising(data: dict) -> list[dict]:

@@ -151,3 +151,29 @@ def test_expm_is_no_further_from_the_exact_value_than_scipy_and_refuses_bad_inpu
         numerics.expm(np.zeros((2, 3)))
     with pytest.raises(ValueError, match="non-finite"):
         numerics.expm(np.array([[np.nan]]))
+
+
+def _decimal(fn, x: float) -> float:
+    with localcontext() as ctx:
+        ctx.prec = 40
+        return float(getattr(Decimal(x), fn)())
+
+
+def test_log_and_exp_within_three_ulp_of_decimal_and_the_line_fit_is_polyfits():
+    rng = random.Random(7)
+    xs = [10 ** rng.uniform(-300, 300) for _ in range(3000)] + [rng.uniform(0.5, 2.0) for _ in range(3000)] + \
+        [1.0, 2.0, 0.5, 5e-324, 1.7e308]
+    assert max(_ulps(numerics.log(x), _decimal("ln", x)) for x in xs) <= 3
+    ys = [rng.uniform(-700.0, 700.0) for _ in range(3000)] + [rng.uniform(-1.0, 1.0) for _ in range(3000)] + [0.0]
+    assert max(_ulps(numerics.exp(y), _decimal("exp", y)) for y in ys) <= 3
+    assert numerics.exp10(2.0) == pytest.approx(100.0, rel=1e-15)
+    assert numerics.log10(1000.0) == pytest.approx(3.0, rel=1e-15)
+    np.testing.assert_allclose(numerics.logspace(-4, 5, 50), np.logspace(-4, 5, 50), rtol=1e-14)
+    with pytest.raises(ValueError):
+        numerics.log(0.0)
+    assert numerics.exp(-1000.0) == 0.0 and numerics.exp(1000.0) == math.inf
+    x = np.linspace(1.0, 10.0, 40)
+    y = 3 * x + 1 + np.sin(x)
+    np.testing.assert_allclose(numerics.line_fit(x, y), np.polyfit(x, y, 1), rtol=1e-13)
+    with pytest.raises(ValueError, match="line_fit"):
+        numerics.line_fit([1.0], [2.0])

@@ -20,6 +20,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import optimize
 
+from . import numerics
+
 
 @dataclass
 class Condition:
@@ -129,13 +131,14 @@ def _check_design(params: dict) -> DesignReport:
     den = np.polymul(dad, cl)
     ok_h, mh = _hurwitz(den)
     rel = _deg(den) - _deg(num)
-    w = np.logspace(-4, 5, 4000)
+    w = numerics.logspace(-4, 5, 4000)       # numerics: the same grid on every CPU
     re = np.real(np.polyval(num, 1j * w) / np.polyval(den, 1j * w))
     i = int(np.argmin(re))
     lo, hi = w[max(i - 1, 0)], w[min(i + 1, w.size - 1)]
-    f = lambda lw: float(np.real(np.polyval(num, 1j * 10 ** lw) / np.polyval(den, 1j * 10 ** lw)))  # noqa: E731
-    res = optimize.minimize_scalar(f, bounds=(math.log10(lo), math.log10(hi)), method="bounded")
-    wmin, remin = (10 ** res.x, res.fun) if res.fun < re[i] else (w[i], re[i])
+    exp10 = numerics.exp10
+    f = lambda lw: float(np.real(np.polyval(num, 1j * exp10(lw)) / np.polyval(den, 1j * exp10(lw))))  # noqa: E731
+    res = optimize.minimize_scalar(f, bounds=(numerics.log10(lo), numerics.log10(hi)), method="bounded")
+    wmin, remin = (exp10(res.x), res.fun) if res.fun < re[i] else (w[i], re[i])
     rep.min_re_gbar, rep.w_min_re_gbar = float(remin), float(wmin)
     re0 = float(np.real(np.polyval(num, 0) / np.polyval(den, 0))) if np.polyval(den, 0) != 0 else math.inf
     spr = ok_h and remin > 0 and re0 > 0 and rel >= 0

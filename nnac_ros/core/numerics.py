@@ -24,6 +24,7 @@ functions here are written with those alone, in an order the code fixes:
 * :func:`tanh` and :class:`Tanh` evaluate a table of Taylor polynomials made with
   :mod:`decimal` (software arithmetic, correctly rounded), :func:`sin` is fdlibm's
   kernel (Sun Microsystems, 1993, freely distributable) with Cody-Waite reduction;
+* :func:`log`, :func:`exp` (the report's fits) are series after an exact reduction;
 * :func:`expm` is scaling and squaring with the [13/13] Pade approximant (as scipy's),
   in Python floats.
 
@@ -41,8 +42,8 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
-__all__ = ["total", "dot", "vdot", "outer", "axpy2", "sin", "tanh", "Tanh", "VecMat", "expm", "kernels",
-           "backend", "set_backend"]
+__all__ = ["total", "dot", "vdot", "outer", "axpy2", "sin", "tanh", "Tanh", "VecMat", "log", "exp", "exp10",
+           "log10", "logspace", "line_fit", "expm", "kernels", "backend", "set_backend"]
 
 try:    # the same kernels in C (_fixed.c), built by pip where a C compiler is found
     from . import _fixed
@@ -389,6 +390,83 @@ def _sin_py(x: float) -> float:
     if n == 2:
         return -_sin_kernel(y0, y1)
     return -_cos_kernel(y0, y1)
+
+
+# ---------------------------------------------------------------------------------
+# log, exp (for the report's fits): series after an exact reduction by powers of 2
+# ---------------------------------------------------------------------------------
+_LN2_HI = float.fromhex("0x1.62e42feep-1")           # ln 2 in 32 bits: k * _LN2_HI is exact
+_LN2_LO = float.fromhex("0x1.a39ef35793c76p-33")
+_SQRT_HALF = 0.7071067811865476
+
+
+def log(x: float) -> float:
+    """Natural logarithm of a float: ``x = m 2^k`` (exact), ``m`` in [1/sqrt 2, sqrt 2),
+    ``log m = 2 atanh(s)``, ``s = (m - 1)/(m + 1)`` (|s| < 0.172) by its series to s^25.
+    ValueError for x <= 0, as :func:`math.log`."""
+    if not x > 0.0:
+        if x != x:
+            return x
+        raise ValueError("math domain error")
+    if x == math.inf:
+        return x
+    m, k = math.frexp(x)                     # x = m 2^k, m in [0.5, 1)
+    if m < _SQRT_HALF:
+        m, k = m * 2.0, k - 1
+    s = (m - 1.0) / (m + 1.0)
+    z = s * s
+    acc = 1.0 / 25.0
+    for n in range(23, 0, -2):
+        acc = acc * z + 1.0 / n
+    return k * _LN2_HI + (k * _LN2_LO + 2.0 * s * acc)
+
+
+def exp(x: float) -> float:
+    """e^x of a float: ``x = k ln 2 + r`` (Cody-Waite, |r| <= ln 2 / 2), ``e^r`` by its
+    Taylor series to r^17, times 2^k (exact)."""
+    if x != x:
+        return x
+    if x > 709.782712893384:
+        return math.inf
+    if x < -745.1332191019412:
+        return 0.0
+    k = round(x / 0.6931471805599453)
+    r = (x - k * _LN2_HI) - k * _LN2_LO
+    acc = 1.0 / 17.0
+    for n in range(16, 0, -1):
+        acc = 1.0 + acc * r / n
+    return math.ldexp(acc, k)
+
+
+_LN10 = 2.302585092994046
+
+
+def exp10(x: float) -> float:
+    """10^x as :func:`exp` of x ln 10 (Python's ``10 ** x`` is libm's pow)."""
+    return exp(x * _LN10)
+
+
+def log10(x: float) -> float:
+    """log_10 x as :func:`log` x / ln 10."""
+    return log(x) / _LN10
+
+
+def logspace(start: float, stop: float, num: int) -> np.ndarray:
+    """``np.logspace(start, stop, num)``'s grid with :func:`exp10` (numpy's is its power
+    ufunc, dispatched per SIMD level)."""
+    return np.array([exp10(float(v)) for v in np.linspace(start, stop, num)])
+
+
+def line_fit(x, y) -> tuple[float, float]:
+    """The least-squares line ``y ~ a x + b`` (``np.polyfit(x, y, 1)``'s, which solves
+    through LAPACK): ``a = sum (x - xm)(y - ym) / sum (x - xm)^2``, sums left to right."""
+    x, y = [float(v) for v in x], [float(v) for v in y]
+    if len(x) != len(y) or len(x) < 2:
+        raise ValueError(f"line_fit: expected two sequences of one length >= 2, got {len(x)} and {len(y)}")
+    xm, ym = total(x) / len(x), total(y) / len(y)
+    xc, yc = [v - xm for v in x], [v - ym for v in y]
+    a = dot(xc, yc) / dot(xc, xc)
+    return a, ym - a * xm
 
 
 # ---------------------------------------------------------------------------------

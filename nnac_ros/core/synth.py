@@ -46,6 +46,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import numerics
+
 #: the bandwidth w_b [rad/s] the synthesizer accepts: the error filter's poles at 10 and
 #: 20 w_b stay a decade below the Nyquist rate pi/Td of the 2 ms loop (1571 rad/s)
 BANDWIDTH_RANGE = (0.01, 10.0)
@@ -172,7 +174,7 @@ def _lp_nad(dl, pcl, dad, tp, k: int):
     distance) whose margin is at least ``min(t_target, t*/2)``.  Returns
     ``(distance, margin, N_ad)`` (``N_ad(1) = 2^k``), or None when no margin is positive."""
     from scipy.optimize import linprog
-    w = np.logspace(-4, 5, 1200)
+    w = numerics.logspace(-4, 5, 1200)       # numerics: the same grid on every CPU
     s = 1j * w
     num_t, den = np.polymul(dl, tp), np.polymul(dad, pcl)
     h = np.polyval(num_t, s) / np.polyval(den, s)

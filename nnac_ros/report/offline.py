@@ -12,7 +12,7 @@ import sys
 
 import numpy as np
 
-from ..core import Scenario, simulate
+from ..core import Scenario, numerics, simulate
 
 
 class Steps:
@@ -80,13 +80,15 @@ def long_run_decay(run, window: float = LONG_WINDOW_S, fit_from: float = LONG_FI
                      "amplitude": float((x.max() - x.min()) / 2), "period": 2 * window / n if n >= 2 else None})
     fit = [r for r in rows if r["t0"] >= fit_from - 1e-9]
     tm = np.array([(r["t0"] + r["t1"]) / 2 for r in fit])
-    lr = np.log([r["rms"] for r in fit])
-    (p, c), res_p = np.polyfit(np.log(tm), lr, 1), None
-    res_p = float(np.sqrt(np.mean((np.polyval([p, c], np.log(tm)) - lr) ** 2)))
-    lam, c2 = np.polyfit(tm, lr, 1)
-    res_e = float(np.sqrt(np.mean((np.polyval([lam, c2], tm) - lr) ** 2)))
-    la = np.log([r["amplitude"] for r in fit])
-    pa = float(np.polyfit(np.log(tm), la, 1)[0])
+    # numerics' log and line fit, not numpy's (SIMD log, LAPACK): the same figures on every CPU
+    lr = np.array([numerics.log(r["rms"]) for r in fit])
+    ltm = np.array([numerics.log(v) for v in tm])
+    p, c = numerics.line_fit(ltm, lr)
+    res_p = float(np.sqrt(np.mean((p * ltm + c - lr) ** 2)))
+    lam, c2 = numerics.line_fit(tm, lr)
+    res_e = float(np.sqrt(np.mean((lam * tm + c2 - lr) ** 2)))
+    la = [numerics.log(r["amplitude"]) for r in fit]
+    pa = numerics.line_fit(ltm, la)[0]
     periods = _periods(t, e, fit_from, 4 * window)
     return {"windows": rows, "power": -float(p), "power_resid": res_p, "exp_rate": -float(lam), "exp_resid": res_e,
             "amp_power": -pa, "period_range": (min(periods), max(periods)) if periods else None,
@@ -127,7 +129,8 @@ def delta_carriers(run, window: float = 5.0) -> dict:
     ur = np.asarray(run.diag["u_r"])[m]
     for key, x in (("u_ad", uad), ("u_ad_minus_u_r", uad - ur), ("minus_u_r", -ur)):
         dc, xc = d - d.mean(), x - x.mean()
-        out[key] = {"slope": float(np.dot(xc, dc) / np.dot(dc, dc)), "corr": float(np.corrcoef(x, d)[0, 1]),
+        sxd, sdd, sxx = numerics.vdot(xc, dc), numerics.vdot(dc, dc), numerics.vdot(xc, xc)   # not BLAS
+        out[key] = {"slope": sxd / sdd, "corr": sxd / math.sqrt(sxx * sdd),
                     "rms_diff": float(np.sqrt(np.mean((x - d) ** 2))), "mean": float(x.mean())}
     out["mean_delta"] = float(d.mean())
     return out
