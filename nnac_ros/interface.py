@@ -14,6 +14,8 @@ core, the bag library, the nodes and the launcher can all take their contracts f
 from __future__ import annotations
 
 import json
+import platform
+from importlib import metadata
 from typing import Any, NamedTuple
 
 # -- nodes ---------------------------------------------------------------------------
@@ -263,16 +265,81 @@ BAG_TIMING = "nnac.timing"               # realtime: the plant's last /plant/tim
 #: the k-th y of the plant is known even when the recorder started after the plant
 BAG_SEQUENCES = "nnac.sequences"
 
-#: what computed the run (JSON, :func:`nnac_ros.core.environment.environment`): the versions
-#: that decide the bits (python, numpy, scipy, nnac_ros) and the machine (cpu, simd, blas,
-#: numerics), which does not: a replay says which field differs
+#: what computed the run (JSON, :func:`environment`): the versions that decide the bits
+#: (:data:`BITS`) and the machine (:data:`MACHINE`), which does not (the arithmetic of
+#: nnac_ros.core.numerics is the same on every CPU): a replay names the field that differs
 BAG_ENVIRONMENT = "nnac.environment"
 
+#: the fields that decide a run's bits, in the order a replay names a difference
+BITS = ("nnac_ros", "python", "numpy", "scipy")
+#: the fields that tell the machine (the same bits on any of them)
+MACHINE = ("machine", "cpu", "simd", "blas")
 
-def environment() -> str:
-    """``BAG_ENVIRONMENT``'s value for this process."""
-    from .core.environment import environment as env
-    return json.dumps(env(), sort_keys=True)
+
+def _dist_version(dist: str):
+    try:
+        return metadata.version(dist)
+    except metadata.PackageNotFoundError:
+        return None
+
+
+def _cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
+            for line in f:
+                if line.startswith(("model name", "Model", "Hardware")):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def _simd() -> list:
+    """numpy's dispatched SIMD levels found on this CPU (what ``numpy.show_runtime()``
+    calls "found"), after ``NPY_DISABLE_CPU_FEATURES``."""
+    try:
+        from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+    except ImportError:       # numpy < 2
+        from numpy.core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+    return [f for f in __cpu_dispatch__ if __cpu_features__.get(f)]
+
+
+def _blas() -> str:
+    """The BLAS libraries loaded in this process and the kernels each chose."""
+    try:
+        from threadpoolctl import threadpool_info
+    except ImportError:
+        return "unknown (threadpoolctl not installed)"
+    libs = [f"{i.get('internal_api')} {i.get('version')} {i.get('architecture') or ''}".strip()
+            for i in threadpool_info() if i.get("user_api") == "blas"]
+    return ", ".join(sorted(libs)) or "none loaded"
+
+
+def environment() -> dict:
+    """This process's environment: :data:`BITS` and :data:`MACHINE`."""
+    return {"python": platform.python_version(), "numpy": _dist_version("numpy"), "scipy": _dist_version("scipy"),
+            "nnac_ros": _dist_version("nnac-ros"), "machine": platform.machine(), "cpu": _cpu_model(),
+            "simd": _simd(), "blas": _blas()}
+
+
+def environment_json() -> str:
+    """:func:`environment` as the bag's ``nnac.environment`` value (JSON, sorted keys)."""
+    return json.dumps(environment(), sort_keys=True)
+
+
+def first_difference(recorded: dict, here: dict):
+    """``(field, recorded value, value here)`` of the first field of :data:`BITS`, then of
+    :data:`MACHINE`, that differs (a field a bag does not hold is not compared); None."""
+    for key in BITS + MACHINE:
+        if key in recorded and recorded.get(key) != here.get(key):
+            return key, recorded.get(key), here.get(key)
+    return None
+
+
+def same_bits(recorded: dict, here: dict) -> bool:
+    """Whether a run recorded in ``recorded`` gives the same bits here: every field of
+    :data:`BITS` the recording holds is equal (nnac_ros: where it holds one)."""
+    return all(recorded.get(k) == here.get(k) for k in BITS if k in recorded or k != "nnac_ros")
 
 
 #: the keys older bags used: recorder bags before the keys were shared

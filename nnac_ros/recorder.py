@@ -65,7 +65,7 @@ class RecorderNode(NnacNode):
         custom = {interface.BAG_TIMING_MODE: p["timing"], interface.BAG_TD: repr(p["td"]),
                   interface.BAG_RELATIVE_DEGREE: str(p["relative_degree"]), interface.BAG_PLANT: p["plant"],
                   interface.BAG_WRITTEN_BY: "nnac_ros recorder_node",
-                  interface.BAG_ENVIRONMENT: interface.environment()}
+                  interface.BAG_ENVIRONMENT: interface.environment_json()}
         if p["duration"] > 0:
             custom[interface.BAG_DURATION] = repr(float(p["duration"]))
         if p["params_file"]:

@@ -51,7 +51,7 @@ class ReplayResult:
     #: sample one side lacks) over every signal compared; None: no difference
     largest_difference: tuple | None = None
     #: (field, recorded, here): the first field of the recording's nnac.environment that
-    #: differs from this process's (core.environment: the versions first, then the
+    #: differs from this process's (interface.environment: the versions first, then the
     #: machine); None: the same environment, or a bag that does not record it
     environment_difference: tuple | None = None
     recorded_environment: dict | None = field(default=None, repr=False)
@@ -86,13 +86,11 @@ class ReplayResult:
         if self.recorded_environment is None:
             return "the bag does not record its environment (nnac.environment)"
         if self.environment_difference is None:
-            from .core.environment import MACHINE
-            if not all(k in self.recorded_environment for k in MACHINE):
+            if not all(k in self.recorded_environment for k in interface.MACHINE):
                 return "recorded with the same versions; the bag does not record the machine it was made on"
             return "recorded in this environment (the same versions and machine)"
         key, rec, here = self.environment_difference
-        from .core.environment import BITS
-        why = ("these versions decide the bits" if key in BITS
+        why = ("these versions decide the bits" if key in interface.BITS
                else "the machine: nnac's arithmetic gives the same bits on any")
         return f"recorded with another environment: {key} {rec} there, {here} here ({why})"
 
@@ -238,7 +236,6 @@ def _environments(custom: dict) -> tuple:
     that differs from this process's."""
     import json
 
-    from .core.environment import environment, first_difference
     text = custom.get(interface.BAG_ENVIRONMENT)
     try:
         recorded = json.loads(text) if text else None
@@ -246,7 +243,7 @@ def _environments(custom: dict) -> tuple:
         recorded = None
     if not isinstance(recorded, dict):
         return None, None
-    return recorded, first_difference(recorded, environment())
+    return recorded, interface.first_difference(recorded, interface.environment())
 
 
 def _replay_reference(data, rp, seqs, compared, diffs, replayed) -> tuple[list, int]:

@@ -26,8 +26,8 @@ def _hash(arrays) -> str:
 
 def main(backend: str, samples: Path) -> dict:
     from nnac_ros.core import Scenario, numerics, simulate
-    from nnac_ros.core.environment import environment
     from nnac_ros.core.scenario import list_scenarios
+    from nnac_ros.interface import environment
     from nnac_ros.replay import replay
     numerics.set_backend(backend)
     runs = {}

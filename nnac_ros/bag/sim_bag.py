@@ -58,7 +58,7 @@ def write_sim_bag(path: str | os.PathLike, res: Any, params_yaml: str | None = N
     custom = {interface.BAG_TIMING_MODE: "lockstep", interface.BAG_TD: repr(float(res.td)),
               interface.BAG_RELATIVE_DEGREE: str(res.r), interface.BAG_DURATION: repr(float(res.duration)),
               interface.BAG_WRITTEN_BY: "nnac_ros simulator", interface.BAG_SCENARIO: str(res.name),
-              interface.BAG_DIVERGED_AT: str(res.diverged_at), interface.BAG_ENVIRONMENT: interface.environment()}
+              interface.BAG_DIVERGED_AT: str(res.diverged_at), interface.BAG_ENVIRONMENT: interface.environment_json()}
     if params_yaml:
         custom[interface.BAG_PARAMS] = params_yaml
     infos = ([TopicInfo(name, interface.FLOAT64, NETWORK_QOS) for name in floats]
