@@ -1,6 +1,7 @@
 """Run by tests/test_dispatch.py in a subprocess under an emulated CPU (environment
 variables that change numpy's SIMD dispatch, OpenBLAS's kernels or glibc's libm
-variants): prints, as JSON, a hash of every packaged scenario's simulated run (2 s), the
+variants): prints, as JSON, a hash of every packaged scenario's simulated run (2 s: its
+arrays and metrics), the
 replay verdict of every sample bag, and what the settings did to this process (numpy's
 SIMD levels found, the BLAS kernels, a hash of libm results).
 
@@ -33,7 +34,8 @@ def main(backend: str, samples: Path) -> dict:
     runs = {}
     for name in list_scenarios():
         r = simulate(Scenario.load(name), duration=2.0)
-        runs[name] = _hash([r.y, r.u, r.ref, r.x, *r.diag.values(), r.delta])
+        metrics = [v for _, v in sorted(r.metrics.items()) if isinstance(v, float)]
+        runs[name] = _hash([r.y, r.u, r.ref, r.x, *r.diag.values(), r.delta, metrics])
     bags = {}
     for bag in sorted(p for p in samples.iterdir() if p.is_dir()):
         res = replay(bag)
