@@ -1,9 +1,8 @@
 """Run by tests/test_dispatch.py in a subprocess under an emulated CPU (environment
 variables that change numpy's SIMD dispatch, OpenBLAS's kernels or glibc's libm
 variants): prints, as JSON, a hash of every packaged scenario's simulated run (2 s: its
-arrays and metrics), the
-replay verdict of every sample bag, and what the settings did to this process (numpy's
-SIMD levels found, the BLAS kernels, a hash of libm results).
+arrays and metrics), the replay verdict of every sample bag, and what the settings did
+to this process (numpy's SIMD levels found, the BLAS kernels, a hash of libm results).
 
     python tests/dispatch_probe.py BACKEND SAMPLES_DIR
 """
