@@ -17,6 +17,8 @@ from pathlib import Path
 import pytest
 from ament_index_python.packages import get_package_prefix
 
+from nnac_ros.interface import NODES
+
 ROOT = Path(__file__).resolve().parents[1]
 # what a checkout holds that is not the package's source (environments, build output, bags)
 NOT_SOURCE = shutil.ignore_patterns(".git", ".venv*", "build", "install", "log", "bags", "__pycache__",
@@ -65,8 +67,11 @@ def test_colcon_build_then_ros2_run_reference_node(tmp_path, monkeypatch):
     prefix = Path(get_package_prefix("nnac_ros"))
     assert prefix == install
 
+    for name in NODES:      # every node where ros2 run looks, a console script of the building python
+        f = prefix / "lib" / "nnac_ros" / name
+        assert f.is_file() and os.access(f, os.X_OK), f
+        assert f.read_text().startswith(f"#!{sys.executable}\n"), f.read_text()[:200]
     exe = prefix / "lib" / "nnac_ros" / "reference_node"
-    assert exe.is_file() and os.access(exe, os.X_OK), exe
     # an invalid parameter makes the node exit at once (status 2) with its own message: it ran
     p = subprocess.run([str(exe), "--ros-args", "-p", "duration:=-1.0"], cwd=tmp_path, env=run_env,
                        capture_output=True, text=True, timeout=60)
@@ -74,8 +79,7 @@ def test_colcon_build_then_ros2_run_reference_node(tmp_path, monkeypatch):
     assert "reference_node: parameter 'duration' = -1.0 is invalid" in p.stderr, p.stderr
 
     # and the code it ran is the install space's, with the kernels the build made
-    python = exe.read_text().splitlines()[0].removeprefix("#!").strip()
-    probe = subprocess.run([python, "-c", "import reference_node; from nnac_ros.core import numerics; "
+    probe = subprocess.run([sys.executable, "-c", "import reference_node; from nnac_ros.core import numerics; "
                             "print(reference_node.__file__); print(numerics.backend())"],
                            cwd=tmp_path, env=run_env, capture_output=True, text=True, timeout=60, check=True)
     where, backend = probe.stdout.split()
