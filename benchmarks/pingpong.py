@@ -62,8 +62,10 @@ class _End:
         self.node = rclpy.create_node(name, context=context, start_parameter_services=False, enable_rosout=False)
         self.pub = self.node.create_publisher(Float64, pub_topic, DATA_QOS)
         sub = self.node.create_subscription(Float64, sub_topic, lambda m: self.on_msg(m), DATA_QOS)
-        self.node.fast_subscriptions = [sub] if loop == "fastloop" else []   # what FastLoop serves
-        self.node.fast_timers = []
+        from nnac_ros.ros.fastloop import LoopHooks
+        self.node.loop = LoopHooks()                  # what FastLoop serves
+        if loop == "fastloop":
+            self.node.loop.add_subscription(sub)
         if loop == "events":
             from rclpy.experimental import EventsExecutor
             self.executor = EventsExecutor(context=context)

@@ -49,10 +49,10 @@ TYPES = {interface.FLOAT64: Float64, interface.CLOCK: Clock, interface.STRING: S
 class RecorderNode(NnacNode):
     node_name = "recorder_node"
     diagnostic_function = "rosbag2 recorder"
-    poll_period = POLL_PERIOD_S     # batch takes: the recorder does not wake for each message
 
     def __init__(self):
         super().__init__()
+        self.loop.take_in_batches(POLL_PERIOD_S)     # the recorder does not wake for each message
         p = self.params
         if not p["output"]:
             raise StopNode(EXIT_PARAMS, "recorder_node: parameter 'output' (bag directory) is required")

@@ -50,7 +50,6 @@ from nnac_ros.core.timing import InputPolicy, TimingStats, group_ages
 from nnac_ros.interface import EXIT_DIVERGED, EXIT_FOREIGN, EXIT_LINK, EXIT_NO_INPUT, EXIT_OK
 from nnac_ros.ros import diagnostics, lines, stepstamps
 from nnac_ros.ros.base import NnacNode
-from nnac_ros.ros.fastloop import take_all
 from nnac_ros.ros.pairing import Pairing, describe, resolve_names
 from nnac_ros.ros.qos import DATA_QOS, READY_QOS, loop_reader_qos
 from nnac_ros.ros.runner import StopNode, events_executor, run_node
@@ -263,9 +262,9 @@ class PlantNode(NnacNode):
     def _start(self) -> None:
         self._start_timer.cancel()
         if self._probe is not None:
-            self.fast_timers.remove(self._probe_timer)
+            self.loop.remove_timer(self._probe_timer)
         self.started = True
-        self.hot = True
+        self.loop.hot = True
         if self.sub_u.get_publisher_count() >= 1:
             self.get_logger().info(f"paired with {self.pairing.pair(self._pair_names())} on {self.sub_u.topic_name}")
             self._watch_publishers()        # any other publisher there now is foreign
@@ -404,7 +403,7 @@ class PlantNode(NnacNode):
             # the controller publishes the record right after the u: it may be a few us behind
             deadline = time.monotonic() + RECORD_WAIT_S
             while s_ != seq and time.monotonic() < deadline:
-                take_all(self.sub_crec)
+                self.loop.take(self.sub_crec)
                 s_, j = self._u_index[seq % U_INDEX_RING]
         if s_ != seq:
             j = k_at                        # no record of it: the newest y published when it arrived

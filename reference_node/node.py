@@ -62,7 +62,7 @@ class ReferenceNode(NnacNode):
         if p["timing"] == "lockstep":
             self.sub_clock = self.fast_subscription(Clock, interface.CLOCK_TOPIC, self._on_clock, qos)
         else:
-            self.poll_period = POLL_PERIOD_S     # batch takes of /y (FastLoop)
+            self.loop.take_in_batches(POLL_PERIOD_S)     # batch takes of /y (FastLoop)
             self.fast_subscription(Float64, interface.Y, self._on_y, qos, with_info=True)
         self.peers_ready = set()
         self._t_created, self._wait_said = time.monotonic(), False

@@ -68,3 +68,40 @@ def test_the_checker_sees_long_functions_and_reasons():
     assert set(found) == {"f", "C.g"}
     assert found["f"].end_lineno - found["f"].lineno + 1 > MAX_LINES and not _states_reason(found["f"])
     assert _states_reason(found["C.g"])
+
+
+#: rclpy names that are not public API: allowed in nnac_ros/ros/rclpy_private.py alone
+PRIVATE_RCLPY = ("_rclpy", "take_message", "_parameter_overrides")
+PRIVATE_DOOR = "nnac_ros/ros/rclpy_private.py"
+
+
+def private_rclpy_uses() -> dict:
+    """file -> the private rclpy names its code (not its comments or docstrings) uses."""
+    import io
+    import tokenize
+    out = {}
+    for pkg in PACKAGES + ("benchmarks",):
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            rel = path.relative_to(ROOT).as_posix()
+            names = {tok.string for tok in tokenize.generate_tokens(io.StringIO(path.read_text()).readline)
+                     if tok.type == tokenize.NAME and tok.string in PRIVATE_RCLPY}
+            if names:
+                out[rel] = sorted(names)
+    return out
+
+
+def test_private_rclpy_is_used_behind_one_door():
+    uses = private_rclpy_uses()
+    assert set(uses) == {PRIVATE_DOOR}, uses
+    assert uses[PRIVATE_DOOR] == sorted(PRIVATE_RCLPY)
+
+
+def test_the_rclpy_door_refuses_another_rclpy_in_one_line():
+    import pytest
+
+    from nnac_ros.ros import rclpy_private
+    rclpy_private.check_version("7.1.6")
+    for other in ("7.2.0", "8.0.1", None):
+        with pytest.raises(ImportError, match=r"needs rclpy 7\.1\.x") as err:
+            rclpy_private.check_version(other)
+        assert "\n" not in str(err.value)

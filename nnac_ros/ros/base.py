@@ -11,6 +11,7 @@ from std_msgs.msg import Float64, String
 
 from .. import interface
 from . import diagnostics
+from .fastloop import FastTimer, LoopHooks
 from .paramdecl import declare_all, install_runtime_validation
 from .qos import DATA_QOS, READY_QOS
 
@@ -32,13 +33,11 @@ class NnacNode(Node):
         self.params = declare_all(self, self.node_name)
         install_runtime_validation(self, self.node_name, self._apply_params)
         self._ready_pub = None
-        #: False while the node starts up: FastLoop serves its ordinary callbacks (timers,
-        #: readiness, parameters) every START_SLOW_PERIOD_S instead of SLOW_PERIOD_S; True
+        #: what FastLoop serves (its contract with the node): the data subscriptions, the hot
+        #: timers (the realtime step), the batch hooks; ``loop.hot`` is False while the node
+        #: starts up (its ordinary callbacks are then served every START_SLOW_PERIOD_S), True
         #: once it said ready (the plant: once it starts stepping)
-        self.hot = False
-        self.fast_subscriptions = []   # data subscriptions, served by FastLoop's lean wait set
-        self.passive_subscriptions = []   # of these, the ones FastLoop does not wake for (see fastloop)
-        self.fast_timers = []          # hot periodic callbacks (the realtime step)
+        self.loop = LoopHooks(self.after_take, self.passive_wanted)
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._diag_deltas = diagnostics.Deltas()
         self._diag_hw = socket.gethostname()
@@ -68,10 +67,7 @@ class NnacNode(Node):
         else:
             cb = callback
         sub = self.create_subscription(msg_type, topic, cb, qos, raw=raw)
-        sub.nnac_with_info = with_info
-        self.fast_subscriptions.append(sub)
-        if not wake:
-            self.passive_subscriptions.append(sub)
+        self.loop.add_subscription(sub, wake=wake, with_info=with_info)
         return sub
 
     def passive_wanted(self) -> bool:
@@ -83,9 +79,8 @@ class NnacNode(Node):
         wake-up have been taken (nodes that act once per batch override it)."""
 
     def fast_timer(self, period: float, callback):
-        from .fastloop import FastTimer
         t = FastTimer(period, callback)
-        self.fast_timers.append(t)
+        self.loop.add_timer(t)
         return t
 
     def float_publisher(self, topic: str):
@@ -109,7 +104,7 @@ class NnacNode(Node):
             self._ready_pub = self.create_publisher(String, interface.READY, READY_QOS)
         self._ready_pub.publish(String(data=self.get_name()))
         self.get_logger().info("ready")
-        self.hot = True
+        self.loop.hot = True
 
     #: nodes this one lets leave the graph before it destroys its own DDS participant at the
     #: run's end (see :meth:`await_peers_gone`)

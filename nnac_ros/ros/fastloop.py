@@ -22,9 +22,11 @@ bench`` measures all three loops in every run):
 
 So FastLoop stays the loop of every node in both timings (one loop, one set of
 semantics); ``NNAC_EXECUTOR=events`` runs the lockstep loop nodes on ``EventsExecutor``
-for comparison.  FastLoop reaches into rclpy's ``_rclpy.WaitSet`` and
-``Subscription.handle.take_message`` (not public API): pinned by the versions above and
-by the tests, which run every node on it.
+for comparison.  The rclpy internals it needs are in :mod:`nnac_ros.ros.rclpy_private`.
+
+**The contract with a node** is its :class:`LoopHooks` (``node.loop``): the node registers
+there what the loop serves (subscriptions, timers, batch takes, the hooks below) and says
+when it is hot; FastLoop reads nothing else of the node.
 
 :class:`FastLoop` runs that lean loop for the node's data subscriptions and its
 periodic hot callbacks (the realtime plant's 2 ms step, on steady-clock deadlines that
@@ -34,18 +36,18 @@ node starts up, ``node.hot`` False): start-up timers, parameter services, the
 ``use_sim_time`` clock.  Callbacks are the node's own; exceptions raised in them
 (``StopNode``) end :meth:`spin` as with rclpy's executors.
 
-After the messages of one wake-up are taken the loop calls the node's ``after_take()``:
+After the messages of one wake-up are taken the loop calls the hooks' ``after_take()``:
 a node that wants to act once per batch (the realtime controller answers the newest of
 several waiting y) does it there.
 
 Subscriptions made with ``wake=False`` (the controller's reference: it runs ahead and is
 needed only when a y comes) are not in the wait set: every waiting message of theirs
-is taken first, on each wake-up, before the ready ones.  While the node's
+is taken first, on each wake-up, before the ready ones.  While the hooks'
 ``passive_wanted()`` says True (a y waits for its reference) they are waited on too.
 So in a realtime run the controller wakes about once per step, not about 3 times (for
 the y, then for the reference's three topics).
 
-With ``poll_period`` (the recorder: ``POLL_PERIOD_S``) the loop does not wake on each
+With a poll period (the recorder: ``POLL_PERIOD_S``) the loop does not wake on each
 message: it takes every waiting message in a batch every ``poll_period``.  The DDS
 layer queues in between (the recorder's histories hold a whole run), and a recorder
 that wakes ~100 times a second instead of ~10,000 leaves the cores to the loop.
@@ -53,6 +55,9 @@ that wakes ~100 times a second instead of ~10,000 leaves the cores to the loop.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
+
+from .rclpy_private import WaitSet, take_all
 
 SLOW_PERIOD_S = 0.1
 #: the slow turn's period while the node starts up (``node.hot`` False: no hot loop yet to
@@ -61,30 +66,53 @@ START_SLOW_PERIOD_S = 0.005
 POLL_PERIOD_S = 0.01
 
 
-def take_all(sub) -> int:
-    """Take and dispatch every message waiting on ``sub``; returns how many.  A
-    subscription made with ``with_info=True`` (:meth:`NnacNode.fast_subscription`) gets
-    the message and its publication sequence number (the writer's count of samples, from
-    1: the index of the sample in its stream, whatever was lost or came before the reader
-    matched)."""
-    h, mt, raw, cb = sub.handle, sub.msg_type, sub.raw, sub.callback
-    info = getattr(sub, "nnac_with_info", False)
-    n = 0
-    while True:
-        taken = h.take_message(mt, raw)
-        if taken is None:
-            return n
-        if info:
-            cb(taken[0], taken[1])
-        else:
-            cb(taken[0])
-        n += 1
+class LoopHooks:
+    """What a node gives :class:`FastLoop`: its data subscriptions (``wake``: does a
+    message wake the loop; ``with_info``: does the callback take the message info), its
+    hot timers, an optional poll period (batch takes instead of waking per message), and
+    two callbacks: ``after_take()`` once per batch and ``passive_wanted()`` (should the loop
+    also wait for the ``wake=False`` subscriptions now).  ``hot``: False while the node
+    starts up (its ordinary callbacks are then served every ``START_SLOW_PERIOD_S``)."""
+
+    def __init__(self, after_take: Callable[[], None] = lambda: None,
+                 passive_wanted: Callable[[], bool] = lambda: True):
+        self.after_take = after_take
+        self.passive_wanted = passive_wanted
+        self.subscriptions: list = []
+        self.passive: list = []
+        self.with_info: dict = {}
+        self.timers: list = []
+        self.poll_period = 0.0
+        self.hot = False
+
+    def add_subscription(self, sub, wake: bool = True, with_info: bool = False) -> None:
+        self.subscriptions.append(sub)
+        self.with_info[sub] = with_info
+        if not wake:
+            self.passive.append(sub)
+
+    def add_timer(self, timer: "FastTimer") -> None:
+        self.timers.append(timer)
+
+    def remove_timer(self, timer: "FastTimer") -> None:
+        self.timers.remove(timer)
+
+    def take_in_batches(self, period: float) -> None:
+        """Take every waiting message every ``period`` s instead of waking for each."""
+        self.poll_period = float(period)
+
+    def take(self, sub) -> int:
+        """Take and dispatch every message waiting on ``sub`` (one of the registered)."""
+        return take_all(sub, self.with_info.get(sub, False))
 
 
 class FastLoop:
-    def __init__(self, node, executor, slow_period: float = SLOW_PERIOD_S, stop=None, drain: bool = False,
-                 poll_period: float = 0.0):
-        self.poll_period = poll_period     # > 0: take in batches every poll_period instead of on each message
+    """The lean loop of ``node``, whose :class:`LoopHooks` (``node.loop``) say what it serves;
+    ``executor`` (the node's ordinary one) gets a non-blocking turn every ``slow_period``."""
+
+    def __init__(self, node, executor, slow_period: float = SLOW_PERIOD_S, stop=None, drain: bool = False):
+        self.hooks = hooks = node.loop
+        self.poll_period = hooks.poll_period     # > 0: take in batches every poll_period instead of on each message
         self.node = node
         self.stop = stop or (lambda: False)
         self.drain_on_stop = drain
@@ -94,63 +122,55 @@ class FastLoop:
         self._n = -1
 
     def _rebuild(self, subs):
-        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-        self._ws = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, self.node.context.handle)
-        self._by_ptr = {s.handle.pointer: s for s in subs}
-        passive = set(getattr(self.node, "passive_subscriptions", ()))
+        self._ws = WaitSet(self.node.context, subs)
+        passive = set(self.hooks.passive)
         self._active = [s for s in subs if s not in passive]
         self._passive = [s for s in subs if s in passive]
         self._n = len(subs)
 
     def spin(self) -> None:
-        node, ex = self.node, self.ex
-        ctx = node.context
+        ex, hooks = self.ex, self.hooks
+        ctx = self.node.context
         next_slow = 0.0
         mono = time.monotonic
-        after_take = getattr(node, "after_take", None) or (lambda: None)
+        after_take, take = hooks.after_take, hooks.take
         while ctx.ok():
             if self.stop():
                 if self.drain_on_stop:
                     self.drain()
                 return
-            subs = node.fast_subscriptions
+            subs = hooks.subscriptions
             if len(subs) != self._n:
                 self._rebuild(subs)
             now = mono()
             deadline = next_slow
-            for t in node.fast_timers:
+            for t in hooks.timers:
                 if t.next_at < deadline:
                     deadline = t.next_at
             if subs and self.poll_period:
                 time.sleep(max(0.0, min(deadline - now, self.poll_period)))
                 for s in subs:
-                    take_all(s)
+                    take(s)
                 after_take()
             elif subs:
-                ws = self._ws
-                ws.clear_entities()
                 passive = self._passive
-                for s in (subs if passive and node.passive_wanted() else self._active):
-                    ws.add_subscription(s.handle)
-                timeout = max(0.0, deadline - now)
-                ws.wait(int(timeout * 1e9))
+                ready = self._ws.wait(subs if passive and hooks.passive_wanted() else self._active,
+                                      max(0.0, deadline - now))
                 for s in passive:
-                    take_all(s)
-                by_ptr = self._by_ptr
-                for p in ws.get_ready_entities("subscription"):
-                    s = by_ptr[p]
+                    take(s)
+                for s in ready:
                     if s not in passive:
-                        take_all(s)
+                        take(s)
                 after_take()
             else:
                 time.sleep(max(0.0, min(deadline - now, self.slow_period)))
             now = mono()
-            for t in node.fast_timers:
+            for t in hooks.timers:
                 if now >= t.next_at:
                     t.fire(now)
             if now >= next_slow:
                 ex.spin_once(timeout_sec=0.0)
-                next_slow = mono() + (self.slow_period if getattr(node, "hot", True) else START_SLOW_PERIOD_S)
+                next_slow = mono() + (self.slow_period if hooks.hot else START_SLOW_PERIOD_S)
 
 
     def drain(self, quiet_s: float = 0.15, limit_s: float = 30.0) -> int:
@@ -159,9 +179,9 @@ class FastLoop:
         n = 0
         end = time.monotonic() + limit_s
         last = time.monotonic()
-        subs = self.node.fast_subscriptions
+        subs, take = self.hooks.subscriptions, self.hooks.take
         while time.monotonic() < end and time.monotonic() - last < quiet_s:
-            got = sum(take_all(s) for s in subs)
+            got = sum(take(s) for s in subs)
             if got:
                 n += got
                 last = time.monotonic()

@@ -11,6 +11,7 @@ from rclpy.parameter import Parameter
 
 from ..core.params import NODE_SCHEMAS, NODE_SPECS
 from ..core.paramspec import ParamSpec
+from .rclpy_private import parameter_overrides
 
 _TYPES = {
     "bool": (ParameterType.PARAMETER_BOOL, Parameter.Type.BOOL),
@@ -57,7 +58,7 @@ def _flatten(d: dict, prefix: str = "") -> list[str]:
 
 def ros_arg_sources(argv, node_name: str, fqn: str) -> tuple[set, set]:
     """Where the parameter overrides of the node came from, from the command line
-    ``argv`` (rclpy merges every source into one dict, ``Node._parameter_overrides``):
+    ``argv`` (rclpy merges every source into one dict, :func:`~nnac_ros.ros.rclpy_private.parameter_overrides`):
     ``(own, shared)`` -- names set for this node (its section of a ``--params-file``,
     ``-p name:=value``, ``-p node:name:=value``) and names set in wildcard sections
     (``/**``, ``/*``) of a ``--params-file``.  Unreadable files count as nothing: rcl
@@ -107,7 +108,7 @@ def check_unknown_overrides(node, node_name: str, argv=None) -> None:
     import sys
     specs = NODE_SPECS[node_name]
     every = set().union(*NODE_SPECS.values())
-    names = [n for n in node._parameter_overrides
+    names = [n for n in parameter_overrides(node)
              if n not in specs and n not in ROS_BUILTIN and not n.startswith(ROS_BUILTIN_PREFIXES)]
     if not names:
         return
@@ -142,7 +143,7 @@ def declare_all(node, node_name: str) -> dict:
         try:
             p = node.declare_parameter(name, value, descriptor(spec), ignore_override=False)
         except Exception as exc:  # rclpy's InvalidParameterValue/Type exceptions
-            override = node._parameter_overrides.get(name)
+            override = parameter_overrides(node).get(name)
             shown = override.value if override is not None else "?"
             raise ParameterError(f"{node_name}: parameter '{name}' = {shown!r} is invalid; allowed: "
                                  f"{spec.kind} {spec.allowed()} ({type(exc).__name__}: {exc})") from None

@@ -76,20 +76,19 @@ def _spin(node, stopped, drain_on_signal: bool) -> None:
     ``SingleThreadedExecutor`` and ``NNAC_EXECUTOR=events`` only its ``EventsExecutor``,
     every callback dispatched by it: lockstep only (the realtime plant's step is a FastLoop
     timer, the realtime controller answers once per batch of y in FastLoop's
-    ``after_take``); a node that takes in batches (the recorder, ``poll_period``) keeps
+    ``after_take``); a node that takes in batches (the recorder, ``loop.poll_period``) keeps
     FastLoop and the plain executor under ``events`` (see :func:`events_executor`)."""
     import rclpy
-    batched = getattr(node, "poll_period", 0.0) > 0
+    hooks = getattr(node, "loop", None)       # FastLoop's contract (fastloop.LoopHooks)
+    batched = hooks is not None and hooks.poll_period > 0
     events = events_executor() and not batched
     executor = make_executor(events)
     executor.add_node(node)
-    lean = getattr(node, "fast_subscriptions", None) is not None and not events \
-        and os.environ.get(EXECUTOR_VAR) != "single"
+    lean = hooks is not None and not events and os.environ.get(EXECUTOR_VAR) != "single"
     try:
         if lean:
             from .fastloop import FastLoop
-            FastLoop(node, executor, stop=stopped, drain=drain_on_signal,
-                     poll_period=getattr(node, "poll_period", 0.0)).spin()
+            FastLoop(node, executor, stop=stopped, drain=drain_on_signal).spin()
         else:
             while not stopped() and rclpy.ok(context=node.context):
                 executor.spin_once(timeout_sec=0.05)
