@@ -21,12 +21,15 @@ def _add_scenario_args(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_scenarios(args) -> int:
-    from .core.scenario import list_scenarios, resolve_scenario
-    names = list_scenarios()
-    w = max(map(len, names), default=0)
+    from .core.scenario import list_extra_scenarios, list_scenarios, resolve_scenario
+    names, extras = list_scenarios(), list_extra_scenarios()
+    w = max(map(len, [*names, *extras]), default=0)
     for name in names:
         first = resolve_scenario(name).read_text().splitlines()[0].lstrip("# ")
         print(f"{name.ljust(w)}  {first}")
+    for name, extra in extras.items():
+        first = resolve_scenario(name).read_text().splitlines()[0].lstrip("# ")
+        print(f"{name.ljust(w)}  {first} [needs pip install 'nnac-ros[{extra}]']")
     return 0
 
 

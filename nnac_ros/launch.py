@@ -600,7 +600,8 @@ def launch_main(args) -> int:
     if args.duration is not None and not (args.duration > 0 and args.duration < 1e7):
         raise ValueError(f"--duration = {args.duration:g} s is invalid; allowed: 0 < duration < 1e7 s "
                          "(nodes started by hand take duration:=0.0 to run until stopped)")
-    sc = Scenario.load(args.scenario, args.overrides)
+    # the plant's spec is resolved only where the plant runs (--only without plant_node: it runs elsewhere)
+    sc = Scenario.load(args.scenario, args.overrides, nodes=args.only or interface.LOOP_NODES)
     bag = args.bag
     record = not args.no_bag
     if record and bag is None:

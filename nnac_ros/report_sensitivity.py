@@ -102,7 +102,7 @@ def condition12(sc_name: str, cell_set: list, seed: int = 0, duration: float | N
     from .core.plugins import make_plant
     sc = Scenario.load(sc_name, list(cell_set) + [f"controller_node.seed={seed}"])
     p = sc.params()["plant_node"]
-    plant = make_plant(p["plant"], p["coefficients"] or None)
+    plant = make_plant(p["plant"], p["coefficients"] or None, params=p)
     res = simulate(sc, duration)
     c = p["c"]
     h = 1e-6

@@ -252,7 +252,7 @@ def perturbation_overrides(scenario: Scenario, i: int, perturb: float) -> list[s
     ov = [f"controller_node.seed={i}"]
     if perturb > 0:
         pp = scenario.params()["plant_node"]
-        k0 = np.asarray(pp["coefficients"] or make_plant(pp["plant"]).k, float)
+        k0 = np.asarray(pp["coefficients"] or make_plant(pp["plant"], params=pp).k, float)
         f = np.random.default_rng(PERTURB_SEED_BASE + i).uniform(1.0 - perturb, 1.0 + perturb, k0.size)
         ov.append("plant_node.coefficients=[" + ", ".join(repr(float(v)) for v in k0 * f) + "]")
     return ov
@@ -262,9 +262,9 @@ def scenario_ref(sc: Scenario) -> str:
     """How a run names its scenario: a packaged one by name (each worker of a cluster
     resolves it in its own install), any other by its absolute path (which the workers
     must be able to read)."""
-    from .core.scenario import scenario_dir
+    from .core.scenario import scenario_dirs
     path = Path(sc.path).resolve()
-    if path.parent == Path(scenario_dir()).resolve() and path.suffix == ".yaml":
+    if path.parent in [Path(d).resolve() for d in scenario_dirs()] and path.suffix == ".yaml":
         return path.stem
     return str(path)
 

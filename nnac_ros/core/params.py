@@ -23,7 +23,7 @@ import numpy as np
 from . import node_params as knobs
 from .paramspec import ParamSpec, Rule, Schema, specs
 from .plant import PLANTS
-from .plugins import plant_problem
+from .plugins import EXTRA_PLANTS, plant_problem
 
 INF = math.inf
 
@@ -42,16 +42,40 @@ SHARED = {
 }
 
 PLANT = specs(
-    ParamSpec("plant", "paper", f"Plant model: a built-in one ({', '.join(PLANTS)}), the name of an installed "
-              "plug-in (entry-point group nnac_ros.plants) or module:Class (see nnac_ros.core.plugins)",
+    ParamSpec("plant", "paper", f"Plant model: a built-in one ({', '.join([*PLANTS, *EXTRA_PLANTS])}; mujoco "
+              "needs the extra: pip install 'nnac-ros[mujoco]'), the name of an installed plug-in (entry-point "
+              "group nnac_ros.plants) or module:Class (see nnac_ros.core.plugins)", read_only=True),
+    ParamSpec("coefficients", [], "Plant coefficients k (empty = the model's nominal values; plant mujoco: scale "
+              "factors, nominal 1, of its masses, damping and friction loss: nnac_ros/mujoco/plant.py)", -1e6, 1e6,
               read_only=True),
-    ParamSpec("coefficients", [], "Plant coefficients k (empty = the model's nominal values)", -1e6, 1e6,
-              read_only=True),
-    ParamSpec("substeps", 4, "RK4 sub-steps per sample", 1, 1000, read_only=True),
-    ParamSpec("initial_state", [0.0, 0.0, 0.0], "Initial state x(0) (not given by the paper: 0)", -1e6, 1e6,
-              read_only=True),
-    ParamSpec("divergence_bound", 1000.0, "Divergence guard: the run stops when |x_i| exceeds this", 1e-6, 1e300,
-              read_only=True),
+    ParamSpec("substeps", 4, "Integration sub-steps per sample: RK4 steps, or for plant mujoco the model's own "
+              "integrator's steps (mj_step, timestep Td / substeps)", 1, 1000, read_only=True),
+    ParamSpec("initial_state", [0.0, 0.0, 0.0], "Initial state x(0) (not given by the paper: 0; not read by plant "
+              "mujoco, whose x(0) is mujoco_keyframe, mujoco_qpos, mujoco_qvel)", -1e6, 1e6, read_only=True),
+    ParamSpec("divergence_bound", 1000.0, "Divergence guard: the run stops when |x_i| exceeds this (plant mujoco: "
+              "its qpos, qvel and act)", 1e-6, 1e300, read_only=True),
+)
+
+#: the parameters of plant mujoco (nnac_ros/mujoco/plant.py, MujocoPlant.plant_parameters): set for any other
+#: plant, they are refused
+MUJOCO = specs(
+    ParamSpec("mujoco_model", "", "plant mujoco: the MuJoCo model file (MJCF .xml or binary .mjb): a path, "
+              "absolute or relative to the working directory, or pkg:PACKAGE/PATH for a file inside an installed "
+              "Python package (pkg:nnac_ros/mujoco/models/pendulum.xml: the examples')", read_only=True),
+    ParamSpec("mujoco_actuator", "", "plant mujoco: the actuator whose ctrl the controller's u drives (through "
+              "u_map); every other actuator holds the ctrl of mujoco_keyframe (0 without one)", read_only=True),
+    ParamSpec("mujoco_output", "", "plant mujoco: the output y: joint:NAME (the position of a hinge or slide "
+              "joint) or sensor:NAME (a jointpos, jointvel, actuatorpos, actuatorvel, tendonpos or tendonvel "
+              "sensor)", read_only=True),
+    ParamSpec("u_map", "linear", "plant mujoco: the actuator's ctrl from u: linear (ctrl = u) or thrust "
+              "(ctrl = u + 0.5 u |u|, a propeller's non-affine thrust, d ctrl/du = 1 + |u|)",
+              choices=("linear", "thrust"), read_only=True),
+    ParamSpec("mujoco_keyframe", "", "plant mujoco: the model's keyframe whose qpos, qvel, act and ctrl start the "
+              "run (empty: the model's qpos0, at rest, ctrl 0)", read_only=True),
+    ParamSpec("mujoco_qpos", [], "plant mujoco: x(0)'s joint positions qpos (nq values; empty: the keyframe's or "
+              "qpos0)", -1e6, 1e6, read_only=True),
+    ParamSpec("mujoco_qvel", [], "plant mujoco: x(0)'s joint velocities qvel (nv values; empty: the keyframe's or "
+              "0)", -1e6, 1e6, read_only=True),
 )
 
 REFERENCE = specs(
@@ -134,9 +158,15 @@ REFERENCE_RULES = (
          "is invalid (not Hurwitz); allowed: a stable pre-filter, every root with Re < 0"),
 )
 
-#: the plant spec must name a plant that builds with these coefficients, of this relative degree
+def _plant_rule(spec, k, r, x0, *options):
+    """:func:`~.plugins.plant_problem` with the plant-specific parameters (:data:`MUJOCO`)."""
+    return plant_problem(spec, k, r, x0, dict(zip(MUJOCO, options)), {n: s.value for n, s in MUJOCO.items()})
+
+
+#: the plant spec must name a plant that builds with these coefficients and options, of this relative degree
+#: (resolved, so skipped where the plant does not run: :class:`~.scenario.Scenario`'s ``nodes``)
 PLANT_RULES = (
-    Rule(("plant", "coefficients", "relative_degree", "initial_state"), plant_problem),
+    Rule(("plant", "coefficients", "relative_degree", "initial_state", *MUJOCO), _plant_rule),
 )
 
 #: the fields of :class:`~nnac_ros.core.controller.ControllerParams`: the control law
@@ -146,7 +176,7 @@ REFERENCE_SIGNAL = Schema("reference_node", {**REFERENCE, **_pick(LOOP, "relativ
 
 #: what each node declares: the physics and design above, then its node-only knobs
 NODE_SCHEMAS = {
-    "plant_node": Schema("plant_node", {**SHARED, **knobs.SHARED, **PLANT, **knobs.PLANT}, PLANT_RULES),
+    "plant_node": Schema("plant_node", {**SHARED, **knobs.SHARED, **PLANT, **MUJOCO, **knobs.PLANT}, PLANT_RULES),
     "reference_node": Schema("reference_node", {**SHARED, **knobs.SHARED, **REFERENCE}, REFERENCE_RULES),
     "controller_node": Schema("controller_node", {**SHARED, **knobs.SHARED, **CONTROLLER, **knobs.CONTROLLER},
                               CONTROLLER_RULES),
@@ -159,7 +189,15 @@ NODE_SCHEMAS = {
 NODE_SPECS = {node: s.specs for node, s in NODE_SCHEMAS.items()}
 
 
-def validate_node_params(node: str, values: dict, *, partial: bool = False) -> dict:
+#: plant_node's schema without the rules that resolve the plant: for a scenario whose plant runs elsewhere
+PLANT_NODE_UNRESOLVED = Schema("plant_node", NODE_SCHEMAS["plant_node"].specs, ())
+
+
+def validate_node_params(node: str, values: dict, *, partial: bool = False, resolve_plant: bool = True) -> dict:
     """Check and coerce ``values`` against the node's schema; fill defaults unless
-    ``partial``.  Unknown names are an error (a typo must not pass silently)."""
+    ``partial``.  Unknown names are an error (a typo must not pass silently).
+    ``resolve_plant=False``: the plant's parameters are checked by type and range only,
+    its spec not resolved (a plant that runs elsewhere need not be installed here)."""
+    if node == "plant_node" and not resolve_plant:
+        return PLANT_NODE_UNRESOLVED.validate(values, partial=partial)
     return NODE_SCHEMAS[node].validate(values, partial=partial)

@@ -117,17 +117,20 @@ class ParamSpec:
 class Rule:
     """A condition between parameters (or on one, beyond its range): ``test`` gets the
     values of ``names`` in order and returns ``None`` when they are fine, else why not
-    (the rest of the sentence ``<node>: parameter '<names[0]>' = <value> ...``)."""
+    (the rest of the sentence ``<node>: parameter '<names[0]>' = <value> ...``), or
+    ``(name, why)`` to name another of ``names`` as the one at fault."""
 
     names: tuple
-    test: Callable[..., str | None]
+    test: Callable[..., str | tuple | None]
 
     def check(self, values: Mapping, node: str) -> None:
         why = self.test(*(values[n] for n in self.names))
         if why is not None:
-            v = values[self.names[0]]
-            raise ValueError(f"{node}: parameter '{self.names[0]}' = {list(v) if isinstance(v, tuple) else v!r} "
-                             f"{why}")
+            name = self.names[0]
+            if isinstance(why, tuple):
+                name, why = why
+            v = values[name]
+            raise ValueError(f"{node}: parameter '{name}' = {list(v) if isinstance(v, tuple) else v!r} {why}")
 
 
 def specs(*items: ParamSpec) -> dict[str, ParamSpec]:

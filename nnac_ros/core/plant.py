@@ -11,7 +11,9 @@ sub-steps (default 4, i.e. 0.5 ms), the input held constant over the sample (ZOH
 
 Plants outside this module are plug-ins (:mod:`nnac_ros.core.plugins`): a scenario
 names one as ``module:Class`` or by the name an installed package registers in the
-entry-point group ``nnac_ros.plants``.
+entry-point group ``nnac_ros.plants``.  A *stepped* plant (``stepped = True``, e.g. the
+MuJoCo plant of :mod:`nnac_ros.mujoco`) brings its own integrator: it has no
+``dynamics``, and ``integrate`` is its own stepping over the sample.
 """
 from __future__ import annotations
 
@@ -67,7 +69,19 @@ class Plant:
         ``Delta`` is recorded as NaN (the controller never reads it).
     integrate(x, u, h, n) -> tuple
         Optional.  ``n`` classic RK4 steps of size ``h`` with ``u`` held; override only
-        with the same RK4 written faster.
+        with the same RK4 written faster.  Required of a stepped plant: its own ``n``
+        steps of size ``h`` from ``x`` with ``u`` held, a pure function of its arguments
+        (the same ``x`` and ``u`` give the same bits), non-finite states where it failed.
+    environment() -> dict
+        Optional.  What beyond nnac's own versions decides the plant's bits (a stepped
+        plant's engine and model: :mod:`nnac_ros.mujoco`); a bag records it
+        (``nnac.plant_environment``) and ``--replay`` compares it.  ``{}`` by default.
+
+    A stepped plant (``stepped = True``) integrates itself: ``dynamics`` is not
+    required and not called, ``x0`` is its initial state (the scenario's
+    ``initial_state`` is not used), and the divergence guard checks only the first
+    ``guarded_states`` components of ``x`` (its physical state: an engine's solver state,
+    e.g. MuJoCo's warm-start accelerations, follows them).
 
     Notes
     -----
@@ -79,6 +93,12 @@ class Plant:
     n_states: int = 0
     relative_degree: int = 0
     k: tuple = ()
+    #: the plant integrates itself (see the class docstring)
+    stepped: ClassVar[bool] = False
+    #: a stepped plant's initial state x(0) (n_states floats)
+    x0: tuple = ()
+    #: how many leading states the divergence guard checks; None: all of them
+    guarded_states: int | None = None
 
     def dynamics(self, x: Sequence[float], u: float) -> tuple:
         raise NotImplementedError
@@ -94,6 +114,10 @@ class Plant:
         """True modelling error (5) for the model ``b_hat = c*u``: ``c*u - b(x, u)``
         (NaN without :meth:`y_r`)."""
         return c * u - self.y_r(x, u)
+
+    def environment(self) -> dict:
+        """What beyond nnac's versions decides this plant's bits (none for an RK4 plant)."""
+        return {}
 
     def integrate(self, x: tuple, u: float, h: float, n: int) -> tuple:
         """``n`` classic RK4 steps of size ``h`` with ``u`` held.  Plants may override
@@ -241,9 +265,10 @@ def rk4_step(f, x: tuple, u: float, h: float) -> tuple:
 @dataclass
 class PlantSim:
     """Stateful sampled plant: holds ``x_k``, emits ``y_k``, integrates
-    ``x_{k+1} = RK4(x_k, u_k, Td)`` with ``substeps`` RK4 steps.
+    ``x_{k+1} = RK4(x_k, u_k, Td)`` with ``substeps`` RK4 steps (a stepped plant:
+    ``substeps`` of its own steps of ``Td / substeps``).
 
-    ``bound`` is the divergence guard: once any state is non-finite or
+    ``bound`` is the divergence guard: once any (guarded) state is non-finite or
     ``|x_i| > bound``, :attr:`diverged` is set and the plant refuses to step.
     """
 
@@ -266,6 +291,8 @@ class PlantSim:
 
     def reset(self, x0=None) -> None:
         n = self.plant.n_states
+        if getattr(self.plant, "stepped", False):     # its own x(0), not the scenario's initial_state
+            x0 = self.plant.x0
         if x0 is None or len(x0) == 0:
             x0 = (0.0,) * n
         if len(x0) < n:
@@ -282,7 +309,8 @@ class PlantSim:
         """Any state non-finite or beyond ``bound`` (``-b <= v <= b`` fails for NaN and,
         with ``b`` at most the largest float, for +-inf)."""
         b = self.bound if self.bound < _FLOAT_MAX else _FLOAT_MAX
-        for v in self.x:
+        g = getattr(self.plant, "guarded_states", None)
+        for v in (self.x if g is None else self.x[:g]):
             if not -b <= v <= b:
                 return True
         return False

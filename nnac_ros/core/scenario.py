@@ -12,28 +12,48 @@ from pathlib import Path
 import yaml
 
 from ..interface import LOOP_NODES as NODES
-from ..interface import RECORDER_NODE
+from ..interface import PLANT_NODE, RECORDER_NODE
 from .params import NODE_SPECS, validate_node_params
 
 WILDCARD = "/**"
+
+
+#: the scenarios of the plants behind an optional extra (nnac_ros.core.plugins.EXTRA_PLANTS), inside the
+#: package: extra -> folder.  Resolved by name like the packaged ones, listed apart (they need the extra)
+EXTRA_SCENARIO_DIRS = {"mujoco": "mujoco/scenarios"}
 
 
 def scenario_dir() -> Path:
     return Path(str(resources.files("nnac_ros") / "scenarios"))
 
 
+def scenario_dirs() -> list[Path]:
+    """The packaged scenarios' folder, then the extras' (:data:`EXTRA_SCENARIO_DIRS`)."""
+    root = Path(str(resources.files("nnac_ros")))
+    return [scenario_dir()] + [root / d for d in EXTRA_SCENARIO_DIRS.values()]
+
+
 def list_scenarios() -> list[str]:
+    """The packaged scenarios (those of the optional extras: :func:`list_extra_scenarios`)."""
     return sorted(p.stem for p in scenario_dir().glob("*.yaml"))
 
 
+def list_extra_scenarios() -> dict[str, str]:
+    """The scenarios of the optional extras: name -> the extra they need."""
+    root = Path(str(resources.files("nnac_ros")))
+    return {p.stem: extra for extra, d in EXTRA_SCENARIO_DIRS.items() for p in sorted((root / d).glob("*.yaml"))}
+
+
 def resolve_scenario(name_or_path: str) -> Path:
-    """A packaged scenario name (``robust``) or a path to a YAML file."""
+    """A packaged scenario name (``robust``, or one of an extra's: ``mujoco-pendulum``)
+    or a path to a YAML file."""
     p = Path(name_or_path)
     if p.suffix in (".yaml", ".yml") and p.is_file():
         return p
-    cand = scenario_dir() / f"{name_or_path}.yaml"
-    if "/" not in str(name_or_path) and cand.exists():
-        return cand
+    for d in scenario_dirs():
+        cand = d / f"{name_or_path}.yaml"
+        if "/" not in str(name_or_path) and cand.exists():
+            return cand
     if p.is_dir():
         raise ValueError(f"scenario {name_or_path!r}: is a directory; expected a parameters file (.yaml, .yml) "
                          f"or a packaged scenario: {', '.join(list_scenarios())}")
@@ -46,15 +66,21 @@ def resolve_scenario(name_or_path: str) -> Path:
 
 @dataclass
 class Scenario:
-    """The merged, validated parameters of every node of one experiment."""
+    """The merged, validated parameters of every node of one experiment.
+
+    ``nodes``: the nodes that run here.  Every node's parameters are checked; the plant's
+    spec (``plant_node.plant`` and what it reads) is resolved only when ``plant_node`` is
+    among them, so a scenario whose plant runs elsewhere (the controller and the
+    reference against an outside plant) loads where that plant is not installed."""
 
     name: str
     path: Path | None
     raw: dict                      # the YAML document as read (after overrides); change it with set()
+    nodes: tuple = NODES
     _checked: tuple | None = field(default=None, init=False, repr=False, compare=False)   # (raw, params())
 
     @classmethod
-    def load(cls, name_or_path: str, overrides=()) -> "Scenario":
+    def load(cls, name_or_path: str, overrides=(), nodes=NODES) -> "Scenario":
         path = resolve_scenario(name_or_path)
         try:
             with open(path) as f:
@@ -67,7 +93,7 @@ class Scenario:
             raise ValueError(f"scenario {path}: invalid YAML{at}: {getattr(exc, 'problem', None) or exc}") from None
         if not isinstance(doc, dict):
             raise ValueError(f"scenario {path}: expected a mapping of node names")
-        sc = cls(path.stem, path, doc)
+        sc = cls(path.stem, path, doc, tuple(nodes))
         for ov in overrides:
             sc.set(ov)
         sc.params()  # validate now, with a clear message
@@ -89,7 +115,7 @@ class Scenario:
             raise ValueError(f"scenario {self.name}: unknown parameter(s) {', '.join(unknown)} under {WILDCARD} "
                              f"(a parameter of no node); known: {', '.join(sorted(set().union(*NODE_SPECS.values())))}")
         shared = {k: v for k, v in wild.items() if k in NODE_SPECS[node]}
-        return validate_node_params(node, {**shared, **self._section(node)})
+        return validate_node_params(node, {**shared, **self._section(node)}, resolve_plant=PLANT_NODE in self.nodes)
 
     def params(self) -> dict[str, dict]:
         """The validated parameters of every node (checked once per content of ``raw``:

@@ -39,9 +39,10 @@ def steps_for(duration: float, td: float) -> int:
 def build_plant(p: dict) -> PlantSim:
     """A :class:`PlantSim` from validated ``plant_node`` parameters: the plant their
     ``plant`` spec names (built in, an installed plug-in or ``module:Class``,
-    :mod:`nnac_ros.core.plugins`), with their coefficients.  Raises ``ValueError`` of
+    :mod:`nnac_ros.core.plugins`), with their coefficients (and the parameters of its
+    own it reads, e.g. ``mujoco_model``).  Raises ``ValueError`` of
     one line naming the plant when it cannot be built (``plant_node`` exits with 2)."""
-    plant = make_plant(p["plant"], p["coefficients"] or None, p["initial_state"])
+    plant = make_plant(p["plant"], p["coefficients"] or None, p["initial_state"], p)
     if plant.relative_degree != p["relative_degree"]:
         raise ValueError(f"plant_node: plant {p['plant']!r} has relative degree {plant.relative_degree}, "
                          f"but relative_degree = {p['relative_degree']}")
