@@ -269,6 +269,10 @@ BAG_SEQUENCES = "nnac.sequences"
 #: (:data:`BITS`) and the machine (:data:`MACHINE`), which does not (the arithmetic of
 #: nnac_ros.core.numerics is the same on every CPU): a replay names the field that differs
 BAG_ENVIRONMENT = "nnac.environment"
+#: what beyond those versions decides the plant's bits (JSON, ``Plant.environment``): for plant mujoco the
+#: MuJoCo version, the model as named, the file found and its sha256; absent for nnac's RK4 plants.  A
+#: replay refuses a bag whose model's sha256 is not the file's here
+BAG_PLANT_ENVIRONMENT = "nnac.plant_environment"
 
 #: the fields that decide a run's bits, in the order a replay names a difference
 BITS = ("nnac_ros", "python", "numpy", "scipy")

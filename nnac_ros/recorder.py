@@ -22,6 +22,7 @@ lockstep bags by index); in realtime, the system time at receipt.
 """
 from __future__ import annotations
 
+import json
 import struct
 import sys
 import time
@@ -44,6 +45,21 @@ REPORT_MIN_S = 0.02     # the launcher's progress line at most this often
 _CLOCK = struct.Struct("<iI")   # builtin_interfaces/Time after the 4-byte CDR header
 TYPES = {interface.FLOAT64: Float64, interface.CLOCK: Clock, interface.STRING: String,
          interface.DIAGNOSTIC_ARRAY: DiagnosticArray, interface.FLOAT64_ARRAY: Float64MultiArray}
+
+
+def _plant_environment(params_text: str) -> dict:
+    """The plant's ``environment`` (its engine's version, its model's hash) from the run's
+    parameters file, as this host resolves it (the launcher's nodes share the host), without
+    building the plant; ``{}`` when the file does not tell."""
+    import yaml
+
+    from .core.plugins import plant_environment
+    from .core.scenario import Scenario
+    try:
+        pp = Scenario("params_file", None, yaml.safe_load(params_text) or {}, nodes=()).params()["plant_node"]
+    except (ValueError, yaml.YAMLError, AttributeError):
+        return {}
+    return plant_environment(pp["plant"], pp)
 
 
 class RecorderNode(NnacNode):
@@ -75,6 +91,9 @@ class RecorderNode(NnacNode):
             except OSError as exc:
                 raise StopNode(EXIT_PARAMS, f"recorder_node: parameter 'params_file' = {p['params_file']!r}: "
                                f"{exc.strerror or exc}") from None
+            env = _plant_environment(custom[interface.BAG_PARAMS])
+            if env:
+                custom[interface.BAG_PLANT_ENVIRONMENT] = json.dumps(env, sort_keys=True)
         self.bag = BagWriter(p["output"], custom_data=custom)
         self.subs = {}
         self._timing = None
@@ -178,7 +197,6 @@ class RecorderNode(NnacNode):
             self.announce_ready()
 
     def on_exit(self, context_ok):
-        import json
         self.bag.custom_data[interface.BAG_SEQUENCES] = json.dumps(
             {t: [a, b, [list(g) for g in gaps]] for t, (a, b, gaps) in self.sequences.items() if a})
         if self._timing is not None:

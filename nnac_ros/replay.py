@@ -55,6 +55,11 @@ class ReplayResult:
     #: machine); None: the same environment, or a bag that does not record it
     environment_difference: tuple | None = None
     recorded_environment: dict | None = field(default=None, repr=False)
+    #: (field, recorded, here): the first field of the bag's nnac.plant_environment (a plant whose
+    #: engine decides its bits: plant mujoco) that differs here; None: the same, or none recorded
+    plant_environment_difference: tuple | None = None
+    #: the bag records a plant environment (its engine's arithmetic is not nnac's: the machine matters)
+    engine_plant: bool = False
 
     @property
     def run(self) -> Run:
@@ -82,7 +87,11 @@ class ReplayResult:
 
     def environment_note(self) -> str:
         """Whether the recording's environment is this process's, naming the first field
-        that differs."""
+        that differs (the plant's engine first: its version decides the plant's bits)."""
+        if self.plant_environment_difference is not None:
+            key, rec, here = self.plant_environment_difference
+            return (f"recorded with another plant environment: {key} {rec} there, {here} here (it decides the "
+                    "plant's bits)")
         if self.recorded_environment is None:
             return "the bag does not record its environment (nnac.environment)"
         if self.environment_difference is None:
@@ -91,7 +100,8 @@ class ReplayResult:
             return "recorded in this environment (the same versions and machine)"
         key, rec, here = self.environment_difference
         why = ("these versions decide the bits" if key in interface.BITS
-               else "the machine: nnac's arithmetic gives the same bits on any")
+               else "the machine: the plant's engine (MuJoCo) gives the same bits only on the same kind of CPU"
+               if self.engine_plant else "the machine: nnac's arithmetic gives the same bits on any")
         return f"recorded with another environment: {key} {rec} there, {here} here ({why})"
 
 
@@ -163,10 +173,9 @@ def _in_place(s, replayed, start: int = 0):
     return Series(s.log_time_ns[:start + n], v, s.fields)
 
 
-def _replay_plant(pp: dict, prec, y_rec, compared: dict, diffs: list) -> tuple:
-    """The plant from x(0) on the u it integrated: its /y and record must come out.
-    Returns the replayed /y, x and Delta."""
-    plant = build_plant(pp)
+def _replay_plant(plant, pp: dict, prec, y_rec, compared: dict, diffs: list) -> tuple:
+    """The plant (a fresh :class:`~nnac_ros.core.plant.PlantSim`) from x(0) on the u it
+    integrated: its /y and record must come out.  Returns the replayed /y, x and Delta."""
     u_applied = prec.field("u_applied")
     n_x = plant.plant.n_states
     ys, xs, deltas = [], [], []
@@ -203,8 +212,12 @@ def replay(bag, params_file=None) -> ReplayResult:
     prec, crec = data.get(interface.PLANT_RECORD), data.get(interface.CONTROLLER_RECORD)
     has_plant = prec is not None and bool(prec.fields)
     replayed = dict(data)       # the bag's streams, each replayed signal in place of the recorded one
+    custom = interface.read_custom_data((resolve_bag(bag)[2] or {}).get("custom_data"))
+    plant_diff = None
     if has_plant:
-        ys, xs, deltas = _replay_plant(p["plant_node"], prec, _values(data, interface.Y), compared, diffs)
+        plant = build_plant(p["plant_node"])
+        plant_diff = _plant_environment(bag, custom, plant.plant.environment())
+        ys, xs, deltas = _replay_plant(plant, p["plant_node"], prec, _values(data, interface.Y), compared, diffs)
         if interface.Y in data:
             replayed[interface.Y] = _in_place(data[interface.Y], ys)
         names = interface.plant_record_fields(xs.shape[1])[:xs.shape[1]]
@@ -213,7 +226,6 @@ def replay(bag, params_file=None) -> ReplayResult:
     elif crec is None or not crec.fields:
         raise ValueError(f"{bag}: the bag has neither {interface.PLANT_RECORD} (the u the plant integrated) nor "
                          f"{interface.CONTROLLER_RECORD}: nothing to replay")
-    custom = interface.read_custom_data((resolve_bag(bag)[2] or {}).get("custom_data"))
     seqs = interface.read_sequences(custom)
     refs, off_r = _replay_reference(data, p["reference_node"], seqs, compared, diffs, replayed)
     _replay_controller(data, p["controller_node"], seqs, refs, off_r, compared, diffs, replayed)
@@ -228,7 +240,33 @@ def replay(bag, params_file=None) -> ReplayResult:
         first = (interface.Y, compared[interface.Y], float(y_rec[compared[interface.Y]]), None)   # recorded beyond
         largest = (interface.Y, None)
     recorded_env, env_diff = _environments(custom)
-    return ReplayResult(first is None, compared, first, replayed, custom, Path(bag), largest, env_diff, recorded_env)
+    return ReplayResult(first is None, compared, first, replayed, custom, Path(bag), largest, env_diff, recorded_env,
+                        plant_diff, interface.BAG_PLANT_ENVIRONMENT in custom)
+
+
+def _plant_environment(bag, custom: dict, here: dict):
+    """The bag's ``nnac.plant_environment`` against the replayed plant's: ``ValueError``
+    (a replay refused, exit 2) when the model file's sha256 differs; else the first other
+    field that differs (the engine's version), or None."""
+    import json
+
+    text = custom.get(interface.BAG_PLANT_ENVIRONMENT)
+    try:
+        recorded = json.loads(text) if text else {}
+    except ValueError:
+        recorded = {}
+    if not isinstance(recorded, dict) or not recorded:
+        return None
+    sha = recorded.get("model_sha256")
+    if sha and sha != here.get("model_sha256"):
+        raise ValueError(f"{bag}: the plant's model differs from the recorded one: {here.get('model_path')} has "
+                         f"sha256 {str(here.get('model_sha256'))[:16]}..., the bag was recorded with "
+                         f"{recorded.get('model')} of sha256 {sha[:16]}...: replay refused (the same model file "
+                         "is needed; --params FILE can name it)")
+    for key in sorted(recorded):
+        if key not in ("model", "model_path", "model_sha256") and recorded[key] != here.get(key):
+            return key, recorded[key], here.get(key)
+    return None
 
 
 def _environments(custom: dict) -> tuple:

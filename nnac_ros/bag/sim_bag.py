@@ -2,6 +2,7 @@
 messages the node network publishes (:mod:`nnac_ros.interface`)."""
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 from typing import Any
@@ -61,6 +62,8 @@ def write_sim_bag(path: str | os.PathLike, res: Any, params_yaml: str | None = N
               interface.BAG_DIVERGED_AT: str(res.diverged_at), interface.BAG_ENVIRONMENT: interface.environment_json()}
     if params_yaml:
         custom[interface.BAG_PARAMS] = params_yaml
+    if getattr(res, "plant_environment", None):
+        custom[interface.BAG_PLANT_ENVIRONMENT] = json.dumps(res.plant_environment, sort_keys=True)
     infos = ([TopicInfo(name, interface.FLOAT64, NETWORK_QOS) for name in floats]
              + [TopicInfo(name, interface.FLOAT64_ARRAY, NETWORK_QOS) for name in records])
     # step-major, as a live recording interleaves them (a bag cut short loses whole steps)

@@ -83,6 +83,9 @@ class Run:
         Record topics the bag lacks.
     warnings : list of str
         Anything odd found while aligning a bag (short topics, inconsistent diagnostics).
+    plant_environment : dict
+        What beyond nnac's versions decided the plant's bits (``Plant.environment``:
+        plant mujoco's version and model hash); empty for nnac's RK4 plants and bags.
     """
 
     name: str
@@ -106,6 +109,7 @@ class Run:
     custom_data: dict = field(default_factory=dict)
     missing: list = field(default_factory=list)
     warnings: list = field(default_factory=list)
+    plant_environment: dict = field(default_factory=dict)
 
     @property
     def steps(self) -> int:

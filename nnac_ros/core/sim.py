@@ -126,6 +126,7 @@ def simulate(scenario: Scenario, duration: float | None = None, timing=None,
                                   w_norm=res.diag["w_norm"], v_norm=res.diag["v_norm"], phi=res.diag["phi"],
                                   diverged_at=diverged_at, duration=duration)
     res.metrics["n_saturated"] = ctrl.n_saturated
+    res.plant_environment = plant.plant.environment()
     if timing is not None:
         res.u_applied = np.array(applied, dtype=float)
         res.u_age = np.array(ages, dtype=float)
