@@ -234,7 +234,7 @@ def write_report(data: dict, out: Path) -> Path:
     """``out/REPORT.md`` and ``out/metrics.json`` from :func:`report_data`."""
     report = Path(out) / "REPORT.md"
     report.write_text(render_report(data))
-    from .report_mujoco import reinsert     # the MuJoCo plant's section, from its own study's data (if run)
+    from .report_mujoco import reinsert  # the MuJoCo plant's section, from its own study's data (if run)
     reinsert(Path(out))
     (Path(out) / "metrics.json").write_text(json.dumps({"runs": {k: v["metrics"] for k, v in data["runs"].items()},
                                                         "montecarlo": data["montecarlo"]}, indent=2))

@@ -48,7 +48,7 @@ def test_pendulum_closed_forms():
     friction loss 0.01 N m, damping 0.02 N m s): from rest the constrained qacc is
     (0.1 ctrl - 0.01) / J once the torque beats the friction; the thrust map is u + 0.5 u |u|."""
     p = pendulum()
-    assert (p.relative_degree, p.n_states, p.guarded_states, p.k) == (2, 4, 3, (1.0, 1.0, 1.0))
+    assert (p.relative_degree, p.n_states, p.guarded_states, p.k) == (2, 4, 2, (1.0, 1.0, 1.0))
     assert p.x0 == (0.0, 0.0, 0.0, 0.0) and p.output(p.x0) == 0.0
     for u in (1.0, -2.0, 3.0):
         ctrl = u + 0.5 * u * abs(u)
@@ -78,7 +78,7 @@ def test_integrate_is_a_pure_function_of_the_state_and_u():
     b = p.integrate(p.integrate(x, -0.7, 0.0005, 4), -0.7, 0.0005, 4)
     assert float_bits(a).tolist() == float_bits(b).tolist()
     assert float_bits(p.integrate(x, -0.7, 0.0005, 8)).tolist() == float_bits(a).tolist()
-    assert a[3] == pytest.approx(50 * 4 * 0.0005 + 8 * 0.0005)      # MuJoCo's time is part of x
+    assert a[p.guarded_states] == pytest.approx(50 * 4 * 0.0005 + 8 * 0.0005)      # MuJoCo's time is part of x
 
 
 @needs_mujoco

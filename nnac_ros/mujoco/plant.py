@@ -22,8 +22,8 @@ Step.  ``integrate(x, u, h, n)`` sets ``x`` (``mj_setState``), the controlled ac
 ``plant_node`` and ``nnac analyze --replay`` give the same bits with the same MuJoCo on
 the same kind of CPU (MuJoCo's arithmetic uses libm and SIMD of its build, unlike
 nnac's own: :mod:`nnac_ros.core.numerics`).  When MuJoCo finds a bad (non-finite or
-huge) qpos, qvel or qacc it resets its data; that step returns a NaN state instead, so
-the divergence guard ends the run.  A non-finite ctrl never reaches MuJoCo.
+huge) qpos, qvel or qacc it resets its data, and a ctrl beyond 1e10 it sets to 0; that
+step returns a NaN state instead, so the divergence guard ends the run.  A non-finite ctrl never reaches MuJoCo.
 
 Output ``mujoco_output``: ``joint:NAME`` is the joint's position (a hinge or slide);
 ``sensor:NAME`` a one-dimensional sensor of the types of :data:`SENSOR_DEGREE`,
@@ -66,9 +66,9 @@ _S = mujoco.mjtSensor
 SENSOR_DEGREE = {_S.mjSENS_JOINTPOS: 2, _S.mjSENS_JOINTVEL: 1, _S.mjSENS_ACTUATORPOS: 2,
                  _S.mjSENS_ACTUATORVEL: 1, _S.mjSENS_TENDONPOS: 2, _S.mjSENS_TENDONVEL: 1}
 _SLIDING = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
-#: the warnings with which MuJoCo resets its data (a bad state or acceleration)
+#: the warnings with which MuJoCo resets its data (a bad state or acceleration) or zeroes a ctrl beyond 1e10
 _BAD = (int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQVEL),
-        int(mujoco.mjtWarning.mjWARN_BADQACC))
+        int(mujoco.mjtWarning.mjWARN_BADQACC), int(mujoco.mjtWarning.mjWARN_BADCTRL))
 U_MAPS = ("linear", "thrust")
 
 
