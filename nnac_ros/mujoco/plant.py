@@ -69,6 +69,7 @@ _SLIDING = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
 #: the warnings with which MuJoCo resets its data (a bad state or acceleration) or zeroes a ctrl beyond 1e10
 _BAD = (int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQVEL),
         int(mujoco.mjtWarning.mjWARN_BADQACC), int(mujoco.mjtWarning.mjWARN_BADCTRL))
+_MAXVAL = 1e10      # mjMAXVAL: MuJoCo's bound on a ctrl (and on qpos, qvel, qacc)
 U_MAPS = ("linear", "thrust")
 
 
@@ -202,29 +203,39 @@ class MujocoPlant(Plant):
         d.time = 0.0
         self._ctrl0 = d.ctrl.copy()         # the other actuators' ctrl for the whole run
         self._ctrl0[self._aid] = 0.0
+        d.ctrl[:] = self._ctrl0
         self.n_phys = m.nq + m.nv + m.na
         self.n_states = mujoco.mj_stateSize(m, STATE)
         self.guarded_states = self.n_phys
         self._buf = np.zeros(self.n_states)
-        # x = (qpos, qvel, act, time, rest) from MuJoCo's (time, qpos, qvel, act, rest) and back
-        p = self.n_phys
-        self._to_x = list(range(1, p + 1)) + [0] + list(range(p + 1, self.n_states))
-        self._from_x = np.argsort(self._to_x)
+        self._ctrl = d.ctrl                 # views into MjData: an attribute lookup makes a new array each time
+        self._warn = d.warning.number
         self._h = None
         self.x0 = self._get()
 
     # -- MuJoCo's state <-> x ---------------------------------------------------------
     def _get(self) -> tuple:
-        b = self._buf
-        mujoco.mj_getState(self.model, self.data, b, STATE)
-        return tuple(b[self._to_x].tolist())
+        """x = (qpos, qvel, act, time, rest) from MuJoCo's (time, qpos, qvel, act, rest)."""
+        mujoco.mj_getState(self.model, self.data, self._buf, STATE)
+        v, p = self._buf.tolist(), self.n_phys
+        return tuple(v[1:p + 1] + v[:1] + v[p + 1:])
 
     def _set(self, x, c: float) -> None:
-        d = self.data
-        self._buf[:] = np.asarray(x, dtype=np.float64)[self._from_x]
-        mujoco.mj_setState(self.model, d, self._buf, STATE)
-        d.ctrl[:] = self._ctrl0
-        d.ctrl[self._aid] = c
+        """MuJoCo's state from x, and the controlled actuator's ctrl (the others keep theirs)."""
+        p = self.n_phys
+        self._buf[:] = (x[p], *x[:p], *x[p + 1:])
+        mujoco.mj_setState(self.model, self.data, self._buf, STATE)
+        self._ctrl[self._aid] = c
+
+    def _clear_bad(self) -> bool:
+        """Whether MuJoCo flagged a bad state, acceleration or ctrl since the last call; then
+        the flags are cleared and the other actuators' ctrl restored (a reset zeroes it)."""
+        w = self._warn
+        if not any(w[i] for i in _BAD):
+            return False
+        w[list(_BAD)] = 0
+        self._ctrl[:] = self._ctrl0
+        return True
 
     def ctrl(self, u: float) -> float:
         """The controlled actuator's ctrl for u (``u_map``)."""
@@ -245,7 +256,7 @@ class MujocoPlant(Plant):
     def y_r(self, x, u: float) -> float:
         """``y^(r) = b(x, u)``: the output joint's qacc at (x, u), by ``mj_forward``."""
         c = self.ctrl(u)
-        if self._acc_dof is None or not math.isfinite(c):
+        if self._acc_dof is None or not abs(c) <= _MAXVAL:
             return math.nan
         self._set(x, c)
         mujoco.mj_forward(self.model, self.data)
@@ -254,18 +265,16 @@ class MujocoPlant(Plant):
     def integrate(self, x, u: float, h: float, n: int) -> tuple:
         """``n`` steps of ``mj_step`` of size ``h`` from ``x`` with the ctrl of u held."""
         c = self.ctrl(u)
-        if not math.isfinite(c):
+        if not abs(c) <= _MAXVAL:           # (NaN too) MuJoCo would set it to 0: never passed on
             return (math.nan,) * self.n_states
         m, d = self.model, self.data
         if h != self._h:
             m.opt.timestep = h
             self._h = h
+        self._clear_bad()                   # (flags left by y_r's or output's mj_forward)
         self._set(x, c)
-        warn = d.warning
-        for i in _BAD:
-            warn[i].number = 0
         for _ in range(n):
             mujoco.mj_step(m, d)
-        if any(warn[i].number for i in _BAD):     # MuJoCo reset its data: the state left every bound
+        if self._clear_bad():               # MuJoCo reset its data: the state left every bound
             return (math.nan,) * self.n_states
         return self._get()
