@@ -14,6 +14,7 @@ core, the bag library, the nodes and the launcher can all take their contracts f
 from __future__ import annotations
 
 import json
+import signal
 from typing import Any, NamedTuple
 
 # -- nodes ---------------------------------------------------------------------------
@@ -202,6 +203,11 @@ EXIT_FOREIGN = 6       # a publisher other than the paired one commands the plan
 def exit_for_signal(signum: int) -> int:
     """The shell's status of a run ended by signal ``signum`` (130 for SIGINT)."""
     return 128 + int(signum)
+
+
+#: the signals that end a node or the launcher as Ctrl-C does (the run's end handled, the
+#: bag finalised): SIGINT, SIGTERM, SIGHUP (the terminal was closed) and SIGQUIT (Ctrl-\)
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT)
 
 
 # -- stdout protocol (node -> launcher) ------------------------------------------------

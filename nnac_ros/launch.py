@@ -4,8 +4,12 @@ It writes the scenario (with ``--set`` overrides, the timing mode and the durati
 one parameters file, starts every node as its own process with ``--params-file``,
 shows the plant's progress in simulated time, and stops everything at the end:
 SIGINT, then SIGTERM after a grace period, then SIGKILL.  Children run in their own
-process groups and die with the launcher (``PR_SET_PDEATHSIG``); Ctrl-C and SIGTERM to
-the launcher stop them the same way.  Exit status (:mod:`nnac_ros.interface`, ``EXIT_*``):
+process groups and die with the launcher (``PR_SET_PDEATHSIG``); Ctrl-C, SIGTERM, SIGHUP
+(the terminal closed) and SIGQUIT to the launcher stop them the same way
+(:data:`~nnac_ros.interface.STOP_SIGNALS`), the bag finalised.  The run's parameter files
+are in a temporary folder ``nnac_launch_<pid>_*`` that the run removes; one left by a
+launcher that was killed (SIGKILL) is removed at the next start (:func:`clean_stale_workdirs`).
+Exit status (:mod:`nnac_ros.interface`, ``EXIT_*``):
 0 success, 3 the plant diverged, 4 the plant stopped the run by its input policy (no
 fresh u), 5 the plant refused a link that cannot carry the loop, 6 a foreign publisher
 commands the plant, 2 bad arguments or a node refused its parameters, 1 any other failure,
@@ -57,7 +61,7 @@ from pathlib import Path
 from . import interface
 from .core.scenario import Scenario
 from .interface import EXIT_DIVERGED, EXIT_FAILED, EXIT_FOREIGN, EXIT_LINK, EXIT_NO_INPUT, EXIT_OK, EXIT_PARAMS
-from .ros.env import DISCOVERY_RANGE_VAR, DOMAIN_ID_VAR, pick_domain_id, ros_env
+from .ros.env import DISCOVERY_RANGE_VAR, DOMAIN_ID_VAR, pick_domain_id, pid_alive, ros_env
 
 #: the plant's own ends of a run: its status is the launcher's, its last line the reason
 PLANT_ENDS = (EXIT_DIVERGED, EXIT_NO_INPUT, EXIT_LINK, EXIT_FOREIGN)
@@ -76,6 +80,76 @@ PRIORITIES = ("nice", "normal")
 #: the nodes niced in realtime: the reference runs 100 samples ahead, off the critical path
 NICED_NODES = (interface.CONTROLLER_NODE, interface.PLANT_NODE)
 START_TIMEOUT_S = 60.0
+
+
+#: the prefix of the run's temporary folder, ``nnac_launch_<pid>_<random>``
+WORKDIR_PREFIX = "nnac_launch_"
+#: a folder of the prefix without a pid (made before the pid was in its name) counts as
+#: stale once no process names it on its command line (the nodes' ``--params-file``) and it
+#: is older than this [s]
+LEGACY_WORKDIR_AGE_S = 600.0
+
+
+def say(text: str, stream=None, end: str = "\n") -> None:
+    """Print ``text`` to ``stream`` (default stdout) and flush.  A stream that is gone (the
+    terminal was closed: EIO; a pipe whose reader left) is pointed at /dev/null instead, so
+    that neither this line nor a later one, nor the interpreter's last flush, breaks the
+    stop of a run."""
+    stream = sys.stdout if stream is None else stream
+    try:
+        print(text, file=stream, end=end, flush=True)
+    except (OSError, ValueError):
+        try:
+            fd = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(fd, stream.fileno())
+            os.close(fd)
+        except (OSError, ValueError, AttributeError):
+            pass
+
+
+def _named_on_a_command_line(path: str) -> bool:
+    """Does a running process (of any user whose /proc entry is readable) have ``path`` in
+    its arguments?"""
+    needle = os.fsencode(path)
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                with open(f"/proc/{d}/cmdline", "rb") as f:
+                    if needle in f.read():
+                        return True
+            except OSError:
+                continue
+    return False
+
+
+def clean_stale_workdirs(tmp: str | None = None) -> list[Path]:
+    """Remove the parameter folders that launchers killed before their end left in ``tmp``
+    (default ``tempfile.gettempdir()``): only this user's directories named
+    ``nnac_launch_<pid>_*`` whose pid is not alive, and of the older ``nnac_launch_*`` (no
+    pid) those that no running process names and that are older than
+    ``LEGACY_WORKDIR_AGE_S``.  Returns the folders removed."""
+    tmp = Path(tmp or tempfile.gettempdir())
+    removed = []
+    try:
+        entries = [e for e in os.scandir(tmp) if e.name.startswith(WORKDIR_PREFIX)]
+    except OSError:
+        return removed
+    for e in entries:
+        try:
+            st = e.stat(follow_symlinks=False)
+        except OSError:
+            continue
+        if not e.is_dir(follow_symlinks=False) or st.st_uid != os.getuid():
+            continue
+        m = re.fullmatch(rf"{WORKDIR_PREFIX}(\d+)_\w+", e.name)
+        if m:
+            stale = not pid_alive(int(m.group(1)))
+        else:
+            stale = time.time() - st.st_mtime > LEGACY_WORKDIR_AGE_S and not _named_on_a_command_line(e.path)
+        if stale:
+            shutil.rmtree(e.path, ignore_errors=True)
+            removed.append(Path(e.path))
+    return removed
 
 
 class _SchedAttr(ctypes.Structure):
@@ -279,7 +353,7 @@ class Launcher:
             child.lines.append(line)
             if os.environ.get("NNAC_LAUNCH_VERBOSE") or (not summary and (
                     "error" in line.lower() or "warn" in line.lower())):
-                print(f"[{child.name}] {line}", file=sys.stderr, flush=True)
+                say(f"[{child.name}] {line}", sys.stderr)
         ev["eof"] = time.time()
 
     def request_stop(self) -> None:
@@ -333,9 +407,10 @@ class Launcher:
         t0 = time.monotonic()
         own_dir = self.workdir is None
         if own_dir:
-            self.workdir = Path(tempfile.mkdtemp(prefix="nnac_launch_"))
+            clean_stale_workdirs()
+            self.workdir = Path(tempfile.mkdtemp(prefix=f"{WORKDIR_PREFIX}{os.getpid()}_"))
         main = threading.current_thread() is threading.main_thread()
-        old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)} if main else {}
+        old = {s: signal.getsignal(s) for s in interface.STOP_SIGNALS} if main else {}
 
         def on_signal(signum, frame):
             self._stop_requested = signum
@@ -429,14 +504,13 @@ class Launcher:
             if min(s.get("y", -1), s.get("plant_record", -1)) >= steps and now - since >= quiet:
                 return
             if now - since > timeout or now - t0 > limit:
-                print(f"nnac launch: the recorder has {s.get('y', 0)} y and {s.get('plant_record', 0)} plant records "
-                      f"of {steps} steps and has recorded nothing for {now - since:.1f} s; stopping it (nnac bag "
-                      "verify names what is missing)", file=sys.stderr, flush=True)
+                say(f"nnac launch: the recorder has {s.get('y', 0)} y and {s.get('plant_record', 0)} plant records "
+                    f"of {steps} steps and has recorded nothing for {now - since:.1f} s; stopping it (nnac bag "
+                    "verify names what is missing)", sys.stderr)
                 return
             if now - said > timeout:
                 said = now
-                print(f"nnac launch: waiting for the recorder to catch up: {s.get('y', 0)} of {steps} y",
-                      file=sys.stderr, flush=True)
+                say(f"nnac launch: waiting for the recorder to catch up: {s.get('y', 0)} of {steps} y", sys.stderr)
             time.sleep(0.02)
 
     def _finish(self, result) -> LaunchResult:
@@ -610,31 +684,30 @@ def launch_main(args) -> int:
 
     def progress(t, of):
         if tty:
-            print(f"\r t = {t:7.3f} / {of:.3f} s (simulated)", end="", file=sys.stderr, flush=True)
+            say(f"\r t = {t:7.3f} / {of:.3f} s (simulated)", sys.stderr, end="")
         elif t - last[0] >= 5.0 - 1e-9:
             last[0] = t
-            print(f"t = {t:.3f} / {of:.3f} s", file=sys.stderr, flush=True)
+            say(f"t = {t:.3f} / {of:.3f} s", sys.stderr)
 
     if record:
         from .bag import check_output_dir
         check_output_dir(bag)        # an unwritable output fails before any node starts
     la = Launcher(sc, args.mode, args.duration, only=args.only, bag=bag, record=record,
                   domain_id=args.domain_id, progress=progress, priority=args.priority)
-    print(f"nnac launch: {sc.name}, {args.mode}, ROS_DOMAIN_ID={la.env.get(DOMAIN_ID_VAR, '0')}, "
-          f"{DISCOVERY_RANGE_VAR}={la.env[DISCOVERY_RANGE_VAR]}" + (f", bag {bag}" if record else ""),
-          file=sys.stderr, flush=True)
+    say(f"nnac launch: {sc.name}, {args.mode}, ROS_DOMAIN_ID={la.env.get(DOMAIN_ID_VAR, '0')}, "
+        f"{DISCOVERY_RANGE_VAR}={la.env[DISCOVERY_RANGE_VAR]}" + (f", bag {bag}" if record else ""), sys.stderr)
     res = la.run()
     if tty:
-        print(file=sys.stderr)
+        say("", sys.stderr)
     for line in headline(res, record):
-        print(line)
+        say(line)
     if getattr(args, "timing", False):
         for line in timing_lines(res.timing):
-            print(line)
+            say(line)
     if res.code == 0:
-        print("nnac launch: ok" + (f"; bag {bag}" if record else ""))
+        say("nnac launch: ok" + (f"; bag {bag}" if record else ""))
     else:
-        print(f"nnac launch: {res.reason}", file=sys.stderr)
+        say(f"nnac launch: {res.reason}", sys.stderr)
     return res.code
 
 

@@ -104,6 +104,22 @@ def _validate_domain_id(domain_id: int) -> int:
     return d
 
 
+def domain_id_from_env(environ: Mapping[str, str] | None = None) -> int | None:
+    """``ROS_DOMAIN_ID`` of ``environ`` (default ``os.environ``) as an int, None when unset
+    or empty; ``ValueError`` naming it and the allowed range when it is no domain id (rcl
+    would refuse it at ``rclpy.init`` with a traceback, Fast DDS with a port error)."""
+    text = (os.environ if environ is None else environ).get(DOMAIN_ID_VAR, "").strip()
+    if not text:
+        return None
+    try:
+        d = int(text)
+    except ValueError:
+        d = -1
+    if not 0 <= d <= MAX_DOMAIN_ID or not text.isdigit():
+        raise ValueError(f"{DOMAIN_ID_VAR}={text!r} is invalid; allowed: an integer 0-{MAX_DOMAIN_ID}")
+    return d
+
+
 def ros_env(base: Mapping[str, str] | None = None, domain_id: int | None = None) -> dict[str, str]:
     """A copy of ``base`` (default: ``os.environ``) fit for a child process that uses ROS.
 
@@ -229,6 +245,66 @@ def _release_all(owner: int) -> None:
             release_domain_id(d)
 
 
+def pid_alive(pid: int) -> bool:
+    """Is process ``pid`` alive (of any user)?"""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:     # another user's process
+        return True
+    return True
+
+
+def clean_stale_locks() -> list[int]:
+    """Remove the lock files in ``LOCK_DIR`` that a process killed before its exit handler
+    (SIGKILL, a signal it did not handle) left behind: only this user's files, each only
+    when nobody holds its lock (``flock``) and the process id written in it is not alive.
+    Removed while held, as :func:`release_domain_id` does, so a picker that opened the file
+    meanwhile finds it gone and takes a new one.  Returns the domain ids cleaned."""
+    try:
+        names = os.listdir(LOCK_DIR)
+    except OSError:
+        return []
+    cleaned = []
+    for name in names:
+        stem, dot, ext = name.partition(".")
+        if not (stem.isdigit() and dot and ext == "lock"):
+            continue
+        path = os.path.join(LOCK_DIR, name)
+        try:
+            fd = os.open(path, os.O_RDONLY | os.O_CLOEXEC)
+        except OSError:
+            continue
+        try:
+            if os.fstat(fd).st_uid != os.getuid():
+                continue
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                continue                # held: its owner lives
+            try:
+                if os.stat(path).st_ino != os.fstat(fd).st_ino:
+                    continue            # replaced meanwhile by a new holder's
+                text = os.read(fd, 32).decode(errors="replace").strip()
+                if text.isdigit() and pid_alive(int(text)):
+                    continue
+                os.unlink(path)
+                cleaned.append(int(stem))
+            except OSError:
+                pass
+            finally:
+                fcntl.flock(fd, fcntl.LOCK_UN)
+        finally:
+            os.close(fd)
+    if cleaned:
+        try:
+            os.rmdir(LOCK_DIR)          # only when nothing else is in it
+        except OSError:
+            pass
+    return cleaned
+
+
 def pick_domain_id(
     low: int = DEFAULT_DOMAIN_RANGE[0],
     high: int = DEFAULT_DOMAIN_RANGE[1],
@@ -243,12 +319,14 @@ def pick_domain_id(
     domain_coordinator's reservation (TCP port 32768+id), until :func:`release_domain_id`
     or the end of this process, so concurrent callers (pytest workers, parallel
     benchmarks, ROS test tools) never pick the same id.  Children inherit nothing: the
-    lock fd is close-on-exec, the parent holds it for them.
+    lock fd is close-on-exec, the parent holds it for them.  Lock files of dead owners are
+    removed first (:func:`clean_stale_locks`).
     """
     low = max(1, int(low))
     high = min(MAX_DOMAIN_ID + 1, int(high))
     if low >= high:
         raise ValueError(f"empty domain id range [{low}, {high})")
+    clean_stale_locks()
     candidates = list(range(low, high))
     (rng or random.SystemRandom()).shuffle(candidates)
     for d in candidates:

@@ -1,16 +1,18 @@
 """The common ``main()`` of every node program (ros2/examples style on Jazzy):
 ``rclpy.init(); spin; destroy_node(); rclpy.try_shutdown()``, with the node's own
-SIGINT/SIGTERM handling (the loop ends with the context up, the last samples are
-acknowledged, then the node finishes) and exit statuses a launcher can act on
-(:mod:`nnac_ros.interface`, ``EXIT_*``)."""
+handling of SIGINT, SIGTERM, SIGHUP and SIGQUIT (:data:`~nnac_ros.interface.STOP_SIGNALS`:
+the loop ends with the context up, the last samples are acknowledged, then the node
+finishes), its command line checked before rclpy sees it (:func:`check_node_args`), and
+exit statuses a launcher can act on (:mod:`nnac_ros.interface`, ``EXIT_*``)."""
 from __future__ import annotations
 
 import gc
 import os
+import re
 import sys
 
-from ..interface import EXIT_OK, EXIT_PARAMS, MACHINE_LINES_VAR
-from .env import ensure_local_discovery
+from ..interface import EXIT_OK, EXIT_PARAMS, MACHINE_LINES_VAR, STOP_SIGNALS
+from .env import domain_id_from_env, ensure_local_discovery
 from .netwait import wait_for_network
 
 
@@ -97,36 +99,148 @@ def _spin(node, stopped, drain_on_signal: bool) -> None:
         executor.shutdown(timeout_sec=0.5)
 
 
+#: what rcl says of a ROS argument it cannot parse, and what the node asks for instead
+_ROS_ARG_HINTS = {"remap rule": "expected -r FROM:=TO, e.g. -r /y:=/robot/y",
+                  "parameter override rule": "expected -p NAME:=VALUE, e.g. -p duration:=5.0",
+                  "log level": "expected --log-level LEVEL: debug, info, warn, error or fatal"}
+
+
+def _params_files(args) -> list[str]:
+    """The ``--params-file`` arguments of the ROS part of ``args`` (after ``--ros-args``,
+    up to ``--``)."""
+    files, ros, it = [], False, iter(args or ())
+    for a in it:
+        if a == "--ros-args":
+            ros = True
+        elif a == "--":
+            ros = False
+        elif ros and a == "--params-file":
+            f = next(it, None)
+            if f is not None:
+                files.append(f)
+    return files
+
+
+def _rcl_reason(exc: BaseException) -> str:
+    """rcl's message about a bad ROS argument in one line, without its source locations
+    (``, at /project/src/...c:271``) and with what is expected instead of a lexer detail."""
+    text = re.sub(r",? at /\S+:\d+", "", str(exc))
+    text = " ".join(text.replace("Failed to parse ROS arguments: ", "").split())
+    for what, hint in _ROS_ARG_HINTS.items():
+        if f"parse {what}" in text:
+            return text.split(". Error:", 1)[0] + f"; {hint}"
+    return text
+
+
+def check_node_args(node_name: str, args) -> None:
+    """Refuse what rclpy.init would refuse with a traceback, and what it would let pass
+    unseen: a ``--params-file`` that is missing, unreadable or not a parameters file rcl
+    parses, a malformed remap (``-r /y``) or parameter rule, an unknown ROS option, an
+    argument that is no ROS argument at all (``reference_node --bogus``: ``ros2 run`` puts
+    the user's arguments before ``--ros-args``) and a ``ROS_DOMAIN_ID`` that is no domain
+    id.  Raises :class:`~nnac_ros.ros.paramdecl.ParameterError` naming it (exit status 2
+    and one line, as for a bad parameter value)."""
+    from rclpy.utilities import remove_ros_args
+
+    from .paramdecl import ParameterError
+    for f in _params_files(args):
+        if not os.path.isfile(f) or not os.access(f, os.R_OK):
+            why = "no such file" if not os.path.exists(f) else (
+                "a directory" if os.path.isdir(f) else "not readable")
+            raise ParameterError(f"{node_name}: --params-file {f}: {why}")
+    try:
+        rest = remove_ros_args(list(args))
+    except Exception as exc:  # noqa: BLE001  (rclpy's RCLInvalidROSArgsError, UnknownROSArgsError)
+        if type(exc).__name__ == "UnknownROSArgsError":
+            raise ParameterError(f"{node_name}: unknown ROS argument(s) {' '.join(_named_args(exc))} after "
+                                 "--ros-args; allowed: --params-file FILE, -p NAME:=VALUE, -r FROM:=TO and the "
+                                 "other options of ROS 2's --ros-args") from None
+        raise ParameterError(f"{node_name}: {_rcl_reason(exc)}") from None
+    for f in _params_files(args):       # (rcl takes a file of one word, "hello", for an empty one)
+        doc = _yaml_document(f)
+        if doc is not None and not isinstance(doc, dict):
+            raise ParameterError(f"{node_name}: --params-file {f}: not a parameters file: a {type(doc).__name__} "
+                                 "where node sections are expected (NODE: {ros__parameters: {NAME: VALUE}})")
+    if rest[1:]:
+        raise ParameterError(f"{node_name}: unknown argument(s) {' '.join(rest[1:])}; a node takes only ROS "
+                             f"arguments: {node_name} --ros-args --params-file FILE -p NAME:=VALUE -r FROM:=TO")
+    try:
+        domain_id_from_env()
+    except ValueError as exc:
+        raise ParameterError(f"{node_name}: {exc}") from None
+
+
+def _yaml_document(path: str):
+    """The YAML document in ``path``; None when it is empty or not YAML that PyYAML reads
+    (rcl, which has read it, is the judge then)."""
+    import yaml
+    try:
+        with open(path, encoding="utf-8") as fh:
+            return yaml.safe_load(fh)
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        return None
+
+
+def _named_args(exc: BaseException) -> list[str]:
+    """The arguments an ``UnknownROSArgsError`` names (its message is a Python list)."""
+    import ast
+    try:
+        got = ast.literal_eval(str(exc))
+    except (ValueError, SyntaxError):
+        return [str(exc)]
+    return [str(a) for a in got] if isinstance(got, list) else [str(got)]
+
+
+def _say(text: str, err: bool = False) -> None:
+    """Print a line; a terminal that is gone (closed: SIGHUP, EIO) is not an error of the node."""
+    try:
+        print(text, file=sys.stderr if err else sys.stdout, flush=True)
+    except (OSError, ValueError):
+        pass
+
+
 def run_node(factory, args=None, *, drain_on_signal: bool = False) -> int:
     """Create the node with ``factory()`` inside an initialised rclpy and spin it.
 
-    ``drain_on_signal`` (the recorder): SIGINT/SIGTERM do not shut the context down at
+    ``drain_on_signal`` (the recorder): a stop signal does not shut the context down at
     once; the loop first takes every message already delivered to the node, then returns,
     so that the node can finish (close its bag) with nothing lost."""
+    from .paramdecl import ParameterError
+    args = sys.argv if args is None else args
+    try:
+        check_node_args(factory.node_name, args)
+    except ParameterError as exc:
+        _say(f"error: {exc}", err=True)
+        return EXIT_PARAMS
     ensure_local_discovery()
     wait_for_network()      # Fast DDS takes the host's interfaces once, at rclpy.init (netwait)
     import signal
 
     import rclpy
-    from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
-
-    from .paramdecl import ParameterError
-    args = sys.argv if args is None else args
-    # Own SIGINT/SIGTERM handling: the loop ends cleanly with the context still up, so
-    # the node's last samples are acknowledged (and the recorder drains) before exit.
+    # Own stop-signal handling: the loop ends cleanly with the context still up, so the
+    # node's last samples are acknowledged (and the recorder drains) before exit.
     stop = {"signal": None}
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    if os.environ.get(MACHINE_LINES_VAR) == "1":     # a mark for `nnac launch --timing`
-        rclpy.logging.get_logger("nnac").info("rclpy up")
 
     def on_signal(signum, frame):
         if stop["signal"] is not None:      # a second signal: give up waiting
             raise KeyboardInterrupt
         stop["signal"] = signum
 
-    for sig in (signal.SIGINT, signal.SIGTERM):
+    for sig in STOP_SIGNALS:
         signal.signal(sig, on_signal)
+    if os.environ.get(MACHINE_LINES_VAR) == "1":     # a mark for `nnac launch --timing`
+        rclpy.logging.get_logger("nnac").info("rclpy up")
+    return _run(factory, lambda: stop["signal"] is not None, drain_on_signal)
+
+
+def _run(factory, stopped, drain_on_signal: bool) -> int:
+    """Construct the node, spin it until ``stopped()`` or its end, finish it; the exit status."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    from .paramdecl import ParameterError
     node = None
     code = EXIT_OK
     run_ended = False
@@ -141,30 +255,37 @@ def run_node(factory, args=None, *, drain_on_signal: bool = False) -> int:
         # and rclpy takes ~30 ms on these machines, 15 periods of the loop).
         gc.collect()
         gc.freeze()
-        _spin(node, lambda: stop["signal"] is not None, drain_on_signal)
+        _spin(node, stopped, drain_on_signal)
     except StopNode as end:
         code = end.code
         run_ended = code == EXIT_OK         # the run's end (not a signal): the peers end with it
         if end.reason:
-            print(end.reason, file=sys.stderr if code else sys.stdout, flush=True)
+            _say(end.reason, err=bool(code))
     except ParameterError as exc:
-        print(f"error: {exc}", file=sys.stderr, flush=True)
+        _say(f"error: {exc}", err=True)
         code = EXIT_PARAMS
     except (KeyboardInterrupt, ExternalShutdownException):
         code = EXIT_OK
     finally:
         if node is not None:
-            ok = rclpy.ok(context=node.context)
-            try:
-                node.on_exit(ok)        # (its last counters, its SUMMARY line)
-            except Exception as exc:  # noqa: BLE001  (report, still shut down)
-                print(f"error while finishing: {exc}", file=sys.stderr, flush=True)
-            if ok:
-                if hasattr(node, "final_diagnostics"):
-                    node.final_diagnostics()
-                _flush_publishers(node)     # one moment for every last sample, on_exit's included
-                if run_ended and hasattr(node, "await_peers_gone"):
-                    node.await_peers_gone()     # teardowns one after the other (Fast DDS deadlock)
-            node.destroy_node()
+            _finish(node, run_ended)
         rclpy.try_shutdown()
     return code
+
+
+def _finish(node, run_ended: bool) -> None:
+    """The node's end: its last words (``on_exit``), last /diagnostics and samples while
+    the context is up, the peers' teardowns first at the run's end, then the node goes."""
+    import rclpy
+    ok = rclpy.ok(context=node.context)
+    try:
+        node.on_exit(ok)        # (its last counters, its SUMMARY line)
+    except Exception as exc:  # noqa: BLE001  (report, still shut down)
+        _say(f"error while finishing: {exc}", err=True)
+    if ok:
+        if hasattr(node, "final_diagnostics"):
+            node.final_diagnostics()
+        _flush_publishers(node)     # one moment for every last sample, on_exit's included
+        if run_ended and hasattr(node, "await_peers_gone"):
+            node.await_peers_gone()     # teardowns one after the other (Fast DDS deadlock)
+    node.destroy_node()

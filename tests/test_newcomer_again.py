@@ -1,0 +1,311 @@
+"""Issue 34, "Tried as a new user would, again": each point a new user hit, as a test.
+
+A closed terminal during a run, nodes started by hand with bad arguments, diagnostics
+that name what was measured, the pairing line of a foreign plant, the benches' domain,
+no reference sample past the run, labels that say their window, the Monte Carlo figure,
+and the README's files and timings."""
+from __future__ import annotations
+
+import os
+import re
+import select
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from helpers import run_cli, wait_until
+from nnac_ros import interface
+
+ROOT = Path(__file__).resolve().parents[1]
+README = (ROOT / "README.md").read_text()
+NODES = (interface.PLANT_NODE, interface.CONTROLLER_NODE, interface.REFERENCE_NODE, interface.RECORDER_NODE)
+
+
+def _env(**extra) -> dict:
+    from nnac_ros.ros.env import ros_env
+    env = ros_env()
+    env.pop(interface.MACHINE_LINES_VAR, None)
+    env.update(extra)
+    return env
+
+
+def _lines(text: str) -> list[str]:
+    return [ln for ln in text.splitlines() if ln.strip()]
+
+
+# -- 1. SIGHUP and SIGQUIT: the run ends as with Ctrl-C ------------------------------------
+def _launch(tmp_path, **kw) -> subprocess.Popen:
+    """``nnac launch`` of a long lockstep run recorded to tmp_path/bag, its temporary
+    folder under tmp_path/tmp."""
+    (tmp_path / "tmp").mkdir(exist_ok=True)
+    return subprocess.Popen([sys.executable, "-m", "nnac_ros.cli", "launch", "--duration", "120", "--bag",
+                             str(tmp_path / "bag")], cwd=ROOT, env=_env(TMPDIR=str(tmp_path / "tmp")), **kw)
+
+
+def _read_until(fd: int, pattern: bytes, timeout: float) -> bytes:
+    """Read ``fd`` until ``pattern`` appears (fail after ``timeout`` s)."""
+    buf = b""
+    deadline = time.monotonic() + timeout
+    while pattern not in buf:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            pytest.fail(f"timed out after {timeout:g} s waiting for {pattern!r}; got {buf[-500:]!r}")
+        r, _, _ = select.select([fd], [], [], min(left, 0.5))
+        if r:
+            try:
+                chunk = os.read(fd, 4096)
+            except OSError:
+                chunk = b""
+            if not chunk:
+                pytest.fail(f"the output ended before {pattern!r}: {buf[-500:]!r}")
+            buf += chunk
+    return buf
+
+
+def _assert_bag_whole_and_tmp_clean(tmp_path) -> None:
+    from nnac_ros.bag import verify_bag
+    rep = verify_bag(tmp_path / "bag")
+    assert rep.ok, str(rep)
+    code, out, err = run_cli(["bag", "info", str(tmp_path / "bag"), "--params"])      # what --replay reads
+    assert code == 0 and "ros__parameters" in out, err
+    assert list((tmp_path / "tmp").iterdir()) == []
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGHUP, signal.SIGQUIT], ids=["SIGHUP", "SIGQUIT"])
+def test_launch_stopped_by_hup_or_quit_ends_as_with_ctrl_c(tmp_path, sig):
+    p = _launch(tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        _read_until(p.stderr.fileno(), b"t = ", 90)          # the plant steps
+        p.send_signal(sig)
+        out, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.communicate()
+    assert p.returncode == 128 + sig, (p.returncode, err)
+    assert f"nnac launch: interrupted by {sig.name}" in err.decode(), err
+    assert b"Traceback" not in out + err
+    _assert_bag_whole_and_tmp_clean(tmp_path)
+
+
+@pytest.mark.slow
+def test_closing_the_terminal_during_launch_leaves_a_whole_bag(tmp_path):
+    """The terminal closed: the launcher (its controlling process) gets SIGHUP and can no
+    longer write to it (EIO)."""
+    import fcntl
+    import termios
+    master, slave = os.openpty()
+
+    def own_terminal():
+        os.setsid()
+        fcntl.ioctl(0, termios.TIOCSCTTY, 0)
+    try:
+        p = _launch(tmp_path, stdin=slave, stdout=slave, stderr=slave, preexec_fn=own_terminal)
+    finally:
+        os.close(slave)
+    try:
+        _read_until(master, b"t = ", 90)
+    finally:
+        os.close(master)                # the terminal goes
+    try:
+        assert p.wait(timeout=60) == 128 + signal.SIGHUP
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    _assert_bag_whole_and_tmp_clean(tmp_path)
+
+
+def _start_node(name: str, tmp_path, *ros_args) -> subprocess.Popen:
+    """A node started by hand on the robust scenario, its output merged; it says "rclpy
+    up" (NNAC_MACHINE_LINES) once its signal handlers are in place."""
+    from nnac_ros.core.scenario import resolve_scenario
+    argv = [sys.executable, "-m", interface.NODE_MODULES[name], "--ros-args", "--params-file",
+            str(resolve_scenario("robust")), *ros_args]
+    return subprocess.Popen(argv, cwd=ROOT, env=_env(**{interface.MACHINE_LINES_VAR: "1"}), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGHUP, signal.SIGQUIT], ids=["SIGHUP", "SIGQUIT"])
+def test_every_node_ends_cleanly_on_hup_and_quit(tmp_path, sig):
+    bag = tmp_path / "bag"
+    procs = {n: _start_node(n, tmp_path, *(["-p", f"output:={bag}"] if n == interface.RECORDER_NODE else []))
+             for n in NODES}
+    outs = {}
+    try:
+        for name, p in procs.items():
+            _read_until(p.stdout.fileno(), b"rclpy up", 60)
+        for p in procs.values():
+            p.send_signal(sig)
+        for name, p in procs.items():
+            outs[name] = p.communicate(timeout=60)[0].decode(errors="replace")
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+                p.communicate()
+    for name, p in procs.items():
+        assert p.returncode == 0, (name, p.returncode, outs.get(name, "")[-1500:])
+        assert "Traceback" not in outs[name], (name, outs[name])
+    rec = interface.parse_line(_lines(outs[interface.RECORDER_NODE])[-1])
+    assert rec is not None and rec[0] == interface.SUMMARY and rec[1]["bag"] == str(bag), outs
+    from nnac_ros.bag import verify_bag
+    assert verify_bag(bag).ok
+
+
+# -- 1. what killed launchers and pickers leave behind is cleaned at the next start ---------
+def _dead_pid() -> int:
+    p = subprocess.Popen([sys.executable, "-c", "pass"])
+    p.wait()
+    return p.pid
+
+
+def test_stale_launch_folders_of_dead_launchers_are_removed(tmp_path):
+    from nnac_ros.launch import LEGACY_WORKDIR_AGE_S, clean_stale_workdirs
+    dead = tmp_path / f"nnac_launch_{_dead_pid()}_abcd1234"
+    alive = tmp_path / f"nnac_launch_{os.getpid()}_efgh5678"
+    old = tmp_path / "nnac_launch_k2j4h5g6"              # (no pid in its name: made by an older launcher)
+    young = tmp_path / "nnac_launch_q1w2e3r4"
+    named = tmp_path / "nnac_launch_z9x8c7v6"
+    other = tmp_path / "not_ours_12"
+    for d in (dead, alive, old, young, named, other):
+        d.mkdir()
+        (d / "params.yaml").write_text("/**: {ros__parameters: {}}\n")
+    stale_t = time.time() - 2 * LEGACY_WORKDIR_AGE_S
+    for d in (old, named):
+        os.utime(d, (stale_t, stale_t))
+    # a node of a live run names its folder on its command line (--params-file)
+    holder = subprocess.Popen([sys.executable, "-c", "import sys; sys.stdin.read()", str(named / "params.yaml")],
+                              stdin=subprocess.PIPE)
+    try:
+        removed = clean_stale_workdirs(str(tmp_path))
+    finally:
+        holder.communicate(b"", timeout=30)
+    assert sorted(removed) == sorted([dead, old])
+    assert sorted(x.name for x in tmp_path.iterdir()) == sorted(x.name for x in (alive, young, named, other))
+
+
+def test_a_launcher_names_its_folder_with_its_pid_and_cleans_at_start(tmp_path, monkeypatch):
+    """:meth:`Launcher.run` cleans before it makes its own folder, named with its pid."""
+    import tempfile
+
+    from nnac_ros.core import Scenario
+    from nnac_ros.launch import Launcher
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    stale = tmp_path / f"nnac_launch_{_dead_pid()}_abcd1234"
+    stale.mkdir()
+    la = Launcher(Scenario.load("robust"), "lockstep", 0.1, only=[], record=False, domain_id=0)
+    seen = []
+    monkeypatch.setattr(la, "_run", lambda params, t0: seen.append((params, stale.exists())) or None)
+    la.run()
+    (params, stale_there), = seen
+    assert not stale_there and params.parent.name.startswith(f"nnac_launch_{os.getpid()}_")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_stale_domain_lock_files_are_removed_only_when_their_owner_is_dead(tmp_path, monkeypatch):
+    from nnac_ros.ros import env as rosenv
+    lock_dir = tmp_path / "nnac_ros_domains"
+    lock_dir.mkdir()
+    monkeypatch.setattr(rosenv, "LOCK_DIR", str(lock_dir))
+    (lock_dir / "11.lock").write_text(f"{_dead_pid()}\n")       # its owner was killed
+    (lock_dir / "12.lock").write_text("")                       # killed before it wrote its pid
+    (lock_dir / "13.lock").write_text(f"{os.getpid()}\n")       # a live owner's (not holding it: kept)
+    (lock_dir / "notes.txt").write_text("x")
+    code = ("import fcntl, os, sys; fd = os.open(sys.argv[1], os.O_RDWR); fcntl.flock(fd, fcntl.LOCK_EX); "
+            "print('held', flush=True); sys.stdin.read()")
+    (lock_dir / "14.lock").write_text(f"{_dead_pid()}\n")       # held by a live process (a stale pid in it)
+    holder = subprocess.Popen([sys.executable, "-c", code, str(lock_dir / "14.lock")], stdin=subprocess.PIPE,
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        assert sorted(rosenv.clean_stale_locks()) == [11, 12]
+    finally:
+        holder.communicate("", timeout=30)
+    assert sorted(x.name for x in lock_dir.iterdir()) == ["13.lock", "14.lock", "notes.txt"]
+
+
+# -- 2. nodes started by hand: bad arguments are one line and exit 2 ----------------------
+BAD_ARGS = [
+    (["--ros-args", "--params-file", "{d}/missing.yaml"], ["missing.yaml", "no such file"]),
+    (["--ros-args", "--params-file", "{d}/malformed.yaml"], ["malformed.yaml", "Sequences"]),
+    (["--ros-args", "--params-file", "{d}/word.yaml"], ["word.yaml", "not a parameters file"]),
+    (["--ros-args", "--params-file", "{d}"], ["--params-file", "a directory"]),
+    (["--ros-args", "--params-file"], ["--params-file", "No file path"]),
+    (["--ros-args", "-r", "/y"], ["remap rule", "'-r /y'", "FROM:=TO"]),
+    (["--ros-args", "-p", "duration"], ["parameter override rule", "'-p duration'", "NAME:=VALUE"]),
+    (["--ros-args", "--bogus"], ["unknown ROS argument", "--bogus"]),
+    (["--bogus"], ["unknown argument", "--bogus", "--ros-args"]),
+    (["--bogus", "--ros-args", "-p", "duration:=1.0"], ["unknown argument", "--bogus"]),
+]
+
+
+@pytest.fixture
+def bad_dir(tmp_path):
+    (tmp_path / "malformed.yaml").write_text("a: [1\n")
+    (tmp_path / "word.yaml").write_text("hello\n")
+    return tmp_path
+
+
+def _node_main(name: str):
+    """The node program's entry point (its console script's ``main``)."""
+    import importlib
+    module, func = interface.NODE_ENTRY_POINTS[name].split(":")
+    return getattr(importlib.import_module(module), func)
+
+
+@pytest.mark.parametrize("node", NODES)
+@pytest.mark.parametrize("args, words", BAD_ARGS, ids=[" ".join(a) for a, _ in BAD_ARGS])
+def test_node_refuses_bad_arguments_in_one_line(node, args, words, bad_dir, capsys):
+    """Before rclpy.init (which would raise RCLError with a traceback, or run as if
+    nothing were wrong): exit status 2, one line naming the argument."""
+    argv = [node] + [a.format(d=bad_dir) for a in args]
+    assert _node_main(node)(argv) == interface.EXIT_PARAMS
+    out, err = capsys.readouterr()
+    lines = _lines(err)
+    assert len(lines) == 1 and out == "", (out, err)
+    assert lines[0].startswith(f"error: {node}: "), lines[0]
+    for w in words:
+        assert w in lines[0], (w, lines[0])
+
+
+@pytest.mark.parametrize("value", ["abc", "233", "-1", "1.5"])
+def test_node_refuses_a_bad_ros_domain_id(value, capsys, monkeypatch):
+    monkeypatch.setenv("ROS_DOMAIN_ID", value)
+    assert _node_main(interface.REFERENCE_NODE)([interface.REFERENCE_NODE]) == interface.EXIT_PARAMS
+    lines = _lines(capsys.readouterr().err)
+    assert len(lines) == 1 and f"ROS_DOMAIN_ID='{value}'" in lines[0] and "0-232" in lines[0], lines
+
+
+@pytest.mark.parametrize("node", NODES)
+@pytest.mark.parametrize("args", [["--bogus"], ["--ros-args", "-r", "/y"],
+                                  ["--ros-args", "--params-file", "missing.yaml"]], ids=["bogus", "remap", "missing"])
+def test_node_program_started_by_hand_exits_2_with_one_line(node, args):
+    """The program itself, as the README starts it: nothing else on stderr (rcl's own
+    "Failed to parse global arguments" line included), no traceback."""
+    p = subprocess.run([sys.executable, "-m", interface.NODE_MODULES[node], *args], cwd=ROOT, env=_env(),
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2, (p.returncode, p.stdout, p.stderr)
+    lines = _lines(p.stderr)
+    assert len(lines) == 1 and lines[0].startswith(f"error: {node}: ") and p.stdout == "", p.stderr
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("node", NODES)
+@pytest.mark.parametrize("param, word", [("duration:=-1.0", "'duration' = -1.0"), ("gama_w:=0.5", "gama_w")])
+def test_node_refuses_a_bad_parameter_value_in_one_line(node, param, word, tmp_path):
+    """Values rcl parses but the node's schema refuses (out of range, unknown)."""
+    extra = ["-p", f"output:={tmp_path / 'bag'}"] if node == interface.RECORDER_NODE else []
+    from nnac_ros.core.scenario import resolve_scenario
+    p = subprocess.run([sys.executable, "-m", interface.NODE_MODULES[node], "--ros-args", "--params-file",
+                        str(resolve_scenario("robust")), *extra, "-p", param], cwd=ROOT, env=_env(),
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2, (p.returncode, p.stdout, p.stderr)
+    lines = _lines(p.stderr)
+    assert len(lines) == 1 and word in lines[0] and "Traceback" not in p.stderr, p.stderr
