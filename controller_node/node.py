@@ -353,8 +353,14 @@ class ControllerNode(NnacNode):
         self._pending.append((seq - 1, msg.data))
 
     def _watch_publishers(self) -> None:
-        """The publishers on /y against the pairing (foreign_y: stop or warn)."""
-        if self.pub_u is None or not self.pairing.changed():
+        """The publishers on /y against the pairing (foreign_y: stop or warn); the paired
+        plant's name once the graph has it, if it had not at the pairing."""
+        if self.pub_u is None:
+            return
+        learned = self.pairing.learned_line()
+        if learned:
+            self.get_logger().info(learned)
+        if not self.pairing.changed():
             return
         rejoined = self.pairing.rejoined
         fresh = self.pairing.check()
@@ -364,7 +370,7 @@ class ControllerNode(NnacNode):
             return
         fresh = resolve_names(self.pairing, fresh, 0.3 if self.params["foreign_y"] == "stop" else 0.0)
         what = (f"a publisher on {self.sub_y.topic_name} that is not the paired plant "
-                f"({', '.join(sorted(set(self.pairing.paired.values())))}): {describe(fresh)}")
+                f"({self.pairing.names_text()}): {describe(fresh)}")
         if self.params["foreign_y"] == "stop":
             raise StopNode(EXIT_FOREIGN, f"controller_node: stopped after {self.steps} steps: {what} "
                            "(foreign_y = stop; no y of it was used)")

@@ -137,7 +137,8 @@ class PlantNode(NnacNode):
         self._t_pub = [0.0] * self.RING        # publish time of y_k, at k % RING (latency)
         self._in_timeout = False
         self.n_invalid_u = 0
-        self.n_extra_u = 0
+        self.n_extra_u = 0          # u that answer no new y: lockstep, none waited for; realtime, not newer
+        self.n_extra_late = 0       # of these (realtime), answers to an older y than the u held
         self._start_at = None
         self._t_wall0 = None
         self._t_end = None
@@ -414,7 +415,9 @@ class PlantNode(NnacNode):
             if self.sim.k - j < self.RING and j >= 0:
                 self.timing.latency.add(t_arr - self._t_pub[j % self.RING])
         else:
-            self.n_extra_u += 1             # not newer than the u held
+            self.n_extra_u += 1             # not newer than the u held:
+            if j < self.hold.j:
+                self.n_extra_late += 1      # late, it answers an older y (else another u for the same y)
 
     def _on_tick(self):
         """End of step k: apply the latest u (its age, the policy), integrate, emit y_(k+1)."""
@@ -462,13 +465,17 @@ class PlantNode(NnacNode):
         return ctrl or None
 
     def _watch_publishers(self) -> None:
-        """The publishers on /u against the pairing (foreign_u: stop or warn)."""
+        """The publishers on /u against the pairing (foreign_u: stop or warn); the paired
+        controller's name once the graph has it, if it had not at the pairing."""
         if not self.pairing.is_paired:
             if self.sub_u.get_publisher_count() >= 1:
                 paired = self.pairing.pair(self._pair_names())
                 self.get_logger().info(f"paired with {paired} on {self.sub_u.topic_name}")
             if not self.pairing.is_paired:
                 return
+        learned = self.pairing.learned_line()
+        if learned:
+            self.get_logger().info(learned)
         if not self.pairing.changed():
             return
         rejoined = self.pairing.rejoined
@@ -480,7 +487,7 @@ class PlantNode(NnacNode):
             return
         fresh = resolve_names(self.pairing, fresh, 0.3 if self.params["foreign_u"] == "stop" else 0.0)
         what = (f"a publisher on {self.sub_u.topic_name} that is not the paired controller "
-                f"({', '.join(sorted(set(self.pairing.paired.values())))}): {describe(fresh)}")
+                f"({self.pairing.names_text()}): {describe(fresh)}")
         if self.params["foreign_u"] == "stop":
             self._t_end = time.perf_counter()
             self._publish_counters()
@@ -533,9 +540,10 @@ class PlantNode(NnacNode):
         if bad:
             r.add(diagnostics.WARN, f"{int(bad)} invalid u in the last period: safe input applied")
         extra = self.diag_since("extra_u", self.n_extra_u)
+        late = self.diag_since("extra_late", self.n_extra_late)
+        guessed = 0 if self.lockstep else self.diag_since("age_estimated", self.n_age_estimated)
         if extra:
-            r.add(diagnostics.WARN, f"{int(extra)} u that answer no new y in the last period "
-                  "(a second publisher on /u?)")
+            r.add(diagnostics.WARN, self._extra_u_text(int(extra), int(late), int(guessed)))
         self.pairing.refresh()
         if self.pairing.foreign:
             r.add(diagnostics.ERROR, f"foreign publisher on {interface.U}: {describe(self.pairing.foreign)}")
@@ -563,6 +571,28 @@ class PlantNode(NnacNode):
             kv.update({key: st[key] for key in self.TIMING_KEYS if key in st})
             kv["in_timeout"] = self._in_timeout
         return (*r.result(), kv)
+
+    def _extra_u_text(self, extra: int, late: int, guessed: int = 0) -> str:
+        """What the ``extra`` u that answered no new y in the last period were: the
+        publishers the graph shows on /u when there are several, else what was measured
+        (lockstep: u with no y waiting for one; realtime: ``late`` answers to an older y
+        than the u held, repeated answers to one y, as a burst after a stall gives, and the
+        ``guessed`` ages of u whose record came too late, which can make the next answer
+        look old)."""
+        topic = self.sub_u.topic_name
+        what = f"{extra} u that answer no new y in the last period"
+        pubs = self.count_publishers(topic)
+        on = f"{pubs} publisher{'' if pubs == 1 else 's'} on {topic}"
+        if pubs > 1:
+            return f"{what}; {on}"
+        if self.lockstep:
+            return f"{what}: each came with no y waiting for its answer (a repeated answer); {on}"
+        parts = [f"{late} late (an answer to an older y than the u held)"] if late else []
+        if extra - late:
+            parts.append(f"{extra - late} repeated (another answer to the y already answered, as in a burst)")
+        if guessed:
+            parts.append(f"{guessed} ages estimated (the u's record came late)")
+        return f"{what}: {', '.join(parts)}; {on}"
 
     def on_exit(self, context_ok):
         if self._stamps is not None:

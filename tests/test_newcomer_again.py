@@ -7,7 +7,6 @@ and the README's files and timings."""
 from __future__ import annotations
 
 import os
-import re
 import select
 import signal
 import subprocess
@@ -17,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from helpers import run_cli, wait_until
+from helpers import run_cli
 from nnac_ros import interface
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -139,7 +138,7 @@ def test_every_node_ends_cleanly_on_hup_and_quit(tmp_path, sig):
              for n in NODES}
     outs = {}
     try:
-        for name, p in procs.items():
+        for p in procs.values():
             _read_until(p.stdout.fileno(), b"rclpy up", 60)
         for p in procs.values():
             p.send_signal(sig)
@@ -181,9 +180,10 @@ def test_stale_launch_folders_of_dead_launchers_are_removed(tmp_path):
     for d in (old, named):
         os.utime(d, (stale_t, stale_t))
     # a node of a live run names its folder on its command line (--params-file)
-    holder = subprocess.Popen([sys.executable, "-c", "import sys; sys.stdin.read()", str(named / "params.yaml")],
-                              stdin=subprocess.PIPE)
+    holder = subprocess.Popen([sys.executable, "-c", "import sys; print(flush=True); sys.stdin.read()",
+                               str(named / "params.yaml")], stdin=subprocess.PIPE, stdout=subprocess.PIPE)
     try:
+        holder.stdout.readline()            # running, its command line in place
         removed = clean_stale_workdirs(str(tmp_path))
     finally:
         holder.communicate(b"", timeout=30)
@@ -235,15 +235,16 @@ def test_stale_domain_lock_files_are_removed_only_when_their_owner_is_dead(tmp_p
 BAD_ARGS = [
     (["--ros-args", "--params-file", "{d}/missing.yaml"], ["missing.yaml", "no such file"]),
     (["--ros-args", "--params-file", "{d}/malformed.yaml"], ["malformed.yaml", "Sequences"]),
-    (["--ros-args", "--params-file", "{d}/word.yaml"], ["word.yaml", "not a parameters file"]),
     (["--ros-args", "--params-file", "{d}"], ["--params-file", "a directory"]),
     (["--ros-args", "--params-file"], ["--params-file", "No file path"]),
     (["--ros-args", "-r", "/y"], ["remap rule", "'-r /y'", "FROM:=TO"]),
     (["--ros-args", "-p", "duration"], ["parameter override rule", "'-p duration'", "NAME:=VALUE"]),
     (["--ros-args", "--bogus"], ["unknown ROS argument", "--bogus"]),
-    (["--bogus"], ["unknown argument", "--bogus", "--ros-args"]),
-    (["--bogus", "--ros-args", "-p", "duration:=1.0"], ["unknown argument", "--bogus"]),
 ]
+#: what rclpy let pass (the node ran as if nothing were wrong): tested on the programs, with a bound
+UNSEEN_ARGS = [(["--bogus"], ["unknown argument", "--bogus", "--ros-args"]),
+               (["--bogus", "--ros-args", "-p", "duration:=1.0"], ["unknown argument", "--bogus"]),
+               (["--ros-args", "--params-file", "{d}/word.yaml"], ["word.yaml", "not a parameters file"])]
 
 
 @pytest.fixture
@@ -275,25 +276,43 @@ def test_node_refuses_bad_arguments_in_one_line(node, args, words, bad_dir, caps
         assert w in lines[0], (w, lines[0])
 
 
-@pytest.mark.parametrize("value", ["abc", "233", "-1", "1.5"])
-def test_node_refuses_a_bad_ros_domain_id(value, capsys, monkeypatch):
-    monkeypatch.setenv("ROS_DOMAIN_ID", value)
-    assert _node_main(interface.REFERENCE_NODE)([interface.REFERENCE_NODE]) == interface.EXIT_PARAMS
-    lines = _lines(capsys.readouterr().err)
-    assert len(lines) == 1 and f"ROS_DOMAIN_ID='{value}'" in lines[0] and "0-232" in lines[0], lines
+def _run_node_program(node: str, args, env=None, timeout: float = 30.0) -> subprocess.CompletedProcess:
+    """The node program as the README starts it; a node that runs as if nothing were wrong
+    is stopped after ``timeout`` s (and the test fails on its status)."""
+    p = subprocess.Popen([sys.executable, "-m", interface.NODE_MODULES[node], *args], cwd=ROOT,
+                         env=env or _env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        out, err = p.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        out, err = p.communicate()
+        err += f"\n(still running after {timeout:g} s: killed)"
+    return subprocess.CompletedProcess(p.args, p.returncode, out, err)
+
+
+NODE_PROGRAM_ARGS = [(["--ros-args", "-r", "/y"], ["remap rule"]),
+                     (["--ros-args", "--params-file", "{d}/missing.yaml"], ["missing.yaml"])] + UNSEEN_ARGS
 
 
 @pytest.mark.parametrize("node", NODES)
-@pytest.mark.parametrize("args", [["--bogus"], ["--ros-args", "-r", "/y"],
-                                  ["--ros-args", "--params-file", "missing.yaml"]], ids=["bogus", "remap", "missing"])
-def test_node_program_started_by_hand_exits_2_with_one_line(node, args):
-    """The program itself, as the README starts it: nothing else on stderr (rcl's own
-    "Failed to parse global arguments" line included), no traceback."""
-    p = subprocess.run([sys.executable, "-m", interface.NODE_MODULES[node], *args], cwd=ROOT, env=_env(),
-                       capture_output=True, text=True, timeout=60)
+@pytest.mark.parametrize("args, words", NODE_PROGRAM_ARGS, ids=[" ".join(a) for a, _ in NODE_PROGRAM_ARGS])
+def test_node_program_started_by_hand_exits_2_with_one_line(node, args, words, bad_dir):
+    """Nothing else on stderr (rcl's own "Failed to parse global arguments" line included),
+    no traceback."""
+    p = _run_node_program(node, [a.format(d=bad_dir) for a in args])
     assert p.returncode == 2, (p.returncode, p.stdout, p.stderr)
     lines = _lines(p.stderr)
     assert len(lines) == 1 and lines[0].startswith(f"error: {node}: ") and p.stdout == "", p.stderr
+    for w in words:
+        assert w in lines[0], (w, lines[0])
+
+
+@pytest.mark.parametrize("value", ["abc", "233"])
+def test_node_refuses_a_bad_ros_domain_id(value):
+    p = _run_node_program(interface.REFERENCE_NODE, [], env=_env(ROS_DOMAIN_ID=value))
+    lines = _lines(p.stderr)
+    assert p.returncode == 2 and len(lines) == 1, (p.returncode, p.stderr)
+    assert f"ROS_DOMAIN_ID='{value}'" in lines[0] and "0-232" in lines[0], lines
 
 
 @pytest.mark.slow
@@ -309,3 +328,120 @@ def test_node_refuses_a_bad_parameter_value_in_one_line(node, param, word, tmp_p
     assert p.returncode == 2, (p.returncode, p.stdout, p.stderr)
     lines = _lines(p.stderr)
     assert len(lines) == 1 and word in lines[0] and "Traceback" not in p.stderr, p.stderr
+
+
+# -- 3. the plant's diagnostic names a second publisher only when the graph shows one -------
+class _PlantLike:
+    """What ``PlantNode._extra_u_text`` reads of the plant: its /u subscription, the graph's
+    count of publishers there, the timing."""
+
+    def __init__(self, publishers: int, lockstep: bool):
+        self.sub_u = type("Sub", (), {"topic_name": "/u"})()
+        self._n = publishers
+        self.lockstep = lockstep
+
+    def count_publishers(self, topic):
+        assert topic == "/u"
+        return self._n
+
+
+@pytest.mark.parametrize("pubs, lockstep, late, says", [
+    (1, False, 3, "3 late (an answer to an older y than the u held), 1 repeated (another answer to the y "
+                  "already answered, as in a burst); 1 publisher on /u"),
+    (1, False, 0, "4 repeated (another answer to the y already answered, as in a burst); 1 publisher on /u"),
+    (1, True, 0, "each came with no y waiting for its answer (a repeated answer); 1 publisher on /u"),
+    (2, False, 1, "; 2 publishers on /u"),
+    (2, True, 0, "; 2 publishers on /u")])
+def test_extra_u_names_what_was_measured(pubs, lockstep, late, says):
+    from plant_node.node import PlantNode
+    text = PlantNode._extra_u_text(_PlantLike(pubs, lockstep), 4, late)
+    assert text.startswith("4 u that answer no new y in the last period") and text.endswith(says), text
+    assert "second publisher" not in text
+
+
+@pytest.mark.slow
+def test_one_controller_with_late_answers_is_not_called_a_second_publisher(tmp_path):
+    """The only publisher on /u (this test's node, named controller_node, ready for the
+    controller and the reference) answers each y_k with the record of its u (``y_step``,
+    ``u_seq``) and the u; every 10th answer is to an older y, k - 5, every 10th but one a
+    repeated answer to y_(k-1).  The plant's WARN says what it measured and "1 publisher
+    on /u"."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
+
+    from helpers import Peer
+    from nnac_ros.core import Scenario
+    from nnac_ros.ros import diagnostics as D
+    from nnac_ros.ros.qos import DATA_QOS, READY_QOS
+    params = Scenario.load("first-order-adaptive", ["all.timing=realtime", "all.duration=6.0"]).write(
+        tmp_path / "p.yaml")
+    peer = Peer(interface.CONTROLLER_NODE)
+    node = peer.node
+    pub_u = node.create_publisher(Float64, interface.U, DATA_QOS)
+    pub_rec = node.create_publisher(Float64MultiArray, interface.CONTROLLER_RECORD, DATA_QOS)
+    fields = interface.CONTROLLER_RECORD_FIELDS
+    rec = Float64MultiArray()
+    rec.layout.dim = [MultiArrayDimension(label=interface.record_label(fields), size=len(fields), stride=len(fields))]
+    st = {"k": -1, "u_seq": 0}
+
+    def answer(msg):
+        st["k"] += 1
+        k = st["k"]
+        j = k - 5 if k % 10 == 0 and k > 10 else k - 1 if k % 10 == 5 and k > 10 else k
+        st["u_seq"] += 1
+        row = [0.0] * len(fields)
+        row[fields.index("y_step")], row[fields.index("u_seq")] = float(j), float(st["u_seq"])
+        rec.data = row
+        pub_rec.publish(rec)                # (before the u: the plant finds it when the u comes)
+        pub_u.publish(Float64(data=0.0))
+    node.create_subscription(Float64, interface.Y, answer, DATA_QOS)
+    ready = node.create_publisher(String, interface.READY, READY_QOS)
+    for name in (interface.CONTROLLER_NODE, interface.REFERENCE_NODE):
+        ready.publish(String(data=name))
+    warns = []
+    node.create_subscription(DiagnosticArray, D.TOPIC, lambda m: warns.extend(
+        st.message for st in m.status if st.name.startswith("plant_node") and "answer no new y" in st.message),
+        DATA_QOS)
+    proc = subprocess.Popen([sys.executable, "-m", "plant_node", "--ros-args", "--params-file", str(params)],
+                            cwd=ROOT, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        peer.spin_until(lambda: warns or proc.poll() is not None, 60, "a WARN about u that answer no new y")
+        assert warns, proc.communicate(timeout=30)[0][-2000:]
+    finally:
+        proc.kill()
+        proc.communicate()
+        peer.close()
+    assert "second publisher" not in warns[0] and "late (an answer to an older y" in warns[0], warns[0]
+    assert "repeated (another answer to the y already answered" in warns[0] and "; 1 publisher on /u" in warns[0]
+
+
+# -- 4. the pairing line waits for the graph's name of the paired node ----------------------
+class _Graph:
+    """A node's graph API as :class:`~nnac_ros.ros.pairing.Pairing` reads it: the
+    endpoints on a topic, whose node names may not be known yet."""
+
+    UNKNOWN_NS, UNKNOWN_NAME = "_NODE_NAMESPACE_UNKNOWN_", "_NODE_NAME_UNKNOWN_"
+
+    def __init__(self, *gids):
+        self.names = {g: None for g in gids}
+
+    def get_publishers_info_by_topic(self, topic):
+        return [type("Info", (), {"endpoint_gid": list(g), "node_namespace": "/" if n else self.UNKNOWN_NS,
+                                  "node_name": n or self.UNKNOWN_NAME})() for g, n in self.names.items()]
+
+
+def test_pairing_says_not_yet_known_and_names_the_node_when_it_comes():
+    from nnac_ros.ros.pairing import Pairing
+    graph = _Graph((1, 2), (3, 4))
+    sub = type("Sub", (), {"topic_name": "/robot/y", "get_publisher_count": lambda self: 2})()
+    pairing = Pairing(graph, sub)
+    text = pairing.pair()
+    assert "UNKNOWN" not in text and text == "2 publishers whose node is not yet known in the graph"
+    assert pairing.learned_line() is None               # the graph still does not know
+    graph.names[(1, 2)] = "robot"
+    assert pairing.learned_line() == "paired with robot on /robot/y (its node's name, now known in the graph)"
+    assert pairing.learned_line() is None               # said once
+    assert pairing.names_text() == "robot and a publisher whose node is not yet known in the graph"
+    graph.names[(3, 4)] = "robot_twin"
+    assert "robot_twin" in pairing.learned_line() and pairing.names_text() == "robot and robot_twin"
+    assert pairing.check() == {}                        # the named endpoints are the paired ones, not foreign

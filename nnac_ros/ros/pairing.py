@@ -58,7 +58,7 @@ class Pairing:
         """Pair with the publishers on the topic now: those of the nodes ``names`` (the
         ones that said ready in the start-up handshake), or every one when ``names`` is
         None; any other publisher there is foreign from the start (:meth:`check` reports
-        it).  Returns the paired nodes' names."""
+        it).  Returns the paired nodes' names as :meth:`names_text` says them."""
         now = self._endpoints()
         if names is None:
             self.paired = now
@@ -67,7 +67,40 @@ class Pairing:
             self.paired = {g: n for g, n in now.items() if n.rsplit("/", 1)[-1] in want}
         self.count = -1 if len(self.paired) != len(now) else self.sub.get_publisher_count()
         self.foreign = {}
-        return ", ".join(sorted(set(self.paired.values()))) or "none"
+        return self.names_text()
+
+    def names_text(self) -> str:
+        """The paired nodes' names for a log line; an endpoint matched before the graph
+        heard its node's name is "a node not yet known" (:meth:`learn_names` gets it)."""
+        known = sorted({n for n in self.paired.values() if UNKNOWN not in n})
+        unknown = sum(UNKNOWN in n for n in self.paired.values())
+        if unknown:
+            known.append(f"{'a publisher' if unknown == 1 else f'{unknown} publishers'} whose node is not yet "
+                         "known in the graph")
+        return " and ".join(known) or "none"
+
+    def learn_names(self) -> list[str]:
+        """The names of paired endpoints that were not yet known and that the graph knows
+        now (each once; cheap when every name is known)."""
+        pending = [g for g, n in self.paired.items() if UNKNOWN in n]
+        if not pending:
+            return []
+        now = self._endpoints()
+        learned = []
+        for g in pending:
+            n = now.get(g)
+            if n is not None and UNKNOWN not in n:
+                self.paired[g] = n
+                learned.append(n)
+        return sorted(set(learned))
+
+    def learned_line(self) -> str | None:
+        """A log line naming the paired nodes the graph has named since the pairing
+        (:meth:`learn_names`), or None."""
+        learned = self.learn_names()
+        if not learned:
+            return None
+        return f"paired with {' and '.join(learned)} on {self.topic} (its node's name, now known in the graph)"
 
     @property
     def is_paired(self) -> bool:
