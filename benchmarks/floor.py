@@ -23,7 +23,6 @@ prints both).
 """
 from __future__ import annotations
 
-import argparse
 import contextlib
 import json
 import os
@@ -107,13 +106,15 @@ class _Node:
 
 
 def run_ping(td: float, seconds: float, sleep_s: float, parent_pid: int = 0, loop: str = "events") -> int:
-    """Child: the sleep loop, then the paced ping-pong; one JSON line on stdout."""
+    """Child: the sleep loop, then the paced ping-pong; one JSON line on stdout (with the
+    domain its context ran in)."""
     die_with_parent(parent_pid)
     from nnac_ros.ros.env import ensure_local_discovery
     ensure_local_discovery()
     result = {"td_ms": td * 1e3, **sleep_lateness(td, sleep_s)}
     import rclpy
     rclpy.init(args=_ROS_ARGS)
+    result["domain_id"] = rclpy.get_default_context().get_domain_id()
     mono = time.monotonic
     got = {}
 
@@ -192,26 +193,34 @@ def run_echo(parent_pid: int = 0, loop: str = "events") -> int:
 
 
 def measure_floor(td: float = 0.002, seconds: float = 10.0, sleep_s: float | None = None,
-                  priority: str = "nice", timeout: float | None = None, loop: str = "events") -> dict:
+                  priority: str = "nice", timeout: float | None = None, loop: str = "events",
+                  domain_id: int | None = None) -> dict:
     """The floor at period ``td`` [s]: ``seconds`` of paced ping-pong after ``sleep_s``
     (default ``min(5, seconds / 2)``) of the plain sleep loop, both ends scheduled as
-    ``nnac launch`` schedules the loop's nodes with ``priority`` ("nice" or "normal").
+    ``nnac launch`` schedules the loop's nodes with ``priority`` ("nice" or "normal"), in
+    the domain ``domain_id`` (default ``ROS_DOMAIN_ID``, else a free one:
+    :func:`nnac_ros.ros.env.run_domain`).
 
     Returns ``td_ms``, ``sleep_late_p50/p99/max_ms``, ``answered_pct``, ``answered``,
     ``ticks``, ``rtt_p50/p99/max_ms``, ``ping_late_*_ms``, ``handshake_s``,
-    ``priority`` (what the processes got), ``loop``.  ``RuntimeError`` when a process fails.
-    ``loop``: the executor of both ends (:data:`LOOPS`).
+    ``priority`` (what the processes got), ``loop``, ``domain_id`` (the ping process's).
+    ``RuntimeError`` when a process fails.  ``loop``: the executor of both ends (:data:`LOOPS`).
     """
-    from nnac_ros.launch import _pre_exec, priority_of
-    from nnac_ros.ros.env import ensure_local_discovery, pick_domain_id, release_domain_id, ros_env  # noqa: I001
     if loop not in LOOPS:
         raise ValueError(f"loop must be one of {LOOPS}, got {loop!r}")
     if not 0.0001 <= td <= 1.0:
         raise ValueError(f"td = {td:g} s is out of range; allowed: 0.0001-1 s")
+    from nnac_ros.ros.env import ensure_local_discovery, run_domain
+    ensure_local_discovery()
+    with run_domain(domain_id) as domain:
+        return _measure_floor(td, seconds, sleep_s, priority, timeout, loop, domain)
+
+
+def _measure_floor(td, seconds, sleep_s, priority, timeout, loop, domain) -> dict:
+    from nnac_ros.launch import _pre_exec, priority_of
+    from nnac_ros.ros.env import ros_env
     sleep_s = min(5.0, seconds / 2) if sleep_s is None else sleep_s
     timeout = timeout if timeout is not None else HANDSHAKE_S + 30.0 + seconds + sleep_s
-    ensure_local_discovery()
-    domain = pick_domain_id()
     env = ros_env(domain_id=domain)
     base = [sys.executable, "-c", _CHILD, str(ROOT)]
     procs = []
@@ -250,12 +259,13 @@ def measure_floor(td: float = 0.002, seconds: float = 10.0, sleep_s: float | Non
             reap(p, grace=2.0)
         for f in errs:
             f.close()
-        release_domain_id(domain)
 
 
 def floor_line(f: dict) -> str:
     """One line of the floor's figures."""
     loop = {"events": ", EventsExecutor", "rclpy": ", SingleThreadedExecutor"}.get(f.get("loop"), "")
+    if f.get("domain_id") is not None:
+        loop += f", ROS_DOMAIN_ID {f['domain_id']}"
     return (f"floor at Td = {f['td_ms']:g} ms ({f['seconds']:g} s, {f['priority']}{loop}): answered before the next "
             f"tick {f['answered_pct']:.2f} %; round trip p50 {f['rtt_p50_ms']:.3f} ms, p99 {f['rtt_p99_ms']:.3f} "
             f"ms, max {f['rtt_max_ms']:.2f} ms; sleep loop late p50 {f['sleep_late_p50_ms']:.3f} ms, p99 "
@@ -263,12 +273,13 @@ def floor_line(f: dict) -> str:
 
 
 def bench_floor(runs: int = 1, td: float = 0.002, seconds: float = 10.0, priority: str = "nice", out=print,
-                progress=None) -> dict:
-    """``runs`` floor measurements at ``td``; each printed, and the medians."""
+                progress=None, domain_id: int | None = None) -> dict:
+    """``runs`` floor measurements at ``td`` in ``domain_id`` (see :func:`measure_floor`);
+    each printed, and the medians."""
     import numpy as np
     rows = []
     for i in range(runs):
-        f = measure_floor(td, seconds, priority=priority)
+        f = measure_floor(td, seconds, priority=priority, domain_id=domain_id)
         rows.append(f)
         out(floor_line(f))
         if progress:
@@ -285,7 +296,8 @@ def bench_floor(runs: int = 1, td: float = 0.002, seconds: float = 10.0, priorit
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m benchmarks.floor", description=__doc__.splitlines()[0])
+    from nnac_ros.cliargs import Parser, domain_id
+    ap = Parser(prog="python -m benchmarks.floor", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     p = sub.add_parser("ping")
     p.add_argument("--td", type=float, required=True)
@@ -300,13 +312,18 @@ def main(argv=None) -> int:
     m.add_argument("--td", type=float, default=0.002)
     m.add_argument("--seconds", type=float, default=10.0)
     m.add_argument("--loop", choices=LOOPS, action="append")
+    m.add_argument("--domain-id", type=domain_id, default=None,
+                   help="ROS_DOMAIN_ID of both processes (default: $ROS_DOMAIN_ID, else a free one)")
     args = ap.parse_args(argv)
     if args.cmd == "ping":
         return run_ping(args.td, args.seconds, args.sleep_s, args.parent_pid, args.loop)
     if args.cmd == "echo":
         return run_echo(args.parent_pid, args.loop)
-    for loop in args.loop or ["events"]:
-        print(floor_line(measure_floor(args.td, args.seconds, loop=loop)), flush=True)
+    try:
+        for loop in args.loop or ["events"]:
+            print(floor_line(measure_floor(args.td, args.seconds, loop=loop, domain_id=args.domain_id)), flush=True)
+    except ValueError as exc:       # (ROS_DOMAIN_ID)
+        return ap.refuse(exc)
     return 0
 
 

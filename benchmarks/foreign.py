@@ -18,7 +18,6 @@ that answers every y within its period.
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -37,14 +36,16 @@ def _node(module: str, params: Path, *extra: str) -> list[str]:
 
 
 def run_foreign(workdir: Path, duration: float = 20.0, scenario: str = "robust", step_at: float = 6.0,
-                record: bool = True, overrides=()) -> dict:
+                record: bool = True, overrides=(), domain_id: int | None = None) -> dict:
     """One run against the plain-rclpy plant; returns the plant's JSON summary (``steps``,
     ``fresh_pct``, ``longest_without_new_u``, ``max_abs_y``, ``diverged``) plus
     ``returncode``, ``logs`` (the nodes' output) and ``bag`` (when recording).
 
     ``step_at``: the reference's step time [s of the plant's time, from its first y]: the
     controller joins a plant that has been running for 2-5 s, and a step already taken when
-    it joins is a step with no pre-filter (yd = 1, yd' = yd'' = 0)."""
+    it joins is a step with no pre-filter (yd = 1, yd' = yd'' = 0).  Every process runs in
+    ``domain_id`` (default ``ROS_DOMAIN_ID``, else a free one of the run's own: a process of
+    an earlier run still ending must not join it)."""
     from nnac_ros.core import Scenario
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
@@ -54,9 +55,14 @@ def run_foreign(workdir: Path, duration: float = 20.0, scenario: str = "robust",
                                   f"all.recording={'true' if record else 'false'}",
                                   f"reference_node.start_time={step_at}", *overrides])
     params = sc.write(workdir / "params.yaml")
-    from nnac_ros.ros.env import DOMAIN_ID_VAR, pick_domain_id, ros_env
-    # a domain of the run's own (a process of an earlier run still ending must not join it)
-    env = ros_env(domain_id=None if os.environ.get(DOMAIN_ID_VAR) else pick_domain_id())
+    from nnac_ros.ros.env import run_domain
+    with run_domain(domain_id) as domain:
+        return _run_foreign(workdir, duration, params, record, domain)
+
+
+def _run_foreign(workdir: Path, duration: float, params: Path, record: bool, domain: int) -> dict:
+    from nnac_ros.ros.env import ros_env
+    env = ros_env(domain_id=domain)
     procs: dict[str, subprocess.Popen] = {}
     out = {"bag": str(workdir / "bag") if record else None}
     try:
@@ -92,19 +98,20 @@ def run_foreign(workdir: Path, duration: float = 20.0, scenario: str = "robust",
 
 
 def bench_foreign(runs: int = 10, duration: float = 20.0, scenario: str = "robust", record: bool = False,
-                  out=print, progress=None) -> dict:
-    """``runs`` pairs: a run against the plain-rclpy plant, then one of nnac's own plant."""
+                  out=print, progress=None, domain_id: int | None = None) -> dict:
+    """``runs`` pairs: a run against the plain-rclpy plant, then one of nnac's own plant, in
+    ``domain_id`` (see :func:`run_foreign`)."""
     from nnac_ros.core import Scenario
     from nnac_ros.launch import Launcher
     rows = []
     with tempfile.TemporaryDirectory(prefix="nnac_bench_foreign_") as tmp:
         for i in range(runs):
-            f = run_foreign(Path(tmp) / f"f{i}", duration, scenario, record=record)
+            f = run_foreign(Path(tmp) / f"f{i}", duration, scenario, record=record, domain_id=domain_id)
             tracked = f.get("returncode") == 0 and not f.get("diverged", True)
             # at the foreign run's scheduling: every process at normal priority (the launcher would
             # give the loop nodes nice -10 and a short slice, which the foreign plant does not have)
             res = Launcher(Scenario.load(scenario), "realtime", duration, bag=f"{tmp}/n{i}", record=record,
-                           priority="normal").run()
+                           priority="normal", domain_id=domain_id).run()
             own = res.summary.get("fresh_pct")
             rows.append({"run": i, "foreign_tracked": tracked, "foreign_fresh_pct": f.get("fresh_pct"),
                          "foreign_longest_without_new_u": f.get("longest_without_new_u"),

@@ -97,10 +97,11 @@ def impair_run(case: str, workdir: Path, duration: float = 20.0, scenario: str =
     from nnac_ros.analysis import load_run
     from nnac_ros.bag import verify_bag
     from nnac_ros.interface import EXIT_DIVERGED, EXIT_LINK, EXIT_NO_INPUT
-    from nnac_ros.ros.env import pick_domain_id
+    from nnac_ros.ros.env import domain_id_from_env, pick_domain_id
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
-    did = domain_id if domain_id is not None else pick_domain_id()
+    did = domain_id if domain_id is not None else domain_id_from_env()
+    did = did if did is not None else pick_domain_id()
     bag = workdir / "bag"
     ckpt = workdir / "controller.ckpt.npz"
     restart = case.startswith("restart")
@@ -213,8 +214,9 @@ def impair_run(case: str, workdir: Path, duration: float = 20.0, scenario: str =
 
 
 def bench_impair(runs: int = 1, duration: float = 20.0, scenario: str = "robust", cases=CASES, out=print,
-                 progress=None) -> dict:
-    """``runs`` runs of every case; one line per run and a table of the medians."""
+                 progress=None, domain_id: int | None = None) -> dict:
+    """``runs`` runs of every case (in ``domain_id``, default ``ROS_DOMAIN_ID``, else a free
+    one per run); one line per run and a table of the medians."""
     from .netrig import unavailable
     why = unavailable(need_nft=True)
     if why:
@@ -224,7 +226,7 @@ def bench_impair(runs: int = 1, duration: float = 20.0, scenario: str = "robust"
     with tempfile.TemporaryDirectory(prefix="nnac_bench_impair_") as tmp:
         for case in cases:
             for i in range(runs):
-                r = impair_run(case, Path(tmp) / f"{case}{i}", duration, scenario)
+                r = impair_run(case, Path(tmp) / f"{case}{i}", duration, scenario, domain_id=domain_id)
                 r.pop("log", None)
                 r.pop("controller_log", None)
                 rows.append(r)

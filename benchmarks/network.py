@@ -13,9 +13,11 @@ from ._proc import busy_loops
 PER_STEP_TOPICS = ("/y", "/u", "/plant/record", "/plant/delta")
 
 
-def lockstep(record: bool, scenario: str = "robust", duration: float = 20.0, executor: str | None = None) -> dict:
-    """One lockstep run through :class:`nnac_ros.launch.Launcher`; ``executor="events"``:
-    the loop nodes on rclpy's ``EventsExecutor`` (``NNAC_EXECUTOR``), for comparison.
+def lockstep(record: bool, scenario: str = "robust", duration: float = 20.0, executor: str | None = None,
+             domain_id: int | None = None) -> dict:
+    """One lockstep run through :class:`nnac_ros.launch.Launcher` (in ``domain_id``, else as
+    the launcher picks: ``ROS_DOMAIN_ID``, else a free one); ``executor="events"``: the loop
+    nodes on rclpy's ``EventsExecutor`` (``NNAC_EXECUTOR``), for comparison.
 
     Returns ``code``, ``reason``, ``steps``, ``steps_per_s`` (the plant's stepping rate),
     ``stepping_s`` (the plant's wall time from step 0 to the last), ``wall_s`` (the
@@ -30,7 +32,8 @@ def lockstep(record: bool, scenario: str = "robust", duration: float = 20.0, exe
     from nnac_ros.launch import Launcher
     from nnac_ros.ros import stepstamps
     with tempfile.TemporaryDirectory(prefix="nnac_bench_lock_") as tmp:
-        la = Launcher(Scenario.load(scenario), "lockstep", duration, bag=f"{tmp}/run", record=record)
+        la = Launcher(Scenario.load(scenario), "lockstep", duration, bag=f"{tmp}/run", record=record,
+                      domain_id=domain_id)
         la.env[stepstamps.STAMPS_VAR] = f"{tmp}/stamps"        # the nodes' environment only
         if executor:
             from nnac_ros.ros.runner import EXECUTOR_VAR
@@ -68,14 +71,15 @@ def _load(scenario: str, td: float | None):
 
 def bench_realtime(runs: int, load: int = 0, scenario: str = "robust", duration: float = 20.0,
                    record: bool = True, priority: str | None = None, out=print, progress=None,
-                   td: float | None = None, floor: bool = True) -> dict:
+                   td: float | None = None, floor: bool = True, domain_id: int | None = None) -> dict:
     """``runs`` realtime runs of ``scenario`` (recorded unless ``record`` is False) at the
     period ``td`` (default: the scenario's), with ``load`` busy-loop processes competing
     for the cores; per run and in total: survived, fresh u, longest stale run, sampling
     error p99, y -> u latency p99.  With ``floor`` (default), the machine's floor
     (:func:`benchmarks.floor.measure_floor`, ``min(duration, FLOOR_S)`` s at the same
     period and load, before the runs) is printed beside the totals, with the differences
-    (``total["floor"]``, ``total["vs_floor"]``)."""
+    (``total["floor"]``, ``total["vs_floor"]``).  Every process runs in ``domain_id`` (default
+    ``ROS_DOMAIN_ID``, else a free one per run)."""
     from nnac_ros.interface import EXIT_DIVERGED, PLANT_NODE
     from nnac_ros.launch import Launcher
     sc0 = _load(scenario, td)     # a bad scenario or period fails before anything starts
@@ -86,12 +90,12 @@ def bench_realtime(runs: int, load: int = 0, scenario: str = "robust", duration:
     try:
         if floor:
             from .floor import floor_line, measure_floor
-            fl = measure_floor(period, min(duration, FLOOR_S), priority=priority or "nice")
+            fl = measure_floor(period, min(duration, FLOOR_S), priority=priority or "nice", domain_id=domain_id)
             out(floor_line(fl))
         with tempfile.TemporaryDirectory(prefix="nnac_bench_rt_") as tmp:
             for i in range(runs):
                 res = Launcher(_load(scenario, td), "realtime", duration, bag=f"{tmp}/run{i}", record=record,
-                               priority=priority).run()
+                               priority=priority, domain_id=domain_id).run()
                 s = res.summary
                 row = {"run": i, "code": res.code, "survived": res.code == 0,
                        "diverged": res.code == EXIT_DIVERGED, "reason": res.reason,

@@ -16,13 +16,12 @@ controller lockstep step.  Both ends use the network's data QoS
               Jazzy), callbacks chained as for ``rclpy``: the public candidate to
               replace ``FastLoop``.
 
-Both processes run with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a private domain
-id (:func:`nnac_ros.ros.env.pick_domain_id`).  The child dies with its parent
+Both processes run with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` in the domain given,
+else ``ROS_DOMAIN_ID``, else a private one (:func:`nnac_ros.ros.env.run_domain`).  The child dies with its parent
 (``PR_SET_PDEATHSIG``) and is always reaped: a stop message, SIGTERM, SIGKILL.
 """
 from __future__ import annotations
 
-import argparse
 import contextlib
 import os
 import statistics
@@ -133,26 +132,33 @@ def _percentile(sorted_vals: list, q: float) -> float:
 
 
 def measure_pingpong(n_round_trips: int = 5000, loop: str = "rclpy", *, warmup: int = 200,
-                     timeout: float = 60.0) -> dict:
-    """Float64 round trips between this process and an echo child, both on ``loop``.
+                     timeout: float = 60.0, domain_id: int | None = None) -> dict:
+    """Float64 round trips between this process and an echo child, both on ``loop``, in
+    the domain ``domain_id`` (default ``ROS_DOMAIN_ID``, else a free one:
+    :func:`nnac_ros.ros.env.run_domain`).
 
     Returns ``rate_hz`` (round trips per second over the ``n_round_trips`` measured after
     ``warmup``), the round-trip latency ``median_us``, ``p99_us``, ``max_us``, ``n``,
-    ``loop``, ``startup_s`` (until the first pong: process start and discovery).
-    ``RuntimeError`` when the child does not answer within ``timeout`` s overall.
+    ``loop``, ``startup_s`` (until the first pong: process start and discovery),
+    ``domain_id``.  ``RuntimeError`` when the child does not answer within ``timeout`` s
+    overall.
     """
-    import rclpy
-    from rclpy.context import Context
-    from std_msgs.msg import Float64
-
-    from nnac_ros.ros.env import ensure_local_discovery, pick_domain_id, release_domain_id, ros_env
+    from nnac_ros.ros.env import ensure_local_discovery, run_domain
     if loop not in LOOPS:
         raise ValueError(f"loop must be one of {LOOPS}, got {loop!r}")
     if int(n_round_trips) < 1:
         raise ValueError("n_round_trips must be >= 1")
-    n_round_trips = int(n_round_trips)
     ensure_local_discovery()
-    domain = pick_domain_id()
+    with run_domain(domain_id) as domain:
+        return _measure(int(n_round_trips), loop, warmup, timeout, domain)
+
+
+def _measure(n_round_trips: int, loop: str, warmup: int, timeout: float, domain: int) -> dict:
+    import rclpy
+    from rclpy.context import Context
+    from std_msgs.msg import Float64
+
+    from nnac_ros.ros.env import ros_env
     t_start = time.perf_counter()
     deadline = time.monotonic() + timeout
     env = ros_env(domain_id=domain)
@@ -229,7 +235,7 @@ def measure_pingpong(n_round_trips: int = 5000, loop: str = "rclpy", *, warmup: 
         lat_us = sorted(x / 1e3 for x in lat_ns)
         result = {"rate_hz": n_round_trips / wall_s, "median_us": statistics.median(lat_us),
                   "p99_us": _percentile(lat_us, 0.99), "max_us": lat_us[-1], "n": n_round_trips, "loop": loop,
-                  "startup_s": startup_s}
+                  "startup_s": startup_s, "domain_id": ctx.get_domain_id()}
         ping.data = STOP                           # while our publisher still exists
         for _ in range(3):
             publish(ping)
@@ -243,11 +249,11 @@ def measure_pingpong(n_round_trips: int = 5000, loop: str = "rclpy", *, warmup: 
         with contextlib.suppress(Exception):
             rclpy.try_shutdown(context=ctx)
         errlog.close()
-        release_domain_id(domain)
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m benchmarks.pingpong", description=__doc__.splitlines()[0])
+    from nnac_ros.cliargs import Parser, domain_id
+    ap = Parser(prog="python -m benchmarks.pingpong", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     e = sub.add_parser("echo", help="child: echo pings as pongs")
     e.add_argument("--loop", choices=LOOPS, default="rclpy")
@@ -255,13 +261,19 @@ def main(argv=None) -> int:
     b = sub.add_parser("measure", help="print one measurement per loop")
     b.add_argument("-n", type=int, default=5000)
     b.add_argument("--loop", choices=LOOPS, action="append")
+    b.add_argument("--domain-id", type=domain_id, default=None,
+                   help="ROS_DOMAIN_ID of both processes (default: $ROS_DOMAIN_ID, else a free one)")
     args = ap.parse_args(argv)
     if args.cmd == "echo":
         return run_echo(args.loop, args.parent_pid)
-    for loop in args.loop or LOOPS:
-        r = measure_pingpong(args.n, loop)
-        print(f"{loop:8s} {r['rate_hz']:8,.0f} round trips/s, median {r['median_us']:.0f} us, "
-              f"p99 {r['p99_us']:.0f} us (start-up {r['startup_s']:.2f} s)", flush=True)
+    try:
+        for loop in args.loop or LOOPS:
+            r = measure_pingpong(args.n, loop, domain_id=args.domain_id)
+            print(f"{loop:8s} {r['rate_hz']:8,.0f} round trips/s, median {r['median_us']:.0f} us, "
+                  f"p99 {r['p99_us']:.0f} us (start-up {r['startup_s']:.2f} s, ROS_DOMAIN_ID {r['domain_id']})",
+                  flush=True)
+    except ValueError as exc:       # (ROS_DOMAIN_ID)
+        return ap.refuse(exc)
     return 0
 
 

@@ -13,9 +13,11 @@ import os
 import platform
 
 
-def run_suite(steps: int = 10000, quick: bool = False, mc_seeds: int = 40, say=print, progress=None) -> dict:
+def run_suite(steps: int = 10000, quick: bool = False, mc_seeds: int = 40, say=print, progress=None,
+              domain_id: int | None = None) -> dict:
     """Run the benchmarks; ``say(line)`` gets each figure as text, ``progress(done,
-    total)`` the count of benchmarks done.  Returns every figure."""
+    total)`` the count of benchmarks done; the ROS ones in ``domain_id`` (default
+    ``ROS_DOMAIN_ID``, else a free one each).  Returns every figure."""
     from nnac_ros import __version__ as nnac_version
 
     from . import bags, core, network, pingpong, studies
@@ -78,7 +80,7 @@ def run_suite(steps: int = 10000, quick: bool = False, mc_seeds: int = 40, say=p
     pp = {}
     for loop, label in (("rclpy", "rclpy SingleThreadedExecutor"), ("fastloop", "nnac FastLoop"),
                         ("events", "rclpy EventsExecutor")):
-        pp[loop] = pingpong.measure_pingpong(5000, loop)
+        pp[loop] = pingpong.measure_pingpong(5000, loop, domain_id=domain_id)
         say(f"Float64 ping-pong, 2 processes, {label}: {pp[loop]['rate_hz']:,.0f} round trips/s "
             f"(median {pp[loop]['median_us']:.0f} us)")
         tick()
@@ -86,7 +88,7 @@ def run_suite(steps: int = 10000, quick: bool = False, mc_seeds: int = 40, say=p
     base, fast = pp["rclpy"]["rate_hz"], pp["fastloop"]["rate_hz"]
     out["lockstep"] = {}
     for record in (False, True):
-        r = network.lockstep(record)
+        r = network.lockstep(record, domain_id=domain_id)
         r["ratio_to_pingpong"] = r["steps_per_s"] / base
         r["ratio_to_fastloop_pingpong"] = r["steps_per_s"] / fast
         out["lockstep"]["with_recording" if record else "without_recording"] = r
@@ -109,7 +111,7 @@ def run_suite(steps: int = 10000, quick: bool = False, mc_seeds: int = 40, say=p
     # the same two runs with the loop nodes on rclpy's public EventsExecutor (NNAC_EXECUTOR=events)
     out["lockstep_events"] = {}
     for record in (False, True):
-        r = network.lockstep(record, executor="events")
+        r = network.lockstep(record, executor="events", domain_id=domain_id)
         r.pop("step_cost", None)
         r["ratio_to_fastloop_pingpong"] = r["steps_per_s"] / fast
         key = "with_recording" if record else "without_recording"
@@ -119,6 +121,6 @@ def run_suite(steps: int = 10000, quick: bool = False, mc_seeds: int = 40, say=p
             f"{r['steps_per_s']:,.0f} steps/s against FastLoop's {ours:,.0f} ({r['steps_per_s'] / ours:.2f} x)"
             + ("" if r["code"] == 0 else f"  [{r['reason']}]"))
         tick()
-    out["realtime"] = network.bench_realtime(1, out=say)
+    out["realtime"] = network.bench_realtime(1, out=say, domain_id=domain_id)
     tick()
     return out

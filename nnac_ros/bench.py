@@ -70,7 +70,11 @@ def run_bench(args) -> int:
     from .progress import Progress
     if args.what != "all":
         Scenario.load(args.scenario)    # a bad scenario fails before the package is looked for
+    if args.domain_id is None:
+        from .ros.env import domain_id_from_env
+        domain_id_from_env()            # a ROS_DOMAIN_ID that is no domain id fails before anything runs
     load_benchmarks()
+    dom = {"domain_id": args.domain_id}
     if args.runs is None:
         args.runs = 1 if args.what == "floor" else 10
     text = sys.stderr if args.json else sys.stdout
@@ -85,21 +89,22 @@ def run_bench(args) -> int:
 
     if args.what == "foreign":
         from benchmarks.foreign import bench_foreign
-        return run("bench foreign", "pair", bench_foreign, args.runs, args.duration, args.scenario, not args.no_bag)
+        return run("bench foreign", "pair", bench_foreign, args.runs, args.duration, args.scenario, not args.no_bag,
+                   **dom)
     if args.what == "impair":
         from benchmarks.impair import bench_impair
-        return run("bench impair", "run", bench_impair, args.runs, args.duration, args.scenario)
+        return run("bench impair", "run", bench_impair, args.runs, args.duration, args.scenario, **dom)
     if args.what == "floor":
         from benchmarks.floor import bench_floor
-        return run("bench floor", "run", bench_floor, args.runs, args.td or 0.002, args.duration)
+        return run("bench floor", "run", bench_floor, args.runs, args.td or 0.002, args.duration, **dom)
     if args.what == "realtime":
         from benchmarks.network import bench_realtime
         return run("bench realtime", "run", bench_realtime, args.runs, args.load, args.scenario, args.duration,
-                   not args.no_bag, td=args.td)
+                   not args.no_bag, td=args.td, **dom)
     from benchmarks.suite import run_suite
     with Progress("nnac bench", unit="benchmark") as bar:
         figures = run_suite(args.steps, args.quick, args.mc_seeds, say=lambda line: bar.say(line, file=text),
-                            progress=bar)
+                            progress=bar, **dom)
     if args.json:
         print(json.dumps(figures, indent=2))
     return 0
@@ -132,4 +137,7 @@ def register(sub) -> None:
                         "0.002 for floor)")
     p.add_argument("--json", action="store_true",
                    help="print every figure as one JSON object on stdout (the text lines go to stderr)")
+    p.add_argument("--domain-id", type=cliargs.domain_id, default=None,
+                   help="ROS_DOMAIN_ID of every process the benchmarks start (default: $ROS_DOMAIN_ID, else a "
+                        "free one per run)")
     p.set_defaults(func=run_bench)

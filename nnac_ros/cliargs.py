@@ -31,6 +31,12 @@ class Parser(argparse.ArgumentParser):
     def error(self, message: str):
         self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see {self.prog} --help)\n")
 
+    def refuse(self, exc: BaseException) -> int:
+        """A bad input found after parsing (a value of the environment, a check of the
+        library): the same one line on stderr; returns exit status 2."""
+        print(f"{self.prog}: error: {error_line(exc)}", file=sys.stderr, flush=True)
+        return 2
+
     def add_subparsers(self, **kwargs):
         self.commands = super().add_subparsers(**kwargs)
         return self.commands

@@ -61,7 +61,7 @@ from pathlib import Path
 from . import interface
 from .core.scenario import Scenario
 from .interface import EXIT_DIVERGED, EXIT_FAILED, EXIT_FOREIGN, EXIT_LINK, EXIT_NO_INPUT, EXIT_OK, EXIT_PARAMS
-from .ros.env import DISCOVERY_RANGE_VAR, DOMAIN_ID_VAR, pick_domain_id, pid_alive, ros_env
+from .ros.env import DISCOVERY_RANGE_VAR, DOMAIN_ID_VAR, domain_id_from_env, pick_domain_id, pid_alive, ros_env
 
 #: the plant's own ends of a run: its status is the launcher's, its last line the reason
 PLANT_ENDS = (EXIT_DIVERGED, EXIT_NO_INPUT, EXIT_LINK, EXIT_FOREIGN)
@@ -278,7 +278,7 @@ class Launcher:
         self.bag = bag
         self.env = ros_env()
         self.domain_id = domain_id
-        if domain_id is None and not os.environ.get(DOMAIN_ID_VAR):
+        if domain_id is None and domain_id_from_env() is None:     # (ValueError: one that is no domain id)
             self.domain_id = pick_domain_id()
         if self.domain_id is not None:
             self.env[DOMAIN_ID_VAR] = str(self.domain_id)

@@ -25,6 +25,9 @@ def test_the_plant_example_imports_nothing_of_nnac():
 def test_controller_and_reference_against_a_plain_rclpy_plant(tmp_path):
     f = run_foreign(tmp_path, DURATION)
     assert f["returncode"] == 0, f"the plant diverged or failed: {f}"
+    # the controller names the plant's node, once the graph has its name (never "_NODE_NAME_UNKNOWN_")
+    log = f["logs"]["controller"]
+    assert "paired with robot on /robot/y" in log and "UNKNOWN" not in log, log[-3000:]
     assert f["steps"] == int(round(DURATION / 0.002))
     assert not f["diverged"] and f["max_abs_y"] < 2.0
     # a new u in nearly every period once the controller answered (on a loaded 2-core

@@ -445,3 +445,72 @@ def test_pairing_says_not_yet_known_and_names_the_node_when_it_comes():
     graph.names[(3, 4)] = "robot_twin"
     assert "robot_twin" in pairing.learned_line() and pairing.names_text() == "robot and robot_twin"
     assert pairing.check() == {}                        # the named endpoints are the paired ones, not foreign
+
+
+# -- 5. every bench runs in the domain it is given, ROS_DOMAIN_ID honoured ------------------
+BENCH_BAD_DOMAIN = [(["bench", "floor", "--domain-id", "233"], {}, "--domain-id"),
+                    (["bench", "floor", "--domain-id", "abc"], {}, "--domain-id"),
+                    (["bench", "realtime", "--domain-id", "-1"], {}, "--domain-id"),
+                    (["bench", "floor"], {"ROS_DOMAIN_ID": "abc"}, "ROS_DOMAIN_ID='abc'"),
+                    (["bench", "foreign"], {"ROS_DOMAIN_ID": "300"}, "ROS_DOMAIN_ID='300'"),
+                    (["bench", "--quick"], {"ROS_DOMAIN_ID": "x1"}, "ROS_DOMAIN_ID='x1'"),
+                    (["launch", "--no-bag"], {"ROS_DOMAIN_ID": "abc"}, "ROS_DOMAIN_ID='abc'")]
+
+
+@pytest.mark.parametrize("argv, env, word", BENCH_BAD_DOMAIN,
+                         ids=[" ".join(a) + str(e) for a, e, _ in BENCH_BAD_DOMAIN])
+def test_bench_refuses_a_bad_domain_in_one_line(argv, env, word, monkeypatch):
+    for k, v in env.items():
+        monkeypatch.setenv(k, v)
+    code, out, err = run_cli(argv)
+    lines = _lines(err)
+    assert code == 2 and len(lines) == 1, (code, out, err)
+    assert word in lines[0] and lines[0].startswith("nnac ") and "232" in lines[0], lines[0]
+
+
+@pytest.mark.parametrize("module", ["benchmarks.floor", "benchmarks.pingpong"])
+def test_bench_modules_refuse_a_bad_domain_in_one_line(module):
+    for args, env in ((["--domain-id", "999"], {}), ([], {"ROS_DOMAIN_ID": "abc"})):
+        p = subprocess.run([sys.executable, "-m", module, "measure", *args], cwd=ROOT, env=_env(**env),
+                           capture_output=True, text=True, timeout=60)
+        lines = _lines(p.stderr)
+        assert p.returncode == 2 and len(lines) == 1 and "Traceback" not in p.stderr, p.stderr
+        assert ("--domain-id" in lines[0]) == bool(args) and ("ROS_DOMAIN_ID" in lines[0]) == bool(env), lines
+
+
+def test_run_domain_takes_the_given_id_then_the_environment_then_a_free_one(monkeypatch):
+    from nnac_ros.ros import env as rosenv
+    monkeypatch.setenv("ROS_DOMAIN_ID", "77")
+    with rosenv.run_domain(42) as d:
+        assert d == 42
+    with rosenv.run_domain() as d:
+        assert d == 77
+    monkeypatch.delenv("ROS_DOMAIN_ID")
+    with rosenv.run_domain() as d:
+        assert rosenv.DEFAULT_DOMAIN_RANGE[0] <= d < rosenv.DEFAULT_DOMAIN_RANGE[1] and d in rosenv._held_locks
+    assert d not in rosenv._held_locks                     # released with the block
+    with pytest.raises(ValueError, match="0-232"):
+        monkeypatch.setenv("ROS_DOMAIN_ID", "abc")
+        with rosenv.run_domain():
+            pass
+
+
+def _free_domain() -> int:
+    from nnac_ros.ros import env as rosenv
+    lo, hi = rosenv.DEFAULT_DOMAIN_RANGE
+    return next(d for d in range(hi - 1, lo, -1) if not rosenv.domain_in_use(d))
+
+
+@pytest.mark.slow
+def test_bench_floor_runs_in_the_domain_given_or_the_environments():
+    import json
+    d = _free_domain()
+    code, out, err = run_cli(["bench", "floor", "--duration", "0.4", "--domain-id", str(d), "--json"])
+    assert code == 0, err
+    assert json.loads(out)["rows"][0]["domain_id"] == d and f"ROS_DOMAIN_ID {d}" in err
+    from nnac_ros.bench import load_benchmarks
+    load_benchmarks()
+    from benchmarks.floor import measure_floor
+    from benchmarks.pingpong import measure_pingpong
+    assert measure_floor(0.002, 0.3, sleep_s=0.1, priority="normal")["domain_id"] == int(os.environ["ROS_DOMAIN_ID"])
+    assert measure_pingpong(50, "rclpy", warmup=10, domain_id=d)["domain_id"] == d

@@ -49,6 +49,7 @@ below stays at 10..101.
 from __future__ import annotations
 
 import atexit
+import contextlib
 import errno
 import fcntl
 import os
@@ -354,6 +355,23 @@ def release_domain_id(domain_id: int) -> None:
             fcntl.flock(fd, fcntl.LOCK_UN)
         finally:
             os.close(fd)
+
+
+@contextlib.contextmanager
+def run_domain(domain_id: int | None = None):
+    """The domain a benchmark's processes use, for a ``with`` block: ``domain_id`` when
+    given, else ``ROS_DOMAIN_ID`` when set (:func:`domain_id_from_env`), else a free one
+    that :func:`pick_domain_id` reserves and that is released at the end of the block.
+    ``ValueError`` for an id out of 0..MAX_DOMAIN_ID or a ``ROS_DOMAIN_ID`` that is none."""
+    d = _validate_domain_id(domain_id) if domain_id is not None else domain_id_from_env()
+    picked = d is None
+    if picked:
+        d = pick_domain_id()
+    try:
+        yield d
+    finally:
+        if picked:
+            release_domain_id(d)
 
 
 def ensure_local_discovery(domain_id: int | None = None, *, pick: bool = False) -> dict[str, str]:
