@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 import sys
 from pathlib import Path
 
@@ -27,6 +28,14 @@ class Parser(argparse.ArgumentParser):
     reported by the parser of the subcommand it belongs to."""
 
     commands = None     # the action add_subparsers returned, if it was called
+
+    def format_help(self) -> str:
+        """argparse's help, in plain text: the reStructuredText of a docstring used as a
+        description (````nnac````, ``:func:`x```) shown without its markup."""
+        return plain_text(super().format_help())
+
+    def format_usage(self) -> str:
+        return plain_text(super().format_usage())
 
     def error(self, message: str):
         self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see {self.prog} --help)\n")
@@ -49,6 +58,15 @@ class Parser(argparse.ArgumentParser):
             if isinstance(sp, Parser):
                 out.update({f"{name} {k}": v for k, v in sp.subcommands().items()})
         return out
+
+
+_ROLE = re.compile(r":[a-z]+:`~?([^`]+)`")
+_LITERAL = re.compile(r"``([^`]+)``")
+
+
+def plain_text(text: str) -> str:
+    """``text`` without reStructuredText inline markup: ````x```` and ``:role:`x``` become x."""
+    return _LITERAL.sub(r"\1", _ROLE.sub(r"\1", text))
 
 
 def _bad(value, allowed: str):

@@ -537,7 +537,9 @@ def run_timing(children, t0: float, t_end: float) -> dict:
     matched), ``exit`` (to its output's end).  The plant: ``barrier_s`` (the last node it
     saw ready to its step 0), ``step0`` (process start to step 0), ``stepping_s`` (its own
     wall time of the steps).  The run: ``to_step0_s``, ``stepping_s``, ``stop_s`` (the
-    plant's end to the last loop node's exit), ``recorder_final_s`` (the plant's end to
+    plant's end of stepping, its SUMMARY line, else its exit, to the last loop node's exit,
+    the plant's own included: never negative, though the controller and the reference
+    leave before the plant, which waits for them), ``recorder_final_s`` (the plant's end to
     the recorder's exit: its catch-up and the bag's finalisation), ``total_s``.  A phase a
     node never reached (or reports no line for) is absent."""
     out: dict = {"nodes": {}}
@@ -555,7 +557,7 @@ def run_timing(children, t0: float, t_end: float) -> dict:
                 d["saw_ready"] = {n: round(t - sp, 3) for n, t in ev["saw_ready"].items()}
             if "wall" in c.summary:
                 d["stepping_s"] = round(float(c.summary["wall"]), 3)
-            plant_end = ev.get("eof")
+            plant_end = ev.get("summary", ev.get("eof")) if "eof" in ev else None
             if "step0" in ev:
                 out["to_step0_s"] = round(ev["step0"] - t0, 3)
                 out["stepping_s"] = d.get("stepping_s")
@@ -563,7 +565,8 @@ def run_timing(children, t0: float, t_end: float) -> dict:
     if plant_end is not None:
         loop_ends = [c.events["eof"] for c in children if c.name in _BUT_PLANT and "eof" in c.events]
         if loop_ends:
-            out["stop_s"] = round(max(loop_ends) - plant_end, 3)
+            plant_exit = next(c.events["eof"] for c in children if c.name == interface.PLANT_NODE)
+            out["stop_s"] = round(max(loop_ends + [plant_exit]) - plant_end, 3)
         rec = next((c for c in children if c.name == interface.RECORDER_NODE and "eof" in c.events), None)
         if rec is not None:
             out["recorder_final_s"] = round(rec.events["eof"] - plant_end, 3)

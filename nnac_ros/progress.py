@@ -11,7 +11,8 @@ When stderr is a terminal the bar is redrawn in place; when it is not (a log fil
 a pipe) a line ``  <label>: <done>/<total> <unit>s`` is printed at most ``lines`` times
 (every ``total / lines``) and at the end, so that a study of thousands of runs writes
 tens of lines, not thousands.  :meth:`Progress.say` prints a message without breaking
-the bar.  ``NNAC_PROGRESS=bar|lines|off`` forces the style.
+the bar.  ``NNAC_PROGRESS=bar|lines|off`` forces the style; another value is ignored, with
+one warning line on stderr naming the allowed ones.
 """
 from __future__ import annotations
 
@@ -21,12 +22,17 @@ import sys
 
 STYLE_VAR = "NNAC_PROGRESS"
 STYLES = ("bar", "lines", "off")
+_warned: set = set()        # the unknown values already warned about (once per process)
 
 
 def _style(stream) -> str:
     forced = os.environ.get(STYLE_VAR, "").strip().lower()
     if forced in STYLES:
         return forced
+    if forced and forced not in _warned:
+        _warned.add(forced)
+        print(f"nnac: warning: {STYLE_VAR}={os.environ[STYLE_VAR]!r} is ignored; allowed: {', '.join(STYLES)} "
+              "(unset: a bar on a terminal, plain lines otherwise)", file=sys.stderr, flush=True)
     try:
         return "bar" if stream.isatty() else "lines"
     except (AttributeError, ValueError):   # a closed or unusual stream

@@ -7,7 +7,9 @@ lockstep: driven by ``/clock``, which the plant publishes every ``clock_every`` 
 the clock of step k it publishes the reference of every step up to k + 2 clock_every +
 LEAD (LEAD = 2), so that r_k is waiting at the controller when y_k arrives (the next
 clock comes clock_every steps later) and the reference is off the critical path of the
-loop: one burst of samples every clock_every steps, not three messages per step.
+loop: one burst of samples every clock_every steps, not three messages per step.  With a
+run length (``duration`` > 0, K steps) no sample goes past the run's last step K - 1, in
+either timing: a bag holds as many samples of each reference topic as y.
 realtime: driven by the plant's ``/y`` (best effort: the newest y, never a wait for a
 lost one): y_k is the k-th y of the plant (its publication sequence number minus one,
 so it counts from the plant's first y whatever this node missed), and for it every
@@ -123,6 +125,9 @@ class ReferenceNode(NnacNode):
         self.published += 1
 
     def _publish_up_to(self, k: int) -> None:
+        """Publish samples up to k, never past the run's last step (K - 1)."""
+        if self.K is not None:
+            k = min(k, self.K - 1)
         while self.published <= k:
             self._publish_next()
 

@@ -90,8 +90,8 @@ def test_lockstep_bag_counts_match_the_plant(tmp_path):
     every = Scenario.load("robust-unmodelled").params()["plant_node"]["clock_every"]
     assert len(data[interface.CLOCK_TOPIC].values) == len(range(0, k, every)) + 1      # and the last step
     assert data[interface.PLANT_RECORD].fields == interface.plant_record_fields(3)
-    for topic in interface.reference_topics(2):     # the reference runs 2 clock_every + 2 samples ahead
-        assert data[topic].values.size == k + 2 * every + 2, topic
+    for topic in interface.reference_topics(2):     # ahead of the loop, but never past its last step
+        assert data[topic].values.size == k, topic
 
 
 def test_realtime_network_runs_with_fresh_inputs(tmp_path):

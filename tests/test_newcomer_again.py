@@ -7,6 +7,7 @@ and the README's files and timings."""
 from __future__ import annotations
 
 import os
+import re
 import select
 import signal
 import subprocess
@@ -514,3 +515,120 @@ def test_bench_floor_runs_in_the_domain_given_or_the_environments():
     from benchmarks.pingpong import measure_pingpong
     assert measure_floor(0.002, 0.3, sleep_s=0.1, priority="normal")["domain_id"] == int(os.environ["ROS_DOMAIN_ID"])
     assert measure_pingpong(50, "rclpy", warmup=10, domain_id=d)["domain_id"] == d
+
+
+# -- 6. no reference sample past the run's last step -----------------------------------------
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+def test_a_bag_holds_as_many_reference_samples_as_y(tmp_path, mode):
+    from nnac_ros.bag import bag_info
+    from nnac_ros.core import Scenario
+    from nnac_ros.launch import Launcher
+    res = Launcher(Scenario.load("robust"), mode, 0.5, bag=str(tmp_path / "bag"),
+                   domain_id=int(os.environ["ROS_DOMAIN_ID"])).run()
+    assert res.code == 0, res.reason
+    counts = {t: s.count for t, s in bag_info(res.bag).topics.items()}
+    steps = int(res.summary["steps"])
+    assert steps == 250 and counts[interface.Y] == steps
+    for topic in interface.reference_topics(2):
+        assert counts[topic] == steps, (topic, counts[topic], steps)
+
+
+# -- 7. labels that say the window they cover ----------------------------------------------
+@pytest.mark.parametrize("duration, scope", [(2.0, "t = 0-2 s, the whole run"), (5.0, "t = 0-5 s, the whole run"),
+                                             (7.0, "last 5 s")])
+def test_the_last5_window_is_named_the_same_in_sim_and_launch(duration, scope):
+    """``sim`` (its table) and ``launch`` (its result line) say the same window: a run of
+    at most 5 s is the whole run, also at exactly 5 s."""
+    from nnac_ros.core import Scenario, simulate
+    from nnac_ros.core.metrics import format_table, last5_scope
+    from nnac_ros.launch import _tracked_line
+    m = simulate(Scenario.load("robust"), duration).metrics
+    assert last5_scope(m) == scope
+    row = next(ln for ln in format_table({"robust": m}).splitlines() if ln.startswith("RMS(e)"))
+    assert ("(" + scope + ")" in row) == (duration <= 5.0), row
+    assert f"RMS(e) {scope} " in _tracked_line(m)
+
+
+@pytest.mark.parametrize("duration", [2.0, 5.0])
+def test_tv_after_5_s_of_a_run_that_ends_by_then_is_no_number(duration):
+    from nnac_ros.core import Scenario, simulate
+    from nnac_ros.core.metrics import format_table
+    m = simulate(Scenario.load("robust"), duration).metrics
+    assert m["tv_u_after5"] is None and m["tv_u"] > 0
+    row = next(ln for ln in format_table({"robust": m}).splitlines() if ln.startswith("TV(u) t>5 s"))
+    assert row.endswith(f"- (the run ends at {duration:g} s)"), row
+    longer = simulate(Scenario.load("robust"), 5.5).metrics
+    assert longer["tv_u_after5"] is not None and longer["tv_u_after5"] > 0
+
+
+def test_max_of_a_diagnostic_undefined_at_some_steps_is_over_the_others():
+    """A foreign-plant bag: steps before the controller answered have no controller record
+    (NaN); max is over the steps that have one, as final is."""
+    import numpy as np
+
+    from nnac_ros.core.metrics import compute_metrics, format_table
+    n = 100
+    t = np.arange(n) * 0.002
+    w = np.concatenate([np.full(40, np.nan), np.linspace(0.1, 0.5, 60)])
+    m = compute_metrics(t, np.zeros(n), np.ones(n), np.zeros(n), 0.002, w_norm=w, v_norm=w, phi=-w)
+    for name in ("w_norm", "v_norm", "phi"):
+        assert m[f"{name}_max"] == pytest.approx(0.5) and abs(m[f"{name}_final"]) == pytest.approx(0.5)
+    table = format_table({"run": m})
+    assert not re.search(r"^(\|\|w\|\||phi) max\s+-$", table, re.MULTILINE), table
+    none = compute_metrics(t, np.zeros(n), np.ones(n), np.zeros(n), 0.002, w_norm=np.full(n, np.nan))
+    assert none["w_norm_max"] is None and none["w_norm_final"] is None
+
+
+def test_recover_does_not_say_at_least_0_messages():
+    from nnac_ros.bag.recover import RecoverReport
+    kw = dict(out=Path("x"), recovered={}, recovered_total=10, expected=None, lost=None, lost_total="unknown",
+              complete_chunks=1, stop_reasons=[])
+    text = str(RecoverReport(partial_chunk_messages=0, partial_chunk_exact=False, **kw))
+    assert "at least 0" not in text and "cannot be told" in text, text
+    assert "held at least 3 messages" in str(RecoverReport(partial_chunk_messages=3, partial_chunk_exact=False, **kw))
+    assert "held 4 messages" in str(RecoverReport(partial_chunk_messages=4, partial_chunk_exact=True, **kw))
+
+
+def test_launch_timing_has_no_negative_stop():
+    """The controller and the reference leave before the plant, which waits for them to be
+    gone (its SUMMARY line comes before that wait)."""
+    from nnac_ros.launch import Child, run_timing, timing_lines
+    t0 = 1000.0
+    kids = [Child(interface.REFERENCE_NODE, None, [], events={"spawn": t0, "eof": t0 + 3.05}),
+            Child(interface.CONTROLLER_NODE, None, [], events={"spawn": t0, "eof": t0 + 3.06}),
+            Child(interface.PLANT_NODE, None, [], summary={"wall": 2.0},
+                  events={"spawn": t0, "step0": t0 + 0.9, "summary": t0 + 2.9, "eof": t0 + 3.10}),
+            Child(interface.RECORDER_NODE, None, [], events={"spawn": t0, "eof": t0 + 3.5})]
+    t = run_timing(kids, t0, t0 + 3.6)
+    assert t["stop_s"] == pytest.approx(0.2) and t["recorder_final_s"] == pytest.approx(0.6)
+    assert not re.search(r" -\d", timing_lines(t)[-1]), timing_lines(t)[-1]
+
+
+def test_help_is_plain_text():
+    from nnac_ros import cli
+    ap = cli.build_parser()
+    for name, p in {"nnac": ap, **ap.subcommands()}.items():
+        text = p.format_help()
+        assert "``" not in text and ":func:" not in text and ":class:" not in text, (name, text[:300])
+    code, out, _ = run_cli(["--help"])
+    assert code == 0 and "The nnac command line" in out
+
+
+def test_an_unknown_progress_style_is_named_once(monkeypatch, capsys):
+    import io
+
+    from nnac_ros import progress
+    monkeypatch.setenv("NNAC_PROGRESS", "foo")
+    monkeypatch.setattr(progress, "_warned", set())
+    s = io.StringIO()
+    for _ in range(3):
+        with progress.Progress("montecarlo", stream=s) as p:
+            p(1, 2)
+    err = _lines(capsys.readouterr().err)
+    assert len(err) == 1 and "NNAC_PROGRESS='foo'" in err[0] and "bar, lines, off" in err[0], err
+    assert s.getvalue().splitlines()[0] == "  montecarlo: 1/2 runs"      # the style of a stream that is not a tty
+    monkeypatch.setenv("NNAC_PROGRESS", "off")
+    with progress.Progress("x", stream=s) as p:
+        p(1, 2)
+    assert capsys.readouterr().err == ""

@@ -45,10 +45,13 @@ class RecoverReport:
     def __str__(self) -> str:
         lines = [f"recovered {self.recovered_total} messages into {self.out} "
                  f"({self.complete_chunks} complete chunks); lost: {self.lost_total}"]
-        if self.partial_chunk_messages is not None:
+        n = self.partial_chunk_messages
+        if n is not None and not self.partial_chunk_exact and n == 0:
+            lines.append("  a truncated chunk (not recovered): how many messages it held cannot be told from "
+                         "what is left of it")
+        elif n is not None:
             how = "" if self.partial_chunk_exact else "at least "
-            lines.append(f"  truncated chunk held {how}{self.partial_chunk_messages} "
-                         f"messages (not recovered)")
+            lines.append(f"  truncated chunk held {how}{n} messages (not recovered)")
         lines += [f"  stopped: {r}" for r in self.stop_reasons]
         return "\n".join(lines)
 

@@ -5,14 +5,17 @@ With ``e = yd - y`` sampled at ``Td``:
 
 * ``iae = sum |e| Td``, ``ise = sum e^2 Td``, ``itae = sum t |e| Td``;
 * ``rms_e_last5`` and ``max_abs_e_last5``: over the last 5 s of the run (``t >= t_end - 5``),
-  or over the whole run when it is shorter (it diverged early, or was short);
-  ``last5_window`` = ``[t_from, t_end]`` [s], the window they cover;
+  or over the whole run when it is not longer (it diverged early, or was short);
+  ``last5_window`` = ``[t_from, t_end]`` [s], the window they cover (:func:`last5_scope`
+  says it in words);
 * ``overshoot_pct``: ``100 max(0, max(y) - yd_end) / |yd_end|`` (step-like references);
 * ``settling_time_2pct``: the first time after which ``|y - yd_end| <= 0.02 |yd_end|``
   for the rest of the run (``None`` if never, or if ``yd_end`` is 0);
-* ``tv_u = sum |u_k - u_(k-1)|`` over the run and ``tv_u_after5`` over ``t >= 5 s``;
+* ``tv_u = sum |u_k - u_(k-1)|`` over the run and ``tv_u_after5`` over ``t >= 5 s`` (None
+  for a run that ends by 5 s: there is no such window);
 * ``int_u2 = sum u^2 Td``, ``max_abs_u``;
-* final and maximal ``w_norm``, ``v_norm``, ``phi``;
+* final and maximal ``w_norm``, ``v_norm``, ``phi`` (the maximum over the steps where the
+  value is defined: a bag's steps without a controller record are NaN);
 * ``diverged`` and ``diverged_at`` [s].
 """
 from __future__ import annotations
@@ -72,14 +75,16 @@ def compute_metrics(t, y, yd, u, td: float, *, w_norm=None, v_norm=None, phi=Non
         out["settling_time_2pct"] = None
     du = np.abs(np.diff(u))
     out["tv_u"] = _f(du.sum())
-    out["tv_u_after5"] = _f(du[t[1:] >= TV_AFTER_S - 1e-9].sum())
+    after = t[1:] >= TV_AFTER_S - 1e-9
+    out["tv_u_after5"] = _f(du[after].sum()) if after.any() else None
     out["int_u2"] = _f((u * u).sum() * td)
     out["max_abs_u"] = _f(np.abs(u).max())
     for name, arr in (("w_norm", w_norm), ("v_norm", v_norm), ("phi", phi)):
         if arr is not None and len(arr):
             a = np.asarray(arr, float)
             out[f"{name}_final"] = _f(a[-1])
-            out[f"{name}_max"] = _f(np.abs(a).max())
+            defined = a[~np.isnan(a)]
+            out[f"{name}_max"] = _f(np.abs(defined).max()) if defined.size else None
     return out
 
 
@@ -100,9 +105,10 @@ LAST5_KEYS = ("rms_e_last5", "max_abs_e_last5")
 
 def last5_scope(m: dict) -> str:
     """Which window the ``*_last5`` metrics of ``m`` cover: ``"last 5 s"``, or for a run
-    shorter than 5 s (one that diverged early) ``"t = 0-1.34 s, the whole run"``."""
+    of at most 5 s (short, or one that diverged early) the whole run,
+    ``"t = 0-1.34 s, the whole run"``."""
     w = m.get("last5_window")
-    if not w or w[1] - w[0] >= LAST_WINDOW_S - 1e-6:
+    if not w or (w[1] - w[0] >= LAST_WINDOW_S - 1e-6 and w[0] > 1e-9):
         return f"last {LAST_WINDOW_S:g} s"
     return f"t = {w[0]:.3g}-{w[1]:.3g} s, the whole run"
 
@@ -127,6 +133,9 @@ def format_table(rows: dict[str, dict], keys=None) -> str:
         scope = last5_scope(m)
         if k in LAST5_KEYS and m.get(k) is not None and not scope.startswith("last"):
             text += f" ({scope})"      # a short run: the window is the whole run
+        w = m.get("last5_window")
+        if k == "tv_u_after5" and m.get(k) is None and w:
+            text += f" (the run ends at {w[1]:.3g} s)"      # no t > 5 s
         return text
 
     cells = {n: [cell(k, rows[n]) for k in keys] for n in names}
