@@ -247,12 +247,29 @@ def plot_compare(runs, out_dir: str | os.PathLike, labels=None) -> list[Path]:
     return files
 
 
-def _log_ticks(ax) -> None:
-    """Enough labels on a log axis (1, 2, 5 per decade, plain numbers), not the 2-3 decades."""
-    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
-    ax.yaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
-    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
-    ax.yaxis.set_minor_formatter(NullFormatter())
+def readable_scale(ax, values, axis: str = "y") -> str:
+    """Scale ``ax``'s ``axis`` ("x" or "y") for ``values`` and label it in plain numbers:
+    log where the positive finite values span a decade or more (ticks at 1, 2 and 5 per
+    decade over at most two decades, else at the powers of ten), else linear with at most
+    six ticks and no offset or power of ten beside them (a narrow range on a log axis gives
+    crowded labels such as 6.5x10^-2, 6.6x10^-2).  Returns the scale set."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullFormatter, NullLocator
+    a = ax.yaxis if axis == "y" else ax.xaxis
+    v = np.asarray(values, float)
+    v = v[np.isfinite(v) & (v > 0)]
+    plain = FuncFormatter(lambda x, _: f"{x:g}")
+    if v.size and v.max() >= 10 * v.min():
+        (ax.set_yscale if axis == "y" else ax.set_xscale)("log")
+        subs = (1.0, 2.0, 5.0) if np.log10(v.max() / v.min()) <= 2.0 else (1.0,)
+        a.set_major_locator(LogLocator(base=10, subs=subs))
+        a.set_minor_formatter(NullFormatter())
+        a.set_major_formatter(plain)
+        return "log"
+    (ax.set_yscale if axis == "y" else ax.set_xscale)("linear")
+    a.set_major_locator(MaxNLocator(nbins=5, steps=[1, 2, 2.5, 5, 10]))
+    a.set_minor_locator(NullLocator())
+    a.set_major_formatter(plain)
+    return "linear"
 
 
 def plot_study_lines(series, path, xlabel: str, ticks, seeds: int, title: str) -> Path:
@@ -278,12 +295,8 @@ def plot_study_lines(series, path, xlabel: str, ticks, seeds: int, title: str) -
     axes[1].set_ylabel("median RMS(e) over the last 5 s")
     axes[2].set_ylabel("median TV(u)")
     for ax in axes[1:]:         # log only where the medians span a decade or more
-        ys = np.concatenate([np.asarray(ln.get_ydata(), float) for ln in ax.get_lines()
-                             if ln.get_label() != gone_label] or [np.zeros(0)])
-        ys = ys[np.isfinite(ys) & (ys > 0)]
-        if ys.size and ys.max() >= 10 * ys.min():
-            ax.set_yscale("log")
-            _log_ticks(ax)
+        readable_scale(ax, np.concatenate([np.asarray(ln.get_ydata(), float) for ln in ax.get_lines()
+                                           if ln.get_label() != gone_label] or [np.zeros(0)]))
     for ax in axes:
         ax.set_xlabel(xlabel)
         ax.grid(True, which="both", alpha=0.3)

@@ -632,3 +632,71 @@ def test_an_unknown_progress_style_is_named_once(monkeypatch, capsys):
     with progress.Progress("x", stream=s) as p:
         p(1, 2)
     assert capsys.readouterr().err == ""
+
+
+# -- 8. the Monte Carlo figure: readable value axes with titles ------------------------------
+def _study(name, perturb, rms, tv, duration=20.0):
+    from nnac_ros.montecarlo import rms_window
+    runs = [{"run": i, "diverged": False, "diverged_at": None, "rms_e_last5": r, "tv_u": t, "max_abs_u": 1.0}
+            for i, (r, t) in enumerate(zip(rms, tv))]
+    return {"scenario": name, "seeds": len(runs), "perturb": perturb, "success_rate": 1.0, "runs": runs,
+            "rms_e_window": rms_window(duration)}
+
+
+def _saved_figure(monkeypatch, summaries, path):
+    from matplotlib.figure import Figure
+
+    from nnac_ros.montecarlo import plot_summary
+    figs = []
+    save = Figure.savefig
+    monkeypatch.setattr(Figure, "savefig", lambda self, *a, **k: (figs.append(self), save(self, *a, **k))[1])
+    plot_summary(summaries, path)
+    assert Path(path).is_file() and len(figs) == 1
+    return figs[0]
+
+
+def _shown_ticks(fig, ax):
+    """The major tick labels of ``ax``'s x axis that are drawn inside its limits, with their extents."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    canvas = FigureCanvasAgg(fig)           # (the figure was closed: a canvas to lay it out again)
+    canvas.draw()
+    lo, hi = ax.get_xlim()
+    r = canvas.get_renderer()
+    return [(t.get_text(), t.get_window_extent(r)) for tick, t in
+            ((tk, tk.label1) for tk in ax.xaxis.get_major_ticks()) if lo <= tick.get_loc() <= hi and t.get_text()]
+
+
+@pytest.mark.parametrize("spread", ["narrow", "wide"])
+def test_montecarlo_box_plot_axes_are_readable_and_titled(spread, tmp_path, monkeypatch):
+    import numpy as np
+    rng = np.random.default_rng(0)
+    if spread == "narrow":      # the paper's robust scenario over seeds: 0.065-0.067
+        rms = [list(0.065 + 0.002 * rng.random(50)) for _ in range(2)]
+    else:
+        rms = [list(10 ** rng.uniform(-3.5, -1.0, 50)) for _ in range(2)]
+    studies = [_study("robust", 0.0, rms[0], list(20 + rng.random(50))),
+               _study("robust", 0.2, rms[1], list(21 + rng.random(50)))]
+    fig = _saved_figure(monkeypatch, studies, tmp_path / f"mc-{spread}.png")
+    rms_ax, tv_ax = fig.axes[:2]
+    assert rms_ax.get_xscale() == ("linear" if spread == "narrow" else "log")
+    assert tv_ax.get_xscale() == "linear"
+    for ax in (rms_ax, tv_ax):
+        ticks = _shown_ticks(fig, ax)
+        assert 3 <= len(ticks) <= 8, [t for t, _ in ticks]
+        assert all(re.fullmatch(r"[\d.e+-]+", t) for t, _ in ticks), [t for t, _ in ticks]   # plain numbers
+        assert ax.xaxis.get_offset_text().get_text() == ""
+        boxes = [b for _, b in ticks]
+        assert not any(a.overlaps(b) for i, a in enumerate(boxes) for b in boxes[i + 1:]), [t for t, _ in ticks]
+        assert ax.get_xlabel() and ax.get_title()
+    assert "last 5 s" in rms_ax.get_title() and "RMS(e)" in rms_ax.get_xlabel() and "TV(u)" in tv_ax.get_xlabel()
+    assert rms_ax.get_ylabel()
+
+
+def test_montecarlo_summary_and_figure_say_the_window_of_a_short_run(tmp_path, monkeypatch):
+    from nnac_ros.montecarlo import format_summary
+    s = _study("robust", 0.0, [0.08, 0.09, 0.085], [10.0, 11.0, 10.5], duration=2.0)
+    s.update({k: {"n": 3, "median": 1.0, "p5": 1.0, "p95": 1.0, "max": 1.0} for k in ("rms_e_last5", "tv_u")},
+             diverged_at={"n": 0})
+    assert "RMS(e) t = 0-2 s, the whole run" in format_summary(s)
+    fig = _saved_figure(monkeypatch, [s], tmp_path / "mc.png")
+    assert "t = 0-2 s, the whole run" in fig.axes[0].get_title()
