@@ -700,3 +700,32 @@ def test_montecarlo_summary_and_figure_say_the_window_of_a_short_run(tmp_path, m
     assert "RMS(e) t = 0-2 s, the whole run" in format_summary(s)
     fig = _saved_figure(monkeypatch, [s], tmp_path / "mc.png")
     assert "t = 0-2 s, the whole run" in fig.axes[0].get_title()
+
+
+# -- 9. the README's examples write into an ignored folder -----------------------------------
+def _written_by_readme() -> list[str]:
+    """The files the README's examples write: ``--out FILE``, ``> FILE``, ``P=$PWD/FILE``
+    (the parameters file written from Python), "e.g. `FILE`" of a file to write, and the
+    folder put on ``PYTHONPATH``."""
+    found = re.findall(r"--out ([\w./$-]+\.(?:yaml|py))", README) + re.findall(r"> (\S+\.(?:yaml|py))", README)
+    found += re.findall(r"P=\$PWD/([^;\s]+)", README) + re.findall(r"e\.g\. `([^`]+\.(?:py|yaml))`", README)
+    found += [p.lstrip("/") + "/" for p in re.findall(r"PYTHONPATH=\$PWD(\S*)", README)]
+    return found
+
+
+def test_readme_examples_write_under_an_ignored_folder():
+    written = _written_by_readme()
+    assert len(written) >= 8, written
+    outside = [p for p in written if not p.startswith(("scratch/", "bags/"))]
+    assert not outside, f"README examples that write into the checkout's root: {outside}"
+    ignored = [ln.strip() for ln in (ROOT / ".gitignore").read_text().splitlines()]
+    assert "scratch/" in ignored and "bags/*" in ignored
+    assert "mkdir -p scratch" in README and "`scratch/`" in README
+
+
+# -- 10. the README's timings as measured, and where Python 3.12 is ---------------------------
+def test_readme_states_measured_timings_and_how_to_find_python_3_12():
+    assert "under a minute" not in README
+    fast = next(p for p in README.split("\n\n") if 'pytest -m "not slow"' in p)
+    assert re.search(r"\d+ s\b", fast) and "measured" in fast, fast
+    assert "pyenv whence python3.12" in README and "/usr/bin/python3.12" in README
