@@ -55,15 +55,10 @@ def _flatten(d: dict, prefix: str = "") -> list[str]:
     return out
 
 
-def ros_arg_sources(argv, node_name: str, fqn: str) -> tuple[set, set]:
-    """Where the parameter overrides of the node came from, from the command line
-    ``argv`` (rclpy merges every source into one dict, ``Node._parameter_overrides``):
-    ``(own, shared)`` -- names set for this node (its section of a ``--params-file``,
-    ``-p name:=value``, ``-p node:name:=value``) and names set in wildcard sections
-    (``/**``, ``/*``) of a ``--params-file``.  Unreadable files count as nothing: rcl
-    has already rejected them before the node exists."""
-    import yaml
-    own, shared = set(), set()
+def ros_arguments(argv) -> tuple[list, list]:
+    """The ``--params-file`` files and the ``-p``/``--param`` rules of the ROS part of a
+    command line ``argv`` (after ``--ros-args``, up to ``--``), in order; a flag without its
+    value at the end gives None (a file) or "" (a rule)."""
     files, params = [], []
     ros, it = False, iter(argv or ())
     for a in it:
@@ -75,6 +70,19 @@ def ros_arg_sources(argv, node_name: str, fqn: str) -> tuple[set, set]:
             files.append(next(it, None))
         elif ros and a in ("-p", "--param"):
             params.append(next(it, None) or "")
+    return files, params
+
+
+def ros_arg_sources(argv, node_name: str, fqn: str) -> tuple[set, set]:
+    """Where the parameter overrides of the node came from, from the command line
+    ``argv`` (rclpy merges every source into one dict, ``Node._parameter_overrides``):
+    ``(own, shared)`` -- names set for this node (its section of a ``--params-file``,
+    ``-p name:=value``, ``-p node:name:=value``) and names set in wildcard sections
+    (``/**``, ``/*``) of a ``--params-file``.  Unreadable files count as nothing: rcl
+    has already rejected them before the node exists."""
+    import yaml
+    own, shared = set(), set()
+    files, params = ros_arguments(argv)
     for p in params:
         lhs = p.split(":=", 1)[0]
         target, _, name = lhs.rpartition(":")

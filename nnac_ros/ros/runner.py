@@ -106,19 +106,9 @@ _ROS_ARG_HINTS = {"remap rule": "expected -r FROM:=TO, e.g. -r /y:=/robot/y",
 
 
 def _params_files(args) -> list[str]:
-    """The ``--params-file`` arguments of the ROS part of ``args`` (after ``--ros-args``,
-    up to ``--``)."""
-    files, ros, it = [], False, iter(args or ())
-    for a in it:
-        if a == "--ros-args":
-            ros = True
-        elif a == "--":
-            ros = False
-        elif ros and a == "--params-file":
-            f = next(it, None)
-            if f is not None:
-                files.append(f)
-    return files
+    """The ``--params-file`` files of the ROS part of ``args``."""
+    from .paramdecl import ros_arguments
+    return [f for f in ros_arguments(args)[0] if f is not None]
 
 
 def _rcl_reason(exc: BaseException) -> str:
