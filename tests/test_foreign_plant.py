@@ -37,6 +37,9 @@ def test_controller_and_reference_against_a_plain_rclpy_plant(tmp_path):
     run = load_run(f["bag"])
     m = run_metrics(run)
     assert m["diverged"] is False and m["rms_e_last5"] < 0.05, m
+    # the steps before the controller answered have no record of it: max is over those that have one
+    for name in ("w_norm", "v_norm", "phi"):
+        assert m[f"{name}_max"] is not None and m[f"{name}_max"] >= abs(m[f"{name}_final"]), (name, m)
     res = replay(f["bag"])
     assert res.identical, res.message()
     assert "not nnac's" in res.message()
