@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import platform
+import signal
 from importlib import metadata
 from typing import Any, NamedTuple
 
@@ -204,6 +205,11 @@ EXIT_FOREIGN = 6       # a publisher other than the paired one commands the plan
 def exit_for_signal(signum: int) -> int:
     """The shell's status of a run ended by signal ``signum`` (130 for SIGINT)."""
     return 128 + int(signum)
+
+
+#: the signals that end a node or the launcher as Ctrl-C does (the run's end handled, the
+#: bag finalised): SIGINT, SIGTERM, SIGHUP (the terminal was closed) and SIGQUIT (Ctrl-\)
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT)
 
 
 # -- stdout protocol (node -> launcher) ------------------------------------------------
