@@ -5,7 +5,7 @@ rosbag2_bagfile_information:
     nanoseconds: 1364000000
   starting_time:
     nanoseconds_since_epoch: 0
-  message_count: 4807
+  message_count: 4805
   topics_with_message_count:
   - topic_metadata:
       name: /clock
@@ -336,7 +336,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-    message_count: 6
+    message_count: 4
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -347,14 +347,14 @@ rosbag2_bagfile_information:
       nanoseconds_since_epoch: 0
     duration:
       nanoseconds: 1364000000
-    message_count: 4807
+    message_count: 4805
   custom_data:
     nnac.timing_mode: lockstep
     nnac.td: '0.002'
     nnac.relative_degree: '2'
     nnac.plant: paper
     nnac.written_by: nnac_ros recorder_node
-    nnac.environment: '{"blas": "openblas 0.3.31.188.0 Haswell", "cpu": "AMD EPYC", "machine": "x86_64", "nnac_ros": "0.1.0", "numerics": "c", "numpy": "2.4.6", "python": "3.11.7", "scipy": "1.17.1", "simd": ["X86_V3"]}'
+    nnac.environment: '{"blas": "openblas 0.3.31.188.0 Haswell", "cpu": "AMD EPYC", "machine": "x86_64", "nnac_ros": "0.1.0", "numpy": "2.4.6", "python": "3.11.7", "scipy": "1.17.1", "simd": ["X86_V3"]}'
     nnac.duration: '4.0'
     nnac.params: "plant_node:\n  ros__parameters:\n    plant: paper\n    wait_for:\n    - controller_node\n    - reference_node\n    - recorder_node\ncontroller_node:\n  ros__parameters:\n    mode: linear\n/**:\n  ros__parameters:\n    timing: lockstep\n    duration: 4.0\n    recording: true\n"
     nnac.sequences: '{"/y": [1, 670, []], "/u": [1, 670, []], "/yd": [1, 683, []], "/yd_d1": [1, 683, []], "/yd_d2": [1, 683, []], "/plant/record": [1, 670, []], "/controller/record": [1, 670, []]}'

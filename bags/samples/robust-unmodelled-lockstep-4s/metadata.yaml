@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 4042000000
+    nanoseconds: 3998000000
   starting_time:
     nanoseconds_since_epoch: 0
-  message_count: 14302
+  message_count: 14213
   topics_with_message_count:
   - topic_metadata:
       name: /clock
@@ -94,7 +94,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-    message_count: 2022
+    message_count: 2000
   - topic_metadata:
       name: /yd_d1
       type: std_msgs/msg/Float64
@@ -116,7 +116,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-    message_count: 2022
+    message_count: 2000
   - topic_metadata:
       name: /yd_d2
       type: std_msgs/msg/Float64
@@ -138,7 +138,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-    message_count: 2022
+    message_count: 2000
   - topic_metadata:
       name: /plant/stale_steps
       type: std_msgs/msg/Float64
@@ -182,7 +182,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-    message_count: 3
+    message_count: 2
   - topic_metadata:
       name: /plant/period_p99
       type: std_msgs/msg/Float64
@@ -248,7 +248,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-    message_count: 6
+    message_count: 2
   - topic_metadata:
       name: /controller/saturated
       type: std_msgs/msg/Float64
@@ -270,7 +270,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-    message_count: 6
+    message_count: 2
   - topic_metadata:
       name: /plant/record
       type: std_msgs/msg/Float64MultiArray
@@ -336,7 +336,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-    message_count: 20
+    message_count: 6
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -346,16 +346,16 @@ rosbag2_bagfile_information:
     starting_time:
       nanoseconds_since_epoch: 0
     duration:
-      nanoseconds: 4042000000
-    message_count: 14302
+      nanoseconds: 3998000000
+    message_count: 14213
   custom_data:
     nnac.timing_mode: lockstep
     nnac.td: '0.002'
     nnac.relative_degree: '2'
     nnac.plant: paper_unmodelled
     nnac.written_by: nnac_ros recorder_node
-    nnac.environment: '{"blas": "openblas 0.3.31.188.0 Haswell", "cpu": "AMD EPYC", "machine": "x86_64", "nnac_ros": "0.1.0", "numerics": "c", "numpy": "2.4.6", "python": "3.11.7", "scipy": "1.17.1", "simd": ["X86_V3"]}'
+    nnac.environment: '{"blas": "openblas 0.3.31.188.0 Haswell", "cpu": "AMD EPYC", "machine": "x86_64", "nnac_ros": "0.1.0", "numpy": "2.4.6", "python": "3.11.7", "scipy": "1.17.1", "simd": ["X86_V3"]}'
     nnac.duration: '4.0'
     nnac.params: "plant_node:\n  ros__parameters:\n    plant: paper_unmodelled\n    wait_for:\n    - controller_node\n    - reference_node\n    - recorder_node\ncontroller_node:\n  ros__parameters:\n    mode: robust\n/**:\n  ros__parameters:\n    timing: lockstep\n    duration: 4.0\n    recording: true\n"
-    nnac.sequences: '{"/y": [1, 2000, []], "/u": [1, 2000, []], "/yd": [1, 2022, []], "/yd_d1": [1, 2022, []], "/yd_d2": [1, 2022, []], "/plant/record": [1, 2000, []], "/controller/record": [1, 2000, []]}'
+    nnac.sequences: '{"/y": [1, 2000, []], "/u": [1, 2000, []], "/yd": [1, 2000, []], "/yd_d1": [1, 2000, []], "/yd_d2": [1, 2000, []], "/plant/record": [1, 2000, []], "/controller/record": [1, 2000, []]}'
   ros_distro: jazzy
