@@ -14,7 +14,12 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 if os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] != "LOCALHOST":
     raise RuntimeError("tests must run with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST")
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+# The installed nnac_ros, not the checkout's copy beside it: `python -m pytest` puts the working
+# directory first on sys.path, and the checkout's copy lacks what pip built (the C kernels of
+# nnac_ros.core.numerics).  The checkout stays at the end: benchmarks/ and examples/ are not
+# installed, and a checkout that is not installed still runs.
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != ROOT] + [str(ROOT)]
 
 from nnac_ros.ros.env import pick_domain_id  # noqa: E402
 
