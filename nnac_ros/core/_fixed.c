@@ -45,6 +45,40 @@ static int get(PyObject *o, Py_buffer *v, int writable, const char *name)
     return 0;
 }
 
+static void release(Py_buffer *v, int n)
+{
+    for (int i = 0; i < n; i++)
+        PyBuffer_Release(&v[i]);
+}
+
+/* The buffers of args[first .. first + n - 1] into v (names[i] in messages; those from
+ * index `writable` on must be writable): all of them, or none and -1 with the error set,
+ * also for a wrong number of arguments (`usage` names the call). */
+static int get_all(PyObject *const *args, Py_ssize_t nargs, Py_ssize_t first, Py_buffer *v, int n,
+                   const char *const *names, int writable, const char *usage)
+{
+    if (nargs != first + n) {
+        PyErr_SetString(PyExc_TypeError, usage);
+        return -1;
+    }
+    for (int i = 0; i < n; i++) {
+        if (get(args[first + i], &v[i], i >= writable, names[i]) < 0) {
+            release(v, i);
+            return -1;
+        }
+    }
+    return 0;
+}
+
+/* Release the buffers; None, or NULL where an error was set meanwhile. */
+static PyObject *done(Py_buffer *v, int n)
+{
+    release(v, n);
+    if (PyErr_Occurred())
+        return NULL;
+    Py_RETURN_NONE;
+}
+
 static double tanh_one(const double *t, double x)
 {
     const Py_ssize_t cols = 2 * J + 1;
@@ -78,110 +112,64 @@ static double tanh_one(const double *t, double x)
 
 static PyObject *fixed_tanh(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
-    Py_buffer tb, sb, ob;
-    if (nargs != 3) {
-        PyErr_SetString(PyExc_TypeError, "tanh(table, s, out)");
+    static const char *const names[] = {"table", "s", "out"};
+    Py_buffer v[3];
+    if (get_all(args, nargs, 0, v, 3, names, 2, "tanh(table, s, out)") < 0)
         return NULL;
-    }
-    if (get(args[0], &tb, 0, "table") < 0)
-        return NULL;
-    if (get(args[1], &sb, 0, "s") < 0) {
-        PyBuffer_Release(&tb);
-        return NULL;
-    }
-    if (get(args[2], &ob, 1, "out") < 0) {
-        PyBuffer_Release(&tb);
-        PyBuffer_Release(&sb);
-        return NULL;
-    }
-    Py_ssize_t m = sb.len / 8, cols = 2 * J + 1;
-    if (tb.len != (Py_ssize_t)8 * K * cols || ob.len != sb.len) {
+    Py_ssize_t m = v[1].len / 8;
+    if (v[0].len != (Py_ssize_t)8 * K * (2 * J + 1) || v[2].len != v[1].len) {
         PyErr_SetString(PyExc_ValueError, "tanh: table of shape (8, 2561) and out of s's length expected");
-        PyBuffer_Release(&tb);
-        PyBuffer_Release(&sb);
-        PyBuffer_Release(&ob);
-        return NULL;
+    } else {
+        const double *t = (const double *)v[0].buf, *s = (const double *)v[1].buf;
+        double *out = (double *)v[2].buf;
+        for (Py_ssize_t i = 0; i < m; i++)
+            out[i] = tanh_one(t, s[i]);
     }
-    const double *t = (const double *)tb.buf, *s = (const double *)sb.buf;
-    double *out = (double *)ob.buf;
-    for (Py_ssize_t i = 0; i < m; i++)
-        out[i] = tanh_one(t, s[i]);
-    PyBuffer_Release(&tb);
-    PyBuffer_Release(&sb);
-    PyBuffer_Release(&ob);
-    Py_RETURN_NONE;
+    return done(v, 3);
 }
 
 static PyObject *fixed_vecmat(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
-    Py_buffer zb, vb, ob;
-    if (nargs != 3) {
-        PyErr_SetString(PyExc_TypeError, "vecmat(z, V, out)");
+    static const char *const names[] = {"z", "V", "out"};
+    Py_buffer v[3];
+    if (get_all(args, nargs, 0, v, 3, names, 2, "vecmat(z, V, out)") < 0)
         return NULL;
-    }
-    if (get(args[0], &zb, 0, "z") < 0)
-        return NULL;
-    if (get(args[1], &vb, 0, "V") < 0) {
-        PyBuffer_Release(&zb);
-        return NULL;
-    }
-    if (get(args[2], &ob, 1, "out") < 0) {
-        PyBuffer_Release(&zb);
-        PyBuffer_Release(&vb);
-        return NULL;
-    }
-    Py_ssize_t n = zb.len / 8, m = ob.len / 8;
-    if (n < 1 || vb.len != (Py_ssize_t)8 * n * m) {
+    Py_ssize_t n = v[0].len / 8, m = v[2].len / 8;
+    if (n < 1 || v[1].len != (Py_ssize_t)8 * n * m) {
         PyErr_SetString(PyExc_ValueError, "vecmat: V of shape (len(z), len(out)) expected");
-        PyBuffer_Release(&zb);
-        PyBuffer_Release(&vb);
-        PyBuffer_Release(&ob);
-        return NULL;
-    }
-    const double *z = (const double *)zb.buf, *V = (const double *)vb.buf;
-    double *out = (double *)ob.buf;
-    for (Py_ssize_t j = 0; j < m; j++)
-        out[j] = z[0] * V[j];
-    for (Py_ssize_t i = 1; i < n; i++) {
-        const double zi = z[i], *row = V + i * m;
+    } else {
+        const double *z = (const double *)v[0].buf, *V = (const double *)v[1].buf;
+        double *out = (double *)v[2].buf;
         for (Py_ssize_t j = 0; j < m; j++)
-            out[j] = out[j] + zi * row[j];
+            out[j] = z[0] * V[j];
+        for (Py_ssize_t i = 1; i < n; i++) {
+            const double zi = z[i], *row = V + i * m;
+            for (Py_ssize_t j = 0; j < m; j++)
+                out[j] = out[j] + zi * row[j];
+        }
     }
-    PyBuffer_Release(&zb);
-    PyBuffer_Release(&vb);
-    PyBuffer_Release(&ob);
-    Py_RETURN_NONE;
+    return done(v, 3);
 }
 
 static PyObject *fixed_vdot(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
-    Py_buffer ab, bb;
-    if (nargs != 2) {
-        PyErr_SetString(PyExc_TypeError, "vdot(a, b)");
+    static const char *const names[] = {"a", "b"};
+    Py_buffer v[2];
+    if (get_all(args, nargs, 0, v, 2, names, 2, "vdot(a, b)") < 0)
         return NULL;
-    }
-    if (get(args[0], &ab, 0, "a") < 0)
-        return NULL;
-    if (get(args[1], &bb, 0, "b") < 0) {
-        PyBuffer_Release(&ab);
-        return NULL;
-    }
-    Py_ssize_t n = ab.len / 8;
-    if (n < 1 || bb.len != ab.len) {
+    Py_ssize_t n = v[0].len / 8;
+    double acc = 0.0;
+    if (n < 1 || v[1].len != v[0].len) {
         PyErr_SetString(PyExc_ValueError, "vdot: two arrays of one length >= 1 expected");
-        PyBuffer_Release(&ab);
-        PyBuffer_Release(&bb);
-        return NULL;
+    } else {
+        const double *a = (const double *)v[0].buf, *b = (const double *)v[1].buf;
+        acc = a[0] * b[0];
+        for (Py_ssize_t i = 1; i < n; i++)
+            acc = acc + a[i] * b[i];
     }
-    const double *a = (const double *)ab.buf, *b = (const double *)bb.buf;
-    double acc = a[0] * b[0];
-    for (Py_ssize_t i = 1; i < n; i++)
-        acc = acc + a[i] * b[i];
-    PyBuffer_Release(&ab);
-    PyBuffer_Release(&bb);
-    return PyFloat_FromDouble(acc);
+    release(v, 2);
+    return PyErr_Occurred() ? NULL : PyFloat_FromDouble(acc);
 }
-
 
 static PyObject *fixed_tanh1(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
@@ -298,86 +286,48 @@ static PyObject *fixed_sin(PyObject *self, PyObject *arg)
 
 static PyObject *fixed_outer(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
-    Py_buffer ab, bb, ob;
-    if (nargs != 3) {
-        PyErr_SetString(PyExc_TypeError, "outer(a, b, out)");
+    static const char *const names[] = {"a", "b", "out"};
+    Py_buffer v[3];
+    if (get_all(args, nargs, 0, v, 3, names, 2, "outer(a, b, out)") < 0)
         return NULL;
-    }
-    if (get(args[0], &ab, 0, "a") < 0)
-        return NULL;
-    if (get(args[1], &bb, 0, "b") < 0) {
-        PyBuffer_Release(&ab);
-        return NULL;
-    }
-    if (get(args[2], &ob, 1, "out") < 0) {
-        PyBuffer_Release(&ab);
-        PyBuffer_Release(&bb);
-        return NULL;
-    }
-    Py_ssize_t n = ab.len / 8, m = bb.len / 8;
-    if (ob.len != (Py_ssize_t)8 * n * m) {
+    Py_ssize_t n = v[0].len / 8, m = v[1].len / 8;
+    if (v[2].len != (Py_ssize_t)8 * n * m) {
         PyErr_SetString(PyExc_ValueError, "outer: out of shape (len(a), len(b)) expected");
     } else {
-        const double *a = (const double *)ab.buf, *b = (const double *)bb.buf;
-        double *out = (double *)ob.buf;
+        const double *a = (const double *)v[0].buf, *b = (const double *)v[1].buf;
+        double *out = (double *)v[2].buf;
         for (Py_ssize_t i = 0; i < n; i++)
             for (Py_ssize_t j = 0; j < m; j++)
                 out[i * m + j] = a[i] * b[j];
     }
-    PyBuffer_Release(&ab);
-    PyBuffer_Release(&bb);
-    PyBuffer_Release(&ob);
-    if (PyErr_Occurred())
-        return NULL;
-    Py_RETURN_NONE;
+    return done(v, 3);
 }
 
 static PyObject *fixed_axpy2(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
-    Py_buffer xb, tb, otb, oxb;
+    static const char *const names[] = {"x", "t", "out_t", "out_x"};
+    const char *usage = "axpy2(k, a, x, t, out_t, out_x)";
+    Py_buffer v[4];
     if (nargs != 6) {
-        PyErr_SetString(PyExc_TypeError, "axpy2(k, a, x, t, out_t, out_x)");
+        PyErr_SetString(PyExc_TypeError, usage);
         return NULL;
     }
     double k = PyFloat_AsDouble(args[0]), a = PyFloat_AsDouble(args[1]);
-    if (PyErr_Occurred())
+    if (PyErr_Occurred() || get_all(args, nargs, 2, v, 4, names, 2, usage) < 0)
         return NULL;
-    if (get(args[2], &xb, 0, "x") < 0)
-        return NULL;
-    if (get(args[3], &tb, 0, "t") < 0) {
-        PyBuffer_Release(&xb);
-        return NULL;
-    }
-    if (get(args[4], &otb, 1, "out_t") < 0) {
-        PyBuffer_Release(&xb);
-        PyBuffer_Release(&tb);
-        return NULL;
-    }
-    if (get(args[5], &oxb, 1, "out_x") < 0) {
-        PyBuffer_Release(&xb);
-        PyBuffer_Release(&tb);
-        PyBuffer_Release(&otb);
-        return NULL;
-    }
-    Py_ssize_t n = xb.len / 8;
-    if (tb.len != xb.len || otb.len != xb.len || oxb.len != xb.len) {
+    Py_ssize_t n = v[0].len / 8;
+    if (v[1].len != v[0].len || v[2].len != v[0].len || v[3].len != v[0].len) {
         PyErr_SetString(PyExc_ValueError, "axpy2: four arrays of one size expected");
     } else {
-        const double *x = (const double *)xb.buf, *t = (const double *)tb.buf;
-        double *ot = (double *)otb.buf, *ox = (double *)oxb.buf;
+        const double *x = (const double *)v[0].buf, *t = (const double *)v[1].buf;
+        double *ot = (double *)v[2].buf, *ox = (double *)v[3].buf;
         for (Py_ssize_t i = 0; i < n; i++) {
             double xi = x[i];
             ot[i] = k * xi + t[i];
             ox[i] = a * xi;
         }
     }
-    PyBuffer_Release(&xb);
-    PyBuffer_Release(&tb);
-    PyBuffer_Release(&otb);
-    PyBuffer_Release(&oxb);
-    if (PyErr_Occurred())
-        return NULL;
-    Py_RETURN_NONE;
+    return done(v, 4);
 }
 
 static PyMethodDef methods[] = {
