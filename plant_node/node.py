@@ -484,7 +484,9 @@ class PlantNode(NnacNode):
                                       "of the same node, the old one gone)")
         if not fresh:
             return
-        fresh = resolve_names(self.pairing, fresh, 0.3 if self.params["foreign_u"] == "stop" else 0.0)
+        # the run stops: wait up to 1 s for the graph to name the foreign publisher's node (on a
+        # loaded machine 0.3 s was seen not to be enough: '_NODE_NAME_UNKNOWN_' in the reason)
+        fresh = resolve_names(self.pairing, fresh, 1.0 if self.params["foreign_u"] == "stop" else 0.0)
         what = (f"a publisher on {self.sub_u.topic_name} that is not the paired controller "
                 f"({self.pairing.names_text()}): {describe(fresh)}")
         if self.params["foreign_u"] == "stop":
