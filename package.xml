@@ -15,9 +15,9 @@
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
-  <!-- nnac_ros/ros/env.py: the domain reservation ROS's own tools see -->
+  <!-- nnac_ros/runtime/env.py: the domain reservation ROS's own tools see -->
   <exec_depend>domain_coordinator</exec_depend>
-  <!-- the RMW the nodes were measured with, whose discovery ports nnac_ros/ros/env.py computes -->
+  <!-- the RMW the nodes were measured with, whose discovery ports nnac_ros/runtime/env.py computes -->
   <exec_depend>rmw_fastrtps_cpp</exec_depend>
 
   <test_depend>ament_index_python</test_depend>

@@ -10,7 +10,7 @@ files, the optional C extension); this file adds two things colcon needs:
 * :class:`Install`: the node executables of ``<prefix>/lib/nnac_ros/`` in an install space.
   A wheel (``pip install .``) carries the console scripts in ``bin/`` and, as data files,
   the ``/bin/sh`` wrappers of ``nnac_ros/ros/ament/lib/`` in ``lib/nnac_ros/``; each runs
-  ``<prefix>/bin/python``, the venv's (nnac_ros/ros/ament.py).  colcon passes setup.cfg's
+  ``<prefix>/bin/python``, the venv's (nnac_ros/ros/ament/__init__.py).  colcon passes setup.cfg's
   ``install_scripts`` (``$base/lib/nnac_ros``, the ament_python layout), so setuptools
   writes the console scripts there, with the building interpreter in their ``#!`` line.
   An install space (``install/nnac_ros/``) has no ``bin/python``, so the wrappers would not

@@ -53,11 +53,12 @@ from nnac_ros import interface
 from nnac_ros.core.controller import ControllerParams
 from nnac_ros.core.sim import build_controller
 from nnac_ros.interface import EXIT_FOREIGN, EXIT_OK, EXIT_PARAMS
-from nnac_ros.ros import diagnostics, stepstamps
+from nnac_ros.loop import diagnostics
+from nnac_ros.loop.pairing import Pairing, describe, resolve_names
 from nnac_ros.ros.base import NnacNode
-from nnac_ros.ros.pairing import Pairing, describe, resolve_names
 from nnac_ros.ros.qos import DATA_QOS, READY_QOS, loop_reader_qos
 from nnac_ros.ros.runner import StopNode, run_node
+from nnac_ros.runtime import stepstamps
 
 CONTROLLER_FIELDS = {f.name for f in fields(ControllerParams)}
 #: realtime: the most steps of lost y the law catches up at once (1 s at 2 ms)

@@ -31,10 +31,10 @@ LOOP_NODES = (REFERENCE_NODE, CONTROLLER_NODE, PLANT_NODE)
 NODES = (RECORDER_NODE,) + LOOP_NODES
 #: the module ``python -m`` runs for each node (``ros2 run nnac_ros <node>``, the launcher)
 NODE_MODULES = {REFERENCE_NODE: "reference_node", CONTROLLER_NODE: "controller_node",
-                PLANT_NODE: "plant_node", RECORDER_NODE: "nnac_ros.recorder"}
+                PLANT_NODE: "plant_node", RECORDER_NODE: "nnac_ros.ros.recorder"}
 #: the console-script entry point of each node (pyproject ``[project.scripts]``; a test checks it)
 NODE_ENTRY_POINTS = {REFERENCE_NODE: "reference_node.node:main", CONTROLLER_NODE: "controller_node.node:main",
-                     PLANT_NODE: "plant_node.node:main", RECORDER_NODE: "nnac_ros.recorder:main"}
+                     PLANT_NODE: "plant_node.node:main", RECORDER_NODE: "nnac_ros.ros.recorder:main"}
 
 # -- message types -------------------------------------------------------------------
 FLOAT64 = "std_msgs/msg/Float64"
@@ -45,7 +45,7 @@ DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
 
 # -- topics --------------------------------------------------------------------------
 CLOCK_TOPIC = "/clock"
-DIAGNOSTICS = "/diagnostics"    # every node's DiagnosticArray (nnac_ros.ros.diagnostics)
+DIAGNOSTICS = "/diagnostics"    # every node's DiagnosticArray (nnac_ros.loop.diagnostics)
 
 # plant_node
 Y = "/y"                       # measured output y_k
@@ -224,7 +224,7 @@ SUMMARY = "SUMMARY"
 LINE_KINDS = (PROGRESS, RECORDED, SUMMARY)
 #: the environment variable that asks a node for these lines: ``nnac launch`` sets it to
 #: "1" for every node it starts; a node started without it (by hand) prints lines for a
-#: person instead (:mod:`nnac_ros.ros.lines`)
+#: person instead (:mod:`nnac_ros.runtime.lines`)
 MACHINE_LINES_VAR = "NNAC_MACHINE_LINES"
 
 

@@ -48,11 +48,12 @@ from nnac_ros.core.metrics import RunningMetrics, last5_scope
 from nnac_ros.core.sim import build_plant, steps_for
 from nnac_ros.core.timing import InputPolicy, TimingStats, group_ages
 from nnac_ros.interface import EXIT_DIVERGED, EXIT_FOREIGN, EXIT_LINK, EXIT_NO_INPUT, EXIT_OK
-from nnac_ros.ros import diagnostics, lines, stepstamps
+from nnac_ros.loop import diagnostics
+from nnac_ros.loop.pairing import Pairing, describe, resolve_names
 from nnac_ros.ros.base import NnacNode
-from nnac_ros.ros.pairing import Pairing, describe, resolve_names
 from nnac_ros.ros.qos import DATA_QOS, READY_QOS, loop_reader_qos
 from nnac_ros.ros.runner import StopNode, events_executor, run_node
+from nnac_ros.runtime import lines, stepstamps
 
 SETTLE_S = 0.3     # after every awaited node is ready, let the remaining matches settle
 # realtime start barrier: probe round trips plant -> controller -> plant, one per period,

@@ -34,7 +34,7 @@ from std_msgs.msg import Float64, String
 from nnac_ros import interface
 from nnac_ros.core.sim import build_reference
 from nnac_ros.interface import CONTROLLER_NODE, EXIT_OK
-from nnac_ros.ros import diagnostics
+from nnac_ros.loop import diagnostics
 from nnac_ros.ros.base import NnacNode
 from nnac_ros.ros.fastloop import POLL_PERIOD_S
 from nnac_ros.ros.qos import READY_QOS, loop_reader_qos

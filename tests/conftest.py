@@ -16,12 +16,12 @@ if os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] != "LOCALHOST":
 
 # The installed nnac_ros, not the checkout's copy beside it: `python -m pytest` puts the working
 # directory first on sys.path, and the checkout's copy lacks what pip built (the C kernels of
-# nnac_ros.core.numerics).  The checkout stays at the end: benchmarks/ and examples/ are not
+# nnac_ros.core.numerics).  The checkout stays at the end: nnac_ros/bench/ and examples/ are not
 # installed, and a checkout that is not installed still runs.
 ROOT = Path(__file__).resolve().parents[1]
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != ROOT] + [str(ROOT)]
 
-from nnac_ros.ros.env import pick_domain_id  # noqa: E402
+from nnac_ros.runtime.env import pick_domain_id  # noqa: E402
 
 if "NNAC_TEST_DOMAIN_ID" not in os.environ:
     os.environ["NNAC_TEST_DOMAIN_ID"] = str(pick_domain_id())

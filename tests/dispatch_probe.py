@@ -25,10 +25,10 @@ def _hash(arrays) -> str:
 
 
 def main(backend: str, samples: Path) -> dict:
+    from nnac_ros.analysis.replay import replay
     from nnac_ros.core import Scenario, numerics, simulate
     from nnac_ros.core.scenario import list_scenarios
     from nnac_ros.interface import environment
-    from nnac_ros.replay import replay
     numerics.set_backend(backend)
     runs = {}
     for name in list_scenarios():

@@ -87,7 +87,7 @@ class Background:
 
     def __init__(self, scenario, tmp_path, mode="realtime", duration=6.0, overrides=(), **kw):
         from nnac_ros.core import Scenario
-        from nnac_ros.launch import Launcher
+        from nnac_ros.ros.launch import Launcher
         self.started = threading.Event()
         self.la = Launcher(Scenario.load(scenario, list(overrides)), mode, duration, bag=str(tmp_path / "bag"),
                            domain_id=int(os.environ["ROS_DOMAIN_ID"]), progress=lambda t, of: self.started.set(),
@@ -139,7 +139,7 @@ def run_cli(argv) -> tuple:
     import io
     from contextlib import redirect_stderr, redirect_stdout
 
-    from nnac_ros import cli
+    from nnac_ros.cli import main as cli
     out, err = io.StringIO(), io.StringIO()
     with redirect_stdout(out), redirect_stderr(err):
         try:
@@ -207,7 +207,7 @@ def assert_lockstep_network_is_sim(scenario, duration: float, bag, res) -> None:
     """Run ``scenario`` (a loaded Scenario) through the node network in lockstep for
     ``duration`` s, recorded to ``bag``: it ends normally and records ``res`` (the
     simulator's run of the same scenario) bit for bit."""
-    from nnac_ros.launch import Launcher
+    from nnac_ros.ros.launch import Launcher
     out = Launcher(scenario, "lockstep", duration, bag=str(bag), domain_id=int(os.environ["ROS_DOMAIN_ID"])).run()
     assert out.code == 0, out.reason
     assert_bag_is_sim_bit_for_bit(bag, res)
@@ -218,7 +218,7 @@ def run_node_with_params(node: str, tmp_path, extra: str, env=None, name: str = 
     text, written to ``tmp_path / name``) as a second one, in ``env`` (default
     ``ros_env()``): the finished process, its output as text."""
     from nnac_ros.core import Scenario
-    from nnac_ros.ros.env import ros_env
+    from nnac_ros.runtime.env import ros_env
     scen = Scenario.load("robust").write(tmp_path / "p.yaml")
     f = tmp_path / name
     f.write_text(extra)

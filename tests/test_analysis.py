@@ -1,4 +1,4 @@
-"""Tests of nnac_ros.analysis, nnac_ros.plots and the bag subcommands of the nnac CLI,
+"""Tests of nnac_ros.analysis.runs, nnac_ros.analysis.plots and the bag subcommands of the nnac CLI,
 on bags written here with write_sim_bag or BagWriter."""
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ import pytest
 
 from helpers import write_float64_table
 from nnac_ros import interface
-from nnac_ros.analysis import analyze, load_run, run_metrics
+from nnac_ros.analysis.runs import analyze, load_run, run_metrics
 from nnac_ros.bag import BagError, BagWriter, TopicInfo, read_bag, write_sim_bag
-from nnac_ros.cli import main
+from nnac_ros.cli.main import main
 from nnac_ros.core import Scenario, simulate
 
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -201,7 +201,7 @@ def test_missing_diagnostics_and_smc(tmp_path, robust):
     assert run.missing == [interface.PLANT_RECORD, interface.CONTROLLER_RECORD]
     m = analyze(bag)
     assert "w_norm_final" not in m and m["iae"] == robust.metrics["iae"]
-    from nnac_ros.plots import plot_run
+    from nnac_ros.analysis.plots import plot_run
     names = {p.name for p in plot_run(run, tmp_path / "plots")}
     assert names == {"tracking.png", "error.png", "control.png"}
 
@@ -230,7 +230,7 @@ def _pngs(files):
 
 
 def test_plots(tmp_path, robust_bag, linear):
-    from nnac_ros.plots import plot_compare, plot_run
+    from nnac_ros.analysis.plots import plot_compare, plot_run
     run = load_run(robust_bag)
     files = plot_run(run, tmp_path / "one")
     assert [f.name for f in files] == ["tracking.png", "error.png", "control.png",

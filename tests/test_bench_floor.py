@@ -33,9 +33,7 @@ def test_bad_input_is_one_line_and_exit_2(argv, name):
 
 
 def test_measure_floor_refuses_a_bad_period():
-    from nnac_ros.bench import load_benchmarks
-    load_benchmarks()
-    from benchmarks.floor import measure_floor
+    from nnac_ros.bench.floor import measure_floor
     with pytest.raises(ValueError, match="td"):
         measure_floor(0.0, 1.0)
     with pytest.raises(ValueError, match="loop"):
@@ -43,9 +41,7 @@ def test_measure_floor_refuses_a_bad_period():
 
 
 def test_sleep_lateness_is_measured():
-    from nnac_ros.bench import load_benchmarks
-    load_benchmarks()
-    from benchmarks.floor import sleep_lateness
+    from nnac_ros.bench.floor import sleep_lateness
     r = sleep_lateness(0.002, 0.1)
     assert r["ticks"] == 50
     assert 0.0 <= r["sleep_late_p50_ms"] <= r["sleep_late_p99_ms"] <= r["sleep_late_max_ms"]
@@ -54,9 +50,7 @@ def test_sleep_lateness_is_measured():
 @pytest.mark.slow
 @pytest.mark.parametrize("td, loop", [(0.002, "events"), (0.001, "events"), (0.002, "rclpy")])
 def test_floor_measures_and_reaps_its_processes(td, loop):
-    from nnac_ros.bench import load_benchmarks
-    load_benchmarks()
-    from benchmarks.floor import floor_line, measure_floor
+    from nnac_ros.bench.floor import floor_line, measure_floor
     f = measure_floor(td, 1.0, sleep_s=0.2, priority="normal", loop=loop)
     assert f["loop"] == loop
     n = round(1.0 / td)
@@ -68,4 +62,4 @@ def test_floor_measures_and_reaps_its_processes(td, loop):
         assert 0 < f["rtt_p50_ms"] <= f["rtt_p99_ms"] <= f["rtt_max_ms"] < td * 1e3   # answered before the next tick
     assert 0.0 <= f["sleep_late_p50_ms"] <= f["sleep_late_p99_ms"] <= f["sleep_late_max_ms"]
     assert f"Td = {td * 1e3:g} ms" in floor_line(f)
-    assert child_pids("benchmarks.floor") == []
+    assert child_pids("nnac_ros.bench.floor") == []

@@ -3,6 +3,7 @@ names the offending thing, never a traceback.  Plus what a new user meets first:
 ``design --json`` of a failing design, bags that are not MCAP, ``play --rate 0``, the
 hint for a truncated bag.  No ROS network: ``play`` and ``record`` fail before any
 context exists."""
+import importlib
 import json
 import math
 import subprocess
@@ -168,14 +169,15 @@ CASES = [
     (["analyze", "{s}", "--replay", "--params", "{d}/bad.yaml"], "bad.yaml"),
 ]
 
+_mod = importlib.import_module
 
 @pytest.mark.parametrize("call, name", [
-    (lambda: __import__("nnac_ros.montecarlo").montecarlo.montecarlo("robust", 0), "seeds 0"),
-    (lambda: __import__("nnac_ros.montecarlo").montecarlo.montecarlo("robust", True), "seeds True"),
-    (lambda: __import__("nnac_ros.montecarlo").montecarlo.montecarlo("robust", 2, perturb=1.0), "perturb 1.0"),
-    (lambda: __import__("nnac_ros.sweep").sweep.sweep("robust", [1.0], seeds=0), "seeds 0"),
-    (lambda: __import__("nnac_ros.sweep").sweep.sweep("robust", "1,x", seeds=1), "amplitudes '1,x'"),
-    (lambda: __import__("nnac_ros.studies").studies.TimingSpec(stale=1.0), "stale 1.0"),
+    (lambda: _mod("nnac_ros.studies.montecarlo").montecarlo("robust", 0), "seeds 0"),
+    (lambda: _mod("nnac_ros.studies.montecarlo").montecarlo("robust", True), "seeds True"),
+    (lambda: _mod("nnac_ros.studies.montecarlo").montecarlo("robust", 2, perturb=1.0), "perturb 1.0"),
+    (lambda: _mod("nnac_ros.studies.sweep").sweep("robust", [1.0], seeds=0), "seeds 0"),
+    (lambda: _mod("nnac_ros.studies.sweep").sweep("robust", "1,x", seeds=1), "amplitudes '1,x'"),
+    (lambda: _mod("nnac_ros.studies.runner").TimingSpec(stale=1.0), "stale 1.0"),
 ], ids=["montecarlo seeds", "montecarlo seeds bool", "montecarlo perturb", "sweep seeds", "sweep amplitudes",
         "stale"])
 def test_library_api_rejects_what_the_cli_rejects(call, name):
@@ -218,7 +220,7 @@ def test_entry_point_prints_no_traceback(d):
 
 @pytest.mark.parametrize("argv", [["--scenario", "robust"], ["--scenario", "linear"],
                                   ["--scenario", "robust-unmodelled"], ["--scenario", "smc"],
-                                  ["--params", str(ROOT / "nnac_ros" / "scenarios" / "robust.yaml")]])
+                                  ["--params", str(ROOT / "nnac_ros" / "core" / "scenarios" / "robust.yaml")]])
 def test_design_json_is_strict_json(argv):
     code, out, err = run_cli(["design", "--json", *argv])
     assert code == 0, err

@@ -10,11 +10,11 @@ from contextlib import redirect_stdout
 
 import pytest
 
-from nnac_ros import studies
-from nnac_ros.cli import main
-from nnac_ros.montecarlo import montecarlo
-from nnac_ros.studies import check_scheduler, same_rows
-from nnac_ros.sweep import sweep
+from nnac_ros.cli.main import main
+from nnac_ros.studies import runner as studies
+from nnac_ros.studies.montecarlo import montecarlo
+from nnac_ros.studies.runner import check_scheduler, same_rows
+from nnac_ros.studies.sweep import sweep
 
 distributed = pytest.importorskip("distributed")
 

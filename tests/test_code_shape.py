@@ -80,7 +80,7 @@ def private_rclpy_uses() -> dict:
     import io
     import tokenize
     out = {}
-    for pkg in PACKAGES + ("benchmarks",):
+    for pkg in PACKAGES:
         for path in sorted((ROOT / pkg).rglob("*.py")):
             rel = path.relative_to(ROOT).as_posix()
             names = {tok.string for tok in tokenize.generate_tokens(io.StringIO(path.read_text()).readline)

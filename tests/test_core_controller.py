@@ -208,7 +208,7 @@ def test_scenario_overrides_and_errors():
 
 
 def test_core_imports_no_rclpy():
-    code = ("import sys, nnac_ros.core, nnac_ros.core.sim, nnac_ros.core.metrics, nnac_ros.cli;"
+    code = ("import sys, nnac_ros.core, nnac_ros.core.sim, nnac_ros.core.metrics, nnac_ros.cli.main;"
             "from nnac_ros.core import Scenario, simulate; simulate(Scenario.load('robust'), 0.1);"
             "bad = [m for m in sys.modules if m.startswith('rclpy')]; assert not bad, bad")
     subprocess.run([sys.executable, "-c", code], check=True)

@@ -18,7 +18,7 @@ from std_msgs.msg import Float64
 from helpers import Background
 from nnac_ros import interface
 from nnac_ros.bag import DEFINITIONS, TYPE_HASHES
-from nnac_ros.ros import diagnostics as D
+from nnac_ros.loop import diagnostics as D
 from nnac_ros.ros.qos import DATA_QOS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -256,7 +256,7 @@ def test_divergence_and_a_failed_design_in_the_worst_levels(tmp_path):
     of wall time): the plant's final status is ERROR; its design fails the paper's
     conditions, so the controller reports WARN throughout."""
     from nnac_ros.core import Scenario
-    from nnac_ros.launch import Launcher
+    from nnac_ros.ros.launch import Launcher
     res = Launcher(Scenario.load("linear"), "lockstep", None, bag=str(tmp_path / "bag"),
                    domain_id=int(os.environ["ROS_DOMAIN_ID"])).run()
     assert res.code == 3, res.reason

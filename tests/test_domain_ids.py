@@ -1,11 +1,11 @@
-"""Domain ids the ROS way: the picker of nnac_ros.ros.env and ROS's domain_coordinator
+"""Domain ids the ROS way: the picker of nnac_ros.runtime.env and ROS's domain_coordinator
 (launch_testing, ament's isolated test runner) respect each other's reservations."""
 import subprocess
 import sys
 
 import domain_coordinator
 
-from nnac_ros.ros import env as rosenv
+from nnac_ros.runtime import env as rosenv
 
 
 def test_our_pick_is_reserved_for_domain_coordinator_users():

@@ -20,7 +20,7 @@ from helpers import Background, run_node_with_params, wait_until
 from nnac_ros import interface
 from nnac_ros.bag import BagError, read_bag, recover_bag, verify_bag
 from nnac_ros.core import Scenario
-from nnac_ros.launch import Launcher
+from nnac_ros.ros.launch import Launcher
 from nnac_ros.ros.qos import DATA_QOS, READY_QOS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -59,7 +59,7 @@ def test_bad_u_is_replaced_by_the_safe_input_and_second_publisher_reported(peer,
     rec = read_bag(res.bag)[interface.PLANT_RECORD]
     assert np.all(np.isfinite(rec.values))
     assert np.abs(rec.field("u_applied")).max() < 1e3     # no NaN, inf or 1e12 was ever integrated
-    from nnac_ros.replay import replay
+    from nnac_ros.analysis.replay import replay
     r = replay(res.bag)         # the plant and the reference replay exactly; /u holds this peer's bad samples too
     assert r.first_difference is not None and r.first_difference[0] == interface.U, r.message()
 

@@ -1,16 +1,16 @@
-"""The controller against a plant that is not nnac's: ``examples/plain_rclpy_plant.py``,
+"""The controller against a plant that is not nnac's: ``nnac_ros/bench/plain_rclpy_plant.py``,
 plain rclpy (no nnac import), the paper's plant on ``/robot/y`` and ``/robot/u`` at a
 2 ms wall-clock timer, holding the latest u, publishing y from its first tick with no
 start-up handshake.  It is started first; the recorder, the reference and the controller
 (remapped with ``--ros-args -r /y:=/robot/y -r /u:=/robot/u``, realtime) join while it
-runs (:func:`benchmarks.foreign.run_foreign`).  The run tracks, the plant got a new u in
+runs (:func:`nnac_ros.bench.foreign.run_foreign`).  The run tracks, the plant got a new u in
 nearly every period, and the bag is analysed and replayed (the controller and the
 reference: the plant is not nnac's)."""
 import pytest
 
-from benchmarks.foreign import PLANT, run_foreign
-from nnac_ros.analysis import load_run, run_metrics
-from nnac_ros.replay import replay
+from nnac_ros.analysis.replay import replay
+from nnac_ros.analysis.runs import load_run, run_metrics
+from nnac_ros.bench.foreign import PLANT, run_foreign
 
 DURATION = 16.0
 

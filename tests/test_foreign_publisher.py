@@ -10,8 +10,8 @@ from std_msgs.msg import Float64
 
 from helpers import Background
 from nnac_ros import interface
+from nnac_ros.analysis.replay import replay
 from nnac_ros.bag import read_bag, verify_bag
-from nnac_ros.replay import replay
 from nnac_ros.ros.qos import DATA_QOS
 
 pytestmark = pytest.mark.slow
@@ -30,7 +30,7 @@ def _statuses(bag, node):
     from mcap_ros2.decoder import DecoderFactory
 
     from nnac_ros.bag.reader import resolve_bag
-    from nnac_ros.ros.diagnostics import level_name, node_of
+    from nnac_ros.loop.diagnostics import level_name, node_of
     out = []
     for f in resolve_bag(bag)[1]:
         with open(f, "rb") as fh:

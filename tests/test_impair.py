@@ -1,4 +1,4 @@
-"""The loop through an impaired link between two hosts (:mod:`benchmarks.impair`, one run
+"""The loop through an impaired link between two hosts (:mod:`nnac_ros.bench.impair`, one run
 per case; ``nnac bench impair --runs N`` gives the table): packet loss, partitions, a
 bandwidth cap and a controller restart.  Root, iproute2 and nftables are needed: the
 cases skip with the reason otherwise, and fail instead under ``NNAC_REQUIRE_NETNS=1``
@@ -7,8 +7,8 @@ import os
 
 import pytest
 
-from benchmarks.impair import impair_run
-from benchmarks.netrig import unavailable
+from nnac_ros.bench.impair import impair_run
+from nnac_ros.bench.netrig import unavailable
 
 pytestmark = pytest.mark.slow
 DURATION = 10.0         # the event at t = 5 s, 5 s after it

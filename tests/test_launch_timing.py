@@ -7,13 +7,7 @@ from contextlib import redirect_stderr, redirect_stdout
 import pytest
 
 from nnac_ros import interface as I
-from nnac_ros.launch import (
-    Child,
-    LaunchResult,
-    _result_without_bag,
-    run_timing,
-    timing_lines,
-)
+from nnac_ros.ros.launch import Child, LaunchResult, _result_without_bag, run_timing, timing_lines
 
 
 def _child(name, events, summary=None):
@@ -81,7 +75,7 @@ def test_result_without_bag_uses_a_summary_that_carries_the_metrics():
 @pytest.mark.slow
 def test_launch_without_a_bag_ends_with_the_result_line_of_a_recorded_run(tmp_path):
     """The plant's own metrics (no recorder) give the very line the bag's analysis gives."""
-    from nnac_ros.cli import main
+    from nnac_ros.cli.main import main
     lines = {}
     for name, extra in (("bag", ["--bag", str(tmp_path / "bag")]), ("no-bag", ["--no-bag"])):
         out, err = io.StringIO(), io.StringIO()
@@ -95,7 +89,7 @@ def test_launch_without_a_bag_ends_with_the_result_line_of_a_recorded_run(tmp_pa
 
 @pytest.mark.slow
 def test_launch_no_bag_timing_prints_result_and_phases():
-    from nnac_ros.cli import main
+    from nnac_ros.cli.main import main
     out, err = io.StringIO(), io.StringIO()
     with redirect_stdout(out), redirect_stderr(err):
         code = main(["launch", "--duration", "0.2", "--no-bag", "--timing"])
@@ -113,8 +107,8 @@ def test_launch_no_bag_timing_prints_result_and_phases():
 def test_headline_of_a_bag_without_metrics_says_n_a(monkeypatch):
     """A recorder that missed samples can leave analyze without RMS(e): the headline says
     n/a instead of failing on None."""
-    import nnac_ros.analysis as A
-    from nnac_ros.launch import headline
+    import nnac_ros.analysis.runs as A
+    from nnac_ros.ros.launch import headline
     monkeypatch.setattr(A, "analyze", lambda bag: {"rms_e_last5": None, "max_abs_e_last5": None, "tv_u": 1.5,
                                                    "max_abs_u": None, "diverged": False})
     res = _res(I.EXIT_OK)

@@ -21,7 +21,7 @@ from helpers import assert_lockstep_network_is_sim, float_bits, run_cli
 from nnac_ros import interface
 from nnac_ros.core import Scenario, simulate
 from nnac_ros.core.plugins import PlantSpecError, make_plant
-from nnac_ros.ros.env import ros_env
+from nnac_ros.runtime.env import ros_env
 
 try:
     import mujoco  # noqa: F401
@@ -192,7 +192,7 @@ def resolve_model_text() -> str:
 
 @needs_mujoco
 def test_montecarlo_perturbs_the_documented_factors():
-    from nnac_ros.studies import perturbation_overrides
+    from nnac_ros.studies.runner import perturbation_overrides
     sc = Scenario.load("mujoco-pendulum")
     ov = perturbation_overrides(sc, 3, 0.2)
     k = yaml.safe_load(ov[1].split("=", 1)[1])
@@ -200,7 +200,7 @@ def test_montecarlo_perturbs_the_documented_factors():
     a = simulate(Scenario.load("mujoco-pendulum", ov), 1.0)
     b = simulate(Scenario.load("mujoco-pendulum", ov[:1]), 1.0)
     assert not (float_bits(a.y) == float_bits(b.y)).all()
-    from nnac_ros.montecarlo import montecarlo
+    from nnac_ros.studies.montecarlo import montecarlo
     s = montecarlo("mujoco-pendulum", 2, 0.2, jobs=1, duration=1.0)
     assert s["success_rate"] == 1.0 and len(s["runs"]) == 2
 
@@ -285,7 +285,7 @@ def test_controller_and_reference_load_without_the_plant(tmp_path):
         Scenario.load(str(f))
     with pytest.raises(ValueError, match="substeps"):
         Scenario.load(str(f), ["plant_node.substeps=0"], nodes=only)
-    from nnac_ros.launch import Launcher
+    from nnac_ros.ros.launch import Launcher
     la = Launcher(Scenario.load(str(f), nodes=only), only=list(only), record=False, domain_id=0)
     assert la.only == list(only)
 
@@ -298,7 +298,7 @@ def test_controller_and_reference_load_without_the_plant(tmp_path):
 def test_lockstep_network_equals_nnac_sim(tmp_path, name, duration):
     res = simulate(Scenario.load(name), duration)
     assert_lockstep_network_is_sim(Scenario.load(name), duration, tmp_path / "bag", res)
-    from nnac_ros.replay import replay
+    from nnac_ros.analysis.replay import replay
     rep = replay(tmp_path / "bag")
     assert rep.identical, rep.message()
     assert interface.BAG_PLANT_ENVIRONMENT in rep.custom_data     # the recorder's, from the parameters file
@@ -313,10 +313,10 @@ def test_realtime_run_holds_the_latest_u_and_replays_bit_for_bit(tmp_path):
                         "realtime", "--duration", "3", "--bag", str(bag)], cwd=ROOT, env=env, check=False,
                        capture_output=True, text=True, timeout=180)
     assert p.returncode == 0, p.stdout + p.stderr
-    from nnac_ros.replay import replay
+    from nnac_ros.analysis.replay import replay
     rep = replay(bag)
     assert rep.identical, rep.message()
-    from nnac_ros.analysis import load_run
+    from nnac_ros.analysis.runs import load_run
     run = load_run(bag)
     assert run.timing == "realtime" and run.steps >= 1400 and run.u_age is not None
 
@@ -326,7 +326,7 @@ def test_realtime_run_holds_the_latest_u_and_replays_bit_for_bit(tmp_path):
 def test_report_section_states_its_study():
     """report/REPORT.md holds the section rendered from report/mujoco.json, and with the
     MuJoCo that computed it the first runs of the study give the rows recorded there."""
-    from nnac_ros import report_mujoco as R
+    from nnac_ros.report import mujoco as R
     data = json.loads((ROOT / "report" / R.JSON).read_text())
     text = (ROOT / "report" / "REPORT.md").read_text()
     assert R.section(data).strip() in text
@@ -336,7 +336,7 @@ def test_report_section_states_its_study():
     assert perturbed["tracked"] == sum(not r["diverged"] for r in perturbed["runs"])
     if not HAVE_MUJOCO or mujoco.__version__ != data["mujoco"]:
         pytest.skip(f"re-running the study's first runs needs MuJoCo {data['mujoco']}")
-    from nnac_ros.montecarlo import montecarlo
+    from nnac_ros.studies.montecarlo import montecarlo
     again = montecarlo(R.SCENARIO, 2, 0.2, jobs=1)
     for got, want in zip(again["runs"], perturbed["runs"]):
         assert got["rms_e_last5"] == pytest.approx(want["rms_e_last5"], rel=1e-9), (got, want)

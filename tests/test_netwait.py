@@ -1,4 +1,4 @@
-"""nnac_ros.ros.netwait: a node waits, before rclpy.init, for the interfaces that discovery
+"""nnac_ros.runtime.netwait: a node waits, before rclpy.init, for the interfaces that discovery
 beyond this host needs to be running (Fast DDS takes the interface list once, at the
 participant's creation).  The interface list and the route lookup are replaced by fakes;
 the two-host test (tests/test_two_hosts.py) runs the real thing."""
@@ -6,7 +6,7 @@ import socket
 
 import pytest
 
-from nnac_ros.ros import netwait
+from nnac_ros.runtime import netwait
 
 UP, LOWER, RUN, LO = netwait.IFF_UP, netwait.IFF_LOWER_UP, netwait.IFF_RUNNING, netwait.IFF_LOOPBACK
 

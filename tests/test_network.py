@@ -14,7 +14,7 @@ from helpers import wait_until
 from nnac_ros import interface
 from nnac_ros.bag import read_bag, verify_bag
 from nnac_ros.core import Scenario, simulate
-from nnac_ros.launch import Launcher
+from nnac_ros.ros.launch import Launcher
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -14,8 +14,9 @@ from pathlib import Path
 
 import pytest
 
-from nnac_ros import cli, interface
+from nnac_ros import interface
 from nnac_ros.bag import CLOCK_QOS, BagWriter, TopicInfo, bag_info
+from nnac_ros.cli import main as cli
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / "bags" / "samples" / "robust-lockstep-4s"
@@ -57,7 +58,7 @@ def _realtime_bag(path: Path, n: int = 50, t0: int = 1_765_000_000_000_000_000) 
 
 def test_play_makes_clock_for_a_bag_whose_clock_topic_is_empty(tmp_path):
     from nnac_ros.bag import encode_clock
-    from nnac_ros.play import load_playlist
+    from nnac_ros.ros.play import load_playlist
     bag, times = _realtime_bag(tmp_path / "rt")
     assert bag_info(bag).topics[interface.CLOCK_TOPIC].count == 0
     pl = load_playlist(bag)
@@ -80,8 +81,8 @@ def test_play_realtime_bag_into_a_use_sim_time_node(tmp_path):
     from std_msgs.msg import Float64
 
     from helpers import end_ros_test, wait_until
-    from nnac_ros.ros.env import ros_env
     from nnac_ros.ros.qos import DATA_QOS
+    from nnac_ros.runtime.env import ros_env
 
     bag, times = _realtime_bag(tmp_path / "rt", n=100)
     ctx = Context()
@@ -95,7 +96,7 @@ def test_play_realtime_bag_into_a_use_sim_time_node(tmp_path):
                                  lambda m: seen.append((m.data, node.get_clock().now().nanoseconds)), DATA_QOS)
         executor = SingleThreadedExecutor(context=ctx)
         executor.add_node(node)
-        proc = subprocess.Popen([sys.executable, "-m", "nnac_ros.play", str(bag), "--wait-subscribers", "2",
+        proc = subprocess.Popen([sys.executable, "-m", "nnac_ros.ros.play", str(bag), "--wait-subscribers", "2",
                                  "--wait-timeout", "30"], cwd=ROOT, env=ros_env(), stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True)
         wait_until(lambda: len(seen) == len(times), 45.0, lambda: f"{len(times)} /y messages, got {len(seen)}",
@@ -118,14 +119,14 @@ def test_soak_help_shows_the_default_baseline():
 
 
 def test_soak_short_duration_gets_a_baseline_inside_it():
-    from nnac_ros.soak import default_baseline
+    from nnac_ros.studies.soak import default_baseline
     for d in (2.0, 10.0, 119.0, 600.0):
         assert 0 < default_baseline(d) < d
     assert default_baseline(600.0) == 60.0
 
 
 def test_soak_summary_line_is_readable():
-    from nnac_ros.soak import summary_line
+    from nnac_ros.studies.soak import summary_line
     out = {"ok": True, "code": 0, "reason": "ok",
            "processes": {"plant_node": {"growth_pct": 0.2}, "recorder_node": {"growth_pct": 1.25}},
            "bag": {"path": "bags/soak-x", "whole": True, "steps": 5000, "lost_y": False,
@@ -137,7 +138,7 @@ def test_soak_summary_line_is_readable():
 
 
 def test_soak_json_has_no_float_noise():
-    from nnac_ros.soak import rounded
+    from nnac_ros.studies.soak import rounded
     got = rounded({"a": 0.20249999999999999 + 1e-17, "b": [1.0 / 3.0, 7], "c": "x", "d": {"e": 123456789.123}})
     assert got == {"a": 0.2025, "b": [0.333333, 7], "c": "x", "d": {"e": 123457000.0}}
 
@@ -158,7 +159,7 @@ def test_soak_duration_10_runs_and_ends_with_a_summary_line(tmp_path):
 
 # -- 3. machine lines only for the launcher ----------------------------------------------
 def test_nodes_print_machine_lines_only_when_asked(capsys, monkeypatch):
-    from nnac_ros.ros import lines
+    from nnac_ros.runtime import lines
     monkeypatch.setenv(interface.MACHINE_LINES_VAR, "1")
     lines.emit(interface.SUMMARY, interface.PLANT_NODE, steps=10, t=0.02, wall=0.5, steps_per_s=20.0, invalid_u=0,
                extra_u=0)
@@ -180,7 +181,7 @@ def test_nodes_print_machine_lines_only_when_asked(capsys, monkeypatch):
 
 def test_launcher_asks_its_nodes_for_machine_lines():
     from nnac_ros.core import Scenario
-    from nnac_ros.launch import Launcher
+    from nnac_ros.ros.launch import Launcher
     la = Launcher(Scenario.load("robust"), "lockstep", 0.1, record=False, domain_id=0)
     assert la.env[interface.MACHINE_LINES_VAR] == "1"
     assert interface.MACHINE_LINES_VAR not in os.environ or os.environ[interface.MACHINE_LINES_VAR] != "1"
@@ -193,7 +194,7 @@ def test_nodes_started_by_hand_print_lines_for_a_person():
     import signal
 
     from nnac_ros.core.scenario import resolve_scenario
-    from nnac_ros.ros.env import ros_env
+    from nnac_ros.runtime.env import ros_env
     params = str(resolve_scenario("robust"))
     env = ros_env()
     env.pop(interface.MACHINE_LINES_VAR, None)
@@ -227,7 +228,7 @@ def test_nodes_started_by_hand_print_lines_for_a_person():
 # -- 4. nothing left in /tmp ---------------------------------------------------------------
 def test_launcher_made_but_not_run_leaves_no_directory(tmp_path, monkeypatch):
     from nnac_ros.core import Scenario
-    from nnac_ros.launch import Launcher
+    from nnac_ros.ros.launch import Launcher
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
     Launcher(Scenario.load("robust"), "lockstep", 0.1, record=False, domain_id=0)
     assert list(tmp_path.iterdir()) == []
@@ -246,7 +247,7 @@ def test_launch_and_sim_leave_nothing_in_tmp(tmp_path):
 
 
 def _picker(lock_dir: Path, lo: int, hi: int, hold: str = "") -> subprocess.Popen:
-    code = ("import sys, time\nfrom nnac_ros.ros import env\n"
+    code = ("import sys, time\nfrom nnac_ros.runtime import env\n"
             f"env.LOCK_DIR = {str(lock_dir)!r}\n"
             f"print(env.pick_domain_id({lo}, {hi}), flush=True)\n"
             + ("sys.stdin.readline()\n" if hold else ""))
@@ -255,7 +256,7 @@ def _picker(lock_dir: Path, lo: int, hi: int, hold: str = "") -> subprocess.Pope
 
 
 def test_a_picked_domain_id_leaves_no_lock_file(tmp_path):
-    from nnac_ros.ros import env as rosenv
+    from nnac_ros.runtime import env as rosenv
     lock_dir = tmp_path / "nnac_ros_domains"
     lo, hi = rosenv.DEFAULT_DOMAIN_RANGE
     free = [d for d in range(lo, hi) if not rosenv.domain_in_use(d)]
@@ -326,14 +327,14 @@ def test_bag_info_keeps_the_parameters_off_the_custom_lines(capsys):
 
 
 def test_analyze_labels_are_readable(capsys):
-    from nnac_ros.analysis import COUNTERS
+    from nnac_ros.analysis.runs import COUNTERS
     from nnac_ros.core.metrics import METRIC_LABELS
     assert all(k in METRIC_LABELS for k in COUNTERS)
     assert cli.main(["analyze", str(SAMPLE)]) == 0
     out = capsys.readouterr().out
     for k in COUNTERS:
         assert not re.search(rf"^{k}\b", out, re.MULTILINE), k
-    from nnac_ros.bag_cli import timing_text
+    from nnac_ros.cli.bag import timing_text
     line = timing_text({"steps": 100, "fresh_pct": 98.0, "stale": 2, "longest_stale_run": 1, "safe": 0,
                         "sampling_error_median_ms": 0.1, "sampling_error_p99_ms": 1.1, "sampling_error_max_ms": 2.0,
                         "latency_median_ms": 0.4, "latency_p99_ms": 2.3, "latency_max_ms": 7.0,
@@ -370,7 +371,7 @@ HIDDEN_FROM_TABLE: dict = {}
 def test_sweep_figure_marks_diverged_points_and_labels_its_log_axes(tmp_path, monkeypatch):
     from matplotlib.figure import Figure
 
-    from nnac_ros.plots import plot_study_lines
+    from nnac_ros.analysis.plots import plot_study_lines
     figs = []
     save = Figure.savefig
     monkeypatch.setattr(Figure, "savefig", lambda self, *a, **k: (figs.append(self), save(self, *a, **k))[1])

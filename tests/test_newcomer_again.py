@@ -26,7 +26,7 @@ NODES = (interface.PLANT_NODE, interface.CONTROLLER_NODE, interface.REFERENCE_NO
 
 
 def _env(**extra) -> dict:
-    from nnac_ros.ros.env import ros_env
+    from nnac_ros.runtime.env import ros_env
     env = ros_env()
     env.pop(interface.MACHINE_LINES_VAR, None)
     env.update(extra)
@@ -167,7 +167,7 @@ def _dead_pid() -> int:
 
 
 def test_stale_launch_folders_of_dead_launchers_are_removed(tmp_path):
-    from nnac_ros.launch import LEGACY_WORKDIR_AGE_S, clean_stale_workdirs
+    from nnac_ros.ros.launch import LEGACY_WORKDIR_AGE_S, clean_stale_workdirs
     dead = tmp_path / f"nnac_launch_{_dead_pid()}_abcd1234"
     alive = tmp_path / f"nnac_launch_{os.getpid()}_efgh5678"
     old = tmp_path / "nnac_launch_k2j4h5g6"              # (no pid in its name: made by an older launcher)
@@ -197,7 +197,7 @@ def test_a_launcher_names_its_folder_with_its_pid_and_cleans_at_start(tmp_path, 
     import tempfile
 
     from nnac_ros.core import Scenario
-    from nnac_ros.launch import Launcher
+    from nnac_ros.ros.launch import Launcher
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
     stale = tmp_path / f"nnac_launch_{_dead_pid()}_abcd1234"
     stale.mkdir()
@@ -211,7 +211,7 @@ def test_a_launcher_names_its_folder_with_its_pid_and_cleans_at_start(tmp_path, 
 
 
 def test_stale_domain_lock_files_are_removed_only_when_their_owner_is_dead(tmp_path, monkeypatch):
-    from nnac_ros.ros import env as rosenv
+    from nnac_ros.runtime import env as rosenv
     lock_dir = tmp_path / "nnac_ros_domains"
     lock_dir.mkdir()
     monkeypatch.setattr(rosenv, "LOCK_DIR", str(lock_dir))
@@ -372,7 +372,7 @@ def test_one_controller_with_late_answers_is_not_called_a_second_publisher(tmp_p
 
     from helpers import Peer
     from nnac_ros.core import Scenario
-    from nnac_ros.ros import diagnostics as D
+    from nnac_ros.loop import diagnostics as D
     from nnac_ros.ros.qos import DATA_QOS, READY_QOS
     params = Scenario.load("first-order-adaptive", ["all.timing=realtime", "all.duration=6.0"]).write(
         tmp_path / "p.yaml")
@@ -418,7 +418,7 @@ def test_one_controller_with_late_answers_is_not_called_a_second_publisher(tmp_p
 
 # -- 4. the pairing line waits for the graph's name of the paired node ----------------------
 class _Graph:
-    """A node's graph API as :class:`~nnac_ros.ros.pairing.Pairing` reads it: the
+    """A node's graph API as :class:`~nnac_ros.loop.pairing.Pairing` reads it: the
     endpoints on a topic, whose node names may not be known yet."""
 
     UNKNOWN_NS, UNKNOWN_NAME = "_NODE_NAMESPACE_UNKNOWN_", "_NODE_NAME_UNKNOWN_"
@@ -432,7 +432,7 @@ class _Graph:
 
 
 def test_pairing_says_not_yet_known_and_names_the_node_when_it_comes():
-    from nnac_ros.ros.pairing import Pairing
+    from nnac_ros.loop.pairing import Pairing
     graph = _Graph((1, 2), (3, 4))
     sub = type("Sub", (), {"topic_name": "/robot/y", "get_publisher_count": lambda self: 2})()
     pairing = Pairing(graph, sub)
@@ -469,7 +469,7 @@ def test_bench_refuses_a_bad_domain_in_one_line(argv, env, word, monkeypatch):
     assert word in lines[0] and lines[0].startswith("nnac ") and "232" in lines[0], lines[0]
 
 
-@pytest.mark.parametrize("module", ["benchmarks.floor", "benchmarks.pingpong"])
+@pytest.mark.parametrize("module", ["nnac_ros.bench.floor", "nnac_ros.bench.pingpong"])
 def test_bench_modules_refuse_a_bad_domain_in_one_line(module):
     for args, env in ((["--domain-id", "999"], {}), ([], {"ROS_DOMAIN_ID": "abc"})):
         p = subprocess.run([sys.executable, "-m", module, "measure", *args], cwd=ROOT, env=_env(**env),
@@ -480,7 +480,7 @@ def test_bench_modules_refuse_a_bad_domain_in_one_line(module):
 
 
 def test_run_domain_takes_the_given_id_then_the_environment_then_a_free_one(monkeypatch):
-    from nnac_ros.ros import env as rosenv
+    from nnac_ros.runtime import env as rosenv
     monkeypatch.setenv("ROS_DOMAIN_ID", "77")
     with rosenv.run_domain(42) as d:
         assert d == 42
@@ -497,7 +497,7 @@ def test_run_domain_takes_the_given_id_then_the_environment_then_a_free_one(monk
 
 
 def _free_domain() -> int:
-    from nnac_ros.ros import env as rosenv
+    from nnac_ros.runtime import env as rosenv
     lo, hi = rosenv.DEFAULT_DOMAIN_RANGE
     return next(d for d in range(hi - 1, lo, -1) if not rosenv.domain_in_use(d))
 
@@ -509,10 +509,8 @@ def test_bench_floor_runs_in_the_domain_given_or_the_environments():
     code, out, err = run_cli(["bench", "floor", "--duration", "0.4", "--domain-id", str(d), "--json"])
     assert code == 0, err
     assert json.loads(out)["rows"][0]["domain_id"] == d and f"ROS_DOMAIN_ID {d}" in err
-    from nnac_ros.bench import load_benchmarks
-    load_benchmarks()
-    from benchmarks.floor import measure_floor
-    from benchmarks.pingpong import measure_pingpong
+    from nnac_ros.bench.floor import measure_floor
+    from nnac_ros.bench.pingpong import measure_pingpong
     assert measure_floor(0.002, 0.3, sleep_s=0.1, priority="normal")["domain_id"] == int(os.environ["ROS_DOMAIN_ID"])
     assert measure_pingpong(50, "rclpy", warmup=10, domain_id=d)["domain_id"] == d
 
@@ -523,7 +521,7 @@ def test_bench_floor_runs_in_the_domain_given_or_the_environments():
 def test_a_bag_holds_as_many_reference_samples_as_y(tmp_path, mode):
     from nnac_ros.bag import bag_info
     from nnac_ros.core import Scenario
-    from nnac_ros.launch import Launcher
+    from nnac_ros.ros.launch import Launcher
     res = Launcher(Scenario.load("robust"), mode, 0.5, bag=str(tmp_path / "bag"),
                    domain_id=int(os.environ["ROS_DOMAIN_ID"])).run()
     assert res.code == 0, res.reason
@@ -542,7 +540,7 @@ def test_the_last5_window_is_named_the_same_in_sim_and_launch(duration, scope):
     at most 5 s is the whole run, also at exactly 5 s."""
     from nnac_ros.core import Scenario, simulate
     from nnac_ros.core.metrics import format_table, last5_scope
-    from nnac_ros.launch import _tracked_line
+    from nnac_ros.ros.launch import _tracked_line
     m = simulate(Scenario.load("robust"), duration).metrics
     assert last5_scope(m) == scope
     row = next(ln for ln in format_table({"robust": m}).splitlines() if ln.startswith("RMS(e)"))
@@ -593,7 +591,7 @@ def test_recover_does_not_say_at_least_0_messages():
 def test_launch_timing_has_no_negative_stop():
     """The controller and the reference leave before the plant, which waits for them to be
     gone (its SUMMARY line comes before that wait)."""
-    from nnac_ros.launch import Child, run_timing, timing_lines
+    from nnac_ros.ros.launch import Child, run_timing, timing_lines
     t0 = 1000.0
     kids = [Child(interface.REFERENCE_NODE, None, [], events={"spawn": t0, "eof": t0 + 3.05}),
             Child(interface.CONTROLLER_NODE, None, [], events={"spawn": t0, "eof": t0 + 3.06}),
@@ -606,7 +604,7 @@ def test_launch_timing_has_no_negative_stop():
 
 
 def test_help_is_plain_text():
-    from nnac_ros import cli
+    from nnac_ros.cli import main as cli
     ap = cli.build_parser()
     for name, p in {"nnac": ap, **ap.subcommands()}.items():
         text = p.format_help()
@@ -618,7 +616,7 @@ def test_help_is_plain_text():
 def test_an_unknown_progress_style_is_named_once(monkeypatch, capsys):
     import io
 
-    from nnac_ros import progress
+    from nnac_ros.runtime import progress
     monkeypatch.setenv("NNAC_PROGRESS", "foo")
     monkeypatch.setattr(progress, "_warned", set())
     s = io.StringIO()
@@ -636,7 +634,7 @@ def test_an_unknown_progress_style_is_named_once(monkeypatch, capsys):
 
 # -- 8. the Monte Carlo figure: readable value axes with titles ------------------------------
 def _study(name, perturb, rms, tv, duration=20.0):
-    from nnac_ros.montecarlo import rms_window
+    from nnac_ros.studies.montecarlo import rms_window
     runs = [{"run": i, "diverged": False, "diverged_at": None, "rms_e_last5": r, "tv_u": t, "max_abs_u": 1.0}
             for i, (r, t) in enumerate(zip(rms, tv))]
     return {"scenario": name, "seeds": len(runs), "perturb": perturb, "success_rate": 1.0, "runs": runs,
@@ -646,7 +644,7 @@ def _study(name, perturb, rms, tv, duration=20.0):
 def _saved_figure(monkeypatch, summaries, path):
     from matplotlib.figure import Figure
 
-    from nnac_ros.montecarlo import plot_summary
+    from nnac_ros.studies.montecarlo import plot_summary
     figs = []
     save = Figure.savefig
     monkeypatch.setattr(Figure, "savefig", lambda self, *a, **k: (figs.append(self), save(self, *a, **k))[1])
@@ -693,7 +691,7 @@ def test_montecarlo_box_plot_axes_are_readable_and_titled(spread, tmp_path, monk
 
 
 def test_montecarlo_summary_and_figure_say_the_window_of_a_short_run(tmp_path, monkeypatch):
-    from nnac_ros.montecarlo import format_summary
+    from nnac_ros.studies.montecarlo import format_summary
     s = _study("robust", 0.0, [0.08, 0.09, 0.085], [10.0, 11.0, 10.5], duration=2.0)
     s.update({k: {"n": 3, "median": 1.0, "p5": 1.0, "p95": 1.0, "max": 1.0} for k in ("rms_e_last5", "tv_u")},
              diverged_at={"n": 0})

@@ -15,8 +15,8 @@ from std_msgs.msg import Float64, String
 from helpers import run_node_with_params
 from nnac_ros import interface
 from nnac_ros.core import Scenario, simulate
-from nnac_ros.ros.env import ros_env
 from nnac_ros.ros.qos import DATA_QOS, READY_QOS
+from nnac_ros.runtime.env import ros_env
 
 ROOT = Path(__file__).resolve().parents[1]
 N = 150

@@ -14,7 +14,7 @@ from helpers import end_ros_test
 from nnac_ros import interface
 from nnac_ros.bag import BagWriter, TopicInfo, read_bag, write_sim_bag
 from nnac_ros.core import Scenario, simulate
-from nnac_ros.ros.env import ros_env
+from nnac_ros.runtime.env import ros_env
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -28,7 +28,7 @@ def _sim_bag(tmp_path: Path, steps: int = 200) -> Path:
 
 def test_playlist_order_and_synthesised_clock(tmp_path):
     from nnac_ros.bag import encode_clock
-    from nnac_ros.play import load_playlist
+    from nnac_ros.ros.play import load_playlist
 
     bag = tmp_path / "noclock"
     with BagWriter(bag, [TopicInfo.float64(interface.Y), TopicInfo.float64(interface.U)]) as w:
@@ -75,7 +75,7 @@ def test_play_subprocess_delivers_every_message(tmp_path):
         executor = SingleThreadedExecutor(context=ctx)
         executor.add_node(node)
         proc = subprocess.Popen(
-            [sys.executable, "-m", "nnac_ros.play", str(bag), "--rate", "10", "--topics", interface.Y,
+            [sys.executable, "-m", "nnac_ros.ros.play", str(bag), "--rate", "10", "--topics", interface.Y,
              "--wait-subscribers", "1", "--wait-timeout", "30"],
             env=env, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         deadline = time.monotonic() + 45.0

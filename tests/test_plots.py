@@ -5,8 +5,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from nnac_ros import plots
-from nnac_ros.analysis import load_run
+from nnac_ros.analysis import plots
+from nnac_ros.analysis.runs import load_run
 from nnac_ros.bag.sim_bag import write_sim_bag
 from nnac_ros.core import Scenario, simulate
 

@@ -17,15 +17,8 @@ import yaml
 from helpers import assert_bag_is_sim_bit_for_bit, assert_lockstep_network_is_sim, float_bits, run_cli
 from nnac_ros.core import Scenario, simulate
 from nnac_ros.core.plant import FirstOrderPlant, PaperPlant, Plant
-from nnac_ros.core.plugins import (
-    GROUP,
-    PluginPlant,
-    entry_point_plants,
-    load_plant_factory,
-    make_plant,
-    on_python_path,
-)
-from nnac_ros.ros.env import ros_env
+from nnac_ros.core.plugins import GROUP, PluginPlant, entry_point_plants, load_plant_factory, make_plant, on_python_path
+from nnac_ros.runtime.env import ros_env
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "nnac_example_plants"

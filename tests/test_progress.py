@@ -1,9 +1,9 @@
-"""nnac_ros.progress: a bar on a terminal, a bounded number of plain lines otherwise."""
+"""nnac_ros.runtime.progress: a bar on a terminal, a bounded number of plain lines otherwise."""
 import io
 
 import pytest
 
-from nnac_ros.progress import Progress
+from nnac_ros.runtime.progress import Progress
 
 
 class Tty(io.StringIO):

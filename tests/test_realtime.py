@@ -12,10 +12,10 @@ from std_msgs.msg import Float64
 
 from helpers import Background, wait_until
 from nnac_ros import interface
+from nnac_ros.analysis.replay import replay
 from nnac_ros.bag import read_bag, verify_bag
 from nnac_ros.bag.reader import resolve_bag
 from nnac_ros.core.timing import age_summary
-from nnac_ros.replay import replay
 from nnac_ros.ros.qos import DATA_QOS
 
 pytestmark = pytest.mark.slow      # every test here runs the node network

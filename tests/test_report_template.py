@@ -1,10 +1,10 @@
 """The report's template (nnac_ros/report/templates/report.md.j2) filled with a small
-hand-made data structure of the shape nnac_ros.reproduce.report_data returns, and
+hand-made data structure of the shape nnac_ros.report.reproduce.report_data returns, and
 ``nnac reproduce --json``'s output (no runs: run_all is replaced)."""
 import json
 from argparse import Namespace
 
-from nnac_ros import reproduce
+from nnac_ros.report import reproduce
 from nnac_ros.report.offline import SWEEPS, TIMING_FORMS, TIMING_MODELS
 
 AMPS = [0.4, 0.45, 1.0, 1.5]

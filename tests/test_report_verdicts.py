@@ -69,7 +69,7 @@ def test_envelope_edge_and_lookups():
 
 
 def test_sensitivity_conclusions_partly_or_not():
-    from nnac_ros import report_sensitivity as R
+    from nnac_ros.report import sensitivity as R
 
     def sweep(rates):
         return {"cells": [{"factor": f, "success_rate": s, "rms_e_last5_median": 0.01}
@@ -84,7 +84,7 @@ def test_sensitivity_conclusions_partly_or_not():
 
 
 def test_design_conditions_alone_change_nothing_or_something():
-    from nnac_ros.report_design import conditions_alone_change_nothing
+    from nnac_ros.report.design import conditions_alone_change_nothing
 
     def design(median):
         return {"mc": {"0.0": {"rms_e_last5": {"n": 5, "median": median}}}}

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from helpers import wait_until
-from nnac_ros.ros import env as rosenv
+from nnac_ros.runtime import env as rosenv
 
 TEST_DOMAIN = int(os.environ[rosenv.DOMAIN_ID_VAR])
 
@@ -30,7 +30,7 @@ def test_launched_nodes_run_localhost_only_unless_the_user_chose(monkeypatch, tm
     discovery at all, still nothing off this machine), and the user's ROS_DOMAIN_ID kept
     when the launcher is given none."""
     from nnac_ros.core import Scenario
-    from nnac_ros.launch import Launcher
+    from nnac_ros.ros.launch import Launcher
     if user_range is None:
         monkeypatch.delenv(rosenv.DISCOVERY_RANGE_VAR)
     else:

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from nnac_ros import interface
-from nnac_ros.analysis import load_run
+from nnac_ros.analysis.replay import bag_scenario, replay
+from nnac_ros.analysis.runs import load_run
 from nnac_ros.bag.reader import resolve_bag
 from nnac_ros.core.run import Run
 from nnac_ros.core.sim import simulate
-from nnac_ros.replay import bag_scenario, replay
 
 SAMPLES = Path(__file__).resolve().parents[1] / "bags" / "samples"
 ARRAYS = ("t", "y", "ref", "u", "x", "delta", "u_age")

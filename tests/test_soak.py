@@ -1,6 +1,6 @@
 """A short version of the soak run (the 10-minute one is `nnac soak`): realtime with
 recording, memory of every process flat after the warm-up, every step in the bag."""
-from nnac_ros.soak import soak
+from nnac_ros.studies.soak import soak
 
 
 def test_short_soak(tmp_path):

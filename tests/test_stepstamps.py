@@ -3,7 +3,7 @@ segments of the loop's critical path that ``nnac bench`` prints from them."""
 import numpy as np
 import pytest
 
-from nnac_ros.ros import stepstamps
+from nnac_ros.runtime import stepstamps
 
 
 def _synthetic(n=400, seed=0):
@@ -66,7 +66,7 @@ def test_stamps_only_when_asked(tmp_path):
 @pytest.mark.slow
 def test_a_lockstep_run_stamps_every_step_of_both_nodes(tmp_path, monkeypatch):
     from nnac_ros.core import Scenario
-    from nnac_ros.launch import Launcher
+    from nnac_ros.ros.launch import Launcher
     monkeypatch.setenv(stepstamps.STAMPS_VAR, str(tmp_path / "st"))
     res = Launcher(Scenario.load("robust"), "lockstep", 1.0, bag=str(tmp_path / "bag"), record=False).run()
     assert res.code == 0, res.reason

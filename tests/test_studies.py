@@ -1,4 +1,4 @@
-"""Tests of the offline studies (nnac_ros.studies, nnac montecarlo with timing models,
+"""Tests of the offline studies (nnac_ros.studies.runner, nnac montecarlo with timing models,
 nnac sweep): every figure a study reports is checked against single offline runs,
 results must not depend on the number of worker processes, and bad input exits 2 with
 one line naming the option.  Short runs only (1-1.5 s of simulated time)."""
@@ -11,12 +11,12 @@ import pytest
 import yaml
 
 from nnac_ros.bag import BagWriter, TopicInfo, write_sim_bag
-from nnac_ros.cli import main
+from nnac_ros.cli.main import main
 from nnac_ros.core import Scenario, simulate
 from nnac_ros.core.timing import Outage, TimingModel
-from nnac_ros.montecarlo import montecarlo
-from nnac_ros.studies import STALE_SEED_BASE, TimingSpec, synthetic_timing, timing_from_bag
-from nnac_ros.sweep import sweep
+from nnac_ros.studies.montecarlo import montecarlo
+from nnac_ros.studies.runner import STALE_SEED_BASE, TimingSpec, synthetic_timing, timing_from_bag
+from nnac_ros.studies.sweep import sweep
 
 DUR = 1.5       # robust at amplitude 2 diverges at about 0.6-0.8 s, at 0.5 it does not
 

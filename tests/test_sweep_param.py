@@ -11,9 +11,9 @@ from contextlib import redirect_stdout
 import numpy as np
 import pytest
 
-from nnac_ros.cli import main
+from nnac_ros.cli.main import main
 from nnac_ros.core import Scenario
-from nnac_ros.sweep import bandwidth, split_values, sweep, sweep_params
+from nnac_ros.studies.sweep import bandwidth, split_values, sweep, sweep_params
 
 DUR = "1.5"
 
@@ -179,7 +179,7 @@ def test_bad_param_inputs_exit_2_with_one_line(argv, word, capfd):
 @pytest.mark.slow
 def test_param_sweep_and_study_on_a_cluster_equal_the_local_runs():
     distributed = pytest.importorskip("distributed")
-    from nnac_ros.report_sensitivity import CONSTANTS, study
+    from nnac_ros.report.sensitivity import CONSTANTS, study
     axes = [("controller_node.gamma_w", "0.5x,2x"), ("controller_node.nad_num+nad_den", "2x")]
     local = sweep_params("robust", axes, seeds=2, duration=1.0, jobs=1)
     consts = [c for c in CONSTANTS if c.key in ("gamma_phi", "n1")]
@@ -193,11 +193,11 @@ def test_param_sweep_and_study_on_a_cluster_equal_the_local_runs():
 
 
 # ---------------------------------------------------------------------------------------
-# the report's sensitivity study (nnac_ros.report_sensitivity): its cells are sweep cells
+# the report's sensitivity study (nnac_ros.report.sensitivity): its cells are sweep cells
 
 @pytest.mark.slow
 def test_sensitivity_study_cells_are_sweep_cells_and_the_section_renders(tmp_path):
-    from nnac_ros import report_sensitivity as R
+    from nnac_ros.report import sensitivity as R
     consts = [c for c in R.CONSTANTS if c.key in ("gamma_phi", "c", "g_ad", "t", "td")]
     data = R.study(seeds=2, jobs=2, duration=1.0, constants=consts)
     assert data["runs"] == 2 * 2 * sum(len(split_values(c.values)) for c in consts)
@@ -229,7 +229,7 @@ def test_sensitivity_study_cells_are_sweep_cells_and_the_section_renders(tmp_pat
 
 
 def test_sensitivity_verdict_ranges():
-    from nnac_ros import report_sensitivity as R
+    from nnac_ros.report import sensitivity as R
 
     def cell(f, ok, rms):
         return {"factor": f, "success_rate": ok, "rms_e_last5_median": rms, "diverged_runs": []}
@@ -241,7 +241,7 @@ def test_sensitivity_verdict_ranges():
 
 
 def test_every_reversing_cell_of_both_laws_is_confirmed_once():
-    from nnac_ros import report_sensitivity as R
+    from nnac_ros.report import sensitivity as R
 
     def cell(f, ok, lost=()):
         return {"factor": f, "success_rate": ok, "diverged_runs": list(lost), "set": [f"all.c={2 * f}"],

@@ -222,7 +222,7 @@ def test_lockstep_network_runs_the_synthesized_design_as_nnac_sim(which, tmp_pat
 # -- the report's section ---------------------------------------------------------------
 
 def _fake_study(rms_fixed: float) -> dict:
-    """A study's data with made-up figures, as nnac_ros.report_design.study returns them."""
+    """A study's data with made-up figures, as nnac_ros.report.design.study returns them."""
     def design(label, scen, rms, nl_den):
         mc = {"success_rate": 1.0, "diverged_runs": [], "rms_e_last5": {"n": 100, "median": rms, "p5": rms, "p95": rms},
               "tv_u": {"n": 100, "median": 20.0}}
@@ -245,7 +245,7 @@ def _fake_study(rms_fixed: float) -> dict:
 
 
 def test_the_report_section_states_its_scope_and_reads_its_verdict_from_the_figures():
-    from nnac_ros.report_design import section
+    from nnac_ros.report.design import section
     text = section(_fake_study(0.0075))
     assert "## The paper's design and one that satisfies its conditions" in text
     assert "Monte Carlo 100 weight seeds" in text and "U[0.8, 1.2]" in text and "Relative degree 3" in text

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from nnac_ros import interface
+from nnac_ros.analysis.replay import replay
 from nnac_ros.bag import write_sim_bag
 from nnac_ros.core import Scenario, simulate
 from nnac_ros.core.controller import robust_gain
@@ -20,7 +21,6 @@ from nnac_ros.core.timing import (
     ages_from_misses,
     group_ages,
 )
-from nnac_ros.replay import replay
 
 
 def test_ages_from_misses_counts_periods_since_the_last_fresh_u():

@@ -24,7 +24,7 @@ from test_network import _assert_bag_equals_sim
 
 from nnac_ros.bag import verify_bag
 from nnac_ros.core import Scenario, simulate
-from nnac_ros.ros.diagnostics import worst_levels
+from nnac_ros.loop.diagnostics import worst_levels
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = "first-order-adaptive"

@@ -1,6 +1,6 @@
 """ROS-free rosbag2 (Jazzy, MCAP) bags over ``mcap`` and ``mcap_ros2``, with what they lack:
 a writer whose bags survive a killed recorder, vectorised Message paths, rosbag2 metadata.yaml,
-verification and recovery (the command line: :mod:`nnac_ros.bag_cli`). Each module imports only
+verification and recovery (the command line: :mod:`nnac_ros.cli.bag`). Each module imports only
 those before it: ``errors`` ``_fast`` ``messages`` ``metadata`` ``_scan`` ``_mcap_writer`` ``writer``
 ``reader`` ``verify`` ``recover`` ``sim_bag``.
 """

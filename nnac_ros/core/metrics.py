@@ -95,7 +95,7 @@ METRIC_LABELS = {
     "int_u2": "int u^2", "max_abs_u": "max|u|", "w_norm_final": "||w|| final", "w_norm_max": "||w|| max",
     "v_norm_final": "||V||F final", "v_norm_max": "||V||F max", "phi_final": "phi final", "phi_max": "phi max",
     "diverged": "diverged", "diverged_at": "diverged at [s]",
-    # the fault counters of a recorded run (nnac_ros.analysis.COUNTERS)
+    # the fault counters of a recorded run (nnac_ros.analysis.runs.COUNTERS)
     "n_saturated": "saturated steps", "invalid_inputs": "invalid inputs (controller)",
     "stale_steps": "stale steps (plant)", "invalid_u": "invalid u (plant)", "period_p99_ms": "period p99 [ms]",
 }

@@ -1,5 +1,5 @@
 """One run of the loop as per-step arrays, wherever it comes from: the offline simulator
-(:func:`nnac_ros.core.sim.simulate`) and a bag (:func:`nnac_ros.analysis.load_run`) give
+(:func:`nnac_ros.core.sim.simulate`) and a bag (:func:`nnac_ros.analysis.runs.load_run`) give
 the same type, with the same meaning of every field.
 
 Step k is at ``t[k] = k td``; every per-step array has one row per step.  What a
@@ -68,9 +68,9 @@ class Run:
     metrics : dict or None
         The simulator's metrics (:func:`~nnac_ros.core.metrics.compute_metrics` and
         ``n_saturated``); None for a bag's run, whose metrics
-        :func:`nnac_ros.analysis.run_metrics` computes.
+        :func:`nnac_ros.analysis.runs.run_metrics` computes.
     counters : dict of str -> float
-        The run's fault counters by metric key (:data:`nnac_ros.analysis.COUNTERS`):
+        The run's fault counters by metric key (:data:`nnac_ros.analysis.runs.COUNTERS`):
         a bag's last value of each counter topic it holds; the simulator's
         ``n_saturated`` and ``invalid_inputs``.
     path : Path or None

@@ -24,7 +24,7 @@ EXTRA_SCENARIO_DIRS = {"mujoco": "mujoco/scenarios"}
 
 
 def scenario_dir() -> Path:
-    return Path(str(resources.files("nnac_ros") / "scenarios"))
+    return Path(str(resources.files("nnac_ros.core") / "scenarios"))
 
 
 def scenario_dirs() -> list[Path]:

@@ -3,8 +3,8 @@
 ``macros.md.j2``), the number formats they use as filters, and the splice of a section
 between its BEGIN/END markers into a report already written.
 
-The data come from :func:`nnac_ros.reproduce.report_data`,
-:func:`nnac_ros.report_sensitivity.context` and :func:`nnac_ros.report_design.context`;
+The data come from :func:`nnac_ros.report.reproduce.report_data`,
+:func:`nnac_ros.report.sensitivity.context` and :func:`nnac_ros.report.design.context`;
 the verdicts from :mod:`nnac_ros.report.verdicts`.
 """
 from __future__ import annotations

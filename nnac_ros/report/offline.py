@@ -1,9 +1,9 @@
 """The offline studies of the report (no ROS, :func:`nnac_ros.core.sim.simulate` and
-:mod:`nnac_ros.studies`): the form x timing table, the amplitude envelopes, the 200 s
+:mod:`nnac_ros.studies.runner`): the form x timing table, the amplitude envelopes, the 200 s
 runs and their decay, what carries the modelling error Delta, the Levant variants and the
 uR -> zeta -> g -> uR case; and the figure of the long runs.  :func:`offline_studies`
 returns them as one JSON-serialisable dict (``data["offline"]`` of
-:func:`nnac_ros.reproduce.report_data`).
+:func:`nnac_ros.report.reproduce.report_data`).
 """
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from ..core import Scenario, numerics, simulate
 
 class Steps:
     """The progress of ``nnac reproduce``: messages and steps on a bar of
-    :mod:`nnac_ros.progress` when there is one, messages on stderr otherwise."""
+    :mod:`nnac_ros.runtime.progress` when there is one, messages on stderr otherwise."""
 
     def __init__(self, bar=None):
         self.bar = bar
@@ -192,9 +192,9 @@ def offline_studies(seeds: int = 100, jobs: int | None = None, sweep_seeds: int 
     ``seeds`` runs, the amplitude envelopes, the long runs, the Levant variants and
     the uR-loop case.  ``cache`` maps (scenario, perturbation, overrides, timing) to a
     Monte Carlo summary already computed (the same runs give the same rows)."""
-    from ..montecarlo import montecarlo
-    from ..studies import synthetic_timing
-    from ..sweep import sweep
+    from nnac_ros.studies.montecarlo import montecarlo
+    from nnac_ros.studies.runner import synthetic_timing
+    from nnac_ros.studies.sweep import sweep
     cache = {} if cache is None else cache
     steps = steps or Steps()
     timing = []

@@ -1,7 +1,7 @@
 """The verdicts of the report, one small function per claim of the paper, and the
 figures read off the studies that the report's sentences state (amplitude edges,
 windows of the long run, seed sets).  Every function takes the JSON data of
-:func:`nnac_ros.reproduce.report_data` (or a part of it) and returns plain values; a
+:func:`nnac_ros.report.reproduce.report_data` (or a part of it) and returns plain values; a
 verdict is True (holds), False (does not hold) or None (partly).
 """
 from __future__ import annotations

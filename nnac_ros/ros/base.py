@@ -9,8 +9,9 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import Float64, String
 
+from nnac_ros.loop import diagnostics
+
 from .. import interface
-from . import diagnostics
 from .fastloop import FastTimer, LoopHooks
 from .paramdecl import declare_all, install_runtime_validation
 from .qos import DATA_QOS, READY_QOS

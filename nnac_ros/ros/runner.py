@@ -11,9 +11,10 @@ import os
 import re
 import sys
 
+from nnac_ros.runtime.env import domain_id_from_env, ensure_local_discovery
+from nnac_ros.runtime.netwait import wait_for_network
+
 from ..interface import EXIT_OK, EXIT_PARAMS, MACHINE_LINES_VAR, STOP_SIGNALS
-from .env import domain_id_from_env, ensure_local_discovery
-from .netwait import wait_for_network
 
 
 class StopNode(Exception):

@@ -1,0 +1,1 @@
+"""The ``nnac`` command line: the entry point (:mod:`.main`) and its commands."""

@@ -1,0 +1,750 @@
+"""``nnac launch``: the Python launcher of the node network (ros2 launch is not on PyPI).
+
+It writes the scenario (with ``--set`` overrides, the timing mode and the duration) as
+one parameters file, starts every node as its own process with ``--params-file``,
+shows the plant's progress in simulated time, and stops everything at the end:
+SIGINT, then SIGTERM after a grace period, then SIGKILL.  Children run in their own
+process groups and die with the launcher (``PR_SET_PDEATHSIG``); Ctrl-C, SIGTERM, SIGHUP
+(the terminal closed) and SIGQUIT to the launcher stop them the same way
+(:data:`~nnac_ros.interface.STOP_SIGNALS`), the bag finalised.  The run's parameter files
+are in a temporary folder ``nnac_launch_<pid>_*`` that the run removes; one left by a
+launcher that was killed (SIGKILL) is removed at the next start (:func:`clean_stale_workdirs`).
+Exit status (:mod:`nnac_ros.interface`, ``EXIT_*``):
+0 success, 3 the plant diverged, 4 the plant stopped the run by its input policy (no
+fresh u), 5 the plant refused a link that cannot carry the loop, 6 a foreign publisher
+commands the plant, 2 bad arguments or a node refused its parameters, 1 any other failure,
+128 + the signal when interrupted; the last line names the node and what happened.  After
+the plant ends the launcher waits for the recorder while it still records, saying so every
+``RECORDER_CATCHUP_S``, and at most ``RECORDER_CATCHUP_S`` once it records nothing more: it
+never sits silent.  The
+nodes talk to the launcher in protocol lines on stdout (``PROGRESS``, ``RECORDED``,
+``SUMMARY``: :func:`nnac_ros.interface.parse_line`).
+
+One object, :class:`Launcher`, whose whole life is one run, holds the process
+management (spawn, priorities set before exec, process groups, the stop sequence,
+reaping) and the run's state machine (start, divergence, the recorder's catch-up): each
+step of the run needs both.  The command line with its one-line errors is beside it.
+
+Scheduling (realtime, ``--priority nice``, the default): the loop's nodes (plant and
+controller; the reference runs ahead of the loop) run at niceness ``LOOP_NICE`` = -10
+and ask the scheduler for a short slice (``LOOP_SLICE_NS`` = 0.1 ms, sched_setattr's
+``sched_runtime``, honoured by Linux >= 6.12), the recorder at the normal priority, so
+that on a busy machine the scheduler serves the 2 ms loop first and the recorder (whose
+queues hold a whole run) catches up in between: recording stays invisible to the loop.
+Measured with a 2 ms sleep loop against two busy-loop processes on the 2 cores: wake-up
+lateness p99 2.6-4.0 ms at nice 0, 0.6-0.7 ms at nice -10, 0.2-1.4 ms with the short
+slice as well.  Both are set before exec, so every thread of the node (DDS's included)
+has them.  A negative niceness needs root or CAP_SYS_NICE; where it is refused the
+nodes run at nice 0 (with the short slice where the kernel takes it) and the launcher
+says what they got.  Lockstep runs keep every node at normal priority: there the
+recorder must keep up with a loop that runs as fast as it can.  ``SCHED_FIFO`` for the
+loop's processes is not offered: under it the FIFO processes livelock at 95 % CPU
+during start-up (Fast DDS's shared-memory transport apparently waits on peers that
+the FIFO processes starve), so a real-time policy needs a DDS set-up of its own (no SHM
+transport), which this package does not make.
+"""
+from __future__ import annotations
+
+import ctypes
+import dataclasses
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+from nnac_ros import interface
+from nnac_ros.core.scenario import Scenario
+from nnac_ros.interface import EXIT_DIVERGED, EXIT_FAILED, EXIT_FOREIGN, EXIT_LINK, EXIT_NO_INPUT, EXIT_OK, EXIT_PARAMS
+from nnac_ros.runtime.env import (
+    DISCOVERY_RANGE_VAR,
+    DOMAIN_ID_VAR,
+    domain_id_from_env,
+    pick_domain_id,
+    pid_alive,
+    ros_env,
+)
+
+#: the plant's own ends of a run: its status is the launcher's, its last line the reason
+PLANT_ENDS = (EXIT_DIVERGED, EXIT_NO_INPUT, EXIT_LINK, EXIT_FOREIGN)
+#: after the plant ends, the longest the launcher waits for a recorder that records nothing
+#: more (and how often it says that it waits for one that still does) [s]
+RECORDER_CATCHUP_S = 4.0
+RECORDER_QUIET_S = 0.25     # nodes elsewhere (--only): the recorder's count still for this long = caught up
+
+NODES = interface.LOOP_NODES
+#: stopped first when the plant ends the run
+_BUT_PLANT = tuple(n for n in interface.LOOP_NODES if n != interface.PLANT_NODE)
+GRACE_S = 5.0
+LOOP_NICE = -10
+LOOP_SLICE_NS = int(os.environ.get("NNAC_LOOP_SLICE_NS", 100_000))  # requested EEVDF slice of the loop's nodes
+PRIORITIES = ("nice", "normal")
+#: the nodes niced in realtime: the reference runs 100 samples ahead, off the critical path
+NICED_NODES = (interface.CONTROLLER_NODE, interface.PLANT_NODE)
+START_TIMEOUT_S = 60.0
+
+
+#: the prefix of the run's temporary folder, ``nnac_launch_<pid>_<random>``
+WORKDIR_PREFIX = "nnac_launch_"
+#: a folder of the prefix without a pid (made before the pid was in its name) counts as
+#: stale once no process names it on its command line (the nodes' ``--params-file``) and it
+#: is older than this [s]
+LEGACY_WORKDIR_AGE_S = 600.0
+
+
+def say(text: str, stream=None, end: str = "\n") -> None:
+    """Print ``text`` to ``stream`` (default stdout) and flush.  A stream that is gone (the
+    terminal was closed: EIO; a pipe whose reader left) is pointed at /dev/null instead, so
+    that neither this line nor a later one, nor the interpreter's last flush, breaks the
+    stop of a run."""
+    stream = sys.stdout if stream is None else stream
+    try:
+        print(text, file=stream, end=end, flush=True)
+    except (OSError, ValueError):
+        try:
+            fd = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(fd, stream.fileno())
+            os.close(fd)
+        except (OSError, ValueError, AttributeError):
+            pass
+
+
+def _named_on_a_command_line(path: str) -> bool:
+    """Does a running process (of any user whose /proc entry is readable) have ``path`` in
+    its arguments?"""
+    needle = os.fsencode(path)
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                with open(f"/proc/{d}/cmdline", "rb") as f:
+                    if needle in f.read():
+                        return True
+            except OSError:
+                continue
+    return False
+
+
+def clean_stale_workdirs(tmp: str | None = None) -> list[Path]:
+    """Remove the parameter folders that launchers killed before their end left in ``tmp``
+    (default ``tempfile.gettempdir()``): only this user's directories named
+    ``nnac_launch_<pid>_*`` whose pid is not alive, and of the older ``nnac_launch_*`` (no
+    pid) those that no running process names and that are older than
+    ``LEGACY_WORKDIR_AGE_S``.  Returns the folders removed."""
+    tmp = Path(tmp or tempfile.gettempdir())
+    removed = []
+    try:
+        entries = [e for e in os.scandir(tmp) if e.name.startswith(WORKDIR_PREFIX)]
+    except OSError:
+        return removed
+    for e in entries:
+        try:
+            st = e.stat(follow_symlinks=False)
+        except OSError:
+            continue
+        if not e.is_dir(follow_symlinks=False) or st.st_uid != os.getuid():
+            continue
+        m = re.fullmatch(rf"{WORKDIR_PREFIX}(\d+)_\w+", e.name)
+        if m:
+            stale = not pid_alive(int(m.group(1)))
+        else:
+            stale = time.time() - st.st_mtime > LEGACY_WORKDIR_AGE_S and not _named_on_a_command_line(e.path)
+        if stale:
+            shutil.rmtree(e.path, ignore_errors=True)
+            removed.append(Path(e.path))
+    return removed
+
+
+class _SchedAttr(ctypes.Structure):
+    """``struct sched_attr`` of sched_setattr(2)."""
+    _fields_ = [("size", ctypes.c_uint32), ("sched_policy", ctypes.c_uint32), ("sched_flags", ctypes.c_uint64),
+                ("sched_nice", ctypes.c_int32), ("sched_priority", ctypes.c_uint32),
+                ("sched_runtime", ctypes.c_uint64), ("sched_deadline", ctypes.c_uint64),
+                ("sched_period", ctypes.c_uint64), ("sched_util_min", ctypes.c_uint32),
+                ("sched_util_max", ctypes.c_uint32)]
+
+
+_SYSCALLS = {"x86_64": (314, 315), "aarch64": (274, 275)}     # sched_setattr, sched_getattr
+# loaded once in the launcher: the children's pre-exec code (after fork, before exec, in a
+# process with threads) only calls into it and never runs the dynamic loader
+_LIBC = ctypes.CDLL(None, use_errno=True)
+
+
+def _sched_attr(pid: int = 0, nice: int | None = None, slice_ns: int | None = None) -> tuple[int, int] | None:
+    """Set (when ``nice`` is given) or read SCHED_OTHER's niceness and requested slice
+    (``sched_runtime``: the EEVDF scheduler of Linux >= 6.12 gives a task that asks for
+    a short slice an early deadline, so it preempts sooner on wake-up).  Returns
+    (nice, slice_ns), or None where the call is unavailable or refused."""
+    nr = _SYSCALLS.get(os.uname().machine)
+    if nr is None:
+        return None
+    libc = _LIBC
+    a = _SchedAttr()
+    if nice is None:
+        if libc.syscall(nr[1], pid, ctypes.byref(a), ctypes.sizeof(a), 0) != 0:
+            return None
+        return a.sched_nice, a.sched_runtime
+    a.size, a.sched_policy, a.sched_nice, a.sched_runtime = ctypes.sizeof(a), os.SCHED_OTHER, nice, slice_ns
+    if libc.syscall(nr[0], pid, ctypes.byref(a), 0) != 0:
+        return None
+    return nice, slice_ns
+
+
+def _pre_exec(priority: str = "normal"):
+    """Child pre-exec: own process group, SIGKILL when the launcher dies, and the
+    scheduling of the loop's nodes (set before exec, so every thread the node creates,
+    DDS's included, inherits it; refused silently: the launcher reports what the node
+    got).  The recorder is never niced above 0: niced +10 in a loaded soak its DDS
+    receive threads starved and the publishers' histories overflowed (measured)."""
+    def pre():
+        os.setpgrp()
+        try:
+            _LIBC.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+        except OSError:
+            pass
+        if priority == "nice":
+            if _sched_attr(0, LOOP_NICE, LOOP_SLICE_NS) is None and _sched_attr(0, 0, LOOP_SLICE_NS) is None:
+                try:
+                    os.setpriority(os.PRIO_PROCESS, 0, LOOP_NICE)
+                except OSError:
+                    pass
+    return pre
+
+
+def priority_of(pid: int) -> str:
+    """'nice -10, slice 0.1 ms', 'nice -10' or 'normal' for a running process."""
+    got = _sched_attr(pid)
+    try:
+        n = os.getpriority(os.PRIO_PROCESS, pid) if got is None else got[0]
+    except OSError:
+        return "unknown"
+    parts = [f"nice {n}"] if n else []
+    if got and got[1] == LOOP_SLICE_NS:
+        parts.append(f"slice {LOOP_SLICE_NS / 1e6:g} ms")
+    return ", ".join(parts) or "normal"
+
+
+@dataclasses.dataclass
+class Child:
+    name: str
+    proc: subprocess.Popen
+    lines: list
+    summary: dict = dataclasses.field(default_factory=dict)
+    #: wall-clock instants (``time.time()``) of the child's life: ``spawn``, the first line,
+    #: the lines of :data:`PHASE_LINES` (from the ROS log line's own stamp), ``summary``,
+    #: ``eof`` (its output closed: it exited)
+    events: dict = dataclasses.field(default_factory=dict)
+
+
+#: node log lines that mark a phase of a node's start: (phase, the line's text after the
+#: node name, compared with startswith)
+PHASE_LINES = (("rclpy_up", "rclpy up"), ("waiting", "waiting for a publisher"), ("ready", "ready"),
+               ("step0", "starting: "))
+_ROS_STAMP = re.compile(r"^\[\w+\] \[(\d+\.\d+)\] \[(\w+)\]: (.*)$")
+
+
+@dataclasses.dataclass
+class LaunchResult:
+    code: int
+    reason: str
+    summary: dict           # the fields of the plant's SUMMARY line
+    bag: str | None
+    domain_id: int | None
+    wall_s: float
+    logs: dict = dataclasses.field(default_factory=dict)   # node -> its output lines
+    priorities: dict = dataclasses.field(default_factory=dict)   # node -> the scheduling it ran with
+    timing: dict = dataclasses.field(default_factory=dict)       # where the wall time went: :func:`run_timing`
+    summaries: dict = dataclasses.field(default_factory=dict)    # node -> its SUMMARY fields
+
+
+class Launcher:
+    def __init__(self, scenario: Scenario, mode: str = "lockstep", duration: float | None = None,
+                 only=None, bag: str | None = None, record: bool = True, domain_id: int | None = None,
+                 progress=None, extra_args: dict | None = None, workdir: str | None = None,
+                 priority: str | None = None):
+        self.only = list(only or NODES) + ([interface.RECORDER_NODE] if record and not only else [])
+        for n in self.only:
+            if n not in interface.NODES:
+                raise ValueError(f"--only: unknown node {n!r}; allowed: {', '.join(NODES)}, {interface.RECORDER_NODE}")
+        sc = scenario
+        sc.set(f"all.timing={mode}")
+        if duration is not None:
+            sc.set(f"all.duration={float(duration)}")
+        self.record = record and interface.RECORDER_NODE in self.only
+        if self.record:
+            sc.set(f"{interface.PLANT_NODE}.wait_for=[{interface.CONTROLLER_NODE}, {interface.REFERENCE_NODE}, "
+                   f"{interface.RECORDER_NODE}]")
+            sc.set("all.recording=true")
+        sc.params()  # validate before anything starts
+        self.scenario = sc
+        self.mode = mode
+        self.bag = bag
+        self.env = ros_env()
+        self.domain_id = domain_id
+        if domain_id is None and domain_id_from_env() is None:     # (ValueError: one that is no domain id)
+            self.domain_id = pick_domain_id()
+        if self.domain_id is not None:
+            self.env[DOMAIN_ID_VAR] = str(self.domain_id)
+        self.env[interface.MACHINE_LINES_VAR] = "1"     # the nodes print protocol lines for this launcher
+        self.progress = progress
+        self.extra_args = extra_args or {}
+        # the run's parameter files: in ``workdir`` if given, else in a temporary
+        # directory that run() makes and removes
+        self.workdir = Path(workdir) if workdir else None
+        self.children: list[Child] = []
+        self._stop_requested = None
+        if priority is not None and priority not in PRIORITIES:
+            raise ValueError(f"--priority {priority!r}: allowed: {', '.join(PRIORITIES)}")
+        self.priority = priority or ("nice" if mode == "realtime" else "normal")
+        self.priorities: dict[str, str] = {}
+
+    # -- processes ---------------------------------------------------------------
+    def _cmd(self, name: str, params_file: Path) -> list:
+        cmd = [sys.executable, "-m", interface.NODE_MODULES[name], "--ros-args", "--params-file", str(params_file)]
+        if self.mode == "lockstep" and name != interface.PLANT_NODE:
+            cmd += ["-p", "use_sim_time:=true"]
+        if name == interface.RECORDER_NODE:
+            plant = self.scenario.params()[interface.PLANT_NODE]["plant"]
+            cmd += ["-p", f"output:={self.bag}", "-p", f"plant:={plant}", "-p", f"params_file:={params_file}"]
+        extra = self.extra_args.get(name)
+        if extra:   # a node-specific file, after the scenario's: it wins over it (a plain -p would not)
+            import yaml
+            f = self.workdir / f"{name}.extra.yaml"
+            params = {k: yaml.safe_load(str(v)) for k, v in extra.items()}
+            f.write_text(yaml.safe_dump({name: {"ros__parameters": params}}))
+            cmd += ["--params-file", str(f)]
+        return cmd
+
+    def _spawn(self, name: str, params_file: Path) -> Child:
+        t_spawn = time.time()
+        proc = subprocess.Popen(self._cmd(name, params_file), env=self.env, stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True, bufsize=1,
+                                preexec_fn=_pre_exec(self.priority if name in NICED_NODES else "normal"))
+        self.priorities[name] = priority_of(proc.pid)
+        child = Child(name, proc, [], events={"spawn": t_spawn})
+        threading.Thread(target=self._reader, args=(child,), daemon=True).start()
+        self.children.append(child)
+        return child
+
+    def _reader(self, child: Child) -> None:
+        ev = child.events
+        for line in child.proc.stdout:
+            line = line.rstrip("\n")
+            ev.setdefault("first_line", time.time())
+            kind, fields = interface.parse_line(line) or (None, None)
+            if kind == interface.PROGRESS:
+                if self.progress:
+                    self.progress(float(fields.get("t", 0.0)), float(fields.get("of", 0.0)))
+                continue
+            if kind == interface.RECORDED:
+                child.summary = dict(fields, at=time.monotonic())
+                continue
+            summary = kind == interface.SUMMARY
+            if summary:
+                child.summary = fields
+                ev["summary"] = time.time()
+            else:
+                m = _ROS_STAMP.match(line)
+                if m:
+                    ev.setdefault("first_log", float(m.group(1)))
+                    text = m.group(3)
+                    for phase, start in PHASE_LINES:
+                        if text.startswith(start):
+                            ev.setdefault(phase, float(m.group(1)))
+                    if text.endswith(" is ready"):     # the plant's barrier: who it saw ready, when
+                        ev.setdefault("saw_ready", {}).setdefault(text[: -len(" is ready")], float(m.group(1)))
+            child.lines.append(line)
+            if os.environ.get("NNAC_LAUNCH_VERBOSE") or (not summary and (
+                    "error" in line.lower() or "warn" in line.lower())):
+                say(f"[{child.name}] {line}", sys.stderr)
+        ev["eof"] = time.time()
+
+    def request_stop(self) -> None:
+        """Stop the run as SIGINT would (for callers running :meth:`run` in a thread)."""
+        self._stop_requested = signal.SIGINT
+
+    def pid(self, name: str) -> int | None:
+        """The process id of a running node (for fault-injection tests)."""
+        return next((c.proc.pid for c in self.children if c.name == name and c.proc.poll() is None), None)
+
+    def _signal_all(self, sig, names=None) -> None:
+        for c in self.children:
+            if c.proc.poll() is None and (names is None or c.name in names):
+                try:
+                    os.killpg(c.proc.pid, sig)
+                except ProcessLookupError:
+                    pass
+
+    def stop_all(self, first=interface.LOOP_NODES, include_recorder=True) -> None:
+        """SIGINT, wait, SIGTERM, wait, SIGKILL: nodes first, the recorder last, so that
+        it records every message the others sent."""
+        groups = (list(first), [interface.RECORDER_NODE]) if include_recorder else (list(first),)
+        for group in groups:
+            self._signal_all(signal.SIGINT, group)
+            for sig, wait in ((signal.SIGTERM, GRACE_S), (signal.SIGKILL, 2.0)):
+                deadline = time.monotonic() + wait
+                while time.monotonic() < deadline and any(
+                        c.proc.poll() is None for c in self.children if c.name in group):
+                    time.sleep(0.02)
+                self._signal_all(sig, group)
+        stopped = {n for g in groups for n in g}
+        for c in self.children:         # reap what was stopped (not the recorder still at work)
+            if c.name in stopped:
+                try:
+                    c.proc.wait(timeout=2.0)
+                except subprocess.TimeoutExpired:
+                    pass
+
+    def _last_words(self, child: Child) -> str:
+        """The node's reason for ending: its last line that starts with its name (how a
+        node words the reason it stops: ``plant_node: diverged at ...``), else its last
+        line that is not a protocol line."""
+        lines = [ln.strip() for ln in child.lines if ln.strip() and interface.parse_line(ln) is None]
+        for line in reversed(lines):
+            if line.startswith(f"{child.name}: "):
+                return line
+        return re.sub(r"^\[\w+\] \[[\d.]+\] \[\w+\]: ", "", lines[-1]) if lines else ""
+
+    # -- run -------------------------------------------------------------------------
+    def run(self) -> LaunchResult:
+        t0 = time.monotonic()
+        own_dir = self.workdir is None
+        if own_dir:
+            clean_stale_workdirs()
+            self.workdir = Path(tempfile.mkdtemp(prefix=f"{WORKDIR_PREFIX}{os.getpid()}_"))
+        main = threading.current_thread() is threading.main_thread()
+        old = {s: signal.getsignal(s) for s in interface.STOP_SIGNALS} if main else {}
+
+        def on_signal(signum, frame):
+            self._stop_requested = signum
+
+        for s in old:       # (signals reach only the main thread; run() elsewhere is for tests)
+            signal.signal(s, on_signal)
+        t_wall0 = time.time()
+        res = None
+        try:
+            res = self._run(self.scenario.write(self.workdir / "params.yaml"), t0)
+            return res
+        finally:
+            self.stop_all()
+            if res is not None:
+                for c in self.children:         # the reader threads see each output's end
+                    deadline = time.monotonic() + 1.0
+                    while "eof" not in c.events and time.monotonic() < deadline:
+                        time.sleep(0.01)
+                res.timing = run_timing(self.children, t_wall0, time.time())
+            for s, h in old.items():
+                signal.signal(s, h)
+            if own_dir:
+                shutil.rmtree(self.workdir, ignore_errors=True)
+                self.workdir = None
+
+    def _run(self, params_file, t0) -> LaunchResult:
+        for name in (n for n in interface.NODES if n in self.only):      # the start order
+            self._spawn(name, params_file)
+        plant = next((c for c in self.children if c.name == interface.PLANT_NODE), None)
+        started = time.monotonic()
+
+        def result(code, reason):
+            return LaunchResult(code, reason, plant.summary if plant else {}, self.bag, self.domain_id,
+                                time.monotonic() - t0, {c.name: c.lines for c in self.children},
+                                dict(self.priorities), summaries={c.name: c.summary for c in self.children})
+
+        while True:
+            if self._stop_requested is not None:
+                return result(interface.exit_for_signal(self._stop_requested),
+                              f"interrupted by {signal.Signals(self._stop_requested).name}")
+            for c in self.children:
+                rc = c.proc.poll()
+                if rc is None:
+                    continue
+                if c is plant:
+                    if rc == EXIT_OK:
+                        return self._finish(result)
+                    if rc in PLANT_ENDS:
+                        self.stop_all(first=_BUT_PLANT, include_recorder=False)
+                        self._wait_recorder(int(c.summary.get("steps", 0)))
+                        return result(rc, self._last_words(c).replace("plant_node: ", "plant_node "))
+                if rc == EXIT_OK and c.name in interface.LOOP_NODES:
+                    continue                # the controller and the reference end with the run's last step
+                if rc == EXIT_FOREIGN:      # a node refused a foreign publisher: its reason is the run's
+                    self.stop_all(first=_BUT_PLANT, include_recorder=False)
+                    self._wait_recorder(int(plant.summary.get("steps", 0)) if plant else 0)
+                    return result(rc, self._last_words(c).replace(f"{c.name}: ", f"{c.name} "))
+                return result(EXIT_PARAMS if rc == EXIT_PARAMS else EXIT_FAILED,
+                              f"{c.name} exited with status {rc}: {self._last_words(c)}")
+            if plant is None and all(c.proc.poll() is not None for c in self.children):
+                return result(EXIT_OK, "ok" if self.children else "nothing to run")
+            if plant is not None and not plant.lines and time.monotonic() - started > START_TIMEOUT_S:
+                return result(EXIT_FAILED, f"{interface.PLANT_NODE} did not start within {START_TIMEOUT_S:.0f} s")
+            time.sleep(0.02)
+
+    def _wait_recorder(self, steps: int, timeout: float = RECORDER_CATCHUP_S, limit: float = 120.0) -> None:
+        """Let the recorder catch up: until it has every y and every plant record of the
+        run (exact: one each per step) and, unless every loop node is the launcher's and
+        has ended, its count of data messages (all but the 1 Hz /diagnostics, its own
+        included) has not grown for ``RECORDER_QUIET_S``: the other nodes' last counters.
+        While its count grows (a lockstep recording behind its loop) it is waited for,
+        saying so every ``timeout`` seconds; once it has
+        not grown for ``timeout`` seconds the launcher says what it lacks and goes on
+        (``nnac bag verify`` names the missing samples)."""
+        rec = next((c for c in self.children if c.name == interface.RECORDER_NODE), None)
+        if rec is None:
+            return
+        # every loop node ours and ended: all they sent is at the recorder, whose drain at
+        # SIGINT takes it (FastLoop.drain: until nothing came for 0.15 s); otherwise (--only:
+        # nodes elsewhere still sending) wait until its count stops growing
+        ours = {c.name for c in self.children if c.proc.poll() is not None}
+        quiet = 0.0 if set(interface.LOOP_NODES) <= ours else RECORDER_QUIET_S
+        t0 = time.monotonic()
+        last, since, said = -1, t0, t0
+        while rec.proc.poll() is None:
+            now = time.monotonic()
+            s = rec.summary
+            data = s.get("data", -1)
+            if data != last:
+                last, since = data, now
+            if min(s.get("y", -1), s.get("plant_record", -1)) >= steps and now - since >= quiet:
+                return
+            if now - since > timeout or now - t0 > limit:
+                say(f"nnac launch: the recorder has {s.get('y', 0)} y and {s.get('plant_record', 0)} plant records "
+                    f"of {steps} steps and has recorded nothing for {now - since:.1f} s; stopping it (nnac bag "
+                    "verify names what is missing)", sys.stderr)
+                return
+            if now - said > timeout:
+                said = now
+                say(f"nnac launch: waiting for the recorder to catch up: {s.get('y', 0)} of {steps} y", sys.stderr)
+            time.sleep(0.02)
+
+    def _finish(self, result) -> LaunchResult:
+        """The plant ended the run: stop the nodes, let the recorder drain, stop it."""
+        plant = next(c for c in self.children if c.name == interface.PLANT_NODE)
+        self.stop_all(first=_BUT_PLANT, include_recorder=False)
+        self._wait_recorder(int(plant.summary.get("steps", 0)))
+        self.stop_all()
+        rec = next((c for c in self.children if c.name == interface.RECORDER_NODE), None)
+        if rec is not None and rec.proc.returncode not in (EXIT_OK, None):
+            return result(EXIT_FAILED, f"{interface.RECORDER_NODE} exited with status {rec.proc.returncode}: "
+                          f"{self._last_words(rec)}")
+        return result(EXIT_OK, "ok")
+
+
+def run_timing(children, t0: float, t_end: float) -> dict:
+    """Where a run's wall time went, from each child's :attr:`Child.events` (seconds).
+
+    Per node: ``spawn`` (since the launcher started), ``first_log`` (process start to its
+    first log line: interpreter, imports, rclpy up and the node's construction; an upper
+    bound of ``rclpy_up``), ``rclpy_up`` (to a log line "rclpy up", where a node prints
+    one), ``waiting`` (to "waiting for a
+    publisher": constructed, discovery under way), ``ready`` (to its "ready": its inputs
+    matched), ``exit`` (to its output's end).  The plant: ``barrier_s`` (the last node it
+    saw ready to its step 0), ``step0`` (process start to step 0), ``stepping_s`` (its own
+    wall time of the steps).  The run: ``to_step0_s``, ``stepping_s``, ``stop_s`` (the
+    plant's end of stepping, its SUMMARY line, else its exit, to the last loop node's exit,
+    the plant's own included: never negative, though the controller and the reference
+    leave before the plant, which waits for them), ``recorder_final_s`` (the plant's end to
+    the recorder's exit: its catch-up and the bag's finalisation), ``total_s``.  A phase a
+    node never reached (or reports no line for) is absent."""
+    out: dict = {"nodes": {}}
+    plant_end = None
+    for c in children:
+        ev = c.events
+        sp = ev.get("spawn", t0)
+        d = {"spawn": round(sp - t0, 3)}
+        for k in ("first_log", "rclpy_up", "waiting", "ready", "step0", "eof"):
+            if k in ev:
+                d["exit" if k == "eof" else k] = round(ev[k] - sp, 3)
+        if c.name == interface.PLANT_NODE:
+            if "step0" in ev and ev.get("saw_ready"):
+                d["barrier_s"] = round(ev["step0"] - max(ev["saw_ready"].values()), 3)
+                d["saw_ready"] = {n: round(t - sp, 3) for n, t in ev["saw_ready"].items()}
+            if "wall" in c.summary:
+                d["stepping_s"] = round(float(c.summary["wall"]), 3)
+            plant_end = ev.get("summary", ev.get("eof")) if "eof" in ev else None
+            if "step0" in ev:
+                out["to_step0_s"] = round(ev["step0"] - t0, 3)
+                out["stepping_s"] = d.get("stepping_s")
+        out["nodes"][c.name] = d
+    if plant_end is not None:
+        loop_ends = [c.events["eof"] for c in children if c.name in _BUT_PLANT and "eof" in c.events]
+        if loop_ends:
+            plant_exit = next(c.events["eof"] for c in children if c.name == interface.PLANT_NODE)
+            out["stop_s"] = round(max(loop_ends + [plant_exit]) - plant_end, 3)
+        rec = next((c for c in children if c.name == interface.RECORDER_NODE and "eof" in c.events), None)
+        if rec is not None:
+            out["recorder_final_s"] = round(rec.events["eof"] - plant_end, 3)
+    out["total_s"] = round(t_end - t0, 3)
+    return out
+
+
+def timing_lines(t: dict) -> list[str]:
+    """``nnac launch --timing``: one line per node and one for the run."""
+    def f(d, k, label):
+        return f"{label} {d[k]:.2f} s" if d.get(k) is not None else None
+
+    out = []
+    for name, d in t.get("nodes", {}).items():
+        parts = [f(d, "spawn", "spawned at"), f(d, "first_log", "first log line"), f(d, "rclpy_up", "rclpy up"),
+                 f(d, "waiting", "waiting for inputs"), f(d, "ready", "ready"), f(d, "step0", "step 0"),
+                 f(d, "barrier_s", "barrier"), f(d, "stepping_s", "stepping"), f(d, "exit", "exit")]
+        out.append(f"timing {name}: " + ", ".join(p for p in parts if p) + " (since its process start)")
+    run = [f(t, "to_step0_s", "to step 0"), f(t, "stepping_s", "stepping"), f(t, "stop_s", "stop"),
+           f(t, "recorder_final_s", "recorder's finalisation"), f(t, "total_s", "total")]
+    out.append("timing run: " + ", ".join(p for p in run if p) + " (wall)")
+    return out
+
+
+#: the metrics a node's SUMMARY may carry for a run without a bag
+RESULT_KEYS = ("rms_e_last5", "max_abs_e_last5", "tv_u", "max_abs_u")
+
+
+def headline(res: LaunchResult, record: bool) -> list[str]:
+    """What a finished run shows: the plant's figures, the realtime timing, the run's
+    metrics from its bag, and how to look further."""
+    s = res.summary
+    out = []
+    if s:
+        out.append(f"plant: {int(s.get('steps', 0))} steps, t = {s.get('t', 0):.3f} s simulated in "
+                   f"{s.get('wall', 0):.2f} s wall ({s.get('steps_per_s', 0):,.0f} steps/s)")
+    if "fresh_pct" in s:
+        out.append(f"timing: fresh u {s['fresh_pct']:.2f} % of steps, longest stale run "
+                   f"{int(s.get('longest_stale_run', 0))}, safe input {int(s.get('safe', 0))} steps; sampling error "
+                   f"p99 {s.get('sampling_error_p99_ms', float('nan')):.3f} ms (max "
+                   f"{s.get('sampling_error_max_ms', float('nan')):.3f}); y->u latency median "
+                   f"{s.get('latency_median_ms', float('nan')):.3f} ms, "
+                   f"p99 {s.get('latency_p99_ms', float('nan')):.3f} ms")
+        if s.get("ages"):
+            out[-1] += "; u ages (periods:steps) " + ",".join(f"{a}:{n}" for a, n in s["ages"].items())
+        loop = sorted({p for n, p in res.priorities.items() if n in NICED_NODES})
+        if loop:
+            out[-1] += f"; loop nodes: {', '.join(loop)}"
+    if record and res.bag and res.code in (EXIT_OK, EXIT_DIVERGED, EXIT_NO_INPUT, EXIT_FOREIGN):
+        try:
+            from nnac_ros.analysis.runs import analyze
+            m = analyze(res.bag)
+        except Exception as exc:  # noqa: BLE001  (the headline must not hide the run's own result)
+            out.append(f"metrics: bag not analysable ({exc})")
+        else:
+            if m.get("diverged"):
+                out.append(f"result: diverged at t = {m['diverged_at']:.3f} s")
+            elif res.code != EXIT_OK:
+                out.append(f"result: the run ended early at t = {s.get('t', float('nan')):.3f} s: {res.reason}")
+            else:
+                out.append(_tracked_line(m))
+            out.append(f"analyse: nnac analyze {res.bag} --plots {res.bag}/plots"
+                       + (f"   (exact offline replay: nnac analyze {res.bag} --replay)" if s else ""))
+    elif not record and s:
+        out.append(_result_without_bag(res))
+    return out
+
+
+def _g(v) -> str:
+    """A metric for the headline; ``n/a`` where the bag gave none (e.g. a recorder that
+    missed samples)."""
+    return "n/a" if v is None else f"{v:.4g}"
+
+
+def _tracked_line(m: dict) -> str:
+    """``result: tracked; RMS(e) ...``: the headline of a run that ended well, from the bag's
+    metrics or, without a bag, the plant's SUMMARY (the same definitions and samples)."""
+    from nnac_ros.core.metrics import last5_scope
+    w = m.get("last5_scope") or last5_scope(m)
+    return (f"result: tracked; RMS(e) {w} {_g(m.get('rms_e_last5'))}, max |e| {w} {_g(m.get('max_abs_e_last5'))}, "
+            f"TV(u) {_g(m.get('tv_u'))}, max |u| {_g(m.get('max_abs_u'))}")
+
+
+def _result_without_bag(res: LaunchResult) -> str:
+    """The result line of a run without a bag: the verdict from the plant's end, and the
+    metrics where a node's SUMMARY carries them (:data:`RESULT_KEYS`: the plant's, when
+    no recorder runs, :class:`~nnac_ros.core.metrics.RunningMetrics`), the line of a
+    recorded run; else says what it cannot compute."""
+    s = res.summary
+    m = next((sm for sm in res.summaries.values() if all(k in sm for k in RESULT_KEYS)), None)
+    if res.code == EXIT_OK and m is not None:
+        return _tracked_line(m)
+    if res.code == EXIT_DIVERGED:
+        head = f"result: diverged ({res.reason})"
+    elif res.code != EXIT_OK:
+        head = f"result: the run ended early at t = {s.get('t', float('nan')):.3f} s: {res.reason}"
+    else:
+        head = f"result: ran to t = {s.get('t', float('nan')):.3f} s without diverging"
+    if m is None:
+        return head + "; no bag: RMS(e), max |e| and TV(u) need one (run without --no-bag)"
+    w = m.get("last5_scope", "last 5 s")
+    return (head + f"; RMS(e) {w} {_g(m['rms_e_last5'])}, max |e| {w} {_g(m['max_abs_e_last5'])}, "
+            f"TV(u) {_g(m['tv_u'])}, max |u| {_g(m['max_abs_u'])}")
+
+
+def launch_main(args) -> int:
+    """The ``nnac launch`` subcommand."""
+    if args.duration is not None and not (args.duration > 0 and args.duration < 1e7):
+        raise ValueError(f"--duration = {args.duration:g} s is invalid; allowed: 0 < duration < 1e7 s "
+                         "(nodes started by hand take duration:=0.0 to run until stopped)")
+    # the plant's spec is resolved only where the plant runs (--only without plant_node: it runs elsewhere)
+    sc = Scenario.load(args.scenario, args.overrides, nodes=args.only or interface.LOOP_NODES)
+    bag = args.bag
+    record = not args.no_bag
+    if record and bag is None:
+        bag = str(Path("bags") / f"{sc.name}-{args.mode}-{time.strftime('%Y%m%d-%H%M%S')}")
+    tty = sys.stderr.isatty()
+    last = [0.0]
+
+    def progress(t, of):
+        if tty:
+            say(f"\r t = {t:7.3f} / {of:.3f} s (simulated)", sys.stderr, end="")
+        elif t - last[0] >= 5.0 - 1e-9:
+            last[0] = t
+            say(f"t = {t:.3f} / {of:.3f} s", sys.stderr)
+
+    if record:
+        from nnac_ros.bag import check_output_dir
+        check_output_dir(bag)        # an unwritable output fails before any node starts
+    la = Launcher(sc, args.mode, args.duration, only=args.only, bag=bag, record=record,
+                  domain_id=args.domain_id, progress=progress, priority=args.priority)
+    say(f"nnac launch: {sc.name}, {args.mode}, ROS_DOMAIN_ID={la.env.get(DOMAIN_ID_VAR, '0')}, "
+        f"{DISCOVERY_RANGE_VAR}={la.env[DISCOVERY_RANGE_VAR]}" + (f", bag {bag}" if record else ""), sys.stderr)
+    res = la.run()
+    if tty:
+        say("", sys.stderr)
+    for line in headline(res, record):
+        say(line)
+    if getattr(args, "timing", False):
+        for line in timing_lines(res.timing):
+            say(line)
+    if res.code == 0:
+        say("nnac launch: ok" + (f"; bag {bag}" if record else ""))
+    else:
+        say(f"nnac launch: {res.reason}", sys.stderr)
+    return res.code
+
+
+def register(sub) -> None:
+    p = sub.add_parser("launch", help="run the node network (reference, controller, plant, recorder)")
+    p.add_argument("--scenario", default="robust",
+                   help="packaged scenario name (see `nnac scenarios`) or path to a parameters YAML (default robust)")
+    p.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep",
+                   help="lockstep: simulated time, the plant waits for each u (reproduces `nnac sim` exactly); "
+                        "realtime: 2 ms wall-clock steps, zero-order hold (default lockstep)")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="run length in seconds, > 0 (default: the scenario's)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="NODE.PARAM=VALUE",
+                   help="override a parameter, e.g. controller_node.gamma_w=0.5 (repeatable; node 'all' for shared)")
+    p.add_argument("--only", nargs="+", default=None, metavar="NODE",
+                   help="start only these nodes (the others run elsewhere on the same ROS graph)")
+    p.add_argument("--bag", default=None, metavar="DIR", help="bag directory (default: bags/<scenario>-<mode>-<time>)")
+    p.add_argument("--no-bag", action="store_true", help="do not record")
+    p.add_argument("--timing", action="store_true",
+                   help="print where the wall time went: per node, process start to its first log line, to "
+                        "waiting for inputs, to ready, step 0, exit; the plant's barrier and stepping; the "
+                        "stop and the recorder's finalisation")
+    p.add_argument("--priority", choices=PRIORITIES, default=None,
+                   help="scheduling of the loop's nodes: nice = niceness -10 (needs root or CAP_SYS_NICE, else "
+                        "normal), normal (default: nice in realtime, normal in lockstep)")
+    from nnac_ros.runtime.args import domain_id
+    p.add_argument("--domain-id", type=domain_id, default=None,
+                   help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a free one is picked)")
+    p.set_defaults(func=launch_main)
