@@ -210,6 +210,8 @@ def exit_for_signal(signum: int) -> int:
 #: the signals that end a node or the launcher as Ctrl-C does (the run's end handled, the
 #: bag finalised): SIGINT, SIGTERM, SIGHUP (the terminal was closed) and SIGQUIT (Ctrl-\)
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT)
+#: a node still waiting for the others at start after this long says what for, once [s]
+WAIT_REPORT_S = 2.0
 
 
 # -- stdout protocol (node -> launcher) ------------------------------------------------
