@@ -127,6 +127,3 @@ def main(argv: list[str] | None = None) -> int:
         print(p)
     return EXIT_FAILED if problems else EXIT_OK
 
-
-if __name__ == "__main__":
-    sys.exit(main())
