@@ -203,6 +203,50 @@ def assert_bag_is_sim_bit_for_bit(bag, res) -> None:
         assert bad.size == 0, f"{key} differs first at step {bad[0]}: {g[bad[0]]!r} vs {ref[bad[0]]!r}"
 
 
+def assert_bag_equals_sim_step_by_step(bag, res) -> None:
+    """The bag of a lockstep network run holds, step by step, what the offline simulator's
+    ``res`` computed: every stream's values (to 1e-12), the per-step records' fields, /clock
+    every clock_every-th step and the last, and every sample stamped at its step's time."""
+    import numpy as np
+
+    from nnac_ros import interface
+    from nnac_ros.bag import read_bag
+    from nnac_ros.core import Scenario
+    data = read_bag(bag)
+    n = res.steps
+    prec, crec = data[interface.PLANT_RECORD], data[interface.CONTROLLER_RECORD]
+    assert prec.fields == interface.plant_record_fields(res.n_states)
+    assert crec.fields == interface.CONTROLLER_RECORD_FIELDS
+    pairs = {interface.Y: data[interface.Y].values, interface.U: data[interface.U].values, "delta": prec.field("delta"),
+             "u_applied": prec.field("u_applied"), "u_age": prec.field("u_age"), "y_step": crec.field("y_step")}
+    want = {interface.Y: res.y, interface.U: res.u, "delta": res.delta, "u_applied": res.u, "u_age": np.zeros(n),
+            "y_step": np.arange(n, dtype=float)}
+    for i, name in enumerate(interface.reference_topics(res.r)):
+        pairs[name], want[name] = data[name].values, res.ref[:, i]
+    for i in range(res.n_states):
+        pairs[f"x{i + 1}"], want[f"x{i + 1}"] = prec.field(f"x{i + 1}"), res.x[:, i]
+    for name in ("e", "u_l", "u_ad", "u_r", "e_tilde", "w_norm", "v_norm", "phi"):
+        pairs[name], want[name] = crec.field(name), res.diag[name]
+    for topic, ref in want.items():
+        got = pairs[topic][:n]
+        assert got.size == n, f"{topic}: {got.size} samples in the bag, {n} in the simulator"
+        bad = np.flatnonzero(np.abs(got - ref) > 1e-12)
+        assert bad.size == 0, f"{topic} differs first at step {bad[0]}: {got[bad[0]]!r} vs {ref[bad[0]]!r}"
+    # /clock: every clock_every-th step (default 10) and the last, each at its step's time
+    every = Scenario.load("robust").params()["plant_node"]["clock_every"]
+    clock_steps = sorted(set(range(0, n, every)) | ({n - 1} if res.diverged_at is None else set()))
+    t = data[interface.CLOCK_TOPIC].values
+    np.testing.assert_allclose(t, np.array(clock_steps) * res.td, rtol=0, atol=1e-9)
+    # the loop's streams are stamped at their step's simulated time, to the nanosecond of
+    # the plant's /clock of that step
+    step_ns = np.array([int(round(k * res.td * 1e9)) for k in range(n)], dtype=np.int64)
+    np.testing.assert_array_equal(data[interface.CLOCK_TOPIC].log_time_ns, step_ns[clock_steps])
+    for topic in (interface.Y, interface.PLANT_RECORD, interface.U, interface.CONTROLLER_RECORD,
+                  *interface.reference_topics(res.r)):
+        got = np.asarray(data[topic].log_time_ns[:n], dtype=np.int64)
+        assert np.array_equal(got, step_ns), (topic, np.flatnonzero(got != step_ns)[:5])
+
+
 def assert_lockstep_network_is_sim(scenario, duration: float, bag, res) -> None:
     """Run ``scenario`` (a loaded Scenario) through the node network in lockstep for
     ``duration`` s, recorded to ``bag``: it ends normally and records ``res`` (the

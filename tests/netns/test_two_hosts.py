@@ -20,13 +20,13 @@ import sys
 from pathlib import Path
 
 import pytest
-from test_network import _assert_bag_equals_sim
 
+from helpers import assert_bag_equals_sim_step_by_step
 from nnac_ros.bag import verify_bag
 from nnac_ros.core import Scenario, simulate
 from nnac_ros.loop.diagnostics import worst_levels
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = "first-order-adaptive"
 DURATION = 2.0          # 1000 lockstep steps
 ADDR = {"a": "10.200.0.1", "b": "10.200.0.2"}
@@ -146,7 +146,7 @@ def test_plant_and_controller_on_two_hosts(hosts, tmp_path, discovery):
     print(f"{discovery}: veth {dev['a']}: {sent} packets sent, {received} received over {steps} steps")
     assert sent >= steps and received >= steps, (sent, received)
     assert verify_bag(str(bag)).ok
-    _assert_bag_equals_sim(str(bag), simulate(Scenario.load(SCENARIO), duration=DURATION))
+    assert_bag_equals_sim_step_by_step(str(bag), simulate(Scenario.load(SCENARIO), duration=DURATION))
     # /diagnostics of both hosts in the rig's bag
     worst = worst_levels(bag)
     assert set(worst) == {"plant_node", "controller_node", "reference_node", "recorder_node"}, worst

@@ -21,7 +21,7 @@ from nnac_ros.bag import DEFINITIONS, TYPE_HASHES
 from nnac_ros.loop import diagnostics as D
 from nnac_ros.ros.qos import DATA_QOS
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 NODES = ("plant_node", "controller_node", "reference_node", "recorder_node")
 
 

@@ -23,7 +23,7 @@ from nnac_ros.core import Scenario
 from nnac_ros.ros.launch import Launcher
 from nnac_ros.ros.qos import DATA_QOS, READY_QOS
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _f(v):

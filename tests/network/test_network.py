@@ -10,13 +10,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import wait_until
+from helpers import assert_bag_equals_sim_step_by_step, wait_until
 from nnac_ros import interface
 from nnac_ros.bag import read_bag, verify_bag
 from nnac_ros.core import Scenario, simulate
 from nnac_ros.ros.launch import Launcher
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 pytestmark = pytest.mark.slow      # every test here runs the node network
 
@@ -27,42 +27,6 @@ def _launch(scenario, tmp_path, mode="lockstep", duration=None, overrides=(), re
     la = Launcher(sc, mode, duration, bag=bag, record=record,
                   domain_id=int(os.environ["ROS_DOMAIN_ID"]), **kw)
     return la.run(), bag
-
-
-def _assert_bag_equals_sim(bag, res):
-    data = read_bag(bag)
-    n = res.steps
-    prec, crec = data[interface.PLANT_RECORD], data[interface.CONTROLLER_RECORD]
-    assert prec.fields == interface.plant_record_fields(res.n_states)
-    assert crec.fields == interface.CONTROLLER_RECORD_FIELDS
-    pairs = {interface.Y: data[interface.Y].values, interface.U: data[interface.U].values, "delta": prec.field("delta"),
-             "u_applied": prec.field("u_applied"), "u_age": prec.field("u_age"), "y_step": crec.field("y_step")}
-    want = {interface.Y: res.y, interface.U: res.u, "delta": res.delta, "u_applied": res.u, "u_age": np.zeros(n),
-            "y_step": np.arange(n, dtype=float)}
-    for i, name in enumerate(interface.reference_topics(res.r)):
-        pairs[name], want[name] = data[name].values, res.ref[:, i]
-    for i in range(res.n_states):
-        pairs[f"x{i + 1}"], want[f"x{i + 1}"] = prec.field(f"x{i + 1}"), res.x[:, i]
-    for name in ("e", "u_l", "u_ad", "u_r", "e_tilde", "w_norm", "v_norm", "phi"):
-        pairs[name], want[name] = crec.field(name), res.diag[name]
-    for topic, ref in want.items():
-        got = pairs[topic][:n]
-        assert got.size == n, f"{topic}: {got.size} samples in the bag, {n} in the simulator"
-        bad = np.flatnonzero(np.abs(got - ref) > 1e-12)
-        assert bad.size == 0, f"{topic} differs first at step {bad[0]}: {got[bad[0]]!r} vs {ref[bad[0]]!r}"
-    # /clock: every clock_every-th step (default 10) and the last, each at its step's time
-    every = Scenario.load("robust").params()["plant_node"]["clock_every"]
-    clock_steps = sorted(set(range(0, n, every)) | ({n - 1} if res.diverged_at is None else set()))
-    t = data[interface.CLOCK_TOPIC].values
-    np.testing.assert_allclose(t, np.array(clock_steps) * res.td, rtol=0, atol=1e-9)
-    # the loop's streams are stamped at their step's simulated time, to the nanosecond of
-    # the plant's /clock of that step
-    step_ns = np.array([int(round(k * res.td * 1e9)) for k in range(n)], dtype=np.int64)
-    np.testing.assert_array_equal(data[interface.CLOCK_TOPIC].log_time_ns, step_ns[clock_steps])
-    for topic in (interface.Y, interface.PLANT_RECORD, interface.U, interface.CONTROLLER_RECORD,
-                  *interface.reference_topics(res.r)):
-        got = np.asarray(data[topic].log_time_ns[:n], dtype=np.int64)
-        assert np.array_equal(got, step_ns), (topic, np.flatnonzero(got != step_ns)[:5])
 
 
 @pytest.mark.parametrize("scenario", ["robust", "smc"])
@@ -76,7 +40,7 @@ def test_lockstep_network_equals_offline_simulator(scenario, tmp_path):
         assert out.code == 3, out.reason
         assert f"diverged at t = {res.diverged_at:.3f}" in out.reason
     assert verify_bag(bag).ok
-    _assert_bag_equals_sim(bag, res)
+    assert_bag_equals_sim_step_by_step(bag, res)
 
 
 def test_lockstep_bag_counts_match_the_plant(tmp_path):

@@ -18,7 +18,7 @@ from nnac_ros import interface
 from nnac_ros.bag import CLOCK_QOS, BagWriter, TopicInfo, bag_info
 from nnac_ros.cli import main as cli
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SAMPLE = ROOT / "bags" / "samples" / "robust-lockstep-4s"
 README = (ROOT / "README.md").read_text()
 

@@ -20,7 +20,7 @@ import pytest
 from helpers import run_cli
 from nnac_ros import interface
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 README = (ROOT / "README.md").read_text()
 NODES = (interface.PLANT_NODE, interface.CONTROLLER_NODE, interface.REFERENCE_NODE, interface.RECORDER_NODE)
 

@@ -20,7 +20,7 @@ from nnac_ros.core.plant import FirstOrderPlant, PaperPlant, Plant
 from nnac_ros.core.plugins import GROUP, PluginPlant, entry_point_plants, load_plant_factory, make_plant, on_python_path
 from nnac_ros.runtime.env import ros_env
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 EXAMPLE = ROOT / "examples" / "nnac_example_plants"
 SCEN_R2 = EXAMPLE / "scenarios" / "aeropendulum-robust.yaml"
 SCEN_R3 = EXAMPLE / "scenarios" / "aeropendulum-lag-robust.yaml"

@@ -16,7 +16,7 @@ from nnac_ros.core.design import check_design, spr_certificate
 from nnac_ros.core.plugins import on_python_path
 from nnac_ros.core.synth import scenario_text, synthesize
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 #: the relative-degree-3 plant of the example plug-in package (read from its source tree)
 EXAMPLE_SRC = ROOT / "examples" / "nnac_example_plants"
 R3_PLANT = "nnac_example_plants.plants:LaggedAeroPendulum"

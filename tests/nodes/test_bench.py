@@ -13,7 +13,7 @@ import tomllib
 
 from helpers import child_pids, run_cli
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_the_benchmarks_are_part_of_the_installed_package():

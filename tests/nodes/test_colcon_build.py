@@ -19,7 +19,7 @@ from ament_index_python.packages import get_package_prefix
 
 from nnac_ros.interface import NODES
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 # what a checkout holds that is not the package's source (environments, build output, bags)
 NOT_SOURCE = shutil.ignore_patterns(".git", ".venv*", "build", "install", "log", "bags", "__pycache__",
                                     "*.egg-info", ".pytest_cache", ".ruff_cache", "*.so")

@@ -31,7 +31,7 @@ except ImportError:
 needs_mujoco = pytest.mark.skipif(not HAVE_MUJOCO, reason="plant mujoco needs the optional extra: "
                                                           "pip install '.[mujoco]' (No module named 'mujoco')")
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PENDULUM = "pkg:nnac_ros/mujoco/models/pendulum.xml"
 PEND = dict(mujoco_model=PENDULUM, mujoco_actuator="propeller", mujoco_output="joint:hinge", u_map="thrust")
 

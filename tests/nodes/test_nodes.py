@@ -18,7 +18,7 @@ from nnac_ros.core import Scenario, simulate
 from nnac_ros.ros.qos import DATA_QOS, READY_QOS
 from nnac_ros.runtime.env import ros_env
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 N = 150
 
 pytestmark = pytest.mark.slow       # every test here starts a node process

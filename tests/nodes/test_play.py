@@ -16,7 +16,7 @@ from nnac_ros.bag import BagWriter, TopicInfo, read_bag, write_sim_bag
 from nnac_ros.core import Scenario, simulate
 from nnac_ros.runtime.env import ros_env
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 def _sim_bag(tmp_path: Path, steps: int = 200) -> Path:

@@ -12,7 +12,7 @@ from ament_index_python.packages import get_package_prefix
 from nnac_ros.core import Scenario
 from nnac_ros.interface import NODE_ENTRY_POINTS, NODES
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture

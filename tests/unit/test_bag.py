@@ -41,7 +41,7 @@ from nnac_ros.bag import (
     write_sim_bag,
 )
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 Y, U = interface.Y, interface.U
 #: the network's Float64 topics (the loop signals, the reference and the status counters)
 FLOATS = [Y, U, *interface.reference_topics(3), interface.PLANT_STALE, interface.PLANT_INVALID_U,

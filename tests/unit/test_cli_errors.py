@@ -14,7 +14,7 @@ import pytest
 
 from helpers import run_cli
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SAMPLE = str(ROOT / "bags" / "samples" / "robust-lockstep-4s")
 
 

@@ -7,7 +7,7 @@ reads best in one piece, or a function that grew."""
 import ast
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = ("nnac_ros", "plant_node", "controller_node", "reference_node")
 MAX_LINES = 80
 REASON = "Long because"

@@ -18,9 +18,9 @@ import pytest
 
 from nnac_ros.core import numerics
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SAMPLES = ROOT / "bags" / "samples"
-PROBE = Path(__file__).with_name("dispatch_probe.py")
+PROBE = ROOT / "tests" / "dispatch_probe.py"
 
 
 def _cpu_flags() -> set:

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 from ament_index_python.packages import get_package_share_directory, get_packages_with_prefixes
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PACKAGE = "nnac_ros"
 SHIPPED = ("nnac_ros", "plant_node", "controller_node", "reference_node")    # installed: exec_depend
 AROUND = ("tests", "benchmarks", "examples")                                # not installed: test_depend will do

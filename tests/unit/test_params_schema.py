@@ -15,11 +15,11 @@ from nnac_ros.core.controller import LevantController, RobustAdaptiveController
 from nnac_ros.core.params import CONTROLLER_LAW, NODE_SCHEMAS, NODE_SPECS, REFERENCE_SIGNAL
 from nnac_ros.core.scenario import list_scenarios, resolve_scenario
 
-HERE = Path(__file__).resolve().parent
-CORE = HERE.parent / "nnac_ros" / "core"
+TESTS = Path(__file__).resolve().parents[1]
+CORE = TESTS.parent / "nnac_ros" / "core"
 #: Scenario.load(name).params() of every packaged scenario, as they were when the files
 #: still restated the defaults (arrays as lists; ints and floats kept apart)
-GOLDEN = json.loads((HERE / "scenario_params.json").read_text())
+GOLDEN = json.loads((TESTS / "scenario_params.json").read_text())
 
 
 def _plain(params: dict) -> dict:

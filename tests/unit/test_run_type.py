@@ -13,7 +13,7 @@ from nnac_ros.bag.reader import resolve_bag
 from nnac_ros.core.run import Run
 from nnac_ros.core.sim import simulate
 
-SAMPLES = Path(__file__).resolve().parents[1] / "bags" / "samples"
+SAMPLES = Path(__file__).resolve().parents[2] / "bags" / "samples"
 ARRAYS = ("t", "y", "ref", "u", "x", "delta", "u_age")
 
 
