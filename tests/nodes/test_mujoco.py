@@ -1,5 +1,5 @@
 """Plant mujoco (nnac_ros/mujoco): a MuJoCo model as the plant in the simulator, the
-network (lockstep bit-identical to ``nnac sim``; realtime), the studies and the replay;
+studies and the replay (through the network: tests/network/test_mujoco_network.py);
 the bag records the model's hash and MuJoCo's version; a missing model, actuator, joint
 or sensor ends ``nnac sim``, ``nnac launch`` and ``plant_node`` with exit status 2 and one
 line naming it; a scenario whose plant runs elsewhere loads without the plant.
@@ -9,7 +9,6 @@ saying so; the others (the scenario without its plant, the message that names th
 run."""
 import json
 import math
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -17,7 +16,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from helpers import assert_lockstep_network_is_sim, float_bits, run_cli
+from helpers import float_bits, run_cli
 from nnac_ros import interface
 from nnac_ros.core import Scenario, simulate
 from nnac_ros.core.plugins import PlantSpecError, make_plant
@@ -288,37 +287,6 @@ def test_controller_and_reference_load_without_the_plant(tmp_path):
     from nnac_ros.ros.launch import Launcher
     la = Launcher(Scenario.load(str(f), nodes=only), only=list(only), record=False, domain_id=0)
     assert la.only == list(only)
-
-
-# -- through the network ---------------------------------------------------------------
-
-@needs_mujoco
-@pytest.mark.slow
-@pytest.mark.parametrize("name, duration", [("mujoco-pendulum", 2.0), ("mujoco-arm-elbow", 1.0)])
-def test_lockstep_network_equals_nnac_sim(tmp_path, name, duration):
-    res = simulate(Scenario.load(name), duration)
-    assert_lockstep_network_is_sim(Scenario.load(name), duration, tmp_path / "bag", res)
-    from nnac_ros.analysis.replay import replay
-    rep = replay(tmp_path / "bag")
-    assert rep.identical, rep.message()
-    assert interface.BAG_PLANT_ENVIRONMENT in rep.custom_data     # the recorder's, from the parameters file
-
-
-@needs_mujoco
-@pytest.mark.slow
-def test_realtime_run_holds_the_latest_u_and_replays_bit_for_bit(tmp_path):
-    bag = tmp_path / "rt"
-    env = dict(ros_env(), ROS_DOMAIN_ID=os.environ["ROS_DOMAIN_ID"])
-    p = subprocess.run([sys.executable, "-m", "nnac_ros.cli", "launch", "--scenario", "mujoco-pendulum", "--mode",
-                        "realtime", "--duration", "3", "--bag", str(bag)], cwd=ROOT, env=env, check=False,
-                       capture_output=True, text=True, timeout=180)
-    assert p.returncode == 0, p.stdout + p.stderr
-    from nnac_ros.analysis.replay import replay
-    rep = replay(bag)
-    assert rep.identical, rep.message()
-    from nnac_ros.analysis.runs import load_run
-    run = load_run(bag)
-    assert run.timing == "realtime" and run.steps >= 1400 and run.u_age is not None
 
 
 # -- the report's section ------------------------------------------------------------------

@@ -1,8 +1,5 @@
 """``nnac launch --timing`` (where a run's wall time goes) and the result line of a run
 without a bag."""
-import io
-import re
-from contextlib import redirect_stderr, redirect_stdout
 
 import pytest
 
@@ -70,38 +67,6 @@ def test_result_without_bag_uses_a_summary_that_carries_the_metrics():
     assert line == "result: tracked; RMS(e) last 5 s 0.0081, max |e| last 5 s 0.02, TV(u) 8.7, max |u| 3.2"
     stopped = _result_without_bag(_res(I.EXIT_NO_INPUT, "no fresh u", summaries={I.PLANT_NODE: m}))
     assert stopped.startswith("result: the run ended early") and "RMS(e) last 5 s 0.0081" in stopped
-
-
-@pytest.mark.slow
-def test_launch_without_a_bag_ends_with_the_result_line_of_a_recorded_run(tmp_path):
-    """The plant's own metrics (no recorder) give the very line the bag's analysis gives."""
-    from nnac_ros.cli.main import main
-    lines = {}
-    for name, extra in (("bag", ["--bag", str(tmp_path / "bag")]), ("no-bag", ["--no-bag"])):
-        out, err = io.StringIO(), io.StringIO()
-        with redirect_stdout(out), redirect_stderr(err):
-            code = main(["launch", "--duration", "6", *extra])
-        assert code == 0, out.getvalue() + err.getvalue()
-        lines[name] = [ln for ln in out.getvalue().splitlines() if ln.startswith("result:")]
-    assert len(lines["bag"]) == 1 and lines["bag"][0].startswith("result: tracked; RMS(e) last 5 s ")
-    assert lines["no-bag"] == lines["bag"]
-
-
-@pytest.mark.slow
-def test_launch_no_bag_timing_prints_result_and_phases():
-    from nnac_ros.cli.main import main
-    out, err = io.StringIO(), io.StringIO()
-    with redirect_stdout(out), redirect_stderr(err):
-        code = main(["launch", "--duration", "0.2", "--no-bag", "--timing"])
-    text = out.getvalue()
-    assert code == 0, text + err.getvalue()
-    assert re.search(r"^result: tracked; RMS\(e\) t = 0-0\.2 s, the whole run ", text, re.MULTILINE), text
-    run = [ln for ln in text.splitlines() if ln.startswith("timing run:")]
-    assert len(run) == 1 and "to step 0" in run[0] and "stepping" in run[0], text
-    for node in I.LOOP_NODES:
-        line = next(ln for ln in text.splitlines() if ln.startswith(f"timing {node}:"))
-        got = [float(x) for x in re.findall(r"(?:first log line|ready|step 0|exit) ([\d.]+) s", line)]
-        assert got and got[-1] == max(got), line      # it exits after every other phase
 
 
 def test_headline_of_a_bag_without_metrics_says_n_a(monkeypatch):

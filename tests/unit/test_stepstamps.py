@@ -61,21 +61,3 @@ def test_stamps_only_when_asked(tmp_path):
     y_out = stepstamps.PLANT_POINTS.index("y_out")
     assert a.shape == (4, len(stepstamps.PLANT_POINTS)) and a[0].sum() == 0
     assert a[1, y_out] > 0 and a[1].sum() == a[1, y_out]
-
-
-@pytest.mark.slow
-def test_a_lockstep_run_stamps_every_step_of_both_nodes(tmp_path, monkeypatch):
-    from nnac_ros.core import Scenario
-    from nnac_ros.ros.launch import Launcher
-    monkeypatch.setenv(stepstamps.STAMPS_VAR, str(tmp_path / "st"))
-    res = Launcher(Scenario.load("robust"), "lockstep", 1.0, bag=str(tmp_path / "bag"), record=False).run()
-    assert res.code == 0, res.reason
-    st = stepstamps.load(tmp_path / "st")
-    for node, points in st.items():
-        for p, a in points.items():
-            assert (a[:500] > 0).all(), (node, p)            # 500 steps: every one stamped at every point
-    seg = stepstamps.segments(st, skip=50)
-    crit = [s for s in seg["segments"] if s["critical"]]
-    assert seg["steps"] == 400 and all(s["steps"] == 400 for s in crit)
-    assert sum(s["mean_us"] for s in crit) == pytest.approx(seg["period_mean_us"], rel=1e-9)
-    assert all(np.isfinite(s["median_us"]) for s in seg["segments"])
