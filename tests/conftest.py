@@ -12,7 +12,11 @@ Markers (pyproject.toml): ``slow`` on every test that starts ROS node processes 
 long; ``pytest -m "not slow"`` runs the rest (core, bag, CLI) without ROS.  ``perf`` on the
 tests that hold a run to a speed figure (freshness, rate, how soon): they depend on the
 machine, so a run leaves them out unless its ``-m`` names ``perf`` (``pytest -m perf``) or
-it names the test itself."""
+it names the test itself.  A perf test reads the figures of the run its correctness sibling
+made: in the same session through their module's fixture, or from an earlier session's
+``--run-figures FILE`` (``.ci/run`` runs the suite, then ``-m perf`` on the same file, so
+that no run is launched twice)."""
+import json
 import os
 import sys
 from pathlib import Path
@@ -39,6 +43,42 @@ if "NNAC_TEST_DOMAIN_ID" not in os.environ:
 os.environ["ROS_DOMAIN_ID"] = os.environ["NNAC_TEST_DOMAIN_ID"]
 
 from helpers import Peer  # noqa: E402
+
+
+def pytest_addoption(parser):
+    parser.addoption("--run-figures", metavar="FILE", default=None,
+                     help="a JSON file for the speed figures of the runs the tests launch: written by this "
+                          "session, read by a later `-m perf` one, whose perf tests then check those runs' "
+                          "figures instead of launching the runs again")
+
+
+class RunFigures:
+    """The speed figures of the runs a session launched (JSON-able dicts by key), kept in the
+    ``--run-figures`` file if one was given, so that a later session's perf tests read them."""
+
+    def __init__(self, path):
+        self.path = Path(path) if path else None
+
+    def _all(self) -> dict:
+        return json.loads(self.path.read_text()) if self.path and self.path.is_file() else {}
+
+    def keep(self, key: str, run, figures):
+        """``run``, with ``figures(run)`` kept under ``key``."""
+        if self.path:
+            self.path.write_text(json.dumps({**self._all(), key: figures(run)}))
+        return run
+
+    def of(self, key: str, request, run_fixture: str, figures) -> dict:
+        """The figures kept under ``key`` by an earlier session, else ``figures`` of this
+        session's run (the fixture ``run_fixture``: made now if no test asked for it yet)."""
+        kept = self._all().get(key)
+        return kept if kept is not None else figures(request.getfixturevalue(run_fixture))
+
+
+@pytest.fixture(scope="session")
+def run_figures(request):
+    """This session's :class:`RunFigures` (the ``--run-figures`` file, or none)."""
+    return RunFigures(request.config.getoption("--run-figures"))
 
 
 @pytest.fixture

@@ -23,8 +23,26 @@ def rig_ok():
         pytest.skip(why)
 
 
-def _run(case, tmp_path, duration=DURATION, **kw):
-    r = impair_run(case, tmp_path, duration, domain_id=int(os.environ["ROS_DOMAIN_ID"]), **kw)
+@pytest.fixture(scope="module")
+def impaired(tmp_path_factory, run_figures):
+    """The run of an impairment case (``impaired(case)``), made once and shared by the case's
+    correctness test and its perf test."""
+    runs = {}
+
+    def run(case, duration=DURATION):
+        if case not in runs:
+            r = impair_run(case, tmp_path_factory.mktemp(case), duration, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+            runs[case] = run_figures.keep(f"impair/{case}", r, _figures)
+        return runs[case]
+    return run
+
+
+def _figures(r) -> dict:
+    return {k: r.get(k) for k in ("outcome", "message", "fresh_pct", "resumed_after_periods")}
+
+
+def _run(case, impaired, duration=DURATION):
+    r = impaired(case, duration)
     ctx = f"{case}: {r['outcome']} {r['message']}\n{r.get('log', '')[-2500:]}"
     # whatever happened: the launcher ended within a few seconds of the plant, the bag verifies
     assert r["launcher_after_plant_s"] is not None and r["launcher_after_plant_s"] < 5.0, ctx
@@ -32,24 +50,40 @@ def _run(case, tmp_path, duration=DURATION, **kw):
     return r, ctx
 
 
-@pytest.mark.parametrize("case, fresh_min", [("loss1", 90.0), ("loss5", 80.0)])
-def test_packet_loss_is_survived(rig_ok, tmp_path, case, fresh_min):
-    r, ctx = _run(case, tmp_path)
+@pytest.mark.parametrize("case", ["loss1", "loss5"])
+def test_packet_loss_is_survived(rig_ok, impaired, case):
+    r, ctx = _run(case, impaired)
     assert r["outcome"] == "survived", ctx
-    assert r["fresh_pct"] >= fresh_min, ctx
+    assert r["fresh_pct"] > 0.0, ctx           # how often: test_packet_loss_keeps_the_loop_fresh (perf)
 
 
-def test_a_100_ms_partition_is_survived_and_the_loop_resumes(rig_ok, tmp_path):
-    r, ctx = _run("part100ms", tmp_path)
+@pytest.mark.perf
+@pytest.mark.parametrize("case, fresh_min", [("loss1", 90.0), ("loss5", 80.0)])
+def test_packet_loss_keeps_the_loop_fresh(rig_ok, request, run_figures, case, fresh_min):
+    """The runs of the loss cases held to this machine's figure: the share of fresh steps."""
+    f = run_figures.of(f"impair/{case}", request, "impaired", lambda impaired: _figures(impaired(case)))
+    assert f["outcome"] == "survived", f
+    assert f["fresh_pct"] >= fresh_min, f
+
+
+def test_a_100_ms_partition_is_survived_and_the_loop_resumes(rig_ok, impaired):
+    r, ctx = _run("part100ms", impaired)
     assert r["outcome"] == "survived", ctx
     assert r["longest_stale_run"] >= 40, ctx       # the partition did cut the loop (50 periods)
-    # fresh u back within a few periods of the link (measured 7-13 periods after `ip link set up`
-    # returned, `nnac bench impair`); the bound guards against a loop stuck on stale samples
-    assert r["resumed_after_periods"] is not None and r["resumed_after_periods"] <= 25, ctx
+    assert r["resumed_after_periods"] is not None, ctx      # how soon: the perf test below
 
 
-def test_a_2_s_partition_never_diverges_silently(rig_ok, tmp_path):
-    r, ctx = _run("part2s", tmp_path)
+@pytest.mark.perf
+def test_the_loop_resumes_within_25_periods_of_a_100_ms_partition(rig_ok, request, run_figures):
+    """Fresh u back within a few periods of the link (``nnac bench impair`` measures it); the
+    bound guards against a loop stuck on stale samples."""
+    f = run_figures.of("impair/part100ms", request, "impaired", lambda impaired: _figures(impaired("part100ms")))
+    assert f["outcome"] == "survived", f
+    assert f["resumed_after_periods"] is not None and f["resumed_after_periods"] <= 25, f
+
+
+def test_a_2_s_partition_never_diverges_silently(rig_ok, impaired):
+    r, ctx = _run("part2s", impaired)
     assert r["outcome"] in ("survived", "stopped"), ctx
     if r["outcome"] == "stopped":
         assert r["code"] == 4 and "no fresh u" in r["message"], ctx
@@ -57,15 +91,15 @@ def test_a_2_s_partition_never_diverges_silently(rig_ok, tmp_path):
         assert r["resumed_after_periods"] is not None, ctx
 
 
-def test_a_link_too_slow_for_the_loop_is_refused_with_what_was_measured(rig_ok, tmp_path):
-    r, ctx = _run("cap1mbit", tmp_path)
+def test_a_link_too_slow_for_the_loop_is_refused_with_what_was_measured(rig_ok, impaired):
+    r, ctx = _run("cap1mbit", impaired)
     assert r["outcome"] == "refused" and r["code"] == 5, ctx
     assert "refusing to start" in r["message"] and "Mbit/s" in r["message"] and "round trip" in r["message"], ctx
 
 
 @pytest.mark.parametrize("case", ["restart", "restart-cold"])
-def test_a_restarted_controller_rejoins_from_its_checkpoint_or_its_initial_state(rig_ok, tmp_path, case):
-    r, ctx = _run(case, tmp_path, duration=14.0)        # (a new controller process takes 2-4 s to join)
+def test_a_restarted_controller_rejoins_from_its_checkpoint_or_its_initial_state(rig_ok, impaired, case):
+    r, ctx = _run(case, impaired, duration=14.0)        # (a new controller process takes 2-4 s to join)
     assert r["outcome"] == "survived", ctx
     assert r["resumed_after_periods"] is not None, ctx          # fresh u came back with the new controller
     after, initial, saved = r["w_norm_after_restart"], r["w_norm_initial"], r["w_norm_checkpoint"]

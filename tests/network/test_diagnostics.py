@@ -5,7 +5,6 @@ recorded in the bag in the layout rosbag2 writes (decoded by rosbags and mcap_ro
 the worst level per node in `nnac analyze`."""
 import json
 import math
-import os
 import re
 import subprocess
 import sys
@@ -251,14 +250,12 @@ def test_realtime_plant_reports_its_timing(peer, tmp_path):
 
 
 @pytest.mark.slow
-def test_divergence_and_a_failed_design_in_the_worst_levels(tmp_path):
+def test_divergence_and_a_failed_design_in_the_worst_levels(diverged_linear_run):
     """The linear scenario diverges at t = 1.34 s (lockstep, well within the first second
-    of wall time): the plant's final status is ERROR; its design fails the paper's
-    conditions, so the controller reports WARN throughout."""
-    from nnac_ros.core import Scenario
-    from nnac_ros.ros.launch import Launcher
-    res = Launcher(Scenario.load("linear"), "lockstep", None, bag=str(tmp_path / "bag"),
-                   domain_id=int(os.environ["ROS_DOMAIN_ID"])).run()
+    of wall time; the run is shared with test_faults.py): the plant's final status is
+    ERROR; its design fails the paper's conditions, so the controller reports WARN
+    throughout."""
+    res = diverged_linear_run
     assert res.code == 3, res.reason
     worst = D.worst_levels(res.bag)
     assert worst["plant_node"]["level"] == "ERROR" and "diverged at t = 1.340 s" in worst["plant_node"]["message"]

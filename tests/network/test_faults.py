@@ -16,7 +16,7 @@ from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from std_msgs.msg import Float64, String
 
-from helpers import Background, run_node_with_params, wait_until
+from helpers import Background, Peer, run_node_with_params, wait_until
 from nnac_ros import interface
 from nnac_ros.bag import BagError, read_bag, recover_bag, verify_bag
 from nnac_ros.core import Scenario
@@ -120,9 +120,9 @@ def test_strict_design_refuses_the_papers_design(tmp_path):
     assert "strict_design" in p.stderr and "strictly positive real" in p.stderr
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("policy", ["zero", "hold-then-stop"])
-def test_plant_applies_its_input_policy_when_u_stops(peer, tmp_path, policy):
+def _plant_without_u(peer, policy):
+    """The plant alone in realtime for 2 s under ``policy``: the peer plays the controller and
+    the reference, answers the first 50 steps, then falls silent."""
     node = peer.node
     ready = node.create_publisher(String, interface.READY, READY_QOS)
     pub_u = node.create_publisher(Float64, interface.U, DATA_QOS)
@@ -144,6 +144,34 @@ def test_plant_applies_its_input_policy_when_u_stops(peer, tmp_path, policy):
     t.join(120)
     assert not t.is_alive(), "the launcher did not finish"
     res = la.res
+    return res
+
+
+def _policy_figures(res) -> dict:
+    return {"code": res.code, "reason": res.reason, "stale": res.summary["stale"], "safe": res.summary["safe"]}
+
+
+@pytest.fixture(scope="module")
+def policy_runs(run_figures):
+    """The plant's run under an input policy (``policy_runs(policy)``), made once and shared by
+    the policy's correctness test and its perf test."""
+    runs = {}
+
+    def run(policy):
+        if policy not in runs:
+            peer = Peer()
+            try:
+                runs[policy] = run_figures.keep(f"faults/{policy}", _plant_without_u(peer, policy), _policy_figures)
+            finally:
+                peer.close()
+        return runs[policy]
+    return run
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("policy", ["zero", "hold-then-stop"])
+def test_plant_applies_its_input_policy_when_u_stops(policy_runs, policy):
+    res = policy_runs(policy)
     logs = "\n".join(res.logs["plant_node"])
     if policy == "zero":
         assert res.code == 0, res.reason
@@ -153,7 +181,19 @@ def test_plant_applies_its_input_policy_when_u_stops(peer, tmp_path, policy):
         assert res.code == 4, res.reason
         assert "no fresh u for 125 periods (u_stop_periods = 125)" in res.reason and "on record up to" in res.reason
         assert "holding the last u" in logs
-        assert res.summary["safe"] == 0 and 125 <= res.summary["stale"] <= 300
+        assert res.summary["safe"] == 0 and res.summary["stale"] >= 125
+
+
+@pytest.mark.slow
+@pytest.mark.perf
+def test_the_plant_stops_within_300_stale_periods(request, run_figures):
+    """The hold-then-stop run held to this machine's figure: stopped at u_stop_periods = 125,
+    it has no more than 300 stale periods on record (the rest: answers late to the first
+    steps, and how soon the stop ends the run)."""
+    f = run_figures.of("faults/hold-then-stop", request, "policy_runs",
+                       lambda runs: _policy_figures(runs("hold-then-stop")))
+    assert f["code"] == 4, f["reason"]
+    assert 125 <= f["stale"] <= 300, f
 
 
 @pytest.mark.slow
@@ -171,9 +211,8 @@ def test_dead_node_stops_the_run_and_the_bag_is_finalised(peer, tmp_path):
 
 
 @pytest.mark.slow
-def test_divergence_is_reported_and_the_bag_is_whole(tmp_path):
-    res = Launcher(Scenario.load("linear"), "lockstep", None, bag=str(tmp_path / "bag"),
-                   domain_id=int(os.environ["ROS_DOMAIN_ID"])).run()
+def test_divergence_is_reported_and_the_bag_is_whole(diverged_linear_run):
+    res = diverged_linear_run
     assert res.code == 3
     assert "diverged at t = 1.340 s" in res.reason
     assert verify_bag(res.bag).ok

@@ -58,19 +58,42 @@ def test_lockstep_bag_counts_match_the_plant(tmp_path):
         assert data[topic].values.size == k, topic
 
 
-def test_realtime_network_runs_with_fresh_inputs(tmp_path):
-    # the relative-degree-1 plant: the paper's robust loop is fragile in realtime (see the report)
-    out, bag = _launch("first-order-robust", tmp_path, mode="realtime", duration=4.0)
+def _realtime_figures(run) -> dict:
+    out, _ = run
+    s = out.summary or {}
+    return {"code": out.code, "reason": out.reason, "fresh_pct": s.get("fresh_pct"),
+            "period_median_ms": s.get("period_median_ms")}
+
+
+@pytest.fixture(scope="module")
+def realtime_run(tmp_path_factory, run_figures):
+    """One 4 s realtime run of the relative-degree-1 plant, recorded (the paper's robust loop
+    is fragile in realtime: see the report), for its correctness test and its perf test."""
+    run = _launch("first-order-robust", tmp_path_factory.mktemp("realtime"), mode="realtime", duration=4.0)
+    return run_figures.keep("network/realtime", run, _realtime_figures)
+
+
+def test_realtime_network_runs_with_fresh_inputs(realtime_run):
+    out, bag = realtime_run
     assert out.code == 0, out.reason
     s = out.summary
     assert s["steps"] == 2000
-    # fresh = the answer to this step's y arrived in time (age 0), a stricter measure than the
-    # old "some u arrived"; recording costs ~6 points of it here (see nnac bench realtime)
-    assert s["fresh_pct"] >= 80.0, s
-    assert 1.9 <= s["period_median_ms"] <= 2.1, s
+    # fresh = the answer to this step's y arrived in time (age 0); how often is a figure of
+    # the machine (test_realtime_run_is_fresh_at_the_period, perf): here only that it answers
+    assert s["fresh_pct"] > 0.0, s
     data = read_bag(bag)
     assert data[interface.Y].values.size == 2000 and verify_bag(bag).ok
     assert np.all(np.isfinite(data[interface.U].values))
+
+
+@pytest.mark.perf
+def test_realtime_run_is_fresh_at_the_period(request, run_figures):
+    """The same run held to this machine's figures: 80 % of the steps fresh (recording costs
+    some points of it: ``nnac bench realtime``), the period's median within 0.1 ms of 2 ms."""
+    f = run_figures.of("network/realtime", request, "realtime_run", _realtime_figures)
+    assert f["code"] == 0, f["reason"]
+    assert f["fresh_pct"] >= 80.0, f
+    assert 1.9 <= f["period_median_ms"] <= 2.1, f
 
 
 def test_node_failing_to_start_is_named(tmp_path):
