@@ -1,4 +1,4 @@
-"""Run by tests/test_dispatch.py in a subprocess under an emulated CPU (environment
+"""Run by tests/unit/test_dispatch.py in a subprocess under an emulated CPU (environment
 variables that change numpy's SIMD dispatch, OpenBLAS's kernels or glibc's libm
 variants): prints, as JSON, a hash of every packaged scenario's simulated run (2 s: its
 arrays and metrics), the replay verdict of every sample bag, and what the settings did

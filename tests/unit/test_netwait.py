@@ -1,7 +1,7 @@
 """nnac_ros.runtime.netwait: a node waits, before rclpy.init, for the interfaces that discovery
 beyond this host needs to be running (Fast DDS takes the interface list once, at the
 participant's creation).  The interface list and the route lookup are replaced by fakes;
-the two-host test (tests/test_two_hosts.py) runs the real thing."""
+the two-host test (tests/netns/test_two_hosts.py) runs the real thing."""
 import socket
 
 import pytest

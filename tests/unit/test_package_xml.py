@@ -61,7 +61,7 @@ def test_manifest_names_the_package_and_its_build_type():
     assert root.get("format") == "3"
     assert root.findtext("name") == PACKAGE
     assert root.findtext("export/build_type") == "ament_python"
-    import tomllib  # Python 3.11+ (as tests/test_ros2_run_layout.py)
+    import tomllib  # Python 3.11+ (as tests/nodes/test_ros2_run_layout.py)
     proj = tomllib.loads((ROOT / "pyproject.toml").read_text())
     assert root.findtext("version") == proj["project"]["version"]
 

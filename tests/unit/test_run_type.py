@@ -39,7 +39,7 @@ def _assert_same_arrays(a: Run, b: Run, exact: bool = True):
 
 def _recorded_here(bag) -> bool:
     """The bag was computed with this process's Python, numpy, scipy and nnac_ros versions
-    (interface.BITS; the CPU does not decide the bits: tests/test_dispatch.py)."""
+    (interface.BITS; the CPU does not decide the bits: tests/unit/test_dispatch.py)."""
     from nnac_ros.interface import environment, same_bits
     custom = interface.read_custom_data((resolve_bag(bag)[2] or {}).get("custom_data"))
     recorded = custom.get(interface.BAG_ENVIRONMENT)
