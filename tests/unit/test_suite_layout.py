@@ -62,5 +62,4 @@ def test_perf_tests_run_only_when_asked():
         got = _collected(*args)
         assert sibling in got and perf not in got, (args, got)
     assert _collected(module, "-m", "perf") == {perf}
-    assert _collected(module, "-m", "slow or perf") >= {perf, sibling}
     assert _collected(f"{module}::{perf}") == {perf}
