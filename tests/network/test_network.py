@@ -10,13 +10,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import wait_until
+from helpers import assert_bag_equals_sim_step_by_step, wait_until
 from nnac_ros import interface
 from nnac_ros.bag import read_bag, verify_bag
 from nnac_ros.core import Scenario, simulate
 from nnac_ros.ros.launch import Launcher
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 pytestmark = pytest.mark.slow      # every test here runs the node network
 
@@ -27,42 +27,6 @@ def _launch(scenario, tmp_path, mode="lockstep", duration=None, overrides=(), re
     la = Launcher(sc, mode, duration, bag=bag, record=record,
                   domain_id=int(os.environ["ROS_DOMAIN_ID"]), **kw)
     return la.run(), bag
-
-
-def _assert_bag_equals_sim(bag, res):
-    data = read_bag(bag)
-    n = res.steps
-    prec, crec = data[interface.PLANT_RECORD], data[interface.CONTROLLER_RECORD]
-    assert prec.fields == interface.plant_record_fields(res.n_states)
-    assert crec.fields == interface.CONTROLLER_RECORD_FIELDS
-    pairs = {interface.Y: data[interface.Y].values, interface.U: data[interface.U].values, "delta": prec.field("delta"),
-             "u_applied": prec.field("u_applied"), "u_age": prec.field("u_age"), "y_step": crec.field("y_step")}
-    want = {interface.Y: res.y, interface.U: res.u, "delta": res.delta, "u_applied": res.u, "u_age": np.zeros(n),
-            "y_step": np.arange(n, dtype=float)}
-    for i, name in enumerate(interface.reference_topics(res.r)):
-        pairs[name], want[name] = data[name].values, res.ref[:, i]
-    for i in range(res.n_states):
-        pairs[f"x{i + 1}"], want[f"x{i + 1}"] = prec.field(f"x{i + 1}"), res.x[:, i]
-    for name in ("e", "u_l", "u_ad", "u_r", "e_tilde", "w_norm", "v_norm", "phi"):
-        pairs[name], want[name] = crec.field(name), res.diag[name]
-    for topic, ref in want.items():
-        got = pairs[topic][:n]
-        assert got.size == n, f"{topic}: {got.size} samples in the bag, {n} in the simulator"
-        bad = np.flatnonzero(np.abs(got - ref) > 1e-12)
-        assert bad.size == 0, f"{topic} differs first at step {bad[0]}: {got[bad[0]]!r} vs {ref[bad[0]]!r}"
-    # /clock: every clock_every-th step (default 10) and the last, each at its step's time
-    every = Scenario.load("robust").params()["plant_node"]["clock_every"]
-    clock_steps = sorted(set(range(0, n, every)) | ({n - 1} if res.diverged_at is None else set()))
-    t = data[interface.CLOCK_TOPIC].values
-    np.testing.assert_allclose(t, np.array(clock_steps) * res.td, rtol=0, atol=1e-9)
-    # the loop's streams are stamped at their step's simulated time, to the nanosecond of
-    # the plant's /clock of that step
-    step_ns = np.array([int(round(k * res.td * 1e9)) for k in range(n)], dtype=np.int64)
-    np.testing.assert_array_equal(data[interface.CLOCK_TOPIC].log_time_ns, step_ns[clock_steps])
-    for topic in (interface.Y, interface.PLANT_RECORD, interface.U, interface.CONTROLLER_RECORD,
-                  *interface.reference_topics(res.r)):
-        got = np.asarray(data[topic].log_time_ns[:n], dtype=np.int64)
-        assert np.array_equal(got, step_ns), (topic, np.flatnonzero(got != step_ns)[:5])
 
 
 @pytest.mark.parametrize("scenario", ["robust", "smc"])
@@ -76,7 +40,7 @@ def test_lockstep_network_equals_offline_simulator(scenario, tmp_path):
         assert out.code == 3, out.reason
         assert f"diverged at t = {res.diverged_at:.3f}" in out.reason
     assert verify_bag(bag).ok
-    _assert_bag_equals_sim(bag, res)
+    assert_bag_equals_sim_step_by_step(bag, res)
 
 
 def test_lockstep_bag_counts_match_the_plant(tmp_path):
@@ -94,19 +58,42 @@ def test_lockstep_bag_counts_match_the_plant(tmp_path):
         assert data[topic].values.size == k, topic
 
 
-def test_realtime_network_runs_with_fresh_inputs(tmp_path):
-    # the relative-degree-1 plant: the paper's robust loop is fragile in realtime (see the report)
-    out, bag = _launch("first-order-robust", tmp_path, mode="realtime", duration=4.0)
+def _realtime_figures(run) -> dict:
+    out, _ = run
+    s = out.summary or {}
+    return {"code": out.code, "reason": out.reason, "fresh_pct": s.get("fresh_pct"),
+            "period_median_ms": s.get("period_median_ms")}
+
+
+@pytest.fixture(scope="module")
+def realtime_run(tmp_path_factory, run_figures):
+    """One 4 s realtime run of the relative-degree-1 plant, recorded (the paper's robust loop
+    is fragile in realtime: see the report), for its correctness test and its perf test."""
+    run = _launch("first-order-robust", tmp_path_factory.mktemp("realtime"), mode="realtime", duration=4.0)
+    return run_figures.keep("network/realtime", run, _realtime_figures)
+
+
+def test_realtime_network_runs_with_fresh_inputs(realtime_run):
+    out, bag = realtime_run
     assert out.code == 0, out.reason
     s = out.summary
     assert s["steps"] == 2000
-    # fresh = the answer to this step's y arrived in time (age 0), a stricter measure than the
-    # old "some u arrived"; recording costs ~6 points of it here (see nnac bench realtime)
-    assert s["fresh_pct"] >= 80.0, s
-    assert 1.9 <= s["period_median_ms"] <= 2.1, s
+    # fresh = the answer to this step's y arrived in time (age 0); how often is a figure of
+    # the machine (test_realtime_run_is_fresh_at_the_period, perf): here only that it answers
+    assert s["fresh_pct"] > 0.0, s
     data = read_bag(bag)
     assert data[interface.Y].values.size == 2000 and verify_bag(bag).ok
     assert np.all(np.isfinite(data[interface.U].values))
+
+
+@pytest.mark.perf
+def test_realtime_run_is_fresh_at_the_period(request, run_figures):
+    """The same run held to this machine's figures: 80 % of the steps fresh (recording costs
+    some points of it: ``nnac bench realtime``), the period's median within 0.1 ms of 2 ms."""
+    f = run_figures.of("network/realtime", request, "realtime_run", _realtime_figures)
+    assert f["code"] == 0, f["reason"]
+    assert f["fresh_pct"] >= 80.0, f
+    assert 1.9 <= f["period_median_ms"] <= 2.1, f
 
 
 def test_node_failing_to_start_is_named(tmp_path):

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 from ament_index_python.packages import get_package_share_directory, get_packages_with_prefixes
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PACKAGE = "nnac_ros"
 SHIPPED = ("nnac_ros", "plant_node", "controller_node", "reference_node")    # installed: exec_depend
 AROUND = ("tests", "benchmarks", "examples")                                # not installed: test_depend will do
@@ -61,7 +61,7 @@ def test_manifest_names_the_package_and_its_build_type():
     assert root.get("format") == "3"
     assert root.findtext("name") == PACKAGE
     assert root.findtext("export/build_type") == "ament_python"
-    import tomllib  # Python 3.11+ (as tests/test_ros2_run_layout.py)
+    import tomllib  # Python 3.11+ (as tests/nodes/test_ros2_run_layout.py)
     proj = tomllib.loads((ROOT / "pyproject.toml").read_text())
     assert root.findtext("version") == proj["project"]["version"]
 
