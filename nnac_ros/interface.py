@@ -54,9 +54,9 @@ Y = "/y"                       # measured output y_k
 # its one layout dimension labelled with the field names ("x1,x2,delta,u_applied,u_age").
 # The loop signals (/y, /u, the reference) stay one Float64 topic each.  Everything else
 # a step produces travels in one message instead of one per value: each published message
-# costs its publisher ~17 us per matched reader and wakes the recorder, and with one
-# Float64 topic per value (19 per step) the recording took a third of the two cores from
-# the realtime loop (nnac bench realtime).
+# costs its publisher per matched reader and wakes the recorder, and with one Float64
+# topic per value (19 per step) the recording took cores from the realtime loop
+# (nnac bench realtime; docs/benchmarks.md).
 PLANT_RECORD = "/plant/record"
 #: plant record of step k: x_k (the state y_k was measured from), the true modelling error
 #: Delta_k = c u - b(x_k, u) of eq. (5) for the applied u, the u the plant integrated over

@@ -1,13 +1,8 @@
 """Message and MessageIndex records, packed and found with numpy: the only MCAP records
 this library handles itself (every other one, chunk decompression and CRC checks come
-from ``mcap``, :mod:`nnac_ros.bag._scan`), because mcap's per-message objects cost too
-much. On 250,000 Float64 messages of 25 topics (mcap 1.6, best of 3, this project's
-2-core machine with nothing else running):
-
-* writing one message at a time: 1.0 us/msg here, 3.2 with mcap's ``Writer.add_message``
-  (a bare ``records.Message.write``: 1.5); in bulk (``BagWriter.write_many``): 0.22;
-* reading every message: 0.075 s (``read_bag``), 1.84 s with ``iter_messages``;
-* walking every record: 0.033 s (``_scan.scan``), 0.78 s with ``StreamReader(validate_crcs)``.
+from ``mcap``, :mod:`nnac_ros.bag._scan`), because mcap's per-message objects cost several
+times as much per message, in writing, reading and walking the records (the figures:
+docs/benchmarks.md).
 
 Record layout (https://mcap.dev/spec): opcode u8, length u64, channel u16, sequence u32,
 log time u64, publish time u64, payload.

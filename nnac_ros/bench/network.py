@@ -26,7 +26,7 @@ def lockstep(record: bool, scenario: str = "robust", duration: float = 20.0, exe
     recording, ``messages`` and ``lost`` (per-step topics whose count is not the steps);
     ``timing``: where the wall time went, per node and phase (:func:`nnac_ros.ros.launch.run_timing`);
     ``step_cost``: where a step's time went, segment by segment of the loop's critical path
-    (:func:`nnac_ros.runtime.stepstamps.segments`; the stamps cost about 1 us a step).
+    (:func:`nnac_ros.runtime.stepstamps.segments`; the stamps are cheap beside a step).
     """
     from nnac_ros.core import Scenario
     from nnac_ros.ros.launch import Launcher

@@ -9,8 +9,8 @@ __all__ = [
 ]
 
 # Lazy (PEP 562): ``import nnac_ros.core.params`` (every node and the launcher) must not
-# pay for scipy.signal, which the package's controller imports: measured ~1 s of CPU per
-# process at start-up on these machines, four processes starting at once on two cores.
+# pay for scipy.signal, which the package's controller imports: its import is a large part
+# of a node's start-up CPU, with four processes starting at once (docs/benchmarks.md).
 _WHERE = {"ControllerParams": "controller", "ControlOutput": "controller", "LevantController": "controller",
           "RobustAdaptiveController": "controller", "make_controller": "controller", "DiscreteLTI": "lti",
           "ScalarFilter": "lti", "compute_metrics": "metrics", "PaperPlant": "plant", "PlantSim": "plant",

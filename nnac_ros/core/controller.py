@@ -241,7 +241,7 @@ class RobustAdaptiveController:
         #   [Theta; X]_{k+1} = [[1, k_k], [0, a]] [Theta; X]_k + [0; R_k],
         # k_k = Td gamma e~_k c_T b_T (47), so (44) and (47) cost one matrix product.
         # Buffers S (scratch row for s, then Theta) are double-buffered; the views into
-        # both are made once here (a view costs ~0.1 us, about as much as a small ufunc).
+        # both are made once here (a view costs about as much as a small ufunc).
         self._buffers = [np.zeros((2, N + 2, m)), np.zeros((2, N + 2, m))]
         self._buffers[0][0, 1] = w0
         self._buffers[0][0, 2:] = V0
@@ -441,7 +441,7 @@ class RobustAdaptiveController:
         self.f_ad.update(e)
         self.u_r_prev = u_r
         self.k += 1
-        # tuple.__new__ skips the NamedTuple's Python-level __new__ (~0.3 us)
+        # tuple.__new__ skips the NamedTuple's Python-level __new__ (a Python call per step)
         out = _new_output(ControlOutput, (u, u_l, u_ad, u_r, e, e_t, w_norm, v_norm, self.phi, sat, True))
         self.last = out
         return out

@@ -171,7 +171,7 @@ class ScalarFilter:
     """Stateful, allocation-free runner of a :class:`DiscreteLTI` on a scalar signal.
 
     Written with plain floats because the controller runs two of these per 2 ms step
-    and numpy's per-call overhead (about 1 us a call) would dominate for 2-state
+    and numpy's per-call overhead would dominate for 2-state
     filters; orders 1 and 2 have unrolled paths.
     """
 

@@ -94,7 +94,7 @@ def simulate(scenario: Scenario, duration: float | None = None, timing=None,
     append = rows.append           # per-element numpy writes in this loop
     diverged_at = None
     us, applied, ages = [], [], []
-    # bound methods looked up once (each lookup in the loop costs ~0.05-0.1 us a step)
+    # bound methods looked up once (not an attribute lookup per step in the loop)
     ctrl_step, ref_output, ref_step, plant_step = ctrl.step, ref.output, ref.step, plant.step
     y_of, merr = plant.plant.output, plant.plant.modelling_error
     for k in range(K):

@@ -1,5 +1,5 @@
-"""The report's section "The paper's design and one that satisfies its conditions"
-(issue 20): the paper's Section 5 design (``robust``), which fails SPR (22), against the
+"""The report's section "The paper's design and one that satisfies its conditions":
+the paper's Section 5 design (``robust``), which fails SPR (22), against the
 synthesized design ``robust-synth`` (``nnac design --synthesize --relative-degree 2 --c 2
 --bandwidth 3``), which passes every condition, and, to tell the conditions from the
 design, the paper's design with its integrator moved off the origin

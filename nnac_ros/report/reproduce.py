@@ -160,10 +160,10 @@ def run_all(out: Path, seeds: int = 100, jobs: int | None = None, bags: Path | N
     offline = offline_studies(seeds, jobs, sweep_seeds=min(SWEEP_SEEDS, seeds), cache=cache, steps=steps)
     plot_envelopes(offline["envelopes"], figs / "envelope.png")
     plot_long(offline["long"], figs / "long_run.png")
-    from nnac_ros.report.sensitivity import run as sensitivity_study  # issue 22: sweeps, network confirmations, figure
+    from nnac_ros.report.sensitivity import run as sensitivity_study  # sweeps, network confirmations, figure
     steps.say("sensitivity study ...")
     sensitivity = sensitivity_study(out, min(SWEEP_SEEDS, seeds), jobs, bags=bags)
-    from nnac_ros.report.design import study as design_study  # issue 20: the paper's design against a synthesized one
+    from nnac_ros.report.design import study as design_study  # the paper's design against a synthesized one
     steps.say("design comparison ...")
     design_cmp = design_study(seeds, jobs, bags, cache=cache)
     return {"results": results, "figures": fig, "montecarlo": mc, "designs": designs, "offline": offline, "out": out,

@@ -1,4 +1,4 @@
-"""The sensitivity study of the report (issue 22): the Conclusions' "the proposed method
+"""The sensitivity study of the report: the Conclusions' "the proposed method
 is not very sensitive to these constants and functions" and the Abstract's "no
 restrictive conditions on the design parameters for achieving the systems stability are
 required", judged with ``nnac sweep --param`` (:mod:`nnac_ros.studies.sweep`).

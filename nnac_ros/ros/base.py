@@ -117,9 +117,9 @@ class NnacNode(Node):
         ``DISPOSE_GRACE_S`` for their participants' removal.  Fast DDS 2.14.5 can deadlock
         deleting a participant while it processes a remote writer's removal (the deleting
         thread spins in ``DomainParticipant::set_listener`` holding the lock that the
-        discovery thread's ``onWriterDiscovery`` waits for: seen twice, a plant at 100 % CPU
-        for minutes, gdb backtraces in issue 21's note); the loop's nodes all end at the
-        run's last step, so their teardowns are put one after the other instead."""
+        discovery thread's ``onWriterDiscovery`` waits for; docs/known-issues.md); the loop's
+        nodes all end at the run's last step, so their teardowns are put one after the other
+        instead."""
         import time
         names = set(self.leave_after)
         if not names:

@@ -5,18 +5,12 @@ rclpy's ``SingleThreadedExecutor`` rebuilds its wait set from every entity of th
 through tasks on each wake-up; :class:`FastLoop` waits on one ``WaitSet`` that holds only
 the data subscriptions.
 
-**Why not rclpy's public ``EventsExecutor``** (measured with rclpy 7.1.6,
-rmw_fastrtps_cpp 8.4.3, Fast DDS 2.14.5, on one 2-core machine, back to back; ``nnac
-bench`` measures all three loops in every run):
+**Why not rclpy's public ``EventsExecutor``**: it is no faster on these loops (``nnac
+bench`` measures all three loops in every run; the figures are in docs/benchmarks.md), and
+it cannot do what the nodes need:
 
-* two-process Float64 ping-pong: FastLoop 4,392 round trips/s, ``EventsExecutor`` 4,053,
-  ``SingleThreadedExecutor`` 4,122;
-* the lockstep network (robust, 10 s, 3 runs each, alternating, ``NNAC_EXECUTOR=events``):
-  without recording FastLoop 2,277-2,879 steps/s, ``EventsExecutor`` 2,012-2,896; with
-  recording 2,043-2,123 against 1,775-2,195: equal within the machine's noise;
-* what ``EventsExecutor`` cannot do and the nodes need: a callback that takes the message
-  info (the publication sequence number, by which the realtime loop pairs y, u and the
-  reference and the recorder counts what it got) raises ``SystemError: null argument to
+* a callback that takes the message info (the publication sequence number, by which the
+  realtime loop pairs y, u and the reference and the recorder counts what it got) raises ``SystemError: null argument to
   internal routine``; and it has no passive subscriptions, no batch takes (the recorder),
   no absolute-deadline timers (the realtime step), no hook after a batch (``after_take``).
 

@@ -30,18 +30,17 @@ controller; the reference runs ahead of the loop) run at niceness ``LOOP_NICE`` 
 and ask the scheduler for a short slice (``LOOP_SLICE_NS`` = 0.1 ms, sched_setattr's
 ``sched_runtime``, honoured by Linux >= 6.12), the recorder at the normal priority, so
 that on a busy machine the scheduler serves the 2 ms loop first and the recorder (whose
-queues hold a whole run) catches up in between: recording stays invisible to the loop.
-Measured with a 2 ms sleep loop against two busy-loop processes on the 2 cores: wake-up
-lateness p99 2.6-4.0 ms at nice 0, 0.6-0.7 ms at nice -10, 0.2-1.4 ms with the short
-slice as well.  Both are set before exec, so every thread of the node (DDS's included)
-has them.  A negative niceness needs root or CAP_SYS_NICE; where it is refused the
-nodes run at nice 0 (with the short slice where the kernel takes it) and the launcher
-says what they got.  Lockstep runs keep every node at normal priority: there the
-recorder must keep up with a loop that runs as fast as it can.  ``SCHED_FIFO`` for the
-loop's processes is not offered: under it the FIFO processes livelock at 95 % CPU
-during start-up (Fast DDS's shared-memory transport apparently waits on peers that
-the FIFO processes starve), so a real-time policy needs a DDS set-up of its own (no SHM
-transport), which this package does not make.
+queues hold a whole run) catches up in between: recording stays invisible to the loop
+(what each setting does to a paced loop's lateness: docs/benchmarks.md).  Both are set
+before exec, so every thread of the node (DDS's included) has them.  A negative niceness
+needs root or CAP_SYS_NICE; where it is refused the nodes run at nice 0 (with the short
+slice where the kernel takes it) and the launcher says what they got.  Lockstep runs
+keep every node at normal priority: there the recorder must keep up with a loop that
+runs as fast as it can.  ``SCHED_FIFO`` for the loop's processes is not offered: under
+it the FIFO processes livelock during start-up (Fast DDS's shared-memory transport
+apparently waits on peers that the FIFO processes starve; docs/networks.md), so a
+real-time policy needs a DDS set-up of its own (no SHM transport), which this package
+does not make.
 """
 from __future__ import annotations
 

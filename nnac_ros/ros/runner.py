@@ -241,8 +241,8 @@ def _run(factory, stopped, drain_on_signal: bool) -> int:
             raise ParameterError(str(exc)) from None     # relative degree): EXIT_PARAMS, one line
         # Everything allocated so far (modules, the node) is long-lived: move it out of the
         # collector's reach, so a full collection during the run does not walk it and
-        # stall the loop (measured: one full collection over the ~10^5 objects of numpy, scipy
-        # and rclpy takes ~30 ms on these machines, 15 periods of the loop).
+        # stall the loop (a full collection over the objects of numpy, scipy and rclpy takes
+        # several periods of the loop: docs/benchmarks.md).
         gc.collect()
         gc.freeze()
         _spin(node, stopped, drain_on_signal)
