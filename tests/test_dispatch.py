@@ -93,7 +93,7 @@ def test_the_same_bits_under_every_emulated_cpu(backend):
 def test_the_numpy_backend_gives_the_c_backend_bits():
     """The numerics kernels in C (where built) and in numpy: one closed-loop run each."""
     if numerics.backend() != "c":
-        pytest.fail("nnac_ros.core._fixed is not built: pip install needs a C compiler (README, Install)")
+        pytest.fail("nnac_ros.core._fixed is not built: pip install needs a C compiler (docs/install.md)")
     from nnac_ros.core import Scenario, simulate
     runs = {}
     try:

@@ -2,7 +2,8 @@
 
 Python versions, /clock from realtime bags, a short soak, machine lines only for the
 launcher, nothing left in /tmp, broken pipes, the scope of the last-5-s metrics, the
-readable output of scenarios, bag info and analyze, and the README against --help."""
+readable output of scenarios, bag info and analyze, and the commands page (docs/commands.md)
+against --help."""
 from __future__ import annotations
 
 import os
@@ -21,6 +22,8 @@ from nnac_ros.cli import main as cli
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / "bags" / "samples" / "robust-lockstep-4s"
 README = (ROOT / "README.md").read_text()
+COMMANDS = (ROOT / "docs" / "commands.md").read_text()
+DOCS = {p.name: p.read_text() for p in sorted((ROOT / "docs").glob("*.md"))}
 
 
 def _nnac(*argv, **kw) -> subprocess.CompletedProcess:
@@ -189,7 +192,7 @@ def test_launcher_asks_its_nodes_for_machine_lines():
 
 @pytest.mark.slow
 def test_nodes_started_by_hand_print_lines_for_a_person():
-    """The README's "Run them by hand" (lockstep, no recorder): the plant's stdout is
+    """docs/nodes.md's "Run the nodes by hand" (lockstep, no recorder): the plant's stdout is
     sentences, its result at the end; no protocol line from any node."""
     import signal
 
@@ -342,17 +345,18 @@ def test_analyze_labels_are_readable(capsys):
     assert "_" not in line and "fresh u [%] 98" in line and "y->u latency median/p99/max 0.4/2.3/7 ms" in line
 
 
-def test_readme_commands_agree_with_help():
-    """Every option of every subcommand's --help appears in the README's Commands table
-    row of that command, and every option the row shows exists."""
-    table = README.split("## Commands", 1)[1].split("\n\n", 2)[1]
+def test_commands_page_agrees_with_help():
+    """Every option of every subcommand's --help appears in the synopsis of that command on
+    docs/commands.md (the code block under its heading), every option a synopsis shows
+    exists, and every subcommand has its section."""
     rows = {}
-    for ln in table.splitlines()[2:]:
-        m = re.match(r"\| `nnac ([a-z]+)", ln)
-        if m:                      # the command column only
-            rows.setdefault(m.group(1), []).append(ln.split(" | ")[0])
+    for sec in COMMANDS.split("\n## `nnac ")[1:]:
+        name = re.match(r"[a-z]+", sec).group(0)
+        synopsis = re.search(r"```text\n(.*?)```", sec, re.DOTALL).group(1)
+        assert all(ln.startswith((f"nnac {name}", " ")) for ln in synopsis.splitlines()), (name, synopsis)
+        rows.setdefault(name, []).append(synopsis)
     subs = cli.build_parser().subcommands()
-    assert set(rows) <= set(subs)
+    assert set(rows) == {name.split()[0] for name in subs}
     opts: dict[str, set] = {}          # row -> the options of its subcommands ("bag info" is in `nnac bag`'s)
     for name, sp in subs.items():
         opts.setdefault(name.split()[0], set()).update(
@@ -400,7 +404,7 @@ def test_studies_name_their_figure_as_analyze_does(tmp_path):
 
 
 def test_readme_has_no_words_of_how_the_project_was_built():
-    for doc in (README, (ROOT / "bags" / "README.md").read_text()):
+    for doc in (README, (ROOT / "bags" / "README.md").read_text(), *DOCS.values()):
         for words in ("closing note", "issue 9", "before these changes", "Before the per-step records"):
             assert words.lower() not in doc.lower(), words
 

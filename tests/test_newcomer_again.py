@@ -22,6 +22,8 @@ from nnac_ros import interface
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
+#: the README and the docs/ pages, one text: the examples that write files are spread over both
+README_AND_DOCS = "\n".join([README] + [p.read_text() for p in sorted((ROOT / "docs").glob("*.md"))])
 NODES = (interface.PLANT_NODE, interface.CONTROLLER_NODE, interface.REFERENCE_NODE, interface.RECORDER_NODE)
 
 
@@ -702,12 +704,14 @@ def test_montecarlo_summary_and_figure_say_the_window_of_a_short_run(tmp_path, m
 
 # -- 9. the README's examples write into an ignored folder -----------------------------------
 def _written_by_readme() -> list[str]:
-    """The files the README's examples write: ``--out FILE``, ``> FILE``, ``P=$PWD/FILE``
-    (the parameters file written from Python), "e.g. `FILE`" of a file to write, and the
-    folder put on ``PYTHONPATH``."""
-    found = re.findall(r"--out ([\w./$-]+\.(?:yaml|py))", README) + re.findall(r"> (\S+\.(?:yaml|py))", README)
-    found += re.findall(r"P=\$PWD/([^;\s]+)", README) + re.findall(r"e\.g\. `([^`]+\.(?:py|yaml))`", README)
-    found += [p.lstrip("/") + "/" for p in re.findall(r"PYTHONPATH=\$PWD(\S*)", README)]
+    """The files the examples of the README and of docs/ write: ``--out FILE``, ``> FILE``,
+    ``P=$PWD/FILE`` (the parameters file written from Python), "e.g. `FILE`" of a file to
+    write, ``--plots DIR`` and the folder put on ``PYTHONPATH``."""
+    text = README_AND_DOCS
+    found = re.findall(r"--out ([\w./$-]+\.(?:yaml|py))", text) + re.findall(r"> (\S+\.(?:yaml|py))", text)
+    found += re.findall(r"P=\$PWD/([^;\s]+)", text) + re.findall(r"e\.g\. `([^`]+\.(?:py|yaml))`", text)
+    found += [p.lstrip("/") + "/" for p in re.findall(r"PYTHONPATH=\$PWD(\S*)", text)]
+    found += [p + "/" for p in re.findall(r"--plots (\S+)", text) if not p.startswith("DIR")]
     return found
 
 
@@ -726,4 +730,6 @@ def test_readme_states_measured_timings_and_how_to_find_python_3_12():
     assert "under a minute" not in README
     fast = next(p for p in README.split("\n\n") if 'pytest -m "not slow"' in p)
     assert re.search(r"\d+ s\b", fast) and "measured" in fast, fast
-    assert "pyenv whence python3.12" in README and "/usr/bin/python3.12" in README
+    install = (ROOT / "docs" / "install.md").read_text()         # the README links there for Python 3.12
+    assert "docs/install.md#python-versions" in README
+    assert "pyenv whence python3.12" in install and "/usr/bin/python3.12" in install

@@ -102,7 +102,7 @@ def test_sums_add_left_to_right_from_the_first_term(backend):
 
 def test_c_kernels_give_the_numpy_code_bits():
     if numerics.backend() != "c":
-        pytest.fail("nnac_ros.core._fixed is not built: pip install needs a C compiler (README, Install)")
+        pytest.fail("nnac_ros.core._fixed is not built: pip install needs a C compiler (docs/install.md)")
     rng = np.random.default_rng(5)
     s = np.concatenate([rng.uniform(-25, 25, 4000), [np.nan, np.inf, -np.inf, 0.0, -0.0, 1e300]])
     z, V = rng.standard_normal(9), rng.standard_normal((9, 30))

@@ -134,7 +134,7 @@ def plugdir(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def example(tmp_path_factory):
-    """The example package, installed with pip (as the README says, into a directory of
+    """The example package, installed with pip (as docs/plants.md says, into a directory of
     this session rather than the venv) and put on sys.path and PYTHONPATH: its entry
     points are then found as those of any installed package."""
     base = tmp_path_factory.mktemp("example")
@@ -286,7 +286,7 @@ def test_plant_node_exits_2_naming_a_bad_plugin(plugdir, tmp_path, spec, sets, w
 
 @pytest.mark.slow
 def test_nnac_launch_of_the_example_equals_nnac_sim(example, tmp_path):
-    """The commands of the README: ``nnac launch`` and ``nnac sim --bag`` of the example's
+    """The commands of docs/plants.md: ``nnac launch`` and ``nnac sim --bag`` of the example's
     relative-degree-2 scenario give the same trajectory, bit for bit."""
     bag = tmp_path / "launch"
     env = dict(ros_env(), ROS_DOMAIN_ID=os.environ["ROS_DOMAIN_ID"])
@@ -322,9 +322,9 @@ def test_plugin_loading_keeps_the_core_ros_free(example):
 
 
 def test_the_readme_add_a_plant_example_runs(tmp_path, monkeypatch):
-    """The class and the scenario of the README's "Add a plant", as written there."""
+    """The class and the scenario of "Add a plant" (docs/plants.md), as written there."""
     import re
-    text = (ROOT / "README.md").read_text()
+    text = (ROOT / "docs" / "plants.md").read_text()
     sec = text[text.index("## Add a plant"):]
     sec = sec[:sec.index("\n## ", 1)]
     # the first of each

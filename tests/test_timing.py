@@ -124,7 +124,7 @@ def test_bounded_gain_equals_the_printed_one_inside_the_bound():
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_bounded_law_survives_the_outage_that_breaks_the_printed_one(seed):
     """A 25-step u = 0 outage at t = 1 s (the transient): the law as printed runs away
-    through its uR -> zeta -> g -> uR loop, the bounded form tracks (what the README
+    through its uR -> zeta -> g -> uR loop, the bounded form tracks (what docs/semantics.md
     and the report say, for these seeds)."""
     tm = TimingModel.synthetic(10000, 0.002, outages=[Outage(1.0, 25, "zero")])
     paper = simulate(Scenario.load("robust-paper", [f"controller_node.seed={seed}"]), timing=tm)

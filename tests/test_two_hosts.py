@@ -95,7 +95,7 @@ def _counters(ns, dev) -> dict:
     return {"rx": st["rx"]["packets"], "tx": st["tx"]["packets"]}
 
 
-#: the two ways of discovering the other host (README, "Two machines"): multicast on the
+#: the two ways of discovering the other host (docs/networks.md, "Two machines"): multicast on the
 #: host's subnets, or no multicast at all and the other host named as a static peer
 DISCOVERY = {"subnet-multicast": {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"},
              "localhost-static-peer": {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_STATIC_PEERS": None}}
