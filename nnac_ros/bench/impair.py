@@ -17,8 +17,8 @@ restart-cold  the same, the new controller from the law's initial state
 ========== =============================================================
 
 The restart cases run ``RESTART_SCENARIO`` (the relative-degree-1 plant, adaptive) with
-``plant_node.u_stop_periods=0``: a new controller process needs ~2 s to start and join,
-and the paper's plant does not survive 2 s of held u (README, "A loop on a real
+``plant_node.u_stop_periods=0``: a new controller process needs seconds to start and join,
+and the paper's plant does not survive 2 s of held u (docs/networks.md, "A loop on a real
 network"); with it the plant's policy ends the run, as it should.
 
 Per run: how it ended (``survived``, ``diverged``, ``stopped``: the plant's input policy

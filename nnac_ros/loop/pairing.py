@@ -1,8 +1,8 @@
 """Who may command the plant: a node pairs with the publisher of its input topic and
 tells a foreign one from it through the ROS graph.
 
-DDS on this install has no security plugins (no authentication, no encryption: see the
-README, "Security"), and rclpy's message info carries no publisher id, so a node cannot
+DDS on this install has no security plugins (no authentication, no encryption: see
+docs/security.md), and rclpy's message info carries no publisher id, so a node cannot
 tell samples apart by sender.  What it can see is the graph:
 ``get_publishers_info_by_topic`` lists every endpoint that publishes on a topic, with
 its node name and GID.  :class:`Pairing` holds the endpoints of the paired publisher (the
