@@ -392,7 +392,7 @@ class RobustAdaptiveController:
         """One sample of the control law (steps 1-8 of the module docstring).
 
         Written for speed at the sizes of Section 5 (zeta of 8, 20 neurons), where
-        numpy's cost is per call (~0.3-0.5 us), not per element: preallocated buffers
+        numpy's cost is per call, not per element: preallocated buffers
         and ``out=`` everywhere, scalars as Python floats.  The products, sums and tanh
         are :mod:`~nnac_ros.core.numerics`' (no BLAS, no libm, no SIMD dispatch: the same
         bits on every CPU); every operation is the one the plain formulas of the

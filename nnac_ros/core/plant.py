@@ -175,8 +175,8 @@ class PaperPlant(Plant):
     def integrate(self, x, u, h, n):
         """RK4 as :func:`rk4_step`, unrolled for this plant: the four stages of
         ``x2' = f2(x1, x2) = k1 x2 + k2 x1^2 x2 + (k3 x1 x2 + k4 u)^3`` written out in place
-        (a Python call per stage cost as much as its arithmetic; ~7x faster than the
-        generic RK4), the same operations in the same order as :meth:`dynamics`."""
+        (a Python call per stage cost as much as its arithmetic; several times faster than
+        the generic RK4), the same operations in the same order as :meth:`dynamics`."""
         k1c, k2c, k3c, k4c, k5c, k6c = self.k
         unmodelled = self.unmodelled
         x1, x2 = x[0], x[1]

@@ -97,7 +97,7 @@ class Reference:
 
     def step(self) -> None:
         """``z_(k+1) = Ad z_k + Bd r_k``.  Order 2 (the Section 5 pre-filter) is written
-        out (~6x faster than the generic row sums); its ``0.0 +`` is where :func:`sum`
+        out (faster than the generic row sums); its ``0.0 +`` is where :func:`sum`
         starts, so both paths round alike."""
         cmd = self.command(self.k * self.p.td)
         z = self.z
