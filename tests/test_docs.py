@@ -90,3 +90,21 @@ def test_the_docs_name_nnac_settings_only_beside_a_link_to_the_settings_page():
         for para in text.split("\n\n"):
             if re.search(r"NNAC_[A-Z]", para):
                 assert "settings.md" in para, (page.name, para)
+
+
+def test_readme_shows_the_result_line_nnac_launch_prints(tmp_path):
+    """The quick start's result line, byte for byte, as ``nnac launch --scenario robust``
+    prints it: the launcher's headline of the bag ``nnac sim --bag`` writes, which a lockstep
+    run's bag equals bit for bit (tests/test_network.py)."""
+    import subprocess
+    import sys
+
+    from nnac_ros.interface import EXIT_OK
+    from nnac_ros.ros.launch import LaunchResult, headline
+    bag = tmp_path / "robust"
+    p = subprocess.run([sys.executable, "-m", "nnac_ros.cli", "sim", "--scenario", "robust", "--bag", str(bag)],
+                       capture_output=True, text=True, timeout=300, check=False)
+    assert p.returncode == 0, p.stderr
+    lines = headline(LaunchResult(code=EXIT_OK, reason="", summary={}, bag=str(bag), domain_id=None, wall_s=0.0), True)
+    result = next(ln for ln in lines if ln.startswith("result: "))
+    assert f"```text\n{result}\n```" in README.read_text(), result
