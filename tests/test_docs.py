@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = next(p for p in Path(__file__).resolve().parents if (p / "pyproject.toml").is_file())
 README = ROOT / "README.md"
 PAGES = [README, *sorted((ROOT / "docs").glob("*.md"))]
 
@@ -55,6 +55,21 @@ def test_every_relative_link_resolves():
             elif anchor and target.suffix == ".md" and anchor not in _anchors(target):
                 bad.append(f"{page.relative_to(ROOT)}: {link} (no heading #{anchor})")
     assert seen > 50, seen
+    assert not bad, "\n".join(bad)
+
+
+def test_every_path_the_pages_name_exists():
+    """A path of the checkout in backquotes (`nnac_ros/...`, `tests/...`, ...) names a file or
+    folder that exists (a glob: at least one), so a moved module or test is caught here."""
+    tops = ("nnac_ros", "tests", "examples", "bags", "report", "docs", "plant_node", "controller_node",
+            "reference_node", ".ci")
+    bad, seen = [], 0
+    for page in PAGES:
+        for path in set(re.findall(r"`((?:%s)/[\w./*-]*)`" % "|".join(map(re.escape, tops)), page.read_text())):
+            seen += 1
+            if not list(ROOT.glob(path.rstrip("/"))):
+                bad.append(f"{page.relative_to(ROOT)}: {path}")
+    assert seen > 40, seen
     assert not bad, "\n".join(bad)
 
 
