@@ -241,7 +241,7 @@ class RobustAdaptiveController:
         #   [Theta; X]_{k+1} = [[1, k_k], [0, a]] [Theta; X]_k + [0; R_k],
         # k_k = Td gamma e~_k c_T b_T (47), so (44) and (47) cost one matrix product.
         # Buffers S (scratch row for s, then Theta) are double-buffered; the views into
-        # both are made once here (a view costs ~0.1 us, about as much as a small ufunc).
+        # both are made once here (a view costs about as much as a small ufunc).
         self._buffers = [np.zeros((2, N + 2, m)), np.zeros((2, N + 2, m))]
         self._buffers[0][0, 1] = w0
         self._buffers[0][0, 2:] = V0
@@ -392,7 +392,7 @@ class RobustAdaptiveController:
         """One sample of the control law (steps 1-8 of the module docstring).
 
         Written for speed at the sizes of Section 5 (zeta of 8, 20 neurons), where
-        numpy's cost is per call (~0.3-0.5 us), not per element: preallocated buffers
+        numpy's cost is per call, not per element: preallocated buffers
         and ``out=`` everywhere, scalars as Python floats.  The products, sums and tanh
         are :mod:`~nnac_ros.core.numerics`' (no BLAS, no libm, no SIMD dispatch: the same
         bits on every CPU); every operation is the one the plain formulas of the
@@ -441,7 +441,7 @@ class RobustAdaptiveController:
         self.f_ad.update(e)
         self.u_r_prev = u_r
         self.k += 1
-        # tuple.__new__ skips the NamedTuple's Python-level __new__ (~0.3 us)
+        # tuple.__new__ skips the NamedTuple's Python-level __new__ (a Python call per step)
         out = _new_output(ControlOutput, (u, u_l, u_ad, u_r, e, e_t, w_norm, v_norm, self.phi, sat, True))
         self.last = out
         return out
