@@ -202,6 +202,15 @@ EXIT_LINK = 5          # realtime: the start barrier found a link that cannot ca
 EXIT_FOREIGN = 6       # a publisher other than the paired one commands the plant (foreign_u = stop)
 
 
+class UsageError(ValueError):
+    """Bad input: a value, file, path or setting the user gave that nnac_ros refuses.
+
+    The one exception the checks raise for what the user can fix: ``nnac`` reports it in
+    one line with exit status 2 (:data:`EXIT_PARAMS`), a node program likewise; any other
+    exception is a bug and keeps its traceback (exit status 1).  A ``ValueError``, so that
+    a caller from Python that catches ``ValueError`` still catches it."""
+
+
 def exit_for_signal(signum: int) -> int:
     """The shell's status of a run ended by signal ``signum`` (130 for SIGINT)."""
     return 128 + int(signum)

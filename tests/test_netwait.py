@@ -73,10 +73,10 @@ def test_gives_up_after_the_timeout_with_one_line(fake_host, capsys):
     assert len(err) == 1 and "a route to static peer 10.200.0.1" in err[0] and "starting DDS anyway" in err[0]
 
 
-def test_bad_wait_setting_is_named_and_the_default_used(fake_host, capsys):
-    assert netwait.wait_for_network(None, {netwait.NET_WAIT_VAR: "soon"}) < 0.5
-    err = capsys.readouterr().err
-    assert netwait.NET_WAIT_VAR in err and "'soon'" in err
+def test_bad_wait_setting_is_refused_by_name(fake_host):
+    from nnac_ros.interface import UsageError
+    with pytest.raises(UsageError, match=r"NNAC_NET_WAIT_S='soon' is invalid; allowed: a number from 0 to 60"):
+        netwait.wait_for_network(None, {netwait.NET_WAIT_VAR: "soon"})
 
 
 def test_this_hosts_interfaces_are_read():

@@ -613,19 +613,19 @@ def test_help_is_plain_text():
     assert code == 0 and "The nnac command line" in out
 
 
-def test_an_unknown_progress_style_is_named_once(monkeypatch, capsys):
+def test_an_unknown_progress_style_is_refused_by_name(monkeypatch, capsys):
     import io
 
+    from nnac_ros.interface import UsageError
     from nnac_ros.runtime import progress
     monkeypatch.setenv("NNAC_PROGRESS", "foo")
-    monkeypatch.setattr(progress, "_warned", set())
     s = io.StringIO()
-    for _ in range(3):
-        with progress.Progress("montecarlo", stream=s) as p:
-            p(1, 2)
-    err = _lines(capsys.readouterr().err)
-    assert len(err) == 1 and "NNAC_PROGRESS='foo'" in err[0] and "bar, lines, off" in err[0], err
-    assert s.getvalue().splitlines()[0] == "  montecarlo: 1/2 runs"      # the style of a stream that is not a tty
+    with pytest.raises(UsageError, match=r"NNAC_PROGRESS='foo' is invalid; allowed: bar \| lines \| off"):
+        progress.Progress("montecarlo", stream=s)
+    monkeypatch.setenv("NNAC_PROGRESS", "lines")
+    with progress.Progress("montecarlo", stream=s) as p:
+        p(1, 2)
+    assert s.getvalue().splitlines()[0] == "  montecarlo: 1/2 runs"
     monkeypatch.setenv("NNAC_PROGRESS", "off")
     with progress.Progress("x", stream=s) as p:
         p(1, 2)

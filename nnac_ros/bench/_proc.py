@@ -3,21 +3,29 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import functools
 import os
 import signal
 import subprocess
 import sys
 
 PR_SET_PDEATHSIG = 1
-# loaded once here: the pre-exec hook below only calls into it (no dynamic loading
-# between fork and exec in a threaded process)
-_LIBC = ctypes.CDLL(None, use_errno=True)
+
+
+@functools.cache
+def _libc():
+    """The C library with ``prctl`` looked up, loaded at first use (not at import) and before
+    a fork: the pre-exec hook only calls into it (no dynamic loading between fork and exec
+    in a threaded process)."""
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.prctl      # noqa: B018  (ctypes caches a function at its first look-up)
+    return libc
 
 
 def die_with_parent(parent_pid: int = 0) -> None:
     """SIGTERM this process when its parent dies (Linux ``prctl(PR_SET_PDEATHSIG)``)."""
     with contextlib.suppress(Exception):
-        _LIBC.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+        _libc().prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
     if parent_pid and os.getppid() != parent_pid:   # the parent was already gone
         os._exit(0)
 
@@ -41,7 +49,7 @@ def serve_until(end, turn, stopped, parent_pid: int = 0) -> int:
 
 
 def _pdeathsig_kill() -> None:
-    _LIBC.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    _libc().prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
 
 
 def reap(proc: subprocess.Popen, grace: float = 2.0) -> None:
@@ -63,5 +71,6 @@ def reap(proc: subprocess.Popen, grace: float = 2.0) -> None:
 def busy_loops(k: int) -> list:
     """``k`` processes that keep a core busy at normal priority; the caller kills them,
     and they die with it (PR_SET_PDEATHSIG)."""
+    _libc()         # loaded before the fork
     return [subprocess.Popen([sys.executable, "-c", "while True: pass"], stdin=subprocess.DEVNULL,
                              preexec_fn=_pdeathsig_kill) for _ in range(k)]

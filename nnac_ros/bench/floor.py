@@ -32,6 +32,7 @@ import tempfile
 import time
 
 from nnac_ros.bench._proc import die_with_parent, reap, serve_until
+from nnac_ros.interface import UsageError
 
 PING_TOPIC = "/nnac_floor/ping"
 PONG_TOPIC = "/nnac_floor/pong"
@@ -205,9 +206,9 @@ def measure_floor(td: float = 0.002, seconds: float = 10.0, sleep_s: float | Non
     ``RuntimeError`` when a process fails.  ``loop``: the executor of both ends (:data:`LOOPS`).
     """
     if loop not in LOOPS:
-        raise ValueError(f"loop must be one of {LOOPS}, got {loop!r}")
+        raise UsageError(f"loop must be one of {LOOPS}, got {loop!r}")
     if not 0.0001 <= td <= 1.0:
-        raise ValueError(f"td = {td:g} s is out of range; allowed: 0.0001-1 s")
+        raise UsageError(f"td = {td:g} s is out of range; allowed: 0.0001-1 s")
     from nnac_ros.runtime.env import ensure_local_discovery, run_domain
     ensure_local_discovery()
     with run_domain(domain_id) as domain:
@@ -320,7 +321,7 @@ def main(argv=None) -> int:
     try:
         for loop in args.loop or ["events"]:
             print(floor_line(measure_floor(args.td, args.seconds, loop=loop, domain_id=args.domain_id)), flush=True)
-    except ValueError as exc:       # (ROS_DOMAIN_ID)
+    except UsageError as exc:       # (ROS_DOMAIN_ID)
         return ap.refuse(exc)
     return 0
 

@@ -42,6 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from nnac_ros.bench.netrig import Rig
+from nnac_ros.interface import UsageError
 
 CASES = ("none", "loss1", "loss5", "part100ms", "part2s", "cap1mbit", "restart", "restart-cold")
 RESTART_SCENARIO = "first-order-adaptive"
@@ -96,7 +97,7 @@ def impair_run(case: str, workdir: Path, duration: float = 20.0, scenario: str =
     Long because the rig's set-up, the impairment's timeline and the checks of the bag
     read as one script, in the order they happen."""
     if case not in CASES:
-        raise ValueError(f"impairment {case!r}; allowed: {', '.join(CASES)}")
+        raise UsageError(f"impairment {case!r}; allowed: {', '.join(CASES)}")
     from nnac_ros.analysis.runs import load_run
     from nnac_ros.bag import verify_bag
     from nnac_ros.interface import EXIT_DIVERGED, EXIT_LINK, EXIT_NO_INPUT

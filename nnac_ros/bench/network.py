@@ -17,7 +17,7 @@ def lockstep(record: bool, scenario: str = "robust", duration: float = 20.0, exe
              domain_id: int | None = None) -> dict:
     """One lockstep run through :class:`nnac_ros.ros.launch.Launcher` (in ``domain_id``, else as
     the launcher picks: ``ROS_DOMAIN_ID``, else a free one); ``executor="events"``: the loop
-    nodes on rclpy's ``EventsExecutor`` (``NNAC_EXECUTOR``), for comparison.
+    nodes on rclpy's ``EventsExecutor`` (``nnac launch --executor``), for comparison.
 
     Returns ``code``, ``reason``, ``steps``, ``steps_per_s`` (the plant's stepping rate),
     ``stepping_s`` (the plant's wall time from step 0 to the last), ``wall_s`` (the
@@ -33,11 +33,7 @@ def lockstep(record: bool, scenario: str = "robust", duration: float = 20.0, exe
     from nnac_ros.runtime import stepstamps
     with tempfile.TemporaryDirectory(prefix="nnac_bench_lock_") as tmp:
         la = Launcher(Scenario.load(scenario), "lockstep", duration, bag=f"{tmp}/run", record=record,
-                      domain_id=domain_id)
-        la.env[stepstamps.STAMPS_VAR] = f"{tmp}/stamps"        # the nodes' environment only
-        if executor:
-            from nnac_ros.ros.runner import EXECUTOR_VAR
-            la.env[EXECUTOR_VAR] = executor
+                      domain_id=domain_id, executor=executor, step_stamps=f"{tmp}/stamps")
         res = la.run()
         s = res.summary
         stepping = float(s.get("wall", float("nan")))

@@ -31,6 +31,7 @@ import tempfile
 import time
 
 from nnac_ros.bench._proc import die_with_parent, reap, serve_until
+from nnac_ros.interface import UsageError
 
 PING_TOPIC = "/nnac_pingpong/ping"
 PONG_TOPIC = "/nnac_pingpong/pong"
@@ -52,7 +53,7 @@ class _End:
 
         from nnac_ros.ros.qos import DATA_QOS
         if loop not in LOOPS:
-            raise ValueError(f"loop must be one of {LOOPS}, got {loop!r}")
+            raise UsageError(f"loop must be one of {LOOPS}, got {loop!r}")
         self.loop = loop
         self.context = context
         self.on_msg = lambda msg: None
@@ -145,9 +146,9 @@ def measure_pingpong(n_round_trips: int = 5000, loop: str = "rclpy", *, warmup: 
     """
     from nnac_ros.runtime.env import ensure_local_discovery, run_domain
     if loop not in LOOPS:
-        raise ValueError(f"loop must be one of {LOOPS}, got {loop!r}")
+        raise UsageError(f"loop must be one of {LOOPS}, got {loop!r}")
     if int(n_round_trips) < 1:
-        raise ValueError("n_round_trips must be >= 1")
+        raise UsageError("n_round_trips must be >= 1")
     ensure_local_discovery()
     with run_domain(domain_id) as domain:
         return _measure(int(n_round_trips), loop, warmup, timeout, domain)
@@ -276,7 +277,7 @@ def main(argv=None) -> int:
             print(f"{loop:8s} {r['rate_hz']:8,.0f} round trips/s, median {r['median_us']:.0f} us, "
                   f"p99 {r['p99_us']:.0f} us (start-up {r['startup_s']:.2f} s, ROS_DOMAIN_ID {r['domain_id']})",
                   flush=True)
-    except ValueError as exc:       # (ROS_DOMAIN_ID)
+    except UsageError as exc:       # (ROS_DOMAIN_ID)
         return ap.refuse(exc)
     return 0
 

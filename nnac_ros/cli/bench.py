@@ -87,4 +87,6 @@ def register(sub) -> None:
     p.add_argument("--domain-id", type=cliargs.domain_id, default=None,
                    help="ROS_DOMAIN_ID of every process the benchmarks start (default: $ROS_DOMAIN_ID, else a "
                         "free one per run)")
+    from nnac_ros.runtime.args import add_progress
+    add_progress(p)
     p.set_defaults(func=run_bench)

@@ -8,7 +8,9 @@ import argparse
 import json
 import sys
 
+from nnac_ros.interface import UsageError
 from nnac_ros.runtime import args as cliargs
+from nnac_ros.runtime import settings
 
 
 def _add_scenario_args(p: argparse.ArgumentParser) -> None:
@@ -131,7 +133,7 @@ def cmd_design(args) -> int:
                             ("--order", args.syn_k), ("--filter-gain", args.syn_gain), ("--plant", args.syn_plant),
                             ("--out", args.syn_out)) if v is not None]
     if given:
-        raise ValueError(f"{', '.join(given)}: only with --synthesize")
+        raise UsageError(f"{', '.join(given)}: only with --synthesize")
     from nnac_ros.core import Scenario
     from nnac_ros.core.design import check_design
     sc = Scenario.load(args.scenario or "robust", args.overrides)
@@ -152,21 +154,21 @@ def cmd_synthesize(args) -> int:
     from nnac_ros.core import synth
     from nnac_ros.core.design import check_design, spr_certificate
     if args.scenario is not None:
-        raise ValueError("--scenario/--params: not with --synthesize (it writes a scenario; check it afterwards "
+        raise UsageError("--scenario/--params: not with --synthesize (it writes a scenario; check it afterwards "
                          "with nnac design --strict --scenario FILE)")
     missing = [o for o, v in (("--relative-degree", args.syn_r), ("--c", args.syn_c), ("--bandwidth", args.syn_bw))
                if v is None]
     if missing:
-        raise ValueError(f"--synthesize needs {', '.join(missing)}")
+        raise UsageError(f"--synthesize needs {', '.join(missing)}")
     if args.syn_k is not None:     # the one option whose range depends on another (r)
         try:
             synth.check_order(args.syn_k, args.syn_r)
         except ValueError as exc:
-            raise ValueError(f"--order {exc}") from None
+            raise UsageError(f"--order {exc}") from None
     try:
         plant = args.syn_plant or synth.default_plant(args.syn_r)
     except ValueError as exc:
-        raise ValueError(f"--plant: {exc}") from None
+        raise UsageError(f"--plant: {exc}") from None
     gain = synth.GAD_DC_GAIN if args.syn_gain is None else args.syn_gain
     syn = synth.synthesize(args.syn_r, args.syn_c, args.syn_bw, args.syn_k, gain)
     text = synth.scenario_text(syn, plant, args.overrides)
@@ -232,14 +234,6 @@ def _register_bag_tools(sub):   # analyze, compare, bag, play
 _EXTRA.append(_register_bag_tools)
 
 
-def _input_errors() -> tuple:
-    """Exceptions that mean bad input (a wrong file, value or path): exit 2, one line."""
-    import yaml
-
-    from nnac_ros.bag import BagError
-    return ValueError, OSError, BagError, yaml.YAMLError
-
-
 def _stdout_gone() -> int:
     """The reader of stdout went away (a pipe into ``head``): point stdout at /dev/null so
     that the interpreter's last flush stays quiet, and exit as a process killed by SIGPIPE
@@ -261,12 +255,13 @@ def main(argv=None) -> int:
     if extra:                        # name the subcommand, as every other usage error does
         ap.subcommands().get(cliargs.command_name(args), ap).error(f"unrecognized arguments: {' '.join(extra)}")
     try:
-        return int(args.func(args) or 0)
+        with settings.overrides(progress=getattr(args, "progress", None)):
+            return int(args.func(args) or 0)
     except KeyboardInterrupt:
         return 130
     except BrokenPipeError:          # `nnac ... | head`: the reader left; end quietly
         return _stdout_gone()
-    except _input_errors() as exc:
+    except UsageError as exc:        # bad input only: anything else is a bug and keeps its traceback
         return cliargs.report(args, exc)
 
 

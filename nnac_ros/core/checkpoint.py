@@ -41,6 +41,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from nnac_ros.interface import UsageError
+
 from .controller import ControllerParams, LevantController, RobustAdaptiveController
 from .params import CONTROLLER_LAW
 
@@ -111,7 +113,7 @@ def write_checkpoint(cp: Checkpoint, path, *, fsync: bool = False) -> Path:
     try:
         fd, tmp = tempfile.mkstemp(dir=d, prefix=f".{path.name}.", suffix=".tmp")
     except OSError as exc:
-        raise ValueError(f"checkpoint {path}: cannot write ({type(exc).__name__}: {exc.strerror})") from None
+        raise UsageError(f"checkpoint {path}: cannot write ({type(exc).__name__}: {exc.strerror})") from None
     try:
         with os.fdopen(fd, "wb") as f:
             np.savez(f, header=np.array(json.dumps(cp.header())), **cp.state)
@@ -152,25 +154,25 @@ def read_checkpoint(path) -> Checkpoint:
             header = str(z["header"]) if "header" in files else None
             state = {name: z[name] for name in files if name != "header"}
     except FileNotFoundError:
-        raise ValueError(f"{where}: no such file") from None
+        raise UsageError(f"{where}: no such file") from None
     except IsADirectoryError:
-        raise ValueError(f"{where}: is a directory; expected a checkpoint file (.npz)") from None
+        raise UsageError(f"{where}: is a directory; expected a checkpoint file (.npz)") from None
     except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile) as exc:
         # not a zip (np.load then refuses pickles with ValueError), a bare .npy, a torn file
-        raise ValueError(f"{where}: not an nnac_ros controller checkpoint ({type(exc).__name__})") from None
+        raise UsageError(f"{where}: not an nnac_ros controller checkpoint ({type(exc).__name__})") from None
     try:
         header = json.loads(header) if header is not None else None
     except json.JSONDecodeError:
         header = None
     if not isinstance(header, dict) or header.get("format") != FORMAT:
-        raise ValueError(f"{where}: not an nnac_ros controller checkpoint (no {FORMAT} header)")
+        raise UsageError(f"{where}: not an nnac_ros controller checkpoint (no {FORMAT} header)")
     if header.get("version") != VERSION:
-        raise ValueError(f"{where}: format version {header.get('version')!r}; this nnac_ros reads version {VERSION}")
+        raise UsageError(f"{where}: format version {header.get('version')!r}; this nnac_ros reads version {VERSION}")
     try:
         return Checkpoint(header["controller"], header["mode"], int(header["k"]), dict(header["shapes"]),
                           dict(header["params"]), header["law_hash"], state, header["version"])
     except (KeyError, TypeError, ValueError) as exc:
-        raise ValueError(f"{where}: header incomplete ({type(exc).__name__}: {exc})") from None
+        raise UsageError(f"{where}: header incomplete ({type(exc).__name__}: {exc})") from None
 
 
 def _show(v) -> str:
@@ -189,30 +191,30 @@ def restore(ctrl, cp: Checkpoint, *, tunables: str = "keep", source: str = "chec
     differing tunables, one ``name: here -> there`` string each (to report)."""
     _check_controller(ctrl)
     if tunables not in TUNABLES:
-        raise ValueError(f"restore: tunables = {tunables!r}; allowed: {' | '.join(TUNABLES)}")
+        raise UsageError(f"restore: tunables = {tunables!r}; allowed: {' | '.join(TUNABLES)}")
     if cp.controller != type(ctrl).__name__:
-        raise ValueError(f"{source}: written by a {cp.controller} (mode {cp.mode}), this is a "
+        raise UsageError(f"{source}: written by a {cp.controller} (mode {cp.mode}), this is a "
                          f"{type(ctrl).__name__} (mode {ctrl.p.mode})")
     here = _params_json(ctrl.p)
     missing = sorted(set(here) - set(cp.params))
     if missing:
-        raise ValueError(f"{source}: its parameters lack {', '.join(missing)}")
+        raise UsageError(f"{source}: its parameters lack {', '.join(missing)}")
     diff = [f"{n} = {_show(cp.params[n])} there, {_show(here[n])} here" for n in STRUCTURAL if cp.params[n] != here[n]]
     shapes = _shapes(ctrl)
     diff += [f"{n} {cp.shapes.get(n)!r} there, {v!r} here" for n, v in shapes.items()
              if cp.shapes.get(n) != v and n not in here]
     if diff:
-        raise ValueError(f"{source}: of another controller law: {'; '.join(diff)}")
+        raise UsageError(f"{source}: of another controller law: {'; '.join(diff)}")
     changed = {n: cp.params[n] for n in here if n not in STRUCTURAL and cp.params[n] != here[n]}
     report = [f"{n}: {_show(here[n])} -> {_show(v)}" for n, v in changed.items()]
     if changed and tunables == "match":
-        raise ValueError(f"{source}: tunable parameters differ: "
+        raise UsageError(f"{source}: tunable parameters differ: "
                          + "; ".join(f"{n} = {_show(v)} there, {_show(here[n])} here" for n, v in changed.items()))
     try:
         new_p = ctrl.p.retuned(**changed) if changed and tunables == "checkpoint" else None
         ctrl.load_state(cp.state)
     except ValueError as exc:
-        raise ValueError(f"{source}: {exc}") from None
+        raise UsageError(f"{source}: {exc}") from None
     if new_p is not None:
         ctrl.retune(**changed)
     return report
@@ -244,9 +246,9 @@ class RestartedController:
 
     def __init__(self, make, restart_at: int, resume_from: int | None = None):
         if restart_at < 0:
-            raise ValueError(f"restart_at = {restart_at}; allowed: a step index >= 0")
+            raise UsageError(f"restart_at = {restart_at}; allowed: a step index >= 0")
         if resume_from is not None and not 0 <= resume_from <= restart_at:
-            raise ValueError(f"resume_from = {resume_from}; allowed: a step 0 .. restart_at = {restart_at}")
+            raise UsageError(f"resume_from = {resume_from}; allowed: a step 0 .. restart_at = {restart_at}")
         self._make, self._at, self._cp_at = make, restart_at, resume_from
         self.ctrl = make()
         self._k = 0

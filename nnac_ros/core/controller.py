@@ -49,6 +49,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from nnac_ros.interface import UsageError
+
 from . import numerics
 from .lti import DiscreteLTI, ScalarFilter
 from .nn import initial_weights, nn_input_size
@@ -138,7 +140,7 @@ class ControllerParams(SchemaFields):
         are refused: they need a new controller."""
         fixed = sorted(CONTROLLER_LAW.read_only & set(changes))
         if fixed:
-            raise ValueError(f"controller: {', '.join(fixed)} cannot change at run time")
+            raise UsageError(f"controller: {', '.join(fixed)} cannot change at run time")
         return replace(self, **changes)
 
 
@@ -191,10 +193,10 @@ def _checked_state(state, shapes: dict) -> dict:
     out = {}
     for name, shape in shapes.items():
         if name not in state:
-            raise ValueError(f"controller state: no entry {name!r}; expected {', '.join(shapes)}")
+            raise UsageError(f"controller state: no entry {name!r}; expected {', '.join(shapes)}")
         a = np.asarray(state[name])
         if a.shape != tuple(shape) or a.dtype.kind not in "biuf":
-            raise ValueError(f"controller state: {name!r} is {a.dtype} of shape {a.shape}, "
+            raise UsageError(f"controller state: {name!r} is {a.dtype} of shape {a.shape}, "
                              f"expected numbers of shape {tuple(shape)}")
         out[name] = a
     return out
@@ -518,7 +520,7 @@ class LevantController:
 
     def __init__(self, params: ControllerParams):
         if params.relative_degree != 2:
-            raise ValueError("controller: mode 'smc' (Levant's 2-sliding-mode law) needs relative_degree = 2, "
+            raise UsageError("controller: mode 'smc' (Levant's 2-sliding-mode law) needs relative_degree = 2, "
                              f"got {params.relative_degree}")
         self.p = params
         self.reset()

@@ -28,18 +28,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from nnac_ros.interface import UsageError
+
 from .numerics import dot, expm
 
 
 def _as_poly(coeffs, name: str) -> np.ndarray:
     p = np.atleast_1d(np.asarray(coeffs, dtype=float))
     if p.ndim != 1 or p.size == 0:
-        raise ValueError(f"{name}: expected a 1-D list of polynomial coefficients, got {coeffs!r}")
+        raise UsageError(f"{name}: expected a 1-D list of polynomial coefficients, got {coeffs!r}")
     if not np.all(np.isfinite(p)):
-        raise ValueError(f"{name}: coefficients must be finite, got {coeffs!r}")
+        raise UsageError(f"{name}: coefficients must be finite, got {coeffs!r}")
     nz = np.flatnonzero(p)
     if nz.size == 0:
-        raise ValueError(f"{name}: polynomial is identically zero")
+        raise UsageError(f"{name}: polynomial is identically zero")
     return p[nz[0]:]
 
 
@@ -113,10 +115,10 @@ class DiscreteLTI:
         num = _as_poly(num, f"{name} numerator")
         den = _as_poly(den, f"{name} denominator")
         if num.size > den.size:
-            raise ValueError(
+            raise UsageError(
                 f"{name}: improper (numerator degree {num.size - 1} > denominator degree {den.size - 1})")
         if not (td > 0 and np.isfinite(td)):
-            raise ValueError(f"{name}: sample time td must be > 0, got {td!r}")
+            raise UsageError(f"{name}: sample time td must be > 0, got {td!r}")
         n = den.size - 1
         if n == 0:  # static gain
             return cls(np.zeros((0, 0)), np.zeros(0), np.zeros(0), float(num[0] / den[0]), td, num, den)

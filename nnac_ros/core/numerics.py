@@ -42,6 +42,8 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
+from nnac_ros.interface import UsageError
+
 __all__ = ["total", "dot", "vdot", "outer", "axpy2", "sin", "tanh", "Tanh", "VecMat", "log", "exp", "exp10",
            "log10", "logspace", "line_fit", "expm", "kernels", "backend", "set_backend"]
 
@@ -64,9 +66,9 @@ def set_backend(name: str) -> None:
     imported from here) to follow a change."""
     global _use_c, sin, vdot, outer, axpy2
     if name not in ("c", "numpy"):
-        raise ValueError(f"numerics backend: expected 'c' or 'numpy', got {name!r}")
+        raise UsageError(f"numerics backend: expected 'c' or 'numpy', got {name!r}")
     if name == "c" and _fixed is None:
-        raise ValueError("numerics backend 'c': nnac_ros.core._fixed was not built (no C compiler at install)")
+        raise UsageError("numerics backend 'c': nnac_ros.core._fixed was not built (no C compiler at install)")
     _use_c = name == "c"
     if _use_c:
         _fixed.set_sin_fallback(_sin_py)

@@ -15,6 +15,8 @@ import math
 from dataclasses import dataclass, field, fields, replace
 from typing import Any, Callable, Mapping
 
+from nnac_ros.interface import UsageError
+
 
 @dataclass(frozen=True)
 class ParamSpec:
@@ -108,7 +110,7 @@ class ParamSpec:
             if (self.lo is not None and v < self.lo) or (self.hi is not None and v > self.hi):
                 raise bad(" (out of range)")
         if self.polynomial and not any(v != 0.0 for v in vals):
-            raise ValueError(f"{where}parameter '{self.name}' = {list(value)!r} is invalid (no nonzero "
+            raise UsageError(f"{where}parameter '{self.name}' = {list(value)!r} is invalid (no nonzero "
                              "coefficient); allowed: polynomial coefficients, highest power first, not all zero")
         return value
 
@@ -130,7 +132,7 @@ class Rule:
             if isinstance(why, tuple):
                 name, why = why
             v = values[name]
-            raise ValueError(f"{node}: parameter '{name}' = {list(v) if isinstance(v, tuple) else v!r} {why}")
+            raise UsageError(f"{node}: parameter '{name}' = {list(v) if isinstance(v, tuple) else v!r} {why}")
 
 
 def specs(*items: ParamSpec) -> dict[str, ParamSpec]:
@@ -173,7 +175,7 @@ class Schema:
         its parameters are there."""
         unknown = sorted(set(values) - set(self.specs))
         if unknown:
-            raise ValueError(f"{self.node}: unknown parameter(s) {', '.join(unknown)}; "
+            raise UsageError(f"{self.node}: unknown parameter(s) {', '.join(unknown)}; "
                              f"known: {', '.join(sorted(self.specs))}")
         out = {} if partial else {k: s.value for k, s in self.specs.items()}
         for k, v in values.items():

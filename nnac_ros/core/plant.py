@@ -22,6 +22,8 @@ import sys
 from dataclasses import dataclass, field
 from typing import Callable, ClassVar, Sequence
 
+from nnac_ros.interface import UsageError
+
 from . import numerics  # its sin, not libm's: glibc picks an FMA variant of sin per CPU
 
 _FLOAT_MAX = sys.float_info.max
@@ -151,7 +153,7 @@ class PaperPlant(Plant):
 
     def __post_init__(self):
         if len(self.k) != 6:
-            raise ValueError(f"PaperPlant: k must have 6 coefficients, got {len(self.k)}")
+            raise UsageError(f"PaperPlant: k must have 6 coefficients, got {len(self.k)}")
 
     @property
     def n_states(self) -> int:  # type: ignore[override]
@@ -282,11 +284,11 @@ class PlantSim:
 
     def __post_init__(self):
         if not (self.td > 0 and math.isfinite(self.td)):
-            raise ValueError(f"plant: td must be > 0 s, got {self.td!r}")
+            raise UsageError(f"plant: td must be > 0 s, got {self.td!r}")
         if not (isinstance(self.substeps, int) and 1 <= self.substeps <= 1000):
-            raise ValueError(f"plant: substeps must be an integer in [1, 1000], got {self.substeps!r}")
+            raise UsageError(f"plant: substeps must be an integer in [1, 1000], got {self.substeps!r}")
         if not self.bound > 0:
-            raise ValueError(f"plant: divergence bound must be > 0, got {self.bound!r}")
+            raise UsageError(f"plant: divergence bound must be > 0, got {self.bound!r}")
         self.reset(self.x0)
 
     def reset(self, x0=None) -> None:
@@ -296,7 +298,7 @@ class PlantSim:
         if x0 is None or len(x0) == 0:
             x0 = (0.0,) * n
         if len(x0) < n:
-            raise ValueError(f"plant: initial_state needs {n} values for plant {self.plant.name!r}, got {len(x0)}")
+            raise UsageError(f"plant: initial_state needs {n} values for plant {self.plant.name!r}, got {len(x0)}")
         self.x = tuple(float(v) for v in x0[:n])
         self.k = 0
 

@@ -34,6 +34,7 @@ from collections.abc import Callable, Sequence
 from contextlib import contextmanager
 from importlib import metadata
 
+from ..interface import UsageError
 from .plant import PLANTS, Plant
 
 #: the entry-point group under which installed packages register plants
@@ -48,7 +49,7 @@ R_MIN, R_MAX = 1, 5
 EXTRA_PLANTS = {"mujoco": ("nnac_ros.mujoco", "mujoco")}
 
 
-class PlantSpecError(ValueError):
+class PlantSpecError(UsageError):
     """A plant spec that cannot be used: ``plant '<spec>': <reason>``, one line.
     ``param``: the ``plant_node`` parameter at fault, when it is not ``plant`` itself."""
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import yaml
 
 from ..interface import LOOP_NODES as NODES
-from ..interface import PLANT_NODE, RECORDER_NODE
+from ..interface import PLANT_NODE, RECORDER_NODE, UsageError
 from .params import NODE_SPECS, validate_node_params
 
 WILDCARD = "/**"
@@ -55,12 +55,12 @@ def resolve_scenario(name_or_path: str) -> Path:
         if "/" not in str(name_or_path) and cand.exists():
             return cand
     if p.is_dir():
-        raise ValueError(f"scenario {name_or_path!r}: is a directory; expected a parameters file (.yaml, .yml) "
+        raise UsageError(f"scenario {name_or_path!r}: is a directory; expected a parameters file (.yaml, .yml) "
                          f"or a packaged scenario: {', '.join(list_scenarios())}")
     if p.exists():
-        raise ValueError(f"scenario {name_or_path!r}: expected a parameters file ending in .yaml or .yml, "
+        raise UsageError(f"scenario {name_or_path!r}: expected a parameters file ending in .yaml or .yml, "
                          f"or a packaged scenario: {', '.join(list_scenarios())}")
-    raise ValueError(f"scenario {name_or_path!r}: no such file, nor a packaged scenario; "
+    raise UsageError(f"scenario {name_or_path!r}: no such file, nor a packaged scenario; "
                      f"packaged: {', '.join(list_scenarios())}")
 
 
@@ -86,13 +86,13 @@ class Scenario:
             with open(path) as f:
                 doc = yaml.safe_load(f) or {}
         except UnicodeDecodeError:
-            raise ValueError(f"scenario {path}: not a text file; expected a ROS 2 parameters YAML") from None
+            raise UsageError(f"scenario {path}: not a text file; expected a ROS 2 parameters YAML") from None
         except yaml.YAMLError as exc:
             mark = getattr(exc, "problem_mark", None)
             at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-            raise ValueError(f"scenario {path}: invalid YAML{at}: {getattr(exc, 'problem', None) or exc}") from None
+            raise UsageError(f"scenario {path}: invalid YAML{at}: {getattr(exc, 'problem', None) or exc}") from None
         if not isinstance(doc, dict):
-            raise ValueError(f"scenario {path}: expected a mapping of node names")
+            raise UsageError(f"scenario {path}: expected a mapping of node names")
         sc = cls(path.stem, path, doc, tuple(nodes))
         for ov in overrides:
             sc.set(ov)
@@ -102,17 +102,17 @@ class Scenario:
     def _section(self, node: str) -> dict:
         sec = self.raw.get(node) or {}
         if not isinstance(sec, dict) or ("ros__parameters" not in sec and sec):
-            raise ValueError(f"scenario {self.name}: section {node!r} needs a 'ros__parameters' mapping")
+            raise UsageError(f"scenario {self.name}: section {node!r} needs a 'ros__parameters' mapping")
         return dict(sec.get("ros__parameters") or {})
 
     def node_params(self, node: str) -> dict:
         """Validated parameters of ``node``: schema defaults, then ``/**``, then its own section."""
         if node not in NODE_SPECS:
-            raise ValueError(f"unknown node {node!r}; nodes: {', '.join(NODES)}")
+            raise UsageError(f"unknown node {node!r}; nodes: {', '.join(NODES)}")
         wild = self._section(WILDCARD)
         unknown = sorted(set(wild) - set().union(*NODE_SPECS.values()))
         if unknown:
-            raise ValueError(f"scenario {self.name}: unknown parameter(s) {', '.join(unknown)} under {WILDCARD} "
+            raise UsageError(f"scenario {self.name}: unknown parameter(s) {', '.join(unknown)} under {WILDCARD} "
                              f"(a parameter of no node); known: {', '.join(sorted(set().union(*NODE_SPECS.values())))}")
         shared = {k: v for k, v in wild.items() if k in NODE_SPECS[node]}
         return validate_node_params(node, {**shared, **self._section(node)}, resolve_plant=PLANT_NODE in self.nodes)
@@ -123,7 +123,7 @@ class Scenario:
         if self._checked is None or self._checked[0] is not self.raw:
             for key in self.raw:
                 if key != WILDCARD and key not in NODES and key != RECORDER_NODE:
-                    raise ValueError(f"scenario {self.name}: unknown section {key!r}; allowed: {WILDCARD}, "
+                    raise UsageError(f"scenario {self.name}: unknown section {key!r}; allowed: {WILDCARD}, "
                                      f"{', '.join(NODES)}")
             self._checked = (self.raw, {n: self.node_params(n) for n in NODES})
         return {n: dict(p) for n, p in self._checked[1].items()}
@@ -132,19 +132,19 @@ class Scenario:
         """Apply ``node.param=value`` (``value`` parsed as YAML); ``node`` may be
         ``all`` or ``**`` for the shared section."""
         if "=" not in assignment or "." not in assignment.split("=", 1)[0]:
-            raise ValueError(f"--set {assignment!r}: expected node.param=value, e.g. controller_node.gamma_w=0.5")
+            raise UsageError(f"--set {assignment!r}: expected node.param=value, e.g. controller_node.gamma_w=0.5")
         lhs, rhs = assignment.split("=", 1)
         node, param = lhs.rsplit(".", 1)
         node = WILDCARD if node in ("all", "**", WILDCARD) else node
         if node != WILDCARD and node not in NODES:
-            raise ValueError(f"--set {assignment!r}: unknown node {node!r}; allowed: all, {', '.join(NODES)}")
+            raise UsageError(f"--set {assignment!r}: unknown node {node!r}; allowed: all, {', '.join(NODES)}")
         known = set().union(*NODE_SPECS.values()) if node == WILDCARD else set(NODE_SPECS[node])
         if param not in known:
-            raise ValueError(f"--set {assignment!r}: unknown parameter {param!r} for {node}")
+            raise UsageError(f"--set {assignment!r}: unknown parameter {param!r} for {node}")
         try:
             value = yaml.safe_load(rhs)
         except yaml.YAMLError as exc:
-            raise ValueError(f"--set {assignment!r}: the value is not valid YAML "
+            raise UsageError(f"--set {assignment!r}: the value is not valid YAML "
                              f"({getattr(exc, 'problem', None) or 'parse error'})") from None
         self.raw = copy.deepcopy(self.raw)
         self.raw.setdefault(node, {}).setdefault("ros__parameters", {})[param] = value

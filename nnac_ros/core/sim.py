@@ -23,6 +23,8 @@ import math
 
 import numpy as np
 
+from nnac_ros.interface import UsageError
+
 from .controller import DIAG_FIELDS, ControllerParams, make_controller
 from .metrics import compute_metrics
 from .plant import PlantSim
@@ -44,7 +46,7 @@ def build_plant(p: dict) -> PlantSim:
     one line naming the plant when it cannot be built (``plant_node`` exits with 2)."""
     plant = make_plant(p["plant"], p["coefficients"] or None, p["initial_state"], p)
     if plant.relative_degree != p["relative_degree"]:
-        raise ValueError(f"plant_node: plant {p['plant']!r} has relative degree {plant.relative_degree}, "
+        raise UsageError(f"plant_node: plant {p['plant']!r} has relative degree {plant.relative_degree}, "
                          f"but relative_degree = {p['relative_degree']}")
     return PlantSim(plant, td=p["td"], substeps=p["substeps"], bound=p["divergence_bound"],
                     x0=p["initial_state"])
@@ -76,16 +78,16 @@ def simulate(scenario: Scenario, duration: float | None = None, timing=None,
     for node, p in (("reference_node", rp), ("controller_node", cp)):
         for k in ("td", "relative_degree", "c"):
             if k in p and p[k] != pp[k]:
-                raise ValueError(f"scenario {scenario.name}: {node}.{k} = {p[k]} differs from plant_node.{k} = {pp[k]}")
+                raise UsageError(f"scenario {scenario.name}: {node}.{k} = {p[k]} differs from plant_node.{k} = {pp[k]}")
     duration = pp["duration"] if duration is None else float(duration)
     if not (duration > 0 and math.isfinite(duration)):
-        raise ValueError(f"duration must be > 0 s for the offline simulator, got {duration}")
+        raise UsageError(f"duration must be > 0 s for the offline simulator, got {duration}")
     plant, ref, ctrl = build_plant(pp), build_reference(rp), build_controller(cp)
     if restart_at is not None:
         from .checkpoint import RestartedController
         ctrl = RestartedController(lambda: build_controller(cp), restart_at, resume_from)
     elif resume_from is not None:
-        raise ValueError(f"resume_from = {resume_from} needs restart_at (the step the controller restarts at)")
+        raise UsageError(f"resume_from = {resume_from} needs restart_at (the step the controller restarts at)")
     c = pp["c"]
     r = pp["relative_degree"]
     K = steps_for(duration, td)

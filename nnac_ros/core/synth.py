@@ -46,6 +46,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from nnac_ros.interface import UsageError
+
 from . import numerics
 
 #: the bandwidth w_b [rad/s] the synthesizer accepts: the error filter's poles at 10 and
@@ -104,32 +106,32 @@ class Synthesis:
 def check_r(r) -> None:
     lo, hi = R_RANGE
     if isinstance(r, bool) or not isinstance(r, (int, np.integer)) or not lo <= r <= hi:
-        raise ValueError(f"{r!r} is invalid; allowed: relative degree r, an integer from {lo} to {hi}")
+        raise UsageError(f"{r!r} is invalid; allowed: relative degree r, an integer from {lo} to {hi}")
 
 
 def check_c(c) -> None:
     lo, hi = C_RANGE
     if not (isinstance(c, (int, float)) and math.isfinite(c) and lo <= abs(c) <= hi):
-        raise ValueError(f"{c!r} is invalid; allowed: the gain c of b_hat = c u, nonzero, {lo:g} <= |c| <= {hi:g} "
+        raise UsageError(f"{c!r} is invalid; allowed: the gain c of b_hat = c u, nonzero, {lo:g} <= |c| <= {hi:g} "
                          f"(its sign that of db/du, (12))")
 
 
 def check_bandwidth(bandwidth) -> None:
     lo, hi = BANDWIDTH_RANGE
     if not (isinstance(bandwidth, (int, float)) and math.isfinite(bandwidth) and lo <= bandwidth <= hi):
-        raise ValueError(f"{bandwidth!r} is invalid; allowed: a bandwidth from {lo:g} to {hi:g} rad/s")
+        raise UsageError(f"{bandwidth!r} is invalid; allowed: a bandwidth from {lo:g} to {hi:g} rad/s")
 
 
 def check_order(order, r) -> None:
     if isinstance(order, bool) or not (isinstance(order, (int, np.integer)) and r - 1 <= order <= r + 1):
-        raise ValueError(f"{order!r} is invalid; allowed: k = deg D_L, an integer from {r - 1} to {r + 1} "
+        raise UsageError(f"{order!r} is invalid; allowed: k = deg D_L, an integer from {r - 1} to {r + 1} "
                          f"((17) needs k >= r - 1)")
 
 
 def check_gain(gain) -> None:
     lo, hi = GAIN_RANGE
     if not (isinstance(gain, (int, float)) and math.isfinite(gain) and lo <= gain <= hi):
-        raise ValueError(f"{gain!r} is invalid; allowed: a DC gain G_ad(0) from {lo:g} to {hi:g}")
+        raise UsageError(f"{gain!r} is invalid; allowed: a DC gain G_ad(0) from {lo:g} to {hi:g}")
 
 
 def check_request(r, c, bandwidth, order=None, filter_gain=GAD_DC_GAIN) -> None:
@@ -141,7 +143,7 @@ def check_request(r, c, bandwidth, order=None, filter_gain=GAD_DC_GAIN) -> None:
         try:
             check()
         except ValueError as exc:
-            raise ValueError(f"{what} {exc}") from None
+            raise UsageError(f"{what} {exc}") from None
 
 
 def _scaled(p, wb: float, power: int) -> np.ndarray:
@@ -231,7 +233,7 @@ def synthesize(r: int, c: float, bandwidth: float, order: int | None = None,
         if r == 1:
             break                                              # T = 1: nothing to choose
     if best is None:
-        raise ValueError(f"no design found for r = {r}, k = {k}: the SPR programme (22) has no positive margin "
+        raise UsageError(f"no design found for r = {r}, k = {k}: the SPR programme (22) has no positive margin "
                          f"for any T(s) tried")
     dist, t, nad, m, tp = best
     nad = nad * (filter_gain * dad[-1] / nad[-1])              # G_ad(0) = N_ad(0) / D_ad(0)
@@ -244,12 +246,12 @@ def synthesize(r: int, c: float, bandwidth: float, order: int | None = None,
         try:
             NODE_SPECS["controller_node"][name].check(getattr(syn, name), "controller_node")   # the schema's range
         except ValueError as exc:
-            raise ValueError(f"no design within the parameter ranges for r = {r}, bandwidth {wb:g} rad/s: "
+            raise UsageError(f"no design within the parameter ranges for r = {r}, bandwidth {wb:g} rad/s: "
                              f"{exc}") from None
     rep = check_design(syn.controller_params())
     cert = spr_certificate(syn.controller_params())
     if not (rep.ok and cert.ok):
-        raise ValueError(f"no design found for r = {r}, bandwidth {wb:g} rad/s, k = {k}: the best candidate "
+        raise UsageError(f"no design found for r = {r}, bandwidth {wb:g} rad/s, k = {k}: the best candidate "
                          f"fails {', '.join(rep.failed() + ([] if cert.ok else [cert.name]))}")
     mult = ", ".join(f"{v:g} w_b" for v in DAD_MULTIPLES[:k])
     kept = dist < 1e-6
@@ -294,7 +296,7 @@ def default_plant(r: int) -> str:
     for name, factory in PLANTS.items():
         if factory().relative_degree == r:
             return name
-    raise ValueError(f"no built-in plant has relative degree {r}; allowed: a plant of relative degree {r} "
+    raise UsageError(f"no built-in plant has relative degree {r}; allowed: a plant of relative degree {r} "
                      f"(an installed plug-in or module:Class)")
 
 

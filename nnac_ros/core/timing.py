@@ -28,6 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from nnac_ros.interface import UsageError
+
 OUTAGE_MODES = ("hold", "zero")
 
 
@@ -44,18 +46,18 @@ class Outage:
         """``T:N:hold`` or ``T:N:zero`` (T seconds >= 0, N steps >= 1)."""
         parts = text.split(":")
         if len(parts) != 3:
-            raise ValueError(f"--outage {text!r}: expected T:N:hold or T:N:zero (start [s], steps, mode)")
+            raise UsageError(f"--outage {text!r}: expected T:N:hold or T:N:zero (start [s], steps, mode)")
         try:
             start, steps = float(parts[0]), int(parts[1])
         except ValueError:
-            raise ValueError(f"--outage {text!r}: T must be a number of seconds and N a whole number of "
+            raise UsageError(f"--outage {text!r}: T must be a number of seconds and N a whole number of "
                              "steps") from None
         if not (math.isfinite(start) and start >= 0):
-            raise ValueError(f"--outage {text!r}: start T must be >= 0 s")
+            raise UsageError(f"--outage {text!r}: start T must be >= 0 s")
         if steps < 1:
-            raise ValueError(f"--outage {text!r}: N must be >= 1 step")
+            raise UsageError(f"--outage {text!r}: N must be >= 1 step")
         if parts[2] not in OUTAGE_MODES:
-            raise ValueError(f"--outage {text!r}: mode must be one of {', '.join(OUTAGE_MODES)}")
+            raise UsageError(f"--outage {text!r}: mode must be one of {', '.join(OUTAGE_MODES)}")
         return cls(start, steps, parts[2])
 
 
@@ -85,7 +87,7 @@ class TimingModel:
         ``u_timeout_periods``) the safe input 0 is applied once a held u is that old,
         as the realtime plant does."""
         if not 0.0 <= stale < 1.0:
-            raise ValueError(f"--stale must be in [0, 1), got {stale}")
+            raise UsageError(f"--stale must be in [0, 1), got {stale}")
         miss = np.random.default_rng(seed).random(steps) < stale if stale > 0 else np.zeros(steps, bool)
         zero = np.zeros(steps, bool)
         for o in outages:
@@ -105,7 +107,7 @@ class TimingModel:
         hold, the last u was held (nothing replaced); with stop, the run ended there, so
         the recorded pattern ends there too (nothing replaced)."""
         if action not in TIMEOUT_ACTIONS:
-            raise ValueError(f"u_timeout_action {action!r}; allowed: {', '.join(TIMEOUT_ACTIONS)}")
+            raise UsageError(f"u_timeout_action {action!r}; allowed: {', '.join(TIMEOUT_ACTIONS)}")
         a = np.asarray(ages, dtype=np.int64)
         return cls(a, a >= timeout_periods if action == "zero" else np.zeros(a.shape, bool))
 
@@ -202,7 +204,7 @@ class InputPolicy:
 
     def __init__(self, timeout_periods: int, action: str = "hold", stop_periods: int = 0):
         if action not in TIMEOUT_ACTIONS:
-            raise ValueError(f"u_timeout_action {action!r}; allowed: {', '.join(TIMEOUT_ACTIONS)}")
+            raise UsageError(f"u_timeout_action {action!r}; allowed: {', '.join(TIMEOUT_ACTIONS)}")
         self.timeout = int(timeout_periods)
         self.action = action
         self.stop_periods = int(stop_periods)

@@ -280,4 +280,6 @@ def register(sub) -> None:
                    help="where the runs' bags go (default: bags/reproduce/; replaced run by run)")
     p.add_argument("--json", action="store_true",
                    help="print the report's data (JSON: what the template reads) instead of the report's path")
+    from nnac_ros.runtime.args import add_progress
+    add_progress(p)
     p.set_defaults(func=cmd_reproduce)

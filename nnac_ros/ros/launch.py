@@ -47,6 +47,7 @@ from __future__ import annotations
 
 import ctypes
 import dataclasses
+import functools
 import os
 import re
 import shutil
@@ -60,7 +61,17 @@ from pathlib import Path
 
 from nnac_ros import interface
 from nnac_ros.core.scenario import Scenario
-from nnac_ros.interface import EXIT_DIVERGED, EXIT_FAILED, EXIT_FOREIGN, EXIT_LINK, EXIT_NO_INPUT, EXIT_OK, EXIT_PARAMS
+from nnac_ros.interface import (
+    EXIT_DIVERGED,
+    EXIT_FAILED,
+    EXIT_FOREIGN,
+    EXIT_LINK,
+    EXIT_NO_INPUT,
+    EXIT_OK,
+    EXIT_PARAMS,
+    UsageError,
+)
+from nnac_ros.runtime import settings
 from nnac_ros.runtime.env import (
     DISCOVERY_RANGE_VAR,
     DOMAIN_ID_VAR,
@@ -82,7 +93,8 @@ NODES = interface.LOOP_NODES
 _BUT_PLANT = tuple(n for n in interface.LOOP_NODES if n != interface.PLANT_NODE)
 GRACE_S = 5.0
 LOOP_NICE = -10
-LOOP_SLICE_NS = int(os.environ.get("NNAC_LOOP_SLICE_NS", 100_000))  # requested EEVDF slice of the loop's nodes
+#: the requested EEVDF slice of the loop's nodes by default [ns] (``--loop-slice-ns``, ``NNAC_LOOP_SLICE_NS``)
+LOOP_SLICE_NS = settings.LOOP_SLICE_NS.default
 PRIORITIES = ("nice", "normal")
 #: the nodes niced in realtime: the reference runs 100 samples ahead, off the critical path
 NICED_NODES = (interface.CONTROLLER_NODE, interface.PLANT_NODE)
@@ -169,12 +181,19 @@ class _SchedAttr(ctypes.Structure):
 
 
 _SYSCALLS = {"x86_64": (314, 315), "aarch64": (274, 275)}     # sched_setattr, sched_getattr
-# loaded once in the launcher: the children's pre-exec code (after fork, before exec, in a
-# process with threads) only calls into it and never runs the dynamic loader
-_LIBC = ctypes.CDLL(None, use_errno=True)
+@functools.cache
+def _libc():
+    """The C library, loaded in the launcher at its first spawn (not at import) with the
+    functions the children's pre-exec code calls already looked up: that code (after fork,
+    before exec, in a process with threads) only calls into it and never runs the dynamic
+    loader."""
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.syscall, libc.prctl      # noqa: B018  (ctypes caches a function at its first look-up)
+    return libc
 
 
-def _sched_attr(pid: int = 0, nice: int | None = None, slice_ns: int | None = None) -> tuple[int, int] | None:
+def _sched_attr(pid: int = 0, nice: int | None = None, slice_ns: int | None = None,
+                libc=None) -> tuple[int, int] | None:
     """Set (when ``nice`` is given) or read SCHED_OTHER's niceness and requested slice
     (``sched_runtime``: the EEVDF scheduler of Linux >= 6.12 gives a task that asks for
     a short slice an early deadline, so it preempts sooner on wake-up).  Returns
@@ -182,7 +201,7 @@ def _sched_attr(pid: int = 0, nice: int | None = None, slice_ns: int | None = No
     nr = _SYSCALLS.get(os.uname().machine)
     if nr is None:
         return None
-    libc = _LIBC
+    libc = _libc() if libc is None else libc
     a = _SchedAttr()
     if nice is None:
         if libc.syscall(nr[1], pid, ctypes.byref(a), ctypes.sizeof(a), 0) != 0:
@@ -194,20 +213,23 @@ def _sched_attr(pid: int = 0, nice: int | None = None, slice_ns: int | None = No
     return nice, slice_ns
 
 
-def _pre_exec(priority: str = "normal"):
+def _pre_exec(priority: str = "normal", slice_ns: int = LOOP_SLICE_NS):
     """Child pre-exec: own process group, SIGKILL when the launcher dies, and the
     scheduling of the loop's nodes (set before exec, so every thread the node creates,
     DDS's included, inherits it; refused silently: the launcher reports what the node
     got).  The recorder is never niced above 0: niced +10 in a loaded soak its DDS
     receive threads starved and the publishers' histories overflowed (measured)."""
+    libc = _libc()
+
     def pre():
         os.setpgrp()
         try:
-            _LIBC.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+            libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
         except OSError:
             pass
         if priority == "nice":
-            if _sched_attr(0, LOOP_NICE, LOOP_SLICE_NS) is None and _sched_attr(0, 0, LOOP_SLICE_NS) is None:
+            if (_sched_attr(0, LOOP_NICE, slice_ns, libc) is None
+                    and _sched_attr(0, 0, slice_ns, libc) is None):
                 try:
                     os.setpriority(os.PRIO_PROCESS, 0, LOOP_NICE)
                 except OSError:
@@ -215,16 +237,17 @@ def _pre_exec(priority: str = "normal"):
     return pre
 
 
-def priority_of(pid: int) -> str:
-    """'nice -10, slice 0.1 ms', 'nice -10' or 'normal' for a running process."""
+def priority_of(pid: int, slice_ns: int = LOOP_SLICE_NS) -> str:
+    """'nice -10, slice 0.1 ms', 'nice -10' or 'normal' for a running process (the slice
+    named when it is the one requested, ``slice_ns``)."""
     got = _sched_attr(pid)
     try:
         n = os.getpriority(os.PRIO_PROCESS, pid) if got is None else got[0]
     except OSError:
         return "unknown"
     parts = [f"nice {n}"] if n else []
-    if got and got[1] == LOOP_SLICE_NS:
-        parts.append(f"slice {LOOP_SLICE_NS / 1e6:g} ms")
+    if got and got[1] == slice_ns:
+        parts.append(f"slice {slice_ns / 1e6:g} ms")
     return ", ".join(parts) or "normal"
 
 
@@ -262,14 +285,22 @@ class LaunchResult:
 
 
 class Launcher:
+    """One run of the node network.  The settings (:mod:`nnac_ros.runtime.settings`) given
+    here (``verbose``, ``loop_slice_ns``: the launcher's; ``executor``, ``step_stamps``,
+    ``net_wait_s``: its nodes', passed on in their environment) win over the environment's;
+    a bad one, given or inherited, raises :class:`~nnac_ros.interface.UsageError` before any
+    node starts."""
+
     def __init__(self, scenario: Scenario, mode: str = "lockstep", duration: float | None = None,
                  only=None, bag: str | None = None, record: bool = True, domain_id: int | None = None,
                  progress=None, extra_args: dict | None = None, workdir: str | None = None,
-                 priority: str | None = None):
+                 priority: str | None = None, *, verbose: bool | None = None, executor: str | None = None,
+                 step_stamps: str | None = None, net_wait_s: float | None = None,
+                 loop_slice_ns: int | None = None):
         self.only = list(only or NODES) + ([interface.RECORDER_NODE] if record and not only else [])
         for n in self.only:
             if n not in interface.NODES:
-                raise ValueError(f"--only: unknown node {n!r}; allowed: {', '.join(NODES)}, {interface.RECORDER_NODE}")
+                raise UsageError(f"--only: unknown node {n!r}; allowed: {', '.join(NODES)}, {interface.RECORDER_NODE}")
         sc = scenario
         sc.set(f"all.timing={mode}")
         if duration is not None:
@@ -289,7 +320,11 @@ class Launcher:
             self.domain_id = pick_domain_id()
         if self.domain_id is not None:
             self.env[DOMAIN_ID_VAR] = str(self.domain_id)
-        self.env[interface.MACHINE_LINES_VAR] = "1"     # the nodes print protocol lines for this launcher
+        self.env[settings.MACHINE_LINES.name] = "1"     # the nodes print protocol lines for this launcher
+        self._node_settings(executor=executor, step_stamps=step_stamps, net_wait_s=net_wait_s)
+        self.verbose = settings.launch_verbose() if verbose is None else bool(verbose)
+        self.loop_slice_ns = (settings.loop_slice_ns() if loop_slice_ns is None
+                              else _given(settings.LOOP_SLICE_NS, loop_slice_ns))
         self.progress = progress
         self.extra_args = extra_args or {}
         # the run's parameter files: in ``workdir`` if given, else in a temporary
@@ -298,9 +333,20 @@ class Launcher:
         self.children: list[Child] = []
         self._stop_requested = None
         if priority is not None and priority not in PRIORITIES:
-            raise ValueError(f"--priority {priority!r}: allowed: {', '.join(PRIORITIES)}")
+            raise UsageError(f"--priority {priority!r}: allowed: {', '.join(PRIORITIES)}")
         self.priority = priority or ("nice" if mode == "realtime" else "normal")
         self.priorities: dict[str, str] = {}
+
+    def _node_settings(self, **given) -> None:
+        """The nodes' settings in their environment: each one given replaces the inherited
+        value; an inherited one is checked here, so that a bad value is the launcher's one
+        line, not a node's."""
+        for key, value in given.items():
+            s = getattr(settings, key.upper())
+            if value is None:
+                s.read(self.env)
+            else:
+                self.env[s.name] = s.text(_given(s, value))
 
     # -- processes ---------------------------------------------------------------
     def _cmd(self, name: str, params_file: Path) -> list:
@@ -323,8 +369,9 @@ class Launcher:
         t_spawn = time.time()
         proc = subprocess.Popen(self._cmd(name, params_file), env=self.env, stdout=subprocess.PIPE,
                                 stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True, bufsize=1,
-                                preexec_fn=_pre_exec(self.priority if name in NICED_NODES else "normal"))
-        self.priorities[name] = priority_of(proc.pid)
+                                preexec_fn=_pre_exec(self.priority if name in NICED_NODES else "normal",
+                                                     self.loop_slice_ns))
+        self.priorities[name] = priority_of(proc.pid, self.loop_slice_ns)
         child = Child(name, proc, [], events={"spawn": t_spawn})
         threading.Thread(target=self._reader, args=(child,), daemon=True).start()
         self.children.append(child)
@@ -358,7 +405,7 @@ class Launcher:
                     if text.endswith(" is ready"):     # the plant's barrier: who it saw ready, when
                         ev.setdefault("saw_ready", {}).setdefault(text[: -len(" is ready")], float(m.group(1)))
             child.lines.append(line)
-            if os.environ.get("NNAC_LAUNCH_VERBOSE") or (not summary and (
+            if self.verbose or (not summary and (
                     "error" in line.lower() or "warn" in line.lower())):
                 say(f"[{child.name}] {line}", sys.stderr)
         ev["eof"] = time.time()
@@ -533,6 +580,14 @@ class Launcher:
         return result(EXIT_OK, "ok")
 
 
+def _given(setting, value):
+    """``value`` of a setting given to the launcher, checked: :class:`UsageError` naming it."""
+    try:
+        return setting.check(value)
+    except ValueError as exc:
+        raise UsageError(f"{setting.name} {exc}") from None
+
+
 def run_timing(children, t0: float, t_end: float) -> dict:
     """Where a run's wall time went, from each child's :attr:`Child.events` (seconds).
 
@@ -682,7 +737,7 @@ def _result_without_bag(res: LaunchResult) -> str:
 def launch_main(args) -> int:
     """The ``nnac launch`` subcommand."""
     if args.duration is not None and not (args.duration > 0 and args.duration < 1e7):
-        raise ValueError(f"--duration = {args.duration:g} s is invalid; allowed: 0 < duration < 1e7 s "
+        raise UsageError(f"--duration = {args.duration:g} s is invalid; allowed: 0 < duration < 1e7 s "
                          "(nodes started by hand take duration:=0.0 to run until stopped)")
     # the plant's spec is resolved only where the plant runs (--only without plant_node: it runs elsewhere)
     sc = Scenario.load(args.scenario, args.overrides, nodes=args.only or interface.LOOP_NODES)
@@ -704,7 +759,9 @@ def launch_main(args) -> int:
         from nnac_ros.bag import check_output_dir
         check_output_dir(bag)        # an unwritable output fails before any node starts
     la = Launcher(sc, args.mode, args.duration, only=args.only, bag=bag, record=record,
-                  domain_id=args.domain_id, progress=progress, priority=args.priority)
+                  domain_id=args.domain_id, progress=progress, priority=args.priority, verbose=args.verbose,
+                  executor=args.executor, step_stamps=args.step_stamps, net_wait_s=args.net_wait,
+                  loop_slice_ns=args.loop_slice_ns)
     say(f"nnac launch: {sc.name}, {args.mode}, ROS_DOMAIN_ID={la.env.get(DOMAIN_ID_VAR, '0')}, "
         f"{DISCOVERY_RANGE_VAR}={la.env[DISCOVERY_RANGE_VAR]}" + (f", bag {bag}" if record else ""), sys.stderr)
     res = la.run()
@@ -747,4 +804,28 @@ def register(sub) -> None:
     from nnac_ros.runtime.args import domain_id
     p.add_argument("--domain-id", type=domain_id, default=None,
                    help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a free one is picked)")
+    _register_settings(p)
     p.set_defaults(func=launch_main)
+
+
+def _register_settings(p) -> None:
+    """The flags of the settings (:mod:`nnac_ros.runtime.settings`; each default: its
+    ``NNAC_*`` variable, else the setting's default)."""
+    from nnac_ros.runtime import args as cliargs
+    g = p.add_argument_group("settings (each also an NNAC_* variable: docs/settings.md)")
+    g.add_argument("--verbose", action="store_true", default=None,
+                   help="show every line the nodes print, not only their errors and warnings (NNAC_LAUNCH_VERBOSE)")
+    g.add_argument("--executor", choices=settings.EXECUTORS, default=None,
+                   help="executor of the loop nodes: fastloop (default), single (rclpy's SingleThreadedExecutor) "
+                        "or events (rclpy's EventsExecutor, lockstep only), for comparison (NNAC_EXECUTOR)")
+    g.add_argument("--step-stamps", type=cliargs.output_dir, default=None, metavar="DIR",
+                   help="the plant and the controller stamp each lockstep step and write DIR/<node>.npy "
+                        "(NNAC_STEP_STAMPS)")
+    g.add_argument("--net-wait", type=cliargs.number(float, 0.0, settings.NET_WAIT_MAX_S), default=None,
+                   metavar="S", help="the longest a node waits for the network interfaces that discovery beyond "
+                                     f"this host needs, 0 to {settings.NET_WAIT_MAX_S:g} s (default 3; "
+                                     "NNAC_NET_WAIT_S)")
+    lo, hi = settings.LOOP_SLICE_RANGE_NS
+    g.add_argument("--loop-slice-ns", type=cliargs.number(int, lo, hi), default=None, metavar="NS",
+                   help=f"scheduler slice asked for the loop's nodes with --priority nice, {lo} to {hi} ns "
+                        f"(default {LOOP_SLICE_NS}; NNAC_LOOP_SLICE_NS)")

@@ -11,6 +11,7 @@ from rclpy.parameter import Parameter
 
 from ..core.params import NODE_SCHEMAS, NODE_SPECS
 from ..core.paramspec import ParamSpec
+from ..interface import UsageError
 from .rclpy_private import parameter_overrides
 
 _TYPES = {
@@ -24,8 +25,9 @@ _TYPES = {
 _BIG = 1.0e308
 
 
-class ParameterError(RuntimeError):
-    """A parameter the node cannot start with; the message names it and its range."""
+class ParameterError(UsageError, RuntimeError):
+    """A parameter the node cannot start with; the message names it and its range (bad
+    input: the node exits with status 2, :data:`~nnac_ros.interface.EXIT_PARAMS`)."""
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:

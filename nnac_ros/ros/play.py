@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from nnac_ros import interface
+from nnac_ros.interface import UsageError
 from nnac_ros.runtime import args as cliargs
 
 ACK_TIMEOUT_S = 5.0
@@ -122,7 +123,7 @@ def _setup_env(domain_id: int | None) -> str:
         os.environ[DOMAIN_ID_VAR] = str(int(domain_id))
     env = ensure_local_discovery(pick=True)
     if env[DISCOVERY_RANGE_VAR] != LOCALHOST:
-        raise ValueError(f"nnac play runs only with {DISCOVERY_RANGE_VAR}={LOCALHOST}, "
+        raise UsageError(f"nnac play runs only with {DISCOVERY_RANGE_VAR}={LOCALHOST}, "
                          f"not {env[DISCOVERY_RANGE_VAR]!r}")
     return env[DOMAIN_ID_VAR]
 
@@ -150,7 +151,7 @@ def play(pl: Playlist, rate: float = 1.0, loop: bool = False, wait_subscribers: 
     from nnac_ros.ros.qos import DATA_QOS as qos
 
     if not rate > 0:
-        raise ValueError(f"--rate must be > 0, got {rate}")
+        raise UsageError(f"--rate must be > 0, got {rate}")
     from nnac_ros.runtime.netwait import wait_for_network
     wait_for_network()          # Fast DDS takes the host's interfaces once, at rclpy.init
     ctx = Context()
@@ -206,7 +207,6 @@ def play_main(args) -> int:
     """Run ``nnac play`` from parsed arguments; exit status 0, 1 (no subscribers), 2 (bad bag / args)."""
     import signal
 
-    from nnac_ros.bag import BagError
 
     def _term(signum, frame):
         raise KeyboardInterrupt
@@ -214,7 +214,7 @@ def play_main(args) -> int:
     try:
         pl = load_playlist(args.bag, args.topics, clock=not args.no_clock)
         domain = _setup_env(args.domain_id)
-    except (BagError, ValueError, OSError) as exc:
+    except (UsageError, OSError) as exc:     # (BagError is one)
         print(f"nnac play: error: {cliargs.error_line(exc)}", file=sys.stderr)
         return 2
     span = (pl.log_time_ns[-1] - pl.log_time_ns[0]) * 1e-9 if len(pl) else 0.0
@@ -226,7 +226,7 @@ def play_main(args) -> int:
     except TimeoutError as exc:
         print(f"nnac play: {exc}", file=sys.stderr)
         return 1
-    except ValueError as exc:
+    except UsageError as exc:
         print(f"nnac play: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

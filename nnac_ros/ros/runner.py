@@ -2,8 +2,11 @@
 ``rclpy.init(); spin; destroy_node(); rclpy.try_shutdown()``, with the node's own
 handling of SIGINT, SIGTERM, SIGHUP and SIGQUIT (:data:`~nnac_ros.interface.STOP_SIGNALS`:
 the loop ends with the context up, the last samples are acknowledged, then the node
-finishes), its command line checked before rclpy sees it (:func:`check_node_args`), and
-exit statuses a launcher can act on (:mod:`nnac_ros.interface`, ``EXIT_*``)."""
+finishes), its command line and settings checked before rclpy sees them
+(:func:`check_node_args`, :mod:`nnac_ros.runtime.settings`), and exit statuses a launcher
+can act on (:mod:`nnac_ros.interface`, ``EXIT_*``): bad input
+(:class:`~nnac_ros.interface.UsageError`) is one line and ``EXIT_PARAMS``; anything else is a
+bug and keeps its traceback."""
 from __future__ import annotations
 
 import gc
@@ -11,10 +14,11 @@ import os
 import re
 import sys
 
+from nnac_ros.runtime import settings
 from nnac_ros.runtime.env import domain_id_from_env, ensure_local_discovery
 from nnac_ros.runtime.netwait import wait_for_network
 
-from ..interface import EXIT_OK, EXIT_PARAMS, MACHINE_LINES_VAR, STOP_SIGNALS
+from ..interface import EXIT_OK, EXIT_PARAMS, STOP_SIGNALS, UsageError
 
 
 class StopNode(Exception):
@@ -49,16 +53,17 @@ def _flush_publishers(node, timeout_s: float = 0.1) -> None:
             pass
 
 
-EXECUTOR_VAR = "NNAC_EXECUTOR"
+EXECUTOR_VAR = settings.EXECUTOR.name
 
 
 def events_executor() -> bool:
-    """``NNAC_EXECUTOR=events``: the loop nodes spin rclpy's ``EventsExecutor``.  It cannot
+    """``NNAC_EXECUTOR=events`` (``nnac launch --executor events``): the loop nodes spin
+    rclpy's ``EventsExecutor``.  It cannot
     serve a callback that takes the message info (rclpy 7.1.6: ``SystemError: null
     argument to internal routine``), so those subscriptions (the recorder's and the
     realtime loop's sequence numbers, the plant's /yd for the run's metrics without a
     bag) stay FastLoop's or are left out there."""
-    return os.environ.get(EXECUTOR_VAR) == "events"
+    return settings.executor() == "events"
 
 
 def make_executor(events: bool = False):
@@ -87,7 +92,7 @@ def _spin(node, stopped, drain_on_signal: bool) -> None:
     events = events_executor() and not batched
     executor = make_executor(events)
     executor.add_node(node)
-    lean = hooks is not None and not events and os.environ.get(EXECUTOR_VAR) != "single"
+    lean = hooks is not None and not events and settings.executor() != "single"
     try:
         if lean:
             from .fastloop import FastLoop
@@ -127,8 +132,9 @@ def check_node_args(node_name: str, args) -> None:
     unseen: a ``--params-file`` that is missing, unreadable or not a parameters file rcl
     parses, a malformed remap (``-r /y``) or parameter rule, an unknown ROS option, an
     argument that is no ROS argument at all (``reference_node --bogus``: ``ros2 run`` puts
-    the user's arguments before ``--ros-args``) and a ``ROS_DOMAIN_ID`` that is no domain
-    id.  Raises :class:`~nnac_ros.ros.paramdecl.ParameterError` naming it (exit status 2
+    the user's arguments before ``--ros-args``), a ``ROS_DOMAIN_ID`` that is no domain
+    id and a bad value of a node's setting (``NNAC_EXECUTOR``, ``NNAC_NET_WAIT_S``,
+    ``NNAC_STEP_STAMPS``).  Raises :class:`~nnac_ros.ros.paramdecl.ParameterError` naming it (exit status 2
     and one line, as for a bad parameter value)."""
     from rclpy.utilities import remove_ros_args
 
@@ -156,7 +162,10 @@ def check_node_args(node_name: str, args) -> None:
                              f"arguments: {node_name} --ros-args --params-file FILE -p NAME:=VALUE -r FROM:=TO")
     try:
         domain_id_from_env()
-    except ValueError as exc:
+        settings.executor()
+        settings.net_wait_s()
+        settings.step_stamps()
+    except UsageError as exc:
         raise ParameterError(f"{node_name}: {exc}") from None
 
 
@@ -220,7 +229,7 @@ def run_node(factory, args=None, *, drain_on_signal: bool = False) -> int:
 
     for sig in STOP_SIGNALS:
         signal.signal(sig, on_signal)
-    if os.environ.get(MACHINE_LINES_VAR) == "1":     # a mark for `nnac launch --timing`
+    if settings.machine_lines():     # a mark for `nnac launch --timing`
         rclpy.logging.get_logger("nnac").info("rclpy up")
     return _run(factory, lambda: stop["signal"] is not None, drain_on_signal)
 
@@ -230,15 +239,11 @@ def _run(factory, stopped, drain_on_signal: bool) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    from .paramdecl import ParameterError
     node = None
     code = EXIT_OK
     run_ended = False
     try:
-        try:
-            node = factory()
-        except ValueError as exc:   # values the schema accepts but the model refuses (e.g. a plant's
-            raise ParameterError(str(exc)) from None     # relative degree): EXIT_PARAMS, one line
+        node = factory()    # (UsageError: a parameter the model refuses, e.g. a plant's relative degree)
         # Everything allocated so far (modules, the node) is long-lived: move it out of the
         # collector's reach, so a full collection during the run does not walk it and
         # stall the loop (measured: one full collection over the ~10^5 objects of numpy, scipy
@@ -251,7 +256,7 @@ def _run(factory, stopped, drain_on_signal: bool) -> int:
         run_ended = code == EXIT_OK         # the run's end (not a signal): the peers end with it
         if end.reason:
             _say(end.reason, err=bool(code))
-    except ParameterError as exc:
+    except UsageError as exc:       # (ParameterError is one): EXIT_PARAMS, one line
         _say(f"error: {exc}", err=True)
         code = EXIT_PARAMS
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -168,6 +168,15 @@ def image_file(s):
     return s
 
 
+def add_progress(p) -> None:
+    """``--progress bar|lines|off`` for a command that shows :class:`~nnac_ros.runtime.progress.Progress`
+    (the ``nnac`` entry point applies it: :func:`nnac_ros.runtime.settings.overrides`)."""
+    from nnac_ros.runtime.settings import PROGRESS_STYLES
+    p.add_argument("--progress", choices=PROGRESS_STYLES, default=None,
+                   help="progress on stderr: bar, lines or off (default: $NNAC_PROGRESS, else a bar on a "
+                        "terminal, plain lines otherwise)")
+
+
 def error_line(exc: BaseException) -> str:
     """One line saying what was wrong with the input (for ``nnac <cmd>: error: ...``)."""
     import yaml

@@ -57,6 +57,8 @@ import random
 import socket
 from collections.abc import Mapping
 
+from nnac_ros.interface import UsageError
+
 DISCOVERY_RANGE_VAR = "ROS_AUTOMATIC_DISCOVERY_RANGE"
 DOMAIN_ID_VAR = "ROS_DOMAIN_ID"
 LOCALHOST = "LOCALHOST"
@@ -101,7 +103,7 @@ def fastdds_ports(domain_id: int, participant: int = 0) -> dict[str, int]:
 def _validate_domain_id(domain_id: int) -> int:
     d = int(domain_id)
     if not 0 <= d <= MAX_DOMAIN_ID:
-        raise ValueError(f"ROS domain id must be in 0..{MAX_DOMAIN_ID}, got {domain_id!r}")
+        raise UsageError(f"ROS domain id must be in 0..{MAX_DOMAIN_ID}, got {domain_id!r}")
     return d
 
 
@@ -117,7 +119,7 @@ def domain_id_from_env(environ: Mapping[str, str] | None = None) -> int | None:
     except ValueError:
         d = -1
     if not 0 <= d <= MAX_DOMAIN_ID or not text.isdigit():
-        raise ValueError(f"{DOMAIN_ID_VAR}={text!r} is invalid; allowed: an integer 0-{MAX_DOMAIN_ID}")
+        raise UsageError(f"{DOMAIN_ID_VAR}={text!r} is invalid; allowed: an integer 0-{MAX_DOMAIN_ID}")
     return d
 
 

@@ -12,10 +12,10 @@ The nodes call :func:`emit` where they would print a protocol line.  Imports no 
 """
 from __future__ import annotations
 
-import os
 import time
 
 from nnac_ros import interface
+from nnac_ros.runtime import settings
 
 #: a node started by hand reports its progress this often (simulated seconds)
 PROGRESS_EVERY_S = 5.0
@@ -27,7 +27,7 @@ _last: dict[str, float] = {}
 
 def machine_lines(environ=None) -> bool:
     """True when the launcher asked for protocol lines (``NNAC_MACHINE_LINES=1``)."""
-    return (os.environ if environ is None else environ).get(interface.MACHINE_LINES_VAR, "") == "1"
+    return settings.machine_lines(environ)
 
 
 def _ms(fields: dict, key: str) -> str:

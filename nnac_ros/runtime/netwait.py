@@ -11,7 +11,8 @@ the carrier event), is left out; a participant created in that window announces
 happens to a node started just after its link came up (a boot, a cable, a fresh veth in a
 network namespace: the two-host test).
 
-:func:`wait_for_network` waits (at most ``NNAC_NET_WAIT_S``, default 3 s) until
+:func:`wait_for_network` waits (at most ``NNAC_NET_WAIT_S``, default 3 s:
+:data:`nnac_ros.runtime.settings.NET_WAIT_S`, ``nnac launch --net-wait S``) until
 
 * each static peer (``ROS_STATIC_PEERS``, not loopback) is routed through an interface that
   is ``IFF_RUNNING``, and
@@ -30,8 +31,10 @@ import socket
 import sys
 import time
 
-NET_WAIT_VAR = "NNAC_NET_WAIT_S"
-NET_WAIT_S = 3.0
+from nnac_ros.runtime import settings
+
+NET_WAIT_VAR = settings.NET_WAIT_S.name
+NET_WAIT_S = settings.NET_WAIT_S.default
 STATIC_PEERS_VAR = "ROS_STATIC_PEERS"
 
 IFF_UP = 0x1
@@ -135,29 +138,14 @@ def network_pending(environ=None) -> list[str]:
     return sorted(set(pending))
 
 
-def _timeout_setting(environ) -> float:
-    """``$NNAC_NET_WAIT_S`` [s], 0-60; a bad value is named on stderr and the default used."""
-    raw = environ.get(NET_WAIT_VAR)
-    if raw is None:
-        return NET_WAIT_S
-    try:
-        v = float(raw)
-        if 0.0 <= v <= 60.0:
-            return v
-    except ValueError:
-        pass
-    print(f"nnac: {NET_WAIT_VAR}={raw!r} is invalid; allowed: seconds from 0 to 60; using {NET_WAIT_S:g}",
-          file=sys.stderr, flush=True)
-    return NET_WAIT_S
-
-
 def wait_for_network(timeout_s: float | None = None, environ=None) -> float:
     """Wait until :func:`network_pending` is empty, at most ``timeout_s`` (default
-    ``$NNAC_NET_WAIT_S``, else 3 s; 0: do not wait).  Returns the time waited [s]; says on
-    stderr what it gave up on."""
-    environ = os.environ if environ is None else environ
+    ``$NNAC_NET_WAIT_S``, else 3 s; 0: do not wait; a bad value raises
+    :class:`~nnac_ros.interface.UsageError`).  Returns the time waited [s]; says on stderr
+    what it gave up on."""
     if timeout_s is None:
-        timeout_s = _timeout_setting(environ)
+        timeout_s = settings.net_wait_s(environ)
+    environ = os.environ if environ is None else environ
     t0 = time.monotonic()
     pending = network_pending(environ)
     while pending and time.monotonic() - t0 < timeout_s:

@@ -11,28 +11,25 @@ When stderr is a terminal the bar is redrawn in place; when it is not (a log fil
 a pipe) a line ``  <label>: <done>/<total> <unit>s`` is printed at most ``lines`` times
 (every ``total / lines``) and at the end, so that a study of thousands of runs writes
 tens of lines, not thousands.  :meth:`Progress.say` prints a message without breaking
-the bar.  ``NNAC_PROGRESS=bar|lines|off`` forces the style; another value is ignored, with
-one warning line on stderr naming the allowed ones.
+the bar.  The commands' ``--progress bar|lines|off`` (or ``NNAC_PROGRESS``,
+:data:`nnac_ros.runtime.settings.PROGRESS`) forces the style; a bad value is refused
+(:class:`~nnac_ros.interface.UsageError`) naming the allowed ones.
 """
 from __future__ import annotations
 
 import math
-import os
 import sys
 
-STYLE_VAR = "NNAC_PROGRESS"
-STYLES = ("bar", "lines", "off")
-_warned: set = set()        # the unknown values already warned about (once per process)
+from nnac_ros.runtime import settings
+
+STYLE_VAR = settings.PROGRESS.name
+STYLES = settings.PROGRESS_STYLES
 
 
 def _style(stream) -> str:
-    forced = os.environ.get(STYLE_VAR, "").strip().lower()
-    if forced in STYLES:
+    forced = settings.progress_style()
+    if forced is not None:
         return forced
-    if forced and forced not in _warned:
-        _warned.add(forced)
-        print(f"nnac: warning: {STYLE_VAR}={os.environ[STYLE_VAR]!r} is ignored; allowed: {', '.join(STYLES)} "
-              "(unset: a bar on a terminal, plain lines otherwise)", file=sys.stderr, flush=True)
     try:
         return "bar" if stream.isatty() else "lines"
     except (AttributeError, ValueError):   # a closed or unusual stream

@@ -1,6 +1,7 @@
 """Per-step timestamps on the lockstep loop's critical path: where a step's time goes.
 
-With ``NNAC_STEP_STAMPS=DIR`` in its environment, the plant and the controller stamp fixed
+With ``NNAC_STEP_STAMPS=DIR`` in its environment (:data:`nnac_ros.runtime.settings.STEP_STAMPS`:
+``nnac launch --step-stamps DIR`` sets it), the plant and the controller stamp fixed
 points of each lockstep step (``time.perf_counter_ns``: ``CLOCK_MONOTONIC``, one clock for
 every process of the host, so stamps of two processes subtract) into a preallocated array,
 and write ``DIR/<node>.npy`` at exit.  Without it nothing is stamped (one ``None`` check per
@@ -9,13 +10,14 @@ the step period; ``nnac bench`` prints them beside a ping-pong of the same run.
 """
 from __future__ import annotations
 
-import os
 import time
 from pathlib import Path
 
 import numpy as np
 
-STAMPS_VAR = "NNAC_STEP_STAMPS"
+from nnac_ros.runtime import settings
+
+STAMPS_VAR = settings.STEP_STAMPS.name
 
 #: the points each node stamps, in the order a step passes them
 PLANT_POINTS = ("u_wake", "integrated", "y_out", "clock_out", "record_out")
@@ -59,8 +61,8 @@ class StepStamps:
 def from_env(node: str, points: tuple[str, ...], steps: int | None, environ=None) -> StepStamps | None:
     """The node's stamps when ``$NNAC_STEP_STAMPS`` names a directory (and the run has a
     length), else None."""
-    d = (os.environ if environ is None else environ).get(STAMPS_VAR)
-    if not d or not steps:
+    d = settings.step_stamps(environ)
+    if d is None or not steps:
         return None
     return StepStamps(Path(d) / f"{node}.npy", points, int(steps) + 1)
 

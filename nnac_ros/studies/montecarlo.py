@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from nnac_ros.core import Scenario
+from nnac_ros.interface import UsageError
 from nnac_ros.runtime import args as cliargs
 from nnac_ros.studies.runner import (
     Run,
@@ -113,7 +114,7 @@ def timing_from_args(args) -> TimingSpec:
     stale, outages, bag = getattr(args, "stale", 0.0), getattr(args, "outages", []), getattr(args, "timing_from", None)
     if bag is not None:
         if stale or outages:
-            raise ValueError("--timing-from cannot be combined with --stale or --outage (a recorded pattern "
+            raise UsageError("--timing-from cannot be combined with --stale or --outage (a recorded pattern "
                              "or a synthetic one)")
         return timing_from_bag(bag)
     return synthetic_timing(stale, outages)
@@ -172,4 +173,6 @@ def register(sub) -> None:
     add_study_args(p)
     p.add_argument("--plot", type=cliargs.image_file, default=None, metavar="PNG")
     p.add_argument("--json", action="store_true")
+    from nnac_ros.runtime.args import add_progress
+    add_progress(p)
     p.set_defaults(func=cmd_montecarlo)

@@ -35,6 +35,7 @@ from nnac_ros.core.params import NODE_SPECS
 from nnac_ros.core.plugins import make_plant
 from nnac_ros.core.sim import steps_for
 from nnac_ros.core.timing import Outage, TimingModel, age_summary
+from nnac_ros.interface import UsageError
 
 PERTURB_SEED_BASE = 10_000
 STALE_SEED_BASE = 20_000
@@ -48,19 +49,19 @@ U_AGE_TOPIC = interface.PLANT_RECORD     # its u_age field: the age of the u app
 
 def check_seeds(seeds) -> int:
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
-        raise ValueError(f"seeds {seeds!r} is invalid; allowed: a whole number >= 1 (the number of runs)")
+        raise UsageError(f"seeds {seeds!r} is invalid; allowed: a whole number >= 1 (the number of runs)")
     return seeds
 
 
 def check_perturb(perturb) -> float:
     if not (isinstance(perturb, (int, float)) and math.isfinite(perturb) and 0.0 <= perturb < 1.0):
-        raise ValueError(f"perturb {perturb!r} is invalid; allowed: a number in [0, 1)")
+        raise UsageError(f"perturb {perturb!r} is invalid; allowed: a number in [0, 1)")
     return float(perturb)
 
 
 def check_stale(stale) -> float:
     if not (isinstance(stale, (int, float)) and math.isfinite(stale) and 0.0 <= stale < 1.0):
-        raise ValueError(f"stale {stale!r} is invalid; allowed: a probability in [0, 1)")
+        raise UsageError(f"stale {stale!r} is invalid; allowed: a probability in [0, 1)")
     return float(stale)
 
 
@@ -75,7 +76,7 @@ def check_scheduler(address) -> str:
     the address of a Dask scheduler."""
     m = _SCHEDULER_RE.match(str(address)) if isinstance(address, str) else None
     if m is None or not 1 <= int(m.group(3)) <= 65535:
-        raise ValueError(f"--scheduler {address!r}: expected the address of a Dask scheduler as tcp://HOST:PORT, "
+        raise UsageError(f"--scheduler {address!r}: expected the address of a Dask scheduler as tcp://HOST:PORT, "
                          "e.g. tcp://127.0.0.1:8786")
     return address
 
@@ -91,9 +92,9 @@ def parse_amplitudes(text: str) -> list[float]:
     try:
         vals = [float(p) for p in parts]
     except ValueError:
-        raise ValueError(msg) from None
+        raise UsageError(msg) from None
     if not vals or not all(math.isfinite(v) and lo <= v <= hi for v in vals):
-        raise ValueError(msg)
+        raise UsageError(msg)
     return vals
 
 
@@ -120,7 +121,7 @@ class TimingSpec:
     def __post_init__(self):
         object.__setattr__(self, "stale", check_stale(self.stale))
         if self.ages is not None and (self.stale or self.outages):
-            raise ValueError("--timing-from cannot be combined with --stale or --outage")
+            raise UsageError("--timing-from cannot be combined with --stale or --outage")
 
     @property
     def active(self) -> bool:
@@ -164,7 +165,7 @@ def synthetic_timing(stale: float = 0.0, outages=()) -> TimingSpec:
         try:
             parsed.append(Outage.parse(o))
         except ValueError as exc:
-            raise ValueError(f"{exc}; allowed: T:N:hold or T:N:zero with start T >= 0 [s], N >= 1 [steps]") from None
+            raise UsageError(f"{exc}; allowed: T:N:hold or T:N:zero with start T >= 0 [s], N >= 1 [steps]") from None
     return TimingSpec(stale, tuple(parsed))
 
 
@@ -185,7 +186,7 @@ def _recorded_plant_params(custom: dict) -> dict:
     try:
         doc = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise ValueError(f"--timing-from: custom_data nnac.params is not YAML ({exc})".replace("\n", " ")) from None
+        raise UsageError(f"--timing-from: custom_data nnac.params is not YAML ({exc})".replace("\n", " ")) from None
     if not isinstance(doc, dict):
         return {}
     found: dict = {}
@@ -199,7 +200,7 @@ def _recorded_plant_params(custom: dict) -> dict:
                 try:
                     found[field_name] = NODE_SPECS["plant_node"][name].check(sec[name], "plant_node")
                 except ValueError as exc:
-                    raise ValueError(f"--timing-from: nnac.params: {exc}") from None
+                    raise UsageError(f"--timing-from: nnac.params: {exc}") from None
     return found
 
 
@@ -215,19 +216,19 @@ def timing_from_bag(path) -> TimingSpec:
         data = read_bag(path, [U_AGE_TOPIC])
     except (BagError, OSError, ValueError) as exc:
         why = " ".join(str(exc).split())
-        raise ValueError(f"--timing-from {path}: expected {want}: {why}") from None
+        raise UsageError(f"--timing-from {path}: expected {want}: {why}") from None
     custom = interface.read_custom_data((info or {}).get("custom_data"))
     if custom.get(interface.BAG_TIMING_MODE) != "realtime":
-        raise ValueError(f"--timing-from {path}: expected {want} from a realtime run: this bag is not one "
+        raise UsageError(f"--timing-from {path}: expected {want} from a realtime run: this bag is not one "
                          "(custom_data timing is not 'realtime'; a lockstep or simulator run has every age 0)")
     rec = data[U_AGE_TOPIC]
     if "u_age" not in rec.fields and rec.values.size:
-        raise ValueError(f"--timing-from {path}: expected {want}: its fields are {list(rec.fields)}")
+        raise UsageError(f"--timing-from {path}: expected {want}: its fields are {list(rec.fields)}")
     a = rec.field("u_age") if rec.values.size else rec.values.reshape(-1)
     if a.size == 0:
-        raise ValueError(f"--timing-from {path}: expected {want}: {U_AGE_TOPIC} has no messages")
+        raise UsageError(f"--timing-from {path}: expected {want}: {U_AGE_TOPIC} has no messages")
     if not (np.isfinite(a).all() and (a >= 0).all()):
-        raise ValueError(f"--timing-from {path}: {U_AGE_TOPIC} must hold finite ages >= 0 (periods)")
+        raise UsageError(f"--timing-from {path}: {U_AGE_TOPIC} must hold finite ages >= 0 (periods)")
     return TimingSpec(ages=tuple(int(v) for v in np.rint(a)), source=str(path), **_recorded_plant_params(custom))
 
 
@@ -305,7 +306,7 @@ def run_many(runs: list[Run], jobs: int | None = None, progress=None, scheduler:
         return _run_on_cluster(runs, scheduler, progress)      # connect() checks the address
     jobs = jobs or os.cpu_count() or 1
     if jobs < 1:
-        raise ValueError(f"--jobs must be >= 1, got {jobs}")
+        raise UsageError(f"--jobs must be >= 1, got {jobs}")
     n = len(runs)
     rows: list = [None] * n
     if jobs == 1 or n <= 1:
@@ -330,13 +331,13 @@ def connect(scheduler: str, timeout: float | None = None):
     try:
         from distributed import Client
     except ImportError:
-        raise ValueError(f"--scheduler needs Dask's distributed package: {CLUSTER_HINT}") from None
+        raise UsageError(f"--scheduler needs Dask's distributed package: {CLUSTER_HINT}") from None
     timeout = CONNECT_TIMEOUT_S if timeout is None else timeout
     try:
         return Client(scheduler, timeout=timeout, set_as_default=False)
     except (OSError, TimeoutError) as exc:
         why = " ".join(str(exc).split()) or type(exc).__name__
-        raise ValueError(f"--scheduler {scheduler}: no Dask scheduler answered within {timeout:g} s ({why})") from None
+        raise UsageError(f"--scheduler {scheduler}: no Dask scheduler answered within {timeout:g} s ({why})") from None
 
 
 def _run_on_cluster(runs: list[Run], scheduler: str, progress=None) -> list[dict]:

@@ -15,6 +15,7 @@ import threading
 import time
 from pathlib import Path
 
+from nnac_ros.interface import UsageError
 from nnac_ros.runtime import args as cliargs
 
 
@@ -124,7 +125,7 @@ def rounded(o, digits: int = 6):
 def cmd_soak(args) -> int:
     baseline = default_baseline(args.duration) if args.baseline is None else args.baseline
     if baseline >= args.duration:
-        raise ValueError(f"--baseline {baseline:g} must be < --duration {args.duration:g} "
+        raise UsageError(f"--baseline {baseline:g} must be < --duration {args.duration:g} "
                          f"(the memory growth is measured after the baseline)")
     from nnac_ros.core import Scenario
     Scenario.load(args.scenario)            # a bad scenario fails here, before any node starts
@@ -152,4 +153,6 @@ def register(sub) -> None:
     p.add_argument("--bag", type=cliargs.new_bag_dir, default=None, metavar="DIR",
                    help="bag directory (default: bags/soak-<scenario>-<time>, kept)")
     p.add_argument("--json", action="store_true", help="also print the whole result as JSON")
+    from nnac_ros.runtime.args import add_progress
+    add_progress(p)
     p.set_defaults(func=cmd_soak)

@@ -41,6 +41,7 @@ import yaml
 from nnac_ros.core import Scenario
 from nnac_ros.core import node_params as knobs
 from nnac_ros.core.params import LOOP, NODE_SPECS
+from nnac_ros.interface import UsageError
 from nnac_ros.studies.runner import (
     Run,
     TimingSpec,
@@ -131,37 +132,37 @@ def parse_axis(param: str, values: str, sc: Scenario) -> Axis:
     applied); ``ValueError`` of one line naming the parameter and what is allowed."""
     where = f"--param {param!r}"
     if not isinstance(param, str) or "." not in param:
-        raise ValueError(f"{where}: expected NODE.NAME, NODE one of {ALL}, {', '.join(SWEPT_NODES)}, "
+        raise UsageError(f"{where}: expected NODE.NAME, NODE one of {ALL}, {', '.join(SWEPT_NODES)}, "
                          "e.g. controller_node.gamma_w")
     node, rest = param.split(".", 1)
     if node not in SWEPT_NODES + (ALL,):
-        raise ValueError(f"{where}: unknown node {node!r}; allowed: {ALL}, {', '.join(SWEPT_NODES)}")
+        raise UsageError(f"{where}: unknown node {node!r}; allowed: {ALL}, {', '.join(SWEPT_NODES)}")
     names = tuple(n.strip() for n in rest.split("+"))
     known = set(LOOP) if node == ALL else set(NODE_SPECS[node]) - NODE_ONLY - set(LOOP) - set(NOT_SWEPT)
     for n in names:
         if n in NOT_SWEPT:
-            raise ValueError(f"{where}: {n} is not swept: {NOT_SWEPT[n]}")
+            raise UsageError(f"{where}: {n} is not swept: {NOT_SWEPT[n]}")
         if node != ALL and n in LOOP:
-            raise ValueError(f"{where}: {n} is read by every node of the loop; sweep it as {ALL}.{n}")
+            raise UsageError(f"{where}: {n} is read by every node of the loop; sweep it as {ALL}.{n}")
         if node == ALL and n not in LOOP and n in set().union(*NODE_SPECS.values()) - NODE_ONLY:
-            raise ValueError(f"{where}: {ALL}.NAME is for the loop's shared constants ({', '.join(LOOP)}); "
+            raise UsageError(f"{where}: {ALL}.NAME is for the loop's shared constants ({', '.join(LOOP)}); "
                              f"name the node that reads {n}")
         if n in NODE_ONLY:
-            raise ValueError(f"{where}: {n} is a node-only knob that the offline simulator does not read; "
+            raise UsageError(f"{where}: {n} is a node-only knob that the offline simulator does not read; "
                              f"sweepable: the physics and design parameters of {node}")
         if n not in known:
-            raise ValueError(f"{where}: unknown parameter {n!r} of {node}; sweepable: {', '.join(sorted(known))}")
+            raise UsageError(f"{where}: unknown parameter {n!r} of {node}; sweepable: {', '.join(sorted(known))}")
     if len(set(names)) != len(names):
-        raise ValueError(f"{where}: a parameter named twice")
+        raise UsageError(f"{where}: a parameter named twice")
     specs = [_spec_kind(node, n) for n in names]
     kinds = {s.kind for s, _ in specs}
     if len(names) > 1 and kinds != {"double_array"}:
-        raise ValueError(f"{where}: only polynomials (vector parameters) are varied together with +")
+        raise UsageError(f"{where}: only polynomials (vector parameters) are varied together with +")
     params = sc.params()
     base = tuple(params[src][n] for (_, src), n in zip(specs, names))
     items = split_values(values)
     if not items or any(not it for it in items):
-        raise ValueError(f"--values {values!r} for {param}: expected a comma-separated list, e.g. 0.5x,2x or 0.5,1")
+        raise UsageError(f"--values {values!r} for {param}: expected a comma-separated list, e.g. 0.5x,2x or 0.5,1")
     labels, vals = [], []
     for it in items:
         vals.append(tuple(_one_value(param, node, n, spec, b, it)
@@ -179,36 +180,36 @@ def _one_value(param: str, node: str, name: str, spec, base, item: str):
         try:
             factor = float(item[:-1])
         except ValueError:
-            raise ValueError(f"{where}: a factor is a finite number > 0 followed by x"
+            raise UsageError(f"{where}: a factor is a finite number > 0 followed by x"
                              + (" (bandwidth) or g (gain)" if kind == "double_array" else "") + ", e.g. 0.5x") from None
         if not (math.isfinite(factor) and factor > 0):
-            raise ValueError(f"{where}: a factor must be a finite number > 0, e.g. 0.5x or 2x")
+            raise UsageError(f"{where}: a factor must be a finite number > 0, e.g. 0.5x or 2x")
         mode = item[-1]
     if factor is not None:
         if kind == "integer":
-            raise ValueError(f"{where}: {name} is an integer; give values (e.g. 5,10,20,40), not factors")
+            raise UsageError(f"{where}: {name} is an integer; give values (e.g. 5,10,20,40), not factors")
         if kind == "double" and mode == "g":
-            raise ValueError(f"{where}: Fg (gain) is for polynomials; a number takes Fx, e.g. 2x")
+            raise UsageError(f"{where}: Fg (gain) is for polynomials; a number takes Fx, e.g. 2x")
         if kind == "double":
             if base == 0:
-                raise ValueError(f"{where}: the scenario's {name} is 0, so factors cannot move it; give values")
+                raise UsageError(f"{where}: the scenario's {name} is 0, so factors cannot move it; give values")
             value = float(base) * factor
         elif kind == "double_array" and len(base) == 0:
-            raise ValueError(f"{where}: the scenario's {name} is empty; give values")
+            raise UsageError(f"{where}: the scenario's {name} is empty; give values")
         else:
             value = bandwidth(base, factor) if mode == "x" else tuple(float(a) * factor for a in base)
     else:
         if len(param.split(".", 1)[1].split("+")) > 1:
-            raise ValueError(f"{where}: polynomials varied together take factors (Fx bandwidth, Fg gain), "
+            raise UsageError(f"{where}: polynomials varied together take factors (Fx bandwidth, Fg gain), "
                              "not values")
         try:
             value = yaml.safe_load(item)
         except yaml.YAMLError:
-            raise ValueError(f"{where}: not a value; allowed: {spec.kind} {spec.allowed()}") from None
+            raise UsageError(f"{where}: not a value; allowed: {spec.kind} {spec.allowed()}") from None
     try:
         return spec.check(value, node)
     except ValueError as exc:
-        raise ValueError(f"--param {param}: {exc}") from None
+        raise UsageError(f"--param {param}: {exc}") from None
 
 
 def plan(scenario: str, axes_spec, seeds: int = 10, perturb: float = 0.0, overrides=(),
@@ -222,12 +223,12 @@ def plan(scenario: str, axes_spec, seeds: int = 10, perturb: float = 0.0, overri
     sc = Scenario.load(scenario, list(overrides))
     axes = [parse_axis(p, v, sc) for p, v in axes_spec]
     if not axes:
-        raise ValueError("--param: expected at least one parameter to sweep")
+        raise UsageError("--param: expected at least one parameter to sweep")
     keys = [a.key for a in axes]
     for a in axes:
         if keys.count(a.key) > 1 or any(set(a.names) & set(b.names) and a.node == b.node and a is not b
                                          for b in axes):
-            raise ValueError(f"--param {a.key}: swept twice")
+            raise UsageError(f"--param {a.key}: swept twice")
     cells = list(itertools.product(*(range(len(a.labels)) for a in axes)))
     ref = scenario_ref(sc)
     runs = []
@@ -236,7 +237,7 @@ def plan(scenario: str, axes_spec, seeds: int = 10, perturb: float = 0.0, overri
         try:
             Scenario.load(scenario, list(overrides) + cov)      # every rule of the schema, before anything runs
         except ValueError as exc:
-            raise ValueError(f"--param {', '.join(keys)}: the cell {' '.join(cov)}: {exc}") from None
+            raise UsageError(f"--param {', '.join(keys)}: the cell {' '.join(cov)}: {exc}") from None
         runs += [Run(ref, tuple(overrides) + tuple(cov), i, perturb, duration, timing, tag=k) for i in range(seeds)]
     return sc, axes, cells, runs
 
@@ -282,7 +283,7 @@ def sweep(scenario: str, amplitudes, seeds: int = 10, perturb: float = 0.0, jobs
     ``amplitudes`` a list of numbers or a comma-separated string."""
     amps = parse_amplitudes(amplitudes) if isinstance(amplitudes, str) else [float(a) for a in amplitudes]
     if not amps:
-        raise ValueError("--amplitudes: expected at least one amplitude")
+        raise UsageError("--amplitudes: expected at least one amplitude")
     s = sweep_params(scenario, [("reference_node.amplitude", ",".join(repr(a) for a in amps))], seeds, perturb,
                      jobs, overrides, duration, progress, timing, label, scheduler)
     out = [{"amplitude": a, **{k: v for k, v in c.items() if k not in ("values", "labels", "set")}}
@@ -358,12 +359,12 @@ def cmd_sweep(args) -> int:
     from nnac_ros.studies.montecarlo import timing_from_args
     params, values = args.params or [], args.values or []
     if args.amplitudes is not None and params:
-        raise ValueError("--amplitudes and --param: give one of them (for a grid with the amplitude, "
+        raise UsageError("--amplitudes and --param: give one of them (for a grid with the amplitude, "
                          "add --param reference_node.amplitude --values A,B,...)")
     if args.amplitudes is None and not params:
-        raise ValueError("--param NODE.NAME --values V1,V2,... or --amplitudes A,B,...: expected one of them")
+        raise UsageError("--param NODE.NAME --values V1,V2,... or --amplitudes A,B,...: expected one of them")
     if len(values) != len(params):
-        raise ValueError(f"--values: expected one --values per --param, in order; got {len(params)} --param and "
+        raise UsageError(f"--values: expected one --values per --param, in order; got {len(params)} --param and "
                          f"{len(values)} --values")
     timing = timing_from_args(args)
     if args.amplitudes is not None:
@@ -409,4 +410,6 @@ def register(sub) -> None:
     add_study_args(p)
     p.add_argument("--plot", type=cliargs.image_file, default=None, metavar="PNG", help="draw the envelope / the sweep")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    from nnac_ros.runtime.args import add_progress
+    add_progress(p)
     p.set_defaults(func=cmd_sweep)
