@@ -364,8 +364,10 @@ def test_readme_commands_agree_with_help():
         assert not missing, (name, missing)
 
 
-#: options the table leaves to --help
-HIDDEN_FROM_TABLE: dict = {}
+#: options the table leaves to --help: the flags of the settings, whose table is docs/settings.md
+_SETTINGS_FLAGS = ("--progress",)
+HIDDEN_FROM_TABLE: dict = {"launch": ("--verbose", "--executor", "--step-stamps", "--net-wait", "--loop-slice-ns"),
+                           **{cmd: _SETTINGS_FLAGS for cmd in ("reproduce", "montecarlo", "sweep", "soak", "bench")}}
 
 
 def test_sweep_figure_marks_diverged_points_and_labels_its_log_axes(tmp_path, monkeypatch):

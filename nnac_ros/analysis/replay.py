@@ -37,6 +37,7 @@ from nnac_ros.core.controller import DIAG_FIELDS
 from nnac_ros.core.run import Run
 from nnac_ros.core.scenario import Scenario
 from nnac_ros.core.sim import build_controller, build_plant, build_reference
+from nnac_ros.interface import UsageError
 
 
 @dataclass
@@ -115,7 +116,7 @@ def bag_scenario(bag, params_file: str | os.PathLike | None = None) -> Scenario:
     custom = interface.read_custom_data((info or {}).get("custom_data"))
     text = custom.get(interface.BAG_PARAMS)
     if not text:
-        raise ValueError(f"{bag}: the bag holds no parameters (custom_data nnac.params); pass --params FILE, "
+        raise UsageError(f"{bag}: the bag holds no parameters (custom_data nnac.params); pass --params FILE, "
                          "the parameters file of the run")
     doc = yaml.safe_load(text)
     return Scenario(custom.get(interface.BAG_SCENARIO, "bag"), None, doc)
@@ -224,7 +225,7 @@ def replay(bag, params_file=None) -> ReplayResult:
         replayed[interface.PLANT_RECORD] = _in_place(prec, {**{f: xs[:, i] for i, f in enumerate(names)},
                                                             "delta": deltas})
     elif crec is None or not crec.fields:
-        raise ValueError(f"{bag}: the bag has neither {interface.PLANT_RECORD} (the u the plant integrated) nor "
+        raise UsageError(f"{bag}: the bag has neither {interface.PLANT_RECORD} (the u the plant integrated) nor "
                          f"{interface.CONTROLLER_RECORD}: nothing to replay")
     seqs = interface.read_sequences(custom)
     refs, off_r = _replay_reference(data, p["reference_node"], seqs, compared, diffs, replayed)
@@ -259,7 +260,7 @@ def _plant_environment(bag, custom: dict, here: dict):
         return None
     sha = recorded.get("model_sha256")
     if sha and sha != here.get("model_sha256"):
-        raise ValueError(f"{bag}: the plant's model differs from the recorded one: {here.get('model_path')} has "
+        raise UsageError(f"{bag}: the plant's model differs from the recorded one: {here.get('model_path')} has "
                          f"sha256 {str(here.get('model_sha256'))[:16]}..., the bag was recorded with "
                          f"{recorded.get('model')} of sha256 {sha[:16]}...: replay refused (the same model file "
                          "is needed; --params FILE can name it)")

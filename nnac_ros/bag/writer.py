@@ -87,7 +87,7 @@ def check_output_dir(path: str | os.PathLike) -> None:
         (p / ".nnac_write_probe").unlink()
     except (BagError, OSError) as exc:
         why = exc.strerror or exc if isinstance(exc, OSError) else exc
-        raise ValueError(f"recorder: cannot record to {path}: {why}") from None
+        raise BagError(f"recorder: cannot record to {path}: {why}") from None
     finally:
         for d in created:
             try:

@@ -173,7 +173,10 @@ def cmd_synthesize(args) -> int:
     syn = synth.synthesize(args.syn_r, args.syn_c, args.syn_bw, args.syn_k, gain)
     text = synth.scenario_text(syn, plant, args.overrides)
     if args.syn_out is not None:
-        Path(args.syn_out).write_text(text)
+        try:
+            Path(args.syn_out).write_text(text)
+        except OSError as exc:
+            raise UsageError(f"--out {args.syn_out}: {exc.strerror or exc}") from None
     rep = check_design(syn.controller_params())
     cert = spr_certificate(syn.controller_params())
     if args.json:

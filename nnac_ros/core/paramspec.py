@@ -68,7 +68,7 @@ class ParamSpec:
         where = f"{node}: " if node else ""
 
         def bad(why=""):
-            return ValueError(f"{where}parameter '{self.name}' = {value!r} is invalid{why}; "
+            return UsageError(f"{where}parameter '{self.name}' = {value!r} is invalid{why}; "
                               f"allowed: {self.kind} {self.allowed()}")
 
         k = self.kind
