@@ -620,7 +620,7 @@ def test_an_unknown_progress_style_is_refused_by_name(monkeypatch, capsys):
     from nnac_ros.runtime import progress
     monkeypatch.setenv("NNAC_PROGRESS", "foo")
     s = io.StringIO()
-    with pytest.raises(UsageError, match=r"NNAC_PROGRESS='foo' is invalid; allowed: bar \| lines \| off"):
+    with pytest.raises(UsageError, match=r"NNAC_PROGRESS='foo' is invalid; allowed: bar, lines or off"):
         progress.Progress("montecarlo", stream=s)
     monkeypatch.setenv("NNAC_PROGRESS", "lines")
     with progress.Progress("montecarlo", stream=s) as p:

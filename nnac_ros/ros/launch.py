@@ -821,11 +821,12 @@ def _register_settings(p) -> None:
     g.add_argument("--step-stamps", type=cliargs.output_dir, default=None, metavar="DIR",
                    help="the plant and the controller stamp each lockstep step and write DIR/<node>.npy "
                         "(NNAC_STEP_STAMPS)")
-    g.add_argument("--net-wait", type=cliargs.number(float, 0.0, settings.NET_WAIT_MAX_S), default=None,
+    g.add_argument("--net-wait", type=cliargs.checked(settings.NET_WAIT_S.check, str), default=None,
                    metavar="S", help="the longest a node waits for the network interfaces that discovery beyond "
                                      f"this host needs, 0 to {settings.NET_WAIT_MAX_S:g} s (default 3; "
                                      "NNAC_NET_WAIT_S)")
     lo, hi = settings.LOOP_SLICE_RANGE_NS
-    g.add_argument("--loop-slice-ns", type=cliargs.number(int, lo, hi), default=None, metavar="NS",
+    g.add_argument("--loop-slice-ns", type=cliargs.checked(settings.LOOP_SLICE_NS.check, str), default=None,
+                   metavar="NS",
                    help=f"scheduler slice asked for the loop's nodes with --priority nice, {lo} to {hi} ns "
                         f"(default {LOOP_SLICE_NS}; NNAC_LOOP_SLICE_NS)")

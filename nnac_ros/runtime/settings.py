@@ -133,6 +133,11 @@ def _directory(text: str) -> Path:
     return p
 
 
+def _words(choices) -> str:
+    """``a, b or c``."""
+    return ", ".join(choices[:-1]) + " or " + choices[-1]
+
+
 EXECUTORS = ("fastloop", "single", "events")
 PROGRESS_STYLES = ("bar", "lines", "off")
 NET_WAIT_MAX_S = 60.0
@@ -140,13 +145,13 @@ NET_WAIT_MAX_S = 60.0
 LOOP_SLICE_RANGE_NS = (100_000, 100_000_000)
 
 EXECUTOR = Setting(
-    "NNAC_EXECUTOR", "choice", " | ".join(EXECUTORS), "fastloop", "fastloop",
+    "NNAC_EXECUTOR", "choice", _words(EXECUTORS), "fastloop", "fastloop",
     "the executor of the loop nodes: fastloop (nnac's loop over rclpy's wait set), single (rclpy's "
     "SingleThreadedExecutor only) or events (rclpy's EventsExecutor; lockstep only), for comparison",
     USER, "nnac launch --executor", _choice(*EXECUTORS))
 STEP_STAMPS = Setting(
     "NNAC_STEP_STAMPS", "directory", "a directory (existing or to be made)", None, "unset: no stamps",
-    "the plant and the controller stamp each lockstep step's fixed points and write DIR/<node>.npy at exit "
+    "the plant and the controller stamp each lockstep step's fixed points and write DIR/NODE.npy at exit "
     "(nnac bench prints the segments)",
     USER, "nnac launch --step-stamps DIR", _directory)
 NET_WAIT_S = Setting(
@@ -155,11 +160,11 @@ NET_WAIT_S = Setting(
     "(static peers, SUBNET discovery); 0: do not wait",
     USER, "nnac launch --net-wait S", _number(float, 0.0, NET_WAIT_MAX_S))
 PROGRESS = Setting(
-    "NNAC_PROGRESS", "choice", " | ".join(PROGRESS_STYLES), None, "unset: a bar on a terminal, plain lines otherwise",
+    "NNAC_PROGRESS", "choice", _words(PROGRESS_STYLES), None, "unset: a bar on a terminal, plain lines otherwise",
     "the style of the progress of long commands on stderr (reproduce, montecarlo, sweep, soak, bench)",
     USER, "--progress of those commands", _choice(*PROGRESS_STYLES))
 LAUNCH_VERBOSE = Setting(
-    "NNAC_LAUNCH_VERBOSE", "switch", f"{', '.join(_TRUE)} or {', '.join(_FALSE)}", False, "0",
+    "NNAC_LAUNCH_VERBOSE", "switch", f"{', '.join(_TRUE)} (on); {', '.join(_FALSE)} (off)", False, "0",
     "nnac launch shows every line its nodes print (else only their errors and warnings)",
     USER, "nnac launch --verbose", _switch)
 LOOP_SLICE_NS = Setting(
@@ -245,5 +250,6 @@ def markdown_table() -> str:
             "|---|---|---|---|---|---|---|"]
     for s in SETTINGS:
         who = "a user" if s.set_by == USER else "nnac launch, for its child nodes"
-        rows.append(f"| `{s.name}` | {s.type} | {s.allowed} | {s.default_text} | {s.what} | {who} | {s.flag} |")
+        cells = [f"`{s.name}`", s.type, s.allowed, s.default_text, s.what, who, s.flag]
+        rows.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
     return "\n".join(rows) + "\n"
