@@ -74,10 +74,11 @@ def reinsert(out: Path) -> bool:
 
 
 def main(argv=None) -> int:
-    from nnac_ros.runtime.args import Parser, count, fraction
+    from nnac_ros.interface import UsageError
+    from nnac_ros.runtime.args import Parser, count, fraction, output_dir
     ap = Parser(prog="python -m nnac_ros.report.mujoco",
                 description="The report's section on a MuJoCo model as the plant (Monte Carlo, offline).")
-    ap.add_argument("--out", default="report", help="report directory (default: report/)")
+    ap.add_argument("--out", type=output_dir, default="report", help="report directory (default: report/)")
     ap.add_argument("--seeds", type=count, default=SEEDS)
     ap.add_argument("--perturb", type=fraction, default=PERTURB)
     ap.add_argument("--jobs", type=count, default=None)
@@ -87,14 +88,17 @@ def main(argv=None) -> int:
     out = Path(args.out)
     try:
         if args.from_json:
-            data = json.loads(Path(args.from_json).read_text())
+            try:
+                data = json.loads(Path(args.from_json).read_text())
+            except (OSError, ValueError) as exc:       # the file the user named (UnicodeError, JSON)
+                raise UsageError(f"--from-json {args.from_json}: {getattr(exc, 'strerror', None) or exc}") from None
         else:
             from nnac_ros.runtime.progress import Progress
             with Progress("mujoco", unit="run") as bar:
                 data = study(args.seeds, args.perturb, args.jobs, progress=bar)
             out.mkdir(parents=True, exist_ok=True)
             (out / JSON).write_text(json.dumps(data, indent=1))
-    except (ValueError, OSError) as exc:
+    except UsageError as exc:
         print(f"python -m nnac_ros.report.mujoco: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
     report = out / "REPORT.md"

@@ -7,8 +7,9 @@ bad input, never a traceback.
   declared: they raise ``argparse.ArgumentTypeError``, so argparse names the option.
   :func:`checked` makes one from a library check that raises ``ValueError``, so that
   the CLI and a caller from Python reject the same values with the same words.
-* :func:`error_line` turns an exception caused by bad input (``ValueError``,
-  ``OSError``, ``BagError``, YAML errors) into that one line.
+* :func:`error_line` turns an exception caused by bad input
+  (:class:`~nnac_ros.interface.UsageError`, which the checks raise; ``BagError`` is one)
+  into that one line.
 """
 from __future__ import annotations
 
