@@ -237,13 +237,6 @@ def machine_lines(environ=None) -> bool:
     return MACHINE_LINES.read(environ)
 
 
-def check_user_settings(environ=None) -> None:
-    """Read every user setting once: a bad one raises :class:`UsageError` before work starts."""
-    for s in SETTINGS:
-        if s.set_by == USER:
-            s.read(environ)
-
-
 def markdown_table() -> str:
     """The table of every setting (``docs/settings.md`` holds it)."""
     rows = ["| Variable | Type | Allowed | Default | What it does | Set by | Flag |",
