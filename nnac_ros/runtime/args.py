@@ -7,8 +7,9 @@ bad input, never a traceback.
   declared: they raise ``argparse.ArgumentTypeError``, so argparse names the option.
   :func:`checked` makes one from a library check that raises ``ValueError``, so that
   the CLI and a caller from Python reject the same values with the same words.
-* :func:`error_line` turns an exception caused by bad input (``ValueError``,
-  ``OSError``, ``BagError``, YAML errors) into that one line.
+* :func:`error_line` turns an exception caused by bad input
+  (:class:`~nnac_ros.interface.UsageError`, which the checks raise; ``BagError`` is one)
+  into that one line.
 """
 from __future__ import annotations
 
@@ -166,6 +167,15 @@ def image_file(s):
     if not parent.is_dir():
         raise _bad(s, allowed + f" ({parent} is not a directory)")
     return s
+
+
+def add_progress(p) -> None:
+    """``--progress bar|lines|off`` for a command that shows :class:`~nnac_ros.runtime.progress.Progress`
+    (the ``nnac`` entry point applies it: :func:`nnac_ros.runtime.settings.overrides`)."""
+    from nnac_ros.runtime.settings import PROGRESS_STYLES
+    p.add_argument("--progress", choices=PROGRESS_STYLES, default=None,
+                   help="progress on stderr: bar, lines or off (default: $NNAC_PROGRESS, else a bar on a "
+                        "terminal, plain lines otherwise)")
 
 
 def error_line(exc: BaseException) -> str:
