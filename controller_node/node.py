@@ -9,29 +9,14 @@ the wire).  The reference sample of step k is likewise the k-th sample of every
 reference topic.
 
 lockstep: one u_k per y_k, from the k-th message of /y and the k-th message of every
-reference topic (reliable readers, FIFOs per topic: messages of one topic arrive in
-order, across topics they need not), so the network reproduces the offline simulator
-exactly.
-realtime: best-effort readers (:data:`nnac_ros.interface.LOOP_RT_QOS`: the newest sample,
-never a wait for a lost one), and no dependence on how the plant starts: the controller
-answers the first y it gets with the law's initial state, whatever the plant did before
-(published y before this node was up, at another rate, with no readiness message).
-Each y is answered at once:
-
-* the reference runs ahead (reference_node keeps RT_LEAD samples ahead of the newest y),
-  so r_k is normally waiting; if it is not (lost, or the reference is late), the newest
-  sample before k is used and the record says which (``ref_step``); a y with no
-  reference sample at or before it (the reference has not started) is not answered;
-* a y lost on the wire (k jumps by more than one) is caught up: the law steps through
-  the missing steps with the last y it has (a zero-order hold on the measurement), so
-  its filters, delay line and adaptation stay on the plant's time base, at most
-  ``CATCHUP_MAX`` steps (beyond that the law resumes at k without them, and says so);
-* when several y wait at one wake-up (a burst after a stall), the law steps through all
-  of them and only the newest is answered on /u.
-
-Every step of the law is on record (``/controller/record``: ``y_step``, ``y_source``,
-``ref_step``, ``u_seq``), so ``nnac analyze --replay`` re-runs the law offline on exactly
-what it used.
+reference topic (reliable readers), so the network reproduces the offline simulator
+exactly.  realtime: best-effort readers (:data:`nnac_ros.interface.LOOP_RT_QOS`: the
+newest sample, never a wait for a lost one); each y is answered at once, lost ones are
+caught up with y held, a missing reference sample is replaced by the newest before it.
+How each timing steps the law is in :mod:`nnac_ros.loop.controller`; this node wires its
+topics, parameters and timers to those steppers.  Every step of the law is on record
+(``y_step``, ``y_source``, ``ref_step``, ``u_seq``), so ``nnac analyze --replay`` re-runs
+the law offline on exactly what it used.
 
 With a run length (``duration`` > 0) the node ends once it has answered the run's last
 step (K - 1), as the plant ends after it; with ``duration:=0`` it runs until stopped.
@@ -87,21 +72,21 @@ class ControllerNode(NnacNode):
             # NNAC_STEP_STAMPS: where a lockstep step's time goes (printed by nnac bench)
             stamps = stepstamps.from_env(self.node_name, stepstamps.CONTROLLER_POINTS, K)
             self.stepper = lockstep(self.ctrl, len(topics), K, self._warn_invalid, self._finish, stamps)
-            on_y, on_ref = self._on_y_lockstep, self._ref_fifo
+            on_y = self._on_y_lockstep
         else:
             self.stepper = Realtime(self.ctrl, len(topics), K, self._warn_invalid, self._finish,
                                     lambda text: log.warning(text, throttle_duration_sec=1.0))
-            on_y, on_ref = self._on_y_realtime, self._ref_store
+            on_y = self._on_y_realtime
             self.loop.after_take = self.stepper.after_take
         self._y, self.loop.passive_wanted = self.stepper.on_y, self.stepper.waiting
         info = not self.lockstep        # realtime: pairing by the samples' sequence numbers
         self.sub_y = self.fast_subscription(Float64, interface.Y, on_y, qos, with_info=info)
         # the reference runs ahead: taken whenever the loop wakes (for y), waited for only
         # while a y waits for its sample (lockstep: passive_wanted)
-        self.sub_ref = [self.fast_subscription(Float64, t, on_ref(i), qos, wake=False, with_info=info)
-                        for i, t in enumerate(topics)]
+        self.sub_ref = [self.fast_subscription(Float64, t, reference_callback(self.stepper, i), qos, wake=False,
+                                               with_info=info) for i, t in enumerate(topics)]
         if not self.lockstep:
-            self._answer_probes(qos)
+            answer_probes(self, qos)
         self.pairing = Pairing(self, self.sub_y)      # whose y the law answers (foreign_y)
         self.pub_u = None
         self.start = StartWait(p["recording"], log.info, log.warning)
@@ -173,25 +158,10 @@ class ControllerNode(NnacNode):
         return all(self.count_subscribers(s.topic_name) >= 2 for s in [self.sub_y] + self.sub_ref)
 
     # -- the inputs ----------------------------------------------------------------
-    def _ref_fifo(self, i):
-        q, drain = self.stepper.refq[i], self.stepper.drain
-
-        def cb(msg):
-            q.append(msg.data)
-            drain()
-        return cb
-
     def _on_y_lockstep(self, msg):
         if self.pairing.changed():
             self._watch_publishers()        # (before this y is used: it may be the foreign one's)
         self._y(msg.data)
-
-    def _ref_store(self, i):
-        put = self.stepper.refs.put
-
-        def cb(msg, seq):
-            put(i, seq - 1, msg.data)
-        return cb
 
     def _on_y_realtime(self, msg, seq):
         if self.pairing.changed():
@@ -221,17 +191,6 @@ class ControllerNode(NnacNode):
             raise StopNode(EXIT_FOREIGN, f"controller_node: stopped after {self.stepper.steps} steps: {what} "
                            "(foreign_y = stop; no y of it was used)")
         self.get_logger().error(f"{what}; going on (foreign_y = warn)")
-
-    def _answer_probes(self, qos):
-        """realtime: the plant's start barrier: answer its probes at once, padded as the plant's."""
-        publish = self.create_publisher(Float64MultiArray, interface.PROBE_ACK, DATA_QOS).publish
-        ack = Float64MultiArray()
-        pad = [0.0] * interface.probe_pad_floats(self.params["relative_degree"], to_plant=True)
-
-        def on_probe(msg):
-            ack.data = [msg.data[0], *pad] if msg.data else [0.0]
-            publish(ack)
-        self.fast_subscription(Float64MultiArray, interface.PROBE, on_probe, qos)
 
     # -- what the stepper calls, and the node's reports ---------------------------------
     def _finish(self, text: str) -> None:
@@ -265,6 +224,35 @@ class ControllerNode(NnacNode):
         if self.params["checkpoint"] and self.stepper.steps:
             self._save_checkpoint()
         self.get_logger().info(self.stepper.summary())
+
+
+def reference_callback(stepper, i: int):
+    """The callback of reference topic ``i``: lockstep, its FIFO and a drain of the
+    stepper; realtime, the stepper's store by the sample's index (``seq - 1``)."""
+    if stepper.lockstep:
+        q, drain = stepper.refq[i], stepper.drain
+
+        def fifo(msg):
+            q.append(msg.data)
+            drain()
+        return fifo
+    put = stepper.refs.put
+
+    def store(msg, seq):
+        put(i, seq - 1, msg.data)
+    return store
+
+
+def answer_probes(node, qos) -> None:
+    """realtime: the plant's start barrier: answer its probes at once, padded as the plant's."""
+    publish = node.create_publisher(Float64MultiArray, interface.PROBE_ACK, DATA_QOS).publish
+    ack = Float64MultiArray()
+    pad = [0.0] * interface.probe_pad_floats(node.params["relative_degree"], to_plant=True)
+
+    def on_probe(msg):
+        ack.data = [msg.data[0], *pad] if msg.data else [0.0]
+        publish(ack)
+    node.fast_subscription(Float64MultiArray, interface.PROBE, on_probe, qos)
 
 
 def senders(pub_u, pub_record):

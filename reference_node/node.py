@@ -23,6 +23,7 @@ change of the reference parameters takes effect RT_LEAD samples later.  The node
 ``/y`` in batches every ``POLL_PERIOD_S`` (10 ms, 5 steps) instead of waking for each y,
 and so publishes its samples in bursts: the controller then wakes once per burst for its
 reference instead of once per sample and topic, which leaves the two cores to the loop.
+Which samples go out when: :mod:`nnac_ros.loop.reference`.
 """
 from __future__ import annotations
 
@@ -32,21 +33,22 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, String
 
 from nnac_ros import interface
-from nnac_ros.core.sim import build_reference
+from nnac_ros.core.sim import build_reference, steps_for
 from nnac_ros.interface import CONTROLLER_NODE, EXIT_OK
 from nnac_ros.loop import diagnostics
+from nnac_ros.loop.reference import RT_LEAD, ReferenceStepper
 from nnac_ros.ros.base import NnacNode
 from nnac_ros.ros.fastloop import POLL_PERIOD_S
 from nnac_ros.ros.qos import READY_QOS, loop_reader_qos
 from nnac_ros.ros.runner import StopNode, run_node
 
-LEAD = 2            # lockstep: samples ahead of /clock beyond 2 clock_every
-RT_LEAD = 100       # realtime: samples ahead of /y (0.2 s): a late reference never holds up the loop
 CONTROLLER_WAIT_S = 2.0     # realtime: how long the first lead waits for the controller's readiness
-WAIT_REPORT_S = 2.0         # a node still waiting after this long says what for, once
 
 
 class ReferenceNode(NnacNode):
+    """The ROS shell of the reference: topics and timers wired to a
+    :class:`~nnac_ros.loop.reference.ReferenceStepper`."""
+
     node_name = "reference_node"
     diagnostic_function = "reference generator"
 
@@ -54,17 +56,15 @@ class ReferenceNode(NnacNode):
         super().__init__()
         p = self.params
         self.ref = build_reference(p)
-        self.td = p["td"]
         self.pubs = [self.float_publisher(t) for t in interface.reference_topics(p["relative_degree"])]
-        self.published = 0        # samples published so far (= index of the next one)
-        self.k_newest = -1        # realtime: index of the newest y seen
-        self.K = round(p["duration"] / p["td"]) if p["duration"] > 0 else None
-        self.lead = 2 * p["clock_every"] + LEAD     # lockstep: ahead of /clock, which comes every clock_every steps
+        K = steps_for(p["duration"], p["td"]) if p["duration"] > 0 else None
+        self.stepper = s = ReferenceStepper(self.ref, self._publish, K, p["td"], p["clock_every"], self._finish)
         qos = loop_reader_qos(p["timing"])
         if p["timing"] == "lockstep":
             self.sub_clock = self.fast_subscription(Clock, interface.CLOCK_TOPIC, self._on_clock, qos)
         else:
             self.loop.take_in_batches(POLL_PERIOD_S)     # batch takes of /y (FastLoop)
+            self.loop.after_take = s.after_take
             self.fast_subscription(Float64, interface.Y, self._on_y, qos, with_info=True)
         self.peers_ready = set()
         self._t_created, self._wait_said = time.monotonic(), False
@@ -84,7 +84,7 @@ class ReferenceNode(NnacNode):
 
     def _say_waiting(self, what: str) -> None:
         """Say once, after WAIT_REPORT_S, what the node waits for."""
-        if not self._wait_said and time.monotonic() - self._t_created > WAIT_REPORT_S:
+        if not self._wait_said and time.monotonic() - self._t_created > interface.WAIT_REPORT_S:
             self._wait_said = True
             self.get_logger().info(f"waiting for {what}")
 
@@ -109,51 +109,29 @@ class ReferenceNode(NnacNode):
             self._matched_at = self._matched_at or time.monotonic()
             if CONTROLLER_NODE not in self.peers_ready and time.monotonic() - self._matched_at < CONTROLLER_WAIT_S:
                 return
-            self._publish_up_to(RT_LEAD)   # r_0 .. r_RT_LEAD wait at the controller for y_0
+            self.stepper.publish_up_to(RT_LEAD)   # r_0 .. r_RT_LEAD wait at the controller for y_0
         self._ready_timer.cancel()
         self.announce_ready()
 
     def diagnostic_status(self):
         """/diagnostics: the samples published (the reference has no fault state)."""
-        kv = {"samples": self.published, "signal": self.ref.p.signal, "topics": len(self.pubs)}
-        return diagnostics.OK, f"{self.published} samples published", kv
+        n = self.stepper.published
+        kv = {"samples": n, "signal": self.ref.p.signal, "topics": len(self.pubs)}
+        return diagnostics.OK, f"{n} samples published", kv
 
-    def _publish_next(self):
-        for pub, v in zip(self.pubs, self.ref.output()):
+    def _publish(self, values) -> None:
+        for pub, v in zip(self.pubs, values):
             self.publish_float(pub, v)
-        self.ref.step()
-        self.published += 1
 
-    def _publish_up_to(self, k: int) -> None:
-        """Publish samples up to k, never past the run's last step (K - 1)."""
-        if self.K is not None:
-            k = min(k, self.K - 1)
-        while self.published <= k:
-            self._publish_next()
+    def _finish(self, text: str) -> None:
+        raise StopNode(EXIT_OK, text)
 
     def _on_clock(self, msg: Clock):
-        k = round((msg.clock.sec * 1_000_000_000 + msg.clock.nanosec) / (self.td * 1e9))
-        self._publish_up_to(k + self.lead)
-        self._check_done(k)
-
-    def _check_done(self, k: int) -> None:
-        """With a run length, end once the plant has reached its last step (K - 1)."""
-        if self.K is not None and k >= self.K - 1:
-            raise StopNode(EXIT_OK, f"reference_node: done, the run's last step ({k}) reached; "
-                           f"{self.published} samples published")
+        self.stepper.on_clock(msg.clock.sec, msg.clock.nanosec)
 
     def _on_y(self, msg, seq):
         """realtime: y_k arrived (k = seq - 1)."""
-        if seq - 1 > self.k_newest:
-            self.k_newest = seq - 1
-
-    def after_take(self):
-        """realtime: keep the reference RT_LEAD samples ahead of the newest y (also before
-        the controller listens: a plant already running is caught up with at once, and a
-        controller that joins later finds the samples ahead of the y it gets)."""
-        if self.k_newest >= 0:
-            self._publish_up_to(self.k_newest + RT_LEAD)
-            self._check_done(self.k_newest)
+        self.stepper.on_y(seq - 1)
 
 
 def main(args=None) -> int:

@@ -2,16 +2,31 @@
 inputs, given as plain values, and with its outputs, given as callables.
 
 * :class:`Lockstep`: one step of the law per y_k, from the k-th y and the k-th sample of
-  every reference topic (FIFOs per topic); :class:`StampedLockstep` is the same stepper
-  stamping the step's points (``NNAC_STEP_STAMPS``), chosen once at start so that the
-  unstamped step checks nothing per step.
-* :class:`Realtime`: y paired with its step by index, the reference samples in a
-  :class:`ReferenceStore`, lost y caught up with y held (at most ``CATCHUP_MAX``), only
-  the newest y of a wake-up answered on /u; the y watchdog's decision.
+  every reference topic (FIFOs per topic: messages of one topic arrive in order, across
+  topics they need not); :class:`StampedLockstep` is the same stepper stamping the
+  step's points (``NNAC_STEP_STAMPS``), chosen once at start so that the unstamped step
+  checks nothing per step.
+* :class:`Realtime`: no dependence on how the plant starts: the first y it gets is
+  answered with the law's initial state, whatever the plant did before.  Each y is
+  answered at once:
+
+  - the reference runs ahead (reference_node keeps RT_LEAD samples ahead of the newest
+    y), so r_k is normally waiting; if it is not (lost, or the reference is late), the
+    newest sample before k is used and the record says which (``ref_step``); a y with
+    no reference sample at or before it (the reference has not started) is not answered;
+  - a y lost on the wire (k jumps by more than one) is caught up: the law steps through
+    the missing steps with the last y it has (a zero-order hold on the measurement), so
+    its filters, delay line and adaptation stay on the plant's time base, at most
+    ``CATCHUP_MAX`` steps (beyond that the law resumes at k without them, and says so);
+  - when several y wait at one wake-up (a burst after a stall), the law steps through
+    all of them and only the newest is answered on /u.
+
+  Also the y watchdog's decision (``y_timeout``).
 * both: the step's record, the run's end (step K - 1 answered), the counters, the
   ``/diagnostics`` status and the summary line at exit.
 * :class:`StartWait`: the controller's start barrier (the report of what it waits for,
-  the recorder's go-ahead); :class:`DesignCheck`: ``nnac design``'s checks in a thread.
+  the recorder's go-ahead); :class:`DesignCheck`: ``nnac design``'s checks in a thread;
+  :func:`resume_law`, :func:`save_law`: the checkpoints.
 
 The node (``controller_node/node.py``) wires topics, timers and parameters to these;
 the law's calls and their arguments are exactly the node's, so the bits are too.
