@@ -476,7 +476,9 @@ def resume_law(law, path: str) -> str:
 
 
 def save_law(law, path: str) -> str | None:
-    """Write ``law``'s state to the checkpoint file ``path``; None, or the error line."""
+    """Write ``law``'s state to the checkpoint file ``path``; None, or the line saying
+    why it was not written (an OSError while writing).  A path that cannot be written at
+    all is the checkpoint module's ValueError, which propagates."""
     from nnac_ros.core.checkpoint import save_checkpoint
     try:
         save_checkpoint(law, path)
