@@ -79,12 +79,12 @@ class ControllerNode(NnacNode):
             on_y = self._on_y_realtime
             self.loop.after_take = self.stepper.after_take
         self._y, self.loop.passive_wanted = self.stepper.on_y, self.stepper.waiting
-        info = not self.lockstep        # realtime: pairing by the samples' sequence numbers
-        self.sub_y = self.fast_subscription(Float64, interface.Y, on_y, qos, with_info=info)
+        with_info = not self.lockstep        # realtime: pairing by the samples' sequence numbers
+        self.sub_y = self.fast_subscription(Float64, interface.Y, on_y, qos, with_info=with_info)
         # the reference runs ahead: taken whenever the loop wakes (for y), waited for only
         # while a y waits for its sample (lockstep: passive_wanted)
         self.sub_ref = [self.fast_subscription(Float64, t, reference_callback(self.stepper, i), qos, wake=False,
-                                               with_info=info) for i, t in enumerate(topics)]
+                                               with_info=with_info) for i, t in enumerate(topics)]
         if not self.lockstep:
             answer_probes(self, qos)
         self.pairing = Pairing(self, self.sub_y)      # whose y the law answers (foreign_y)
