@@ -35,7 +35,7 @@ from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
 from nnac_ros import interface
 from nnac_ros.core.controller import ControllerParams
 from nnac_ros.core.sim import build_controller, steps_for
-from nnac_ros.interface import EXIT_FOREIGN, EXIT_OK, EXIT_PARAMS
+from nnac_ros.interface import EXIT_FOREIGN, EXIT_OK, EXIT_PARAMS, UsageError
 from nnac_ros.loop.controller import DesignCheck, Realtime, StartWait, lockstep, resume_law, save_law
 from nnac_ros.loop.pairing import Pairing, describe, resolve_names
 from nnac_ros.ros.base import NnacNode
@@ -115,7 +115,7 @@ class ControllerNode(NnacNode):
         if self.params["resume_from"]:
             try:
                 self.get_logger().info(resume_law(self.ctrl, self.params["resume_from"]))
-            except ValueError as exc:
+            except UsageError as exc:
                 raise StopNode(EXIT_PARAMS, str(exc)) from None
 
     def _save_checkpoint(self):

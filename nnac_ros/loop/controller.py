@@ -466,12 +466,14 @@ class DesignCheck:
 
 def resume_law(law, path: str) -> str:
     """Start ``law`` from the checkpoint file ``path``; returns the line to log.  Raises
-    ValueError with the line saying why it cannot (the node then exits with EXIT_PARAMS)."""
+    UsageError with the line saying why it cannot: the file cannot be read, or is not a
+    checkpoint of this law (the node then exits with EXIT_PARAMS)."""
     from nnac_ros.core.checkpoint import load_checkpoint
+    from nnac_ros.interface import UsageError
     try:
         load_checkpoint(law, path)
-    except (OSError, ValueError) as exc:
-        raise ValueError(f"controller_node: resume_from = {path!r}: {exc}") from None
+    except (OSError, UsageError) as exc:
+        raise UsageError(f"controller_node: resume_from = {path!r}: {exc}") from None
     return f"resumed the law from {path} (w_norm {law.last.w_norm:.6g}, phi {law.last.phi:.6g})"
 
 
