@@ -7,7 +7,7 @@
   <maintainer email="nnac-ros@example.invalid">nnac_ros developers</maintainer>
   <license>Apache-2.0</license>
 
-  <!-- The ROS packages the code imports (tests/test_package_xml.py keeps this list complete).
+  <!-- The ROS packages the code imports (tests/unit/test_package_xml.py keeps this list complete).
        The Python ones from PyPI (numpy, scipy, mcap, ...) are pyproject.toml's. -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>

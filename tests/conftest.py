@@ -14,8 +14,8 @@ tests that hold a run to a speed figure (freshness, rate, how soon): they depend
 machine, so a run leaves them out unless its ``-m`` names ``perf`` (``pytest -m perf``) or
 it names the test itself.  A perf test reads the figures of the run its correctness sibling
 made: in the same session through their module's fixture, or from an earlier session's
-``--run-figures FILE`` (``.ci/run`` runs the suite, then ``-m perf`` on the same file, so
-that no run is launched twice)."""
+``--run-figures FILE`` (default ``$NNAC_TEST_RUN_FIGURES``: ``.ci/run`` runs the suite, then
+``-m perf`` on the same file, so that no run is launched twice)."""
 import json
 import os
 import sys
@@ -46,10 +46,10 @@ from helpers import Peer  # noqa: E402
 
 
 def pytest_addoption(parser):
-    parser.addoption("--run-figures", metavar="FILE", default=None,
+    parser.addoption("--run-figures", metavar="FILE", default=os.environ.get("NNAC_TEST_RUN_FIGURES") or None,
                      help="a JSON file for the speed figures of the runs the tests launch: written by this "
                           "session, read by a later `-m perf` one, whose perf tests then check those runs' "
-                          "figures instead of launching the runs again")
+                          "figures instead of launching the runs again (default: $NNAC_TEST_RUN_FIGURES)")
 
 
 class RunFigures:

@@ -1,5 +1,5 @@
 """The loop on two hosts through an impaired link (``nnac bench impair``; the tests in
-``tests/test_impair.py`` run the same cases once each).
+``tests/netns/test_impair.py`` run the same cases once each).
 
 The rig (:mod:`nnac_ros.bench.netrig`): the controller on host b, the plant, the reference
 and the recorder on host a, realtime.  Cases:

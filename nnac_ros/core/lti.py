@@ -9,7 +9,7 @@ discretises it with the exact zero-order hold (the input is held constant over e
 sample, which is exactly what the node network does between two messages):
 :func:`scipy.signal.tf2ss`'s realisation, bit for bit, and the matrix exponential of
 :func:`nnac_ros.core.numerics.expm` (not scipy's, whose BLAS products give other last
-bits on other CPUs; ``tests/test_core_lti_plant.py`` checks both against scipy).
+bits on other CPUs; ``tests/unit/test_core_lti_plant.py`` checks both against scipy).
 ``scipy.signal`` costs 0.5-0.7 s to import, on the start path of every node that builds
 a controller; other discretisation methods still use it.
 

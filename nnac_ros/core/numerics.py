@@ -2,7 +2,7 @@
 
 A bag replays bit for bit only if every value the loop computes is the same on the
 machine that replays it.  Three kinds of library kernel break that, each measured by
-``tests/test_dispatch.py``'s runs under emulated CPUs:
+``tests/unit/test_dispatch.py``'s runs under emulated CPUs:
 
 * **BLAS** (``np.dot``, ``@``, ``tensordot``, ``einsum``, scipy's ``expm``): OpenBLAS
   chooses its kernels per CPU at run time, and they differ in summation order and in
@@ -29,7 +29,7 @@ functions here are written with those alone, in an order the code fixes:
   in Python floats.
 
 None of these is correctly rounded; each is within a few units in the last place of
-the true value (``tests/test_numerics.py`` checks them against :mod:`decimal`).
+the true value (``tests/unit/test_numerics.py`` checks them against :mod:`decimal`).
 """
 from __future__ import annotations
 

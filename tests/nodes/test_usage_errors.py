@@ -12,7 +12,7 @@ import pytest
 from helpers import run_cli
 from nnac_ros.interface import EXIT_PARAMS, UsageError
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_the_checks_errors_are_usage_errors():

@@ -16,7 +16,7 @@ from nnac_ros import interface
 from nnac_ros.interface import UsageError
 from nnac_ros.runtime import settings
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SOURCES = ("nnac_ros", "plant_node", "controller_node", "reference_node")
 TABLE = re.compile(r"<!-- settings table: [^\n]*-->\n(.*?)<!-- end of settings table -->", re.S)
 
