@@ -6,31 +6,18 @@ publish the step's record ``/plant/record`` = (x_k, Delta_k, u_k, age 0); integr
 x_(k+1) = RK4(x_k, u_k, Td); go to step k+1.  It runs as fast as the loop allows and
 reproduces the offline simulator sample for sample.
 realtime: a Td wall-clock timer on a fixed grid t_0 + k Td; at the end of step k it
-integrates with the latest u (zero-order hold, :class:`~nnac_ros.core.timing.InputPolicy`).
-The loop's readers are best effort (:data:`nnac_ros.interface.LOOP_RT_QOS`): a u lost on
-the wire is never waited for, the next one is applied.  Each u is matched to the y it
-answers by the controller's record (``y_step`` of the record whose ``u_seq`` is the u's
-publication sequence number), so the u applied has an exact age of ``k - j`` periods (0 =
-fresh); with a controller that publishes no record, j is estimated as the newest y
-published when the u arrived.  Once the age reaches ``u_timeout_periods`` the u counts as
-lost and ``u_timeout_action`` applies: hold the last u, apply 0, or stop the run (exit
-status 4); with hold or zero a u ``u_stop_periods`` old stops the run too.  A fresh u
-that comes back is applied at once.  Every step is on record: ``/plant/record`` carries
-the u integrated over step k and its age, so ``nnac analyze --replay`` re-runs the plant
-offline on exactly what it integrated; the timing (fresh share, stale runs, ages,
-sampling error, period, y -> u latency: :class:`~nnac_ros.core.timing.TimingStats`) is
-published as JSON on ``/plant/timing`` at 1 Hz and at the end, and printed in SUMMARY.
-
-The realtime start barrier sends one probe per period, padded to the bytes a step of the
-loop sends (:func:`nnac_ros.interface.probe_pad_floats`), so that it loads the link as
-the run will; the controller answers each at once.  The run starts once
-``PROBE_MIN_SHARE`` of the last ``PROBE_N`` probes came back within ``PROBE_OK_S``.
-Otherwise, after ``PROBE_LIMIT_S``, with ``start_barrier = require`` the plant refuses to
-start (exit status 5) with one line saying what it measured and what the loop needs.
+integrates with the latest u, of a known age, under the input policy ``u_timeout_action``
+(:class:`~nnac_ros.loop.plant.RealtimePlant`); the timing is published as JSON on
+``/plant/timing`` at 1 Hz and at the end, and printed in SUMMARY.  Step 0 waits for the
+start barrier (:mod:`nnac_ros.loop.barrier`: the others' ready, in realtime the probes).
 
 Invalid u (non-finite, or |u| > u_bound) is never integrated: the safe input 0 is
 applied instead, counted and reported.  The divergence guard ends the run with exit
-status 3 and the message "diverged at t = ...".
+status 3 and the message "diverged at t = ...".  A foreign publisher on ``/u``:
+``foreign_u`` (:mod:`nnac_ros.loop.guard`).
+
+This module is the ROS shell: parameters, publishers, subscriptions and timers, wired to
+the ROS-free steppers of :mod:`nnac_ros.loop`.
 """
 from __future__ import annotations
 
@@ -46,7 +33,6 @@ from nnac_ros.core.metrics import RunningMetrics
 from nnac_ros.core.sim import build_plant, steps_for
 from nnac_ros.core.timing import InputPolicy
 from nnac_ros.interface import EXIT_DIVERGED, EXIT_FOREIGN, EXIT_LINK
-from nnac_ros.loop import diagnostics
 from nnac_ros.loop.barrier import PROBE, START, Probe, StartBarrier
 from nnac_ros.loop.guard import ForeignGuard
 from nnac_ros.loop.pairing import Pairing
@@ -87,9 +73,11 @@ class PlantNode(NnacNode):
             put = metrics.reference
             self.fast_subscription(Float64, interface.YD, lambda msg, seq: put(seq - 1, msg.data), qos,
                                    with_info=True)
-        io = PlantIO(publish_y=self._publisher_of_floats(), publish_record=self._record_publisher(),
-                     end=self._end, progress=self._progress, log=self.get_logger(), warn_invalid=self._warn_invalid,
-                     publish_clock=self._publish_clock)
+        log = self.get_logger()
+        io = PlantIO(publish_y=float_sender(self.pub_y), publish_record=record_sender(self.pub_record, sim),
+                     end=self._end, progress=progress_line(self.td, K), log=log,
+                     warn_invalid=lambda text: log.warning(text, throttle_duration_sec=1.0),
+                     publish_clock=clock_sender(self.pub_clock, self.td))
         kw = dict(c=p["c"], steps=K, u_bound=p["u_bound"], divergence_bound=p["divergence_bound"], io=io,
                   metrics=metrics)
         if self.lockstep:
@@ -109,54 +97,20 @@ class PlantNode(NnacNode):
                                               qos, wake=False)
         self.sub_u = self.fast_subscription(Float64, interface.U, self.plant.on_u, qos, with_info=not self.lockstep)
         self.pairing = Pairing(self, self.sub_u)      # who may command the plant (foreign_u)
+        self.barrier = StartBarrier(p["wait_for"], self.lockstep, log.info)
         self.guard = ForeignGuard(
             self.pairing, peer="the paired controller", param="foreign_u", policy=p["foreign_u"], sample="u",
-            log=self.get_logger(), stop=self._stop_foreign, pair_late=True, pair_names=self._pair_names,
+            log=log, stop=self._stop_foreign, pair_late=True, pair_names=self.barrier.pair_names,
             rejoin_note=" (a new endpoint of the same node, the old one gone)",
             warn_note=": its u cannot be told from the controller's")
         self.plant.guard_with(self.guard)
         self._probe = None      # the probe phase (realtime, see _check_start)
-        self.probe_report = ""
-        self.barrier = StartBarrier(p["wait_for"], self.lockstep, self.get_logger().info)
         self.create_subscription(String, interface.READY, self._on_ready, READY_QOS)
         self.started = False
         self._t_wall0 = self._t_end = None
         self._start_timer = self.wall_timer(0.02, self._check_start)
 
     # -- what the steppers do through the node -------------------------------------
-    def _publisher_of_floats(self):
-        m, publish = Float64(), self.pub_y.publish
-
-        def publish_y(y: float) -> None:
-            m.data = y
-            publish(m)
-        return publish_y
-
-    def _record_publisher(self):
-        """``/plant/record`` of step k: x_k, Delta_k, the u integrated over step k, its age."""
-        fields = interface.plant_record_fields(self.sim.plant.n_states)
-        m, publish = Float64MultiArray(), self.pub_record.publish
-        m.layout.dim = [MultiArrayDimension(label=interface.record_label(fields), size=len(fields),
-                                            stride=len(fields))]
-
-        def publish_record(x, delta: float, u: float, age: int) -> None:
-            m.data = [*x, delta, u, float(age)]
-            publish(m)
-        return publish_record
-
-    def _publish_clock(self, k: int) -> None:
-        ns = int(round(k * self.td * 1e9))
-        self.pub_clock.publish(Clock(clock=Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)))
-
-    def _warn_invalid(self, text: str) -> None:
-        self.get_logger().warning(text, throttle_duration_sec=1.0)
-
-    def _progress(self, k: int) -> None:
-        """The launcher's progress line (simulated time of step k, of the run's length)."""
-        K = self.plant.K
-        lines.emit(interface.PROGRESS, interface.PLANT_NODE, t=round(k * self.td, 6),
-                   of=round(K * self.td, 6) if K else 0.0)
-
     def _end(self, code: int, reason: str) -> None:
         self._t_end = time.perf_counter()
         if code == EXIT_DIVERGED:
@@ -202,31 +156,25 @@ class PlantNode(NnacNode):
                 and self.pub_probe.get_subscription_count() >= 1)
 
     def _probe_send(self):
+        """One probe per period; once the barrier's time is up, refuse to start
+        (start_barrier = require) or start anyway."""
         pid = self._probe.send(time.monotonic())
-        if pid is None:
-            return self._probe_verdict()
-        m = self._probe_msg
-        m.data = [float(pid), *self._probe_pad]
-        self.pub_probe.publish(m)
+        if pid is not None:
+            self._probe_msg.data = [float(pid), *self._probe_pad]
+            return self.pub_probe.publish(self._probe_msg)
+        refuse, line = self._probe.verdict(self.params["start_barrier"])
+        if refuse:
+            raise StopNode(EXIT_LINK, line)
+        self.get_logger().warning(line)
+        self._start()
 
     def _on_probe_ack(self, msg):
         if self.started or self._probe is None or not msg.data:
             return
         line = self._probe.ack(int(msg.data[0]), time.monotonic())
         if line:
-            self.probe_report = line
             self.get_logger().info(line)
             self._start()
-
-    def _probe_verdict(self) -> None:
-        """The barrier's time is up: refuse to start (start_barrier = require) or start anyway."""
-        what = self._probe.verdict()
-        if self.params["start_barrier"] == "require":
-            raise StopNode(EXIT_LINK, f"plant_node: {what}: refusing to start (start_barrier = require; "
-                           "start_barrier:=warn starts anyway)")
-        self.probe_report = what + "; starting anyway (start_barrier = warn)"
-        self.get_logger().warning(self.probe_report)
-        self._start()
 
     def _start(self) -> None:
         self._start_timer.cancel()
@@ -247,12 +195,6 @@ class PlantNode(NnacNode):
             self.plant.timer = self.fast_timer(self.td, self.plant.tick)
         self.wall_timer(1.0, self._publish_counters)
 
-    def _pair_names(self):
-        """Whom to pair with on /u: the controller that said ready, when the plant waited
-        for it (else every publisher there at the first u)."""
-        ctrl = [n for n in self.params["wait_for"] if n == interface.CONTROLLER_NODE and n in self.barrier.ready]
-        return ctrl or None
-
     # -- reporting ----------------------------------------------------------------------
     def _publish_counters(self):
         self.publish_float(self.pub_invalid, self.plant.n_invalid_u)
@@ -268,9 +210,7 @@ class PlantNode(NnacNode):
         many stale u in the last period; the realtime figures of the last /plant/timing."""
         if self.started:
             return self.plant.status(self.diag_since, self._extra_u_text)
-        waiting = self.barrier.waiting()
-        return (diagnostics.OK, "waiting for " + (", ".join(waiting) if waiting else "matches") + " before step 0",
-                self.plant.status_values())
+        return self.plant.waiting_status(self.barrier.waiting())
 
     def _extra_u_text(self, extra: int, late: int, guessed: int = 0) -> str:
         topic = self.sub_u.topic_name
@@ -285,6 +225,46 @@ class PlantNode(NnacNode):
             self._publish_counters()
         wall = (self._t_end or time.perf_counter()) - self._t_wall0
         lines.emit(interface.SUMMARY, interface.PLANT_NODE, **self.plant.summary(wall))
+
+
+def float_sender(pub):
+    """``publish(y)`` of one Float64 message, reused (its data is copied at publication)."""
+    m, publish = Float64(), pub.publish
+
+    def publish_y(y: float) -> None:
+        m.data = y
+        publish(m)
+    return publish_y
+
+
+def record_sender(pub, sim):
+    """``publish(x, delta, u, age)`` of ``/plant/record`` of step k: x_k, Delta_k, the u
+    integrated over step k, its age (one message, reused, its layout naming the fields)."""
+    fields = interface.plant_record_fields(sim.plant.n_states)
+    m, publish = Float64MultiArray(), pub.publish
+    m.layout.dim = [MultiArrayDimension(label=interface.record_label(fields), size=len(fields), stride=len(fields))]
+
+    def publish_record(x, delta: float, u: float, age: int) -> None:
+        m.data = [*x, delta, u, float(age)]
+        publish(m)
+    return publish_record
+
+
+def clock_sender(pub, td: float):
+    """``publish(k)`` of ``/clock`` = t_k."""
+    def publish_clock(k: int) -> None:
+        ns = int(round(k * td * 1e9))
+        pub.publish(Clock(clock=Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)))
+    return publish_clock
+
+
+def progress_line(td: float, steps: int | None):
+    """``progress(k)``: the launcher's progress line (simulated time of step k, of the run's length)."""
+    of = round(steps * td, 6) if steps else 0.0
+
+    def progress(k: int) -> None:
+        lines.emit(interface.PROGRESS, interface.PLANT_NODE, t=round(k * td, 6), of=of)
+    return progress
 
 
 def main(args=None) -> int:

@@ -4,10 +4,14 @@
 the node asks, whether to wait, to probe the link (realtime) or to start; after
 :data:`~nnac_ros.interface.WAIT_REPORT_S` of waiting it says once what for.
 :class:`Probe` is the realtime handshake: one probe per period, padded to the bytes a step
-of the loop sends, until ``PROBE_MIN_SHARE`` of the last ``PROBE_N`` came back within
-``PROBE_OK_S`` (warm processes, code paths and DDS paths; a controller still busy with its
-start-up; a link that carries the loop's bytes: a share, not a run, so that a lossy link
-that carries the loop passes), at most ``PROBE_LIMIT_S``; then its verdict.
+of the loop sends (:func:`nnac_ros.interface.probe_pad_floats`), so that it loads the link
+as the run will (the controller answers each at once), until ``PROBE_MIN_SHARE`` of the
+last ``PROBE_N`` came back within ``PROBE_OK_S`` (warm processes, code paths and DDS paths;
+a controller still busy with its start-up; a link that carries the loop's bytes: a share,
+not a run, so that a lossy link that carries the loop passes), at most ``PROBE_LIMIT_S``;
+then its verdict: with ``start_barrier = require`` the plant refuses to start (exit
+status 5) with one line saying what it measured and what the loop needs, with ``warn`` it
+starts anyway.
 """
 from __future__ import annotations
 
@@ -63,6 +67,12 @@ class StartBarrier:
             return False
         self.ready.add(name)
         return True
+
+    def pair_names(self) -> list[str] | None:
+        """Whom to pair with on /u: the controller that said ready, when the plant waited
+        for it (else None: every publisher there at the first u)."""
+        ctrl = [n for n in self.wait_for if n == interface.CONTROLLER_NODE and n in self.ready]
+        return ctrl or None
 
     def waiting(self) -> list[str]:
         """The awaited nodes that have not said ready."""
@@ -136,7 +146,16 @@ class Probe:
                     f"within {PROBE_OK_S * 1e3:g} ms, {now - self.since:.3f} s")
         return None
 
-    def verdict(self) -> str:
+    def verdict(self, policy: str) -> tuple[bool, str]:
+        """The barrier's time is up: (refuse to start, the line saying so) under the
+        ``start_barrier`` ``policy`` (``require``: refuse, exit status 5; ``warn``: start anyway)."""
+        what = self.measured()
+        if policy == "require":
+            return True, (f"plant_node: {what}: refusing to start (start_barrier = require; "
+                          "start_barrier:=warn starts anyway)")
+        return False, what + "; starting anyway (start_barrier = warn)"
+
+    def measured(self) -> str:
         """What the barrier measured in its time and what the loop needs (one line)."""
         ok, rtt = self.ok, self.rtt
         med = f"{statistics.median(rtt) * 1e3:.3g} ms" if rtt else "none came back"

@@ -8,7 +8,19 @@ record of step k (off the critical path: the controller is already computing u_(
 :class:`RealtimePlant`: at each tick of a Td timer (:meth:`~RealtimePlant.tick`) the latest
 u is matched with the y it answers (the controller's record, else an estimate), handed to
 the :class:`~nnac_ros.core.timing.InputPolicy` (hold, zero, stop) and integrated; its age
-and the tick's timing go to :class:`~nnac_ros.core.timing.TimingStats`.
+and the tick's timing go to :class:`~nnac_ros.core.timing.TimingStats`.  The loop's
+readers are best effort (:data:`nnac_ros.interface.LOOP_RT_QOS`): a u lost on the wire is
+never waited for, the next one is applied.  Each u is matched to the y it answers by the
+controller's record (``y_step`` of the record whose ``u_seq`` is the u's publication
+sequence number), so the u applied has an exact age of ``k - j`` periods (0 = fresh);
+with a controller that publishes no record, j is estimated as the newest y published when
+the u arrived.  Once the age reaches ``u_timeout_periods`` the u counts as lost and
+``u_timeout_action`` applies: hold the last u, apply 0, or stop the run (exit status 4);
+with hold or zero a u ``u_stop_periods`` old stops the run too.  A fresh u that comes back
+is applied at once.  Every step is on record: ``/plant/record`` carries the u integrated
+over step k and its age, so ``nnac analyze --replay`` re-runs the plant offline on exactly
+what it integrated; the timing (fresh share, stale runs, ages, sampling error, period,
+y -> u latency) is in the SUMMARY and on ``/plant/timing``.
 
 Both keep the run's counters, end it (:meth:`PlantStepper.check_end`: diverged, or the
 run's K steps done), build its ``/diagnostics`` status and its SUMMARY fields.  They take
@@ -167,6 +179,11 @@ class PlantStepper:
             kv["foreign_u"] = ", ".join(sorted(set(p.foreign.values())))
         self.timing_status(r, kv, since)
         return (*r.result(), kv)
+
+    def waiting_status(self, waiting: list[str]):
+        """The status before step 0: OK, waiting for the nodes ``waiting`` (or the matches)."""
+        what = ", ".join(waiting) if waiting else "matches"
+        return diagnostics.OK, "waiting for " + what + " before step 0", self.status_values()
 
     def status_values(self) -> dict:
         """The key/values every status has."""
