@@ -69,10 +69,6 @@ class PlantNode(NnacNode):
         # no recorder: the run's headline metrics from the plant's own samples and the
         # reference's yd (SUMMARY; `nnac launch --no-bag` prints the result line of a bag)
         metrics = None if p["recording"] or events_executor() else RunningMetrics(self.td)
-        if metrics is not None:
-            put = metrics.reference
-            self.fast_subscription(Float64, interface.YD, lambda msg, seq: put(seq - 1, msg.data), qos,
-                                   with_info=True)
         log = self.get_logger()
         io = PlantIO(publish_y=float_sender(self.pub_y), publish_record=record_sender(self.pub_record, sim),
                      end=self._end, progress=progress_line(self.td, K), log=log,
@@ -91,11 +87,15 @@ class PlantNode(NnacNode):
             self._probe_pad = [0.0] * interface.probe_pad_floats(p["relative_degree"], to_plant=False)
             self.sub_ack = self.fast_subscription(Float64MultiArray, interface.PROBE_ACK, self._on_probe_ack, qos)
             hold = InputPolicy(p["u_timeout_periods"], p["u_timeout_action"], p["u_stop_periods"])
-            self.plant = RealtimePlant(sim, hold=hold, take_records=lambda: self.loop.take(sub_crec), **kw)
-            # the controller's record says which y each u answers; taken whenever the loop wakes
-            sub_crec = self.fast_subscription(Float64MultiArray, interface.CONTROLLER_RECORD, self.plant.on_record,
-                                              qos, wake=False)
+            self.plant = RealtimePlant(sim, hold=hold, take_records=lambda: self.loop.take(self.sub_crec), **kw)
         self.sub_u = self.fast_subscription(Float64, interface.U, self.plant.on_u, qos, with_info=not self.lockstep)
+        if not self.lockstep:     # the controller's record says which y each u answers; taken whenever the loop wakes
+            self.sub_crec = self.fast_subscription(Float64MultiArray, interface.CONTROLLER_RECORD,
+                                                   self.plant.on_record, qos, wake=False)
+        if metrics is not None:
+            put = metrics.reference
+            self.fast_subscription(Float64, interface.YD, lambda msg, seq: put(seq - 1, msg.data), qos,
+                                   with_info=True)
         self.pairing = Pairing(self, self.sub_u)      # who may command the plant (foreign_u)
         self.barrier = StartBarrier(p["wait_for"], self.lockstep, log.info)
         self.guard = ForeignGuard(
