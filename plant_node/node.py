@@ -112,6 +112,7 @@ class PlantNode(NnacNode):
 
     # -- what the steppers do through the node -------------------------------------
     def _end(self, code: int, reason: str) -> None:
+        """End the run: the counters (and the divergence time) on their topics, then exit ``code``."""
         self._t_end = time.perf_counter()
         if code == EXIT_DIVERGED:
             self.publish_float(self.pub_diverged, self.sim.t)
@@ -161,7 +162,8 @@ class PlantNode(NnacNode):
         pid = self._probe.send(time.monotonic())
         if pid is not None:
             self._probe_msg.data = [float(pid), *self._probe_pad]
-            return self.pub_probe.publish(self._probe_msg)
+            self.pub_probe.publish(self._probe_msg)
+            return
         refuse, line = self._probe.verdict(self.params["start_barrier"])
         if refuse:
             raise StopNode(EXIT_LINK, line)
@@ -213,6 +215,7 @@ class PlantNode(NnacNode):
         return self.plant.waiting_status(self.barrier.waiting())
 
     def _extra_u_text(self, extra: int, late: int, guessed: int = 0) -> str:
+        """:func:`~nnac_ros.loop.plant.extra_u_text` with the publishers the graph shows on /u now."""
         topic = self.sub_u.topic_name
         return extra_u_text(extra, late, guessed, topic, self.count_publishers(topic), self.lockstep)
 
