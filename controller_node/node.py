@@ -37,7 +37,8 @@ from nnac_ros.core.controller import ControllerParams
 from nnac_ros.core.sim import build_controller, steps_for
 from nnac_ros.interface import EXIT_FOREIGN, EXIT_OK, EXIT_PARAMS, UsageError
 from nnac_ros.loop.controller import DesignCheck, Realtime, StartWait, lockstep, resume_law, save_law
-from nnac_ros.loop.pairing import Pairing, describe, resolve_names
+from nnac_ros.loop.guard import ForeignGuard
+from nnac_ros.loop.pairing import Pairing
 from nnac_ros.ros.base import NnacNode
 from nnac_ros.ros.qos import DATA_QOS, READY_QOS, loop_reader_qos
 from nnac_ros.ros.runner import StopNode, run_node
@@ -88,6 +89,8 @@ class ControllerNode(NnacNode):
         if not self.lockstep:
             answer_probes(self, qos)
         self.pairing = Pairing(self, self.sub_y)      # whose y the law answers (foreign_y)
+        self.guard = ForeignGuard(self.pairing, peer="the paired plant", param="foreign_y", policy=p["foreign_y"],
+                                  sample="y", log=log, stop=self._stop_foreign, name_wait_s=0.3)
         self.pub_u = None
         self.start = StartWait(p["recording"], log.info, log.warning)
         if p["recording"]:
@@ -141,7 +144,7 @@ class ControllerNode(NnacNode):
         self.pub_sat = self.float_publisher(interface.CONTROLLER_SATURATED)
         self.wall_timer(1.0, self._publish_counters)
         self.wall_timer(0.1, self._watch_publishers)
-        self.get_logger().info(f"paired with {self.pairing.pair()} on {self.sub_y.topic_name}")
+        self.guard.pair()
         self._outputs_timer = self.wall_timer(0.01, self._check_outputs)
 
     def _check_outputs(self):
@@ -169,28 +172,13 @@ class ControllerNode(NnacNode):
         self._y(seq - 1, msg.data)
 
     def _watch_publishers(self) -> None:
-        """The publishers on /y against the pairing (foreign_y: stop or warn); the paired
-        plant's name once the graph has it, if it had not at the pairing."""
-        if self.pub_u is None:
-            return
-        learned = self.pairing.learned_line()
-        if learned:
-            self.get_logger().info(learned)
-        if not self.pairing.changed():
-            return
-        rejoined = self.pairing.rejoined
-        fresh = self.pairing.check()
-        if self.pairing.rejoined != rejoined:
-            self.get_logger().warning(f"the paired plant came back on {self.sub_y.topic_name}")
-        if not fresh:
-            return
-        fresh = resolve_names(self.pairing, fresh, 0.3 if self.params["foreign_y"] == "stop" else 0.0)
-        what = (f"a publisher on {self.sub_y.topic_name} that is not the paired plant "
-                f"({self.pairing.names_text()}): {describe(fresh)}")
-        if self.params["foreign_y"] == "stop":
-            raise StopNode(EXIT_FOREIGN, f"controller_node: stopped after {self.stepper.steps} steps: {what} "
-                           "(foreign_y = stop; no y of it was used)")
-        self.get_logger().error(f"{what}; going on (foreign_y = warn)")
+        """The publishers on /y against the pairing (foreign_y: :mod:`nnac_ros.loop.guard`),
+        once the node has paired (when its outputs are made)."""
+        if self.pub_u is not None:
+            self.guard.watch()
+
+    def _stop_foreign(self, detail: str) -> None:
+        raise StopNode(EXIT_FOREIGN, f"controller_node: stopped after {self.stepper.steps} steps: {detail}")
 
     # -- what the stepper calls, and the node's reports ---------------------------------
     def _finish(self, text: str) -> None:
