@@ -80,7 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _register_launch(sub):
-    from nnac_ros.ros.launch import register
+    from nnac_ros.cli.launch import register
     register(sub)
 
 

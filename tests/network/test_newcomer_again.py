@@ -540,9 +540,9 @@ def test_a_bag_holds_as_many_reference_samples_as_y(tmp_path, mode):
 def test_the_last5_window_is_named_the_same_in_sim_and_launch(duration, scope):
     """``sim`` (its table) and ``launch`` (its result line) say the same window: a run of
     at most 5 s is the whole run, also at exactly 5 s."""
+    from nnac_ros.cli.launch import _tracked_line
     from nnac_ros.core import Scenario, simulate
     from nnac_ros.core.metrics import format_table, last5_scope
-    from nnac_ros.ros.launch import _tracked_line
     m = simulate(Scenario.load("robust"), duration).metrics
     assert last5_scope(m) == scope
     row = next(ln for ln in format_table({"robust": m}).splitlines() if ln.startswith("RMS(e)"))
@@ -593,7 +593,8 @@ def test_recover_does_not_say_at_least_0_messages():
 def test_launch_timing_has_no_negative_stop():
     """The controller and the reference leave before the plant, which waits for them to be
     gone (its SUMMARY line comes before that wait)."""
-    from nnac_ros.ros.launch import Child, run_timing, timing_lines
+    from nnac_ros.cli.launch import timing_lines
+    from nnac_ros.ros.launch import Child, run_timing
     t0 = 1000.0
     kids = [Child(interface.REFERENCE_NODE, None, [], events={"spawn": t0, "eof": t0 + 3.05}),
             Child(interface.CONTROLLER_NODE, None, [], events={"spawn": t0, "eof": t0 + 3.06}),

@@ -114,8 +114,9 @@ def test_readme_shows_the_result_line_nnac_launch_prints(tmp_path):
     import subprocess
     import sys
 
+    from nnac_ros.cli.launch import headline
     from nnac_ros.interface import EXIT_OK
-    from nnac_ros.ros.launch import LaunchResult, headline
+    from nnac_ros.ros.launch import LaunchResult
     bag = tmp_path / "robust"
     p = subprocess.run([sys.executable, "-m", "nnac_ros.cli", "sim", "--scenario", "robust", "--bag", str(bag)],
                        capture_output=True, text=True, timeout=300, check=False)

@@ -4,7 +4,8 @@ without a bag."""
 import pytest
 
 from nnac_ros import interface as I
-from nnac_ros.ros.launch import Child, LaunchResult, _result_without_bag, run_timing, timing_lines
+from nnac_ros.cli.launch import _result_without_bag, timing_lines
+from nnac_ros.ros.launch import Child, LaunchResult, run_timing
 
 
 def _child(name, events, summary=None):
@@ -73,7 +74,7 @@ def test_headline_of_a_bag_without_metrics_says_n_a(monkeypatch):
     """A recorder that missed samples can leave analyze without RMS(e): the headline says
     n/a instead of failing on None."""
     import nnac_ros.analysis.runs as A
-    from nnac_ros.ros.launch import headline
+    from nnac_ros.cli.launch import headline
     monkeypatch.setattr(A, "analyze", lambda bag: {"rms_e_last5": None, "max_abs_e_last5": None, "tv_u": 1.5,
                                                    "max_abs_u": None, "diverged": False})
     res = _res(I.EXIT_OK)
