@@ -11,11 +11,11 @@ offline studies in :mod:`nnac_ros.report.offline`, the sensitivity and design st
 :func:`report_data` reduces them to ONE JSON-serialisable dict, the verdicts
 (:mod:`nnac_ros.report.verdicts`) among it (``nnac reproduce --json`` prints it); and
 :func:`write_report` fills the template ``nnac_ros/report/templates/report.md.j2`` with it.
+The command line is :mod:`nnac_ros.cli.reproduce`.
 """
 from __future__ import annotations
 
 import json
-import time
 from pathlib import Path
 
 import numpy as np
@@ -72,7 +72,7 @@ FIGURES = [
 ]
 
 
-def _progress_total() -> int:
+def progress_total() -> int:
     """Steps of the progress bar: the network runs, the Monte Carlo studies, the timing
     table's studies, the envelopes, the rest of the offline studies."""
     return len(RUNS) + len(MC) + len(TIMING_FORMS) * len(TIMING_MODELS) + len(SWEEPS) + 1
@@ -254,32 +254,3 @@ def write_samples(duration: float = SAMPLE_S) -> list[Path]:
         Launcher(Scenario.load(scen), "lockstep", duration, bag=str(bag)).run()
         outs.append(bag)
     return outs
-
-
-def cmd_reproduce(args) -> int:
-    from nnac_ros.runtime.progress import Progress
-    t0 = time.monotonic()
-    with Progress("reproduce", total=_progress_total(), unit="step") as bar:
-        data = report_data(run_all(Path(args.out), args.seeds, args.jobs, args.bags, progress=bar))
-    report = write_report(data, Path(args.out))
-    if args.samples:
-        write_samples()
-    Steps().say(f"report: {report} ({time.monotonic() - t0:.0f} s)")
-    print(json.dumps(data, indent=1) if args.json else report)
-    return 0
-
-
-def register(sub) -> None:
-    from nnac_ros.runtime.args import count, output_dir
-    p = sub.add_parser("reproduce", help="run Section 5 through the node network and write the report")
-    p.add_argument("--out", type=output_dir, default="report", help="report directory (default: report/)")
-    p.add_argument("--seeds", type=count, default=100, help="Monte Carlo runs per study")
-    p.add_argument("--jobs", type=count, default=None)
-    p.add_argument("--samples", action="store_true", help="also rewrite the sample bags in bags/samples/")
-    p.add_argument("--bags", default=None, metavar="DIR",
-                   help="where the runs' bags go (default: bags/reproduce/; replaced run by run)")
-    p.add_argument("--json", action="store_true",
-                   help="print the report's data (JSON: what the template reads) instead of the report's path")
-    from nnac_ros.runtime.args import add_progress
-    add_progress(p)
-    p.set_defaults(func=cmd_reproduce)

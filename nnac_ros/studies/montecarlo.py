@@ -9,15 +9,14 @@ with probability P, ``default_rng(20_000 + i)``), ``--outage T:N:hold|zero``
 bag, the same for every run).  Runs go to a local process pool, or with
 ``--scheduler tcp://HOST:PORT`` to an existing Dask cluster (:mod:`nnac_ros.studies.runner`),
 seeded per run, so results do not depend on the engine or on ``--jobs``.  Reported: the success rate
-(no divergence), and the distributions of RMS(e) over the last 5 s and of TV(u).
+(no divergence), and the distributions of RMS(e) over the last 5 s and of TV(u).  The
+command line is :mod:`nnac_ros.cli.montecarlo`.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from nnac_ros.core import Scenario
-from nnac_ros.interface import UsageError
-from nnac_ros.runtime import args as cliargs
 from nnac_ros.studies.runner import (
     Run,
     TimingSpec,
@@ -25,14 +24,10 @@ from nnac_ros.studies.runner import (
     check_scheduler,
     check_seeds,
     perturbation_overrides,
-    print_study,
-    progress_printer,
     run_many,
     run_one,
     scenario_ref,
     summarize,
-    synthetic_timing,
-    timing_from_bag,
 )
 
 __all__ = ["montecarlo", "format_summary", "plot_summary", "run_one", "perturbation_overrides"]
@@ -109,70 +104,11 @@ def plot_summary(summaries: list[dict], path) -> None:
     plt.close(fig)
 
 
-def timing_from_args(args) -> TimingSpec:
-    """The timing model of ``--stale`` / ``--outage`` / ``--timing-from``."""
-    stale, outages, bag = getattr(args, "stale", 0.0), getattr(args, "outages", []), getattr(args, "timing_from", None)
-    if bag is not None:
-        if stale or outages:
-            raise UsageError("--timing-from cannot be combined with --stale or --outage (a recorded pattern "
-                             "or a synthetic one)")
-        return timing_from_bag(bag)
-    return synthetic_timing(stale, outages)
-
-
-def cmd_montecarlo(args) -> int:
-    timing = timing_from_args(args)
-    with progress_printer(f"montecarlo {args.scenario}") as bar:
-        s = montecarlo(args.scenario, args.seeds, args.perturb, args.jobs, args.overrides, args.duration,
-                       bar, timing, args.scheduler)
-    return print_study(s, args, plot_summary, format_summary)
-
-
-def add_timing_args(p) -> None:
-    p.add_argument("--stale", type=cliargs.fraction, default=0.0, metavar="P",
-                   help="timing: miss each step's fresh u with probability P in [0, 1) (seeded per run)")
-    p.add_argument("--outage", dest="outages", action="append", default=[], metavar="T:N:hold|zero",
-                   help="timing: from t = T [s], N steps without a fresh u, holding the last u or applying 0 "
-                        "(repeatable)")
-    p.add_argument("--timing-from", dest="timing_from", default=None, metavar="BAG",
-                   help="timing: the age pattern (u_age of /plant/record) of a realtime bag, "
-                        "with its plant's u_timeout_periods and u_timeout_action")
-
-
 def _scheduler_type(s):
+    """``--scheduler``'s argparse type: ``nnac montecarlo``, ``nnac sweep`` and
+    ``python -m nnac_ros.report.sensitivity``."""
     import argparse
     try:
         return check_scheduler(s)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc).replace("--scheduler ", "", 1)) from None
-
-
-def add_scheduler_arg(p) -> None:
-    p.add_argument("--scheduler", type=_scheduler_type, default=None, metavar="tcp://HOST:PORT",
-                   help="run on this existing Dask cluster instead of local processes (needs the [cluster] "
-                        "extra; results are the same)")
-
-
-def add_study_args(p) -> None:
-    """The options ``nnac montecarlo`` and ``nnac sweep`` share, each with its check."""
-    p.add_argument("--perturb", type=cliargs.fraction, default=0.0, metavar="P",
-                   help="scale each plant coefficient by U[1-P, 1+P], P in [0, 1)")
-    add_timing_args(p)
-    p.add_argument("--jobs", type=cliargs.count, default=None, help="worker processes (default: all cores)")
-    add_scheduler_arg(p)
-    p.add_argument("--duration", type=cliargs.positive, default=None, metavar="S",
-                   help="run length [s] (default: the scenario's)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="NODE.PARAM=VALUE")
-
-
-def register(sub) -> None:
-    p = sub.add_parser("montecarlo", help="many offline closed loops over seeds, plant perturbations and "
-                                          "network timing")
-    p.add_argument("--scenario", default="robust")
-    p.add_argument("--seeds", type=cliargs.count, default=100, help="runs (weight seeds 0..N-1)")
-    add_study_args(p)
-    p.add_argument("--plot", type=cliargs.image_file, default=None, metavar="PNG")
-    p.add_argument("--json", action="store_true")
-    from nnac_ros.runtime.args import add_progress
-    add_progress(p)
-    p.set_defaults(func=cmd_montecarlo)

@@ -382,27 +382,3 @@ def summarize(rows: list[dict]) -> dict:
             "rms_e_last5": dist(r["rms_e_last5"] for r in ok), "tv_u": dist(r["tv_u"] for r in ok),
             "diverged_at": dist(r["diverged_at"] for r in rows if r["diverged"]),
             "diverged_runs": [r["run"] for r in rows if r["diverged"]]}
-
-
-def progress_printer(label: str = "runs"):
-    """A :class:`nnac_ros.runtime.progress.Progress` for a study (a bar on a terminal, a few
-    lines otherwise)."""
-    from nnac_ros.runtime.progress import Progress
-    return Progress(label, unit="run")
-
-
-def print_study(s: dict, args, plot, text) -> int:
-    """The end of ``nnac montecarlo`` and ``nnac sweep``: the figure (``--plot``), then the
-    summary as JSON (``--json``) or as ``text(s)``; returns the exit status."""
-    import json
-    import sys
-    if args.plot:
-        plot([s], args.plot)
-    if args.json:
-        print(json.dumps(s, indent=2))
-    else:
-        print(text(s))
-        if args.plot:
-            print(f"plot written: {args.plot}", file=sys.stderr)
-    return 0
-

@@ -129,7 +129,7 @@ def test_soak_short_duration_gets_a_baseline_inside_it():
 
 
 def test_soak_summary_line_is_readable():
-    from nnac_ros.studies.soak import summary_line
+    from nnac_ros.cli.soak import summary_line
     out = {"ok": True, "code": 0, "reason": "ok",
            "processes": {"plant_node": {"growth_pct": 0.2}, "recorder_node": {"growth_pct": 1.25}},
            "bag": {"path": "bags/soak-x", "whole": True, "steps": 5000, "lost_y": False,
@@ -141,7 +141,7 @@ def test_soak_summary_line_is_readable():
 
 
 def test_soak_json_has_no_float_noise():
-    from nnac_ros.studies.soak import rounded
+    from nnac_ros.cli.soak import rounded
     got = rounded({"a": 0.20249999999999999 + 1e-17, "b": [1.0 / 3.0, 7], "c": "x", "d": {"e": 123456789.123}})
     assert got == {"a": 0.2025, "b": [0.333333, 7], "c": "x", "d": {"e": 123457000.0}}
 

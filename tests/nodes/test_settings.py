@@ -201,7 +201,7 @@ def test_the_launch_flags_reach_the_nodes_and_win_over_the_variables(monkeypatch
 
 
 def test_the_progress_flag_is_the_setting_while_the_command_runs(monkeypatch):
-    from nnac_ros.studies import montecarlo
+    from nnac_ros.cli import montecarlo
     seen = []
     monkeypatch.setenv("NNAC_PROGRESS", "bar")
     monkeypatch.setattr(montecarlo, "cmd_montecarlo", lambda args: seen.append(settings.progress_style()) or 0)
