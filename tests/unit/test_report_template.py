@@ -4,6 +4,7 @@ hand-made data structure of the shape nnac_ros.report.reproduce.report_data retu
 import json
 from argparse import Namespace
 
+from nnac_ros.cli import reproduce as cli_reproduce
 from nnac_ros.report import reproduce
 from nnac_ros.report.offline import SWEEPS, TIMING_FORMS, TIMING_MODELS
 
@@ -122,7 +123,7 @@ def test_json_prints_the_reports_data(monkeypatch, tmp_path, capsys):
     monkeypatch.setattr(reproduce, "run_all", lambda *a, **k: {"made": True})
     monkeypatch.setattr(reproduce, "report_data", lambda raw: made if raw == {"made": True} else None)
     args = Namespace(out=str(tmp_path), seeds=4, jobs=1, bags=None, samples=False, json=True)
-    assert reproduce.cmd_reproduce(args) == 0
+    assert cli_reproduce.cmd_reproduce(args) == 0
     got = json.loads(capsys.readouterr().out)
     assert set(got) == {"bags", "runs", "robust_run", "unmodelled_carriers", "figures", "designs", "montecarlo",
                         "offline", "sensitivity", "design_comparison", "claims"}
