@@ -32,6 +32,7 @@ from dataclasses import fields
 
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
 
+from controller_node.lifecycle import ManagedController
 from nnac_ros import interface
 from nnac_ros.core.controller import ControllerParams
 from nnac_ros.core.sim import build_controller, steps_for
@@ -47,7 +48,7 @@ from nnac_ros.runtime import stepstamps
 CONTROLLER_FIELDS = {f.name for f in fields(ControllerParams)}
 
 
-class ControllerNode(NnacNode):
+class ControllerNode(ManagedController, NnacNode):
     """The ROS shell of the controller: parameters, topics and timers wired to a stepper
     of :mod:`nnac_ros.loop.controller` (:class:`~nnac_ros.loop.controller.Lockstep` or
     :class:`~nnac_ros.loop.controller.Realtime`, chosen once by ``timing``)."""
@@ -60,7 +61,11 @@ class ControllerNode(NnacNode):
         return f"{self.params['mode']} controller"
 
     def __init__(self):
-        super().__init__()
+        NnacNode.__init__(self)
+        self.start_lifecycle(lambda: build_controller(self.params))    # (controller_node.lifecycle)
+
+    def _configure(self):
+        """What configure makes: the law, the design check, the stepper, topics, timers."""
         p, log = self.params, self.get_logger()
         self.ctrl = build_controller(p)
         self.design = DesignCheck(p)      # the node answers only once it is done (_check_outputs)
@@ -79,6 +84,7 @@ class ControllerNode(NnacNode):
                                     lambda text: log.warning(text, throttle_duration_sec=1.0))
             on_y = self._on_y_realtime
             self.loop.after_take = self.stepper.after_take
+        self.stepper.deactivate()       # until on_activate
         self._y, self.loop.passive_wanted = self.stepper.on_y, self.stepper.waiting
         with_info = not self.lockstep        # realtime: pairing by the samples' sequence numbers
         self.sub_y = self.fast_subscription(Float64, interface.Y, on_y, qos, with_info=with_info)
@@ -91,7 +97,7 @@ class ControllerNode(NnacNode):
         self.pairing = Pairing(self, self.sub_y)      # whose y the law answers (foreign_y)
         self.guard = ForeignGuard(self.pairing, peer="the paired plant", param="foreign_y", policy=p["foreign_y"],
                                   sample="y", log=log, stop=self._stop_foreign, name_wait_s=0.3)
-        self.pub_u = None
+        self.pub_lifecycle = self.create_publisher(Float64MultiArray, interface.CONTROLLER_LIFECYCLE, DATA_QOS)
         self.start = StartWait(p["recording"], log.info, log.warning)
         if p["recording"]:
             self.create_subscription(String, interface.READY, lambda msg: self.start.recorder_said(msg.data),
@@ -150,7 +156,8 @@ class ControllerNode(NnacNode):
     def _check_outputs(self):
         """Answer once the design check is done, the recorder gave its go-ahead and the
         outputs are matched (:class:`~nnac_ros.loop.controller.StartWait` says why)."""
-        if (self._design_check_done() and self.start.recorder_go_ahead(self._recorder_reads_inputs)
+        if (self.stepper.active and self._design_check_done()
+                and self.start.recorder_go_ahead(self._recorder_reads_inputs)
                 and self.outputs_matched([(self.pub_u, 1 if self.lockstep else 0), (self.pub_record, 0)])):
             self._outputs_timer.cancel()
             self.stepper.start(*senders(self.pub_u, self.pub_record))
@@ -202,10 +209,14 @@ class ControllerNode(NnacNode):
 
     def diagnostic_status(self):
         """/diagnostics: :meth:`nnac_ros.loop.controller.Stepper.status`."""
+        if self.stepper is None:
+            return 0, "unconfigured (lifecycle)", {}
         return self.stepper.status(self.diag_since, self.design, None if self.pub_u is None else self.pairing,
                                    self.params["y_timeout"])
 
     def on_exit(self, context_ok):
+        if self.stepper is None:
+            return
         self.stepper.save_stamps()
         if self.pub_u is not None and context_ok:
             self._publish_counters()

@@ -127,11 +127,16 @@ PLANT_DIVERGED = "/plant/diverged_at"   # published once, with t [s], when the d
 COUNTER_TOPICS = (PLANT_STALE, PLANT_INVALID_U, PLANT_PERIOD_P99, PLANT_DIVERGED, CONTROLLER_INVALID,
                   CONTROLLER_SATURATED)
 
+#: the managed controller's transitions (Float64MultiArray, LIFECYCLE_FIELDS): published at each
+#: activation and deactivation, so that ``--replay`` re-runs the law across them
+CONTROLLER_LIFECYCLE = "/controller/lifecycle"
+LIFECYCLE_FIELDS = ("event", "steps", "activate_from")
+
 PLANT_TIMING = "/plant/timing"         # std_msgs/String, JSON: the realtime timing summary (1 Hz, final)
 
 #: published from start-up or only now and then: a recorder does not wait for them
 #: before it declares itself ready
-STATUS_TOPICS = COUNTER_TOPICS + (PLANT_TIMING, DIAGNOSTICS)
+STATUS_TOPICS = COUNTER_TOPICS + (PLANT_TIMING, DIAGNOSTICS, CONTROLLER_LIFECYCLE)
 
 
 def reference_topics(r: int) -> list[str]:
@@ -155,7 +160,8 @@ def network_topics(r: int, timing: str = "lockstep") -> list[tuple[str, str]]:
     ``/plant/record``); the handshake topics under ``/nnac/`` aside."""
     floats = [Y, U] + reference_topics(r) + list(COUNTER_TOPICS)
     out = ([(CLOCK_TOPIC, CLOCK)] + [(t, FLOAT64) for t in floats]
-           + [(PLANT_RECORD, FLOAT64_ARRAY), (CONTROLLER_RECORD, FLOAT64_ARRAY), (DIAGNOSTICS, DIAGNOSTIC_ARRAY)])
+           + [(PLANT_RECORD, FLOAT64_ARRAY), (CONTROLLER_RECORD, FLOAT64_ARRAY), (DIAGNOSTICS, DIAGNOSTIC_ARRAY),
+              (CONTROLLER_LIFECYCLE, FLOAT64_ARRAY)])
     if timing == "realtime":
         out.append((PLANT_TIMING, STRING))
     return out

@@ -55,6 +55,13 @@ CONTROLLER = specs(
     ParamSpec("checkpoint_period", 1.0, "How often the checkpoint is written [s]", 0.01, 1e6, read_only=True),
     ParamSpec("resume_from", "", "Start the law from this checkpoint file instead of its initial state; "
               "empty: the initial state", read_only=True),
+    ParamSpec("autostart", True, "The managed (lifecycle) node configures and activates itself at start, as an "
+              "unmanaged node would; false: it waits in 'unconfigured' for the lifecycle services "
+              "(/controller_node/change_state; docs/ros2_control.md)", read_only=True),
+    ParamSpec("activate_from", "deactivated", "Where a re-activation starts the law: deactivated (the state it "
+              "had when deactivated), initial (its initial state) or checkpoint (the resume_from file); the first "
+              "activation starts it from resume_from or its initial state",
+              choices=("deactivated", "initial", "checkpoint")),
 )
 
 #: the recorder's own parameters (it also declares the plant model: see core.params)

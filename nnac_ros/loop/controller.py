@@ -27,6 +27,13 @@ inputs, given as plain values, and with its outputs, given as callables.
 * :class:`StartWait`: the controller's start barrier (the report of what it waits for,
   the recorder's go-ahead); :class:`DesignCheck`: ``nnac design``'s checks in a thread;
   :func:`resume_law`, :func:`save_law`: the checkpoints.
+* :class:`Activation`: the decisions of the managed (lifecycle) node: what state an
+  activation starts the law from (``activate_from``), whether a deactivation is possible
+  (not in lockstep: the plant waits for every u), and the event it puts on record
+  (``/controller/lifecycle``) so that ``--replay`` re-runs the law across it.  While the
+  node is inactive the stepper takes no step and publishes nothing: the plant's input
+  policy (``u_timeout_action``) applies; after activation it answers from the next y,
+  without catching up the inactive span.
 
 The node (``controller_node/node.py``) wires topics, timers and parameters to these;
 the law's calls and their arguments are exactly the node's, so the bits are too.
@@ -103,7 +110,9 @@ class Stepper:
         self.warn_invalid = warn_invalid
         self.finish = finish
         self.send_u = self.send_record = None
-        self.answering = False      # outputs made and matched: inputs before are not this run's
+        self.started = False        # outputs made and matched: inputs before are not this run's
+        self.active = True          # the lifecycle node is active (autostart: from the start)
+        self.answering = False      # started and active: the y are stepped
         self.steps = 0              # steps of the law taken
         self.n_u = 0                # u published (= the publication sequence number of the last)
         self.timed_out = False      # realtime: no y for y_timeout
@@ -111,7 +120,21 @@ class Stepper:
     def start(self, send_u, send_record) -> None:
         """Answer from now on, on these outputs."""
         self.send_u, self.send_record = send_u, send_record
-        self.answering = True
+        self.started = True
+        self.answering = self.active
+
+    def activate(self, law=None) -> None:
+        """Answer again from the next y (once started), with ``law`` in place of the law
+        when given (:meth:`Activation.law_for`)."""
+        if law is not None:
+            self.law, self._law_step = law, law.step
+        self.active = True
+        self.answering = self.started
+
+    def deactivate(self) -> None:
+        """No step and no u from now on; the law keeps its state."""
+        self.active = False
+        self.answering = False
 
     def _done_text(self, k: int) -> str:
         return (f"controller_node: done, the run's last step ({k}) answered; "
@@ -281,6 +304,12 @@ class Realtime(Stepper):
 
     def on_y(self, k: int, y: float) -> None:
         self._pending.append((k, y))
+
+    def activate(self, law=None) -> None:
+        """As :meth:`Stepper.activate`; the steps of the inactive span are not caught up
+        (the law was not in the loop: the plant's input policy was)."""
+        self._pending, self.k_last = [], None
+        super().activate(law)
 
     def after_take(self) -> None:
         """Answer the y taken at this wake-up (the newest on /u)."""
@@ -487,3 +516,52 @@ def save_law(law, path: str) -> str | None:
     except OSError as exc:
         return f"checkpoint {path!r} not written: {exc}"
     return None
+
+
+#: ``activate_from``: where a re-activation starts the law (the first activation starts it
+#: as configured: its initial state, or ``resume_from``)
+ACTIVATE_FROM = ("deactivated", "initial", "checkpoint")
+#: the ``event`` of a ``/controller/lifecycle`` record
+DEACTIVATED, ACTIVATED = 0.0, 1.0
+
+
+class Activation:
+    """The lifecycle decisions of the controller, free of ROS.  ``timing``: the run's;
+    ``build()``: a law in its initial state (``nnac_ros.core.sim.build_controller``)."""
+
+    def __init__(self, timing: str, build):
+        self.lockstep = timing == "lockstep"
+        self.build = build
+        self.activations = 0
+
+    def deactivate_refusal(self) -> str | None:
+        """Why a deactivation is refused (None: it is not)."""
+        if self.lockstep:
+            return ("controller_node: deactivate refused: in lockstep the plant waits for every u; "
+                    "a controller is switched out mid-run in realtime (timing:=realtime)")
+        return None
+
+    def law_for(self, how: str, resume_from: str):
+        """``(law or None, line to log)`` for this activation: None keeps the law as it is
+        (the first activation, ``activate_from`` deactivated); raises UsageError when
+        ``activate_from`` checkpoint has no ``resume_from`` file to start from."""
+        self.activations += 1
+        if self.activations == 1 or how == "deactivated":
+            return None, "activated: the law goes on from its state"
+        law = self.build()
+        if how == "initial":
+            return law, "activated: the law starts from its initial state"
+        if not resume_from:
+            from nnac_ros.interface import UsageError
+            self.activations -= 1
+            raise UsageError("controller_node: activate_from = checkpoint needs resume_from (the checkpoint "
+                             "file to start from); allowed: activate_from deactivated | initial | checkpoint")
+        return law, "activated: " + resume_law(law, resume_from)
+
+    def record(self, event: float, steps: int, how: str) -> list[float]:
+        """The values of a ``/controller/lifecycle`` record (``interface.LIFECYCLE_FIELDS``):
+        the event, the law's steps so far (the index of the next controller record), and
+        the start of the law (the index of ``activate_from`` in :data:`ACTIVATE_FROM`;
+        -1: the law kept its state)."""
+        kept = event == DEACTIVATED or self.activations <= 1 or how == "deactivated"
+        return [float(event), float(steps), -1.0 if kept else float(ACTIVATE_FROM.index(how))]

@@ -71,6 +71,20 @@ class NnacNode(Node):
         self.loop.add_subscription(sub, wake=wake, with_info=with_info)
         return sub
 
+    def drop_entities(self, subscriptions, publishers, timers) -> None:
+        """Destroy every subscription, publisher and timer of the node but those given
+        (what it had before: a managed node's cleanup), the loop's hooks with them."""
+        for sub in [s for s in self.subscriptions if s not in subscriptions]:
+            if sub in self.loop.subscriptions:
+                self.loop.subscriptions.remove(sub)
+                self.loop.passive[:] = [s for s in self.loop.passive if s is not sub]
+                self.loop.with_info.pop(sub, None)
+            self.destroy_subscription(sub)
+        for pub in [p for p in self.publishers if p not in publishers]:
+            self.destroy_publisher(pub)
+        for timer in [t for t in self.timers if t not in timers]:
+            self.destroy_timer(timer)
+
     def passive_wanted(self) -> bool:
         """Should the loop also wait for the ``wake=False`` subscriptions now?"""
         return True

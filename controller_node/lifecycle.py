@@ -1,0 +1,110 @@
+"""The controller node's lifecycle (a managed node, ROS 2's ``lifecycle_msgs`` services
+``/controller_node/change_state``, ``get_state``, ...): the transitions' callbacks, wired
+to the ROS-free decisions of :class:`nnac_ros.loop.controller.Activation`.
+
+* configure: the law, the design check (a managed configure waits for it: a design that
+  ``strict_design`` refuses fails the transition, naming the condition), the stepper,
+  the topics and the timers;
+* activate: the law answers from the next y, from the state ``activate_from`` chooses;
+* deactivate: no u from now on (the plant's ``u_timeout_action`` applies), the law keeps
+  its state; refused in lockstep (the plant waits for every u);
+* cleanup: what configure made goes; shutdown: the node ends (exit status 0).
+
+Each activation and deactivation is published on ``/controller/lifecycle``
+(``interface.LIFECYCLE_FIELDS``), so the recorder has it and ``--replay`` re-runs the law
+across it.  With ``autostart`` (the default) the node configures and activates itself
+at start: it behaves as the unmanaged node did, a refusal ending it.
+"""
+from __future__ import annotations
+
+from rclpy.lifecycle import LifecycleNodeMixin, TransitionCallbackReturn
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from nnac_ros import interface
+from nnac_ros.interface import EXIT_OK, EXIT_PARAMS, UsageError
+from nnac_ros.loop.controller import ACTIVATED, DEACTIVATED, Activation
+from nnac_ros.ros.runner import StopNode
+
+#: a managed configure waits at most this long for the design check [s]
+DESIGN_WAIT_S = 60.0
+
+
+class ManagedController(LifecycleNodeMixin):
+    """The lifecycle callbacks of :class:`controller_node.node.ControllerNode`, which
+    gives ``_configure()`` (what configure makes), ``stepper``, ``design`` and
+    ``pub_lifecycle``."""
+
+    def start_lifecycle(self, build) -> None:
+        """After the node's own init: the lifecycle services, and with ``autostart``
+        configure and activate (a refusal raises its StopNode)."""
+        LifecycleNodeMixin.__init__(self)      # its services are served by the loop's slow turn
+        self.stepper = self.pub_u = self.refused = None
+        self.activation = Activation(self.params["timing"], build)
+        if self.params["autostart"]:
+            for trigger in (self.trigger_configure, self.trigger_activate):
+                if trigger() != TransitionCallbackReturn.SUCCESS:
+                    raise self.refused or StopNode(EXIT_PARAMS, "controller_node: autostart failed")
+
+    def on_configure(self, state):
+        """The law, the design check, the stepper, the topics and timers (all made anew)."""
+        self._made = (set(self.subscriptions), set(self.publishers), set(self.timers))
+        try:
+            self._configure()
+            if not self.params["autostart"] and not self._design_settled():
+                return self._refuse(EXIT_PARAMS, self.design_stop)
+        except StopNode as exc:
+            return self._refuse(exc.code, exc.reason)
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state):
+        try:
+            law, text = self.activation.law_for(self.params["activate_from"], self.params["resume_from"])
+        except UsageError as exc:
+            return self._refuse(EXIT_PARAMS, str(exc))
+        if law is not None:
+            self.ctrl = law
+        self.stepper.activate(law)
+        self._lifecycle_event(ACTIVATED, text)
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state):
+        why = self.activation.deactivate_refusal()
+        if why:
+            return self._refuse(EXIT_PARAMS, why)
+        self.stepper.deactivate()
+        self._lifecycle_event(DEACTIVATED, f"deactivated after {self.stepper.steps} steps: no u until activate")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_cleanup(self, state):
+        """Back to unconfigured: what on_configure made goes."""
+        self.drop_entities(*self._made)
+        self.stepper = self.pub_u = None
+        self.activation = Activation(self.params["timing"], self.activation.build)
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state):
+        """The node ends (exit status 0) once the transition is answered."""
+        self.wall_timer(0.05, self._shut_down)
+        return TransitionCallbackReturn.SUCCESS
+
+    def _shut_down(self):
+        raise StopNode(EXIT_OK, "controller_node: shut down through its lifecycle")
+
+    def _refuse(self, code: int, reason: str):
+        self.refused = StopNode(code, reason)
+        self.get_logger().error(reason)
+        return TransitionCallbackReturn.FAILURE
+
+    def _lifecycle_event(self, event: float, text: str) -> None:
+        self.get_logger().info(text)
+        rec = Float64MultiArray(data=self.activation.record(event, self.stepper.steps, self.params["activate_from"]))
+        rec.layout.dim = [MultiArrayDimension(label=interface.record_label(interface.LIFECYCLE_FIELDS), size=3,
+                                              stride=3)]
+        self.pub_lifecycle.publish(rec)
+
+    def _design_settled(self) -> bool:
+        """A managed configure: wait for the design check; False (``design_stop`` says
+        why) when strict_design refuses the design."""
+        self.design.thread.join(DESIGN_WAIT_S)
+        self.design_stop = self.design.poll(self.params["strict_design"], self.get_logger().info)[1]
+        return self.design_stop is None
