@@ -295,7 +295,11 @@ class Launcher:
                  progress=None, extra_args: dict | None = None, workdir: str | None = None,
                  priority: str | None = None, *, verbose: bool | None = None, executor: str | None = None,
                  step_stamps: str | None = None, net_wait_s: float | None = None,
-                 loop_slice_ns: int | None = None):
+                 loop_slice_ns: int | None = None, lifecycle: bool = False):
+        #: the controller as a managed node driven by the launcher (autostart:=false, then
+        #: configure and activate through its lifecycle services: :meth:`transition`)
+        self.lifecycle = bool(lifecycle)
+        self._lifecycle_refused = None
         self.only = list(only or NODES) + ([interface.RECORDER_NODE] if record and not only else [])
         for n in self.only:
             if n not in interface.NODES:
@@ -352,6 +356,8 @@ class Launcher:
         cmd = [sys.executable, "-m", interface.NODE_MODULES[name], "--ros-args", "--params-file", str(params_file)]
         if self.mode == "lockstep" and name != interface.PLANT_NODE:
             cmd += ["-p", "use_sim_time:=true"]
+        if name == interface.CONTROLLER_NODE and self.lifecycle:
+            cmd += ["-p", "autostart:=false"]
         if name == interface.RECORDER_NODE:
             plant = self.scenario.params()[interface.PLANT_NODE]["plant"]
             cmd += ["-p", f"output:={self.bag}", "-p", f"plant:={plant}", "-p", f"params_file:={params_file}"]
@@ -408,6 +414,30 @@ class Launcher:
                     "error" in line.lower() or "warn" in line.lower())):
                 say(f"[{child.name}] {line}", sys.stderr)
         ev["eof"] = time.time()
+
+    def transition(self, name: str, label: str, timeout_s: float = 10.0) -> bool:
+        """Ask node ``name`` for lifecycle transition ``label`` (configure, activate,
+        deactivate, cleanup, shutdown) through its standard services, from a process of its
+        own with the nodes' environment (:mod:`nnac_ros.ros.lifecycle`); True when it succeeded."""
+        from .lifecycle import TRANSITIONS
+        if label not in TRANSITIONS:
+            raise UsageError(f"lifecycle transition {label!r}: allowed: {' | '.join(TRANSITIONS)}")
+        done = subprocess.run([sys.executable, "-m", "nnac_ros.ros.lifecycle", name, label], env=self.env,
+                              stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=timeout_s + 20.0)
+        return done.returncode == 0
+
+    def lifecycle_state(self, name: str) -> str:
+        """The lifecycle state of node ``name`` (``unconfigured``, ``inactive``, ``active``, ...)."""
+        done = subprocess.run([sys.executable, "-m", "nnac_ros.ros.lifecycle", name, "get"], env=self.env,
+                              stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=30.0)
+        return done.stdout.strip() if done.returncode == 0 else ""
+
+    def _drive_lifecycle(self) -> None:
+        """``lifecycle``: configure, then activate the controller once it is up."""
+        for label in ("configure", "activate"):
+            if not self.transition(interface.CONTROLLER_NODE, label, timeout_s=30.0):
+                self._lifecycle_refused = f"{interface.CONTROLLER_NODE} refused {label}"
+                return
 
     def request_stop(self) -> None:
         """Stop the run as SIGINT would (for callers running :meth:`run` in a thread)."""
@@ -494,6 +524,8 @@ class Launcher:
             self._spawn(name, params_file)
         plant = next((c for c in self.children if c.name == interface.PLANT_NODE), None)
         started = time.monotonic()
+        if self.lifecycle and interface.CONTROLLER_NODE in self.only:
+            threading.Thread(target=self._drive_lifecycle, daemon=True).start()
 
         def result(code, reason):
             return LaunchResult(code, reason, plant.summary if plant else {}, self.bag, self.domain_id,
@@ -501,6 +533,9 @@ class Launcher:
                                 dict(self.priorities), summaries={c.name: c.summary for c in self.children})
 
         while True:
+            if self._lifecycle_refused:
+                ctrl = next(c for c in self.children if c.name == interface.CONTROLLER_NODE)
+                return result(EXIT_PARAMS, f"{self._lifecycle_refused}: {self._last_words(ctrl)}")
             if self._stop_requested is not None:
                 return result(interface.exit_for_signal(self._stop_requested),
                               f"interrupted by {signal.Signals(self._stop_requested).name}")
