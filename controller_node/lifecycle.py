@@ -51,8 +51,9 @@ class ManagedController(LifecycleNodeMixin):
         try:
             self._configure()
             if not self.params["autostart"] and not self._design_settled():
-                return self._refuse(EXIT_PARAMS, self.design_stop)
+                raise StopNode(EXIT_PARAMS, self.design_stop)
         except StopNode as exc:
+            self.on_cleanup(state)      # unconfigured again: what it made goes
             return self._refuse(exc.code, exc.reason)
         return TransitionCallbackReturn.SUCCESS
 

@@ -21,11 +21,15 @@ CALL_TIMEOUT_S = 10.0
 
 def _call(client_node, srv_type, name: str, request, timeout_s: float):
     import rclpy
+    from rclpy.executors import SingleThreadedExecutor
     client = client_node.create_client(srv_type, name)
     if not client.wait_for_service(timeout_sec=timeout_s):
         raise TimeoutError(f"no service {name} within {timeout_s:g} s")
     future = client.call_async(request)
-    rclpy.spin_until_future_complete(client_node, future, timeout_sec=timeout_s)
+    executor = SingleThreadedExecutor(context=client_node.context)
+    executor.add_node(client_node)
+    rclpy.spin_until_future_complete(client_node, future, executor=executor, timeout_sec=timeout_s)
+    executor.shutdown(timeout_sec=0.5)
     if not future.done():
         raise TimeoutError(f"{name}: no answer within {timeout_s:g} s")
     return future.result()
