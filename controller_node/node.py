@@ -83,7 +83,7 @@ class ControllerNode(ManagedController, NnacNode):
             self.stepper = Realtime(self.ctrl, len(topics), K, self._warn_invalid, self._finish,
                                     lambda text: log.warning(text, throttle_duration_sec=1.0))
             on_y = self._on_y_realtime
-            self.loop.after_take = self.stepper.after_take
+            self._after_take = self.stepper.after_take
         self.stepper.deactivate()       # until on_activate
         self._y, self.loop.passive_wanted = self.stepper.on_y, self.stepper.waiting
         with_info = not self.lockstep        # realtime: pairing by the samples' sequence numbers
@@ -168,6 +168,14 @@ class ControllerNode(ManagedController, NnacNode):
         return all(self.count_subscribers(s.topic_name) >= 2 for s in [self.sub_y] + self.sub_ref)
 
     # -- the inputs ----------------------------------------------------------------
+    def after_take(self):
+        """The loop's hook after a batch: the stepper of this configuration (a managed node
+        is configured while the loop runs, and may be configured again)."""
+        self._after_take()
+
+    def _after_take(self):
+        pass
+
     def _on_y_lockstep(self, msg):
         if self.pairing.changed():
             self._watch_publishers()        # (before this y is used: it may be the foreign one's)

@@ -1,0 +1,72 @@
+"""The controller as a managed (lifecycle) node in a realtime run that ``nnac launch``
+drives through the standard lifecycle services (``Launcher(lifecycle=True)``: the
+controller starts with ``autostart:=false``, then configure and activate): mid-run the
+test deactivates it for 0.2 s through ``/controller_node/change_state`` and activates it
+again.  While it is inactive it publishes no u and the plant's input policy (hold) applies;
+after activate the run tracks again, and the bag replays bit for bit across the span."""
+import time
+
+import numpy as np
+import pytest
+from lifecycle_msgs.srv import ChangeState, GetState
+from std_msgs.msg import Float64
+
+from helpers import Background, wait_until
+from nnac_ros import interface
+from nnac_ros.analysis.replay import replay
+from nnac_ros.analysis.runs import load_run, run_metrics
+from nnac_ros.bag import read_bag
+from nnac_ros.ros.qos import DATA_QOS
+
+pytestmark = pytest.mark.slow      # the node network
+
+INACTIVE_S = 0.2
+
+
+def _call(peer, client, request):
+    assert client.wait_for_service(timeout_sec=20.0), client.srv_name
+    future = client.call_async(request)
+    peer.spin_until(future.done, 20, f"the answer of {client.srv_name}")
+    return future.result()
+
+
+def _transition(peer, client, label) -> bool:
+    req = ChangeState.Request()
+    req.transition.label = label
+    return _call(peer, client, req).success
+
+
+def test_deactivate_and_activate_mid_run_holds_u_then_tracks_and_replays(tmp_path, peer):
+    ys = []
+    peer.node.create_subscription(Float64, interface.Y, lambda m: ys.append(m.data), DATA_QOS)
+    change = peer.node.create_client(ChangeState, "/controller_node/change_state")
+    get = peer.node.create_client(GetState, "/controller_node/get_state")
+    run = Background("robust", tmp_path, duration=5.0, lifecycle=True)
+    peer.spin_until(lambda: len(ys) >= 1000, 30, "2 s of plant steps with the controller active")
+    assert _call(peer, get, GetState.Request()).current_state.label == "active"
+    assert _transition(peer, change, "deactivate")
+    t0 = time.monotonic()
+    wait_until(lambda: time.monotonic() - t0 >= INACTIVE_S, 5, "the inactive span", step=lambda: peer.spin_once(0.001))
+    assert _call(peer, get, GetState.Request()).current_state.label == "inactive"
+    assert _transition(peer, change, "activate")
+    res = run.join()
+    assert res.code == 0, res.reason
+    data = read_bag(res.bag)
+    crec, prec = data[interface.CONTROLLER_RECORD], data[interface.PLANT_RECORD]
+    steps = crec.field("y_step").astype(int)
+    gaps = np.flatnonzero(np.diff(steps) > 1)
+    # the law took no step while inactive: one gap of at least the span in its record
+    big = [i for i in gaps if steps[i + 1] - steps[i] >= int(INACTIVE_S / 0.002)]
+    assert len(big) == 1, (steps[gaps], steps[gaps + 1])
+    first, last = steps[big[0]] + 1, steps[big[0] + 1] - 1
+    # the plant's policy (hold) applied: no fresh u in the span, the last u held
+    applied, ages = prec.field("u_applied"), prec.field("u_age")
+    span = slice(first + 10, last)     # (u of steps answered just before may still arrive)
+    assert np.all(applied[span] == applied[first + 10]) and np.all(ages[span] > 0), ages[first:last + 1]
+    events = data[interface.CONTROLLER_LIFECYCLE]
+    kinds = events.field("event").tolist()
+    assert kinds[-2:] == [0.0, 1.0], kinds       # deactivated, activated, on record
+    m = run_metrics(load_run(res.bag))
+    assert m["diverged"] is False and m["rms_e_last5"] < 0.05, m
+    r = replay(res.bag)
+    assert r.identical, r.message()
