@@ -23,10 +23,13 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from nnac_ros import interface
 from nnac_ros.interface import EXIT_OK, EXIT_PARAMS, UsageError
 from nnac_ros.loop.controller import ACTIVATED, DEACTIVATED, Activation
+from nnac_ros.ros.rclpy_private import serve_requests
 from nnac_ros.ros.runner import StopNode
 
 #: a managed configure waits at most this long for the design check [s]
 DESIGN_WAIT_S = 60.0
+#: realtime: how often the loop serves the lifecycle services change_state and get_state [s]
+LIFECYCLE_SERVE_S = 0.01
 
 
 class ManagedController(LifecycleNodeMixin):
@@ -38,6 +41,10 @@ class ManagedController(LifecycleNodeMixin):
         """After the node's own init: the lifecycle services, and with ``autostart``
         configure and activate (a refusal raises its StopNode)."""
         LifecycleNodeMixin.__init__(self)      # its services are served by the loop's slow turn
+        if self.params["timing"] == "realtime":     # and every LIFECYCLE_SERVE_S from the loop itself
+            self._serve_lifecycle = [s for s in self.services if s.srv_name in
+                                     (f"/{self.get_name()}/change_state", f"/{self.get_name()}/get_state")]
+            self.fast_timer(LIFECYCLE_SERVE_S, self._serve_lifecycle_requests)
         self.stepper = self.pub_u = self.refused = None
         self.activation = Activation(self.params["timing"], build)
         if self.params["autostart"]:
@@ -90,6 +97,13 @@ class ManagedController(LifecycleNodeMixin):
 
     def _shut_down(self):
         raise StopNode(EXIT_OK, "controller_node: shut down through its lifecycle")
+
+    def _serve_lifecycle_requests(self) -> None:
+        """A transition is answered within LIFECYCLE_SERVE_S of its request, not the loop's
+        slow turn (every 0.1 s, one callback at a time, behind the node's timers): a
+        deactivation is a span the plant's input policy must bridge."""
+        for srv in self._serve_lifecycle:
+            serve_requests(srv)
 
     def _refuse(self, code: int, reason: str):
         self.refused = StopNode(code, reason)

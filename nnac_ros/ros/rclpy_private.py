@@ -82,3 +82,18 @@ def parameter_overrides(node) -> dict:
     """The parameter values rclpy took from the command line and parameter files for
     ``node`` (name -> ``Parameter``), before any declaration."""
     return node._parameter_overrides
+
+
+def serve_requests(service) -> int:
+    """Take and answer every request waiting on ``service`` as rclpy's executor does
+    (``Service.handle.service_take_request``, the callback, ``send_response``), for a
+    service that must answer faster than the loop's slow turn (the managed controller's
+    lifecycle services in a realtime run); returns how many."""
+    n = 0
+    while True:
+        with service.handle:
+            request, header = service.handle.service_take_request(service.srv_type.Request)
+        if header is None:
+            return n
+        service.send_response(service.callback(request, service.srv_type.Response()), header)
+        n += 1

@@ -21,19 +21,22 @@ from nnac_ros.ros.qos import DATA_QOS
 pytestmark = pytest.mark.slow      # the node network
 
 INACTIVE_S = 0.2
+DURATION = 10.0
+#: as the fault tests: the first-order plant in adaptive mode (helpers.Background says why)
+SCENARIO = "first-order-adaptive"
 
 
-def _call(peer, client, request):
+def _call(peer, client, request, state=lambda: ""):
     assert client.wait_for_service(timeout_sec=20.0), client.srv_name
     future = client.call_async(request)
-    peer.spin_until(future.done, 20, f"the answer of {client.srv_name}")
+    peer.spin_until(future.done, 20, lambda: f"the answer of {client.srv_name}: {state()}")
     return future.result()
 
 
-def _transition(peer, client, label) -> bool:
+def _transition(peer, client, label, state) -> bool:
     req = ChangeState.Request()
     req.transition.label = label
-    return _call(peer, client, req).success
+    return _call(peer, client, req, state).success
 
 
 def test_deactivate_and_activate_mid_run_holds_u_then_tracks_and_replays(tmp_path, peer):
@@ -41,14 +44,15 @@ def test_deactivate_and_activate_mid_run_holds_u_then_tracks_and_replays(tmp_pat
     peer.node.create_subscription(Float64, interface.Y, lambda m: ys.append(m.data), DATA_QOS)
     change = peer.node.create_client(ChangeState, "/controller_node/change_state")
     get = peer.node.create_client(GetState, "/controller_node/get_state")
-    run = Background("robust", tmp_path, duration=5.0, lifecycle=True)
-    peer.spin_until(lambda: len(ys) >= 1000, 30, "2 s of plant steps with the controller active")
+    # u_stop_periods: the inactive span and the services' answers (served every 0.1 s) fit in
+    run = Background(SCENARIO, tmp_path, duration=DURATION, lifecycle=True, overrides=["plant_node.u_stop_periods=500"])
+    peer.spin_until(lambda: len(ys) >= 3000, 30, "6 s of plant steps with the controller active (the step settled)")
     assert _call(peer, get, GetState.Request()).current_state.label == "active"
-    assert _transition(peer, change, "deactivate")
+    assert _transition(peer, change, "deactivate", run.state)
     t0 = time.monotonic()
     wait_until(lambda: time.monotonic() - t0 >= INACTIVE_S, 5, "the inactive span", step=lambda: peer.spin_once(0.001))
-    assert _call(peer, get, GetState.Request()).current_state.label == "inactive"
-    assert _transition(peer, change, "activate")
+    assert _call(peer, get, GetState.Request()).current_state.label == "inactive", run.state()
+    assert _transition(peer, change, "activate", run.state), run.state()
     res = run.join()
     assert res.code == 0, res.reason
     data = read_bag(res.bag)
@@ -66,7 +70,7 @@ def test_deactivate_and_activate_mid_run_holds_u_then_tracks_and_replays(tmp_pat
     events = data[interface.CONTROLLER_LIFECYCLE]
     kinds = events.field("event").tolist()
     assert kinds[-2:] == [0.0, 1.0], kinds       # deactivated, activated, on record
-    m = run_metrics(load_run(res.bag))
+    m = run_metrics(load_run(res.bag))      # (the last 5 s hold the span: tracking resumed)
     assert m["diverged"] is False and m["rms_e_last5"] < 0.05, m
     r = replay(res.bag)
     assert r.identical, r.message()
