@@ -11,7 +11,10 @@ What each node received is in the bag:
   itself, but in realtime for a lost y or reference sample), and published a u where
   ``u_seq`` > 0: the replayed controller, fed those, must publish the recorded ``/u`` and
   record (a u stream that restarts, ``u_seq`` back to 1, is a new controller: replayed
-  from its initial state);
+  from its initial state; a managed controller re-activated with ``activate_from``
+  initial or checkpoint, on record in ``/controller/lifecycle``, is replayed from its
+  initial state or the ``resume_from`` file at that step; while it was inactive it took
+  no step, so nothing is replayed there);
 * the reference publishes its samples in order: the replayed one must give the
   recorded ``/yd, /yd_d1, ...``.
 
@@ -345,6 +348,25 @@ def _restarts(u_seq, n_c: int) -> set:
     return restarts
 
 
+def _activations(events) -> dict:
+    """Controller record index -> how a re-activation started the law (``activate_from``),
+    from ``/controller/lifecycle``: the activations that did not keep the law's state."""
+    if events is None or not events.fields or "activate_from" not in events.fields:
+        return {}
+    from nnac_ros.loop.controller import ACTIVATE_FROM
+    return {int(k): ACTIVATE_FROM[int(how)] for k, how in zip(events.field("steps"), events.field("activate_from"))
+            if how >= 0}
+
+
+def _activated_law(cp: dict, how: str):
+    """The law as a re-activation with ``activate_from`` = ``how`` started it."""
+    ctrl = build_controller(cp)
+    if how == "checkpoint":
+        from nnac_ros.core.checkpoint import load_checkpoint
+        load_checkpoint(ctrl, cp["resume_from"])
+    return ctrl
+
+
 def _replay_controller(data, cp, seqs, refs, off_r, compared, diffs, replayed) -> None:
     """The controller re-run on the y and the reference sample each step of its record used."""
     crec = data.get(interface.CONTROLLER_RECORD)
@@ -354,11 +376,14 @@ def _replay_controller(data, cp, seqs, refs, off_r, compared, diffs, replayed) -
     n_c, y_src, r_src, u_seq = _controller_schedule(crec, len(y_rec), off_y, off_r, n_ref,
                                                     len(_values(data, interface.U)))
     restarts = _restarts(u_seq, n_c)
+    activations = _activations(data.get(interface.CONTROLLER_LIFECYCLE))
     ctrl = build_controller(cp)
     outs, us = [], []
     for i in range(n_c):
         if i in restarts:
             ctrl = build_controller(cp)     # a new controller, replayed from its initial state
+        if i in activations:
+            ctrl = _activated_law(cp, activations[i])
         o = ctrl.step(float(y_rec[y_src[i]]), tuple(float(r[r_src[i]]) for r in refs))
         outs.append(o)
         if u_seq[i] > 0:
