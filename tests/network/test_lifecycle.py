@@ -39,13 +39,15 @@ def _transition(peer, client, label, state) -> bool:
     return _call(peer, client, req, state).success
 
 
-def test_deactivate_and_activate_mid_run_holds_u_then_tracks_and_replays(tmp_path, peer):
+@pytest.mark.parametrize("activate_from", ["deactivated", "initial"])
+def test_deactivate_and_activate_mid_run_holds_u_then_tracks_and_replays(tmp_path, peer, activate_from):
     ys = []
     peer.node.create_subscription(Float64, interface.Y, lambda m: ys.append(m.data), DATA_QOS)
     change = peer.node.create_client(ChangeState, "/controller_node/change_state")
     get = peer.node.create_client(GetState, "/controller_node/get_state")
     # u_stop_periods: the inactive span and the services' answers (served every 0.1 s) fit in
-    run = Background(SCENARIO, tmp_path, duration=DURATION, lifecycle=True, overrides=["plant_node.u_stop_periods=500"])
+    run = Background(SCENARIO, tmp_path, duration=DURATION, lifecycle=True,
+                     overrides=["plant_node.u_stop_periods=500", f"controller_node.activate_from={activate_from}"])
     peer.spin_until(lambda: len(ys) >= 3000, 30, "6 s of plant steps with the controller active (the step settled)")
     assert _call(peer, get, GetState.Request()).current_state.label == "active"
     assert _transition(peer, change, "deactivate", run.state)
@@ -70,6 +72,8 @@ def test_deactivate_and_activate_mid_run_holds_u_then_tracks_and_replays(tmp_pat
     events = data[interface.CONTROLLER_LIFECYCLE]
     kinds = events.field("event").tolist()
     assert kinds[-2:] == [0.0, 1.0], kinds       # deactivated, activated, on record
+    # how the law started again: kept (-1) or its initial state (1); the replay follows it
+    assert events.field("activate_from")[-1] == {"deactivated": -1.0, "initial": 1.0}[activate_from]
     m = run_metrics(load_run(res.bag))      # (the last 5 s hold the span: tracking resumed)
     assert m["diverged"] is False and m["rms_e_last5"] < 0.05, m
     r = replay(res.bag)
