@@ -15,6 +15,8 @@
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
   <!-- nnac_ros/runtime/env.py: the domain reservation ROS's own tools see -->
   <exec_depend>domain_coordinator</exec_depend>
   <!-- the RMW the nodes were measured with, whose discovery ports nnac_ros/runtime/env.py computes -->

@@ -8,7 +8,8 @@ plant (position x1, velocity x2, effort the input u),
 
     x1' = x2,   x2' = x2 + x1^2 x2 + (2 x1 x2 + u)^3,
 
-integrated with classic RK4 over each period ``--td`` of a wall-clock timer; the other
+integrated with classic RK4 over each period ``--td`` of a wall-clock timer (the dynamics
+of ``plain_rclpy_plant.py`` beside this file, imported from it); the other
 two joints stand still.  Every period it publishes ``sensor_msgs/msg/JointState`` on
 ``--joint-states`` (default ``/joint_states``) for the three joints, its header stamped
 with the node's clock at the tick, as the broadcaster does; it takes
@@ -38,24 +39,67 @@ from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+try:                        # joint2's dynamics: the paper's plant, as the plain rclpy plant beside this file has it
+    from plain_rclpy_plant import rk4
+except ImportError:         # (run as a module: python -m nnac_ros.bench.plain_ros2_control_robot)
+    from .plain_rclpy_plant import rk4
+
 JOINTS = ["joint1", "joint2", "joint3"]
 CONTROLLED = 1      # joint2: the middle one
 
 
-def joint2_rates(x, u):
-    """The paper's plant, as joint2's dynamics: (position', velocity')."""
-    pos, vel = x
-    w = 2.0 * pos * vel + u
-    return (vel, vel + pos * pos * vel + w * w * w)
+class Robot:
+    """joint2 stepped at each tick of the controller manager's timer, the command held."""
 
+    def __init__(self, node, args):
+        self.node, self.td = node, args.td
+        self.n_steps = int(round(args.duration / args.td))
+        self.pub = node.create_publisher(JointState, args.joint_states, 10)
+        node.create_subscription(Float64MultiArray, args.commands, self.on_command, 10)
+        self.msg = JointState(name=list(JOINTS))
+        self.x, self.effort, self.k = (0.0, 0.0), 0.0, 0
+        self.first_command_k = None     # the tick of the first command (the share counts from it)
+        self.new_command = False
+        self.n_fresh = self.stale_run = self.longest_stale = 0
+        self.max_pos, self.diverged = 0.0, False
 
-def rk4_step(x, u, h):
-    """One classic Runge-Kutta step of ``joint2_rates`` over ``h``."""
-    a = joint2_rates(x, u)
-    b = joint2_rates((x[0] + 0.5 * h * a[0], x[1] + 0.5 * h * a[1]), u)
-    c = joint2_rates((x[0] + 0.5 * h * b[0], x[1] + 0.5 * h * b[1]), u)
-    d = joint2_rates((x[0] + h * c[0], x[1] + h * c[1]), u)
-    return tuple(x[i] + h / 6.0 * (a[i] + 2 * b[i] + 2 * c[i] + d[i]) for i in range(2))
+    def on_command(self, msg):
+        if len(msg.data) == len(JOINTS) and math.isfinite(msg.data[CONTROLLED]):
+            if self.first_command_k is None:
+                self.first_command_k = self.k
+            self.effort, self.new_command = msg.data[CONTROLLED], True
+
+    def publish_state(self):
+        m = self.msg
+        m.header.stamp = self.node.get_clock().now().to_msg()
+        m.position = [0.0, float(self.x[0]), 0.0]
+        m.velocity = [0.0, float(self.x[1]), 0.0]
+        m.effort = [0.0, float(self.effort), 0.0]
+        self.pub.publish(m)
+
+    def done(self) -> bool:
+        return self.k >= self.n_steps or self.diverged
+
+    def tick(self):
+        if self.done():
+            return
+        if self.first_command_k is not None:
+            self.n_fresh += self.new_command
+            self.stale_run = 0 if self.new_command else self.stale_run + 1
+            self.longest_stale = max(self.longest_stale, self.stale_run)
+        self.new_command = False
+        self.x = rk4(self.x, self.effort, self.td)
+        self.k += 1
+        self.max_pos = max(self.max_pos, abs(self.x[0]))
+        self.diverged = not all(math.isfinite(v) and abs(v) < 1e3 for v in self.x)
+        if not self.diverged:
+            self.publish_state()
+
+    def summary(self) -> dict:
+        answered = self.k - (self.first_command_k or 0)
+        return {"steps": self.k, "fresh_pct": 100.0 * self.n_fresh / max(1, answered),
+                "longest_without_new_command": self.longest_stale, "max_abs_position": self.max_pos,
+                "diverged": self.diverged, "t_diverged": self.k * self.td if self.diverged else None}
 
 
 def main() -> int:
@@ -67,65 +111,21 @@ def main() -> int:
     args = ap.parse_args()
     rclpy.init()
     node = rclpy.create_node("robot")
-    pub = node.create_publisher(JointState, args.joint_states, 10)
-    st = {"effort": 0.0, "new": False, "x": (0.0, 0.0), "k": 0, "fresh": 0, "run": 0, "longest": 0,
-          "max_pos": 0.0, "diverged": False, "got": False}
-
-    def on_command(msg):
-        if len(msg.data) == len(JOINTS) and math.isfinite(msg.data[CONTROLLED]):
-            if not st["got"]:
-                st["first_k"] = st["k"]
-            st["effort"], st["new"], st["got"] = msg.data[CONTROLLED], True, True
-
-    node.create_subscription(Float64MultiArray, args.commands, on_command, 10)
-    n_steps = int(round(args.duration / args.td))
-    js = JointState(name=list(JOINTS))
-
-    def publish_state():
-        js.header.stamp = node.get_clock().now().to_msg()
-        pos, vel = st["x"]
-        js.position = [0.0, float(pos), 0.0]
-        js.velocity = [0.0, float(vel), 0.0]
-        js.effort = [0.0, float(st["effort"]), 0.0]
-        pub.publish(js)
-
-    def tick():
-        if st["k"] >= n_steps or st["diverged"]:
-            return
-        if st["got"]:               # the share counts from the first command on
-            if st["new"]:
-                st["fresh"] += 1
-                st["run"] = 0
-            else:
-                st["run"] += 1
-                st["longest"] = max(st["longest"], st["run"])
-        st["new"] = False
-        st["x"] = rk4_step(st["x"], st["effort"], args.td)
-        st["k"] += 1
-        st["max_pos"] = max(st["max_pos"], abs(st["x"][0]))
-        if not all(math.isfinite(v) and abs(v) < 1e3 for v in st["x"]):
-            st["diverged"] = True
-            return
-        publish_state()
-
-    publish_state()
-    node.create_timer(args.td, tick)
-    ex = SingleThreadedExecutor()
-    ex.add_node(node)
-    t_end = time.monotonic() + args.duration + 5.0
+    robot = Robot(node, args)
+    robot.publish_state()
+    node.create_timer(args.td, robot.tick)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    give_up = time.monotonic() + args.duration + 5.0
     try:
-        while st["k"] < n_steps and not st["diverged"] and time.monotonic() < t_end:
-            ex.spin_once(timeout_sec=0.1)
+        while not robot.done() and time.monotonic() < give_up:
+            executor.spin_once(timeout_sec=0.1)
     except KeyboardInterrupt:
         pass
-    answered = st["k"] - st.get("first_k", 0)
-    out = {"steps": st["k"], "fresh_pct": 100.0 * st["fresh"] / max(1, answered),
-           "longest_without_new_command": st["longest"], "max_abs_position": st["max_pos"],
-           "diverged": st["diverged"], "t_diverged": st["k"] * args.td if st["diverged"] else None}
-    print(json.dumps(out), flush=True)
+    print(json.dumps(robot.summary()), flush=True)
     node.destroy_node()
     rclpy.try_shutdown()
-    return 3 if st["diverged"] else 0
+    return 3 if robot.diverged else 0
 
 
 if __name__ == "__main__":

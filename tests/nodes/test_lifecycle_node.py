@@ -5,39 +5,13 @@ configure naming the condition, and configure, activate, deactivate, cleanup and
 shutdown go as ROS 2 defines them.  Bad values of its new parameters are one line and
 exit status 2."""
 import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 from lifecycle_msgs.srv import ChangeState, GetState
 
 from helpers import run_node_with_params
-from nnac_ros.core import Scenario
-from nnac_ros.runtime.env import ros_env
-
-ROOT = Path(__file__).resolve().parents[2]
 
 pytestmark = pytest.mark.slow      # node processes
-
-
-@pytest.fixture
-def start(tmp_path):
-    """``start(module, *ros_args)``: a node process on the robust scenario's parameters,
-    stopped after the test."""
-    procs = []
-
-    def start(module, *extra):
-        f = Scenario.load("robust").write(tmp_path / "p.yaml")
-        cmd = [sys.executable, "-m", module, "--ros-args", "--params-file", str(f), *extra]
-        procs.append(subprocess.Popen(cmd, cwd=ROOT, env=ros_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                      text=True))
-        return procs[-1]
-
-    yield start
-    for p in procs:
-        if p.poll() is None:
-            p.kill()
-            p.wait(timeout=10)
 
 
 class Lifecycle:

@@ -1,10 +1,7 @@
 """Each node alone, against a test publisher and subscriber in a private rclpy context
 (the ``peer`` fixture)."""
 import math
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,9 +13,7 @@ from helpers import run_node_with_params
 from nnac_ros import interface
 from nnac_ros.core import Scenario, simulate
 from nnac_ros.ros.qos import DATA_QOS, READY_QOS
-from nnac_ros.runtime.env import ros_env
 
-ROOT = Path(__file__).resolve().parents[2]
 N = 150
 
 pytestmark = pytest.mark.slow       # every test here starts a node process
@@ -27,28 +22,6 @@ pytestmark = pytest.mark.slow       # every test here starts a node process
 @pytest.fixture(scope="module")
 def run():
     return simulate(Scenario.load("robust"), duration=N * 0.002)
-
-
-@pytest.fixture
-def start(tmp_path):
-    """``start(module, *ros_args)``: a node process on the robust scenario's parameters,
-    stopped after the test."""
-    procs = []
-
-    def start(module, *extra):
-        f = Scenario.load("robust").write(tmp_path / "p.yaml")
-        cmd = [sys.executable, "-m", module, "--ros-args", "--params-file", str(f), *extra]
-        p = subprocess.Popen(cmd, cwd=ROOT, env=ros_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        procs.append(p)
-        return p
-
-    yield start
-    for p in procs:
-        p.terminate()
-        try:
-            p.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            p.kill()
 
 
 def _f(v):
