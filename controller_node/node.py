@@ -37,6 +37,7 @@ from nnac_ros import interface
 from nnac_ros.core.controller import ControllerParams
 from nnac_ros.core.sim import build_controller, steps_for
 from nnac_ros.interface import EXIT_FOREIGN, EXIT_OK, EXIT_PARAMS, UsageError
+from nnac_ros.loop import controller as lc
 from nnac_ros.loop.controller import DesignCheck, Realtime, StartWait, lockstep, resume_law, save_law
 from nnac_ros.loop.guard import ForeignGuard
 from nnac_ros.loop.pairing import Pairing
@@ -71,6 +72,8 @@ class ControllerNode(ManagedController, NnacNode):
         self.design = DesignCheck(p)      # the node answers only once it is done (_check_outputs)
         self._design_timer = self.wall_timer(0.01, self._design_check_done)
         self._resume()
+        if lc.interface_refusal(p):
+            raise StopNode(EXIT_PARAMS, lc.interface_refusal(p))
         self.lockstep = p["timing"] == "lockstep"
         K = steps_for(p["duration"], p["td"]) if p["duration"] > 0 else None
         topics, qos = interface.reference_topics(p["relative_degree"]), loop_reader_qos(p["timing"])
@@ -87,7 +90,10 @@ class ControllerNode(ManagedController, NnacNode):
         self.stepper.deactivate()       # until on_activate
         self._y, self.loop.passive_wanted = self.stepper.on_y, self.stepper.waiting
         with_info = not self.lockstep        # realtime: pairing by the samples' sequence numbers
-        self.sub_y = self.fast_subscription(Float64, interface.Y, on_y, qos, with_info=with_info)
+        if p["y_interface"] == "joint_state":      # (realtime: interface_refusal)
+            self.sub_y, self.joint_in = joint_state_input(self, p, qos, self._take_y)
+        else:
+            self.sub_y = self.fast_subscription(Float64, interface.Y, on_y, qos, with_info=with_info)
         # the reference runs ahead: taken whenever the loop wakes (for y), waited for only
         # while a y waits for its sample (lockstep: passive_wanted)
         self.sub_ref = [self.fast_subscription(Float64, t, reference_callback(self.stepper, i), qos, wake=False,
@@ -144,7 +150,7 @@ class ControllerNode(ManagedController, NnacNode):
         if not self.start.inputs_published([s.topic_name for s in subs if s.get_publisher_count() < 1]):
             return
         self._ready_timer.cancel()
-        self.pub_u = self.float_publisher(interface.U)
+        self.pub_u = self.create_publisher(U_TYPES[self.params["u_interface"]], interface.U, DATA_QOS)
         self.pub_record = self.create_publisher(Float64MultiArray, interface.CONTROLLER_RECORD, DATA_QOS)
         self.pub_invalid = self.float_publisher(interface.CONTROLLER_INVALID)
         self.pub_sat = self.float_publisher(interface.CONTROLLER_SATURATED)
@@ -160,7 +166,7 @@ class ControllerNode(ManagedController, NnacNode):
                 and self.start.recorder_go_ahead(self._recorder_reads_inputs)
                 and self.outputs_matched([(self.pub_u, 1 if self.lockstep else 0), (self.pub_record, 0)])):
             self._outputs_timer.cancel()
-            self.stepper.start(*senders(self.pub_u, self.pub_record))
+            self.stepper.start(*senders(self.pub_u, self.pub_record, self.params))
             self.announce_ready()
 
     def _recorder_reads_inputs(self) -> bool:
@@ -182,9 +188,12 @@ class ControllerNode(ManagedController, NnacNode):
         self._y(msg.data)
 
     def _on_y_realtime(self, msg, seq):
+        self._take_y(seq - 1, msg.data)
+
+    def _take_y(self, k: int, y: float):
         if self.pairing.changed():
             self._watch_publishers()        # (before this y is used: it may be the foreign one's)
-        self._y(seq - 1, msg.data)
+        self._y(k, y)
 
     def _watch_publishers(self) -> None:
         """The publishers on /y against the pairing (foreign_y: :mod:`nnac_ros.loop.guard`),
@@ -262,22 +271,62 @@ def answer_probes(node, qos) -> None:
     node.fast_subscription(Float64MultiArray, interface.PROBE, on_probe, qos)
 
 
-def senders(pub_u, pub_record):
-    """``send_u(u)`` and ``send_record(values)``: what the stepper publishes with."""
+def joint_state_input(node, p: dict, qos, take_y):
+    """``y_interface`` joint_state: the subscription to /joint_states and its
+    :class:`~nnac_ros.loop.controller.StampedSteps`.  Each step it gives is republished on
+    /y (the y of step k as the (k+1)-th sample, a held y for a step the robot's stamps
+    skipped), so the reference and the recorder see the stamps' time base; the newest goes
+    to ``take_y(k, y)``.  A rate that is not 1/td ends the node (exit status 2, one line)."""
+    from sensor_msgs.msg import JointState
+    steps = lc.StampedSteps(p["joint"], p["field"], p["td"])
+    publish, msg, field = node.float_publisher(interface.Y).publish, Float64(), p["field"]
+
+    def on_joint_state(m):
+        try:
+            got = steps.take(m.name, getattr(m, field), m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec)
+        except UsageError as exc:
+            raise StopNode(EXIT_PARAMS, str(exc)) from None
+        for _, y in got:
+            msg.data = y
+            publish(msg)
+        if got:
+            take_y(*got[-1])
+    return node.fast_subscription(JointState, interface.JOINT_STATES, on_joint_state, qos), steps
+
+
+#: ``u_interface``: the message type of /u
+U_TYPES = {"float64": Float64, "float64_multi_array": Float64MultiArray}
+
+
+def senders(pub_u, pub_record, p: dict):
+    """``send_u(u)`` and ``send_record(values)``: what the stepper publishes with (u as
+    ``u_interface`` says)."""
     u_pub, rec_pub, rec = pub_u.publish, pub_record.publish, Float64MultiArray()
     n = len(interface.CONTROLLER_RECORD_FIELDS)
     rec.layout.dim = [MultiArrayDimension(label=interface.record_label(interface.CONTROLLER_RECORD_FIELDS),
                                           size=n, stride=n)]
+    if p["u_interface"] == "float64_multi_array":
+        values, cmd = lc.command_values(p["u_size"], p["u_index"], p["u_fill"]), Float64MultiArray()
+
+        def send_u(u):
+            cmd.data = values(u)
+            u_pub(cmd)
+        return send_u, send_record_with(rec_pub, rec)
 
     def send_u(u):
         m = Float64()
         m.data = u
         u_pub(m)
 
+    return send_u, send_record_with(rec_pub, rec)
+
+
+def send_record_with(rec_pub, rec):
+    """``send_record(values)``: the controller's record on ``rec_pub``, in ``rec``."""
     def send_record(values):
         rec.data = values
         rec_pub(rec)
-    return send_u, send_record
+    return send_record
 
 
 def main(args=None) -> int:

@@ -127,6 +127,10 @@ PLANT_DIVERGED = "/plant/diverged_at"   # published once, with t [s], when the d
 COUNTER_TOPICS = (PLANT_STALE, PLANT_INVALID_U, PLANT_PERIOD_P99, PLANT_DIVERGED, CONTROLLER_INVALID,
                   CONTROLLER_SATURATED)
 
+#: controller_node with y_interface joint_state reads this (sensor_msgs/JointState, a
+#: joint_state_broadcaster's), and republishes the y it takes, per step, on Y
+JOINT_STATES = "/joint_states"
+
 #: the managed controller's transitions (Float64MultiArray, LIFECYCLE_FIELDS): published at each
 #: activation and deactivation, so that ``--replay`` re-runs the law across them
 CONTROLLER_LIFECYCLE = "/controller/lifecycle"

@@ -30,12 +30,13 @@ PLANT = Path(__file__).resolve().with_name("plain_rclpy_plant.py")
 REMAP = ["-r", "/y:=/robot/y", "-r", "/u:=/robot/u"]
 
 
-def _node(module: str, params: Path, *extra: str) -> list[str]:
-    return [sys.executable, "-m", module, "--ros-args", "--params-file", str(params), *REMAP, *extra]
+def _node(module: str, params: Path, *extra: str, remap=tuple(REMAP)) -> list[str]:
+    return [sys.executable, "-m", module, "--ros-args", "--params-file", str(params), *remap, *extra]
 
 
 def run_foreign(workdir: Path, duration: float = 20.0, scenario: str = "robust", step_at: float = 6.0,
-                record: bool = True, overrides=(), domain_id: int | None = None) -> dict:
+                record: bool = True, overrides=(), domain_id: int | None = None, plant: Path = PLANT,
+                remap=tuple(REMAP), controller_args=()) -> dict:
     """One run against the plain-rclpy plant; returns the plant's JSON summary (``steps``,
     ``fresh_pct``, ``longest_without_new_u``, ``max_abs_y``, ``diverged``) plus
     ``returncode``, ``logs`` (the nodes' output) and ``bag`` (when recording).
@@ -44,7 +45,9 @@ def run_foreign(workdir: Path, duration: float = 20.0, scenario: str = "robust",
     controller joins a plant that has been running for 2-5 s, and a step already taken when
     it joins is a step with no pre-filter (yd = 1, yd' = yd'' = 0).  Every process runs in
     ``domain_id`` (default ``ROS_DOMAIN_ID``, else a free one of the run's own: a process of
-    an earlier run still ending must not join it)."""
+    an earlier run still ending must not join it).  ``plant`` (a plain-rclpy program taking
+    ``--duration``), ``remap`` (every nnac node's) and ``controller_args`` (the controller's
+    own ROS arguments) say what plant and how it is reached (:mod:`nnac_ros.bench.ros2_control`)."""
     from nnac_ros.core import Scenario
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
@@ -56,10 +59,11 @@ def run_foreign(workdir: Path, duration: float = 20.0, scenario: str = "robust",
     params = sc.write(workdir / "params.yaml")
     from nnac_ros.runtime.env import run_domain
     with run_domain(domain_id) as domain:
-        return _run_foreign(workdir, duration, params, record, domain)
+        return _run_foreign(workdir, duration, params, record, domain, plant, list(remap), list(controller_args))
 
 
-def _run_foreign(workdir: Path, duration: float, params: Path, record: bool, domain: int) -> dict:
+def _run_foreign(workdir: Path, duration: float, params: Path, record: bool, domain: int, plant: Path = PLANT,
+                 remap=tuple(REMAP), controller_args=()) -> dict:
     from nnac_ros.runtime.env import ros_env
     env = ros_env(domain_id=domain)
     procs: dict[str, subprocess.Popen] = {}
@@ -68,11 +72,14 @@ def _run_foreign(workdir: Path, duration: float, params: Path, record: bool, dom
         if record:
             procs["recorder"] = subprocess.Popen(
                 _node("nnac_ros.ros.recorder", params, "-p", f"output:={workdir / 'bag'}", "-p",
-                      f"params_file:={params}"), env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        procs["plant"] = subprocess.Popen([sys.executable, str(PLANT), "--duration", str(duration)], env=env,
+                      f"params_file:={params}", remap=remap),
+                env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        procs["plant"] = subprocess.Popen([sys.executable, str(plant), "--duration", str(duration)], env=env,
                                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         for name, module in (("reference", "reference_node"), ("controller", "controller_node")):
-            procs[name] = subprocess.Popen(_node(module, params), env=env, stdout=subprocess.PIPE,
+            extra = controller_args if name == "controller" else ()
+            procs[name] = subprocess.Popen(_node(module, params, *extra, remap=remap), env=env,
+                                           stdout=subprocess.PIPE,
                                            stderr=subprocess.STDOUT, text=True)
         plant_out, plant_err = procs["plant"].communicate(timeout=duration + 60)
         out["returncode"] = procs["plant"].returncode

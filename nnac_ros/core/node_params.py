@@ -62,6 +62,23 @@ CONTROLLER = specs(
               "had when deactivated), initial (its initial state) or checkpoint (the resume_from file); the first "
               "activation starts it from resume_from or its initial state",
               choices=("deactivated", "initial", "checkpoint")),
+    ParamSpec("y_interface", "float64", "float64: y from /y (std_msgs/Float64); joint_state: y from /joint_states "
+              "(sensor_msgs/JointState: joint, field), its step from the header stamp, republished on /y for the "
+              "reference and the recorder (realtime only; docs/ros2_control.md)", choices=("float64", "joint_state"),
+              read_only=True),
+    ParamSpec("joint", "", "y_interface joint_state: the joint's name (found by name in each message)",
+              read_only=True),
+    ParamSpec("field", "position", "y_interface joint_state: the field of the joint read as y",
+              choices=("position", "velocity", "effort"), read_only=True),
+    ParamSpec("u_interface", "float64", "float64: u on /u (std_msgs/Float64); float64_multi_array: u as entry "
+              "u_index of a std_msgs/Float64MultiArray of u_size entries on /u (a forward_command_controller's "
+              "commands; realtime only)", choices=("float64", "float64_multi_array"), read_only=True),
+    ParamSpec("u_size", 1, "u_interface float64_multi_array: the command's entries (the controller's joints)", 1,
+              1024, read_only=True),
+    ParamSpec("u_index", 0, "u_interface float64_multi_array: the entry that is u (0 .. u_size - 1)", 0, 1023,
+              read_only=True),
+    ParamSpec("u_fill", 0.0, "u_interface float64_multi_array: the value of the other entries", -1e300, 1e300,
+              read_only=True),
 )
 
 #: the recorder's own parameters (it also declares the plant model: see core.params)

@@ -565,3 +565,93 @@ class Activation:
         -1: the law kept its state)."""
         kept = event == DEACTIVATED or self.activations <= 1 or how == "deactivated"
         return [float(event), float(steps), -1.0 if kept else float(ACTIVATE_FROM.index(how))]
+
+
+#: ``y_interface`` joint_state: the fields of ``sensor_msgs/JointState`` the controller can read
+JOINT_FIELDS = ("position", "velocity", "effort")
+#: how many stamp intervals the rate check measures (its median) before it decides
+RATE_WINDOW = 100
+#: the largest relative difference of the measured period from td the rate check accepts
+RATE_TOLERANCE = 0.1
+
+
+def interface_refusal(p: dict) -> str | None:
+    """Why the controller's ``y_interface``/``u_interface`` parameters cannot run (one
+    line), or None: the ros2_control interfaces are realtime only, ``joint_state`` needs
+    ``joint``, ``u_index`` must be below ``u_size``."""
+    if (p["y_interface"] != "float64" or p["u_interface"] != "float64") and p["timing"] == "lockstep":
+        return ("controller_node: y_interface joint_state and u_interface float64_multi_array are realtime only "
+                "(timing:=realtime); lockstep reads /y and writes /u as Float64")
+    if p["y_interface"] == "joint_state" and not p["joint"]:
+        return "controller_node: y_interface joint_state needs joint (the joint's name in /joint_states)"
+    if p["u_interface"] == "float64_multi_array" and p["u_index"] >= p["u_size"]:
+        return (f"controller_node: u_index = {p['u_index']} is not below u_size = {p['u_size']}; "
+                f"allowed: u_index 0 .. {p['u_size'] - 1}")
+    return None
+
+
+class StampedSteps:
+    """``y_interface`` joint_state, free of ROS: the y of joint ``joint`` (found by name in
+    each message, whatever the order of joints) and its step from the message's header
+    stamp: step k is the sample stamped ``t0 + k td``, ``t0`` the first stamp.  The rate
+    is measured on the first ``RATE_WINDOW`` intervals: a median period that is not td
+    (within ``RATE_TOLERANCE``) is refused in one line.  A stamp that does not move
+    forward is a bad input: the sample is not used (``n_backwards``)."""
+
+    def __init__(self, joint: str, field: str, td: float, window: int = RATE_WINDOW):
+        self.joint, self.field, self.td, self.window = joint, field, td, window
+        self.t0 = self.t_last = None
+        self.k_last = -1
+        self.y_last = 0.0
+        self.intervals: list[float] = []
+        self.n_backwards = 0        # samples whose stamp did not move forward
+        self.n_without_joint = 0    # messages without the joint (or its field)
+
+    def take(self, names, values, stamp_s: float) -> list[tuple[int, float]]:
+        """The steps this message gives, ``(k, y)`` in order: the steps since the last one
+        with the y held, then this sample's; empty when the sample is not used.  Raises
+        UsageError when the measured rate is not 1/td."""
+        try:
+            y = float(values[list(names).index(self.joint)])
+        except (ValueError, IndexError):
+            self.n_without_joint += 1
+            return []
+        if self.t_last is not None and stamp_s <= self.t_last:
+            self.n_backwards += 1
+            return []
+        if self.t0 is None:
+            self.t0 = stamp_s
+        else:
+            self._check_rate(stamp_s - self.t_last)
+        self.t_last = stamp_s
+        k = int(round((stamp_s - self.t0) / self.td))
+        if k <= self.k_last:        # (a stamp within half a period of the last one)
+            self.n_backwards += 1
+            return []
+        steps = [(i, self.y_last) for i in range(self.k_last + 1, k)] + [(k, y)]
+        self.k_last, self.y_last = k, y
+        return steps
+
+    def _check_rate(self, dt: float) -> None:
+        if len(self.intervals) >= self.window:
+            return
+        self.intervals.append(dt)
+        if len(self.intervals) == self.window:
+            period = sorted(self.intervals)[self.window // 2]
+            if abs(period / self.td - 1.0) > RATE_TOLERANCE:
+                from nnac_ros.interface import UsageError
+                raise UsageError(f"controller_node: /joint_states comes every {period * 1e3:.3f} ms (the median of "
+                                 f"{self.window} stamp intervals), not td = {self.td * 1e3:g} ms: set td to the "
+                                 "controller manager's period (1 / update_rate)")
+
+
+def command_values(u_size: int, u_index: int, fill: float):
+    """``u_interface`` float64_multi_array: ``values(u)``, the command's entries: ``fill``
+    everywhere but ``u_index``, which is u."""
+    base = [float(fill)] * u_size
+
+    def values(u: float) -> list[float]:
+        out = list(base)
+        out[u_index] = u
+        return out
+    return values
