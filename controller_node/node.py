@@ -307,6 +307,8 @@ def senders(pub_u, pub_record, p: dict):
                                           size=n, stride=n)]
     if p["u_interface"] == "float64_multi_array":
         values, cmd = lc.command_values(p["u_size"], p["u_index"], p["u_fill"]), Float64MultiArray()
+        cmd.layout.dim = [MultiArrayDimension(label=interface.record_label(lc.command_fields(p["u_size"])),
+                                              size=p["u_size"], stride=p["u_size"])]   # (a bag's record)
 
         def send_u(u):
             cmd.data = values(u)

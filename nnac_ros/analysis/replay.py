@@ -42,6 +42,8 @@ from nnac_ros.core.scenario import Scenario
 from nnac_ros.core.sim import build_controller, build_plant, build_reference
 from nnac_ros.interface import UsageError
 
+from .runs import command_as_u
+
 
 @dataclass
 class ReplayResult:
@@ -231,6 +233,7 @@ def replay(bag, params_file=None) -> ReplayResult:
         raise UsageError(f"{bag}: the bag has neither {interface.PLANT_RECORD} (the u the plant integrated) nor "
                          f"{interface.CONTROLLER_RECORD}: nothing to replay")
     seqs = interface.read_sequences(custom)
+    command_as_u(data, custom)          # (u_interface float64_multi_array)
     refs, off_r = _replay_reference(data, p["reference_node"], seqs, compared, diffs, replayed)
     _replay_controller(data, p["controller_node"], seqs, refs, off_r, compared, diffs, replayed)
     found = [d for d in diffs if d is not None]

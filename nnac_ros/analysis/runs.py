@@ -168,12 +168,36 @@ def load_run(bag: str | os.PathLike) -> Run:
     return align_run(read_bag(path), _custom(path), path)
 
 
+def command_as_u(data: dict, custom: dict) -> None:
+    """A controller with ``u_interface`` float64_multi_array published u as entry
+    ``u_index`` of its command (``u0, u1, ...``: ``loop.controller.command_fields``) on a
+    remapped /u: that entry becomes ``data[/u]`` (in place) when /u itself has nothing."""
+    if interface.U in data and len(data[interface.U].values):
+        return
+    import yaml
+    try:
+        cp = (yaml.safe_load(custom.get(interface.BAG_PARAMS) or "") or {}).get(interface.CONTROLLER_NODE, {})
+    except yaml.YAMLError:
+        return
+    cp = (cp or {}).get("ros__parameters", {}) or {}
+    if cp.get("u_interface") != "float64_multi_array":
+        return
+    from nnac_ros.bag.reader import Series
+    from nnac_ros.loop.controller import command_fields
+    fields = command_fields(int(cp.get("u_size", 1)))
+    for s in list(data.values()):
+        if tuple(s.fields) == fields and len(s.values):
+            data[interface.U] = Series(s.log_time_ns, s.field(f"u{int(cp.get('u_index', 0))}").copy())
+            return
+
+
 def align_run(data: dict, custom: dict, path: Path) -> Run:
     """The :class:`Run` of a bag's streams (see the module doc): ``data`` is topic ->
     :class:`~nnac_ros.bag.reader.Series` as :func:`~nnac_ros.bag.read_bag` gives it (its
     entries are trimmed in place), ``custom`` the bag's custom_data under the current
     keys, ``path`` the bag.  :func:`load_run` aligns what a bag recorded, the replay
     (:attr:`nnac_ros.analysis.replay.ReplayResult.run`) what it re-ran."""
+    command_as_u(data, custom)
     missing_req = [tp for tp in (interface.Y, interface.YD, interface.U) if tp not in data or not len(data[tp].values)]
     if missing_req:
         raise BagError(f"{path}: cannot analyse: no messages on {missing_req} "

@@ -645,6 +645,12 @@ class StampedSteps:
                                  "controller manager's period (1 / update_rate)")
 
 
+def command_fields(u_size: int) -> tuple[str, ...]:
+    """The names of a command's entries in its layout label (``u0, u1, ...``): a bag reads
+    the command as a record (a forward_command_controller ignores the layout)."""
+    return tuple(f"u{i}" for i in range(u_size))
+
+
 def command_values(u_size: int, u_index: int, fill: float):
     """``u_interface`` float64_multi_array: ``values(u)``, the command's entries: ``fill``
     everywhere but ``u_index``, which is u."""
