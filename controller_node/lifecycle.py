@@ -47,10 +47,12 @@ class ManagedController(LifecycleNodeMixin):
             self.fast_timer(LIFECYCLE_SERVE_S, self._serve_lifecycle_requests)
         self.stepper = self.pub_u = self.refused = None
         self.activation = Activation(self.params["timing"], build)
-        if self.params["autostart"]:
+        self._autostarting = self.params["autostart"]      # (a refusal then ends the node: the runner says why)
+        if self._autostarting:
             for trigger in (self.trigger_configure, self.trigger_activate):
                 if trigger() != TransitionCallbackReturn.SUCCESS:
                     raise self.refused or StopNode(EXIT_PARAMS, "controller_node: autostart failed")
+        self._autostarting = False
 
     def on_configure(self, state):
         """The law, the design check, the stepper, the topics and timers (all made anew)."""
@@ -107,7 +109,8 @@ class ManagedController(LifecycleNodeMixin):
 
     def _refuse(self, code: int, reason: str):
         self.refused = StopNode(code, reason)
-        self.get_logger().error(reason)
+        if not self._autostarting:
+            self.get_logger().error(reason)
         return TransitionCallbackReturn.FAILURE
 
     def _lifecycle_event(self, event: float, text: str) -> None:

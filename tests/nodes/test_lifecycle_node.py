@@ -49,6 +49,16 @@ def _output(proc) -> str:
 @pytest.mark.parametrize("extra, words", [
     ("activate_from: later", ("activate_from", "later", "deactivated | initial | checkpoint")),
     ("autostart: maybe", ("autostart", "maybe")),
+    ("y_interface: pose", ("y_interface", "pose", "float64 | joint_state")),
+    ("field: torque", ("field", "torque", "position | velocity | effort")),
+    ("u_interface: float32", ("u_interface", "float32", "float64 | float64_multi_array")),
+    ("u_size: 0", ("u_size", "0", "[1, 1024]")),
+    ("u_index: -1", ("u_index", "-1", "[0, 1023]")),
+    ("u_fill: .nan", ("u_fill", "nan")),
+    ("y_interface: joint_state\n    joint: joint2", ("realtime only", "timing:=realtime")),
+    ("timing: realtime\n    y_interface: joint_state", ("needs joint",)),
+    ("timing: realtime\n    u_interface: float64_multi_array\n    u_size: 3\n    u_index: 3",
+     ("u_index = 3", "u_size = 3", "0 .. 2")),
 ])
 def test_bad_lifecycle_parameters_are_one_line_and_exit_2(tmp_path, extra, words):
     p = run_node_with_params("controller_node", tmp_path, f"controller_node:\n  ros__parameters:\n    {extra}\n",

@@ -1,7 +1,8 @@
 """The managed controller's decisions without DDS (nnac_ros.loop.controller): an
 inactive stepper takes no step and sends nothing, an activation answers from the next y
 without catching up the inactive span, the law keeps its state or starts again as
-``activate_from`` says, lockstep refuses a deactivation, and the lifecycle records."""
+``activate_from`` says, lockstep refuses a deactivation, and the lifecycle records; the
+ros2_control interfaces: the joint by name, the step from the stamp, the rate check, the command."""
 import pytest
 
 from nnac_ros import interface
@@ -100,3 +101,58 @@ def test_a_stepper_activated_before_its_start_answers_only_once_started():
         s.refq[i].append(r)
     s.drain()
     assert len(sent) == 1
+
+
+# -- the ros2_control interfaces ---------------------------------------------------------
+def _steps(td=0.002):
+    return lc.StampedSteps("joint2", "position", td, window=10)
+
+
+def test_the_joint_is_found_by_name_and_its_step_is_the_stamp():
+    s = _steps()
+    assert s.take(["joint2", "joint1"], [0.5, 9.0], 100.0) == [(0, 0.5)]
+    assert s.take(["joint1", "joint3", "joint2"], [9.0, 9.0, 0.6], 100.002) == [(1, 0.6)]
+    assert s.take(["joint1"], [9.0], 100.004) == [] and s.n_without_joint == 1
+    # a stamp two periods on: the skipped step is given with the y held, then this one
+    assert s.take(["joint2"], [0.8], 100.006) == [(2, 0.6), (3, 0.8)]
+
+
+def test_a_stamp_that_does_not_move_forward_is_a_bad_input():
+    s = _steps()
+    s.take(["joint2"], [0.5], 10.0)
+    s.take(["joint2"], [0.6], 10.002)
+    assert s.take(["joint2"], [0.7], 10.001) == [] and s.take(["joint2"], [0.7], 10.002) == []
+    assert s.n_backwards == 2
+    assert s.take(["joint2"], [0.7], 10.004) == [(2, 0.7)]
+
+
+def test_a_rate_that_is_not_one_over_td_is_refused_in_one_line():
+    s = _steps()
+    with pytest.raises(UsageError) as err:
+        for i in range(20):
+            s.take(["joint2"], [0.0], 5.0 + i * 0.01)       # 100 Hz against td = 2 ms
+    assert "every 10.000 ms" in str(err.value) and "td = 2 ms" in str(err.value) and "\n" not in str(err.value)
+    ok = _steps()
+    for i in range(20):
+        ok.take(["joint2"], [0.0], 5.0 + i * 0.002 + (0.0001 if i % 2 else 0.0))   # jitter within the tolerance
+    assert ok.k_last == 19
+
+
+def test_the_command_holds_u_at_its_index_and_fill_elsewhere():
+    values = lc.command_values(3, 1, -0.5)
+    assert values(2.0) == [-0.5, 2.0, -0.5] and values(3.0) == [-0.5, 3.0, -0.5]
+    assert lc.command_fields(3) == ("u0", "u1", "u2")
+
+
+@pytest.mark.parametrize("over, words", [
+    ({"y_interface": "joint_state", "joint": "j", "timing": "lockstep"}, ("realtime only", "timing:=realtime")),
+    ({"u_interface": "float64_multi_array", "timing": "lockstep"}, ("realtime only",)),
+    ({"y_interface": "joint_state", "timing": "realtime"}, ("needs joint",)),
+    ({"u_interface": "float64_multi_array", "u_size": 3, "u_index": 3, "timing": "realtime"},
+     ("u_index = 3", "u_size = 3", "0 .. 2")),
+])
+def test_interface_combinations_that_cannot_run_are_refused_in_one_line(over, words):
+    p = {**_params(), **over}
+    why = lc.interface_refusal(p)
+    assert why and "\n" not in why and all(w in why for w in words), why
+    assert lc.interface_refusal(_params()) is None
