@@ -25,6 +25,12 @@ Checkpoints (``checkpoint``: a file; ``checkpoint_period`` [s]): the law's state
 weights, phi, filter states) is written periodically and at exit; ``resume_from`` starts
 the law from such a file instead of its initial state (a controller restarted mid-run
 rejoins: the plant holds or stops by its policy meanwhile).
+
+The node is a managed (lifecycle) node (:mod:`controller_node.lifecycle`; ``autostart``
+keeps the behaviour above).  In realtime it can read a ros2_control robot's
+``/joint_states`` (``y_interface`` joint_state: :func:`joint_state_input`) and command a
+forward command controller (``u_interface`` float64_multi_array: :func:`senders`);
+docs/ros2_control.md.
 """
 from __future__ import annotations
 

@@ -34,6 +34,10 @@ inputs, given as plain values, and with its outputs, given as callables.
   node is inactive the stepper takes no step and publishes nothing: the plant's input
   policy (``u_timeout_action``) applies; after activation it answers from the next y,
   without catching up the inactive span.
+* the ros2_control interfaces (realtime only, :func:`interface_refusal`):
+  :class:`StampedSteps` (``y_interface`` joint_state: the joint by name, the step from the
+  header stamp, the rate check) and :func:`command_values` (``u_interface``
+  float64_multi_array).
 
 The node (``controller_node/node.py``) wires topics, timers and parameters to these;
 the law's calls and their arguments are exactly the node's, so the bits are too.
