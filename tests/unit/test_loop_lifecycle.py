@@ -156,3 +156,12 @@ def test_interface_combinations_that_cannot_run_are_refused_in_one_line(over, wo
     why = lc.interface_refusal(p)
     assert why and "\n" not in why and all(w in why for w in words), why
     assert lc.interface_refusal(_params()) is None
+
+
+def test_the_lifecycle_client_refuses_a_label_in_one_line(capsys):
+    from nnac_ros.ros.lifecycle import main
+    assert main(["controller_node", "jump"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "'jump'" in err and "configure | activate | deactivate | cleanup | shutdown | get" in err
+    assert "\n" not in err
+    assert main(["controller_node"]) == 2 and "usage" in capsys.readouterr().err
