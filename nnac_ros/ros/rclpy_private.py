@@ -1,14 +1,17 @@
 """rclpy's private API, behind one door.
 
-The nodes' lean loop (:mod:`nnac_ros.ros.fastloop`) and the parameter checks
-(:mod:`nnac_ros.ros.paramdecl`) need three things rclpy does not make public:
+The nodes' lean loop (:mod:`nnac_ros.ros.fastloop`), the parameter checks
+(:mod:`nnac_ros.ros.paramdecl`) and the managed controller (``controller_node.lifecycle``)
+need four things rclpy does not make public:
 
 * ``_rclpy.WaitSet``: a wait set that holds only the data subscriptions (rclpy's
   executors rebuild one from every entity of the node on each wake-up);
 * ``Subscription.handle.take_message``: take one message, with its info, without an
   executor's task machinery;
 * ``Node._parameter_overrides``: the parameter values given on the command line and in
-  parameter files, to name one that no schema declares.
+  parameter files, to name one that no schema declares;
+* ``Service.handle.service_take_request``: take one request of a service, to answer the
+  lifecycle services from the realtime loop (:func:`serve_requests`).
 
 They were measured and are tested with the rclpy of the Jazzy series in
 :data:`SUPPORTED`; importing this module with another rclpy fails with one line that

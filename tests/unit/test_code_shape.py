@@ -71,7 +71,7 @@ def test_the_checker_sees_long_functions_and_reasons():
 
 
 #: rclpy names that are not public API: allowed in nnac_ros/ros/rclpy_private.py alone
-PRIVATE_RCLPY = ("_rclpy", "take_message", "_parameter_overrides")
+PRIVATE_RCLPY = ("_rclpy", "take_message", "_parameter_overrides", "service_take_request")
 PRIVATE_DOOR = "nnac_ros/ros/rclpy_private.py"
 
 
