@@ -25,6 +25,12 @@ Checkpoints (``checkpoint``: a file; ``checkpoint_period`` [s]): the law's state
 weights, phi, filter states) is written periodically and at exit; ``resume_from`` starts
 the law from such a file instead of its initial state (a controller restarted mid-run
 rejoins: the plant holds or stops by its policy meanwhile).
+
+The node is a managed (lifecycle) node (:mod:`controller_node.lifecycle`; ``autostart``
+keeps the behaviour above).  In realtime it can read a ros2_control robot's
+``/joint_states`` (``y_interface`` joint_state: :func:`joint_state_input`) and command a
+forward command controller (``u_interface`` float64_multi_array: :func:`senders`);
+docs/ros2_control.md.
 """
 from __future__ import annotations
 
@@ -32,10 +38,12 @@ from dataclasses import fields
 
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
 
+from controller_node.lifecycle import ManagedController
 from nnac_ros import interface
 from nnac_ros.core.controller import ControllerParams
 from nnac_ros.core.sim import build_controller, steps_for
 from nnac_ros.interface import EXIT_FOREIGN, EXIT_OK, EXIT_PARAMS, UsageError
+from nnac_ros.loop import controller as lc
 from nnac_ros.loop.controller import DesignCheck, Realtime, StartWait, lockstep, resume_law, save_law
 from nnac_ros.loop.guard import ForeignGuard
 from nnac_ros.loop.pairing import Pairing
@@ -47,7 +55,7 @@ from nnac_ros.runtime import stepstamps
 CONTROLLER_FIELDS = {f.name for f in fields(ControllerParams)}
 
 
-class ControllerNode(NnacNode):
+class ControllerNode(ManagedController, NnacNode):
     """The ROS shell of the controller: parameters, topics and timers wired to a stepper
     of :mod:`nnac_ros.loop.controller` (:class:`~nnac_ros.loop.controller.Lockstep` or
     :class:`~nnac_ros.loop.controller.Realtime`, chosen once by ``timing``)."""
@@ -60,12 +68,18 @@ class ControllerNode(NnacNode):
         return f"{self.params['mode']} controller"
 
     def __init__(self):
-        super().__init__()
+        NnacNode.__init__(self)
+        self.start_lifecycle(lambda: build_controller(self.params))    # (controller_node.lifecycle)
+
+    def _configure(self):
+        """What configure makes: the law, the design check, the stepper, topics, timers."""
         p, log = self.params, self.get_logger()
         self.ctrl = build_controller(p)
         self.design = DesignCheck(p)      # the node answers only once it is done (_check_outputs)
         self._design_timer = self.wall_timer(0.01, self._design_check_done)
         self._resume()
+        if lc.interface_refusal(p):
+            raise StopNode(EXIT_PARAMS, lc.interface_refusal(p))
         self.lockstep = p["timing"] == "lockstep"
         K = steps_for(p["duration"], p["td"]) if p["duration"] > 0 else None
         topics, qos = interface.reference_topics(p["relative_degree"]), loop_reader_qos(p["timing"])
@@ -78,10 +92,14 @@ class ControllerNode(NnacNode):
             self.stepper = Realtime(self.ctrl, len(topics), K, self._warn_invalid, self._finish,
                                     lambda text: log.warning(text, throttle_duration_sec=1.0))
             on_y = self._on_y_realtime
-            self.loop.after_take = self.stepper.after_take
+            self._after_take = self.stepper.after_take
+        self.stepper.deactivate()       # until on_activate
         self._y, self.loop.passive_wanted = self.stepper.on_y, self.stepper.waiting
         with_info = not self.lockstep        # realtime: pairing by the samples' sequence numbers
-        self.sub_y = self.fast_subscription(Float64, interface.Y, on_y, qos, with_info=with_info)
+        if p["y_interface"] == "joint_state":      # (realtime: interface_refusal)
+            self.sub_y, self.joint_in = joint_state_input(self, p, qos, self._take_y)
+        else:
+            self.sub_y = self.fast_subscription(Float64, interface.Y, on_y, qos, with_info=with_info)
         # the reference runs ahead: taken whenever the loop wakes (for y), waited for only
         # while a y waits for its sample (lockstep: passive_wanted)
         self.sub_ref = [self.fast_subscription(Float64, t, reference_callback(self.stepper, i), qos, wake=False,
@@ -91,7 +109,7 @@ class ControllerNode(NnacNode):
         self.pairing = Pairing(self, self.sub_y)      # whose y the law answers (foreign_y)
         self.guard = ForeignGuard(self.pairing, peer="the paired plant", param="foreign_y", policy=p["foreign_y"],
                                   sample="y", log=log, stop=self._stop_foreign, name_wait_s=0.3)
-        self.pub_u = None
+        self.pub_lifecycle = self.create_publisher(Float64MultiArray, interface.CONTROLLER_LIFECYCLE, DATA_QOS)
         self.start = StartWait(p["recording"], log.info, log.warning)
         if p["recording"]:
             self.create_subscription(String, interface.READY, lambda msg: self.start.recorder_said(msg.data),
@@ -138,7 +156,7 @@ class ControllerNode(NnacNode):
         if not self.start.inputs_published([s.topic_name for s in subs if s.get_publisher_count() < 1]):
             return
         self._ready_timer.cancel()
-        self.pub_u = self.float_publisher(interface.U)
+        self.pub_u = self.create_publisher(U_TYPES[self.params["u_interface"]], interface.U, DATA_QOS)
         self.pub_record = self.create_publisher(Float64MultiArray, interface.CONTROLLER_RECORD, DATA_QOS)
         self.pub_invalid = self.float_publisher(interface.CONTROLLER_INVALID)
         self.pub_sat = self.float_publisher(interface.CONTROLLER_SATURATED)
@@ -150,10 +168,11 @@ class ControllerNode(NnacNode):
     def _check_outputs(self):
         """Answer once the design check is done, the recorder gave its go-ahead and the
         outputs are matched (:class:`~nnac_ros.loop.controller.StartWait` says why)."""
-        if (self._design_check_done() and self.start.recorder_go_ahead(self._recorder_reads_inputs)
+        if (self.stepper.active and self._design_check_done()
+                and self.start.recorder_go_ahead(self._recorder_reads_inputs)
                 and self.outputs_matched([(self.pub_u, 1 if self.lockstep else 0), (self.pub_record, 0)])):
             self._outputs_timer.cancel()
-            self.stepper.start(*senders(self.pub_u, self.pub_record))
+            self.stepper.start(*senders(self.pub_u, self.pub_record, self.params))
             self.announce_ready()
 
     def _recorder_reads_inputs(self) -> bool:
@@ -161,15 +180,26 @@ class ControllerNode(NnacNode):
         return all(self.count_subscribers(s.topic_name) >= 2 for s in [self.sub_y] + self.sub_ref)
 
     # -- the inputs ----------------------------------------------------------------
+    def after_take(self):
+        """The loop's hook after a batch: the stepper of this configuration (a managed node
+        is configured while the loop runs, and may be configured again)."""
+        self._after_take()
+
+    def _after_take(self):
+        pass
+
     def _on_y_lockstep(self, msg):
         if self.pairing.changed():
             self._watch_publishers()        # (before this y is used: it may be the foreign one's)
         self._y(msg.data)
 
     def _on_y_realtime(self, msg, seq):
+        self._take_y(seq - 1, msg.data)
+
+    def _take_y(self, k: int, y: float):
         if self.pairing.changed():
             self._watch_publishers()        # (before this y is used: it may be the foreign one's)
-        self._y(seq - 1, msg.data)
+        self._y(k, y)
 
     def _watch_publishers(self) -> None:
         """The publishers on /y against the pairing (foreign_y: :mod:`nnac_ros.loop.guard`),
@@ -202,10 +232,14 @@ class ControllerNode(NnacNode):
 
     def diagnostic_status(self):
         """/diagnostics: :meth:`nnac_ros.loop.controller.Stepper.status`."""
+        if self.stepper is None:
+            return 0, "unconfigured (lifecycle)", {}
         return self.stepper.status(self.diag_since, self.design, None if self.pub_u is None else self.pairing,
                                    self.params["y_timeout"])
 
     def on_exit(self, context_ok):
+        if self.stepper is None:
+            return
         self.stepper.save_stamps()
         if self.pub_u is not None and context_ok:
             self._publish_counters()
@@ -243,22 +277,64 @@ def answer_probes(node, qos) -> None:
     node.fast_subscription(Float64MultiArray, interface.PROBE, on_probe, qos)
 
 
-def senders(pub_u, pub_record):
-    """``send_u(u)`` and ``send_record(values)``: what the stepper publishes with."""
+def joint_state_input(node, p: dict, qos, take_y):
+    """``y_interface`` joint_state: the subscription to /joint_states and its
+    :class:`~nnac_ros.loop.controller.StampedSteps`.  Each step it gives is republished on
+    /y (the y of step k as the (k+1)-th sample, a held y for a step the robot's stamps
+    skipped), so the reference and the recorder see the stamps' time base; the newest goes
+    to ``take_y(k, y)``.  A rate that is not 1/td ends the node (exit status 2, one line)."""
+    from sensor_msgs.msg import JointState
+    steps = lc.StampedSteps(p["joint"], p["field"], p["td"])
+    publish, msg, field = node.float_publisher(interface.Y).publish, Float64(), p["field"]
+
+    def on_joint_state(m):
+        try:
+            got = steps.take(m.name, getattr(m, field), m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec)
+        except UsageError as exc:
+            raise StopNode(EXIT_PARAMS, str(exc)) from None
+        for _, y in got:
+            msg.data = y
+            publish(msg)
+        if got:
+            take_y(*got[-1])
+    return node.fast_subscription(JointState, interface.JOINT_STATES, on_joint_state, qos), steps
+
+
+#: ``u_interface``: the message type of /u
+U_TYPES = {"float64": Float64, "float64_multi_array": Float64MultiArray}
+
+
+def senders(pub_u, pub_record, p: dict):
+    """``send_u(u)`` and ``send_record(values)``: what the stepper publishes with (u as
+    ``u_interface`` says)."""
     u_pub, rec_pub, rec = pub_u.publish, pub_record.publish, Float64MultiArray()
     n = len(interface.CONTROLLER_RECORD_FIELDS)
     rec.layout.dim = [MultiArrayDimension(label=interface.record_label(interface.CONTROLLER_RECORD_FIELDS),
                                           size=n, stride=n)]
+    if p["u_interface"] == "float64_multi_array":
+        values, cmd = lc.command_values(p["u_size"], p["u_index"], p["u_fill"]), Float64MultiArray()
+        cmd.layout.dim = [MultiArrayDimension(label=interface.record_label(lc.command_fields(p["u_size"])),
+                                              size=p["u_size"], stride=p["u_size"])]   # (a bag's record)
+
+        def send_u(u):
+            cmd.data = values(u)
+            u_pub(cmd)
+        return send_u, send_record_with(rec_pub, rec)
 
     def send_u(u):
         m = Float64()
         m.data = u
         u_pub(m)
 
+    return send_u, send_record_with(rec_pub, rec)
+
+
+def send_record_with(rec_pub, rec):
+    """``send_record(values)``: the controller's record on ``rec_pub``, in ``rec``."""
     def send_record(values):
         rec.data = values
         rec_pub(rec)
-    return send_u, send_record
+    return send_record
 
 
 def main(args=None) -> int:

@@ -27,6 +27,17 @@ inputs, given as plain values, and with its outputs, given as callables.
 * :class:`StartWait`: the controller's start barrier (the report of what it waits for,
   the recorder's go-ahead); :class:`DesignCheck`: ``nnac design``'s checks in a thread;
   :func:`resume_law`, :func:`save_law`: the checkpoints.
+* :class:`Activation`: the decisions of the managed (lifecycle) node: what state an
+  activation starts the law from (``activate_from``), whether a deactivation is possible
+  (not in lockstep: the plant waits for every u), and the event it puts on record
+  (``/controller/lifecycle``) so that ``--replay`` re-runs the law across it.  While the
+  node is inactive the stepper takes no step and publishes nothing: the plant's input
+  policy (``u_timeout_action``) applies; after activation it answers from the next y,
+  without catching up the inactive span.
+* the ros2_control interfaces (realtime only, :func:`interface_refusal`):
+  :class:`StampedSteps` (``y_interface`` joint_state: the joint by name, the step from the
+  header stamp, the rate check) and :func:`command_values` (``u_interface``
+  float64_multi_array).
 
 The node (``controller_node/node.py``) wires topics, timers and parameters to these;
 the law's calls and their arguments are exactly the node's, so the bits are too.
@@ -103,7 +114,9 @@ class Stepper:
         self.warn_invalid = warn_invalid
         self.finish = finish
         self.send_u = self.send_record = None
-        self.answering = False      # outputs made and matched: inputs before are not this run's
+        self.started = False        # outputs made and matched: inputs before are not this run's
+        self.active = True          # the lifecycle node is active (autostart: from the start)
+        self.answering = False      # started and active: the y are stepped
         self.steps = 0              # steps of the law taken
         self.n_u = 0                # u published (= the publication sequence number of the last)
         self.timed_out = False      # realtime: no y for y_timeout
@@ -111,7 +124,21 @@ class Stepper:
     def start(self, send_u, send_record) -> None:
         """Answer from now on, on these outputs."""
         self.send_u, self.send_record = send_u, send_record
-        self.answering = True
+        self.started = True
+        self.answering = self.active
+
+    def activate(self, law=None) -> None:
+        """Answer again from the next y (once started), with ``law`` in place of the law
+        when given (:meth:`Activation.law_for`)."""
+        if law is not None:
+            self.law, self._law_step = law, law.step
+        self.active = True
+        self.answering = self.started
+
+    def deactivate(self) -> None:
+        """No step and no u from now on; the law keeps its state."""
+        self.active = False
+        self.answering = False
 
     def _done_text(self, k: int) -> str:
         return (f"controller_node: done, the run's last step ({k}) answered; "
@@ -281,6 +308,12 @@ class Realtime(Stepper):
 
     def on_y(self, k: int, y: float) -> None:
         self._pending.append((k, y))
+
+    def activate(self, law=None) -> None:
+        """As :meth:`Stepper.activate`; the steps of the inactive span are not caught up
+        (the law was not in the loop: the plant's input policy was)."""
+        self._pending, self.k_last = [], None
+        super().activate(law)
 
     def after_take(self) -> None:
         """Answer the y taken at this wake-up (the newest on /u)."""
@@ -487,3 +520,148 @@ def save_law(law, path: str) -> str | None:
     except OSError as exc:
         return f"checkpoint {path!r} not written: {exc}"
     return None
+
+
+#: ``activate_from``: where a re-activation starts the law (the first activation starts it
+#: as configured: its initial state, or ``resume_from``)
+ACTIVATE_FROM = ("deactivated", "initial", "checkpoint")
+#: the ``event`` of a ``/controller/lifecycle`` record
+DEACTIVATED, ACTIVATED = 0.0, 1.0
+
+
+class Activation:
+    """The lifecycle decisions of the controller, free of ROS.  ``timing``: the run's;
+    ``build()``: a law in its initial state (``nnac_ros.core.sim.build_controller``)."""
+
+    def __init__(self, timing: str, build):
+        self.lockstep = timing == "lockstep"
+        self.build = build
+        self.activations = 0
+
+    def deactivate_refusal(self) -> str | None:
+        """Why a deactivation is refused (None: it is not)."""
+        if self.lockstep:
+            return ("controller_node: deactivate refused: in lockstep the plant waits for every u; "
+                    "a controller is switched out mid-run in realtime (timing:=realtime)")
+        return None
+
+    def law_for(self, how: str, resume_from: str):
+        """``(law or None, line to log)`` for this activation: None keeps the law as it is
+        (the first activation, ``activate_from`` deactivated); raises UsageError when
+        ``activate_from`` checkpoint has no ``resume_from`` file to start from."""
+        self.activations += 1
+        if self.activations == 1 or how == "deactivated":
+            return None, "activated: the law goes on from its state"
+        law = self.build()
+        if how == "initial":
+            return law, "activated: the law starts from its initial state"
+        if not resume_from:
+            from nnac_ros.interface import UsageError
+            self.activations -= 1
+            raise UsageError("controller_node: activate_from = checkpoint needs resume_from (the checkpoint "
+                             "file to start from); allowed: activate_from deactivated | initial | checkpoint")
+        return law, "activated: " + resume_law(law, resume_from)
+
+    def record(self, event: float, steps: int, how: str) -> list[float]:
+        """The values of a ``/controller/lifecycle`` record (``interface.LIFECYCLE_FIELDS``):
+        the event, the law's steps so far (the index of the next controller record), and
+        the start of the law (the index of ``activate_from`` in :data:`ACTIVATE_FROM`;
+        -1: the law kept its state)."""
+        kept = event == DEACTIVATED or self.activations <= 1 or how == "deactivated"
+        return [float(event), float(steps), -1.0 if kept else float(ACTIVATE_FROM.index(how))]
+
+
+#: ``y_interface`` joint_state: the fields of ``sensor_msgs/JointState`` the controller can read
+JOINT_FIELDS = ("position", "velocity", "effort")
+#: how many stamp intervals the rate check measures (its median) before it decides
+RATE_WINDOW = 100
+#: the largest relative difference of the measured period from td the rate check accepts
+RATE_TOLERANCE = 0.1
+
+
+def interface_refusal(p: dict) -> str | None:
+    """Why the controller's ``y_interface``/``u_interface`` parameters cannot run (one
+    line), or None: the ros2_control interfaces are realtime only, ``joint_state`` needs
+    ``joint``, ``u_index`` must be below ``u_size``."""
+    if (p["y_interface"] != "float64" or p["u_interface"] != "float64") and p["timing"] == "lockstep":
+        return ("controller_node: y_interface joint_state and u_interface float64_multi_array are realtime only "
+                "(timing:=realtime); lockstep reads /y and writes /u as Float64")
+    if p["y_interface"] == "joint_state" and not p["joint"]:
+        return "controller_node: y_interface joint_state needs joint (the joint's name in /joint_states)"
+    if p["u_interface"] == "float64_multi_array" and p["u_index"] >= p["u_size"]:
+        return (f"controller_node: u_index = {p['u_index']} is not below u_size = {p['u_size']}; "
+                f"allowed: u_index 0 .. {p['u_size'] - 1}")
+    return None
+
+
+class StampedSteps:
+    """``y_interface`` joint_state, free of ROS: the y of joint ``joint`` (found by name in
+    each message, whatever the order of joints) and its step from the message's header
+    stamp: step k is the sample stamped ``t0 + k td``, ``t0`` the first stamp.  The rate
+    is measured on the first ``RATE_WINDOW`` intervals: a median period that is not td
+    (within ``RATE_TOLERANCE``) is refused in one line.  A stamp that does not move
+    forward is a bad input: the sample is not used (``n_backwards``)."""
+
+    def __init__(self, joint: str, field: str, td: float, window: int = RATE_WINDOW):
+        self.joint, self.field, self.td, self.window = joint, field, td, window
+        self.t0 = self.t_last = None
+        self.k_last = -1
+        self.y_last = 0.0
+        self.intervals: list[float] = []
+        self.n_backwards = 0        # samples whose stamp did not move forward
+        self.n_without_joint = 0    # messages without the joint (or its field)
+
+    def take(self, names, values, stamp_s: float) -> list[tuple[int, float]]:
+        """The steps this message gives, ``(k, y)`` in order: the steps since the last one
+        with the y held, then this sample's; empty when the sample is not used.  Raises
+        UsageError when the measured rate is not 1/td."""
+        try:
+            y = float(values[list(names).index(self.joint)])
+        except (ValueError, IndexError):
+            self.n_without_joint += 1
+            return []
+        if self.t_last is not None and stamp_s <= self.t_last:
+            self.n_backwards += 1
+            return []
+        if self.t0 is None:
+            self.t0 = stamp_s
+        else:
+            self._check_rate(stamp_s - self.t_last)
+        self.t_last = stamp_s
+        k = int(round((stamp_s - self.t0) / self.td))
+        if k <= self.k_last:        # (a stamp within half a period of the last one)
+            self.n_backwards += 1
+            return []
+        steps = [(i, self.y_last) for i in range(self.k_last + 1, k)] + [(k, y)]
+        self.k_last, self.y_last = k, y
+        return steps
+
+    def _check_rate(self, dt: float) -> None:
+        if len(self.intervals) >= self.window:
+            return
+        self.intervals.append(dt)
+        if len(self.intervals) == self.window:
+            period = sorted(self.intervals)[self.window // 2]
+            if abs(period / self.td - 1.0) > RATE_TOLERANCE:
+                from nnac_ros.interface import UsageError
+                raise UsageError(f"controller_node: /joint_states comes every {period * 1e3:.3f} ms (the median of "
+                                 f"{self.window} stamp intervals), not td = {self.td * 1e3:g} ms: set td to the "
+                                 "controller manager's period (1 / update_rate)")
+
+
+def command_fields(u_size: int) -> tuple[str, ...]:
+    """The names of a command's entries in its layout label (``u0, u1, ...``): a bag reads
+    the command as a record (a forward_command_controller ignores the layout)."""
+    return tuple(f"u{i}" for i in range(u_size))
+
+
+def command_values(u_size: int, u_index: int, fill: float):
+    """``u_interface`` float64_multi_array: ``values(u)``, the command's entries: ``fill``
+    everywhere but ``u_index``, which is u."""
+    base = [float(fill)] * u_size
+
+    def values(u: float) -> list[float]:
+        out = list(base)
+        out[u_index] = u
+        return out
+    return values
