@@ -146,7 +146,7 @@ def cmd_launch(args) -> int:
     la = Launcher(sc, args.mode, args.duration, only=args.only, bag=bag, record=record,
                   domain_id=args.domain_id, progress=progress, priority=args.priority, verbose=args.verbose,
                   executor=args.executor, step_stamps=args.step_stamps, net_wait_s=args.net_wait,
-                  loop_slice_ns=args.loop_slice_ns)
+                  loop_slice_ns=args.loop_slice_ns, lifecycle=args.lifecycle)
     say(f"nnac launch: {sc.name}, {args.mode}, ROS_DOMAIN_ID={la.env.get(DOMAIN_ID_VAR, '0')}, "
         f"{DISCOVERY_RANGE_VAR}={la.env[DISCOVERY_RANGE_VAR]}" + (f", bag {bag}" if record else ""), sys.stderr)
     res = la.run()
@@ -188,6 +188,9 @@ def register(sub) -> None:
                         "normal), normal (default: nice in realtime, normal in lockstep)")
     p.add_argument("--domain-id", type=cliargs.domain_id, default=None,
                    help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a free one is picked)")
+    p.add_argument("--lifecycle", action="store_true",
+                   help="start controller_node unconfigured (autostart:=false) and configure and activate it "
+                        "through its lifecycle services, as a controller manager would (docs/ros2_control.md)")
     _register_settings(p)
     p.set_defaults(func=cmd_launch)
 

@@ -78,3 +78,20 @@ def test_deactivate_and_activate_mid_run_holds_u_then_tracks_and_replays(tmp_pat
     assert m["diverged"] is False and m["rms_e_last5"] < 0.05, m
     r = replay(res.bag)
     assert r.identical, r.message()
+
+
+def test_nnac_launch_lifecycle_drives_the_controller_and_equals_the_simulator(tmp_path):
+    """``nnac launch --lifecycle`` (lockstep): the controller starts unconfigured, the
+    launcher configures and activates it through its services, and the run is the
+    offline simulator's bit for bit."""
+    import subprocess
+    import sys
+
+    from helpers import assert_bag_equals_sim_step_by_step
+    from nnac_ros.core import Scenario, simulate
+    bag = tmp_path / "bag"
+    p = subprocess.run([sys.executable, "-m", "nnac_ros.cli", "launch", "--scenario", "robust", "--duration", "0.5",
+                        "--lifecycle", "--bag", str(bag)], capture_output=True, text=True, timeout=180)
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert "nnac launch: ok" in p.stdout
+    assert_bag_equals_sim_step_by_step(bag, simulate(Scenario.load("robust"), duration=0.5))
