@@ -104,15 +104,18 @@ def _run_foreign(workdir: Path, duration: float, params: Path, record: bool, dom
 
 
 def bench_foreign(runs: int = 10, duration: float = 20.0, scenario: str = "robust", record: bool = False,
-                  out=print, progress=None, domain_id: int | None = None) -> dict:
-    """``runs`` pairs: a run against the plain-rclpy plant, then one of nnac's own plant, in
-    ``domain_id`` (see :func:`run_foreign`)."""
+                  out=print, progress=None, domain_id: int | None = None, run_one=None,
+                  what: str = "foreign plant") -> dict:
+    """``runs`` pairs: a run against the plain-rclpy plant (or ``run_one``, with
+    :func:`run_foreign`'s signature: :func:`nnac_ros.bench.ros2_control.run_ros2_control`),
+    then one of nnac's own plant, in ``domain_id`` (see :func:`run_foreign`)."""
+    run_one = run_one or run_foreign
     from nnac_ros.core import Scenario
     from nnac_ros.ros.launch import Launcher
     rows = []
     with tempfile.TemporaryDirectory(prefix="nnac_bench_foreign_") as tmp:
         for i in range(runs):
-            f = run_foreign(Path(tmp) / f"f{i}", duration, scenario, record=record, domain_id=domain_id)
+            f = run_one(Path(tmp) / f"f{i}", duration, scenario, record=record, domain_id=domain_id)
             tracked = f.get("returncode") == 0 and not f.get("diverged", True)
             # at the foreign run's scheduling: every process at normal priority (the launcher would
             # give the loop nodes nice -10 and a short slice, which the foreign plant does not have)
@@ -123,7 +126,7 @@ def bench_foreign(runs: int = 10, duration: float = 20.0, scenario: str = "robus
                          "foreign_longest_without_new_u": f.get("longest_without_new_u"),
                          "foreign_max_abs_y": f.get("max_abs_y"), "own_survived": res.code == 0,
                          "own_fresh_pct": own})
-            out(f"pair {i + 1}/{runs}: foreign plant {'tracked' if tracked else 'FAILED'}, new u in "
+            out(f"pair {i + 1}/{runs}: {what} {'tracked' if tracked else 'FAILED'}, new u in "
                 f"{_f(f.get('fresh_pct'))} % of periods (longest gap {f.get('longest_without_new_u')}); "
                 f"nnac's plant {'survived' if res.code == 0 else 'FAILED'}, fresh u {_f(own)} %")
             if progress:
@@ -139,7 +142,7 @@ def bench_foreign(runs: int = 10, duration: float = 20.0, scenario: str = "robus
              "foreign_fresh_pct_median": med("foreign_fresh_pct"), "own_fresh_pct_median": med("own_fresh_pct"),
              "rows": rows}
     total["difference_points"] = total["own_fresh_pct_median"] - total["foreign_fresh_pct_median"]
-    out(f"foreign plant: tracked {total['foreign_tracked']}/{runs}, "
+    out(f"{what}: tracked {total['foreign_tracked']}/{runs}, "
         f"new u median {_f(total['foreign_fresh_pct_median'])} %; "
         f"nnac's plant: survived {total['own_survived']}/{runs}, fresh u median {_f(total['own_fresh_pct_median'])} %; "
         f"difference {_f(total['difference_points'])} points")

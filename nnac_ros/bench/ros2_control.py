@@ -11,12 +11,9 @@ periods with a new command) with nnac's own plant, run after run, as ``nnac benc
 does for the plain Float64 plant."""
 from __future__ import annotations
 
-import tempfile
 from pathlib import Path
 
-import numpy as np
-
-from .foreign import run_foreign
+from .foreign import bench_foreign, run_foreign
 
 ROBOT = Path(__file__).resolve().with_name("plain_ros2_control_robot.py")
 COMMANDS = "/nnac_effort_controller/commands"
@@ -31,30 +28,18 @@ def run_ros2_control(workdir: Path, duration: float = 20.0, scenario: str = "rob
     """One run against the stand-in; the robot's JSON summary (``steps``, ``fresh_pct``,
     ``longest_without_new_command``, ``max_abs_position``, ``diverged``) plus
     ``returncode``, ``logs`` and ``bag`` (see :func:`~nnac_ros.bench.foreign.run_foreign`)."""
-    return run_foreign(workdir, duration, scenario, record=record, overrides=[*INTERFACES, *overrides],
-                       domain_id=domain_id, plant=ROBOT, remap=(), controller_args=("-r", f"/u:={COMMANDS}"))
+    f = run_foreign(workdir, duration, scenario, record=record, overrides=[*INTERFACES, *overrides],
+                    domain_id=domain_id, plant=ROBOT, remap=(), controller_args=("-r", f"/u:={COMMANDS}"))
+    # under the foreign plant's names too, for bench_foreign's rows
+    f.setdefault("longest_without_new_u", f.get("longest_without_new_command"))
+    f.setdefault("max_abs_y", f.get("max_abs_position"))
+    return f
 
 
-def bench_ros2_control(runs: int = 10, duration: float = 20.0, scenario: str = "robust", out=print,
-                       domain_id: int | None = None) -> dict:
-    """``runs`` pairs: a run on the stand-in, then one of nnac's own plant; the medians of
-    fresh u and their difference [points]."""
-    from nnac_ros.core import Scenario
-    from nnac_ros.ros.launch import Launcher
-    rows = []
-    with tempfile.TemporaryDirectory(prefix="nnac_bench_ros2_control_") as tmp:
-        for i in range(runs):
-            f = run_ros2_control(Path(tmp) / f"r{i}", duration, scenario, record=False, domain_id=domain_id)
-            res = Launcher(Scenario.load(scenario), "realtime", duration, bag=f"{tmp}/n{i}", record=False,
-                           priority="normal", domain_id=domain_id).run()
-            rows.append({"tracked": f.get("returncode") == 0 and not f.get("diverged", True),
-                         "fresh_pct": f.get("fresh_pct"), "own_fresh_pct": res.summary.get("fresh_pct")})
-            out(f"pair {i + 1}/{runs}: stand-in {'tracked' if rows[-1]['tracked'] else 'FAILED'}, new command in "
-                f"{rows[-1]['fresh_pct']} % of periods; nnac's plant fresh u {rows[-1]['own_fresh_pct']} %")
-    own = float(np.median([r["own_fresh_pct"] for r in rows if r["own_fresh_pct"] is not None] or [np.nan]))
-    fresh = float(np.median([r["fresh_pct"] for r in rows if r["fresh_pct"] is not None] or [np.nan]))
-    total = {"runs": runs, "tracked": sum(r["tracked"] for r in rows), "fresh_pct_median": fresh,
-             "own_fresh_pct_median": own, "difference_points": own - fresh, "rows": rows}
-    out(f"ros2_control stand-in: tracked {total['tracked']}/{runs}, new command median {fresh:.2f} %; nnac's plant "
-        f"fresh u median {own:.2f} %; difference {own - fresh:.2f} points")
-    return total
+def bench_ros2_control(runs: int = 10, duration: float = 20.0, scenario: str = "robust", record: bool = False,
+                       out=print, progress=None, domain_id: int | None = None) -> dict:
+    """``runs`` pairs: a run on the stand-in, then one of nnac's own plant, alternating
+    (:func:`~nnac_ros.bench.foreign.bench_foreign`'s figures: the medians of the fresh
+    shares and their difference [points])."""
+    return bench_foreign(runs, duration, scenario, record, out, progress, domain_id, run_one=run_ros2_control,
+                         what="ros2_control stand-in")

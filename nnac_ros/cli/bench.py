@@ -38,6 +38,10 @@ def run_bench(args) -> int:
         from nnac_ros.bench.foreign import bench_foreign
         return run("bench foreign", "pair", bench_foreign, args.runs, args.duration, args.scenario, not args.no_bag,
                    **dom)
+    if args.what == "ros2-control":
+        from nnac_ros.bench.ros2_control import bench_ros2_control
+        return run("bench ros2-control", "pair", bench_ros2_control, args.runs, args.duration, args.scenario,
+                   not args.no_bag, **dom)
     if args.what == "impair":
         from nnac_ros.bench.impair import bench_impair
         return run("bench impair", "run", bench_impair, args.runs, args.duration, args.scenario, **dom)
@@ -59,12 +63,15 @@ def run_bench(args) -> int:
 def register(sub) -> None:
     p = sub.add_parser("bench", help="benchmarks that print figures (`nnac bench realtime` for realtime runs, "
                                      "`nnac bench floor` for the machine's floor)")
-    p.add_argument("what", nargs="?", choices=("all", "realtime", "floor", "foreign", "impair"), default="all",
+    p.add_argument("what", nargs="?", choices=("all", "realtime", "floor", "foreign", "ros2-control", "impair"),
+                   default="all",
                    help="all (default): core, bags, Monte Carlo, network; realtime: N realtime runs with recording "
                         "and the machine's floor measured beside them; floor: the floor alone (two bare rclpy "
                         "processes: an absolute-deadline sleep loop's lateness, a paced ping-pong at --td); "
                         "foreign: N pairs of runs, the controller against a plain-rclpy plant "
-                        "(nnac_ros/bench/plain_rclpy_plant.py) and against nnac's own plant; impair: the two-host rig "
+                        "(nnac_ros/bench/plain_rclpy_plant.py) and against nnac's own plant; ros2-control: the same "
+                        "against a ros2_control stand-in (JointState in, Float64MultiArray out: "
+                        "nnac_ros/bench/plain_ros2_control_robot.py); impair: the two-host rig "
                         "(root) with loss, partitions, a bandwidth cap and a controller restart, N runs each")
     p.add_argument("--steps", type=cliargs.number(int, 100, 10**7), default=10000,
                    help="controller steps to time (default 10000)")

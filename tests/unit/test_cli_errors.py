@@ -162,6 +162,8 @@ CASES = [
     (["launch", "--domain-id", "500"], "--domain-id"),
     (["launch", "--mode", "fast"], "--mode"),
     (["bench", "realtime", "--runs", "0"], "--runs"),
+    (["bench", "ros2-control", "--runs", "0"], "--runs"),
+    (["bench", "ros2-control", "--duration", "-1"], "--duration"),
     (["bench", "realtime", "--load", "-1"], "--load"),
     (["bench", "realtime", "--duration", "0"], "--duration"),
     (["bench", "realtime", "--scenario", "nope"], "nope"),
