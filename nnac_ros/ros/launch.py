@@ -25,28 +25,23 @@ management (spawn, priorities set before exec, process groups, the stop sequence
 reaping) and the run's state machine (start, divergence, the recorder's catch-up): each
 step of the run needs both.  The command line with its one-line errors is beside it.
 
-Scheduling (realtime, ``--priority nice``, the default): the loop's nodes (plant and
-controller; the reference runs ahead of the loop) run at niceness ``LOOP_NICE`` = -10
-and ask the scheduler for a short slice (``LOOP_SLICE_NS`` = 0.1 ms, sched_setattr's
-``sched_runtime``, honoured by Linux >= 6.12), the recorder at the normal priority, so
-that on a busy machine the scheduler serves the 2 ms loop first and the recorder (whose
-queues hold a whole run) catches up in between: recording stays invisible to the loop
-(what each setting does to a paced loop's lateness: docs/benchmarks.md).  Both are set
-before exec, so every thread of the node (DDS's included) has them.  A negative niceness
-needs root or CAP_SYS_NICE; where it is refused the nodes run at nice 0 (with the short
-slice where the kernel takes it) and the launcher says what they got.  Lockstep runs
-keep every node at normal priority: there the recorder must keep up with a loop that
-runs as fast as it can.  ``SCHED_FIFO`` for the loop's processes is not offered: under
-it the FIFO processes livelock during start-up (Fast DDS's shared-memory transport
-apparently waits on peers that the FIFO processes starve; docs/networks.md), so a
-real-time policy needs a DDS set-up of its own (no SHM transport), which this package
-does not make.
+Scheduling (:mod:`nnac_ros.runtime.sched`): realtime runs default to ``--priority nice``:
+the loop's nodes (plant and controller; the reference runs ahead of the loop) at niceness
+-10 with a short requested slice, set before exec, so every thread of the node (DDS's
+included) has them; the recorder at the normal priority, so that on a busy machine the
+scheduler serves the loop first and the recorder (whose queues hold a whole run) catches
+up in between.  Where a negative niceness is refused the nodes run at nice 0 and the
+launcher says what they got.  ``--priority rt`` adds what ros2_control's controller_manager
+does: the plant's and the controller's loop threads at SCHED_FIFO (``NNAC_RT_PRIORITY``,
+default 50), their memory locked and, with ``NNAC_RT_CPU``, pinned to one CPU; their DDS
+threads stay at nice -10, and the reference and the recorder as with ``nice``.  Where
+SCHED_FIFO or the memory lock is refused the launcher says in one line what to grant and
+the run goes on at ``nice``.  Lockstep runs keep every node at normal priority unless
+asked: there the recorder must keep up with a loop that runs as fast as it can.
 """
 from __future__ import annotations
 
-import ctypes
 import dataclasses
-import functools
 import os
 import re
 import shutil
@@ -70,7 +65,7 @@ from nnac_ros.interface import (
     EXIT_PARAMS,
     UsageError,
 )
-from nnac_ros.runtime import settings
+from nnac_ros.runtime import sched, settings
 from nnac_ros.runtime.env import (
     DISCOVERY_RANGE_VAR,
     DOMAIN_ID_VAR,
@@ -91,11 +86,12 @@ NODES = interface.LOOP_NODES
 #: stopped first when the plant ends the run
 _BUT_PLANT = tuple(n for n in interface.LOOP_NODES if n != interface.PLANT_NODE)
 GRACE_S = 5.0
-LOOP_NICE = -10
+LOOP_NICE = sched.LOOP_NICE
 #: the requested EEVDF slice of the loop's nodes by default [ns] (``--loop-slice-ns``, ``NNAC_LOOP_SLICE_NS``)
 LOOP_SLICE_NS = settings.LOOP_SLICE_NS.default
-PRIORITIES = ("nice", "normal")
-#: the nodes niced in realtime: the reference runs 100 samples ahead, off the critical path
+PRIORITIES = sched.PRIORITIES
+#: the nodes niced in realtime (and at SCHED_FIFO with ``rt``): the reference runs 100
+#: samples ahead, off the critical path; the recorder's queues hold a whole run
 NICED_NODES = (interface.CONTROLLER_NODE, interface.PLANT_NODE)
 START_TIMEOUT_S = 60.0
 
@@ -170,84 +166,17 @@ def clean_stale_workdirs(tmp: str | None = None) -> list[Path]:
     return removed
 
 
-class _SchedAttr(ctypes.Structure):
-    """``struct sched_attr`` of sched_setattr(2)."""
-    _fields_ = [("size", ctypes.c_uint32), ("sched_policy", ctypes.c_uint32), ("sched_flags", ctypes.c_uint64),
-                ("sched_nice", ctypes.c_int32), ("sched_priority", ctypes.c_uint32),
-                ("sched_runtime", ctypes.c_uint64), ("sched_deadline", ctypes.c_uint64),
-                ("sched_period", ctypes.c_uint64), ("sched_util_min", ctypes.c_uint32),
-                ("sched_util_max", ctypes.c_uint32)]
-
-
-_SYSCALLS = {"x86_64": (314, 315), "aarch64": (274, 275)}     # sched_setattr, sched_getattr
-@functools.cache
-def _libc():
-    """The C library, loaded in the launcher at its first spawn (not at import) with the
-    functions the children's pre-exec code calls already looked up: that code (after fork,
-    before exec, in a process with threads) only calls into it and never runs the dynamic
-    loader."""
-    libc = ctypes.CDLL(None, use_errno=True)
-    libc.syscall, libc.prctl      # noqa: B018  (ctypes caches a function at its first look-up)
-    return libc
-
-
-def _sched_attr(pid: int = 0, nice: int | None = None, slice_ns: int | None = None,
-                libc=None) -> tuple[int, int] | None:
-    """Set (when ``nice`` is given) or read SCHED_OTHER's niceness and requested slice
-    (``sched_runtime``: the EEVDF scheduler of Linux >= 6.12 gives a task that asks for
-    a short slice an early deadline, so it preempts sooner on wake-up).  Returns
-    (nice, slice_ns), or None where the call is unavailable or refused."""
-    nr = _SYSCALLS.get(os.uname().machine)
-    if nr is None:
-        return None
-    libc = _libc() if libc is None else libc
-    a = _SchedAttr()
-    if nice is None:
-        if libc.syscall(nr[1], pid, ctypes.byref(a), ctypes.sizeof(a), 0) != 0:
-            return None
-        return a.sched_nice, a.sched_runtime
-    a.size, a.sched_policy, a.sched_nice, a.sched_runtime = ctypes.sizeof(a), os.SCHED_OTHER, nice, slice_ns
-    if libc.syscall(nr[0], pid, ctypes.byref(a), 0) != 0:
-        return None
-    return nice, slice_ns
-
-
 def _pre_exec(priority: str = "normal", slice_ns: int = LOOP_SLICE_NS):
-    """Child pre-exec: own process group, SIGKILL when the launcher dies, and the
-    scheduling of the loop's nodes (set before exec, so every thread the node creates,
-    DDS's included, inherits it; refused silently: the launcher reports what the node
-    got).  The recorder is never niced above 0: niced +10 in a loaded soak its DDS
+    """Child pre-exec (:func:`nnac_ros.runtime.sched.pre_exec`): own process group,
+    SIGKILL when the launcher dies, the process's niceness and slice for ``nice`` and
+    ``rt``.  The recorder is never niced above 0: niced +10 in a loaded soak its DDS
     receive threads starved and the publishers' histories overflowed (measured)."""
-    libc = _libc()
-
-    def pre():
-        os.setpgrp()
-        try:
-            libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-        except OSError:
-            pass
-        if priority == "nice":
-            if (_sched_attr(0, LOOP_NICE, slice_ns, libc) is None
-                    and _sched_attr(0, 0, slice_ns, libc) is None):
-                try:
-                    os.setpriority(os.PRIO_PROCESS, 0, LOOP_NICE)
-                except OSError:
-                    pass
-    return pre
+    return sched.pre_exec(priority, slice_ns)
 
 
 def priority_of(pid: int, slice_ns: int = LOOP_SLICE_NS) -> str:
-    """'nice -10, slice 0.1 ms', 'nice -10' or 'normal' for a running process (the slice
-    named when it is the one requested, ``slice_ns``)."""
-    got = _sched_attr(pid)
-    try:
-        n = os.getpriority(os.PRIO_PROCESS, pid) if got is None else got[0]
-    except OSError:
-        return "unknown"
-    parts = [f"nice {n}"] if n else []
-    if got and got[1] == slice_ns:
-        parts.append(f"slice {slice_ns / 1e6:g} ms")
-    return ", ".join(parts) or "normal"
+    """What a running node's loop thread runs with (:func:`nnac_ros.runtime.sched.priority_of`)."""
+    return sched.priority_of(pid, slice_ns)
 
 
 @dataclasses.dataclass
@@ -281,6 +210,7 @@ class LaunchResult:
     priorities: dict = dataclasses.field(default_factory=dict)   # node -> the scheduling it ran with
     timing: dict = dataclasses.field(default_factory=dict)       # where the wall time went: :func:`run_timing`
     summaries: dict = dataclasses.field(default_factory=dict)    # node -> its SUMMARY fields
+    cpu: dict = dataclasses.field(default_factory=dict)          # loop node -> its CPU per step: :func:`cpu_per_step`
 
 
 class Launcher:
@@ -295,7 +225,7 @@ class Launcher:
                  progress=None, extra_args: dict | None = None, workdir: str | None = None,
                  priority: str | None = None, *, verbose: bool | None = None, executor: str | None = None,
                  step_stamps: str | None = None, net_wait_s: float | None = None,
-                 loop_slice_ns: int | None = None):
+                 loop_slice_ns: int | None = None, rt_priority: int | None = None, rt_cpu: int | None = None):
         self.only = list(only or NODES) + ([interface.RECORDER_NODE] if record and not only else [])
         for n in self.only:
             if n not in interface.NODES:
@@ -335,6 +265,64 @@ class Launcher:
             raise UsageError(f"--priority {priority!r}: allowed: {', '.join(PRIORITIES)}")
         self.priority = priority or ("nice" if mode == "realtime" else "normal")
         self.priorities: dict[str, str] = {}
+        self.cpu: dict[str, dict] = {}
+        self._rt_settings(rt_priority, rt_cpu)
+
+    def _rt_settings(self, rt_priority, rt_cpu) -> None:
+        """``--priority rt``'s FIFO priority (given, else ``NNAC_RT_PRIORITY`` when > 0, else
+        :data:`~nnac_ros.runtime.sched.RT_PRIORITY`), CPU and memory lock, checked; the
+        environment of the nodes that must not have them is cleared of them."""
+        self.rt = None
+        for s in (settings.RT_PRIORITY, settings.RT_CPU, settings.RT_LOCK_MEMORY):
+            s.read(self.env)        # a bad inherited value: the launcher's one line
+        if self.priority != "rt":
+            return
+        prio = _given(settings.RT_PRIORITY, rt_priority) if rt_priority is not None else (
+            settings.rt_priority(self.env) or sched.RT_PRIORITY)
+        if not 1 <= prio <= 99:
+            raise UsageError(f"--rt-priority {prio}: allowed: 1 to 99 (the SCHED_FIFO priority of the loop threads)")
+        cpu = _given(settings.RT_CPU, rt_cpu) if rt_cpu is not None else settings.rt_cpu(self.env)
+        try:
+            sched.check_cpu(cpu)
+        except ValueError as exc:
+            raise UsageError(f"--rt-cpu {cpu}: {exc}") from None
+        self.rt = {"priority": prio, "cpu": cpu, "lock": settings.rt_lock_memory(self.env)}
+
+    def _env_of(self, name: str) -> dict:
+        """The environment of node ``name``: the run's, with the real-time settings only
+        for the loop's nodes under ``--priority rt`` (and only what :meth:`_check_rt` found
+        this host grants)."""
+        env = dict(self.env)
+        rt = self.rt if name in NICED_NODES else None
+        env[settings.RT_PRIORITY.name] = str(rt["priority"] if rt and rt["fifo"] else 0)
+        env.pop(settings.RT_CPU.name, None)
+        if rt and rt["cpu"] is not None:
+            env[settings.RT_CPU.name] = str(rt["cpu"])
+        env[settings.RT_LOCK_MEMORY.name] = "1" if rt and rt["lock"] else "0"
+        return env
+
+    def _check_rt(self) -> None:
+        """``--priority rt``: what of it this host grants; where something is missing, the
+        one line that says what to grant (the run goes on at ``nice``)."""
+        if self.rt is None:
+            return
+        line, fifo, lock = sched.refusal(self.rt["priority"], self.rt["lock"])
+        self.rt.update(fifo=fifo, lock=lock and fifo)
+        if line:
+            say(f"nnac launch: {line}", sys.stderr)
+
+    def _sample_cpu(self, at_step0: bool) -> None:
+        """The loop nodes' CPU time so far (utime and stime of /proc/PID/stat), kept per node:
+        ``step0`` (the first sample once the plant starts stepping) and ``last`` (the latest
+        while the node runs): their difference over the steps is the CPU per step."""
+        for c in self.children:
+            if c.name in NICED_NODES and c.proc.returncode is None:
+                got = sched.cpu_times(c.proc.pid)
+                if got is not None:
+                    d = self.cpu.setdefault(c.name, {})
+                    if at_step0:
+                        d.setdefault("step0", got)
+                    d["last"] = got
 
     def _node_settings(self, **given) -> None:
         """The nodes' settings in their environment: each one given replaces the inherited
@@ -366,7 +354,7 @@ class Launcher:
 
     def _spawn(self, name: str, params_file: Path) -> Child:
         t_spawn = time.time()
-        proc = subprocess.Popen(self._cmd(name, params_file), env=self.env, stdout=subprocess.PIPE,
+        proc = subprocess.Popen(self._cmd(name, params_file), env=self._env_of(name), stdout=subprocess.PIPE,
                                 stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True, bufsize=1,
                                 preexec_fn=_pre_exec(self.priority if name in NICED_NODES else "normal",
                                                      self.loop_slice_ns))
@@ -490,6 +478,7 @@ class Launcher:
                 self.workdir = None
 
     def _run(self, params_file, t0) -> LaunchResult:
+        self._check_rt()
         for name in (n for n in interface.NODES if n in self.only):      # the start order
             self._spawn(name, params_file)
         plant = next((c for c in self.children if c.name == interface.PLANT_NODE), None)
@@ -498,9 +487,18 @@ class Launcher:
         def result(code, reason):
             return LaunchResult(code, reason, plant.summary if plant else {}, self.bag, self.domain_id,
                                 time.monotonic() - t0, {c.name: c.lines for c in self.children},
-                                dict(self.priorities), summaries={c.name: c.summary for c in self.children})
+                                dict(self.priorities), summaries={c.name: c.summary for c in self.children},
+                                cpu=cpu_per_step(self.cpu, int(plant.summary.get("steps", 0)) if plant else 0))
 
+        stepping = False
         while True:
+            if plant is not None and "step0" in plant.events:
+                if not stepping:        # the loop threads have their scheduling by now
+                    stepping = True
+                    for c in self.children:
+                        if c.name in NICED_NODES and c.proc.poll() is None:
+                            self.priorities[c.name] = priority_of(c.proc.pid, self.loop_slice_ns)
+                self._sample_cpu(at_step0=True)
             if self._stop_requested is not None:
                 return result(interface.exit_for_signal(self._stop_requested),
                               f"interrupted by {signal.Signals(self._stop_requested).name}")
@@ -585,6 +583,21 @@ def _given(setting, value):
         return setting.check(value)
     except ValueError as exc:
         raise UsageError(f"{setting.name} {exc}") from None
+
+
+def cpu_per_step(samples: dict, steps: int) -> dict:
+    """Per loop node, from :meth:`Launcher._sample_cpu`'s samples: ``cpu_s`` (user + system
+    CPU time from the plant's step 0 to the node's last sample), ``user_us`` and
+    ``system_us`` per step, ``per_step_us`` (their sum); empty for a node without samples
+    or a run without steps."""
+    out = {}
+    for name, d in samples.items():
+        if "step0" in d and steps > 0:
+            u = d["last"][0] - d["step0"][0]
+            k = d["last"][1] - d["step0"][1]
+            out[name] = {"cpu_s": u + k, "steps": steps, "user_us": u / steps * 1e6, "system_us": k / steps * 1e6,
+                         "per_step_us": (u + k) / steps * 1e6}
+    return out
 
 
 def run_timing(children, t0: float, t_end: float) -> dict:

@@ -93,6 +93,7 @@ def _spin(node, stopped, drain_on_signal: bool) -> None:
     executor = make_executor(events)
     executor.add_node(node)
     lean = hooks is not None and not events and settings.executor() != "single"
+    _enter_realtime(node)
     try:
         if lean:
             from .fastloop import FastLoop
@@ -102,6 +103,25 @@ def _spin(node, stopped, drain_on_signal: bool) -> None:
                 executor.spin_once(timeout_sec=0.05)
     finally:
         executor.shutdown(timeout_sec=0.5)
+
+
+def _enter_realtime(node) -> None:
+    """``NNAC_RT_PRIORITY`` > 0 (``nnac launch --priority rt`` sets it for the plant and the
+    controller; a node started by hand takes it from its environment): this thread, which
+    runs the loop, goes SCHED_FIFO with its memory locked and, with ``NNAC_RT_CPU``, pinned
+    (:func:`nnac_ros.runtime.sched.enter_realtime`).  Called once the node is built, so
+    that the DDS threads made so far keep the process's policy; those made later start at
+    SCHED_OTHER (``SCHED_RESET_ON_FORK``).  A refusal is one warning line naming what to
+    grant, and the node runs on at its niceness."""
+    prio = settings.rt_priority()
+    if not prio:
+        return
+    from nnac_ros.runtime import sched
+    got, line = sched.enter_realtime(prio, settings.rt_cpu(), settings.rt_lock_memory())
+    log = node.get_logger()
+    if line:
+        log.warning(line)
+    log.info(f"loop thread: {got}")
 
 
 #: what rcl says of a ROS argument it cannot parse, and what the node asks for instead
@@ -165,6 +185,15 @@ def check_node_args(node_name: str, args) -> None:
         settings.executor()
         settings.net_wait_s()
         settings.step_stamps()
+        settings.rt_priority()
+        settings.rt_lock_memory()
+        cpu = settings.rt_cpu()
+        if cpu is not None:
+            from nnac_ros.runtime.sched import check_cpu
+            try:
+                check_cpu(cpu)
+            except ValueError as exc:
+                raise UsageError(f"{settings.RT_CPU.name}={cpu}: {exc}") from None
     except UsageError as exc:
         raise ParameterError(f"{node_name}: {exc}") from None
 

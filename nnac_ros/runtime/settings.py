@@ -173,13 +173,29 @@ LOOP_SLICE_NS = Setting(
     "the scheduler slice (sched_setattr's sched_runtime, Linux >= 6.12) that nnac launch asks for the loop's "
     "nodes in realtime with --priority nice",
     USER, "nnac launch --loop-slice-ns NS", _number(int, *LOOP_SLICE_RANGE_NS))
+RT_PRIORITY_RANGE = (0, 99)
+RT_PRIORITY = Setting(
+    "NNAC_RT_PRIORITY", "integer", f"an integer from {RT_PRIORITY_RANGE[0]} to {RT_PRIORITY_RANGE[1]}", 0, "0 (off)",
+    "a loop node's loop thread runs at SCHED_FIFO at this priority (ros2_control's thread_priority; its DDS "
+    "threads keep their policy); 0: no real-time policy.  nnac launch --priority rt sets it for the plant and the "
+    "controller (there: the FIFO priority, default 50)",
+    USER, "nnac launch --priority rt", _number(int, *RT_PRIORITY_RANGE))
+RT_CPU = Setting(
+    "NNAC_RT_CPU", "integer", "a CPU index from 0 to 1023 that the process may run on", None, "unset: any CPU",
+    "with NNAC_RT_PRIORITY: the CPU the loop thread is pinned to (ros2_control's cpu_affinity)",
+    USER, "(the variable)", _number(int, 0, 1023))
+RT_LOCK_MEMORY = Setting(
+    "NNAC_RT_LOCK_MEMORY", "switch", f"{', '.join(_TRUE)} (on); {', '.join(_FALSE)} (off)", True, "1",
+    "with NNAC_RT_PRIORITY: lock the node's memory (mlockall, ros2_control's lock_memory)",
+    USER, "(the variable)", _switch)
 MACHINE_LINES = Setting(
     interface.MACHINE_LINES_VAR, "protocol switch", "1 or 0", False, "0 (lines for a person)",
     "a node prints protocol lines (PROGRESS, RECORDED, SUMMARY) for its launcher instead of sentences",
     LAUNCHER, "(set by nnac launch for its nodes)", _protocol_switch)
 
 #: every setting, in the order of the table
-SETTINGS = (EXECUTOR, STEP_STAMPS, NET_WAIT_S, PROGRESS, LAUNCH_VERBOSE, LOOP_SLICE_NS, MACHINE_LINES)
+SETTINGS = (EXECUTOR, STEP_STAMPS, NET_WAIT_S, PROGRESS, LAUNCH_VERBOSE, LOOP_SLICE_NS, RT_PRIORITY, RT_CPU,
+            RT_LOCK_MEMORY, MACHINE_LINES)
 BY_NAME = {s.name: s for s in SETTINGS}
 
 _overrides: dict[str, Any] = {}
@@ -230,6 +246,21 @@ def launch_verbose(environ=None) -> bool:
 def loop_slice_ns(environ=None) -> int:
     """:data:`LOOP_SLICE_NS` [ns]."""
     return LOOP_SLICE_NS.read(environ)
+
+
+def rt_priority(environ=None) -> int:
+    """:data:`RT_PRIORITY`: the loop thread's SCHED_FIFO priority, 0 for none."""
+    return RT_PRIORITY.read(environ)
+
+
+def rt_cpu(environ=None) -> int | None:
+    """:data:`RT_CPU`: the loop thread's CPU, or None."""
+    return RT_CPU.read(environ)
+
+
+def rt_lock_memory(environ=None) -> bool:
+    """:data:`RT_LOCK_MEMORY`."""
+    return RT_LOCK_MEMORY.read(environ)
 
 
 def machine_lines(environ=None) -> bool:
