@@ -121,6 +121,7 @@ def run_ping(td: float, seconds: float, sleep_s: float, parent_pid: int = 0, loo
         got.setdefault(msg.data, mono())
 
     end = _Node(f"nnac_floor_ping_{os.getpid()}", PING_TOPIC, PONG_TOPIC, on_pong, loop)
+    result["loop_thread"] = _enter_realtime()
     spin = end.executor.spin_once
     try:
         t_start = mono()
@@ -188,7 +189,19 @@ def run_echo(parent_pid: int = 0, loop: str = "events") -> int:
             end.publish(msg.data)
 
     end = _Node(f"nnac_floor_echo_{os.getpid()}", PONG_TOPIC, PING_TOPIC, echo, loop)
+    _enter_realtime()
     return serve_until(end, lambda: end.executor.spin_once(timeout_sec=0.1), lambda: stop[0], parent_pid)
+
+
+def _enter_realtime() -> str | None:
+    """``priority="rt"`` (``NNAC_RT_PRIORITY`` in the child's environment): this thread, which
+    runs the end's loop, at SCHED_FIFO as the loop nodes' (:func:`nnac_ros.runtime.sched.enter_realtime`);
+    what it got, or None."""
+    from nnac_ros.runtime import sched, settings
+    prio = settings.rt_priority()
+    if not prio:
+        return None
+    return sched.enter_realtime(prio, settings.rt_cpu(), settings.rt_lock_memory(), settings.rt_dds_priority())[0]
 
 
 def measure_floor(td: float = 0.002, seconds: float = 10.0, sleep_s: float | None = None,
@@ -196,7 +209,7 @@ def measure_floor(td: float = 0.002, seconds: float = 10.0, sleep_s: float | Non
                   domain_id: int | None = None) -> dict:
     """The floor at period ``td`` [s]: ``seconds`` of paced ping-pong after ``sleep_s``
     (default ``min(5, seconds / 2)``) of the plain sleep loop, both ends scheduled as
-    ``nnac launch`` schedules the loop's nodes with ``priority`` ("nice" or "normal"), in
+    ``nnac launch`` schedules the loop's nodes with ``priority`` ("nice", "rt" or "normal"), in
     the domain ``domain_id`` (default ``ROS_DOMAIN_ID``, else a free one:
     :func:`nnac_ros.runtime.env.run_domain`).
 
@@ -217,10 +230,17 @@ def measure_floor(td: float = 0.002, seconds: float = 10.0, sleep_s: float | Non
 
 def _measure_floor(td, seconds, sleep_s, priority, timeout, loop, domain) -> dict:
     from nnac_ros.ros.launch import _pre_exec, priority_of
+    from nnac_ros.runtime import sched, settings
     from nnac_ros.runtime.env import ros_env
     sleep_s = min(5.0, seconds / 2) if sleep_s is None else sleep_s
     timeout = timeout if timeout is not None else HANDSHAKE_S + 30.0 + seconds + sleep_s
     env = ros_env(domain_id=domain)
+    rt = 0
+    if priority == "rt":        # as nnac launch --priority rt: FIFO where granted, else nice
+        rt = settings.rt_priority(env) or sched.RT_PRIORITY
+        if sched.refusal(rt, False)[0] is not None:
+            rt = 0
+    env[settings.RT_PRIORITY.name] = str(rt)
     base = [sys.executable, "-c", _CHILD]
     procs = []
     errs = [tempfile.TemporaryFile() for _ in range(2)]
@@ -249,7 +269,7 @@ def _measure_floor(td, seconds, sleep_s, priority, timeout, loop, domain) -> dic
                                f"{errs[1].read().decode(errors='replace')[-1500:]}") from None
         if "error" in res:
             raise RuntimeError(f"bench floor: {res['error']}")
-        res["priority"] = got
+        res["priority"] = res.get("loop_thread") or got
         res["seconds"] = seconds
         res["loop"] = loop
         return res

@@ -71,7 +71,10 @@ def bench_realtime(runs: int, load: int = 0, scenario: str = "robust", duration:
     """``runs`` realtime runs of ``scenario`` (recorded unless ``record`` is False) at the
     period ``td`` (default: the scenario's), with ``load`` busy-loop processes competing
     for the cores; per run and in total: survived, fresh u, longest stale run, sampling
-    error p99, y -> u latency p99.  With ``floor`` (default), the machine's floor
+    error p99, y -> u latency p99, and the plant's and the controller's CPU per step (user +
+    system time of the process from step 0 to its end, over the steps: ``row["cpu"]``,
+    ``total["cpu_per_step_us_median"]``).  ``priority``: ``nnac launch --priority`` (the
+    floor is measured at the same).  With ``floor`` (default), the machine's floor
     (:func:`nnac_ros.bench.floor.measure_floor`, ``min(duration, FLOOR_S)`` s at the same
     period and load, before the runs) is printed beside the totals, with the differences
     (``total["floor"]``, ``total["vs_floor"]``).  Every process runs in ``domain_id`` (default
@@ -98,12 +101,13 @@ def bench_realtime(runs: int, load: int = 0, scenario: str = "robust", duration:
                        **{k: s.get(k) for k in ("steps", "fresh_pct", "longest_stale_run", "safe",
                                                 "sampling_error_p99_ms", "sampling_error_max_ms",
                                                 "latency_median_ms", "latency_p99_ms", "period_max_ms")}}
+                row["cpu"] = res.cpu
                 rows.append(row)
                 verdict = "survived" if row["survived"] else ("DIVERGED" if row["diverged"] else "FAILED")
                 out(f"realtime run {i + 1}/{runs}: {verdict}, fresh u {_f(row['fresh_pct'], 2)} %, longest stale "
                     f"run {row['longest_stale_run']}, sampling error p99 {_f(row['sampling_error_p99_ms'], 3)} ms "
                     f"(max {_f(row['sampling_error_max_ms'], 2)}), latency p99 {_f(row['latency_p99_ms'], 3)} ms"
-                    + ("" if row["survived"] else f"  [{res.reason}]"))
+                    + _cpu_text(res.cpu) + ("" if row["survived"] else f"  [{res.reason}]"))
                 if progress:
                     progress(i + 1, runs)
                 shutil.rmtree(f"{tmp}/run{i}", ignore_errors=True)
@@ -122,13 +126,15 @@ def bench_realtime(runs: int, load: int = 0, scenario: str = "robust", duration:
              "fresh_pct_min": min((r["fresh_pct"] for r in rows if r.get("fresh_pct") is not None), default=None),
              "longest_stale_run_max": max((r["longest_stale_run"] or 0 for r in rows), default=0),
              "sampling_error_p99_ms_median": med("sampling_error_p99_ms"),
-             "latency_p99_ms_median": med("latency_p99_ms"), "rows": rows}
+             "latency_p99_ms_median": med("latency_p99_ms"), "rows": rows,
+             "cpu_per_step_us_median": {n: float(np.median(v)) for n, v in _cpu_columns(rows).items()}}
     out(f"realtime {scenario} {duration:g} s at Td = {period * 1e3:g} ms, {'with' if record else 'without'} "
         f"recording, load {load}: "
         f"survived {total['survived']}/{runs}; fresh u median {_f(total['fresh_pct_median'], 2)} % "
         f"(min {_f(total['fresh_pct_min'], 2)}); longest stale run {total['longest_stale_run_max']}; "
         f"sampling error p99 median {_f(total['sampling_error_p99_ms_median'], 3)} ms; latency p99 median "
-        f"{_f(total['latency_p99_ms_median'], 3)} ms")
+        f"{_f(total['latency_p99_ms_median'], 3)} ms; CPU per step median "
+        + (", ".join(f"{n} {v:.0f} us" for n, v in total["cpu_per_step_us_median"].items()) or "n/a"))
     if fl is not None:
         total["floor"] = fl
         total["vs_floor"] = vs = {
@@ -143,6 +149,23 @@ def bench_realtime(runs: int, load: int = 0, scenario: str = "robust", duration:
             f"{_f(total['sampling_error_p99_ms_median'], 3)} vs sleep loop late p99 {fl['sleep_late_p99_ms']:.3f} ms "
             f"({_d(vs['sampling_error_p99_minus_sleep_late_p99_ms'], 3)} ms)")
     return total
+
+
+def _cpu_text(cpu: dict) -> str:
+    """``; CPU per step plant_node 210 us (user 170, system 40), ...`` of one run."""
+    if not cpu:
+        return ""
+    return "; CPU per step " + ", ".join(f"{n} {c['per_step_us']:.0f} us (user {c['user_us']:.0f}, system "
+                                         f"{c['system_us']:.0f})" for n, c in sorted(cpu.items()))
+
+
+def _cpu_columns(rows: list) -> dict:
+    """Per loop node, its CPU per step [us] in each run that has one."""
+    out: dict = {}
+    for r in rows:
+        for n, c in sorted((r.get("cpu") or {}).items()):
+            out.setdefault(n, []).append(c["per_step_us"])
+    return out
 
 
 def _d(v, nd: int) -> str:

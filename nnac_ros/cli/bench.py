@@ -47,7 +47,7 @@ def run_bench(args) -> int:
     if args.what == "realtime":
         from nnac_ros.bench.network import bench_realtime
         return run("bench realtime", "run", bench_realtime, args.runs, args.load, args.scenario, args.duration,
-                   not args.no_bag, td=args.td, **dom)
+                   not args.no_bag, args.priority, td=args.td, **dom)
     from nnac_ros.bench.suite import run_suite
     with Progress("nnac bench", unit="benchmark") as bar:
         figures = run_suite(args.steps, args.quick, args.mc_seeds, say=lambda line: bar.say(line, file=text),
@@ -79,6 +79,9 @@ def register(sub) -> None:
     p.add_argument("--duration", type=cliargs.number(float, 0.1, 3600.0), default=20.0,
                    help="realtime, floor: seconds per run (0.1-3600, default 20)")
     p.add_argument("--no-bag", action="store_true", help="realtime: do not record (for comparison)")
+    from nnac_ros.runtime.sched import PRIORITIES
+    p.add_argument("--priority", choices=PRIORITIES, default=None,
+                   help="realtime: nnac launch --priority of the runs and of the floor (default nice)")
     p.add_argument("--td", type=cliargs.number(float, 0.0001, 1.0), default=None, metavar="S",
                    help="realtime, floor: the loop period Td in seconds (0.0001-1; default: the scenario's, "
                         "0.002 for floor)")

@@ -273,7 +273,7 @@ class Launcher:
         :data:`~nnac_ros.runtime.sched.RT_PRIORITY`), CPU and memory lock, checked; the
         environment of the nodes that must not have them is cleared of them."""
         self.rt = None
-        for s in (settings.RT_PRIORITY, settings.RT_CPU, settings.RT_LOCK_MEMORY):
+        for s in (settings.RT_PRIORITY, settings.RT_DDS_PRIORITY, settings.RT_CPU, settings.RT_LOCK_MEMORY):
             s.read(self.env)        # a bad inherited value: the launcher's one line
         if self.priority != "rt":
             return

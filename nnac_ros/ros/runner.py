@@ -117,7 +117,8 @@ def _enter_realtime(node) -> None:
     if not prio:
         return
     from nnac_ros.runtime import sched
-    got, line = sched.enter_realtime(prio, settings.rt_cpu(), settings.rt_lock_memory())
+    got, line = sched.enter_realtime(prio, settings.rt_cpu(), settings.rt_lock_memory(),
+                                     settings.rt_dds_priority())
     log = node.get_logger()
     if line:
         log.warning(line)
@@ -186,6 +187,7 @@ def check_node_args(node_name: str, args) -> None:
         settings.net_wait_s()
         settings.step_stamps()
         settings.rt_priority()
+        settings.rt_dds_priority()
         settings.rt_lock_memory()
         cpu = settings.rt_cpu()
         if cpu is not None:

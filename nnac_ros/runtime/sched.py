@@ -216,9 +216,34 @@ def check_cpu(cpu: int | None) -> int | None:
     return cpu
 
 
-def enter_realtime(priority: int, cpu: int | None = None, lock_memory: bool = True) -> tuple[str, str | None]:
+#: the name prefixes of Fast DDS 2.14's reception threads (one per input locator: the
+#: shared-memory ports, UDP and TCP sockets); its other threads (timed events ``dds.ev``,
+#: the asynchronous writer ``dds.asyn``, the shared-memory watchdog ``dds.shm.wdog``) keep
+#: the process's policy
+DDS_RECEPTION_THREADS = ("dds.shm.", "dds.udp.", "dds.tcp.")
+
+
+def dds_reception_threads() -> list[int]:
+    """The thread ids of this process's DDS reception threads (by their names)."""
+    out = []
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            with open(f"/proc/self/task/{tid}/comm") as f:
+                name = f.read().strip()
+        except OSError:
+            continue
+        if name.startswith(DDS_RECEPTION_THREADS) and name != "dds.shm.wdog":
+            out.append(int(tid))
+    return out
+
+
+def enter_realtime(priority: int, cpu: int | None = None, lock_memory: bool = True,
+                   dds_priority: int | None = None) -> tuple[str, str | None]:
     """Make the calling thread the real-time loop thread: ``SCHED_FIFO`` at ``priority``
-    with ``SCHED_RESET_ON_FORK`` (threads made later start at SCHED_OTHER), the process's
+    with ``SCHED_RESET_ON_FORK`` (threads made later start at SCHED_OTHER), the DDS
+    reception threads (:func:`dds_reception_threads`, which deliver what the loop waits
+    for, and block in between) at ``SCHED_FIFO`` ``dds_priority`` (default ``priority - 1``;
+    0: left at SCHED_OTHER), the process's
     memory locked (``mlockall(MCL_CURRENT | MCL_FUTURE)``, when ``lock_memory`` and the
     limits allow it) and the thread pinned to ``cpu`` (when given: :func:`check_cpu` first).
     Returns ``(got, line)``: what the thread runs with, in words, and the one line saying
@@ -229,6 +254,12 @@ def enter_realtime(priority: int, cpu: int | None = None, lock_memory: bool = Tr
     if fifo:
         os.sched_setscheduler(0, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK, os.sched_param(priority))
         got.append(f"SCHED_FIFO {priority}")
+        dds = priority - 1 if dds_priority is None else dds_priority
+        if dds > 0:
+            tids = dds_reception_threads()
+            for tid in tids:
+                os.sched_setscheduler(tid, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK, os.sched_param(dds))
+            got.append(f"{len(tids)} DDS reception threads at SCHED_FIFO {dds}")
     else:
         got.append("nice")
     if lock:

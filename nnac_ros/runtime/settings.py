@@ -180,6 +180,12 @@ RT_PRIORITY = Setting(
     "threads keep their policy); 0: no real-time policy.  nnac launch --priority rt sets it for the plant and the "
     "controller (there: the FIFO priority, default 50)",
     USER, "nnac launch --priority rt", _number(int, *RT_PRIORITY_RANGE))
+RT_DDS_PRIORITY = Setting(
+    "NNAC_RT_DDS_PRIORITY", "integer", f"an integer from {RT_PRIORITY_RANGE[0]} to {RT_PRIORITY_RANGE[1]}", None,
+    "unset: NNAC_RT_PRIORITY - 1",
+    "with NNAC_RT_PRIORITY: the SCHED_FIFO priority of the node's DDS reception threads (Fast DDS's dds.shm.*, "
+    "dds.udp.*, dds.tcp.*), which deliver the samples the loop thread waits for; 0: they keep SCHED_OTHER",
+    USER, "(the variable)", _number(int, *RT_PRIORITY_RANGE))
 RT_CPU = Setting(
     "NNAC_RT_CPU", "integer", "a CPU index from 0 to 1023 that the process may run on", None, "unset: any CPU",
     "with NNAC_RT_PRIORITY: the CPU the loop thread is pinned to (ros2_control's cpu_affinity)",
@@ -194,8 +200,8 @@ MACHINE_LINES = Setting(
     LAUNCHER, "(set by nnac launch for its nodes)", _protocol_switch)
 
 #: every setting, in the order of the table
-SETTINGS = (EXECUTOR, STEP_STAMPS, NET_WAIT_S, PROGRESS, LAUNCH_VERBOSE, LOOP_SLICE_NS, RT_PRIORITY, RT_CPU,
-            RT_LOCK_MEMORY, MACHINE_LINES)
+SETTINGS = (EXECUTOR, STEP_STAMPS, NET_WAIT_S, PROGRESS, LAUNCH_VERBOSE, LOOP_SLICE_NS, RT_PRIORITY,
+            RT_DDS_PRIORITY, RT_CPU, RT_LOCK_MEMORY, MACHINE_LINES)
 BY_NAME = {s.name: s for s in SETTINGS}
 
 _overrides: dict[str, Any] = {}
@@ -251,6 +257,12 @@ def loop_slice_ns(environ=None) -> int:
 def rt_priority(environ=None) -> int:
     """:data:`RT_PRIORITY`: the loop thread's SCHED_FIFO priority, 0 for none."""
     return RT_PRIORITY.read(environ)
+
+
+def rt_dds_priority(environ=None) -> int | None:
+    """:data:`RT_DDS_PRIORITY`: the DDS reception threads' SCHED_FIFO priority, 0 for none,
+    None for the default (the loop thread's minus 1)."""
+    return RT_DDS_PRIORITY.read(environ)
 
 
 def rt_cpu(environ=None) -> int | None:
