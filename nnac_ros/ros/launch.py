@@ -277,15 +277,17 @@ class Launcher:
             s.read(self.env)        # a bad inherited value: the launcher's one line
         if self.priority != "rt":
             return
+        named = "--rt-priority" if rt_priority is not None else settings.RT_PRIORITY.name
         prio = _given(settings.RT_PRIORITY, rt_priority) if rt_priority is not None else (
             settings.rt_priority(self.env) or sched.RT_PRIORITY)
         if not 1 <= prio <= 99:
-            raise UsageError(f"--rt-priority {prio}: allowed: 1 to 99 (the SCHED_FIFO priority of the loop threads)")
+            raise UsageError(f"{named} {prio}: allowed: 1 to 99 (the SCHED_FIFO priority of the loop threads)")
+        named = "--rt-cpu" if rt_cpu is not None else settings.RT_CPU.name
         cpu = _given(settings.RT_CPU, rt_cpu) if rt_cpu is not None else settings.rt_cpu(self.env)
         try:
             sched.check_cpu(cpu)
         except ValueError as exc:
-            raise UsageError(f"--rt-cpu {cpu}: {exc}") from None
+            raise UsageError(f"{named} {cpu}: {exc}") from None
         self.rt = {"priority": prio, "cpu": cpu, "lock": settings.rt_lock_memory(self.env)}
 
     def _env_of(self, name: str) -> dict:

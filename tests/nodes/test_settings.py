@@ -30,7 +30,7 @@ def test_docs_table_is_the_modules():
 
 
 def test_every_setting_has_a_name_kind_and_flag():
-    assert len(settings.SETTINGS) == 7 and len(settings.BY_NAME) == 7
+    assert len(settings.SETTINGS) == 11 and len(settings.BY_NAME) == 11
     for s in settings.SETTINGS:
         assert s.name.startswith("NNAC_") and s.set_by in (settings.USER, settings.LAUNCHER)
         assert s.read({}) == s.default
