@@ -308,3 +308,14 @@ def expm_decimal(a):
         for _ in range(s):
             e = mm(e, e)
         return np.array([[float(v) for v in row] for row in e])
+
+
+def without_rt() -> None:
+    """Pre-exec of a child that may not have SCHED_FIFO: rtprio limit 0 and (for root)
+    CAP_SYS_NICE out of its bounding set (PR_CAPBSET_DROP), so that the program it execs
+    lacks it: the situation of a user without the capability or a container without
+    ``--cap-add=sys_nice``."""
+    import ctypes
+    import resource
+    resource.setrlimit(resource.RLIMIT_RTPRIO, (0, 0))
+    ctypes.CDLL(None).prctl(24, 23, 0, 0, 0)       # PR_CAPBSET_DROP, CAP_SYS_NICE

@@ -110,6 +110,7 @@ def run_ping(td: float, seconds: float, sleep_s: float, parent_pid: int = 0, loo
     die_with_parent(parent_pid)
     from nnac_ros.runtime.env import ensure_local_discovery
     ensure_local_discovery()
+    _enter_realtime()       # the sleep loop at the loop thread's policy (the DDS threads: below, once they exist)
     result = {"td_ms": td * 1e3, **sleep_lateness(td, sleep_s)}
     import rclpy
     rclpy.init(args=_ROS_ARGS)

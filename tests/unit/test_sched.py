@@ -3,25 +3,15 @@ calling thread alone, threads made later back at SCHED_OTHER, the one line where
 policy is refused, CPU and CPU-time helpers, the NNAC_RT_* settings."""
 import ctypes
 import os
-import resource
 import subprocess
 import sys
 import threading
 
 import pytest
 
+from helpers import without_rt
 from nnac_ros.interface import UsageError
 from nnac_ros.runtime import sched, settings
-
-PR_CAPBSET_DROP = 24
-CAP_SYS_NICE = 23
-
-
-def _without_rt():
-    """Pre-exec of a child that may not have SCHED_FIFO: rtprio limit 0 and (for root)
-    CAP_SYS_NICE out of its bounding set, so that the exec'd program lacks it."""
-    resource.setrlimit(resource.RLIMIT_RTPRIO, (0, 0))
-    ctypes.CDLL(None).prctl(PR_CAPBSET_DROP, CAP_SYS_NICE, 0, 0, 0)
 
 
 def _python(code: str, preexec=None) -> subprocess.CompletedProcess:
@@ -56,7 +46,7 @@ def test_the_loop_thread_alone_goes_fifo_and_later_threads_start_at_other():
 
 
 def test_without_the_capability_one_line_says_what_to_grant_and_the_thread_stays_other():
-    p = _python(ENTER, preexec=_without_rt)
+    p = _python(ENTER, preexec=without_rt)
     assert p.returncode == 0, p.stderr
     got, line, prio, rest = p.stdout.splitlines()
     assert got == "nice, CPU 0" and prio != "FIFO 50" and rest == "True True"
