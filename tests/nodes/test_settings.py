@@ -177,7 +177,8 @@ def test_a_bad_progress_flag_is_one_line_and_exit_2(cmd):
 
 @pytest.mark.parametrize("name, value", [("NNAC_EXECUTOR", "multi"), ("NNAC_NET_WAIT_S", "-1"),
                                          ("NNAC_LAUNCH_VERBOSE", "maybe"), ("NNAC_LOOP_SLICE_NS", "5"),
-                                         ("NNAC_STEP_STAMPS", __file__)])
+                                         ("NNAC_STEP_STAMPS", __file__), ("NNAC_RT_PRIORITY", "100"),
+                                         ("NNAC_RT_CPU", "x"), ("NNAC_RT_LOCK_MEMORY", "maybe")])
 def test_launch_refuses_a_bad_variable_before_any_node_starts(monkeypatch, name, value):
     monkeypatch.setenv(name, value)
     line = _one_line_2(["launch", "--no-bag", "--duration", "0.1"], name, repr(value), "allowed: ")
