@@ -79,7 +79,7 @@ def bench_realtime(runs: int, load: int = 0, scenario: str = "robust", duration:
     period and load, before the runs) is printed beside the totals, with the differences
     (``total["floor"]``, ``total["vs_floor"]``).  Every process runs in ``domain_id`` (default
     ``ROS_DOMAIN_ID``, else a free one per run)."""
-    from nnac_ros.interface import EXIT_DIVERGED, PLANT_NODE
+    from nnac_ros.interface import PLANT_NODE
     from nnac_ros.ros.launch import Launcher
     sc0 = _load(scenario, td)     # a bad scenario or period fails before anything starts
     period = float(sc0.params()[PLANT_NODE]["td"])
@@ -95,19 +95,7 @@ def bench_realtime(runs: int, load: int = 0, scenario: str = "robust", duration:
             for i in range(runs):
                 res = Launcher(_load(scenario, td), "realtime", duration, bag=f"{tmp}/run{i}", record=record,
                                priority=priority, domain_id=domain_id).run()
-                s = res.summary
-                row = {"run": i, "code": res.code, "survived": res.code == 0,
-                       "diverged": res.code == EXIT_DIVERGED, "reason": res.reason,
-                       **{k: s.get(k) for k in ("steps", "fresh_pct", "longest_stale_run", "safe",
-                                                "sampling_error_p99_ms", "sampling_error_max_ms",
-                                                "latency_median_ms", "latency_p99_ms", "period_max_ms")}}
-                row["cpu"] = res.cpu
-                rows.append(row)
-                verdict = "survived" if row["survived"] else ("DIVERGED" if row["diverged"] else "FAILED")
-                out(f"realtime run {i + 1}/{runs}: {verdict}, fresh u {_f(row['fresh_pct'], 2)} %, longest stale "
-                    f"run {row['longest_stale_run']}, sampling error p99 {_f(row['sampling_error_p99_ms'], 3)} ms "
-                    f"(max {_f(row['sampling_error_max_ms'], 2)}), latency p99 {_f(row['latency_p99_ms'], 3)} ms"
-                    + _cpu_text(res.cpu) + ("" if row["survived"] else f"  [{res.reason}]"))
+                rows.append(_row(i, runs, res, out))
                 if progress:
                     progress(i + 1, runs)
                 shutil.rmtree(f"{tmp}/run{i}", ignore_errors=True)
@@ -149,6 +137,24 @@ def bench_realtime(runs: int, load: int = 0, scenario: str = "robust", duration:
             f"{_f(total['sampling_error_p99_ms_median'], 3)} vs sleep loop late p99 {fl['sleep_late_p99_ms']:.3f} ms "
             f"({_d(vs['sampling_error_p99_minus_sleep_late_p99_ms'], 3)} ms)")
     return total
+
+
+def _row(i: int, runs: int, res, out) -> dict:
+    """Run ``i``'s figures from its :class:`~nnac_ros.ros.launch.LaunchResult`, printed in one line."""
+    from nnac_ros.interface import EXIT_DIVERGED
+    s = res.summary
+    row = {"run": i, "code": res.code, "survived": res.code == 0,
+           "diverged": res.code == EXIT_DIVERGED, "reason": res.reason,
+           **{k: s.get(k) for k in ("steps", "fresh_pct", "longest_stale_run", "safe",
+                                    "sampling_error_p99_ms", "sampling_error_max_ms",
+                                    "latency_median_ms", "latency_p99_ms", "period_max_ms")}}
+    row["cpu"] = res.cpu
+    verdict = "survived" if row["survived"] else ("DIVERGED" if row["diverged"] else "FAILED")
+    out(f"realtime run {i + 1}/{runs}: {verdict}, fresh u {_f(row['fresh_pct'], 2)} %, longest stale "
+        f"run {row['longest_stale_run']}, sampling error p99 {_f(row['sampling_error_p99_ms'], 3)} ms "
+        f"(max {_f(row['sampling_error_max_ms'], 2)}), latency p99 {_f(row['latency_p99_ms'], 3)} ms"
+        + _cpu_text(res.cpu) + ("" if row["survived"] else f"  [{res.reason}]"))
+    return row
 
 
 def _cpu_text(cpu: dict) -> str:
