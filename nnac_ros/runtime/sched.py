@@ -47,6 +47,10 @@ GRANT = ("grant CAP_SYS_NICE, or the limits rtprio 99 and memlock unlimited (lim
          "unlimited), or in a container --cap-add=sys_nice --ulimit rtprio=99 --ulimit memlock=-1")
 _CAP_SYS_NICE, _CAP_IPC_LOCK = 23, 14
 PR_SET_PDEATHSIG = 1
+#: mlockall(2)'s flags: ``MCL_ONFAULT`` (Linux >= 4.4) locks each page when it is first
+#: touched instead of faulting in every mapping at once: a Python node's address space holds
+#: reservations (thread stacks, DDS segments, allocator arenas) three times its resident set
+MCL_CURRENT, MCL_FUTURE, MCL_ONFAULT = 1, 2, 4
 
 
 class _SchedAttr(ctypes.Structure):
@@ -244,8 +248,8 @@ def enter_realtime(priority: int, cpu: int | None = None, lock_memory: bool = Tr
     reception threads (:func:`dds_reception_threads`, which deliver what the loop waits
     for, and block in between) at ``SCHED_FIFO`` ``dds_priority`` (default ``priority - 1``;
     0: left at SCHED_OTHER), the process's
-    memory locked (``mlockall(MCL_CURRENT | MCL_FUTURE)``, when ``lock_memory`` and the
-    limits allow it) and the thread pinned to ``cpu`` (when given: :func:`check_cpu` first).
+    memory locked (``mlockall(MCL_CURRENT | MCL_FUTURE | MCL_ONFAULT)``: what it touches
+    stays in memory, when ``lock_memory`` and the limits allow it) and the thread pinned to ``cpu`` (when given: :func:`check_cpu` first).
     Returns ``(got, line)``: what the thread runs with, in words, and the one line saying
     what was refused and what to grant (None when nothing was).  Nothing is raised for a
     refusal: the loop then runs at the process's niceness."""
@@ -264,7 +268,7 @@ def enter_realtime(priority: int, cpu: int | None = None, lock_memory: bool = Tr
         got.append("nice")
     if lock:
         lib = libc()
-        if lib.mlockall(1 | 2) == 0:      # MCL_CURRENT | MCL_FUTURE
+        if lib.mlockall(MCL_CURRENT | MCL_FUTURE | MCL_ONFAULT) == 0:
             got.append("memory locked")
         else:
             e = ctypes.get_errno()
