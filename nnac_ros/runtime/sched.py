@@ -247,12 +247,12 @@ def enter_realtime(priority: int, cpu: int | None = None, lock_memory: bool = Tr
     with ``SCHED_RESET_ON_FORK`` (threads made later start at SCHED_OTHER), the DDS
     reception threads (:func:`dds_reception_threads`, which deliver what the loop waits
     for, and block in between) at ``SCHED_FIFO`` ``dds_priority`` (default ``priority - 1``;
-    0: left at SCHED_OTHER), the process's
-    memory locked (``mlockall(MCL_CURRENT | MCL_FUTURE | MCL_ONFAULT)``: what it touches
-    stays in memory, when ``lock_memory`` and the limits allow it) and the thread pinned to ``cpu`` (when given: :func:`check_cpu` first).
-    Returns ``(got, line)``: what the thread runs with, in words, and the one line saying
-    what was refused and what to grant (None when nothing was).  Nothing is raised for a
-    refusal: the loop then runs at the process's niceness."""
+    0: left at SCHED_OTHER), the process's memory locked (``mlockall(MCL_CURRENT |
+    MCL_FUTURE | MCL_ONFAULT)``: what it touches stays in memory; when ``lock_memory`` and
+    the limits allow it) and the thread pinned to ``cpu`` (when given: :func:`check_cpu`
+    first).  Returns ``(got, line)``: what the thread runs with, in words, and the one line
+    saying what was refused and what to grant (None when nothing was).  Nothing is raised
+    for a refusal: the loop then runs at the process's niceness."""
     line, fifo, lock = refusal(priority, lock_memory)
     got = []
     if fifo:
