@@ -26,8 +26,8 @@ Where SCHED_FIFO is refused (no CAP_SYS_NICE and an rtprio limit below the prior
 container without ``--cap-add=sys_nice``) or the memory cannot be locked (memlock limit),
 :func:`refusal` names what to grant in one line and the node runs at ``nice``.
 
-This module makes the system calls and nothing else: the ``NNAC_RT_*`` settings are read
-by :mod:`nnac_ros.runtime.settings`.
+This module makes the system calls (and offers the launcher's flags, :func:`register_rt`);
+the ``NNAC_RT_*`` settings are read by :mod:`nnac_ros.runtime.settings`.
 """
 from __future__ import annotations
 
@@ -291,3 +291,18 @@ def cpu_times(pid: int) -> tuple[float, float] | None:
     except (OSError, IndexError):
         return None
     return int(fields[11]) * _TICK_S, int(fields[12]) * _TICK_S
+
+
+def register_rt(p) -> None:
+    """The flags of ``--priority rt`` on the parser ``p`` (``nnac launch``): ``--rt-priority N``
+    (the loop threads' SCHED_FIFO priority, 1-99; default ``NNAC_RT_PRIORITY``, else
+    :data:`RT_PRIORITY`) and ``--rt-cpu N`` (the CPU of the loop threads; default
+    ``NNAC_RT_CPU``, else any), for ``Launcher(rt_priority=, rt_cpu=)``, which checks the CPU
+    against the process's affinity."""
+    from nnac_ros.runtime import args as cliargs
+    g = p.add_argument_group("real-time scheduling, with --priority rt (docs/networks.md)")
+    g.add_argument("--rt-priority", type=cliargs.number(int, 1, 99), default=None, metavar="N",
+                   help=f"SCHED_FIFO priority of the plant's and the controller's loop threads, 1 to 99 (default "
+                        f"{RT_PRIORITY}; NNAC_RT_PRIORITY); their DDS reception threads one below")
+    g.add_argument("--rt-cpu", type=cliargs.number(int, 0, 1023), default=None, metavar="N",
+                   help="pin the loop threads to CPU N, one this process may run on (default: any; NNAC_RT_CPU)")

@@ -111,3 +111,19 @@ def test_rt_settings_defaults_and_values():
     env = {"NNAC_RT_PRIORITY": "60", "NNAC_RT_CPU": "1", "NNAC_RT_LOCK_MEMORY": "off", "NNAC_RT_DDS_PRIORITY": "0"}
     assert (settings.rt_priority(env), settings.rt_cpu(env), settings.rt_lock_memory(env),
             settings.rt_dds_priority(env)) == (60, 1, False, 0)
+
+
+@pytest.mark.parametrize("argv, words", [(["--rt-priority", "0"], ("--rt-priority", "integer >= 1 and <= 99")),
+                                         (["--rt-priority", "high"], ("--rt-priority", "'high'")),
+                                         (["--rt-cpu", "-1"], ("--rt-cpu", "integer >= 0 and <= 1023"))])
+def test_the_rt_flags_refuse_bad_values_in_one_line(argv, words, capsys):
+    from nnac_ros.runtime.args import Parser
+    p = Parser(prog="nnac launch")
+    sched.register_rt(p)
+    assert p.parse_args(["--rt-priority", "80", "--rt-cpu", "0"]).rt_priority == 80
+    with pytest.raises(SystemExit) as exc:
+        p.parse_args(argv)
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert exc.value.code == 2 and len(lines) == 1, lines
+    for w in words:
+        assert w in lines[0], lines[0]
