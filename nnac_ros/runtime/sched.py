@@ -49,7 +49,7 @@ _CAP_SYS_NICE, _CAP_IPC_LOCK = 23, 14
 PR_SET_PDEATHSIG = 1
 #: mlockall(2)'s flags: ``MCL_ONFAULT`` (Linux >= 4.4) locks each page when it is first
 #: touched instead of faulting in every mapping at once: a Python node's address space holds
-#: reservations (thread stacks, DDS segments, allocator arenas) three times its resident set
+#: reservations (thread stacks, DDS segments, allocator arenas) far beyond its resident set
 MCL_CURRENT, MCL_FUTURE, MCL_ONFAULT = 1, 2, 4
 
 
