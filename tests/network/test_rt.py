@@ -59,3 +59,21 @@ def test_priority_rt_without_the_capability_says_what_to_grant_in_one_line_and_r
     assert "--cap-add=sys_nice --ulimit rtprio=99 --ulimit memlock=-1" in said[0]
     assert re.search(r"^plant: 2000 steps", out, re.MULTILINE), out
     assert "FIFO" not in re.search(r"loop nodes: ([^;\n]+)", out).group(1), out
+
+
+@pytest.mark.slow
+def test_bench_realtime_priority_rt_prints_the_floor_and_the_cpu_per_step():
+    """Each run's line has the plant's and the controller's CPU per step, the totals their
+    medians, beside the floor measured at the same priority."""
+    p = subprocess.run([sys.executable, "-m", "nnac_ros.cli", "bench", "realtime", "--runs", "1", "--duration", "2",
+                        "--td", "0.001", "--priority", "rt", "--progress", "off"], capture_output=True, text=True,
+                       timeout=BOUND_S + 60)
+    text = p.stdout + p.stderr
+    assert p.returncode == 0, text
+    run = next(ln for ln in text.splitlines() if ln.startswith("realtime run 1/1:"))
+    got = dict(re.findall(r"(controller_node|plant_node) (\d+) us \(user", run))
+    assert set(got) == {"controller_node", "plant_node"}, run
+    assert all(10 < int(v) < 1000 for v in got.values()), run     # a 1 ms step's CPU: neither none nor all
+    assert re.search(r"CPU per step median controller_node \d+ us, plant_node \d+ us", text), text
+    assert re.search(r"^floor at Td = 1 ms .*answered before the next tick", text, re.MULTILINE), text
+    assert "beside the floor (same run, Td = 1 ms)" in text, text
