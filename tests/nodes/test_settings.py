@@ -117,7 +117,11 @@ def test_values_are_read_when_asked(monkeypatch, tmp_path):
 @pytest.mark.parametrize("name, value", [("NNAC_EXECUTOR", "multi"), ("NNAC_NET_WAIT_S", "61"),
                                          ("NNAC_NET_WAIT_S", "nan"), ("NNAC_PROGRESS", "loud"),
                                          ("NNAC_LAUNCH_VERBOSE", "maybe"), ("NNAC_LOOP_SLICE_NS", "5"),
-                                         ("NNAC_LOOP_SLICE_NS", "1e5"), ("NNAC_STEP_STAMPS", __file__)])
+                                         ("NNAC_LOOP_SLICE_NS", "1e5"), ("NNAC_STEP_STAMPS", __file__),
+                                         ("NNAC_RT_PRIORITY", "100"), ("NNAC_RT_PRIORITY", "-1"),
+                                         ("NNAC_RT_PRIORITY", "high"), ("NNAC_RT_DDS_PRIORITY", "100"),
+                                         ("NNAC_RT_CPU", "-1"), ("NNAC_RT_CPU", "1024"),
+                                         ("NNAC_RT_LOCK_MEMORY", "maybe")])
 def test_a_bad_user_value_is_refused_by_name_with_its_range(name, value):
     s = settings.BY_NAME[name]
     with pytest.raises(UsageError) as exc:

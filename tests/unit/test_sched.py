@@ -10,7 +10,6 @@ import threading
 import pytest
 
 from helpers import without_rt
-from nnac_ros.interface import UsageError
 from nnac_ros.runtime import sched, settings
 
 
@@ -92,17 +91,6 @@ def test_dds_reception_threads_are_found_by_name():
     finally:
         done.set()
         t.join()
-
-
-@pytest.mark.parametrize("name, value", [("NNAC_RT_PRIORITY", "100"), ("NNAC_RT_PRIORITY", "-1"),
-                                         ("NNAC_RT_PRIORITY", "high"), ("NNAC_RT_DDS_PRIORITY", "100"),
-                                         ("NNAC_RT_CPU", "-1"), ("NNAC_RT_CPU", "1024"),
-                                         ("NNAC_RT_LOCK_MEMORY", "maybe")])
-def test_a_bad_rt_setting_is_refused_by_name_with_its_range(name, value):
-    s = settings.BY_NAME[name]
-    with pytest.raises(UsageError) as exc:
-        s.read({name: value})
-    assert str(exc.value) == f"{name}={value!r} is invalid; allowed: {s.allowed}"
 
 
 def test_rt_settings_defaults_and_values():
