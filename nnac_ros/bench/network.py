@@ -158,11 +158,16 @@ def _row(i: int, runs: int, res, out) -> dict:
 
 
 def _cpu_text(cpu: dict) -> str:
-    """``; CPU per step plant_node 210 us (user 170, system 40), ...`` of one run."""
+    """``; CPU per step plant_node 210 us (user 170, system 40; loop 150, dds reception 30,
+    dds other 5, other 25), ...`` of one run."""
     if not cpu:
         return ""
+    def threads(c):
+        t = c.get("threads_us")
+        return "; " + ", ".join(f"{g} {v:.0f}" for g, v in t.items()) if t else ""
+
     return "; CPU per step " + ", ".join(f"{n} {c['per_step_us']:.0f} us (user {c['user_us']:.0f}, system "
-                                         f"{c['system_us']:.0f})" for n, c in sorted(cpu.items()))
+                                         f"{c['system_us']:.0f}{threads(c)})" for n, c in sorted(cpu.items()))
 
 
 def _cpu_columns(rows: list) -> dict:

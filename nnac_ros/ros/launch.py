@@ -94,6 +94,8 @@ PRIORITIES = sched.PRIORITIES
 #: samples ahead, off the critical path; the recorder's queues hold a whole run
 NICED_NODES = (interface.CONTROLLER_NODE, interface.PLANT_NODE)
 START_TIMEOUT_S = 60.0
+#: the loop nodes' CPU by thread is sampled every this many turns of the launcher's loop (0.5 s)
+THREAD_SAMPLE_EVERY = 25
 
 
 #: the prefix of the run's temporary folder, ``nnac_launch_<pid>_<random>``
@@ -266,6 +268,7 @@ class Launcher:
         self.priority = priority or ("nice" if mode == "realtime" else "normal")
         self.priorities: dict[str, str] = {}
         self.cpu: dict[str, dict] = {}
+        self._cpu_samples = -1
         self._rt_settings(rt_priority, rt_cpu)
 
     def _rt_settings(self, rt_priority, rt_cpu) -> None:
@@ -313,18 +316,27 @@ class Launcher:
         if line:
             say(f"nnac launch: {line}", sys.stderr)
 
-    def _sample_cpu(self, at_step0: bool) -> None:
+    def _sample_cpu(self) -> None:
         """The loop nodes' CPU time so far (utime and stime of /proc/PID/stat), kept per node:
-        ``step0`` (the first sample once the plant starts stepping) and ``last`` (the latest
-        while the node runs): their difference over the steps is the CPU per step."""
+        ``step0`` (the first sample once the plant steps) and ``last`` (the latest while the
+        node runs): their difference over the steps is the CPU per step.  Every
+        ``THREAD_SAMPLE_EVERY`` samples also by thread group (``threads_step0``,
+        ``threads_last``: :func:`nnac_ros.runtime.sched.thread_cpu`)."""
+        self._cpu_samples += 1
+        n = self._cpu_samples
         for c in self.children:
             if c.name in NICED_NODES and c.proc.returncode is None:
                 got = sched.cpu_times(c.proc.pid)
-                if got is not None:
-                    d = self.cpu.setdefault(c.name, {})
-                    if at_step0:
-                        d.setdefault("step0", got)
-                    d["last"] = got
+                if got is None:
+                    continue
+                d = self.cpu.setdefault(c.name, {})
+                d.setdefault("step0", got)
+                d["last"] = got
+                if n % THREAD_SAMPLE_EVERY == 0:
+                    threads = sched.thread_cpu(c.proc.pid)
+                    if threads is not None:
+                        d.setdefault("threads_step0", threads)
+                        d["threads_last"] = threads
 
     def _node_settings(self, **given) -> None:
         """The nodes' settings in their environment: each one given replaces the inherited
@@ -500,7 +512,7 @@ class Launcher:
                     for c in self.children:
                         if c.name in NICED_NODES and c.proc.poll() is None:
                             self.priorities[c.name] = priority_of(c.proc.pid, self.loop_slice_ns)
-                self._sample_cpu(at_step0=True)
+                self._sample_cpu()
             if self._stop_requested is not None:
                 return result(interface.exit_for_signal(self._stop_requested),
                               f"interrupted by {signal.Signals(self._stop_requested).name}")
@@ -590,8 +602,10 @@ def _given(setting, value):
 def cpu_per_step(samples: dict, steps: int) -> dict:
     """Per loop node, from :meth:`Launcher._sample_cpu`'s samples: ``cpu_s`` (user + system
     CPU time from the plant's step 0 to the node's last sample), ``user_us`` and
-    ``system_us`` per step, ``per_step_us`` (their sum); empty for a node without samples
-    or a run without steps."""
+    ``system_us`` per step, ``per_step_us`` (their sum), ``threads_us`` (per thread group
+    of :data:`~nnac_ros.runtime.sched.THREAD_GROUPS`, per step, from the samples by
+    thread: the shares of the whole); empty for a node without samples or a run without
+    steps."""
     out = {}
     for name, d in samples.items():
         if "step0" in d and steps > 0:
@@ -599,6 +613,11 @@ def cpu_per_step(samples: dict, steps: int) -> dict:
             k = d["last"][1] - d["step0"][1]
             out[name] = {"cpu_s": u + k, "steps": steps, "user_us": u / steps * 1e6, "system_us": k / steps * 1e6,
                          "per_step_us": (u + k) / steps * 1e6}
+            t0, t1 = d.get("threads_step0"), d.get("threads_last")
+            if t0 and t1 and t1 is not t0:
+                total = sum(t1.values()) - sum(t0.values())
+                if total > 0:
+                    out[name]["threads_us"] = {g: (t1[g] - t0[g]) / total * out[name]["per_step_us"] for g in t1}
     return out
 
 

@@ -306,3 +306,38 @@ def register_rt(p) -> None:
                         f"{RT_PRIORITY}; NNAC_RT_PRIORITY); their DDS reception threads one below")
     g.add_argument("--rt-cpu", type=cliargs.number(int, 0, 1023), default=None, metavar="N",
                    help="pin the loop threads to CPU N, one this process may run on (default: any; NNAC_RT_CPU)")
+
+
+#: the groups of a node's threads in :func:`thread_cpu`
+THREAD_GROUPS = ("loop", "dds reception", "dds other", "other")
+
+
+def thread_cpu(pid: int) -> dict[str, float] | None:
+    """User + system CPU time of process ``pid``'s threads so far [s], by group
+    (:data:`THREAD_GROUPS`): its loop thread (the main thread), Fast DDS's reception
+    threads (:data:`DDS_RECEPTION_THREADS`), its other ``dds.*`` threads, the rest
+    (rclpy's, the logger's, the libraries'); None when the process is gone.  Threads that
+    ended before the call are not counted."""
+    out = dict.fromkeys(THREAD_GROUPS, 0.0)
+    try:
+        tids = os.listdir(f"/proc/{pid}/task")
+    except OSError:
+        return None
+    for tid in tids:
+        try:
+            with open(f"/proc/{pid}/task/{tid}/stat", "rb") as f:
+                raw = f.read()
+        except OSError:
+            continue
+        name = raw[raw.index(b"(") + 1: raw.rindex(b")")].decode(errors="replace")
+        fields = raw.rsplit(b")", 1)[1].split()
+        if int(tid) == pid:
+            group = "loop"
+        elif name.startswith(DDS_RECEPTION_THREADS) and name != "dds.shm.wdog":
+            group = "dds reception"
+        elif name.startswith("dds."):
+            group = "dds other"
+        else:
+            group = "other"
+        out[group] += (int(fields[11]) + int(fields[12])) * _TICK_S
+    return out

@@ -177,8 +177,8 @@ RT_PRIORITY_RANGE = (0, 99)
 RT_PRIORITY = Setting(
     "NNAC_RT_PRIORITY", "integer", f"an integer from {RT_PRIORITY_RANGE[0]} to {RT_PRIORITY_RANGE[1]}", 0, "0 (off)",
     "a loop node's loop thread runs at SCHED_FIFO at this priority (ros2_control's thread_priority; its DDS "
-    "reception threads: NNAC_RT_DDS_PRIORITY), its memory locked; 0: no real-time policy.  nnac launch --priority rt sets it for the plant and the "
-    "controller (there: the FIFO priority, default 50)",
+    "reception threads: NNAC_RT_DDS_PRIORITY), its memory locked; 0: no real-time policy.  nnac launch "
+    "--priority rt sets it for the plant and the controller (there: the FIFO priority, default 50)",
     USER, "nnac launch --priority rt", _number(int, *RT_PRIORITY_RANGE))
 RT_DDS_PRIORITY = Setting(
     "NNAC_RT_DDS_PRIORITY", "integer", f"an integer from {RT_PRIORITY_RANGE[0]} to {RT_PRIORITY_RANGE[1]}", None,

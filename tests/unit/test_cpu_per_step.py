@@ -24,3 +24,26 @@ def test_the_bench_line_and_columns_of_the_cpu_per_step():
     assert _cpu_text({}) == ""
     cols = _cpu_columns([{"cpu": cpu}, {"cpu": {}}, {}])
     assert cols == {"controller_node": [pytest.approx(200.0)], "plant_node": [pytest.approx(250.0)]}
+
+
+def test_the_thread_breakdown_shares_the_cpu_per_step():
+    samples = {"plant_node": {"step0": (0.0, 0.0), "last": (3.0, 1.0),
+                              "threads_step0": {"loop": 0.0, "dds reception": 0.0, "dds other": 0.0, "other": 0.0},
+                              "threads_last": {"loop": 3.0, "dds reception": 0.5, "dds other": 0.0, "other": 0.5}}}
+    t = cpu_per_step(samples, 10000)["plant_node"]["threads_us"]
+    assert t == {"loop": pytest.approx(300.0), "dds reception": pytest.approx(50.0), "dds other": 0.0,
+                 "other": pytest.approx(50.0)}
+    assert _cpu_text(cpu_per_step(samples, 10000)) == (
+        "; CPU per step plant_node 400 us (user 300, system 100; loop 300, dds reception 50, dds other 0, other 50)")
+
+
+def test_thread_cpu_groups_this_process_threads():
+    import os
+
+    from nnac_ros.runtime.sched import THREAD_GROUPS, thread_cpu
+    end = sum(os.times()[:2]) + 0.05
+    while sum(os.times()[:2]) < end:        # bounded by the CPU it burns
+        sum(i * i for i in range(10000))
+    got = thread_cpu(os.getpid())
+    assert set(got) == set(THREAD_GROUPS) and got["loop"] >= 0.04, got
+    assert thread_cpu(2 ** 22 + 12345) is None
