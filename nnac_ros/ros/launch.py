@@ -334,7 +334,9 @@ class Launcher:
                 d["last"] = got
                 if n % THREAD_SAMPLE_EVERY == 0:
                     threads = sched.thread_cpu(c.proc.pid)
-                    if threads is not None:
+                    last = d.get("threads_last")
+                    # (a node that ends its run ends its DDS threads first: keep the sample before)
+                    if threads is not None and (last is None or all(threads[g] >= last[g] for g in last)):
                         d.setdefault("threads_step0", threads)
                         d["threads_last"] = threads
 
