@@ -146,7 +146,8 @@ def cmd_launch(args) -> int:
     la = Launcher(sc, args.mode, args.duration, only=args.only, bag=bag, record=record,
                   domain_id=args.domain_id, progress=progress, priority=args.priority, verbose=args.verbose,
                   executor=args.executor, step_stamps=args.step_stamps, net_wait_s=args.net_wait,
-                  loop_slice_ns=args.loop_slice_ns, lifecycle=args.lifecycle)
+                  loop_slice_ns=args.loop_slice_ns, lifecycle=args.lifecycle,
+                  rt_priority=args.rt_priority, rt_cpu=args.rt_cpu)
     say(f"nnac launch: {sc.name}, {args.mode}, ROS_DOMAIN_ID={la.env.get(DOMAIN_ID_VAR, '0')}, "
         f"{DISCOVERY_RANGE_VAR}={la.env[DISCOVERY_RANGE_VAR]}" + (f", bag {bag}" if record else ""), sys.stderr)
     res = la.run()
@@ -184,15 +185,33 @@ def register(sub) -> None:
                         "waiting for inputs, to ready, step 0, exit; the plant's barrier and stepping; the "
                         "stop and the recorder's finalisation")
     p.add_argument("--priority", choices=launch.PRIORITIES, default=None,
-                   help="scheduling of the loop's nodes: nice = niceness -10 (needs root or CAP_SYS_NICE, else "
-                        "normal), normal (default: nice in realtime, normal in lockstep)")
+                   help="scheduling of the loop's nodes: nice = niceness -10 and a short slice (needs root or "
+                        "CAP_SYS_NICE, else normal; the default in realtime), normal (the default in lockstep), "
+                        "rt = nice, and SCHED_FIFO loop threads with memory locked (else nice, saying what to "
+                        "grant; docs/networks.md)")
     p.add_argument("--domain-id", type=cliargs.domain_id, default=None,
                    help="ROS_DOMAIN_ID (default: $ROS_DOMAIN_ID, else a free one is picked)")
     p.add_argument("--lifecycle", action="store_true",
                    help="start controller_node unconfigured (autostart:=false) and configure and activate it "
                         "through its lifecycle services, as a controller manager would (docs/ros2_control.md)")
+    _register_rt(p)
     _register_settings(p)
     p.set_defaults(func=cmd_launch)
+
+
+def _register_rt(p) -> None:
+    """The flags of ``--priority rt`` on the parser ``p`` (``nnac launch``): ``--rt-priority N``
+    (the loop threads' SCHED_FIFO priority, 1-99; default ``NNAC_RT_PRIORITY``, else
+    :data:`nnac_ros.runtime.sched.RT_PRIORITY`) and ``--rt-cpu N`` (the CPU of the loop threads; default
+    ``NNAC_RT_CPU``, else any), for ``Launcher(rt_priority=, rt_cpu=)``, which checks the CPU
+    against the process's affinity."""
+    from nnac_ros.runtime.sched import RT_PRIORITY
+    g = p.add_argument_group("real-time scheduling, with --priority rt (docs/networks.md)")
+    g.add_argument("--rt-priority", type=cliargs.number(int, 1, 99), default=None, metavar="N",
+                   help=f"SCHED_FIFO priority of the plant's and the controller's loop threads, 1 to 99 (default "
+                        f"{RT_PRIORITY}; NNAC_RT_PRIORITY); their DDS reception threads one below")
+    g.add_argument("--rt-cpu", type=cliargs.number(int, 0, 1023), default=None, metavar="N",
+                   help="pin the loop threads to CPU N, one this process may run on (default: any; NNAC_RT_CPU)")
 
 
 def _register_settings(p) -> None:

@@ -30,7 +30,7 @@ def test_docs_table_is_the_modules():
 
 
 def test_every_setting_has_a_name_kind_and_flag():
-    assert len(settings.SETTINGS) == 7 and len(settings.BY_NAME) == 7
+    assert len(settings.SETTINGS) == 11 and len(settings.BY_NAME) == 11
     for s in settings.SETTINGS:
         assert s.name.startswith("NNAC_") and s.set_by in (settings.USER, settings.LAUNCHER)
         assert s.read({}) == s.default
@@ -117,7 +117,11 @@ def test_values_are_read_when_asked(monkeypatch, tmp_path):
 @pytest.mark.parametrize("name, value", [("NNAC_EXECUTOR", "multi"), ("NNAC_NET_WAIT_S", "61"),
                                          ("NNAC_NET_WAIT_S", "nan"), ("NNAC_PROGRESS", "loud"),
                                          ("NNAC_LAUNCH_VERBOSE", "maybe"), ("NNAC_LOOP_SLICE_NS", "5"),
-                                         ("NNAC_LOOP_SLICE_NS", "1e5"), ("NNAC_STEP_STAMPS", __file__)])
+                                         ("NNAC_LOOP_SLICE_NS", "1e5"), ("NNAC_STEP_STAMPS", __file__),
+                                         ("NNAC_RT_PRIORITY", "100"), ("NNAC_RT_PRIORITY", "-1"),
+                                         ("NNAC_RT_PRIORITY", "high"), ("NNAC_RT_DDS_PRIORITY", "100"),
+                                         ("NNAC_RT_CPU", "-1"), ("NNAC_RT_CPU", "1024"),
+                                         ("NNAC_RT_LOCK_MEMORY", "maybe")])
 def test_a_bad_user_value_is_refused_by_name_with_its_range(name, value):
     s = settings.BY_NAME[name]
     with pytest.raises(UsageError) as exc:
@@ -177,7 +181,8 @@ def test_a_bad_progress_flag_is_one_line_and_exit_2(cmd):
 
 @pytest.mark.parametrize("name, value", [("NNAC_EXECUTOR", "multi"), ("NNAC_NET_WAIT_S", "-1"),
                                          ("NNAC_LAUNCH_VERBOSE", "maybe"), ("NNAC_LOOP_SLICE_NS", "5"),
-                                         ("NNAC_STEP_STAMPS", __file__)])
+                                         ("NNAC_STEP_STAMPS", __file__), ("NNAC_RT_PRIORITY", "100"),
+                                         ("NNAC_RT_CPU", "x"), ("NNAC_RT_LOCK_MEMORY", "maybe")])
 def test_launch_refuses_a_bad_variable_before_any_node_starts(monkeypatch, name, value):
     monkeypatch.setenv(name, value)
     line = _one_line_2(["launch", "--no-bag", "--duration", "0.1"], name, repr(value), "allowed: ")
