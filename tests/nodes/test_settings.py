@@ -80,22 +80,29 @@ for top in sys.argv[2:]:
     pkg = importlib.import_module(top)
     names.append(top)
     names += [m.name for m in pkgutil.walk_packages(pkg.__path__, top + ".") if not m.name.endswith("__main__")]
+optional, absent = {"mujoco", "distributed", "dask"}, []     # the extras' libraries, when not installed
 for name in names:
-    importlib.import_module(name)
+    try:
+        importlib.import_module(name)
+    except ModuleNotFoundError as exc:
+        if exc.name not in optional:
+            raise
+        absent.append(name)
 import json
-print(json.dumps({"modules": len(names), "loads": loads, "reads": sorted(set(reads))}))
+print(json.dumps({"modules": len(names), "absent": absent, "loads": loads, "reads": sorted(set(reads))}))
 """
 
 
 def test_importing_every_module_reads_no_setting_and_loads_no_library():
     env = dict(os.environ, NNAC_LOOP_SLICE_NS="not a number", NNAC_EXECUTOR="bogus", NNAC_NET_WAIT_S="soon",
                NNAC_PROGRESS="loud", NNAC_LAUNCH_VERBOSE="maybe", NNAC_MACHINE_LINES="yes",
-               NNAC_STEP_STAMPS=__file__)
+               NNAC_STEP_STAMPS=__file__, NNAC_RT_PRIORITY="max", NNAC_RT_CPU="any", NNAC_RT_LOCK_MEMORY="perhaps",
+               NNAC_RT_DDS_PRIORITY="-3")
     r = subprocess.run([sys.executable, "-c", _IMPORT_ALL, str(ROOT), *SOURCES], env=env, cwd=ROOT,
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-3000:]
     got = json.loads(r.stdout.strip().splitlines()[-1])
-    assert got["modules"] > 60, got
+    assert got["modules"] > 60 and len(got["absent"]) <= 1, got     # (nnac_ros.mujoco.plant without the extra)
     assert got["loads"] == [] and got["reads"] == [], got
 
 
