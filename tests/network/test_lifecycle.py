@@ -39,7 +39,9 @@ def _transition(peer, client, label, state) -> bool:
     return _call(peer, client, req, state).success
 
 
-@pytest.mark.parametrize("activate_from", ["deactivated", "initial"])
+# activate_from = deactivated (the default) on a run through the lifecycle services:
+# tests/network/test_ros2_control.py, replayed bit for bit as well
+@pytest.mark.parametrize("activate_from", ["initial"])
 def test_deactivate_and_activate_mid_run_holds_u_then_tracks_and_replays(tmp_path, peer, activate_from):
     ys = []
     peer.node.create_subscription(Float64, interface.Y, lambda m: ys.append(m.data), DATA_QOS)

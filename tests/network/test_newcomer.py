@@ -144,20 +144,7 @@ def test_soak_json_has_no_float_noise():
     from nnac_ros.cli.soak import rounded
     got = rounded({"a": 0.20249999999999999 + 1e-17, "b": [1.0 / 3.0, 7], "c": "x", "d": {"e": 123456789.123}})
     assert got == {"a": 0.2025, "b": [0.333333, 7], "c": "x", "d": {"e": 123457000.0}}
-
-
-@pytest.mark.slow
-def test_soak_duration_10_runs_and_ends_with_a_summary_line(tmp_path):
-    bag = tmp_path / "soak"
-    p = _nnac("soak", "--duration", "10", "--scenario", "first-order-adaptive", "--bag", bag, timeout=180,
-              env=dict(os.environ, NNAC_PROGRESS="off"))
-    assert p.returncode in (0, 1), p.stdout + p.stderr        # a verdict (1: a criterion failed), not an error
-    lines = p.stdout.strip().splitlines()
-    assert len(lines) == 1 and re.match(r"soak (ok|FAILED): 10 s realtime; ", lines[0]), p.stdout
-    assert ("soak ok" in lines[0]) == (p.returncode == 0)
-    assert "after 5 s" in lines[0] and "bag" in lines[0], lines[0]
-    assert "e-" not in lines[0] and not re.search(r"\d\.\d{5,}", lines[0])    # no float noise
-    assert bag.is_dir() and str(bag) in lines[0]                                # the bag is kept
+# (the summary line of a real soak: tests/network/test_soak.py)
 
 
 # -- 3. machine lines only for the launcher ----------------------------------------------
