@@ -19,7 +19,7 @@ from nnac_ros.bench.ros2_control import run_ros2_control
 
 pytestmark = pytest.mark.slow      # the node network
 
-DURATION = 16.0
+DURATION = 20.0
 INACTIVE_S = 0.2
 
 

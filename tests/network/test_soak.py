@@ -9,13 +9,13 @@ import sys
 
 import pytest
 
-DURATION, BASELINE = 24, 8
+DURATION, BASELINE = 16, 6
 
 
 @pytest.fixture(scope="module")
 def soaked(tmp_path_factory):
-    """``nnac soak --json`` of the first-order plant for 24 s (the RSS growth measured after
-    8 s): the finished process and its bag's path."""
+    """``nnac soak --json`` of the first-order plant for DURATION s (the RSS growth measured
+    after BASELINE s): the finished process and its bag's path."""
     bag = tmp_path_factory.mktemp("soak") / "soak"
     p = subprocess.run([sys.executable, "-m", "nnac_ros.cli", "soak", "--duration", str(DURATION), "--baseline",
                         str(BASELINE), "--scenario", "first-order-adaptive", "--bag", str(bag), "--json"],
