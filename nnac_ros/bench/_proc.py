@@ -2,30 +2,20 @@
 from __future__ import annotations
 
 import contextlib
-import ctypes
-import functools
 import os
 import signal
 import subprocess
 import sys
 
+from nnac_ros.runtime.sched import libc  # prctl looked up, loaded before any fork
+
 PR_SET_PDEATHSIG = 1
-
-
-@functools.cache
-def _libc():
-    """The C library with ``prctl`` looked up, loaded at first use (not at import) and before
-    a fork: the pre-exec hook only calls into it (no dynamic loading between fork and exec
-    in a threaded process)."""
-    libc = ctypes.CDLL(None, use_errno=True)
-    libc.prctl      # noqa: B018  (ctypes caches a function at its first look-up)
-    return libc
 
 
 def die_with_parent(parent_pid: int = 0) -> None:
     """SIGTERM this process when its parent dies (Linux ``prctl(PR_SET_PDEATHSIG)``)."""
     with contextlib.suppress(Exception):
-        _libc().prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+        libc().prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
     if parent_pid and os.getppid() != parent_pid:   # the parent was already gone
         os._exit(0)
 
@@ -49,7 +39,7 @@ def serve_until(end, turn, stopped, parent_pid: int = 0) -> int:
 
 
 def _pdeathsig_kill() -> None:
-    _libc().prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    libc().prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
 
 
 def reap(proc: subprocess.Popen, grace: float = 2.0) -> None:
@@ -71,6 +61,6 @@ def reap(proc: subprocess.Popen, grace: float = 2.0) -> None:
 def busy_loops(k: int) -> list:
     """``k`` processes that keep a core busy at normal priority; the caller kills them,
     and they die with it (PR_SET_PDEATHSIG)."""
-    _libc()         # loaded before the fork
+    libc()         # loaded before the fork
     return [subprocess.Popen([sys.executable, "-c", "while True: pass"], stdin=subprocess.DEVNULL,
                              preexec_fn=_pdeathsig_kill) for _ in range(k)]
